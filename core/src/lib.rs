@@ -1,1 +1,25 @@
-//! placeholder
+//! Shared vocabulary of you2me-bench.
+//!
+//! Everything that more than one stage of the pipeline must agree on lives here and nowhere
+//! else: the joint sets and their upper/lower split ([`skeleton`]), the paper's person-centric
+//! frame ([`frame`]), sequence names and activities ([`sequence`]), the MCAP layout that ingest
+//! writes and every later stage reads ([`format`]), the manifest ([`manifest`]) and the
+//! crash-safe file writes ([`atomic`]). The crate has no knowledge of any method or metric.
+
+pub mod atomic;
+pub mod error;
+pub mod format;
+pub mod frame;
+pub mod manifest;
+pub mod sequence;
+pub mod skeleton;
+
+pub use error::{CoreError, Result};
+pub use sequence::{Activity, Capture};
+pub use skeleton::{JointSet, Pose};
+
+/// Version of the tool, recorded in every artifact it writes.
+pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Frame rate of the released, synchronised sequences (GoPro frames extracted at 30 fps).
+pub const RELEASE_FPS: f64 = 30.0;

@@ -1,0 +1,652 @@
+//! The MCAP layout of one ingested sequence (documented for users in `docs/FORMAT.md`).
+//!
+//! Ingest writes it with [`SequenceWriter`]; methods and evaluation read it with
+//! [`load_sequence`]. Exact numbers travel as JSON (`serde_json` with round-trip floats, so an
+//! f64 comes back bit-identical); NaN, which JSON cannot carry, is written as `null`.
+//! Viewer channels use Foxglove's well-known schemas (`foxglove.CompressedImage`,
+//! `foxglove.SceneUpdate`) in their JSON encoding.
+
+use crate::error::{CoreError, Result};
+use crate::frame::BodyFrame;
+use crate::sequence::{Activity, Capture};
+use crate::skeleton::{unflatten, JointSet, Pose};
+use base64::Engine;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+pub mod topics {
+    /// Wearer pose in the person-centric frame (exact, for training and clean scoring).
+    pub const WEARER_PERSON_CENTRIC: &str = "/wearer/pose_person_centric";
+    /// Wearer pose exactly as released (the original scoring needs it).
+    pub const WEARER_RELEASED: &str = "/wearer/pose_released";
+    /// Interactee 3D pose as released (Kinect `gt-interactee`, the other Panoptic body).
+    pub const INTERACTEE_RELEASED: &str = "/interactee/pose_released";
+    /// The interactee's OpenPose BODY_25 detection in the ego frame.
+    pub const INTERACTEE_KEYPOINTS: &str = "/interactee/keypoints_2d";
+    /// The 135-number homography stack of the frame.
+    pub const HOMOGRAPHY: &str = "/camera/homography";
+    /// The scene feature s_t.
+    pub const SCENE_FEATURE: &str = "/camera/scene_feature";
+    /// The ego frame, JPEG passed through.
+    pub const IMAGE: &str = "/camera/image";
+    /// Both skeletons for 3D viewers.
+    pub const SCENE: &str = "/viz/skeletons";
+}
+
+pub const SCHEMA_POSE: &str = "you2me.Pose3D";
+pub const SCHEMA_KEYPOINTS: &str = "you2me.Keypoints2D";
+pub const SCHEMA_HOMOGRAPHY: &str = "you2me.HomographyStack";
+pub const SCHEMA_SCENE_FEATURE: &str = "you2me.SceneFeature";
+pub const METADATA_NAME: &str = "you2me.sequence";
+
+/// Nanoseconds of frame `n` (1-based) at 30 fps; frame 1 is at t = 0.
+pub fn frame_time_ns(frame: u32, fps: f64) -> u64 {
+    ((frame.saturating_sub(1)) as f64 * 1e9 / fps).round() as u64
+}
+
+fn to_nullable(values: &[f64]) -> Vec<Option<f64>> {
+    values.iter().map(|v| if v.is_finite() { Some(*v) } else { None }).collect()
+}
+
+fn from_nullable(values: &[Option<f64>]) -> Vec<f64> {
+    values.iter().map(|v| v.unwrap_or(f64::NAN)).collect()
+}
+
+/// `you2me.Pose3D`: one skeleton of one frame.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PoseMsg {
+    pub frame: u32,
+    pub joint_set: JointSet,
+    /// `released` or `person_centric`.
+    pub coordinates: String,
+    /// 3J numbers, x y z per joint; `null` where the value is not a number.
+    pub positions: Vec<Option<f64>>,
+    /// Per-joint confidence where the capture has one (Panoptic; < 0 = invalid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confidence: Option<Vec<f64>>,
+    /// For person-centric poses: the transform from released coordinates.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body_frame: Option<BodyFrame>,
+    /// Panoptic body id this pose came from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body_id: Option<i64>,
+}
+
+/// `you2me.Keypoints2D`: the chosen interactee detection.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct KeypointsMsg {
+    pub frame: u32,
+    pub image_width: u32,
+    pub image_height: u32,
+    /// People in the OpenPose file; `None` when the file was missing.
+    pub people: Option<u32>,
+    /// Index of the chosen detection in `people`.
+    pub chosen: Option<u32>,
+    /// 75 numbers (x, y, confidence) in pixels of the frame; zeros when undetected.
+    pub keypoints: Vec<f64>,
+}
+
+impl KeypointsMsg {
+    /// o_t: 50 numbers, x / width and y / height, 0 for undetected joints (paper, Sec. 3.3).
+    pub fn normalised(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(50);
+        for k in self.keypoints.chunks_exact(3) {
+            if k[2] > 0.0 {
+                out.push(k[0] / self.image_width as f64);
+                out.push(k[1] / self.image_height as f64);
+            } else {
+                out.push(0.0);
+                out.push(0.0);
+            }
+        }
+        out
+    }
+    /// Fraction of the 25 keypoints that were detected.
+    pub fn visible_fraction(&self) -> f64 {
+        self.keypoints.chunks_exact(3).filter(|k| k[2] > 0.0).count() as f64 / 25.0
+    }
+}
+
+/// `you2me.HomographyStack`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct HomographyMsg {
+    pub frame: u32,
+    /// `shipped`, `recomputed`, or `identity` (no file existed for this frame).
+    pub source: String,
+    /// 135 numbers: 15 pairwise homographies oldest first, each column-major, H11 = 1.
+    pub values: Vec<f64>,
+}
+
+/// `you2me.SceneFeature`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SceneFeatureMsg {
+    pub frame: u32,
+    pub extractor: String,
+    pub values: Vec<f32>,
+}
+
+/// How the Panoptic camera wearer was chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WearerChoice {
+    /// Panoptic body id of the wearer.
+    pub body_id: i64,
+    /// Body id of the interactee.
+    pub interactee_id: Option<i64>,
+    /// `override` (from --wearer-map) or the automatic rule's name.
+    pub rule: String,
+    /// Score margin of the rule (larger = clearer); `None` for overrides.
+    pub score: Option<f64>,
+    /// Human-readable detail.
+    pub detail: String,
+}
+
+/// The metadata record of a sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SequenceMeta {
+    pub sequence: String,
+    pub capture: Capture,
+    pub activity: Activity,
+    pub frames: u32,
+    pub fps: f64,
+    pub image_width: u32,
+    pub image_height: u32,
+    pub has_interactee_3d: bool,
+    pub has_images: bool,
+    pub homography_layout: String,
+    pub scene_extractor: Option<String>,
+    pub scene_dim: Option<u32>,
+    pub openpose_scale: String,
+    pub wearer: Option<WearerChoice>,
+    /// sha256 over each group of source files (e.g. `frames`, `gt-egopose`).
+    pub source_hashes: BTreeMap<String, String>,
+    pub warnings: Vec<String>,
+    pub tool_version: String,
+}
+
+/// Everything written for one frame.
+pub struct FrameRecord<'a> {
+    pub frame: u32,
+    pub wearer_released: &'a [[f64; 3]],
+    pub wearer_confidence: Option<&'a [f64]>,
+    pub wearer_body_id: Option<i64>,
+    pub interactee_released: Option<&'a [[f64; 3]]>,
+    pub interactee_confidence: Option<&'a [f64]>,
+    pub interactee_body_id: Option<i64>,
+    pub keypoints: &'a KeypointsMsg,
+    pub homography: &'a HomographyMsg,
+    pub scene: Option<(&'a str, &'a [f32])>,
+    pub jpeg: Option<&'a [u8]>,
+}
+
+struct Channels {
+    wearer_pc: u16,
+    wearer: u16,
+    interactee: u16,
+    keypoints: u16,
+    homography: u16,
+    scene_feature: u16,
+    image: u16,
+    scene: u16,
+}
+
+/// Writes one sequence to `<target>.<pid>.tmp` and renames it to `target` in [`finish`](Self::finish).
+pub struct SequenceWriter {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    channels: Channels,
+    capture: Capture,
+    fps: f64,
+    tmp: PathBuf,
+    target: PathBuf,
+    sequence: u32,
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> CoreError {
+    CoreError::Mcap { path: path.to_path_buf(), message: e.to_string() }
+}
+
+fn json_schema(title: &str, properties: serde_json::Value) -> Vec<u8> {
+    serde_json::to_vec(&serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "type": "object",
+        "properties": properties,
+    }))
+    .unwrap_or_default()
+}
+
+impl SequenceWriter {
+    pub fn create(target: &Path, capture: Capture, fps: f64) -> Result<Self> {
+        if let Some(parent) = target.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| CoreError::io(parent, e))?;
+        }
+        let tmp = crate::atomic::temp_path(target);
+        let file = File::create(&tmp).map_err(|e| CoreError::io(&tmp, e))?;
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("you2me")
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_err(&tmp, e))?;
+        let num_array = serde_json::json!({"type": "array", "items": {"type": ["number", "null"]}});
+        let pose_schema = json_schema(
+            SCHEMA_POSE,
+            serde_json::json!({
+                "frame": {"type": "integer"}, "joint_set": {"type": "string"},
+                "coordinates": {"type": "string"}, "positions": num_array,
+                "confidence": num_array, "body_frame": {"type": "object"}, "body_id": {"type": "integer"}
+            }),
+        );
+        let kp_schema = json_schema(
+            SCHEMA_KEYPOINTS,
+            serde_json::json!({
+                "frame": {"type": "integer"}, "image_width": {"type": "integer"},
+                "image_height": {"type": "integer"}, "people": {"type": ["integer", "null"]},
+                "chosen": {"type": ["integer", "null"]}, "keypoints": num_array
+            }),
+        );
+        let h_schema = json_schema(
+            SCHEMA_HOMOGRAPHY,
+            serde_json::json!({"frame": {"type": "integer"}, "source": {"type": "string"}, "values": num_array}),
+        );
+        let s_schema = json_schema(
+            SCHEMA_SCENE_FEATURE,
+            serde_json::json!({"frame": {"type": "integer"}, "extractor": {"type": "string"}, "values": num_array}),
+        );
+        let img_schema = json_schema(
+            "foxglove.CompressedImage",
+            serde_json::json!({
+                "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+                "frame_id": {"type": "string"},
+                "data": {"type": "string", "contentEncoding": "base64"},
+                "format": {"type": "string"}
+            }),
+        );
+        let scene_schema = json_schema(
+            "foxglove.SceneUpdate",
+            serde_json::json!({"deletions": {"type": "array"}, "entities": {"type": "array"}}),
+        );
+        let add = |w: &mut mcap::Writer<BufWriter<File>>, name: &str, data: &[u8], topic: &str| -> Result<u16> {
+            let sid = w.add_schema(name, "jsonschema", data).map_err(|e| mcap_err(&tmp, e))?;
+            w.add_channel(sid, topic, "json", &BTreeMap::new()).map_err(|e| mcap_err(&tmp, e))
+        };
+        let channels = Channels {
+            wearer_pc: add(&mut w, SCHEMA_POSE, &pose_schema, topics::WEARER_PERSON_CENTRIC)?,
+            wearer: add(&mut w, SCHEMA_POSE, &pose_schema, topics::WEARER_RELEASED)?,
+            interactee: add(&mut w, SCHEMA_POSE, &pose_schema, topics::INTERACTEE_RELEASED)?,
+            keypoints: add(&mut w, SCHEMA_KEYPOINTS, &kp_schema, topics::INTERACTEE_KEYPOINTS)?,
+            homography: add(&mut w, SCHEMA_HOMOGRAPHY, &h_schema, topics::HOMOGRAPHY)?,
+            scene_feature: add(&mut w, SCHEMA_SCENE_FEATURE, &s_schema, topics::SCENE_FEATURE)?,
+            image: add(&mut w, "foxglove.CompressedImage", &img_schema, topics::IMAGE)?,
+            scene: add(&mut w, "foxglove.SceneUpdate", &scene_schema, topics::SCENE)?,
+        };
+        Ok(SequenceWriter {
+            writer: Some(w),
+            channels,
+            capture,
+            fps,
+            tmp,
+            target: target.to_path_buf(),
+            sequence: 0,
+        })
+    }
+
+    fn put(&mut self, channel: u16, frame: u32, value: &impl Serialize) -> Result<()> {
+        let data = serde_json::to_vec(value).map_err(|e| CoreError::Json { path: self.tmp.clone(), source: e })?;
+        let t = frame_time_ns(frame, self.fps);
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: t,
+            publish_time: t,
+        };
+        let tmp = self.tmp.clone();
+        let w = self.writer.as_mut().ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
+        w.write_to_known_channel(&header, &data).map_err(|e| mcap_err(&tmp, e))
+    }
+
+    /// Write every channel of one frame. Frames must come in order 1, 2, ...
+    pub fn write_frame(&mut self, rec: &FrameRecord<'_>) -> Result<()> {
+        let set = self.capture.joint_set();
+        let flat: Vec<f64> = rec.wearer_released.iter().flat_map(|p| p.iter().copied()).collect();
+        let released = PoseMsg {
+            frame: rec.frame,
+            joint_set: set,
+            coordinates: "released".into(),
+            positions: to_nullable(&flat),
+            confidence: rec.wearer_confidence.map(|c| c.to_vec()),
+            body_frame: None,
+            body_id: rec.wearer_body_id,
+        };
+        self.put(self.channels.wearer, rec.frame, &released)?;
+        let (pc_positions, body_frame) = match BodyFrame::of_pose(self.capture, rec.wearer_released) {
+            Ok(bf) => {
+                let pc: Vec<f64> = bf.apply_pose(rec.wearer_released).iter().flat_map(|p| p.iter().copied()).collect();
+                (to_nullable(&pc), Some(bf))
+            }
+            Err(_) => (vec![None; flat.len()], None),
+        };
+        let pc_msg = PoseMsg {
+            frame: rec.frame,
+            joint_set: set,
+            coordinates: "person_centric".into(),
+            positions: pc_positions,
+            confidence: rec.wearer_confidence.map(|c| c.to_vec()),
+            body_frame,
+            body_id: rec.wearer_body_id,
+        };
+        self.put(self.channels.wearer_pc, rec.frame, &pc_msg)?;
+        if let Some(inter) = rec.interactee_released {
+            let flat: Vec<f64> = inter.iter().flat_map(|p| p.iter().copied()).collect();
+            let msg = PoseMsg {
+                frame: rec.frame,
+                joint_set: set,
+                coordinates: "released".into(),
+                positions: to_nullable(&flat),
+                confidence: rec.interactee_confidence.map(|c| c.to_vec()),
+                body_frame: None,
+                body_id: rec.interactee_body_id,
+            };
+            self.put(self.channels.interactee, rec.frame, &msg)?;
+        }
+        self.put(self.channels.keypoints, rec.frame, rec.keypoints)?;
+        self.put(self.channels.homography, rec.frame, rec.homography)?;
+        if let Some((extractor, values)) = rec.scene {
+            let msg = SceneFeatureMsg { frame: rec.frame, extractor: extractor.to_string(), values: values.to_vec() };
+            self.put(self.channels.scene_feature, rec.frame, &msg)?;
+        }
+        let t = frame_time_ns(rec.frame, self.fps);
+        let stamp = serde_json::json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
+        if let Some(jpeg) = rec.jpeg {
+            let img = serde_json::json!({
+                "timestamp": stamp, "frame_id": "ego_camera",
+                "data": base64::engine::general_purpose::STANDARD.encode(jpeg), "format": "jpeg"
+            });
+            self.put(self.channels.image, rec.frame, &img)?;
+        }
+        let scene = scene_update(self.capture, stamp, rec);
+        self.put(self.channels.scene, rec.frame, &scene)?;
+        Ok(())
+    }
+
+    /// Write the metadata record and the summary, then rename into place.
+    pub fn finish(mut self, meta: &SequenceMeta) -> Result<()> {
+        let tmp = self.tmp.clone();
+        let mut w = self.writer.take().ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
+        let mut map = BTreeMap::new();
+        map.insert(
+            "json".to_string(),
+            serde_json::to_string(meta).map_err(|e| CoreError::Json { path: tmp.clone(), source: e })?,
+        );
+        map.insert("sequence".into(), meta.sequence.clone());
+        map.insert("capture".into(), meta.capture.name().into());
+        map.insert("activity".into(), meta.activity.key().into());
+        map.insert("frames".into(), meta.frames.to_string());
+        map.insert("fps".into(), meta.fps.to_string());
+        map.insert("tool_version".into(), meta.tool_version.clone());
+        w.write_metadata(&mcap::records::Metadata { name: METADATA_NAME.into(), metadata: map })
+            .map_err(|e| mcap_err(&tmp, e))?;
+        w.finish().map_err(|e| mcap_err(&tmp, e))?;
+        let buf = w.into_inner();
+        let file = buf.into_inner().map_err(|e| CoreError::io(&tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| CoreError::io(&tmp, e))?;
+        drop(file);
+        crate::atomic::commit(&tmp, &self.target)
+    }
+}
+
+impl Drop for SequenceWriter {
+    fn drop(&mut self) {
+        // An unfinished writer leaves nothing behind.
+        if self.writer.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Both skeletons as a `foxglove.SceneUpdate`: line lists of bones, the wearer in its
+/// person-centric frame scaled to metres (1 shoulder width = 0.35 m), the interactee in the
+/// same released coordinates transformed by the wearer's frame.
+fn scene_update(capture: Capture, stamp: serde_json::Value, rec: &FrameRecord<'_>) -> serde_json::Value {
+    const METRES_PER_SHOULDER: f64 = 0.35;
+    let set = capture.joint_set();
+    let Ok(bf) = BodyFrame::of_pose(capture, rec.wearer_released) else {
+        return serde_json::json!({"deletions": [], "entities": []});
+    };
+    let lines = |pose: &[[f64; 3]], rgb: [f64; 3]| -> serde_json::Value {
+        let mut points = Vec::new();
+        for &(a, b) in set.bones() {
+            let (pa, pb) = (bf.apply(pose[a]), bf.apply(pose[b]));
+            if pa.iter().chain(pb.iter()).all(|v| v.is_finite()) {
+                for p in [pa, pb] {
+                    points.push(serde_json::json!({
+                        "x": p[0] * METRES_PER_SHOULDER, "y": p[1] * METRES_PER_SHOULDER, "z": p[2] * METRES_PER_SHOULDER
+                    }));
+                }
+            }
+        }
+        serde_json::json!({
+            "type": 2, "pose": {"position": {"x": 0, "y": 0, "z": 0}, "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+            "thickness": 0.02, "scale_invariant": false, "points": points,
+            "color": {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0}, "colors": [], "indices": []
+        })
+    };
+    let entity = |id: &str, line: serde_json::Value| {
+        serde_json::json!({
+            "timestamp": stamp, "frame_id": "wearer", "id": id,
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [line],
+            "triangles": [], "texts": [], "models": []
+        })
+    };
+    let mut entities = vec![entity("wearer", lines(rec.wearer_released, [0.1, 0.5, 1.0]))];
+    // Kinect interactees are normalised separately (their placement is not comparable), so
+    // only Panoptic interactees, which share the world frame, are drawn.
+    if let (Capture::Panoptic, Some(inter)) = (capture, rec.interactee_released) {
+        entities.push(entity("interactee", lines(inter, [1.0, 0.4, 0.1])));
+    }
+    serde_json::json!({"deletions": [], "entities": entities})
+}
+
+/// Per-frame keypoints and features of a loaded sequence.
+#[derive(Debug, Clone)]
+pub struct SequenceData {
+    pub meta: SequenceMeta,
+    /// Wearer as released (NaN where the file had no number).
+    pub wearer_released: Vec<Pose>,
+    /// Per-joint confidence (Panoptic only).
+    pub wearer_confidence: Option<Vec<Vec<f64>>>,
+    /// Wearer in the person-centric frame; NaN where the frame was undefined.
+    pub wearer_pc: Vec<Pose>,
+    pub body_frames: Vec<Option<BodyFrame>>,
+    pub interactee_released: Option<Vec<Pose>>,
+    pub keypoints: Vec<KeypointsMsg>,
+    pub homography: Vec<Vec<f64>>,
+    pub scene: Option<Vec<Vec<f32>>>,
+}
+
+impl SequenceData {
+    pub fn frames(&self) -> usize {
+        self.wearer_pc.len()
+    }
+    pub fn joint_set(&self) -> JointSet {
+        self.meta.capture.joint_set()
+    }
+}
+
+/// Read the metadata record only.
+pub fn read_meta(path: &Path) -> Result<SequenceMeta> {
+    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    meta_from_buf(path, &buf)
+}
+
+fn meta_from_buf(path: &Path, buf: &[u8]) -> Result<SequenceMeta> {
+    let summary = mcap::Summary::read(buf)
+        .map_err(|e| mcap_err(path, e))?
+        .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
+    for idx in &summary.metadata_indexes {
+        if idx.name == METADATA_NAME {
+            let md = mcap::read::metadata(buf, idx).map_err(|e| mcap_err(path, e))?;
+            let json = md
+                .metadata
+                .get("json")
+                .ok_or_else(|| CoreError::format(path, "sequence metadata has no `json` entry"))?;
+            return serde_json::from_str(json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e });
+        }
+    }
+    Err(CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))
+}
+
+/// Load a sequence (everything but the images).
+pub fn load_sequence(path: &Path) -> Result<SequenceData> {
+    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    let meta = meta_from_buf(path, &buf)?;
+    let n = meta.frames as usize;
+    let set = meta.capture.joint_set();
+    let bad = |frame: u32, what: &str| CoreError::format(path, format!("frame {frame}: {what}"));
+    let mut wearer_released: Vec<Option<Pose>> = vec![None; n];
+    let mut wearer_conf: Vec<Option<Vec<f64>>> = vec![None; n];
+    let mut wearer_pc: Vec<Option<Pose>> = vec![None; n];
+    let mut body_frames: Vec<Option<BodyFrame>> = vec![None; n];
+    let mut interactee: Vec<Option<Pose>> = vec![None; n];
+    let mut keypoints: Vec<Option<KeypointsMsg>> = vec![None; n];
+    let mut homography: Vec<Option<Vec<f64>>> = vec![None; n];
+    let mut scene: Vec<Option<Vec<f32>>> = vec![None; n];
+    let slot = |frame: u32| -> Result<usize> {
+        if frame == 0 || frame as usize > n {
+            Err(bad(frame, "frame number outside 1..=frames"))
+        } else {
+            Ok(frame as usize - 1)
+        }
+    };
+    let stream = mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))?;
+    for msg in stream {
+        let msg = msg.map_err(|e| mcap_err(path, e))?;
+        let topic = msg.channel.topic.as_str();
+        let json_err = |e| CoreError::Json { path: path.to_path_buf(), source: e };
+        match topic {
+            topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
+                let p: PoseMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let i = slot(p.frame)?;
+                if p.positions.len() != 3 * set.len() {
+                    return Err(bad(p.frame, "pose has the wrong number of values"));
+                }
+                let pose = unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad(p.frame, "bad pose"))?;
+                match topic {
+                    topics::WEARER_RELEASED => {
+                        wearer_released[i] = Some(pose);
+                        wearer_conf[i] = p.confidence;
+                    }
+                    topics::WEARER_PERSON_CENTRIC => {
+                        wearer_pc[i] = Some(pose);
+                        body_frames[i] = p.body_frame;
+                    }
+                    _ => interactee[i] = Some(pose),
+                }
+            }
+            topics::INTERACTEE_KEYPOINTS => {
+                let k: KeypointsMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let i = slot(k.frame)?;
+                if k.keypoints.len() != 75 {
+                    return Err(bad(k.frame, "keypoints must have 75 values"));
+                }
+                keypoints[i] = Some(k);
+            }
+            topics::HOMOGRAPHY => {
+                let h: HomographyMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let i = slot(h.frame)?;
+                if h.values.len() != 135 {
+                    return Err(bad(h.frame, "homography stack must have 135 values"));
+                }
+                homography[i] = Some(h.values);
+            }
+            topics::SCENE_FEATURE => {
+                let s: SceneFeatureMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let i = slot(s.frame)?;
+                scene[i] = Some(s.values);
+            }
+            _ => {}
+        }
+    }
+    fn all<T>(path: &Path, v: Vec<Option<T>>, what: &str) -> Result<Vec<T>> {
+        let mut out = Vec::with_capacity(v.len());
+        for (i, x) in v.into_iter().enumerate() {
+            out.push(x.ok_or_else(|| CoreError::format(path, format!("frame {}: no {what} message", i + 1)))?);
+        }
+        Ok(out)
+    }
+    let has_conf = wearer_conf.iter().all(|c| c.is_some()) && n > 0;
+    let interactee_released = if meta.has_interactee_3d { Some(all(path, interactee, "interactee pose")?) } else { None };
+    let scene = if meta.scene_extractor.is_some() { Some(all(path, scene, "scene feature")?) } else { None };
+    Ok(SequenceData {
+        wearer_released: all(path, wearer_released, "released wearer pose")?,
+        wearer_confidence: if has_conf { Some(wearer_conf.into_iter().flatten().collect()) } else { None },
+        wearer_pc: all(path, wearer_pc, "person-centric wearer pose")?,
+        body_frames,
+        interactee_released,
+        keypoints: all(path, keypoints, "keypoints")?,
+        homography: all(path, homography, "homography")?,
+        scene,
+        meta,
+    })
+}
+
+/// One channel's line in an [`Inspection`].
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelSummary {
+    pub topic: String,
+    pub schema: String,
+    pub message_encoding: String,
+    pub messages: u64,
+}
+
+/// What `inspect` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct Inspection {
+    pub file: String,
+    pub bytes: u64,
+    pub messages: u64,
+    pub chunks: usize,
+    pub compression: Vec<String>,
+    pub start_ns: u64,
+    pub end_ns: u64,
+    pub channels: Vec<ChannelSummary>,
+    pub meta: SequenceMeta,
+}
+
+/// Summarise an ingested MCAP file from its summary section.
+pub fn inspect(path: &Path) -> Result<Inspection> {
+    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    let meta = meta_from_buf(path, &buf)?;
+    let summary = mcap::Summary::read(&buf)
+        .map_err(|e| mcap_err(path, e))?
+        .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
+    let stats = summary.stats.clone().ok_or_else(|| CoreError::format(path, "MCAP has no statistics record"))?;
+    let mut channels: Vec<ChannelSummary> = summary
+        .channels
+        .values()
+        .map(|c| ChannelSummary {
+            topic: c.topic.clone(),
+            schema: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+            message_encoding: c.message_encoding.clone(),
+            messages: stats.channel_message_counts.get(&c.id).copied().unwrap_or(0),
+        })
+        .collect();
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let mut compression: Vec<String> = summary.chunk_indexes.iter().map(|c| c.compression.clone()).collect();
+    compression.sort();
+    compression.dedup();
+    Ok(Inspection {
+        file: path.display().to_string(),
+        bytes: buf.len() as u64,
+        messages: stats.message_count,
+        chunks: summary.chunk_indexes.len(),
+        compression,
+        start_ns: stats.message_start_time,
+        end_ns: stats.message_end_time,
+        channels,
+        meta,
+    })
+}

@@ -1,0 +1,81 @@
+//! The `metrics.json` schema (INTERFACE.md), shared with the report writer.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A 95 % interval from the sequence-level bootstrap.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Upper / lower / all error of one group (a sequence, an activity, a capture), in cm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupMetrics {
+    pub upper_cm: f64,
+    pub lower_cm: f64,
+    pub all_cm: f64,
+    /// Frames scored (frame-weighting of groups uses this).
+    pub frames: u64,
+    /// Bootstrap 95 % intervals (absent for single sequences).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper_ci: Option<Interval>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower_ci: Option<Interval>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub all_ci: Option<Interval>,
+    /// `clean` protocol extras, in cm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpjpe_cm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pa_mpjpe_cm: Option<f64>,
+    /// Acceleration error, cm / frame^2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_cm: Option<f64>,
+    /// Joint-frames left out as invalid (`clean`) or frames whose sum was NaN (`you2me`).
+    #[serde(default)]
+    pub excluded: u64,
+}
+
+/// Everything about one capture.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CaptureMetrics {
+    pub overall: Option<GroupMetrics>,
+    pub per_activity: BTreeMap<String, GroupMetrics>,
+    pub per_sequence: BTreeMap<String, GroupMetrics>,
+    /// Joint name -> error in cm.
+    pub per_joint: BTreeMap<String, f64>,
+    /// Sequence -> activity key, so readers can regroup.
+    #[serde(default)]
+    pub sequence_activity: BTreeMap<String, String>,
+}
+
+/// Provenance of a results folder.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Provenance {
+    pub tool_version: String,
+    /// Hash of the data's manifest (sequence names and MCAP hashes).
+    pub data_hash: String,
+    pub split: String,
+    pub bootstrap_seed: u64,
+    pub bootstrap_resamples: u32,
+    /// The method's model folder and its config, when there is one.
+    #[serde(default)]
+    pub model: Option<serde_json::Value>,
+    /// The o_t source used at test time (You2Me variants).
+    #[serde(default)]
+    pub ot_source: Option<String>,
+}
+
+/// `RESULTS_DIR/<method>/metrics.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    pub method: String,
+    /// `you2me` or `clean`.
+    pub protocol: String,
+    /// Capture name (`kinect`, `panoptic`) -> metrics; a capture without sequences is `{}`.
+    pub captures: BTreeMap<String, CaptureMetrics>,
+    #[serde(default)]
+    pub provenance: Provenance,
+}
