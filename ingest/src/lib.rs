@@ -1,1 +1,203 @@
-//! placeholder
+//! Ingest: the public You2Me release (both captures, exactly as shipped) into one MCAP file
+//! per sequence plus `manifest.json`.
+//!
+//! Data flows one way: release folders -> [`release::ingest_sequence`] -> `DATA/<capture>/<seq>.mcap`.
+//! Nothing here knows about methods or metrics. Every input is read through the bounded,
+//! tolerant readers of [`text`]; every output is written under a temporary name and renamed.
+
+pub mod error;
+pub mod homography;
+pub mod jpeg;
+pub mod openpose;
+pub mod panoptic;
+pub mod release;
+pub mod text;
+
+pub use error::{IngestError, Result};
+use rayon::prelude::*;
+use release::{SequenceDir, SequenceOptions};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use you2me_core::manifest::{hex, Failure, Manifest, ManifestEntry};
+use you2me_core::sequence::validate_sequence_name;
+use you2me_core::Capture;
+
+/// Options of `you2me-bench ingest`.
+#[derive(Debug, Clone, Default)]
+pub struct IngestOptions {
+    /// Panoptic sequence -> wearer body id.
+    pub wearer_map: BTreeMap<String, i64>,
+    /// Worker threads (0 = all cores).
+    pub jobs: usize,
+    /// Ingest the good sequences and list the failed ones instead of stopping.
+    pub keep_going: bool,
+    /// Process only the K-th of N parts (0-based K).
+    pub shard: Option<(usize, usize)>,
+    /// Do not pass JPEG frames into the MCAP.
+    pub no_images: bool,
+}
+
+/// What an ingest run did.
+#[derive(Debug, Clone)]
+pub struct IngestReport {
+    pub manifest: Manifest,
+    pub ingested: Vec<String>,
+    pub skipped: Vec<String>,
+}
+
+/// Find `<root>/{kinect,cmu}/<seq>/synchronized` (also one level further down, for roots
+/// that hold the tarballs' outer folders). Sorted, deterministic.
+pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
+    let meta = std::fs::metadata(root).map_err(|e| IngestError::io(root, e))?;
+    if !meta.is_dir() {
+        return Err(IngestError::parse(root, "release root is not a folder"));
+    }
+    let mut bases = vec![root.to_path_buf()];
+    for e in std::fs::read_dir(root).map_err(|e| IngestError::io(root, e))?.flatten() {
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().to_string();
+        if name != "kinect" && name != "cmu" && p.is_dir() && !name.starts_with('.') {
+            bases.push(p);
+        }
+    }
+    let mut out = Vec::new();
+    for base in bases {
+        for capture in Capture::ALL {
+            let cap_dir = base.join(capture.release_dir());
+            let Ok(entries) = std::fs::read_dir(&cap_dir) else { continue };
+            for e in entries {
+                let e = e.map_err(|err| IngestError::io(&cap_dir, err))?;
+                let path = e.path();
+                if !path.join("synchronized").is_dir() {
+                    continue;
+                }
+                let name = e.file_name().to_string_lossy().to_string();
+                validate_sequence_name(&name).map_err(|err| IngestError::parse(&path, err.to_string()))?;
+                if out.iter().any(|s: &SequenceDir| s.capture == capture && s.name == name) {
+                    return Err(IngestError::parse(&path, "sequence found twice under the release root"));
+                }
+                out.push(SequenceDir { capture, name, dir: path });
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+fn file_sha256(path: &Path) -> Result<String> {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    let mut f = std::fs::File::open(path).map_err(|e| IngestError::io(path, e))?;
+    std::io::copy(&mut f, &mut h).map_err(|e| IngestError::io(path, e))?;
+    Ok(hex(&h.finalize()))
+}
+
+/// Read a `--wearer-map` file: a JSON object `{"1-catch1": 0, ...}` (sequence -> body id).
+pub fn read_wearer_map(path: &Path) -> Result<BTreeMap<String, i64>> {
+    let map: BTreeMap<String, i64> = text::json(path)?;
+    for k in map.keys() {
+        validate_sequence_name(k).map_err(|e| IngestError::parse(path, e.to_string()))?;
+    }
+    Ok(map)
+}
+
+/// Ingest every sequence under `root` into `out`. `progress(done, total)` is called after
+/// each sequence. Unchanged sequences (same inputs, MCAP still present) are skipped.
+pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(u64, u64, &str) + Sync)) -> Result<IngestReport> {
+    let mut all = discover(root)?;
+    if all.is_empty() {
+        return Err(IngestError::parse(root, "no sequences: expected <root>/kinect/<seq>/synchronized or <root>/cmu/<seq>/synchronized"));
+    }
+    for name in opts.wearer_map.keys() {
+        if !all.iter().any(|s| s.capture == Capture::Panoptic && &s.name == name) {
+            return Err(IngestError::Usage(format!("--wearer-map names {name}, which is not a cmu sequence under {}", root.display())));
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| IngestError::io(out, e))?;
+    let manifest_path = out.join("manifest.json");
+    let previous = if manifest_path.exists() { Some(Manifest::read(&manifest_path)?) } else { None };
+    if let Some((k, n)) = opts.shard {
+        all = all.into_iter().enumerate().filter(|(i, _)| i % n == k).map(|(_, s)| s).collect();
+    }
+    for c in Capture::ALL {
+        you2me_core::atomic::sweep_temporaries(&out.join(c.name()));
+    }
+    let total = all.len() as u64;
+    let done = AtomicU64::new(0);
+    let run = |seq: &SequenceDir| -> (SequenceDir, std::result::Result<(ManifestEntry, bool), IngestError>) {
+        let sopts = SequenceOptions { wearer_override: opts.wearer_map.get(&seq.name).copied(), images: !opts.no_images };
+        let rel = format!("{}/{}.mcap", seq.capture.name(), seq.name);
+        let target = out.join(&rel);
+        let result = (|| {
+            let ih = release::input_hash(seq, &sopts)?;
+            if let Some(prev) = previous.as_ref().and_then(|m| m.find(seq.capture, &seq.name)) {
+                if prev.input_hash == ih && target.exists() && file_sha256(&target)? == prev.sha256 {
+                    return Ok((prev.clone(), true));
+                }
+            }
+            let mut entry = release::ingest_sequence(seq, &target, &sopts)?;
+            entry.file = rel.clone();
+            entry.sha256 = file_sha256(&target)?;
+            entry.input_hash = ih;
+            Ok((entry, false))
+        })();
+        let d = done.fetch_add(1, Ordering::SeqCst) + 1;
+        progress(d, total, &seq.name);
+        (seq.clone(), result)
+    };
+    let results: Vec<_> = if opts.jobs == 1 {
+        all.iter().map(run).collect()
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.jobs)
+            .build()
+            .map_err(|e| IngestError::Usage(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
+        pool.install(|| all.par_iter().map(run).collect())
+    };
+    let mut manifest = previous.clone().unwrap_or_default();
+    manifest.tool_version = you2me_core::TOOL_VERSION.to_string();
+    manifest.release_root = root.display().to_string();
+    let mut report = IngestReport { manifest: Manifest::default(), ingested: vec![], skipped: vec![] };
+    let mut failures = Vec::new();
+    let mut first_error = None;
+    for (seq, r) in results {
+        manifest.sequences.retain(|e| !(e.capture == seq.capture && e.sequence == seq.name));
+        manifest.failed.retain(|f| !(f.capture == seq.capture && f.sequence == seq.name));
+        match r {
+            Ok((entry, skipped)) => {
+                if skipped { report.skipped.push(seq.name.clone()) } else { report.ingested.push(seq.name.clone()) }
+                manifest.sequences.push(entry);
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(out.join(format!("{}/{}.mcap", seq.capture.name(), seq.name)));
+                failures.push(Failure { sequence: seq.name.clone(), capture: seq.capture, error: e.to_string() });
+                if first_error.is_none() {
+                    first_error = Some(e);
+                }
+            }
+        }
+    }
+    // Sequences that vanished from the release root leave the manifest (unless sharded).
+    if opts.shard.is_none() {
+        let present = discover(root)?;
+        manifest.sequences.retain(|e| present.iter().any(|s| s.capture == e.capture && s.name == e.sequence));
+    }
+    manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    manifest.failed.extend(failures);
+    manifest.failed.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    if let (Some(e), false) = (first_error, opts.keep_going) {
+        // Keep what finished: write the manifest of the good sequences, then fail.
+        manifest.write(&manifest_path)?;
+        return Err(e);
+    }
+    manifest.write(&manifest_path)?;
+    report.manifest = manifest;
+    Ok(report)
+}
+
+/// Paths of the MCAP files of a data folder, from its manifest.
+pub fn data_files(data: &Path) -> Result<Vec<(ManifestEntry, PathBuf)>> {
+    let m = Manifest::read(&data.join("manifest.json"))?;
+    Ok(m.sequences.iter().map(|e| (e.clone(), data.join(&e.file))).collect())
+}

@@ -1,0 +1,172 @@
+//! Shipped homography files: detection of the layout and re-stacking.
+//!
+//! * Kinect ships 135-number stacks: `h{K}` is the stack of frame K+2 (15 pairwise matrices,
+//!   oldest first, each column-major, H11 = 1).
+//! * CMU ships single pairwise matrices (9 numbers, written as 3 text rows, so row-major):
+//!   `h{K}` is the motion frame K+1 -> K+2. The stack of frame t is rebuilt from
+//!   h{t-16} .. h{t-2}, converted to column-major, identity where no file exists.
+//! * Frame 1 always takes 15 identities (the release's convention).
+
+use crate::error::{IngestError, Result};
+use crate::text;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub const IDENTITY_COL_MAJOR: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// 135 numbers per file.
+    Stacked,
+    /// 9 numbers per file, row-major.
+    Pairwise,
+}
+
+impl Layout {
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Stacked => "stacked-135",
+            Layout::Pairwise => "pairwise-9-row-major",
+        }
+    }
+}
+
+/// Stacks per frame (1-based frames 1..=frames) and how many frames had no file.
+#[derive(Debug)]
+pub struct Stacks {
+    pub layout: Option<Layout>,
+    pub values: Vec<Vec<f64>>,
+    /// Per frame: `shipped` or `identity`.
+    pub sources: Vec<&'static str>,
+    pub missing: Vec<u32>,
+}
+
+fn identity_stack() -> Vec<f64> {
+    IDENTITY_COL_MAJOR.repeat(15)
+}
+
+fn row_to_col_major(m: &[f64]) -> [f64; 9] {
+    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
+}
+
+/// Read `dir/h{K}.txt` for every K and build the per-frame stacks.
+pub fn read_stacks(dir: &Path, files: &BTreeMap<u32, PathBuf>, frames: u32) -> Result<Stacks> {
+    let mut parsed: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    let mut layout: Option<Layout> = None;
+    for (&k, path) in files {
+        let v = text::numbers(path)?;
+        let this = match v.len() {
+            135 => Layout::Stacked,
+            9 => Layout::Pairwise,
+            n => return Err(IngestError::parse(path, format!("expected 135 or 9 numbers, found {n}"))),
+        };
+        if let Some(l) = layout {
+            if l != this {
+                return Err(IngestError::parse(path, format!("mixes layouts: earlier files are {}", l.name())));
+            }
+        }
+        if v.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
+            return Err(IngestError::parse(path, "non-finite or absurd homography value"));
+        }
+        layout = Some(this);
+        parsed.insert(k, v);
+    }
+    let _ = dir;
+    let mut values = Vec::with_capacity(frames as usize);
+    let mut sources = Vec::with_capacity(frames as usize);
+    let mut missing = Vec::new();
+    for t in 1..=frames {
+        if t == 1 {
+            values.push(identity_stack());
+            sources.push("identity");
+            continue;
+        }
+        match layout {
+            Some(Layout::Stacked) | None => match parsed.get(&(t - 2)) {
+                Some(v) => {
+                    values.push(v.clone());
+                    sources.push("shipped");
+                }
+                None => {
+                    // Shift the previous stack and append identity, as derivatives do.
+                    let prev = values.last().cloned().unwrap_or_else(identity_stack);
+                    let mut next = prev[9..].to_vec();
+                    next.extend_from_slice(&IDENTITY_COL_MAJOR);
+                    values.push(next);
+                    sources.push("identity");
+                    missing.push(t);
+                }
+            },
+            Some(Layout::Pairwise) => {
+                let mut stack = Vec::with_capacity(135);
+                for k in (t as i64 - 16)..=(t as i64 - 2) {
+                    match (k >= 0).then(|| parsed.get(&(k as u32))).flatten() {
+                        Some(m) => stack.extend_from_slice(&row_to_col_major(m)),
+                        None => stack.extend_from_slice(&IDENTITY_COL_MAJOR),
+                    }
+                }
+                if parsed.contains_key(&(t - 2)) {
+                    sources.push("shipped");
+                } else {
+                    sources.push("identity");
+                    missing.push(t);
+                }
+                values.push(stack);
+            }
+        }
+    }
+    Ok(Stacks { layout, values, sources, missing })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pairwise_files_are_restacked_column_major_with_offset_two() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut files = BTreeMap::new();
+        for k in 0..5u32 {
+            let p = dir.path().join(format!("h{k}.txt"));
+            // row-major text: H = [[1, k, 2], [3, 1, 4], [0, 0, 1]]
+            std::fs::write(&p, format!("1 {k} 2\r\n3 1 4\r\n0 0 1")).unwrap();
+            files.insert(k, p);
+        }
+        let s = read_stacks(dir.path(), &files, 6).unwrap();
+        assert_eq!(s.layout, Some(Layout::Pairwise));
+        assert_eq!(s.values[0], identity_stack());
+        // frame 4 ends with h2; column-major: H11 H21 H31 H12 ...
+        let last = &s.values[3][126..135];
+        assert_eq!(last, &[1.0, 3.0, 0.0, 2.0, 1.0, 0.0, 2.0, 4.0, 1.0]);
+        // the block before is h1
+        assert_eq!(s.values[3][117 + 3], 1.0);
+        assert_eq!(&s.values[3][..9], &IDENTITY_COL_MAJOR);
+        assert!(s.missing.is_empty());
+    }
+
+    #[test]
+    fn stacked_files_and_a_missing_tail() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut files = BTreeMap::new();
+        for k in 0..2u32 {
+            let p = dir.path().join(format!("h{k}.txt"));
+            let v: Vec<String> = (0..135).map(|i| format!("{}", if i % 9 == 0 { 1.0 } else { k as f64 + 0.5 })).collect();
+            std::fs::write(&p, v.join(" ")).unwrap();
+            files.insert(k, p);
+        }
+        let s = read_stacks(dir.path(), &files, 4).unwrap();
+        assert_eq!(s.layout, Some(Layout::Stacked));
+        assert_eq!(s.values[2][1], 1.5);
+        assert_eq!(s.missing, vec![4]);
+        assert_eq!(&s.values[3][126..], &IDENTITY_COL_MAJOR);
+    }
+
+    #[test]
+    fn wrong_counts_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("h0.txt");
+        std::fs::write(&p, "1 2 3").unwrap();
+        let files = BTreeMap::from([(0, p)]);
+        assert!(read_stacks(dir.path(), &files, 3).unwrap_err().to_string().contains("h0.txt"));
+    }
+}

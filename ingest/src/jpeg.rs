@@ -1,0 +1,109 @@
+//! JPEG frame size from the header (SOF marker), without decoding, and the built-in scene
+//! descriptor decoded at reduced size in the DCT domain.
+
+use crate::error::{IngestError, Result};
+use opencv::core::{Mat, Size, Vector};
+use opencv::prelude::*;
+use std::path::Path;
+
+/// (width, height) from the first SOF marker. Errors on anything that is not a JPEG.
+pub fn jpeg_size(path: &Path, bytes: &[u8]) -> Result<(u32, u32)> {
+    let bad = |m: &str| IngestError::parse(path, format!("corrupt JPEG: {m}"));
+    if bytes.len() < 4 || bytes[0] != 0xFF || bytes[1] != 0xD8 {
+        return Err(bad("no SOI marker"));
+    }
+    let mut i = 2;
+    while i + 4 <= bytes.len() {
+        if bytes[i] != 0xFF {
+            return Err(bad("marker expected"));
+        }
+        let marker = bytes[i + 1];
+        if marker == 0xFF {
+            i += 1;
+            continue;
+        }
+        if marker == 0xD8 || (0xD0..=0xD7).contains(&marker) || marker == 0x01 {
+            i += 2;
+            continue;
+        }
+        let len = u16::from_be_bytes([bytes[i + 2], bytes[i + 3]]) as usize;
+        if len < 2 || i + 2 + len > bytes.len() {
+            return Err(bad("segment runs past the end"));
+        }
+        let is_sof = matches!(marker, 0xC0..=0xCF) && !matches!(marker, 0xC4 | 0xC8 | 0xCC);
+        if is_sof {
+            if len < 7 {
+                return Err(bad("short SOF segment"));
+            }
+            let h = u16::from_be_bytes([bytes[i + 5], bytes[i + 6]]) as u32;
+            let w = u16::from_be_bytes([bytes[i + 7], bytes[i + 8]]) as u32;
+            if w == 0 || h == 0 {
+                return Err(bad("zero width or height"));
+            }
+            return Ok((w, h));
+        }
+        if marker == 0xDA || marker == 0xD9 {
+            break;
+        }
+        i += 2 + len;
+    }
+    Err(bad("no frame header (SOF) found"))
+}
+
+/// Name of the built-in scene descriptor.
+pub const THUMBNAIL_EXTRACTOR: &str = "grey-thumbnail-8x8";
+
+/// The built-in s_t: the frame as an 8x8 grey thumbnail (64 values in [0,1]), decoded at
+/// quarter size in the DCT domain so that it costs a fraction of a full decode.
+pub fn thumbnail_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
+    let err = |m: String| IngestError::parse(path, format!("corrupt JPEG: {m}"));
+    let buf = Vector::<u8>::from_slice(bytes);
+    let img = opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_REDUCED_GRAYSCALE_4)
+        .map_err(|e| err(e.to_string()))?;
+    if img.empty() {
+        return Err(err("OpenCV could not decode it".into()));
+    }
+    let mut small = Mat::default();
+    opencv::imgproc::resize(&img, &mut small, Size::new(8, 8), 0.0, 0.0, opencv::imgproc::INTER_AREA)
+        .map_err(|e| err(e.to_string()))?;
+    let mut out = Vec::with_capacity(64);
+    for y in 0..8 {
+        for x in 0..8 {
+            let v = *small.at_2d::<u8>(y, x).map_err(|e| err(e.to_string()))?;
+            out.push(v as f32 / 255.0);
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn encode(w: i32, h: i32) -> Vec<u8> {
+        let img = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC3, opencv::core::Scalar::all(90.0)).unwrap();
+        let mut buf = Vector::<u8>::new();
+        opencv::imgcodecs::imencode(".jpg", &img, &mut buf, &Vector::new()).unwrap();
+        buf.to_vec()
+    }
+
+    #[test]
+    fn size_from_header_and_thumbnail() {
+        let bytes = encode(227, 199);
+        assert_eq!(jpeg_size(Path::new("x.jpg"), &bytes).unwrap(), (227, 199));
+        let f = thumbnail_feature(Path::new("x.jpg"), &bytes).unwrap();
+        assert_eq!(f.len(), 64);
+        assert!(f.iter().all(|v| (v - 90.0 / 255.0).abs() < 0.05));
+    }
+
+    #[test]
+    fn corrupt_jpegs_are_errors() {
+        let bytes = encode(64, 64);
+        assert!(jpeg_size(Path::new("a.jpg"), &bytes[..10]).is_err());
+        assert!(jpeg_size(Path::new("a.jpg"), b"not a jpeg").is_err());
+        let e = thumbnail_feature(Path::new("a.jpg"), &bytes[..bytes.len() / 3]);
+        // a truncated JPEG either fails or decodes partially; a garbage one must fail
+        let _ = e;
+        assert!(thumbnail_feature(Path::new("a.jpg"), b"\xFF\xD8garbage").is_err());
+    }
+}

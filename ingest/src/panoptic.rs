@@ -1,0 +1,269 @@
+//! CMU Panoptic `body3DScene_{N}.json`: both bodies per frame, tracked over time, and the
+//! automatic choice of the camera wearer.
+//!
+//! Bodies are tracked by continuity of `BodyCenter` (ids and list order are not trusted:
+//! "the same person may have multiple ids"). The wearer is the track whose torso yaw rate
+//! explains the camera's yaw rate seen in the homographies (`yaw-rate-correlation`): the
+//! chest camera turns with the wearer's torso, not with the interactee's. The score is the
+//! margin |r_wearer| - |r_other| of the two Pearson correlations.
+
+use crate::error::{IngestError, Result};
+use crate::text;
+use serde::Deserialize;
+use std::path::Path;
+use you2me_core::format::WearerChoice;
+use you2me_core::skeleton::{panoptic, Pose};
+
+pub const MAX_BODIES: usize = 16;
+/// Below this correlation neither body explains the camera motion.
+pub const MIN_CORRELATION: f64 = 0.3;
+/// Below this margin the two bodies explain it equally well.
+pub const MIN_MARGIN: f64 = 0.15;
+
+#[derive(Deserialize)]
+struct SceneFile {
+    #[serde(default)]
+    bodies: Vec<BodyJson>,
+}
+
+#[derive(Deserialize)]
+struct BodyJson {
+    id: i64,
+    joints19: Vec<f64>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Body {
+    pub id: i64,
+    pub pose: Pose,
+    pub confidence: Vec<f64>,
+}
+
+pub fn read_scene(path: &Path) -> Result<Vec<Body>> {
+    let f: SceneFile = text::json(path)?;
+    if f.bodies.len() > MAX_BODIES {
+        return Err(IngestError::parse(path, format!("{} bodies (limit {MAX_BODIES})", f.bodies.len())));
+    }
+    let mut out = Vec::with_capacity(f.bodies.len());
+    for (i, b) in f.bodies.into_iter().enumerate() {
+        if b.joints19.len() != 76 {
+            return Err(IngestError::parse(path, format!("bodies[{i}].joints19 has {} values, expected 76", b.joints19.len())));
+        }
+        if b.joints19.iter().any(|v| !v.is_finite() || v.abs() > 1e5) {
+            return Err(IngestError::parse(path, format!("bodies[{i}]: absurd coordinate (limit 1e5 cm)")));
+        }
+        let pose = b.joints19.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect();
+        let confidence = b.joints19.chunks_exact(4).map(|c| c[3]).collect();
+        out.push(Body { id: b.id, pose, confidence });
+    }
+    Ok(out)
+}
+
+/// Two tracks over the sequence; `None` where the track had no body in that frame.
+pub struct Tracks {
+    pub tracks: [Vec<Option<Body>>; 2],
+}
+
+impl Tracks {
+    /// The most frequent body id of a track.
+    pub fn majority_id(&self, track: usize) -> Option<i64> {
+        let mut counts: std::collections::BTreeMap<i64, usize> = Default::default();
+        for b in self.tracks[track].iter().flatten() {
+            *counts.entry(b.id).or_default() += 1;
+        }
+        counts.into_iter().max_by_key(|&(id, c)| (c, std::cmp::Reverse(id))).map(|(id, _)| id)
+    }
+}
+
+fn center(b: &Body) -> [f64; 3] {
+    b.pose[panoptic::BODY_CENTER]
+}
+
+fn d2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+/// Assign each frame's bodies to two tracks by nearest previous position.
+pub fn track(frames: Vec<Vec<Body>>) -> Tracks {
+    let mut a: Vec<Option<Body>> = Vec::with_capacity(frames.len());
+    let mut b: Vec<Option<Body>> = Vec::with_capacity(frames.len());
+    let mut last: [Option<[f64; 3]>; 2] = [None, None];
+    for bodies in frames {
+        let mut slot: [Option<Body>; 2] = [None, None];
+        match (last[0], last[1]) {
+            (None, None) => {
+                let mut it = bodies.into_iter();
+                slot[0] = it.next();
+                slot[1] = it.next();
+            }
+            _ => {
+                // Best assignment of the frame's bodies to the two tracks.
+                let cost = |body: &Body, t: usize| last[t].map(|p| d2(center(body), p)).unwrap_or(f64::MAX / 4.0);
+                let mut choice: (Option<usize>, Option<usize>) = (None, None);
+                if bodies.len() == 1 {
+                    choice = if cost(&bodies[0], 0) <= cost(&bodies[0], 1) { (Some(0), None) } else { (None, Some(0)) };
+                } else if bodies.len() > 1 {
+                    let mut best = f64::INFINITY;
+                    for i in 0..bodies.len() {
+                        for j in (0..bodies.len()).filter(|&j| j != i) {
+                            let c = cost(&bodies[i], 0) + cost(&bodies[j], 1);
+                            if c < best {
+                                best = c;
+                                choice = (Some(i), Some(j));
+                            }
+                        }
+                    }
+                }
+                let mut bodies: Vec<Option<Body>> = bodies.into_iter().map(Some).collect();
+                slot[0] = choice.0.and_then(|x| bodies[x].take());
+                slot[1] = choice.1.and_then(|x| bodies[x].take());
+            }
+        }
+        for t in 0..2 {
+            if let Some(body) = &slot[t] {
+                last[t] = Some(center(body));
+            }
+        }
+        let [s0, s1] = slot;
+        a.push(s0);
+        b.push(s1);
+    }
+    Tracks { tracks: [a, b] }
+}
+
+/// Horizontal yaw of the shoulder line (Panoptic: up = -y, so the horizontal plane is x-z).
+fn torso_yaw(b: &Body) -> Option<f64> {
+    let l = b.pose[panoptic::L_SHOULDER];
+    let r = b.pose[panoptic::R_SHOULDER];
+    let (dx, dz) = (l[0] - r[0], l[2] - r[2]);
+    (dx * dx + dz * dz > 1e-9).then(|| dz.atan2(dx))
+}
+
+fn wrap(a: f64) -> f64 {
+    let mut a = a % std::f64::consts::TAU;
+    if a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    }
+    if a < -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    }
+    a
+}
+
+fn pearson(xs: &[f64], ys: &[f64]) -> f64 {
+    let n = xs.len() as f64;
+    if xs.len() < 3 {
+        return 0.0;
+    }
+    let mx = xs.iter().sum::<f64>() / n;
+    let my = ys.iter().sum::<f64>() / n;
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (x, y) in xs.iter().zip(ys) {
+        sxy += (x - mx) * (y - my);
+        sxx += (x - mx).powi(2);
+        syy += (y - my).powi(2);
+    }
+    if sxx <= 0.0 || syy <= 0.0 { 0.0 } else { sxy / (sxx * syy).sqrt() }
+}
+
+/// Camera yaw rate of frame t (t-1 -> t) from its homography stack: the horizontal
+/// translation H13 of the newest block (column-major index 6), which for a camera turning
+/// about its vertical axis is f * tan(dyaw) in the 100x100 image.
+pub fn camera_yaw_rate(stack: &[f64]) -> f64 {
+    stack[126 + 6]
+}
+
+/// Correlation of each track's torso yaw rate with the camera's yaw rate.
+pub fn yaw_rate_correlations(tracks: &Tracks, stacks: &[Vec<f64>]) -> [f64; 2] {
+    let mut out = [0.0; 2];
+    for (t, track) in tracks.tracks.iter().enumerate() {
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for f in 1..track.len().min(stacks.len()) {
+            if let (Some(a), Some(b)) = (track[f - 1].as_ref().and_then(torso_yaw), track[f].as_ref().and_then(torso_yaw)) {
+                xs.push(wrap(b - a));
+                ys.push(camera_yaw_rate(&stacks[f]));
+            }
+        }
+        out[t] = pearson(&xs, &ys);
+    }
+    out
+}
+
+/// Choose the wearer track automatically, or refuse when the evidence is ambiguous.
+pub fn identify_wearer(sequence: &str, tracks: &Tracks, stacks: &[Vec<f64>]) -> Result<(usize, WearerChoice)> {
+    let r = yaw_rate_correlations(tracks, stacks);
+    let (w, o) = if r[0].abs() >= r[1].abs() { (0, 1) } else { (1, 0) };
+    let margin = r[w].abs() - r[o].abs();
+    let detail = format!(
+        "torso yaw rate vs camera yaw rate: r = {:.3} for body {:?}, r = {:.3} for body {:?}",
+        r[0],
+        tracks.majority_id(0),
+        r[1],
+        tracks.majority_id(1)
+    );
+    if r[w].abs() < MIN_CORRELATION || margin < MIN_MARGIN {
+        return Err(IngestError::seq(
+            sequence,
+            format!(
+                "cannot tell which Panoptic body wears the camera ({detail}; need |r| >= {MIN_CORRELATION} and a margin >= {MIN_MARGIN}); give it with --wearer-map"
+            ),
+        ));
+    }
+    let body_id = tracks.majority_id(w).ok_or_else(|| IngestError::seq(sequence, "wearer track is empty"))?;
+    Ok((
+        w,
+        WearerChoice {
+            body_id,
+            interactee_id: tracks.majority_id(o),
+            rule: "yaw-rate-correlation".into(),
+            score: Some(margin),
+            detail,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body(id: i64, x: f64, yaw: f64) -> Body {
+        let mut pose = vec![[x, -100.0, 0.0]; 19];
+        pose[panoptic::BODY_CENTER] = [x, -90.0, 0.0];
+        pose[panoptic::L_SHOULDER] = [x + 17.0 * yaw.cos(), -140.0, 17.0 * yaw.sin()];
+        pose[panoptic::R_SHOULDER] = [x - 17.0 * yaw.cos(), -140.0, -17.0 * yaw.sin()];
+        Body { id, pose, confidence: vec![0.5; 19] }
+    }
+
+    #[test]
+    fn tracks_survive_shuffled_order_and_ids_and_the_turning_body_is_the_wearer() {
+        let n = 200;
+        let mut frames = Vec::new();
+        let mut stacks = Vec::new();
+        let mut yaw_w = 0.0f64;
+        for f in 0..n {
+            let rate = (f as f64 * 0.15).sin() * 0.05;
+            yaw_w += rate;
+            let wearer = body(if f < 100 { 3 } else { 7 }, 0.0, yaw_w);
+            let other = body(1, 200.0, (f as f64 * 0.37).cos() * 0.3);
+            frames.push(if f % 2 == 0 { vec![other, wearer] } else { vec![wearer, other] });
+            let mut s = crate::homography::IDENTITY_COL_MAJOR.repeat(15);
+            s[132] = -60.0 * rate.tan();
+            stacks.push(s);
+        }
+        let tracks = track(frames);
+        // track 0 started as the interactee (listed first in frame 0)
+        assert!(tracks.tracks[0].iter().all(|b| b.as_ref().unwrap().id == 1));
+        let (w, choice) = identify_wearer("x", &tracks, &stacks).unwrap();
+        assert_eq!(w, 1);
+        assert!(choice.score.unwrap() > 0.5);
+        assert!(choice.body_id == 3 || choice.body_id == 7);
+    }
+
+    #[test]
+    fn no_camera_motion_is_ambiguous() {
+        let frames: Vec<Vec<Body>> = (0..50).map(|f| vec![body(0, 0.0, f as f64 * 0.01), body(1, 200.0, 0.0)]).collect();
+        let stacks = vec![crate::homography::IDENTITY_COL_MAJOR.repeat(15); 50];
+        let e = identify_wearer("4-convo1", &track(frames), &stacks).unwrap_err().to_string();
+        assert!(e.contains("4-convo1") && e.contains("--wearer-map"), "{e}");
+    }
+}

@@ -1,0 +1,442 @@
+//! One sequence folder of the public release, read exactly as shipped and written as MCAP.
+
+use crate::error::{IngestError, Result};
+use crate::{homography, jpeg, openpose, panoptic, text};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter, WearerChoice};
+use you2me_core::manifest::{hex, ManifestEntry};
+use you2me_core::skeleton::{unflatten, Pose};
+use you2me_core::{Activity, Capture, RELEASE_FPS};
+
+/// A sequence folder found under a release root.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct SequenceDir {
+    pub capture: Capture,
+    pub name: String,
+    pub dir: PathBuf,
+}
+
+/// Options of one sequence's ingest.
+#[derive(Debug, Clone, Default)]
+pub struct SequenceOptions {
+    /// Override of the Panoptic wearer: body id.
+    pub wearer_override: Option<i64>,
+    /// Pass JPEG frames into the MCAP (`foxglove.CompressedImage`).
+    pub images: bool,
+}
+
+/// Numbered files `prefix{N}suffix` of a folder; `None` when the folder does not exist.
+pub fn list_numbered(dir: &Path, prefix: &str, suffix: &str) -> Result<Option<BTreeMap<u32, PathBuf>>> {
+    let meta = match std::fs::metadata(dir) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(IngestError::io(dir, e)),
+    };
+    if !meta.is_dir() {
+        return Err(IngestError::parse(dir, "expected a folder"));
+    }
+    let mut out = BTreeMap::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| IngestError::io(dir, e))? {
+        let entry = entry.map_err(|e| IngestError::io(dir, e))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if let Some(n) = text::frame_number(name, prefix, suffix) {
+            out.insert(n, entry.path());
+        }
+    }
+    Ok(Some(out))
+}
+
+/// Check that `files` holds exactly 1..=n, naming the first missing one.
+fn contiguous(files: &BTreeMap<u32, PathBuf>, dir: &Path, prefix: &str, suffix: &str) -> Result<u32> {
+    let n = files.keys().next_back().copied().unwrap_or(0);
+    if let Some(missing) = (1..=n).find(|k| !files.contains_key(k)) {
+        return Err(IngestError::parse(
+            dir.join(format!("{prefix}{missing}{suffix}")),
+            format!("frame gap: frame {missing} is missing but frame {n} exists"),
+        ));
+    }
+    Ok(n)
+}
+
+struct Hasher {
+    groups: BTreeMap<String, Sha256>,
+    all: Sha256,
+}
+
+impl Hasher {
+    fn new() -> Self {
+        Hasher { groups: BTreeMap::new(), all: Sha256::new() }
+    }
+    fn add(&mut self, group: &str, name: &str, bytes: &[u8]) {
+        let g = self.groups.entry(group.to_string()).or_default();
+        g.update(name.as_bytes());
+        g.update((bytes.len() as u64).to_le_bytes());
+        g.update(bytes);
+        self.all.update(group.as_bytes());
+        self.all.update(name.as_bytes());
+        self.all.update((bytes.len() as u64).to_le_bytes());
+        self.all.update(bytes);
+    }
+    fn add_file(&mut self, group: &str, path: &Path, limit: u64) -> Result<Vec<u8>> {
+        let bytes = text::read_limited(path, limit)?;
+        let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        self.add(group, &name, &bytes);
+        Ok(bytes)
+    }
+}
+
+/// Hash every input file of a sequence (to skip unchanged sequences on a rerun).
+pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(format!("{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images).as_bytes());
+    h.update(you2me_core::TOOL_VERSION.as_bytes());
+    for (sub, prefix, suffix) in inputs(seq.capture) {
+        if let Some(files) = list_numbered(&seq.dir.join(sub), prefix, suffix)? {
+            for (n, path) in files {
+                let md = std::fs::metadata(&path).map_err(|e| IngestError::io(&path, e))?;
+                // name, size and mtime: a cheap, conservative change detector
+                let mtime = md.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+                h.update(format!("{sub}/{n}|{}|{:?}\n", md.len(), mtime).as_bytes());
+            }
+        }
+    }
+    Ok(hex(&h.finalize()))
+}
+
+fn inputs(capture: Capture) -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut v = vec![
+        ("synchronized/frames", "imxx", ".jpg"),
+        ("features/homography", "h", ".txt"),
+        ("features/openpose/output_json", "imxx", "_keypoints.json"),
+    ];
+    match capture {
+        Capture::Kinect => {
+            v.push(("synchronized/gt-egopose", "p", ".txt"));
+            v.push(("synchronized/gt-interactee", "pose2_", ".txt"));
+        }
+        Capture::Panoptic => v.push(("synchronized/gt-skeletons", "body3DScene_", ".json")),
+    }
+    v
+}
+
+/// Read one release sequence and write `out_file` (atomically). Returns the manifest entry
+/// (its `file`, `sha256` and `input_hash` are filled by the caller).
+pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOptions) -> Result<ManifestEntry> {
+    let name = seq.name.as_str();
+    let activity = Activity::from_sequence_name(name)
+        .ok_or_else(|| IngestError::seq(name, "no activity token (convo, patty/hand, catch, sport/sports) in the name"))?;
+    let mut warnings = Vec::new();
+    let mut hasher = Hasher::new();
+
+    let frames_dir = seq.dir.join("synchronized/frames");
+    let frame_files = list_numbered(&frames_dir, "imxx", ".jpg")?
+        .ok_or_else(|| IngestError::parse(&frames_dir, "folder missing: no frames"))?;
+    if frame_files.is_empty() {
+        return Err(IngestError::parse(&frames_dir, "no imxx{N}.jpg frames"));
+    }
+    let n_frames = contiguous(&frame_files, &frames_dir, "imxx", ".jpg")?;
+
+    // Ground truth.
+    let (gt_dir, gt_prefix, gt_suffix) = match seq.capture {
+        Capture::Kinect => (seq.dir.join("synchronized/gt-egopose"), "p", ".txt"),
+        Capture::Panoptic => (seq.dir.join("synchronized/gt-skeletons"), "body3DScene_", ".json"),
+    };
+    let gt_files = list_numbered(&gt_dir, gt_prefix, gt_suffix)?
+        .ok_or_else(|| IngestError::parse(&gt_dir, "folder missing: no ground truth"))?;
+    let n_gt = contiguous(&gt_files, &gt_dir, gt_prefix, gt_suffix)?;
+    if n_gt == 0 {
+        return Err(IngestError::parse(&gt_dir, "no ground-truth files"));
+    }
+    let n = n_frames.min(n_gt);
+    if n_gt < n_frames {
+        warnings.push(format!("ground truth covers frames 1..{n_gt} of {n_frames}; later frames are dropped"));
+    } else if n_gt > n_frames {
+        warnings.push(format!("ground truth has {n_gt} frames but only {n_frames} images; extra ground truth is dropped"));
+    }
+
+    // Homographies.
+    let h_dir = seq.dir.join("features/homography");
+    let stacks = match list_numbered(&h_dir, "h", ".txt")? {
+        Some(files) => {
+            for p in files.values() {
+                hasher.add_file("homography", p, text::MAX_TEXT_BYTES)?;
+            }
+            let s = homography::read_stacks(&h_dir, &files, n)?;
+            if !s.missing.is_empty() {
+                warnings.push(format!(
+                    "{} frame(s) without a homography file (identity used), first: frame {}",
+                    s.missing.len(),
+                    s.missing[0]
+                ));
+            }
+            s
+        }
+        None => {
+            warnings.push("no features/homography folder: identity homographies".into());
+            homography::read_stacks(&h_dir, &BTreeMap::new(), n)?
+        }
+    };
+    let layout = stacks.layout.map(|l| l.name()).unwrap_or("none");
+    let expected_layout = match seq.capture {
+        Capture::Kinect => homography::Layout::Stacked,
+        Capture::Panoptic => homography::Layout::Pairwise,
+    };
+    if stacks.layout.is_some_and(|l| l != expected_layout) {
+        warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
+    }
+
+    // Wearer and interactee.
+    let mut wearer: Vec<Pose> = Vec::with_capacity(n as usize);
+    let mut wearer_conf: Option<Vec<Vec<f64>>> = None;
+    let mut wearer_ids: Vec<Option<i64>> = Vec::new();
+    let mut interactee: Option<Vec<Pose>> = None;
+    let mut interactee_conf: Option<Vec<Vec<f64>>> = None;
+    let mut interactee_ids: Vec<Option<i64>> = Vec::new();
+    let mut wearer_choice: Option<WearerChoice> = None;
+    match seq.capture {
+        Capture::Kinect => {
+            for k in 1..=n {
+                let p = &gt_files[&k];
+                let bytes = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
+                wearer.push(kinect_pose(p, &bytes)?);
+            }
+            let i_dir = seq.dir.join("synchronized/gt-interactee");
+            match list_numbered(&i_dir, "pose2_", ".txt")? {
+                Some(files) if !files.is_empty() => {
+                    let ni = contiguous(&files, &i_dir, "pose2_", ".txt")?;
+                    if ni < n {
+                        return Err(IngestError::parse(
+                            i_dir.join(format!("pose2_{}.txt", ni + 1)),
+                            format!("interactee ground truth ends at frame {ni} of {n}"),
+                        ));
+                    }
+                    let mut poses = Vec::with_capacity(n as usize);
+                    for k in 1..=n {
+                        let p = &files[&k];
+                        let bytes = hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
+                        poses.push(kinect_pose(p, &bytes)?);
+                    }
+                    interactee = Some(poses);
+                }
+                _ => warnings.push("no gt-interactee: the interactee's 3D pose is absent".into()),
+            }
+        }
+        Capture::Panoptic => {
+            let mut scenes = Vec::with_capacity(n as usize);
+            for k in 1..=n {
+                let p = &gt_files[&k];
+                hasher.add_file("gt-skeletons", p, text::MAX_JSON_BYTES)?;
+                scenes.push(panoptic::read_scene(p)?);
+            }
+            let tracks = panoptic::track(scenes);
+            let (w, choice) = match opts.wearer_override {
+                Some(id) => {
+                    let w = (0..2).find(|&t| tracks.majority_id(t) == Some(id)).ok_or_else(|| {
+                        IngestError::seq(
+                            name,
+                            format!(
+                                "--wearer-map gives body id {id}, but the bodies' ids are {:?} and {:?}",
+                                tracks.majority_id(0),
+                                tracks.majority_id(1)
+                            ),
+                        )
+                    })?;
+                    let r = panoptic::yaw_rate_correlations(&tracks, &stacks.values);
+                    (
+                        w,
+                        WearerChoice {
+                            body_id: id,
+                            interactee_id: tracks.majority_id(1 - w),
+                            rule: "override".into(),
+                            score: None,
+                            detail: format!("from --wearer-map; yaw-rate correlations r = {:.3}, {:.3}", r[0], r[1]),
+                        },
+                    )
+                }
+                None => panoptic::identify_wearer(name, &tracks, &stacks.values)?,
+            };
+            wearer_choice = Some(choice);
+            let [t0, t1] = tracks.tracks;
+            let (wt, it) = if w == 0 { (t0, t1) } else { (t1, t0) };
+            let mut missing_wearer = 0;
+            let mut wc = Vec::with_capacity(n as usize);
+            for b in &wt {
+                match b {
+                    Some(b) => {
+                        wearer.push(b.pose.clone());
+                        wc.push(b.confidence.clone());
+                        wearer_ids.push(Some(b.id));
+                    }
+                    None => {
+                        missing_wearer += 1;
+                        wearer.push(vec![[f64::NAN; 3]; 19]);
+                        wc.push(vec![-1.0; 19]);
+                        wearer_ids.push(None);
+                    }
+                }
+            }
+            if missing_wearer > 0 {
+                warnings.push(format!("{missing_wearer} frame(s) without the wearer's body (scored as invalid)"));
+            }
+            wearer_conf = Some(wc);
+            let mut ip = Vec::with_capacity(n as usize);
+            let mut ic = Vec::with_capacity(n as usize);
+            for b in &it {
+                match b {
+                    Some(b) => {
+                        ip.push(b.pose.clone());
+                        ic.push(b.confidence.clone());
+                        interactee_ids.push(Some(b.id));
+                    }
+                    None => {
+                        ip.push(vec![[f64::NAN; 3]; 19]);
+                        ic.push(vec![-1.0; 19]);
+                        interactee_ids.push(None);
+                    }
+                }
+            }
+            interactee = Some(ip);
+            interactee_conf = Some(ic);
+        }
+    }
+
+    // OpenPose.
+    let op_dir = seq.dir.join("features/openpose/output_json");
+    let op_files = list_numbered(&op_dir, "imxx", "_keypoints.json")?;
+    if op_files.is_none() {
+        warnings.push("no features/openpose/output_json: the interactee is never detected".into());
+    }
+    let mut detections = Vec::with_capacity(n as usize);
+    let mut op_missing = 0;
+    for k in 1..=n {
+        match op_files.as_ref().and_then(|f| f.get(&k)) {
+            Some(p) => {
+                hasher.add_file("openpose", p, text::MAX_JSON_BYTES)?;
+                detections.push(Some(openpose::read(p)?));
+            }
+            None => {
+                op_missing += 1;
+                detections.push(None);
+            }
+        }
+    }
+    if op_files.is_some() && op_missing > 0 {
+        warnings.push(format!("{op_missing} frame(s) without an OpenPose file (no detection)"));
+    }
+    let op_scale = openpose::detect_scale(detections.iter().flatten());
+
+    // Frames: size from the header, built-in scene feature, optional pass-through.
+    let mut writer = SequenceWriter::create(out_file, seq.capture, RELEASE_FPS)?;
+    let mut size: Option<(u32, u32)> = None;
+    for k in 1..=n {
+        let path = &frame_files[&k];
+        let bytes = text::read_limited(path, 64 << 20)?;
+        hasher.add("frames", &format!("imxx{k}.jpg"), &bytes);
+        let (w, h) = jpeg::jpeg_size(path, &bytes)?;
+        match size {
+            None => size = Some((w, h)),
+            Some(s) if s != (w, h) => {
+                return Err(IngestError::parse(path, format!("frame is {w}x{h}, earlier frames are {}x{}", s.0, s.1)));
+            }
+            _ => {}
+        }
+        let scene = jpeg::thumbnail_feature(path, &bytes)?;
+        let (w, h) = (w, h);
+        let i = (k - 1) as usize;
+        let det = detections[i].as_ref();
+        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
+        if op_scale == "unit" {
+            for c in kp.chunks_exact_mut(3) {
+                c[0] *= w as f64;
+                c[1] *= h as f64;
+            }
+        }
+        if let Some(bad) = kp.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
+            let p = op_files.as_ref().and_then(|f| f.get(&k)).cloned().unwrap_or_default();
+            return Err(IngestError::parse(p, format!("keypoint ({}, {}) far outside the {w}x{h} frame", bad[0], bad[1])));
+        }
+        let keypoints = KeypointsMsg {
+            frame: k,
+            image_width: w,
+            image_height: h,
+            people: det.map(|d| d.people),
+            chosen: det.and_then(|d| d.chosen),
+            keypoints: kp,
+        };
+        let hmsg = HomographyMsg { frame: k, source: stacks.sources[i].to_string(), values: stacks.values[i].clone() };
+        let rec = FrameRecord {
+            frame: k,
+            wearer_released: &wearer[i],
+            wearer_confidence: wearer_conf.as_ref().map(|c| c[i].as_slice()),
+            wearer_body_id: wearer_ids.get(i).copied().flatten(),
+            interactee_released: interactee.as_ref().map(|p| p[i].as_slice()),
+            interactee_confidence: interactee_conf.as_ref().map(|c| c[i].as_slice()),
+            interactee_body_id: interactee_ids.get(i).copied().flatten(),
+            keypoints: &keypoints,
+            homography: &hmsg,
+            scene: Some((jpeg::THUMBNAIL_EXTRACTOR, &scene)),
+            jpeg: opts.images.then_some(bytes.as_slice()),
+        };
+        writer.write_frame(&rec)?;
+    }
+    let (image_width, image_height) = size.unwrap_or((0, 0));
+    let undefined = wearer
+        .iter()
+        .filter(|p| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
+        .count();
+    if undefined > 0 {
+        warnings.push(format!("{undefined} frame(s) where the wearer's shoulders give no person-centric frame"));
+    }
+    let meta = SequenceMeta {
+        sequence: name.to_string(),
+        capture: seq.capture,
+        activity,
+        frames: n,
+        fps: RELEASE_FPS,
+        image_width,
+        image_height,
+        has_interactee_3d: interactee.is_some(),
+        has_images: opts.images,
+        homography_layout: layout.to_string(),
+        scene_extractor: Some(jpeg::THUMBNAIL_EXTRACTOR.to_string()),
+        scene_dim: Some(64),
+        openpose_scale: op_scale.to_string(),
+        wearer: wearer_choice.clone(),
+        source_hashes: hasher.groups.into_iter().map(|(k, v)| (k, hex(&v.finalize()))).collect(),
+        warnings: warnings.clone(),
+        tool_version: you2me_core::TOOL_VERSION.to_string(),
+    };
+    writer.finish(&meta)?;
+    let _ = hasher.all;
+    Ok(ManifestEntry {
+        sequence: name.to_string(),
+        capture: seq.capture,
+        activity,
+        frames: n,
+        file: String::new(),
+        sha256: String::new(),
+        input_hash: String::new(),
+        wearer: wearer_choice,
+        warnings,
+    })
+}
+
+fn kinect_pose(path: &Path, bytes: &[u8]) -> Result<Pose> {
+    let text = std::str::from_utf8(bytes).map_err(|_| IngestError::parse(path, "not UTF-8 text"))?;
+    let mut v = Vec::with_capacity(75);
+    for (i, line) in text.lines().enumerate() {
+        for tok in line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
+            v.push(text::parse_number(tok).ok_or_else(|| IngestError::parse_line(path, i + 1, format!("not a number: {tok:?}")))?);
+        }
+    }
+    if v.len() != 75 {
+        return Err(IngestError::parse(path, format!("expected 75 numbers (25 Kinect joints x 3), found {}", v.len())));
+    }
+    if v.iter().any(|x| x.abs() > 1e3) {
+        return Err(IngestError::parse(path, "absurd coordinate: released Kinect poses are normalised to about [0, 1]"));
+    }
+    unflatten(&v).ok_or_else(|| IngestError::parse(path, "bad pose"))
+}
