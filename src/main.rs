@@ -1,1 +1,47 @@
-fn main() {}
+//! `you2me-bench`: a thin command line over the library crates.
+//!
+//! Each subcommand parses its flags, calls one library entry point and prints where the
+//! output went. Errors reach the user as one line (`error: ...`, exit status 1); bad usage
+//! exits with 2 (clap's convention).
+
+mod cli;
+mod commands;
+
+use clap::Parser;
+
+fn main() {
+    // A panic is a bug; the user sees one clear line, not a backtrace.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown".into());
+        let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        eprintln!("error: internal error ({msg}{at}); please report it");
+    }));
+    let args = cli::Cli::parse();
+    let filter = if args.verbose { "debug" } else { "warn" };
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| filter.into()))
+        .with_writer(std::io::stderr)
+        .without_time()
+        .try_init();
+    let verbose = args.verbose;
+    match commands::run(args) {
+        Ok(()) => {}
+        Err(commands::Failure::Usage(msg)) => {
+            eprintln!("error: {msg}");
+            std::process::exit(2);
+        }
+        Err(commands::Failure::Run(e)) => {
+            if verbose {
+                eprintln!("error: {e:?}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
+            std::process::exit(1);
+        }
+    }
+}

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Sets up a fresh machine and runs every test (release profile: the model code trains
+# 20x slower unoptimised, and one dependency build serves both the binary and the tests).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+./scripts/setup.sh
+cargo build --release --locked
+cargo test --release --locked --workspace

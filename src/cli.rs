@@ -1,0 +1,167 @@
+//! The command-line grammar (INTERFACE.md). Flags may be added; documented ones stay.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "you2me-bench",
+    version,
+    about = "Egocentric body-pose benchmark: ingest the You2Me release, train and score methods, write reports",
+    after_help = "Examples:\n  you2me-bench demo\n  you2me-bench synth --out synth && you2me-bench ingest synth --out data\n  you2me-bench train --data data --method motiongraph\n  you2me-bench eval --data data --method motiongraph --protocol clean\n  you2me-bench report --results you2me-results --out you2me-report"
+)]
+pub struct Cli {
+    /// Print debug detail (and full error chains).
+    #[arg(long, short, global = true)]
+    pub verbose: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Write a synthetic two-person dataset in the release's exact layout.
+    Synth(SynthArgs),
+    /// Ingest a release tree (kinect/<seq>, cmu/<seq>) into one MCAP per sequence.
+    Ingest(IngestArgs),
+    /// Summarise an ingested MCAP file.
+    Inspect(InspectArgs),
+    /// Train a method on the training sequences of a split.
+    Train(TrainArgs),
+    /// Score a method on the test sequences.
+    Eval(EvalArgs),
+    /// Turn results folders into report.md and SVG figures.
+    Report(ReportArgs),
+    /// Run synth -> ingest -> train -> eval -> report on the embedded default.
+    Demo(DemoArgs),
+    /// Measure throughput of the pipeline's stages against floors measured in the same run.
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Comma-separated: kinect, panoptic.
+    #[arg(long, default_value = "kinect,panoptic")]
+    pub captures: String,
+    #[arg(long, default_value_t = 1)]
+    pub sequences_per_activity: usize,
+    #[arg(long, default_value_t = 360)]
+    pub frames: usize,
+    /// Strength of the wearer's response to the interactee (0 = independent people).
+    #[arg(long, default_value_t = 1.0)]
+    pub coupling: f64,
+    /// Also write raw, unsynchronised recordings (MP4 + skeleton streams).
+    #[arg(long)]
+    pub unprocessed: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct IngestArgs {
+    /// Folder under which kinect/<seq>/synchronized and/or cmu/<seq>/synchronized exist.
+    pub release_root: PathBuf,
+    #[arg(long, default_value = "you2me-data")]
+    pub out: PathBuf,
+    /// JSON object: Panoptic sequence -> body id of the camera wearer.
+    #[arg(long)]
+    pub wearer_map: Option<PathBuf>,
+    /// Parallel sequences (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Ingest the good sequences and list the failed ones.
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Process the K-th of N parts (1-based K), e.g. --shard 2/4.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Do not pass the JPEG frames into the MCAP files.
+    #[arg(long)]
+    pub no_images: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    pub file: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    #[arg(long, default_value = "you2me-data")]
+    pub data: PathBuf,
+    #[arg(long)]
+    pub method: String,
+    /// Built-in split name or a TOML file.
+    #[arg(long, default_value = "unofficial-age")]
+    pub split: String,
+    /// JSON file of method parameters.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Default: DATA/models/METHOD.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[arg(long, default_value = "you2me-data")]
+    pub data: PathBuf,
+    #[arg(long)]
+    pub method: String,
+    /// Default: DATA/models/METHOD.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// For --method external: PRED_DIR/<capture>/<sequence>/r{N}.txt.
+    #[arg(long)]
+    pub predictions: Option<PathBuf>,
+    #[arg(long, default_value = "you2me")]
+    pub protocol: String,
+    #[arg(long, default_value = "unofficial-age")]
+    pub split: String,
+    /// Comma-separated sequence names (overrides the split's test set).
+    #[arg(long)]
+    pub sequences: Option<String>,
+    #[arg(long, default_value = "you2me-results")]
+    pub out: PathBuf,
+    /// Source of the interactee pose o_t at test time (You2Me methods): openpose, gt3d, still, zero, random.
+    #[arg(long, default_value = "openpose")]
+    pub ot_source: String,
+    /// Bootstrap resamples for the confidence intervals.
+    #[arg(long, default_value_t = 2000)]
+    pub bootstrap: u32,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// One or more results folders.
+    #[arg(long, num_args = 1.., default_value = "you2me-results")]
+    pub results: Vec<PathBuf>,
+    #[arg(long, default_value = "you2me-report")]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    #[arg(long, default_value = "you2me-demo")]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scratch folder (default: a temporary folder).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Frames per synthetic sequence.
+    #[arg(long, default_value_t = 600)]
+    pub frames: usize,
+}

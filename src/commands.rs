@@ -1,0 +1,135 @@
+//! One function per subcommand: parse flags into library options, call the library, print
+//! where the output went.
+
+use crate::cli::*;
+use anyhow::{anyhow, Context};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
+
+/// Why a command failed: bad usage (exit 2) or a failed run (exit 1).
+pub enum Failure {
+    Usage(String),
+    Run(anyhow::Error),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure::Run(e.into())
+    }
+}
+
+pub type CmdResult = Result<(), Failure>;
+
+pub fn run(cli: Cli) -> CmdResult {
+    match cli.command {
+        Command::Synth(a) => synth(a),
+        Command::Ingest(a) => ingest(a),
+        Command::Inspect(a) => inspect(a),
+        Command::Train(_) => not_yet("train", 6),
+        Command::Eval(_) => not_yet("eval", 4),
+        Command::Report(_) => not_yet("report", 8),
+        Command::Demo(_) => not_yet("demo", 8),
+        Command::Bench(_) => not_yet("bench", 5),
+    }
+}
+
+fn not_yet(cmd: &str, issue: u32) -> CmdResult {
+    Err(Failure::Usage(format!("`{cmd}` is not implemented yet (issue {issue}); nothing was done")))
+}
+
+pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+fn synth(_a: SynthArgs) -> CmdResult {
+    not_yet("synth", 3)
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {
+    let bad = || Failure::Usage(format!("--shard {s:?}: expected K/N with 1 <= K <= N, e.g. 2/4"));
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || k == 0 || k > n {
+        return Err(bad());
+    }
+    Ok((k - 1, n))
+}
+
+pub fn ingest_tree(root: &Path, out: &Path, opts: &you2me_ingest::IngestOptions) -> anyhow::Result<you2me_ingest::IngestReport> {
+    let pb = progress_bar(0, "ingest");
+    let report = you2me_ingest::ingest(root, out, opts, &|done, total, name| {
+        pb.set_length(total);
+        pb.set_position(done);
+        pb.set_message(name.to_string());
+    });
+    pb.finish_and_clear();
+    Ok(report?)
+}
+
+fn ingest(a: IngestArgs) -> CmdResult {
+    let mut opts = you2me_ingest::IngestOptions {
+        jobs: a.jobs,
+        keep_going: a.keep_going,
+        no_images: a.no_images,
+        ..Default::default()
+    };
+    if let Some(s) = &a.shard {
+        opts.shard = Some(parse_shard(s)?);
+    }
+    if let Some(p) = &a.wearer_map {
+        opts.wearer_map = you2me_ingest::read_wearer_map(p)?;
+    }
+    let report = match ingest_tree(&a.release_root, &a.out, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(you2me_ingest::IngestError::Usage(m)) = e.downcast_ref::<you2me_ingest::IngestError>() {
+                return Err(Failure::Usage(m.clone()));
+            }
+            return Err(Failure::Run(e));
+        }
+    };
+    let m = &report.manifest;
+    println!(
+        "ingested {} sequence(s), skipped {} unchanged, {} failed -> {}",
+        report.ingested.len(),
+        report.skipped.len(),
+        m.failed.len(),
+        a.out.join("manifest.json").display()
+    );
+    for f in &m.failed {
+        eprintln!("failed: {} ({}): {}", f.sequence, f.capture, f.error);
+    }
+    if !m.failed.is_empty() && a.keep_going {
+        // keep-going finished the good ones; the run as a whole still failed
+        return Err(Failure::Run(anyhow!("{} sequence(s) failed; see manifest.json", m.failed.len())));
+    }
+    Ok(())
+}
+
+fn inspect(a: InspectArgs) -> CmdResult {
+    let info = you2me_core::format::inspect(&a.file).with_context(|| format!("inspect {}", a.file.display()))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+        return Ok(());
+    }
+    let m = &info.meta;
+    println!("{}: {} ({}, {}), {} frames at {} fps, {}x{}", info.file, m.sequence, m.capture, m.activity, m.frames, m.fps, m.image_width, m.image_height);
+    println!("  {} bytes, {} messages in {} chunk(s) ({})", info.bytes, info.messages, info.chunks, info.compression.join(","));
+    if let Some(w) = &m.wearer {
+        println!("  wearer: body {} by {} (score {:?})", w.body_id, w.rule, w.score);
+    }
+    for c in &info.channels {
+        println!("  {:<32} {:<26} {:>7} msgs ({})", c.topic, c.schema, c.messages, c.message_encoding);
+    }
+    for w in &m.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}
