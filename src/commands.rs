@@ -25,16 +25,16 @@ pub fn run(cli: Cli) -> CmdResult {
         Command::Synth(a) => synth(a),
         Command::Ingest(a) => ingest(a),
         Command::Inspect(a) => inspect(a),
-        Command::Train(_) => not_yet("train", 6),
-        Command::Eval(_) => not_yet("eval", 4),
-        Command::Report(_) => not_yet("report", 8),
-        Command::Demo(_) => not_yet("demo", 8),
-        Command::Bench(_) => not_yet("bench", 5),
+        Command::Train(a) => crate::pipeline::train(a),
+        Command::Eval(a) => crate::pipeline::eval(a),
+        Command::Report(a) => crate::pipeline::report(a),
+        Command::Demo(a) => crate::pipeline::demo(a),
+        Command::Bench(a) => crate::bench::bench(a),
     }
 }
 
-fn not_yet(cmd: &str, issue: u32) -> CmdResult {
-    Err(Failure::Usage(format!("`{cmd}` is not implemented yet (issue {issue}); nothing was done")))
+pub fn not_yet(what: &str, issue: u32) -> Failure {
+    Failure::Usage(format!("{what} is not implemented yet (issue {issue}); nothing was done"))
 }
 
 pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
@@ -48,8 +48,50 @@ pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
     pb
 }
 
-fn synth(_a: SynthArgs) -> CmdResult {
-    not_yet("synth", 3)
+pub fn parse_captures(s: &str) -> Result<Vec<you2me_core::Capture>, Failure> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let c = you2me_core::Capture::parse(part)
+            .ok_or_else(|| Failure::Usage(format!("--captures: unknown capture {part:?} (kinect, panoptic)")))?;
+        if !out.contains(&c) {
+            out.push(c);
+        }
+    }
+    if out.is_empty() {
+        return Err(Failure::Usage("--captures: name at least one of kinect, panoptic".into()));
+    }
+    Ok(out)
+}
+
+pub fn run_synth(out: &Path, cfg: &you2me_synth::SynthConfig) -> anyhow::Result<you2me_synth::SynthSummary> {
+    let pb = progress_bar(0, "synth");
+    let summary = you2me_synth::generate(out, cfg, &|done, total| {
+        pb.set_length(total);
+        pb.set_position(done);
+    });
+    pb.finish_and_clear();
+    Ok(summary?)
+}
+
+fn synth(a: SynthArgs) -> CmdResult {
+    if !(0.0..=1.0).contains(&a.coupling) {
+        return Err(Failure::Usage(format!("--coupling {}: must be between 0 and 1", a.coupling)));
+    }
+    if a.frames < 20 || a.sequences_per_activity == 0 {
+        return Err(Failure::Usage("--frames must be at least 20 and --sequences-per-activity at least 1".into()));
+    }
+    let cfg = you2me_synth::SynthConfig {
+        seed: a.seed,
+        captures: parse_captures(&a.captures)?,
+        sequences_per_activity: a.sequences_per_activity,
+        frames: a.frames,
+        coupling: a.coupling,
+        unprocessed: a.unprocessed,
+        ..Default::default()
+    };
+    let s = run_synth(&a.out, &cfg)?;
+    println!("wrote {} sequence(s), {} frames -> {}", s.sequences.len(), s.frames_written, a.out.display());
+    Ok(())
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {

@@ -4,8 +4,10 @@
 //! output went. Errors reach the user as one line (`error: ...`, exit status 1); bad usage
 //! exits with 2 (clap's convention).
 
+mod bench;
 mod cli;
 mod commands;
+mod pipeline;
 
 use clap::Parser;
 

@@ -1,1 +1,394 @@
-//! placeholder
+//! Scoring of camera-wearer pose predictions for you2me-bench.
+//!
+//! Given the released ground truth of some sequences and one method's predictions in the
+//! same (released) convention, [`evaluate`] computes, per capture (`kinect`, `panoptic`):
+//! upper / lower / all errors in cm per sequence, per activity and overall, per-joint errors,
+//! sequence-level bootstrap 95 % intervals, and the per-frame per-joint error table.
+//! [`Evaluation::write`] stores them as `metrics.json` (schema in [`metrics`], INTERFACE.md)
+//! and `errors.parquet`. [`paired_test`] compares two methods' `metrics.json`.
+//!
+//! Two protocols ([`Protocol`]):
+//! * `you2me`: the original `calc_error.m` / `trans_pose.m`, reproduced with its quirks for
+//!   Kinect and as its documented analogue for Panoptic ([`you2me`] module docs), so that
+//!   numbers are comparable with the paper's Table 1;
+//! * `clean`: the paper's stated protocol done carefully, plus MPJPE, PA-MPJPE and the
+//!   acceleration error ([`clean`] module docs).
+//!
+//! Groups (activity, capture) are frame-weighted means of their sequences' numbers in both
+//! protocols, which is what the bootstrap resamples. Train/test splits live in [`split`].
+
+pub mod clean;
+pub mod error;
+mod geometry;
+pub mod metrics;
+mod score;
+pub mod split;
+pub mod stats;
+pub mod table;
+pub mod you2me;
+
+pub use error::EvalError;
+pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
+pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
+pub use stats::{paired_test, PairedTest, Part};
+pub use table::{FrameErrors, SequenceErrors};
+
+use rayon::prelude::*;
+use score::{PairInput, SequenceScore};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use you2me_core::format::SequenceData;
+use you2me_core::{Activity, Capture, Pose};
+
+/// A scoring protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+pub enum Protocol {
+    /// The original script, bug for bug.
+    #[default]
+    #[serde(rename = "you2me")]
+    You2Me,
+    #[serde(rename = "clean")]
+    Clean,
+}
+
+impl Protocol {
+    pub const ALL: [Protocol; 2] = [Protocol::You2Me, Protocol::Clean];
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::You2Me => "you2me",
+            Protocol::Clean => "clean",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Protocol> {
+        Protocol::ALL.into_iter().find(|p| p.name() == s)
+    }
+}
+
+impl std::str::FromStr for Protocol {
+    type Err = EvalError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Protocol::parse(s).ok_or_else(|| EvalError::UnknownProtocol(s.to_string()))
+    }
+}
+
+impl std::fmt::Display for Protocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Ground truth of one sequence: the wearer as released.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundTruth {
+    pub sequence: String,
+    pub capture: Capture,
+    pub activity: Activity,
+    /// Released wearer poses, NaN where the release had no number.
+    pub released: Vec<Pose>,
+    /// Per-frame per-joint confidence (Panoptic; < 0 = invalid). Only `clean` uses it.
+    pub confidence: Option<Vec<Vec<f64>>>,
+}
+
+impl GroundTruth {
+    pub fn from_sequence(d: &SequenceData) -> Self {
+        GroundTruth {
+            sequence: d.meta.sequence.clone(),
+            capture: d.meta.capture,
+            activity: d.meta.activity,
+            released: d.wearer_released.clone(),
+            confidence: d.wearer_confidence.clone(),
+        }
+    }
+}
+
+/// Predictions of one sequence in the capture's released convention (Kinect units and axes
+/// as released; Panoptic cm, y down), one pose per ground-truth frame. Person-centric
+/// predictions are converted by the caller with `you2me_core::frame::person_centric_to_released`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequencePrediction {
+    pub sequence: String,
+    pub capture: Capture,
+    pub poses: Vec<Pose>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalOptions {
+    pub protocol: Protocol,
+    /// Bootstrap resamples per interval; 0 disables the intervals.
+    pub bootstrap_resamples: u32,
+    pub seed: u64,
+    /// Recorded in the provenance.
+    pub split_name: String,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            protocol: Protocol::You2Me,
+            bootstrap_resamples: 2000,
+            seed: 0,
+            split_name: DEFAULT_SPLIT.to_string(),
+        }
+    }
+}
+
+/// The result of [`evaluate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub metrics: Metrics,
+    /// Per-frame per-joint errors.
+    pub table: FrameErrors,
+}
+
+impl Evaluation {
+    /// Write `dir/metrics.json` and `dir/errors.parquet`, each through a temporary file
+    /// renamed into place (creating `dir`).
+    pub fn write(&self, dir: &Path) -> Result<(), EvalError> {
+        std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
+        self.table.write_parquet(&dir.join("errors.parquet"))?;
+        you2me_core::atomic::write_json(&dir.join("metrics.json"), &self.metrics)?;
+        Ok(())
+    }
+}
+
+/// Read a `metrics.json`.
+pub fn load_metrics(path: impl AsRef<Path>) -> Result<Metrics, EvalError> {
+    let path = path.as_ref();
+    let text = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
+    serde_json::from_slice(&text).map_err(|e| EvalError::Json { path: path.to_path_buf(), source: e })
+}
+
+fn check_pair<'a>(gt: &'a GroundTruth, pred: &'a SequencePrediction) -> Result<PairInput<'a>, EvalError> {
+    let capture = gt.capture.name().to_string();
+    let sequence = gt.sequence.clone();
+    let n = gt.released.len();
+    if n == 0 {
+        return Err(EvalError::EmptySequence { capture, sequence });
+    }
+    if pred.poses.len() != n {
+        return Err(EvalError::FrameCount { capture, sequence, predicted: pred.poses.len(), ground_truth: n });
+    }
+    let expected = gt.capture.joint_set().len();
+    let joints = |what: &'static str, poses: &[Pose]| -> Result<(), EvalError> {
+        match poses.iter().position(|p| p.len() != expected) {
+            Some(f) => Err(EvalError::JointCount {
+                capture: capture.clone(),
+                sequence: sequence.clone(),
+                frame: f + 1,
+                what,
+                got: poses[f].len(),
+                expected,
+            }),
+            None => Ok(()),
+        }
+    };
+    joints("ground truth", &gt.released)?;
+    joints("prediction", &pred.poses)?;
+    if let Some(c) = &gt.confidence {
+        if c.len() != n {
+            return Err(EvalError::ConfidenceFrames { capture, sequence, got: c.len(), expected: n });
+        }
+        if let Some(f) = c.iter().position(|v| v.len() != expected) {
+            return Err(EvalError::JointCount {
+                capture,
+                sequence,
+                frame: f + 1,
+                what: "confidence",
+                got: c[f].len(),
+                expected,
+            });
+        }
+    }
+    Ok(PairInput {
+        capture: gt.capture,
+        sequence: &gt.sequence,
+        gt: &gt.released,
+        confidence: gt.confidence.as_deref(),
+        pred: &pred.poses,
+    })
+}
+
+/// Score one method on the given sequences.
+///
+/// Every ground-truth sequence needs exactly one prediction with the same (capture, name)
+/// and frame count, and every prediction a ground truth; anything else is an error naming
+/// the sequence. Sequences are scored in parallel; the output does not depend on the order
+/// of the inputs or on the thread count.
+pub fn evaluate(
+    method: &str,
+    gt: &[GroundTruth],
+    preds: &[SequencePrediction],
+    opts: &EvalOptions,
+) -> Result<Evaluation, EvalError> {
+    if gt.is_empty() {
+        return Err(EvalError::NoSequences);
+    }
+    let key = |c: Capture, s: &str| (c, s.to_string());
+    let mut gt_by: BTreeMap<(Capture, String), &GroundTruth> = BTreeMap::new();
+    for g in gt {
+        if gt_by.insert(key(g.capture, &g.sequence), g).is_some() {
+            return Err(EvalError::DuplicateGroundTruth { capture: g.capture.name().into(), sequence: g.sequence.clone() });
+        }
+    }
+    let mut pred_by: HashMap<(Capture, String), &SequencePrediction> = HashMap::new();
+    for p in preds {
+        let k = key(p.capture, &p.sequence);
+        if !gt_by.contains_key(&k) {
+            return Err(EvalError::UnknownSequence { capture: p.capture.name().into(), sequence: p.sequence.clone() });
+        }
+        if pred_by.insert(k, p).is_some() {
+            return Err(EvalError::DuplicatePrediction { capture: p.capture.name().into(), sequence: p.sequence.clone() });
+        }
+    }
+    // (capture, name) order: deterministic output.
+    let mut pairs = Vec::with_capacity(gt_by.len());
+    for (k, g) in &gt_by {
+        let p = pred_by.get(k).ok_or_else(|| EvalError::MissingPrediction {
+            capture: g.capture.name().into(),
+            sequence: g.sequence.clone(),
+        })?;
+        pairs.push(check_pair(g, p)?);
+    }
+    let scores: Vec<SequenceScore> = pairs
+        .par_iter()
+        .map(|p| match opts.protocol {
+            Protocol::You2Me => you2me::score(p),
+            Protocol::Clean => clean::score(p),
+        })
+        .collect::<Result<_, _>>()?;
+
+    let mut captures = BTreeMap::new();
+    for capture in Capture::ALL {
+        let members: Vec<(&GroundTruth, &SequenceScore)> = gt_by
+            .values()
+            .zip(&scores)
+            .filter(|(g, _)| g.capture == capture)
+            .map(|(g, s)| (*g, s))
+            .collect();
+        captures.insert(capture.name().to_string(), capture_metrics(capture, &members, opts));
+    }
+    let table = FrameErrors {
+        method: method.to_string(),
+        protocol: opts.protocol,
+        sequences: gt_by
+            .values()
+            .zip(scores)
+            .map(|(g, s)| SequenceErrors {
+                capture: g.capture,
+                sequence: g.sequence.clone(),
+                activity: g.activity,
+                joints: g.capture.joint_set().len(),
+                errors_cm: s.errors_cm,
+            })
+            .collect(),
+    };
+    let metrics = Metrics {
+        method: method.to_string(),
+        protocol: opts.protocol.name().to_string(),
+        captures,
+        provenance: Provenance {
+            tool_version: you2me_core::TOOL_VERSION.to_string(),
+            data_hash: String::new(),
+            split: opts.split_name.clone(),
+            bootstrap_seed: opts.seed,
+            bootstrap_resamples: opts.bootstrap_resamples,
+            model: None,
+            ot_source: None,
+        },
+    };
+    Ok(Evaluation { metrics, table })
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn sequence_metrics(s: &SequenceScore) -> GroupMetrics {
+    GroupMetrics {
+        upper_cm: s.upper,
+        lower_cm: s.lower,
+        all_cm: s.all,
+        frames: s.frames,
+        upper_ci: None,
+        lower_ci: None,
+        all_ci: None,
+        mpjpe_cm: finite(s.mpjpe),
+        pa_mpjpe_cm: finite(s.pa_mpjpe),
+        accel_cm: finite(s.accel),
+        excluded: s.excluded,
+        mpjpe_ci: None,
+        pa_mpjpe_ci: None,
+        accel_ci: None,
+        sequences: None,
+    }
+}
+
+/// Frame-weighted group numbers with bootstrap intervals. `group` names the random stream.
+fn group_metrics(capture: Capture, group: &str, members: &[&SequenceScore], opts: &EvalOptions) -> GroupMetrics {
+    let clean = opts.protocol == Protocol::Clean;
+    let values: Vec<[f64; 6]> = members.iter().map(|s| s.values()).collect();
+    let weights: Vec<f64> = members.iter().map(|s| s.frames as f64).collect();
+    let mean = |k: usize| {
+        let v: Vec<f64> = values.iter().map(|r| r[k]).collect();
+        stats::weighted_mean(&v, &weights, clean)
+    };
+    let seed = stats::group_seed(opts.seed, &format!("{}/{}/{group}", opts.protocol, capture));
+    let ci = stats::bootstrap_means(&values, &weights, clean, opts.bootstrap_resamples, seed);
+    let extra = |k: usize| if clean { finite(mean(k)) } else { None };
+    let extra_ci = |k: usize| if clean { ci[k] } else { None };
+    GroupMetrics {
+        upper_cm: mean(0),
+        lower_cm: mean(1),
+        all_cm: mean(2),
+        frames: members.iter().map(|s| s.frames).sum(),
+        upper_ci: ci[0],
+        lower_ci: ci[1],
+        all_ci: ci[2],
+        mpjpe_cm: extra(3),
+        pa_mpjpe_cm: extra(4),
+        accel_cm: extra(5),
+        excluded: members.iter().map(|s| s.excluded).sum(),
+        mpjpe_ci: extra_ci(3),
+        pa_mpjpe_ci: extra_ci(4),
+        accel_ci: extra_ci(5),
+        sequences: Some(members.len() as u64),
+    }
+}
+
+fn capture_metrics(capture: Capture, members: &[(&GroundTruth, &SequenceScore)], opts: &EvalOptions) -> CaptureMetrics {
+    if members.is_empty() {
+        return CaptureMetrics::default();
+    }
+    let clean = opts.protocol == Protocol::Clean;
+    let all: Vec<&SequenceScore> = members.iter().map(|(_, s)| *s).collect();
+    let mut per_activity = BTreeMap::new();
+    for activity in Activity::ALL {
+        let group: Vec<&SequenceScore> =
+            members.iter().filter(|(g, _)| g.activity == activity).map(|(_, s)| *s).collect();
+        if !group.is_empty() {
+            let name = format!("activity/{}", activity.key());
+            per_activity.insert(activity.key().to_string(), group_metrics(capture, &name, &group, opts));
+        }
+    }
+    let names = capture.joint_set().names();
+    let mut per_joint = BTreeMap::new();
+    for (j, name) in names.iter().enumerate() {
+        let v: Vec<f64> = all.iter().map(|s| s.per_joint[j]).collect();
+        let w: Vec<f64> = all.iter().map(|s| s.per_joint_weight[j]).collect();
+        let m = stats::weighted_mean(&v, &w, clean);
+        // `clean` leaves out joints without any valid frame (and the origin joint).
+        if !clean || m.is_finite() {
+            per_joint.insert(name.to_string(), m);
+        }
+    }
+    CaptureMetrics {
+        overall: Some(group_metrics(capture, "overall", &all, opts)),
+        per_activity,
+        per_sequence: members.iter().map(|(g, s)| (g.sequence.clone(), sequence_metrics(s))).collect(),
+        per_joint,
+        sequence_activity: members.iter().map(|(g, _)| (g.sequence.clone(), g.activity.key().to_string())).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,233 @@
+//! Training configuration: two presets (`paper`, `small`) and JSON overrides.
+//!
+//! A config value is an object whose optional `preset` key picks the starting point (default
+//! `paper`); every other key overrides one field. Unknown keys are errors, since a misspelt key
+//! would otherwise be silently ignored.
+
+use crate::error::ModelError;
+use serde::{Deserialize, Serialize};
+
+/// Where o_t comes from during training (and so which o_t the model consumes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OtInput {
+    /// The interactee's OpenPose BODY_25 keypoints, 50 numbers in [0, 1] (the paper's o_t).
+    Openpose,
+    /// The interactee's 3D ground truth, 3J numbers (paper Table 3, "GT 3D").
+    Gt3d,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The preset the other values started from (informational once resolved).
+    pub preset: String,
+    /// E: size of the scene embedding x_t and of the pose embedding z_t.
+    pub embed: usize,
+    /// D: LSTM hidden size (both layers).
+    pub hidden: usize,
+    /// K_upp: upper-body clusters.
+    pub k_upper: usize,
+    /// K_bot: lower-body clusters.
+    pub k_lower: usize,
+    /// K of `ours-single` (full-body clusters).
+    pub k_single: usize,
+    /// Lloyd iterations of the k-means quantisation (cap).
+    pub kmeans_iters: usize,
+    /// W: training window length in frames.
+    pub window: usize,
+    /// Distance between window ends (the official loader uses 32).
+    pub window_step: usize,
+    /// B: windows per batch.
+    pub batch: usize,
+    pub epochs: usize,
+    /// Adam learning rate for the first half of the epochs.
+    pub lr: f64,
+    /// Adam learning rate for the second half.
+    pub lr_late: f64,
+    pub adam_beta1: f64,
+    pub adam_beta2: f64,
+    pub adam_eps: f64,
+    /// Clip the global gradient norm to this value (0 = no clipping). The paper does not say;
+    /// clipping keeps long-window LSTM training from an occasional exploding step.
+    pub clip_grad_norm: f64,
+    /// Momentum of the batch-norm running statistics (PyTorch convention).
+    pub bn_momentum: f64,
+    pub bn_eps: f64,
+    /// Which interactee input the model is trained on.
+    pub ot_input: OtInput,
+}
+
+impl Config {
+    /// The paper's setting (Sec. 4 and the supplement).
+    pub fn paper() -> Config {
+        Config {
+            preset: "paper".into(),
+            embed: 256,
+            hidden: 512,
+            k_upper: 700,
+            k_lower: 100,
+            k_single: 500,
+            kmeans_iters: 100,
+            window: 512,
+            window_step: 32,
+            batch: 32,
+            epochs: 20,
+            lr: 1e-3,
+            lr_late: 1e-4,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            clip_grad_norm: 5.0,
+            bn_momentum: 0.1,
+            bn_eps: 1e-5,
+            ot_input: OtInput::Openpose,
+        }
+    }
+
+    /// A setting that trains in well under a minute per method on ~3000 frames and 2 cores,
+    /// for the demo and CI.
+    pub fn small() -> Config {
+        Config {
+            preset: "small".into(),
+            embed: 32,
+            hidden: 64,
+            k_upper: 64,
+            k_lower: 16,
+            k_single: 64,
+            kmeans_iters: 50,
+            window: 64,
+            window_step: 32,
+            batch: 8,
+            epochs: 8,
+            lr: 3e-3,
+            lr_late: 3e-4,
+            ..Config::paper()
+        }
+    }
+
+    pub fn preset(name: &str) -> Option<Config> {
+        match name {
+            "paper" => Some(Config::paper()),
+            "small" => Some(Config::small()),
+            _ => None,
+        }
+    }
+
+    /// Resolve a config value: `None`/`null` = the paper preset; an object = its `preset`
+    /// (default `paper`) with the other keys overriding.
+    pub fn from_json(method: &str, value: Option<&serde_json::Value>) -> Result<Config, ModelError> {
+        let obj = match value {
+            None | Some(serde_json::Value::Null) => serde_json::Map::new(),
+            Some(serde_json::Value::Object(o)) => o.clone(),
+            Some(other) => {
+                return Err(ModelError::config(method, format!("expected a JSON object, got {other}")));
+            }
+        };
+        let preset = match obj.get("preset") {
+            None => "paper".to_string(),
+            Some(serde_json::Value::String(s)) => s.clone(),
+            Some(other) => return Err(ModelError::config(method, format!("`preset` must be a string, got {other}"))),
+        };
+        let base = Config::preset(&preset)
+            .ok_or_else(|| ModelError::config(method, format!("unknown preset {preset:?}; use \"paper\" or \"small\"")))?;
+        let mut merged = match serde_json::to_value(&base) {
+            Ok(serde_json::Value::Object(m)) => m,
+            _ => return Err(ModelError::config(method, "internal: preset did not serialise to an object")),
+        };
+        for (k, v) in obj {
+            merged.insert(k, v);
+        }
+        let cfg: Config = serde_json::from_value(serde_json::Value::Object(merged))
+            .map_err(|e| ModelError::config(method, e.to_string()))?;
+        cfg.validate(method)?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self, method: &str) -> Result<(), ModelError> {
+        let positive = [
+            ("embed", self.embed),
+            ("hidden", self.hidden),
+            ("k_upper", self.k_upper),
+            ("k_lower", self.k_lower),
+            ("k_single", self.k_single),
+            ("window", self.window),
+            ("window_step", self.window_step),
+            ("batch", self.batch),
+            ("epochs", self.epochs),
+        ];
+        for (name, v) in positive {
+            if v == 0 {
+                return Err(ModelError::config(method, format!("`{name}` must be at least 1")));
+            }
+        }
+        let finite_pos = [("lr", self.lr), ("lr_late", self.lr_late), ("adam_eps", self.adam_eps), ("bn_eps", self.bn_eps)];
+        for (name, v) in finite_pos {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ModelError::config(method, format!("`{name}` must be a positive number, got {v}")));
+            }
+        }
+        for (name, v) in [("adam_beta1", self.adam_beta1), ("adam_beta2", self.adam_beta2), ("bn_momentum", self.bn_momentum)] {
+            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                return Err(ModelError::config(method, format!("`{name}` must be in [0, 1), got {v}")));
+            }
+        }
+        if !(self.clip_grad_norm.is_finite() && self.clip_grad_norm >= 0.0) {
+            return Err(ModelError::config(method, format!("`clip_grad_norm` must be >= 0, got {}", self.clip_grad_norm)));
+        }
+        Ok(())
+    }
+
+    /// Epochs run at `lr`; the rest run at `lr_late` (the paper: 10 of 20).
+    pub fn early_epochs(&self) -> usize {
+        self.epochs.div_ceil(2)
+    }
+
+    pub fn lr_at(&self, epoch: usize) -> f64 {
+        if epoch < self.early_epochs() {
+            self.lr
+        } else {
+            self.lr_late
+        }
+    }
+
+    /// Everything that changes what a completed epoch computes; `epochs` is left out so that
+    /// a run can be extended (the per-epoch learning rates are checked separately).
+    pub(crate) fn resume_key(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or(serde_json::Value::Null);
+        if let Some(o) = v.as_object_mut() {
+            o.remove("epochs");
+            o.remove("preset");
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_overrides_and_errors() {
+        let c = Config::from_json("ours", None).unwrap();
+        assert_eq!(c, Config::paper());
+        assert_eq!((c.embed, c.hidden, c.k_upper, c.k_lower, c.window, c.batch, c.epochs), (256, 512, 700, 100, 512, 32, 20));
+        assert_eq!(c.early_epochs(), 10);
+        assert_eq!(c.lr_at(9), 1e-3);
+        assert_eq!(c.lr_at(10), 1e-4);
+        let s = Config::from_json("ours", Some(&serde_json::json!({"preset": "small", "epochs": 3, "ot_input": "gt3d"}))).unwrap();
+        assert_eq!(s.hidden, 64);
+        assert_eq!(s.epochs, 3);
+        assert_eq!(s.ot_input, OtInput::Gt3d);
+        let bad = Config::from_json("ours", Some(&serde_json::json!({"hiden": 3}))).unwrap_err().to_string();
+        assert!(bad.contains("hiden"), "{bad}");
+        assert!(Config::from_json("ours", Some(&serde_json::json!({"preset": "huge"}))).is_err());
+        assert!(Config::from_json("ours", Some(&serde_json::json!({"batch": 0}))).is_err());
+        assert!(Config::from_json("ours", Some(&serde_json::json!([1]))).is_err());
+        // epochs do not change the resume key; anything else does
+        let a = Config { epochs: 1, ..Config::small() };
+        let b = Config { epochs: 2, ..Config::small() };
+        assert_eq!(a.resume_key(), b.resume_key());
+        assert_ne!(a.resume_key(), Config { hidden: 65, ..a.clone() }.resume_key());
+    }
+}

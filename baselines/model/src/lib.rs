@@ -1,0 +1,845 @@
+//! The You2Me model (Ng, Xiong, Grauman, Guo, Liu: "You2Me: Inferring Body Pose in Egocentric
+//! Video via First and Second Person Interactions", CVPR 2020) and every variant the paper
+//! reports, trained and run on CPU with candle.
+//!
+//! # The model
+//! * **Quantisation** ([`quant`]): k-means over person-centric poses, K_upp clusters of the
+//!   upper-body joints and K_bot of the lower-body joints (`JointSet::upper()/lower()`); the
+//!   vocabulary is saved (`<capture>/vocab.json`) and its quantisation error is reported in
+//!   the model card, in cm (one shoulder width = 30 cm).
+//! * **Network** ([`net`]): per frame b_t = m_t (135 homography numbers) (+) o_t (50 OpenPose
+//!   numbers) (+) x_t (+) z_t, x_t = BatchNorm(W_x s_t) (E), z_t = the embedding (E) of the
+//!   previous frame's cluster (the average training pose's at t = 0); a 2-layer LSTM (D); a
+//!   linear layer to K logits; sequence cross-entropy. One network for the upper and one for
+//!   the lower body; a frame's pose is the upper centroid joined with the lower centroid.
+//! * **Training**: windows of W frames, 32 apart (the official windowing), batches of B,
+//!   Adam at `lr` for the first half of the epochs and `lr_late` after, teacher forcing;
+//!   checkpoints after every epoch, resumed on restart ([`train`] module docs).
+//! * **Test time**: greedy argmax fed back frame by frame with an incremental LSTM step
+//!   ([`infer`] module docs).
+//!
+//! # Variants ([`METHODS`])
+//! `ours`; `ours-no-ot` (o_t removed); `ours-no-xt` (x_t removed); `ours-no-both`;
+//! `ours-single` (one network over `k_single` full-body clusters, paper supplement);
+//! `ours-regression` (one network with a linear head regressing the 3J person-centric
+//! coordinates under a mean-squared error, fed its previous frame's coordinates).
+//! The second-person source at test time (paper Table 3) is an [`OtSource`].
+//!
+//! # Model folder
+//! `model.json` (the baselines' [`ModelCard`], written last, so a folder with a card is
+//! complete) and per trained capture `<capture>/part.json` (inputs, normalisation, networks),
+//! `<capture>/vocab.json`, `<capture>/<net>.safetensors` (final weights) and
+//! `<capture>/<net>.ckpt.safetensors` (the resumable checkpoint). Kinect and Panoptic have
+//! different skeletons, so each capture trains its own networks and a prediction uses the
+//! part of the sequence's capture. Reloaded models predict bit-identically.
+//!
+//! # Where this differs from the paper, and why
+//! * The scene feature s_t is whatever the ingest stored (the built-in 64-d feature unless
+//!   ResNet features were imported); x_t is dropped, with a note in the card, when the
+//!   training data has none.
+//! * m_t and s_t are standardised with training statistics (clamped to +-10): the raw
+//!   homography stack mixes values near 1 with translations of tens of pixels.
+//! * The global gradient norm is clipped (`clip_grad_norm`, 5 by default; 0 turns it off).
+//! * The `small` preset uses a larger learning rate (3e-3, then 3e-4) since it trains for
+//!   only a few epochs.
+
+pub mod config;
+pub mod error;
+pub mod features;
+pub mod infer;
+mod kernels;
+pub mod net;
+pub mod quant;
+mod store;
+pub mod synthetic;
+pub mod train;
+
+#[cfg(test)]
+mod tests;
+
+pub use config::{Config, OtInput};
+pub use error::ModelError;
+
+use features::{assemble, gt3d_rows, native_rows, openpose_rows, InputSpec, Inputs, Standardiser, M_DIM, OPENPOSE_DIM};
+use infer::{Decoded, Init, InferNet};
+use net::{Head, Net, NetShape};
+use quant::{joined_error_cm, Codebook};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use you2me_baselines::{Method, MethodError, ModelCard, MODEL_CARD_FILE};
+use you2me_core::format::SequenceData;
+use you2me_core::{Capture, JointSet, Pose};
+
+/// The method names this crate trains.
+pub const METHODS: &[&str] = &["ours", "ours-no-ot", "ours-no-xt", "ours-no-both", "ours-single", "ours-regression"];
+
+const PART_FORMAT: u32 = 1;
+const PART_FILE: &str = "part.json";
+const VOCAB_FILE: &str = "vocab.json";
+const NET_FORMAT: &str = "you2me-model-net-1";
+
+/// How poses are represented at the output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Output {
+    /// Upper and lower networks over K_upp / K_bot clusters (the paper's model).
+    Split,
+    /// One network over full-body clusters (`ours-single`).
+    Single,
+    /// One network regressing coordinates (`ours-regression`).
+    Regression,
+}
+
+/// What a method name means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Variant {
+    pub use_ot: bool,
+    pub use_xt: bool,
+    pub output: Output,
+}
+
+impl Variant {
+    pub fn of(method: &str) -> Option<Variant> {
+        let v = |use_ot, use_xt, output| Some(Variant { use_ot, use_xt, output });
+        match method {
+            "ours" => v(true, true, Output::Split),
+            "ours-no-ot" => v(false, true, Output::Split),
+            "ours-no-xt" => v(true, false, Output::Split),
+            "ours-no-both" => v(false, false, Output::Split),
+            "ours-single" => v(true, true, Output::Single),
+            "ours-regression" => v(true, true, Output::Regression),
+            _ => None,
+        }
+    }
+}
+
+/// Where o_t comes from at test time (paper Table 3).
+#[derive(Debug, Clone, PartialEq)]
+pub enum OtSource {
+    /// The interactee's OpenPose keypoints of the sequence (the default).
+    OpenPose,
+    /// The interactee's 3D ground truth (needs a model trained with `"ot_input": "gt3d"`).
+    GroundTruth3d,
+    /// The average standing o_t of the training set, every frame.
+    Still,
+    /// An empty detection every frame (OpenPose: all zeros; GT 3D: every joint missing).
+    Zero,
+    /// o_t rows of another sequence (of another activity), supplied by the caller, cycled or
+    /// truncated to the sequence's length.
+    Random { rows: Vec<Vec<f64>> },
+}
+
+impl OtSource {
+    pub fn name(&self) -> &'static str {
+        match self {
+            OtSource::OpenPose => "openpose",
+            OtSource::GroundTruth3d => "gt3d",
+            OtSource::Still => "still",
+            OtSource::Zero => "zero",
+            OtSource::Random { .. } => "random",
+        }
+    }
+    /// The sources that need nothing from the caller, by CLI name.
+    pub fn parse(name: &str) -> Option<OtSource> {
+        match name {
+            "openpose" => Some(OtSource::OpenPose),
+            "gt3d" => Some(OtSource::GroundTruth3d),
+            "still" => Some(OtSource::Still),
+            "zero" => Some(OtSource::Zero),
+            _ => None,
+        }
+    }
+}
+
+/// The o_t rows a `Random` source should take from `other`, for a model folder trained with
+/// `input` (OpenPose keypoints, or the interactee's 3D ground truth).
+pub fn ot_rows_of(input: OtInput, other: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
+    native_rows(input, other)
+}
+
+/// One network of a part, as saved in `part.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct NetMeta {
+    name: String,
+    shape: NetShape,
+    bn_eps: f64,
+    file: String,
+    /// Index into the vocabulary's codebooks (classification networks).
+    codebook: Option<usize>,
+    /// Previous-frame coordinates at t = 0 (regression: the average training pose).
+    init_coords: Option<Vec<f32>>,
+}
+
+/// `<capture>/part.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct PartMeta {
+    format: u32,
+    method: String,
+    capture: Capture,
+    joint_set: JointSet,
+    variant: Variant,
+    inputs: InputSpec,
+    nets: Vec<NetMeta>,
+    /// The average training pose.
+    mean_pose: Pose,
+    notes: Vec<String>,
+}
+
+/// `<capture>/vocab.json`: the pose clusters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Vocabulary {
+    pub format: u32,
+    pub capture: Capture,
+    pub joint_set: JointSet,
+    pub codebooks: Vec<Codebook>,
+    /// Mean per-joint distance (cm) of the training poses to their best joined quantised pose.
+    pub joined_error_cm: f64,
+}
+
+struct Part {
+    meta: PartMeta,
+    vocab: Option<Vocabulary>,
+    nets: Vec<InferNet>,
+}
+
+/// A trained (loaded) You2Me model: one part per trained capture.
+pub struct You2MeModel {
+    name: String,
+    dir: PathBuf,
+    card: ModelCard,
+    parts: BTreeMap<Capture, Part>,
+}
+
+fn finite_pose(pose: &[[f64; 3]], joints: usize) -> bool {
+    pose.len() == joints && pose.iter().all(|p| p.iter().all(|v| v.is_finite()))
+}
+
+fn flat32(pose: &[[f64; 3]]) -> Vec<f32> {
+    pose.iter().flat_map(|p| p.iter().map(|&v| v as f32)).collect()
+}
+
+fn train_command_hint(method: &str) -> String {
+    format!(
+        "train one with `you2me-bench train --method {method} --config gt3d.json --out DIR` where gt3d.json holds \
+         {{\"ot_input\": \"gt3d\"}} (plus any other settings), then evaluate that folder with --ot-source gt3d"
+    )
+}
+
+/// Train `method` on `train` and write the model folder `out` (created if needed). Each
+/// capture present in `train` gets its own networks. `config` is a JSON object (see
+/// [`Config::from_json`]). `progress(epoch, total_epochs, loss)` is called after every epoch
+/// of every network, counting epochs over all networks of all captures (a resumed run starts
+/// counting after the epochs it skips). Training resumes from the checkpoints in `out` when
+/// they match the data, seed and config (the epoch count may grow).
+pub fn train(
+    method: &str,
+    train: &[SequenceData],
+    config: Option<&serde_json::Value>,
+    seed: u64,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<ModelCard, ModelError> {
+    let start = Instant::now();
+    let variant = Variant::of(method).ok_or_else(|| ModelError::UnknownMethod(method.to_string()))?;
+    let cfg = Config::from_json(method, config)?;
+    if train.is_empty() {
+        return Err(ModelError::NoTrainingData { method: method.to_string() });
+    }
+    let mut by_capture: BTreeMap<Capture, Vec<&SequenceData>> = BTreeMap::new();
+    for seq in train {
+        check_sequence(method, seq)?;
+        by_capture.entry(seq.meta.capture).or_default().push(seq);
+    }
+    std::fs::create_dir_all(out).map_err(|e| ModelError::io(out, e))?;
+    // Until the new card is written the folder is incomplete: never leave an old card beside
+    // half-replaced parts.
+    let card_path = out.join(MODEL_CARD_FILE);
+    if card_path.exists() {
+        std::fs::remove_file(&card_path).map_err(|e| ModelError::io(&card_path, e))?;
+    }
+    let nets_per_capture = match variant.output {
+        Output::Split => 2,
+        Output::Single | Output::Regression => 1,
+    };
+    let total = cfg.epochs * nets_per_capture * by_capture.len();
+    let mut params = serde_json::Map::new();
+    let mut offset = 0;
+    for (&capture, seqs) in &by_capture {
+        let dir = out.join(capture.name());
+        std::fs::create_dir_all(&dir).map_err(|e| ModelError::io(&dir, e))?;
+        you2me_core::atomic::sweep_temporaries(&dir);
+        let p = train_capture(method, variant, &cfg, seed, capture, seqs, &dir, offset, total, progress)?;
+        offset += cfg.epochs * nets_per_capture;
+        params.insert(capture.name().into(), p);
+    }
+    // A part of a capture this model was not trained on (left by an earlier run) would be
+    // misleading beside the new card.
+    for capture in Capture::ALL {
+        if !by_capture.contains_key(&capture) {
+            let stale = out.join(capture.name()).join(PART_FILE);
+            if stale.exists() {
+                std::fs::remove_file(&stale).map_err(|e| ModelError::io(&stale, e))?;
+            }
+        }
+    }
+    let card = ModelCard {
+        method: method.to_string(),
+        tool_version: you2me_core::TOOL_VERSION.to_string(),
+        config: serde_json::to_value(&cfg).map_err(|e| ModelError::config(method, e.to_string()))?,
+        train_sequences: train.iter().map(|s| (s.meta.capture, s.meta.sequence.clone())).collect(),
+        parameters: serde_json::json!({
+            "seed": seed,
+            "variant": variant,
+            "captures": params,
+        }),
+        training_seconds: start.elapsed().as_secs_f64(),
+    };
+    store::write_json(&card_path, &card)?;
+    Ok(card)
+}
+
+fn check_sequence(method: &str, seq: &SequenceData) -> Result<(), ModelError> {
+    let j = seq.joint_set().len();
+    let name = &seq.meta.sequence;
+    if let Some(i) = seq.wearer_pc.iter().position(|p| p.len() != j) {
+        return Err(ModelError::sequence(
+            name,
+            format!("{method}: frame {}: person-centric pose has {} joints, {} has {j}", i + 1, seq.wearer_pc[i].len(), seq.meta.capture),
+        ));
+    }
+    let n = seq.frames();
+    if seq.homography.len() != n || seq.keypoints.len() != n {
+        return Err(ModelError::sequence(
+            name,
+            format!("{n} poses but {} homography stacks and {} keypoint records", seq.homography.len(), seq.keypoints.len()),
+        ));
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_capture(
+    method: &str,
+    variant: Variant,
+    cfg: &Config,
+    seed: u64,
+    capture: Capture,
+    seqs: &[&SequenceData],
+    dir: &Path,
+    offset: usize,
+    total: usize,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<serde_json::Value, ModelError> {
+    let set = capture.joint_set();
+    let j = set.len();
+    let mut notes = Vec::new();
+
+    // Ground truth: frames with every joint finite count.
+    let valid: Vec<Vec<bool>> = seqs.iter().map(|s| s.wearer_pc.iter().map(|p| finite_pose(p, j)).collect()).collect();
+    let poses: Vec<&Pose> =
+        seqs.iter().zip(&valid).flat_map(|(s, v)| s.wearer_pc.iter().zip(v).filter(|(_, ok)| **ok).map(|(p, _)| p)).collect();
+    let frames: usize = seqs.iter().map(|s| s.frames()).sum();
+    if poses.is_empty() {
+        return Err(ModelError::training(method, capture, format!("none of the {frames} training frames has a finite pose")));
+    }
+    let mut mean_pose: Pose = vec![[0.0; 3]; j];
+    for p in &poses {
+        for (m, q) in mean_pose.iter_mut().zip(p.iter()) {
+            for c in 0..3 {
+                m[c] += q[c];
+            }
+        }
+    }
+    for m in mean_pose.iter_mut() {
+        for v in m.iter_mut() {
+            *v /= poses.len() as f64;
+        }
+    }
+
+    // o_t
+    let ot_rows: Vec<Vec<Vec<f64>>> = if variant.use_ot {
+        let mut rows = Vec::new();
+        for s in seqs {
+            rows.push(native_rows(cfg.ot_input, s).map_err(|e| match cfg.ot_input {
+                OtInput::Gt3d => ModelError::training(method, capture, format!("{e}; `ot_input: gt3d` needs every training sequence to have it")),
+                OtInput::Openpose => e,
+            })?);
+        }
+        rows
+    } else {
+        Vec::new()
+    };
+    let ot_dim = if !variant.use_ot {
+        0
+    } else {
+        match cfg.ot_input {
+            OtInput::Openpose => OPENPOSE_DIM,
+            OtInput::Gt3d => 3 * j,
+        }
+    };
+
+    // s_t
+    let mut scene_dim = 0;
+    let mut scene_extractor = None;
+    if variant.use_xt {
+        let with: Vec<&&SequenceData> = seqs.iter().filter(|s| s.scene.is_some()).collect();
+        if with.is_empty() {
+            notes.push("x_t dropped: no training sequence has a scene feature".to_string());
+        } else if with.len() < seqs.len() {
+            let missing = seqs.iter().find(|s| s.scene.is_none()).map(|s| s.meta.sequence.clone()).unwrap_or_default();
+            return Err(ModelError::training(
+                method,
+                capture,
+                format!("sequence {missing} has no scene feature while others do; re-ingest it with the same scene extractor"),
+            ));
+        } else {
+            let first = with[0];
+            scene_extractor = first.meta.scene_extractor.clone();
+            scene_dim = first.scene.as_ref().and_then(|s| s.first()).map(|r| r.len()).unwrap_or(0);
+            if scene_dim == 0 {
+                return Err(ModelError::training(method, capture, format!("sequence {}: empty scene feature", first.meta.sequence)));
+            }
+            for s in seqs {
+                if s.meta.scene_extractor != scene_extractor {
+                    return Err(ModelError::training(
+                        method,
+                        capture,
+                        format!(
+                            "sequence {} has scene features from {:?}, sequence {} from {:?}",
+                            s.meta.sequence, s.meta.scene_extractor, first.meta.sequence, scene_extractor
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+
+    // Normalisation, fitted on the training frames.
+    let m_norm = Standardiser::fit(seqs.iter().flat_map(|s| s.homography.iter().map(|h| h.as_slice())), M_DIM);
+    let o_norm = (variant.use_ot && cfg.ot_input == OtInput::Gt3d)
+        .then(|| Standardiser::fit(ot_rows.iter().flat_map(|r| r.iter().map(|x| x.as_slice())), ot_dim));
+    let s_norm = if scene_dim > 0 {
+        let rows: Vec<Vec<f64>> =
+            seqs.iter().flat_map(|s| s.scene.iter().flatten().map(|r| r.iter().map(|&v| v as f64).collect())).collect();
+        Some(Standardiser::fit(rows.iter().map(|r| r.as_slice()), scene_dim))
+    } else {
+        None
+    };
+    let still_ot = if variant.use_ot { features::still_ot(cfg.ot_input, seqs, &ot_rows, ot_dim) } else { Vec::new() };
+    let spec = InputSpec {
+        use_ot: variant.use_ot,
+        ot_input: cfg.ot_input,
+        ot_dim,
+        scene_dim,
+        scene_extractor,
+        m_norm,
+        o_norm,
+        s_norm,
+        still_ot,
+    };
+    let inputs: Vec<Inputs> = seqs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| assemble(&spec, s, if variant.use_ot { Some(ot_rows[i].as_slice()) } else { None }))
+        .collect::<Result<_, _>>()?;
+
+    // Quantisation.
+    let mut codebooks = Vec::new();
+    let mut frame_labels: Vec<Vec<u32>> = Vec::new(); // per codebook, over `poses`
+    let all_joints: Vec<usize> = (0..j).collect();
+    let books: Vec<(&str, &[usize], usize)> = match variant.output {
+        Output::Split => vec![("upper", set.upper(), cfg.k_upper), ("lower", set.lower(), cfg.k_lower)],
+        Output::Single => vec![("full", all_joints.as_slice(), cfg.k_single)],
+        Output::Regression => Vec::new(),
+    };
+    for (name, joints, k) in books {
+        let kseed = store_mix(seed, &format!("kmeans/{}/{name}", capture.name()));
+        let (cb, labels) = Codebook::fit(name, joints, &poses, &mean_pose, k, cfg.kmeans_iters, kseed)?;
+        codebooks.push(cb);
+        frame_labels.push(labels);
+    }
+    let vocab = (!codebooks.is_empty()).then(|| Vocabulary {
+        format: PART_FORMAT,
+        capture,
+        joint_set: set,
+        joined_error_cm: joined_error_cm(&codebooks, &poses, &frame_labels),
+        codebooks: codebooks.clone(),
+    });
+
+    // Per-sequence labels: scatter the per-valid-frame labels back to frames.
+    let per_seq_labels = |labels: &[u32]| -> Vec<Vec<u32>> {
+        let mut out = Vec::new();
+        let mut k = 0;
+        for v in &valid {
+            let mut l = vec![0u32; v.len()];
+            for (t, ok) in v.iter().enumerate() {
+                if *ok {
+                    l[t] = labels[k];
+                    k += 1;
+                }
+            }
+            out.push(l);
+        }
+        out
+    };
+
+    let windows: Vec<(usize, usize, usize)> = seqs
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| features::windows(s.frames(), cfg.window, cfg.window_step).into_iter().map(move |(a, l)| (i, a, l)))
+        .collect();
+    let static_dim = spec.static_dim();
+    let mut net_metas = Vec::new();
+    let mut reports = serde_json::Map::new();
+    let mut trained: Vec<(String, Net)> = Vec::new();
+    let mut jobs_out = Vec::new();
+    match variant.output {
+        Output::Split | Output::Single => {
+            for (ci, cb) in codebooks.iter().enumerate() {
+                let labels = per_seq_labels(&frame_labels[ci]);
+                let shape = NetShape { static_dim, scene_dim, embed: cfg.embed, hidden: cfg.hidden, head: Head::Classify { k: cb.k() } };
+                let net_seqs = seqs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| train::NetSeq {
+                        name: &s.meta.sequence,
+                        inputs: &inputs[i],
+                        labels: train::Labels::Clusters {
+                            prev: train::teacher_forced_clusters(&labels[i], &valid[i], cb.init as u32),
+                            target: labels[i].clone(),
+                        },
+                        valid: &valid[i],
+                    })
+                    .collect();
+                jobs_out.push((cb.name.clone(), shape, Some(ci), None, net_seqs));
+            }
+        }
+        Output::Regression => {
+            let dim = 3 * j;
+            let init = flat32(&mean_pose);
+            let shape = NetShape { static_dim, scene_dim, embed: cfg.embed, hidden: cfg.hidden, head: Head::Regress { dim } };
+            let net_seqs = seqs
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    let target: Vec<f32> = s
+                        .wearer_pc
+                        .iter()
+                        .zip(&valid[i])
+                        .flat_map(|(p, ok)| if *ok { flat32(p) } else { vec![0.0; dim] })
+                        .collect();
+                    train::NetSeq {
+                        name: &s.meta.sequence,
+                        inputs: &inputs[i],
+                        labels: train::Labels::Coords {
+                            prev: train::teacher_forced_coords(&target, &valid[i], &init),
+                            target,
+                            dim,
+                        },
+                        valid: &valid[i],
+                    }
+                })
+                .collect();
+            jobs_out.push(("full".to_string(), shape, None, Some(init), net_seqs));
+        }
+    }
+    let mut net_offset = offset;
+    for (name, shape, codebook, init_coords, net_seqs) in jobs_out {
+        let job = train::Job {
+            method,
+            capture,
+            net_name: &name,
+            shape,
+            cfg,
+            seed,
+            seqs: net_seqs,
+            windows: windows.clone(),
+            checkpoint: train::checkpoint_path(dir, &name),
+        };
+        let (net, report) = train::train_net(&job, net_offset, total, progress)?;
+        net_offset += cfg.epochs;
+        reports.insert(name.clone(), serde_json::to_value(&report).unwrap_or(serde_json::Value::Null));
+        net_metas.push(NetMeta { name: name.clone(), shape, bn_eps: cfg.bn_eps, file: format!("{name}.safetensors"), codebook, init_coords });
+        trained.push((name, net));
+    }
+
+    // Save: networks and vocabulary first, part.json last within the capture.
+    for ((_, net), meta) in trained.iter().zip(&net_metas) {
+        let mut m = HashMap::new();
+        m.insert("format".to_string(), NET_FORMAT.to_string());
+        m.insert("net".to_string(), meta.name.clone());
+        store::write_tensors(&dir.join(&meta.file), &net.tensors("")?, m)?;
+    }
+    if let Some(v) = &vocab {
+        store::write_json(&dir.join(VOCAB_FILE), v)?;
+    }
+    let part = PartMeta {
+        format: PART_FORMAT,
+        method: method.to_string(),
+        capture,
+        joint_set: set,
+        variant,
+        inputs: spec,
+        nets: net_metas,
+        mean_pose,
+        notes: notes.clone(),
+    };
+    store::write_json(&dir.join(PART_FILE), &part)?;
+
+    let quant = vocab.as_ref().map(|v| {
+        serde_json::json!({
+            "codebooks": v.codebooks.iter().map(|c| serde_json::json!({
+                "name": c.name, "joints": c.joints.len(), "init_cluster": c.init, "error": c.error,
+            })).collect::<Vec<_>>(),
+            "mean_distance_to_nearest_cluster_cm": v.codebooks.iter().map(|c| (c.name.clone(), c.error.mean_joint_cm)).collect::<BTreeMap<_, _>>(),
+            "joined_quantised_to_continuous_cm": v.joined_error_cm,
+        })
+    });
+    let parameter_count: usize = part.nets.iter().map(|n| n.shape.parameter_count()).sum();
+    Ok(serde_json::json!({
+        "sequences": seqs.len(),
+        "frames": frames,
+        "valid_frames": poses.len(),
+        "windows": windows.len(),
+        "inputs": {
+            "m_t": M_DIM,
+            "o_t": part.inputs.ot_dim,
+            "o_t_input": if variant.use_ot { serde_json::to_value(cfg.ot_input).unwrap_or_default() } else { serde_json::Value::Null },
+            "s_t": part.inputs.scene_dim,
+            "scene_extractor": part.inputs.scene_extractor,
+        },
+        "quantisation": quant,
+        "networks": reports,
+        "parameter_count": parameter_count,
+        "notes": notes,
+    }))
+}
+
+fn store_mix(seed: u64, tag: &str) -> u64 {
+    let mut h = store::Fnv::default();
+    h.u64(seed);
+    h.str(tag);
+    h.finish()
+}
+
+/// Load a model folder written by [`train`].
+pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
+    let card_path = dir.join(MODEL_CARD_FILE);
+    let card: ModelCard = store::read_json(&card_path)?;
+    let variant = Variant::of(&card.method).ok_or_else(|| {
+        ModelError::artifact(&card_path, format!("method {:?} is not a You2Me method ({})", card.method, METHODS.join(", ")))
+    })?;
+    let mut captures: Vec<Capture> = card.train_sequences.iter().map(|(c, _)| *c).collect();
+    captures.sort();
+    captures.dedup();
+    if captures.is_empty() {
+        return Err(ModelError::artifact(&card_path, "the card lists no training sequences"));
+    }
+    let mut parts = BTreeMap::new();
+    for capture in captures {
+        let cdir = dir.join(capture.name());
+        let part_path = cdir.join(PART_FILE);
+        let meta: PartMeta = store::read_json(&part_path)?;
+        if meta.format != PART_FORMAT || meta.method != card.method || meta.capture != capture || meta.joint_set != capture.joint_set() || meta.variant != variant {
+            return Err(ModelError::artifact(
+                &part_path,
+                format!(
+                    "holds a {} {} part (format {}), expected {} {capture} (format {PART_FORMAT})",
+                    meta.method, meta.capture, meta.format, card.method
+                ),
+            ));
+        }
+        let j = capture.joint_set().len();
+        if meta.mean_pose.len() != j || meta.inputs.m_norm.dim() != M_DIM {
+            return Err(ModelError::artifact(&part_path, "inconsistent sizes"));
+        }
+        let vocab: Option<Vocabulary> = match variant.output {
+            Output::Regression => None,
+            _ => {
+                let vp = cdir.join(VOCAB_FILE);
+                let v: Vocabulary = store::read_json(&vp)?;
+                for cb in &v.codebooks {
+                    if cb.joints.iter().any(|&x| x >= j) || cb.centroids.iter().any(|c| c.len() != 3 * cb.joints.len()) || cb.centroids.is_empty() {
+                        return Err(ModelError::artifact(&vp, format!("codebook {} does not fit the {} joints", cb.name, capture.joint_set().len())));
+                    }
+                }
+                Some(v)
+            }
+        };
+        let mut nets = Vec::new();
+        for nm in &meta.nets {
+            let path = cdir.join(&nm.file);
+            let (tensors, m) = store::read_tensors(&path)?;
+            if m.get("format").map(String::as_str) != Some(NET_FORMAT) {
+                return Err(ModelError::artifact(&path, "not a network file of this version"));
+            }
+            if nm.shape.static_dim != meta.inputs.static_dim() || nm.shape.scene_dim != meta.inputs.scene_dim {
+                return Err(ModelError::artifact(&part_path, format!("network {} does not match the inputs", nm.name)));
+            }
+            match (nm.shape.head, nm.codebook, &vocab) {
+                (Head::Classify { k }, Some(ci), Some(v)) if v.codebooks.get(ci).map(|c| c.k()) == Some(k) => {}
+                (Head::Regress { dim }, None, None) if dim == 3 * j && nm.init_coords.as_ref().map(|c| c.len()) == Some(dim) => {}
+                _ => return Err(ModelError::artifact(&part_path, format!("network {} does not match the vocabulary", nm.name))),
+            }
+            let net = Net::from_tensors(nm.shape, nm.bn_eps, &tensors, "", &path)?;
+            nets.push(InferNet::new(&net)?);
+        }
+        let expected = match variant.output {
+            Output::Split => 2,
+            _ => 1,
+        };
+        if nets.len() != expected {
+            return Err(ModelError::artifact(&part_path, format!("{} networks, expected {expected}", nets.len())));
+        }
+        parts.insert(capture, Part { meta, vocab, nets });
+    }
+    Ok(You2MeModel { name: card.method.clone(), dir: dir.to_path_buf(), card, parts })
+}
+
+impl You2MeModel {
+    pub fn card(&self) -> &ModelCard {
+        &self.card
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The o_t input the part of `capture` was trained on (`None` without o_t or part).
+    pub fn ot_input(&self, capture: Capture) -> Option<OtInput> {
+        self.parts.get(&capture).filter(|p| p.meta.inputs.use_ot).map(|p| p.meta.inputs.ot_input)
+    }
+
+    /// The vocabulary of a capture's part (classification variants).
+    pub fn vocabulary(&self, capture: Capture) -> Option<&Vocabulary> {
+        self.parts.get(&capture).and_then(|p| p.vocab.as_ref())
+    }
+
+    /// The source [`Method::predict`] uses: the model's own training input (OpenPose unless
+    /// it was trained on GT 3D, which cannot take OpenPose keypoints).
+    pub fn default_source(&self, capture: Capture) -> OtSource {
+        match self.ot_input(capture) {
+            Some(OtInput::Gt3d) => OtSource::GroundTruth3d,
+            _ => OtSource::OpenPose,
+        }
+    }
+
+    /// Predict the wearer's person-centric pose of every frame, with o_t from `ot`. Models
+    /// without o_t (`ours-no-ot`, `ours-no-both`) ignore `ot`.
+    pub fn predict_with(&self, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Pose>, ModelError> {
+        let capture = seq.meta.capture;
+        let part = self.parts.get(&capture).ok_or_else(|| ModelError::MissingCapture { dir: self.dir.clone(), capture })?;
+        let n = seq.frames();
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let rows = if part.meta.inputs.use_ot { Some(self.ot_rows(part, seq, ot)?) } else { None };
+        let inputs = assemble(&part.meta.inputs, seq, rows.as_deref())?;
+        let decode = |i: usize| -> Result<Decoded, ModelError> {
+            let net = &part.nets[i];
+            let nm = &part.meta.nets[i];
+            let pre = net.precompute(&inputs)?;
+            let init = match (&nm.init_coords, nm.codebook, &part.vocab) {
+                (Some(c), _, _) => Init::Coords(c.clone()),
+                (None, Some(ci), Some(v)) => Init::Cluster(v.codebooks[ci].init),
+                _ => Init::Cluster(0),
+            };
+            Ok(net.decode(&pre, n, &init, None).0)
+        };
+        let decoded: Vec<Decoded> = if part.nets.len() == 2 {
+            let (a, b) = rayon::join(|| decode(0), || decode(1));
+            vec![a?, b?]
+        } else {
+            vec![decode(0)?]
+        };
+        let j = seq.joint_set().len();
+        let mut out: Vec<Pose> = vec![part.meta.mean_pose.clone(); n];
+        for (i, d) in decoded.iter().enumerate() {
+            match d {
+                Decoded::Clusters(ids) => {
+                    let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
+                        return Err(ModelError::artifact(&self.dir, "internal: classification network without codebook"));
+                    };
+                    let cb = &v.codebooks[ci];
+                    out.par_iter_mut().zip(ids.par_iter()).for_each(|(p, &c)| cb.fill(c as usize, p));
+                }
+                Decoded::Coords(c) => {
+                    for (t, p) in out.iter_mut().enumerate() {
+                        for (jj, q) in p.iter_mut().enumerate().take(j) {
+                            for k in 0..3 {
+                                q[k] = c[t * 3 * j + 3 * jj + k] as f64;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn ot_rows(&self, part: &Part, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Vec<f64>>, ModelError> {
+        let spec = &part.meta.inputs;
+        let n = seq.frames();
+        match ot {
+            OtSource::OpenPose => {
+                if spec.ot_input == OtInput::Gt3d {
+                    return Err(ModelError::ot(
+                        ot.name(),
+                        format!(
+                            "the model in {} was trained on the interactee's 3D ground truth (ot_input gt3d) and cannot take \
+                             OpenPose keypoints; predict with the gt3d source, or use a model trained on OpenPose o_t",
+                            self.dir.display()
+                        ),
+                    ));
+                }
+                openpose_rows(seq)
+            }
+            OtSource::GroundTruth3d => {
+                if spec.ot_input != OtInput::Gt3d {
+                    return Err(ModelError::ot(
+                        ot.name(),
+                        format!(
+                            "the model in {} was trained on OpenPose o_t; GT-3D o_t needs a model trained with it: {}",
+                            self.dir.display(),
+                            train_command_hint(&self.name)
+                        ),
+                    ));
+                }
+                gt3d_rows(seq)
+            }
+            OtSource::Still => Ok(vec![spec.still_ot.clone(); n]),
+            OtSource::Zero => Ok(vec![
+                match spec.ot_input {
+                    OtInput::Openpose => vec![0.0; spec.ot_dim],
+                    OtInput::Gt3d => vec![f64::NAN; spec.ot_dim],
+                };
+                n
+            ]),
+            OtSource::Random { rows } => {
+                if rows.is_empty() {
+                    return Err(ModelError::ot(ot.name(), "no o_t rows were given"));
+                }
+                if let Some(i) = rows.iter().position(|r| r.len() != spec.ot_dim) {
+                    return Err(ModelError::ot(
+                        ot.name(),
+                        format!("row {i} has {} numbers; this model takes {} per frame", rows[i].len(), spec.ot_dim),
+                    ));
+                }
+                Ok((0..n).map(|t| rows[t % rows.len()].clone()).collect())
+            }
+        }
+    }
+}
+
+impl Method for You2MeModel {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        let source = self.default_source(seq.meta.capture);
+        self.predict_with(seq, &source).map_err(|e| error::to_method_error(e, &seq.meta.sequence))
+    }
+}

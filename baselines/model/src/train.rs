@@ -1,0 +1,445 @@
+//! Training of one network: windows, batches, Adam, checkpoints.
+//!
+//! * Windows of W frames (see [`crate::features::windows`]) are shuffled each epoch with a
+//!   ChaCha stream seeded from (seed, network, epoch), so an epoch's order does not depend on
+//!   whether the run was resumed.
+//! * Teacher forcing: the previous-frame input of frame t is the true cluster (or
+//!   coordinates) of frame t-1, also at the first frame of a window that starts mid-sequence;
+//!   at the first frame of a sequence it is the average training pose's.
+//! * Frames whose ground truth is not finite, and the padding of windows shorter than the
+//!   longest in the batch, are masked out of the loss.
+//! * Adam (bias-corrected), learning rate `lr` for the first half of the epochs and `lr_late`
+//!   after, optional global-norm gradient clipping. Adam is written here rather than taken
+//!   from candle-nn because its moments must go into the checkpoint.
+//! * After every epoch the parameters, the batch-norm statistics, the Adam moments and step,
+//!   and the per-epoch learning rates and losses are written as one safetensors file (the
+//!   counters in its metadata), atomically. A run with the same out dir and the same inputs
+//!   and config (the epoch count aside) continues after the last completed epoch.
+//! * candle's backward pass walks the graph recursively, and a 512-frame window makes a
+//!   graph thousands of nodes deep, so training runs on a thread with a large stack.
+
+use crate::config::Config;
+use crate::error::{ModelError, TensorCtx};
+use crate::features::Inputs;
+use crate::net::{Batch, Head, Net, NetShape};
+use crate::store::{read_tensors, write_tensors, Fnv};
+use candle_core::{backprop::GradStore, DType, Device, Tensor, Var};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use you2me_core::Capture;
+
+const CKPT_FORMAT: &str = "you2me-model-checkpoint-1";
+/// Stack of the training thread (virtual memory; only the pages used are touched).
+const TRAIN_STACK: usize = 1 << 30;
+
+/// Per-frame targets and teacher-forced previous-frame inputs of one sequence.
+pub enum Labels {
+    /// Cluster ids (0 where the frame is not valid).
+    Clusters { prev: Vec<u32>, target: Vec<u32> },
+    /// frames x dim coordinates.
+    Coords { prev: Vec<f32>, target: Vec<f32>, dim: usize },
+}
+
+pub struct NetSeq<'a> {
+    pub name: &'a str,
+    pub inputs: &'a Inputs,
+    pub labels: Labels,
+    pub valid: &'a [bool],
+}
+
+/// Everything one network's training needs.
+pub struct Job<'a> {
+    pub method: &'a str,
+    pub capture: Capture,
+    pub net_name: &'a str,
+    pub shape: NetShape,
+    pub cfg: &'a Config,
+    pub seed: u64,
+    pub seqs: Vec<NetSeq<'a>>,
+    /// (sequence, start, length)
+    pub windows: Vec<(usize, usize, usize)>,
+    pub checkpoint: PathBuf,
+}
+
+/// What the model card records about one network's training.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Report {
+    pub windows: usize,
+    pub batches_per_epoch: usize,
+    pub parameters: usize,
+    pub epochs_resumed: usize,
+    pub epochs_trained: usize,
+    pub adam_steps: u64,
+    pub lr_per_epoch: Vec<f64>,
+    pub loss_per_epoch: Vec<f64>,
+    /// Why an existing checkpoint was not resumed, if there was one.
+    pub checkpoint_discarded: Option<String>,
+    pub seconds_this_run: f64,
+}
+
+/// Build the teacher-forced previous-frame labels from per-frame targets.
+pub fn teacher_forced_clusters(target: &[u32], valid: &[bool], init: u32) -> Vec<u32> {
+    let mut prev = Vec::with_capacity(target.len());
+    let mut last = init;
+    for (t, &v) in valid.iter().enumerate() {
+        prev.push(last);
+        if v {
+            last = target[t];
+        }
+    }
+    prev
+}
+
+pub fn teacher_forced_coords(target: &[f32], valid: &[bool], init: &[f32]) -> Vec<f32> {
+    let dim = init.len();
+    let mut prev = Vec::with_capacity(target.len());
+    let mut last = init.to_vec();
+    for (t, &v) in valid.iter().enumerate() {
+        prev.extend_from_slice(&last);
+        if v {
+            last.copy_from_slice(&target[t * dim..(t + 1) * dim]);
+        }
+    }
+    prev
+}
+
+struct Adam {
+    vars: Vec<Var>,
+    m: Vec<Tensor>,
+    v: Vec<Tensor>,
+    step: u64,
+}
+
+impl Adam {
+    fn new(vars: Vec<Var>) -> Result<Adam, ModelError> {
+        let zeros = |v: &Var| v.as_tensor().zeros_like().ctx("optimiser state");
+        let m = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
+        let v = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
+        Ok(Adam { vars, m, v, step: 0 })
+    }
+
+    /// One update; returns the gradient norm before clipping.
+    fn step(&mut self, grads: &GradStore, lr: f64, cfg: &Config) -> Result<f64, ModelError> {
+        let ctx = "optimiser step";
+        let gs: Vec<Option<Tensor>> = self.vars.iter().map(|v| grads.get(v.as_tensor()).map(|g| g.detach())).collect();
+        let mut sq = 0.0f64;
+        for g in gs.iter().flatten() {
+            sq += g.sqr().ctx(ctx)?.sum_all().ctx(ctx)?.to_dtype(DType::F64).ctx(ctx)?.to_scalar::<f64>().ctx(ctx)?;
+        }
+        let norm = sq.sqrt();
+        if !norm.is_finite() {
+            return Err(ModelError::Tensor {
+                context: ctx.into(),
+                source: candle_core::Error::Msg("the gradient is not finite (training diverged); lower `lr`".into()),
+            });
+        }
+        let scale = if cfg.clip_grad_norm > 0.0 && norm > cfg.clip_grad_norm { cfg.clip_grad_norm / norm } else { 1.0 };
+        self.step += 1;
+        let (b1, b2) = (cfg.adam_beta1, cfg.adam_beta2);
+        let bc1 = 1.0 - b1.powi(self.step.min(i32::MAX as u64) as i32);
+        let bc2 = 1.0 - b2.powi(self.step.min(i32::MAX as u64) as i32);
+        for (i, g) in gs.into_iter().enumerate() {
+            let Some(g) = g else { continue };
+            let g = if scale != 1.0 { g.affine(scale, 0.0).ctx(ctx)? } else { g };
+            let m = (self.m[i].affine(b1, 0.0).ctx(ctx)? + g.affine(1.0 - b1, 0.0).ctx(ctx)?).ctx(ctx)?;
+            let v = (self.v[i].affine(b2, 0.0).ctx(ctx)? + g.sqr().ctx(ctx)?.affine(1.0 - b2, 0.0).ctx(ctx)?).ctx(ctx)?;
+            let denom = v.affine(1.0 / bc2, 0.0).ctx(ctx)?.sqrt().ctx(ctx)?.affine(1.0, cfg.adam_eps).ctx(ctx)?;
+            let update = m.affine(lr / bc1, 0.0).ctx(ctx)?.div(&denom).ctx(ctx)?;
+            let next = (self.vars[i].as_tensor().detach() - update).ctx(ctx)?;
+            self.vars[i].set(&next).ctx(ctx)?;
+            self.m[i] = m;
+            self.v[i] = v;
+        }
+        Ok(norm)
+    }
+}
+
+fn fingerprint(job: &Job) -> u64 {
+    let mut h = Fnv::default();
+    h.str(CKPT_FORMAT);
+    h.str(job.method);
+    h.str(job.capture.name());
+    h.str(job.net_name);
+    h.str(&job.cfg.resume_key().to_string());
+    h.str(&serde_json::to_string(&job.shape).unwrap_or_default());
+    h.u64(job.seed);
+    for s in &job.seqs {
+        h.str(s.name);
+        h.f32s(&s.inputs.stat);
+        h.f32s(&s.inputs.scene);
+        h.bytes(&s.valid.iter().map(|&v| v as u8).collect::<Vec<_>>());
+        match &s.labels {
+            Labels::Clusters { prev, target } => {
+                for v in prev.iter().chain(target) {
+                    h.bytes(&v.to_le_bytes());
+                }
+            }
+            Labels::Coords { prev, target, .. } => {
+                h.f32s(prev);
+                h.f32s(target);
+            }
+        }
+    }
+    for &(s, a, l) in &job.windows {
+        h.u64(s as u64);
+        h.u64(a as u64);
+        h.u64(l as u64);
+    }
+    h.finish()
+}
+
+fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
+    let mut h = Fnv::default();
+    h.u64(seed);
+    h.str(tag);
+    h.u64(extra);
+    h.finish()
+}
+
+fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
+    let ctx = "building a batch";
+    let b = idx.len();
+    let t = idx.iter().map(|&w| job.windows[w].2).max().unwrap_or(0);
+    let rows = t * b;
+    let sd = job.shape.static_dim;
+    let scd = job.shape.scene_dim;
+    let mut stat = vec![0.0f32; rows * sd];
+    let mut scene = vec![0.0f32; rows * scd];
+    let mut mask = vec![0.0f32; rows];
+    let (mut prev_c, mut tgt_c) = (Vec::new(), Vec::new());
+    let (mut prev_x, mut tgt_x) = (Vec::new(), Vec::new());
+    let dim = match job.shape.head {
+        Head::Classify { .. } => {
+            prev_c = vec![0u32; rows];
+            tgt_c = vec![0u32; rows];
+            0
+        }
+        Head::Regress { dim } => {
+            prev_x = vec![0.0f32; rows * dim];
+            tgt_x = vec![0.0f32; rows * dim];
+            dim
+        }
+    };
+    for (bi, &w) in idx.iter().enumerate() {
+        let (si, start, len) = job.windows[w];
+        let seq = &job.seqs[si];
+        for tt in 0..t {
+            // Windows shorter than the batch's longest repeat their last frame (masked), so
+            // batch-norm statistics see real inputs only.
+            let f = start + tt.min(len - 1);
+            let r = tt * b + bi;
+            stat[r * sd..(r + 1) * sd].copy_from_slice(&seq.inputs.stat[f * sd..(f + 1) * sd]);
+            if scd > 0 {
+                scene[r * scd..(r + 1) * scd].copy_from_slice(&seq.inputs.scene[f * scd..(f + 1) * scd]);
+            }
+            mask[r] = if tt < len && seq.valid[f] { 1.0 } else { 0.0 };
+            match &seq.labels {
+                Labels::Clusters { prev, target } => {
+                    prev_c[r] = prev[f];
+                    tgt_c[r] = target[f];
+                }
+                Labels::Coords { prev, target, .. } => {
+                    prev_x[r * dim..(r + 1) * dim].copy_from_slice(&prev[f * dim..(f + 1) * dim]);
+                    tgt_x[r * dim..(r + 1) * dim].copy_from_slice(&target[f * dim..(f + 1) * dim]);
+                }
+            }
+        }
+    }
+    let dev = Device::Cpu;
+    let count = mask.iter().map(|&m| m as f64).sum();
+    let (prev, target) = match job.shape.head {
+        Head::Classify { .. } => (
+            Tensor::from_vec(prev_c, rows, &dev).ctx(ctx)?,
+            Tensor::from_vec(tgt_c, rows, &dev).ctx(ctx)?,
+        ),
+        Head::Regress { .. } => (
+            Tensor::from_vec(prev_x, (rows, dim), &dev).ctx(ctx)?,
+            Tensor::from_vec(tgt_x, (rows, dim), &dev).ctx(ctx)?,
+        ),
+    };
+    Ok(Batch {
+        t,
+        b,
+        stat: Tensor::from_vec(stat, (rows, sd), &dev).ctx(ctx)?,
+        scene: if scd > 0 { Some(Tensor::from_vec(scene, (rows, scd), &dev).ctx(ctx)?) } else { None },
+        prev,
+        target,
+        mask: Tensor::from_vec(mask, rows, &dev).ctx(ctx)?,
+        count,
+    })
+}
+
+struct Resumed {
+    net: Net,
+    adam: Adam,
+    lrs: Vec<f64>,
+    losses: Vec<f64>,
+}
+
+/// Read a checkpoint if it belongs to this job; `Err(reason)` when it exists but cannot be used.
+fn try_resume(job: &Job, fp: u64) -> Result<Option<Resumed>, String> {
+    let path = &job.checkpoint;
+    if !path.exists() {
+        return Ok(None);
+    }
+    let (tensors, meta) = read_tensors(path).map_err(|e| e.to_string())?;
+    if meta.get("format").map(String::as_str) != Some(CKPT_FORMAT) {
+        return Err("it was written by another version".into());
+    }
+    if meta.get("fingerprint") != Some(&format!("{fp:016x}")) {
+        return Err("it was trained on other data, seed or settings".into());
+    }
+    let lrs: Vec<f64> = meta.get("lr_per_epoch").and_then(|s| serde_json::from_str(s).ok()).ok_or("no learning-rate history")?;
+    let losses: Vec<f64> = meta.get("loss_per_epoch").and_then(|s| serde_json::from_str(s).ok()).ok_or("no loss history")?;
+    let step: u64 = meta.get("adam_step").and_then(|s| s.parse().ok()).ok_or("no optimiser step")?;
+    if lrs.len() != losses.len() {
+        return Err("inconsistent history".into());
+    }
+    if lrs.len() > job.cfg.epochs {
+        return Err(format!("it has {} epochs, more than the {} asked for", lrs.len(), job.cfg.epochs));
+    }
+    for (e, &lr) in lrs.iter().enumerate() {
+        if lr.to_bits() != job.cfg.lr_at(e).to_bits() {
+            return Err(format!(
+                "epoch {} ran at learning rate {lr}, the schedule for {} epochs has {}",
+                e + 1,
+                job.cfg.epochs,
+                job.cfg.lr_at(e)
+            ));
+        }
+    }
+    let net = Net::from_tensors(job.shape, job.cfg.bn_eps, &tensors, "param.", path).map_err(|e| e.to_string())?;
+    let vars = net.vars().map_err(|e| e.to_string())?;
+    let mut adam = Adam::new(vars).map_err(|e| e.to_string())?;
+    for (i, name) in net.names.iter().enumerate() {
+        for (store, prefix) in [(&mut adam.m, "adam_m."), (&mut adam.v, "adam_v.")] {
+            let key = format!("{prefix}{name}");
+            let t = tensors.get(&key).ok_or_else(|| format!("tensor {key} is missing"))?;
+            if t.dims() != store[i].dims() {
+                return Err(format!("tensor {key} has the wrong shape"));
+            }
+            store[i] = t.clone();
+        }
+    }
+    adam.step = step;
+    Ok(Some(Resumed { net, adam, lrs, losses }))
+}
+
+fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
+    let mut tensors = r.net.tensors("param.")?;
+    for (i, name) in r.net.names.iter().enumerate() {
+        tensors.push((format!("adam_m.{name}"), r.adam.m[i].clone()));
+        tensors.push((format!("adam_v.{name}"), r.adam.v[i].clone()));
+    }
+    let mut meta = HashMap::new();
+    meta.insert("format".to_string(), CKPT_FORMAT.to_string());
+    meta.insert("fingerprint".to_string(), format!("{fp:016x}"));
+    meta.insert("epochs_done".to_string(), r.lrs.len().to_string());
+    meta.insert("adam_step".to_string(), r.adam.step.to_string());
+    meta.insert("lr_per_epoch".to_string(), serde_json::to_string(&r.lrs).unwrap_or_default());
+    meta.insert("loss_per_epoch".to_string(), serde_json::to_string(&r.losses).unwrap_or_default());
+    write_tensors(&job.checkpoint, &tensors, meta)
+}
+
+/// Train (or resume) one network. `progress(done, total, loss)` is called after every epoch
+/// with the global epoch count `offset + epoch + 1`.
+pub fn train_net(
+    job: &Job,
+    offset: usize,
+    total: usize,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<(Net, Report), ModelError> {
+    std::thread::scope(|s| {
+        let handle = std::thread::Builder::new()
+            .name(format!("train-{}", job.net_name))
+            .stack_size(TRAIN_STACK)
+            .spawn_scoped(s, || train_inner(job, offset, total, progress))
+            .map_err(|e| ModelError::io(&job.checkpoint, e))?;
+        handle.join().unwrap_or_else(|_| {
+            Err(ModelError::training(job.method, job.capture, format!("the training thread of {} panicked", job.net_name)))
+        })
+    })
+}
+
+fn train_inner(
+    job: &Job,
+    offset: usize,
+    total: usize,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<(Net, Report), ModelError> {
+    let start = Instant::now();
+    let cfg = job.cfg;
+    if job.windows.is_empty() {
+        return Err(ModelError::training(job.method, job.capture, "no training windows (every sequence is empty)"));
+    }
+    let fp = fingerprint(job);
+    let (mut state, discarded) = match try_resume(job, fp) {
+        Ok(Some(r)) => (r, None),
+        other => {
+            let discarded = other.err().map(|why| format!("{}: not resumed, {why}; training from scratch", job.checkpoint.display()));
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("init/{}/{}", job.capture.name(), job.net_name), 0));
+            let net = Net::init(job.shape, cfg.bn_eps, &mut rng)?;
+            let adam = Adam::new(net.vars()?)?;
+            (Resumed { net, adam, lrs: Vec::new(), losses: Vec::new() }, discarded)
+        }
+    };
+    let resumed = state.lrs.len();
+    let batches = job.windows.len().div_ceil(cfg.batch);
+    for epoch in resumed..cfg.epochs {
+        let lr = cfg.lr_at(epoch);
+        let mut order: Vec<usize> = (0..job.windows.len()).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("order/{}/{}", job.capture.name(), job.net_name), epoch as u64));
+        order.shuffle(&mut rng);
+        let (mut sum, mut frames) = (0.0f64, 0.0f64);
+        for chunk in order.chunks(cfg.batch) {
+            let batch = build_batch(job, chunk)?;
+            if batch.count == 0.0 {
+                continue;
+            }
+            let (out, bn) = state.net.forward(&batch, true)?;
+            let loss = state.net.loss(&out, &batch)?;
+            let lv = loss.to_dtype(DType::F64).ctx("loss")?.to_scalar::<f64>().ctx("loss")?;
+            if !lv.is_finite() {
+                return Err(ModelError::training(
+                    job.method,
+                    job.capture,
+                    format!("{}: the loss is not finite at epoch {} (training diverged); lower `lr`", job.net_name, epoch + 1),
+                ));
+            }
+            let grads = loss.backward().ctx("backward pass")?;
+            state.adam.step(&grads, lr, cfg)?;
+            if let Some(bn) = bn {
+                state.net.update_bn(&bn, cfg.bn_momentum);
+            }
+            sum += lv * batch.count;
+            frames += batch.count;
+        }
+        let mean = if frames > 0.0 { sum / frames } else { 0.0 };
+        state.lrs.push(lr);
+        state.losses.push(mean);
+        save_checkpoint(job, fp, &state)?;
+        progress(offset + epoch + 1, total, mean);
+    }
+    let report = Report {
+        windows: job.windows.len(),
+        batches_per_epoch: batches,
+        parameters: job.shape.parameter_count(),
+        epochs_resumed: resumed,
+        epochs_trained: cfg.epochs - resumed,
+        adam_steps: state.adam.step,
+        lr_per_epoch: state.lrs.clone(),
+        loss_per_epoch: state.losses.clone(),
+        checkpoint_discarded: discarded,
+        seconds_this_run: start.elapsed().as_secs_f64(),
+    };
+    Ok((state.net, report))
+}
+
+/// Where a network's checkpoint lives.
+pub fn checkpoint_path(dir: &Path, net: &str) -> PathBuf {
+    dir.join(format!("{net}.ckpt.safetensors"))
+}

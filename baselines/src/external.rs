@@ -1,0 +1,106 @@
+//! `external`: predictions made elsewhere (e.g. by the original You2Me PyTorch code), read from
+//! `PRED_DIR/<capture>/<sequence>/r{N}.txt`, N = 1..frames (INTERFACE.md). Each file is one
+//! pose of 3J numbers separated by commas and/or white space, in the capture's released
+//! convention, which is returned unchanged. The Panoptic folder may be called `panoptic` or,
+//! as in the release, `cmu`.
+
+use crate::error::MethodError;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use you2me_core::format::SequenceData;
+use you2me_core::sequence::validate_sequence_name;
+use you2me_core::{Capture, Pose};
+
+/// A pose file is a few hundred bytes; anything above this is not a prediction file.
+pub const MAX_PREDICTION_FILE_BYTES: u64 = 1 << 20;
+
+fn capture_dirs(capture: Capture) -> &'static [&'static str] {
+    match capture {
+        Capture::Kinect => &["kinect"],
+        Capture::Panoptic => &["panoptic", "cmu"],
+    }
+}
+
+/// The folder holding a sequence's prediction files.
+pub fn sequence_dir(pred_dir: &Path, capture: Capture, sequence: &str) -> Result<PathBuf, MethodError> {
+    // A sequence name from data on disk becomes part of a path: it must not escape PRED_DIR.
+    validate_sequence_name(sequence)?;
+    let candidates: Vec<PathBuf> = capture_dirs(capture).iter().map(|c| pred_dir.join(c).join(sequence)).collect();
+    let found: Vec<&PathBuf> = candidates.iter().filter(|p| p.is_dir()).collect();
+    match found.as_slice() {
+        [one] => Ok((*one).clone()),
+        [] => Err(MethodError::prediction(
+            &candidates[0],
+            format!(
+                "no predictions for {capture} sequence {sequence}: folder missing (looked for {})",
+                candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" and ")
+            ),
+        )),
+        _ => Err(MethodError::prediction(
+            found[0],
+            format!("predictions for {sequence} exist under both {} and {}; keep one", found[0].display(), found[1].display()),
+        )),
+    }
+}
+
+/// Read one prediction file of `joints` joints.
+pub fn read_pose_file(path: &Path, joints: usize) -> Result<Pose, MethodError> {
+    let err = |m: String| MethodError::prediction(path, m);
+    let file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(err("prediction file is missing".into())),
+        Err(e) => return Err(MethodError::io(path, e)),
+    };
+    let meta = file.metadata().map_err(|e| MethodError::io(path, e))?;
+    if !meta.is_file() {
+        return Err(err("is not a regular file".into()));
+    }
+    if meta.len() > MAX_PREDICTION_FILE_BYTES {
+        return Err(err(format!("is {} bytes; a prediction file holds one pose (limit {MAX_PREDICTION_FILE_BYTES} bytes)", meta.len())));
+    }
+    // Read through a limit as well, in case the file grows while being read.
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_PREDICTION_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| MethodError::io(path, e))?;
+    if bytes.len() as u64 > MAX_PREDICTION_FILE_BYTES {
+        return Err(err(format!("is larger than the limit of {MAX_PREDICTION_FILE_BYTES} bytes")));
+    }
+    let text = std::str::from_utf8(&bytes).map_err(|e| err(format!("is not UTF-8 text ({e})")))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let expected = 3 * joints;
+    let mut values = Vec::with_capacity(expected);
+    for (line_no, line) in text.lines().enumerate() {
+        for tok in line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()) {
+            let v: f64 = tok.parse().map_err(|_| {
+                err(format!("line {}, value {}: {tok:?} is not a number", line_no + 1, values.len() + 1))
+            })?;
+            if !v.is_finite() {
+                return Err(err(format!("line {}, value {}: {tok:?} is not a finite number", line_no + 1, values.len() + 1)));
+            }
+            values.push(v);
+        }
+    }
+    if values.len() != expected {
+        return Err(err(format!("has {} numbers, expected {expected} (3 x {joints} joints)", values.len())));
+    }
+    Ok(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// Every frame's external prediction for `seq`, in the released convention, unchanged.
+pub fn read_external(pred_dir: &Path, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    let capture = seq.meta.capture;
+    let dir = sequence_dir(pred_dir, capture, &seq.meta.sequence)?;
+    let joints = capture.joint_set().len();
+    let frames = seq.frames();
+    let mut out = Vec::with_capacity(frames);
+    for n in 1..=frames {
+        out.push(read_pose_file(&dir.join(format!("r{n}.txt")), joints)?);
+    }
+    let extra = dir.join(format!("r{}.txt", frames + 1));
+    if extra.exists() {
+        return Err(MethodError::prediction(
+            &extra,
+            format!("a prediction for frame {} exists but sequence {} has {frames} frames", frames + 1, seq.meta.sequence),
+        ));
+    }
+    Ok(out)
+}

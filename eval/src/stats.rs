@@ -1,0 +1,243 @@
+//! Sequence-level bootstrap: percentile 95 % intervals of frame-weighted group means, and a
+//! paired test between two methods scored on the same sequences.
+//!
+//! Frames within a sequence are strongly correlated, so the sequence, not the frame, is the
+//! unit that is resampled. Every estimate is a ratio `sum(w_s v_s) / sum(w_s)` over a
+//! resample, so only the per-sequence `(w_s v_s, w_s)` pairs are needed: a resample costs one
+//! pass over the group's sequence count, whatever the frame count.
+//!
+//! Randomness is a ChaCha8 stream seeded from the user's seed and the group's name, so every
+//! interval is reproducible and independent of evaluation order or thread count.
+
+use crate::metrics::{Interval, Metrics};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Which number of a group a paired test compares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Part {
+    Upper,
+    Lower,
+    All,
+}
+
+impl Part {
+    pub const ALL: [Part; 3] = [Part::Upper, Part::Lower, Part::All];
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Upper => "upper",
+            Part::Lower => "lower",
+            Part::All => "all",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Part> {
+        Part::ALL.into_iter().find(|p| p.name() == s)
+    }
+}
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Result of [`paired_test`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairedTest {
+    /// Frame-weighted mean of `a` minus that of `b`, in cm (negative: `a` is better).
+    pub diff_cm: f64,
+    /// Percentile 95 % interval of the difference.
+    pub ci: Interval,
+    /// Two-sided bootstrap p-value for "no difference".
+    pub p_value: f64,
+    /// Sequences both methods were scored on.
+    pub sequences: usize,
+}
+
+/// A 64-bit FNV-1a hash: stable across platforms and Rust versions (std's hasher is not).
+fn fnv1a(s: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in s.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The seed of one group's stream.
+pub(crate) fn group_seed(seed: u64, group: &str) -> u64 {
+    // splitmix64 finaliser, so that nearby user seeds give unrelated streams.
+    let mut z = seed ^ fnv1a(group);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Type-7 (linear interpolation) quantile of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * q;
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(sorted.len() - 1);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+fn percentile_interval(mut est: Vec<f64>) -> Option<Interval> {
+    if est.is_empty() {
+        return None;
+    }
+    est.sort_by(|a, b| a.total_cmp(b));
+    Some(Interval { lo: quantile(&est, 0.025), hi: quantile(&est, 0.975) })
+}
+
+/// Frame-weighted mean over sequences. With `skip_nonfinite` (the `clean` protocol) sequences
+/// without a value are left out; otherwise a NaN poisons the mean, as in the original script.
+pub(crate) fn weighted_mean(values: &[f64], weights: &[f64], skip_nonfinite: bool) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (&v, &w) in values.iter().zip(weights) {
+        if skip_nonfinite && (!v.is_finite() || w <= 0.0) {
+            continue;
+        }
+        num += w * v;
+        den += w;
+    }
+    if den > 0.0 { num / den } else { f64::NAN }
+}
+
+/// Percentile bootstrap intervals of `K` frame-weighted means sharing one set of resamples.
+///
+/// `values[s][k]` is sequence `s`'s number `k`, `weights[s]` its frame count. An interval is
+/// `None` when fewer than two sequences carry the number, when the point estimate is not
+/// finite (a NaN-poisoned `you2me` number), or when `resamples` is 0.
+pub(crate) fn bootstrap_means<const K: usize>(
+    values: &[[f64; K]],
+    weights: &[f64],
+    skip_nonfinite: bool,
+    resamples: u32,
+    seed: u64,
+) -> [Option<Interval>; K] {
+    let m = values.len();
+    let mut out = [None; K];
+    if m < 2 || resamples == 0 || weights.len() != m {
+        return out;
+    }
+    // Precomputed per-sequence terms; a left-out sequence contributes (0, 0).
+    let mut num = vec![[0.0; K]; m];
+    let mut den = vec![[0.0; K]; m];
+    let mut enabled = [true; K];
+    let mut carriers = [0usize; K];
+    for s in 0..m {
+        for k in 0..K {
+            let (v, w) = (values[s][k], weights[s]);
+            if v.is_finite() && w > 0.0 {
+                num[s][k] = w * v;
+                den[s][k] = w;
+                carriers[k] += 1;
+            } else if !skip_nonfinite {
+                enabled[k] = false;
+            }
+        }
+    }
+    for k in 0..K {
+        enabled[k] &= carriers[k] >= 2;
+    }
+    if !enabled.iter().any(|&e| e) {
+        return out;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut est: Vec<Vec<f64>> = (0..K).map(|_| Vec::with_capacity(resamples as usize)).collect();
+    for _ in 0..resamples {
+        let mut a = [0.0; K];
+        let mut b = [0.0; K];
+        for _ in 0..m {
+            let s = rng.random_range(0..m);
+            for k in 0..K {
+                a[k] += num[s][k];
+                b[k] += den[s][k];
+            }
+        }
+        for k in 0..K {
+            // A resample that drew only sequences without the number has no estimate.
+            if enabled[k] && b[k] > 0.0 {
+                est[k].push(a[k] / b[k]);
+            }
+        }
+    }
+    for k in 0..K {
+        if enabled[k] {
+            out[k] = percentile_interval(std::mem::take(&mut est[k]));
+        }
+    }
+    out
+}
+
+fn part_value(g: &crate::metrics::GroupMetrics, part: Part) -> f64 {
+    match part {
+        Part::Upper => g.upper_cm,
+        Part::Lower => g.lower_cm,
+        Part::All => g.all_cm,
+    }
+}
+
+/// Paired sequence-level bootstrap test of two methods on one capture.
+///
+/// Uses the sequences both `a` and `b` scored (by name, within `capture`) where both numbers
+/// are finite and have frames. The difference is of frame-weighted means (each method with
+/// its own frame counts, so it equals the difference of the overall numbers when the
+/// sequences are the same). Resamples draw the same sequences for both methods, which is what
+/// makes the test paired. The p-value is two-sided, from the bootstrap distribution shifted
+/// to the null: `(1 + #{|d* - d| >= |d|}) / (B + 1)`.
+///
+/// `None` when the protocols differ, the capture is missing from either, no sequence is
+/// shared, or `resamples` is 0.
+pub fn paired_test(a: &Metrics, b: &Metrics, capture: &str, part: Part, resamples: u32, seed: u64) -> Option<PairedTest> {
+    if a.protocol != b.protocol || resamples == 0 {
+        return None;
+    }
+    let (ca, cb) = (a.captures.get(capture)?, b.captures.get(capture)?);
+    let mut rows: Vec<[f64; 4]> = Vec::new();
+    for (name, ga) in &ca.per_sequence {
+        let Some(gb) = cb.per_sequence.get(name) else { continue };
+        let (va, vb) = (part_value(ga, part), part_value(gb, part));
+        let (wa, wb) = (ga.frames as f64, gb.frames as f64);
+        if va.is_finite() && vb.is_finite() && wa > 0.0 && wb > 0.0 {
+            rows.push([wa * va, wa, wb * vb, wb]);
+        }
+    }
+    if rows.is_empty() {
+        return None;
+    }
+    let diff_of = |sum: &[f64; 4]| sum[0] / sum[1] - sum[2] / sum[3];
+    let mut total = [0.0; 4];
+    for r in &rows {
+        for k in 0..4 {
+            total[k] += r[k];
+        }
+    }
+    let diff = diff_of(&total);
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &format!("paired/{capture}/{part}")));
+    let m = rows.len();
+    let mut est = Vec::with_capacity(resamples as usize);
+    let mut extreme = 0u64;
+    for _ in 0..resamples {
+        let mut sum = [0.0; 4];
+        for _ in 0..m {
+            let r = &rows[rng.random_range(0..m)];
+            for k in 0..4 {
+                sum[k] += r[k];
+            }
+        }
+        let d = diff_of(&sum);
+        if (d - diff).abs() >= diff.abs() {
+            extreme += 1;
+        }
+        est.push(d);
+    }
+    let ci = percentile_interval(est)?;
+    Some(PairedTest {
+        diff_cm: diff,
+        ci,
+        p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0),
+        sequences: m,
+    })
+}

@@ -1,0 +1,116 @@
+//! The per-frame, per-joint error table (`errors.parquet` beside `metrics.json`).
+//!
+//! Columns: method, protocol, capture, sequence, activity (strings), frame (u32, 1-based),
+//! joint (name), part (`upper` / `lower`), error_cm (f64, null where the joint-frame was
+//! excluded: NaN in `you2me`, invalid or the origin joint in `clean`). One row per joint and
+//! frame of every scored sequence, so `rows = sum(frames * joints)`.
+
+use crate::{EvalError, Protocol};
+use polars::prelude::*;
+use std::path::Path;
+use you2me_core::{Activity, Capture};
+
+/// Errors of one sequence, frame-major: `errors_cm[(frame - 1) * joints + joint]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceErrors {
+    pub capture: Capture,
+    pub sequence: String,
+    pub activity: Activity,
+    pub joints: usize,
+    /// cm; NaN where excluded.
+    pub errors_cm: Vec<f64>,
+}
+
+impl SequenceErrors {
+    pub fn frames(&self) -> usize {
+        self.errors_cm.len().checked_div(self.joints).unwrap_or(0)
+    }
+    /// Error of `joint` (0-based) in `frame` (1-based); `None` when out of range or excluded.
+    pub fn get(&self, frame: usize, joint: usize) -> Option<f64> {
+        if frame == 0 || joint >= self.joints {
+            return None;
+        }
+        let v = *self.errors_cm.get((frame - 1) * self.joints + joint)?;
+        v.is_finite().then_some(v)
+    }
+}
+
+/// All per-frame per-joint errors of one evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameErrors {
+    pub method: String,
+    pub protocol: Protocol,
+    pub sequences: Vec<SequenceErrors>,
+}
+
+impl FrameErrors {
+    pub fn rows(&self) -> usize {
+        self.sequences.iter().map(|s| s.errors_cm.len()).sum()
+    }
+
+    /// The table as a polars DataFrame.
+    pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
+        let rows = self.rows();
+        let str_col = |name: &str, per_seq: &dyn Fn(&SequenceErrors) -> &str| -> Column {
+            let it = self.sequences.iter().flat_map(|s| std::iter::repeat_n(per_seq(s), s.errors_cm.len()));
+            StringChunked::from_iter_values(name.into(), it).into_column()
+        };
+        let frame = UInt32Chunked::from_iter_values(
+            "frame".into(),
+            self.sequences.iter().flat_map(|s| (0..s.errors_cm.len()).map(move |i| (i / s.joints.max(1)) as u32 + 1)),
+        );
+        let joint_names = |s: &SequenceErrors| s.capture.joint_set().names();
+        let joint = StringChunked::from_iter_values(
+            "joint".into(),
+            self.sequences
+                .iter()
+                .flat_map(|s| (0..s.errors_cm.len()).map(move |i| joint_names(s)[i % s.joints.max(1)])),
+        );
+        let part = StringChunked::from_iter_values(
+            "part".into(),
+            self.sequences.iter().flat_map(|s| {
+                let set = s.capture.joint_set();
+                (0..s.errors_cm.len()).map(move |i| if set.is_upper(i % s.joints.max(1)) { "upper" } else { "lower" })
+            }),
+        );
+        let error = Float64Chunked::from_iter_options(
+            "error_cm".into(),
+            self.sequences.iter().flat_map(|s| s.errors_cm.iter().map(|&e| e.is_finite().then_some(e))),
+        );
+        DataFrame::new(
+            rows,
+            vec![
+                Column::new_scalar("method".into(), Scalar::from(PlSmallStr::from(self.method.as_str())), rows),
+                Column::new_scalar("protocol".into(), Scalar::from(PlSmallStr::from(self.protocol.name())), rows),
+                str_col("capture", &|s| s.capture.name()),
+                str_col("sequence", &|s| s.sequence.as_str()),
+                str_col("activity", &|s| s.activity.key()),
+                frame.into_column(),
+                joint.into_column(),
+                part.into_column(),
+                error.into_column(),
+            ],
+        )
+    }
+
+    /// Write the table as Parquet (zstd) through a temporary file renamed into place.
+    pub fn write_parquet(&self, path: &Path) -> Result<(), EvalError> {
+        if self.sequences.iter().any(|s| s.joints == 0 || s.joints != s.capture.joint_set().len()) {
+            return Err(EvalError::Parquet { path: path.to_path_buf(), message: "a sequence has the wrong joint count".into() });
+        }
+        let pq = |e: PolarsError| EvalError::Parquet { path: path.to_path_buf(), message: e.to_string() };
+        let mut df = self.to_dataframe().map_err(pq)?;
+        let tmp = you2me_core::atomic::temp_path(path);
+        let result = (|| -> Result<(), EvalError> {
+            let mut file = std::fs::File::create(&tmp).map_err(|e| EvalError::io(&tmp, e))?;
+            ParquetWriter::new(&mut file).finish(&mut df).map_err(pq)?;
+            file.sync_all().map_err(|e| EvalError::io(&tmp, e))?;
+            drop(file);
+            std::fs::rename(&tmp, path).map_err(|e| EvalError::io(path, e))
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
+    }
+}

@@ -1,0 +1,173 @@
+//! The `you2me` protocol: a bug-compatible reproduction of the original `calc_error.m` /
+//! `trans_pose.m` (official-protocol.md, dataset-formats.md §4) for Kinect, and its documented
+//! analogue for Panoptic.
+//!
+//! The quirks are deliberate and must stay: the sign-less `acos` yaw, the hard-coded 3.14159,
+//! the scale from the *prediction's last* frame, NaN poisoning of per-joint totals while NaN
+//! frames are skipped in `all`, and the divisors 25 / 15 / 9 (SpineMid, always 0, is counted).
+
+use crate::geometry::{dist, Centre};
+use crate::score::{PairInput, SequenceScore};
+use crate::EvalError;
+use you2me_core::skeleton::{kinect, panoptic};
+use you2me_core::Capture;
+
+/// The facing flip of `trans_pose.m` rotates by this literal, not by pi.
+pub const FLIP_ANGLE: f64 = 3.14159;
+
+/// Joint roles of `trans_pose` for one capture (0-based indices).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Layout {
+    pub joints: usize,
+    pub shoulder_right: usize,
+    pub shoulder_left: usize,
+    pub centre: Centre,
+    pub tip_left: usize,
+    pub tip_right: usize,
+    /// Panoptic is y-down; the analogue negates y first so that +y is up as for Kinect.
+    pub negate_y: bool,
+    pub upper: &'static [usize],
+    pub lower: &'static [usize],
+    pub div_all: f64,
+    pub div_upper: f64,
+    pub div_lower: f64,
+}
+
+pub(crate) fn layout(capture: Capture) -> Layout {
+    match capture {
+        Capture::Kinect => Layout {
+            joints: 25,
+            shoulder_right: kinect::SHOULDER_RIGHT,
+            shoulder_left: kinect::SHOULDER_LEFT,
+            centre: Centre::Joint(kinect::SPINE_MID),
+            tip_left: kinect::HAND_TIP_LEFT,
+            tip_right: kinect::HAND_TIP_RIGHT,
+            negate_y: false,
+            upper: &kinect::UPPER,
+            lower: &kinect::LOWER,
+            // calc_error.m: 25 for all, 15 for the 16 upper joints (one is SpineMid), 9.
+            div_all: 25.0,
+            div_upper: 15.0,
+            div_lower: 9.0,
+        },
+        Capture::Panoptic => Layout {
+            joints: 19,
+            shoulder_right: panoptic::R_SHOULDER,
+            shoulder_left: panoptic::L_SHOULDER,
+            centre: Centre::Midpoint(panoptic::NECK, panoptic::BODY_CENTER),
+            tip_left: panoptic::L_WRIST,
+            tip_right: panoptic::R_WRIST,
+            negate_y: true,
+            upper: &panoptic::UPPER,
+            lower: &panoptic::LOWER,
+            // The origin is not a joint, so every divisor is the joint count.
+            div_all: 19.0,
+            div_upper: 12.0,
+            div_lower: 7.0,
+        },
+    }
+}
+
+/// Rotation about +y with rows (cos a, 0, sin a), (0, 1, 0), (-sin a, 0, cos a).
+#[inline]
+fn rotate_y(pose: &mut [[f64; 3]], a: f64) {
+    let (s, c) = a.sin_cos();
+    for p in pose.iter_mut() {
+        let (x, z) = (p[0], p[2]);
+        p[0] = c * x + s * z;
+        p[2] = -s * x + c * z;
+    }
+}
+
+#[inline]
+fn translate(pose: &mut [[f64; 3]], o: [f64; 3]) {
+    for p in pose.iter_mut() {
+        p[0] -= o[0];
+        p[1] -= o[1];
+        p[2] -= o[2];
+    }
+}
+
+/// `trans_pose.m`, step by step, into `out` (same length as `pose`).
+pub(crate) fn trans_pose(l: &Layout, pose: &[[f64; 3]], out: &mut [[f64; 3]]) {
+    for (o, p) in out.iter_mut().zip(pose) {
+        *o = if l.negate_y { [p[0], -p[1], p[2]] } else { *p };
+    }
+    // 1. ShoulderRight to the origin.
+    let sr = out[l.shoulder_right];
+    translate(out, sr);
+    // 2. alpha = -acos(u . (0,0,1)) with u the normalised xz projection of ShoulderLeft.
+    //    No sign: the shoulder line only lands on +z when u has x >= 0 (the quirk).
+    let sl = out[l.shoulder_left];
+    let n = (sl[0] * sl[0] + sl[2] * sl[2]).sqrt();
+    // MATLAB's acos of 1 + 1 ulp is a complex number whose real rotation is the identity;
+    // clamping gives the same pose instead of NaN. NaN (zero-length u) stays NaN, as there.
+    let cos_u = (sl[2] / n).clamp(-1.0, 1.0);
+    rotate_y(out, -cos_u.acos());
+    // 3. SpineMid (Panoptic: mid Neck/BodyCenter) to the origin.
+    let c = l.centre.of(out);
+    translate(out, c);
+    // 4. Hands in front (both tips at x > 0): turn around by 3.14159 and re-centre.
+    if out[l.tip_left][0] > 0.0 && out[l.tip_right][0] > 0.0 {
+        rotate_y(out, FLIP_ANGLE);
+        let c = l.centre.of(out);
+        translate(out, c);
+    }
+}
+
+/// `calc_error.m` for one sequence.
+pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
+    let l = layout(input.capture);
+    let n = input.gt.len();
+    let j = l.joints;
+    // r = 30 / |ShoulderRight - ShoulderLeft| of the last *predicted* frame, raw.
+    let last = &input.pred[n - 1];
+    let width = dist(last[l.shoulder_right], last[l.shoulder_left]);
+    let r = 30.0 / width;
+    if !r.is_finite() || r <= 0.0 {
+        return Err(input.degenerate(format!(
+            "frame {n}: the you2me protocol takes its scale from the shoulders of the last predicted \
+             frame, which are missing or coincide (width {width})"
+        )));
+    }
+    let mut g = vec![[0.0; 3]; j];
+    let mut p = vec![[0.0; 3]; j];
+    let mut totals = vec![0.0; j];
+    let mut errors = Vec::with_capacity(n * j);
+    let mut frame_sums = 0.0;
+    let mut nan_frames = 0u64;
+    for (gt, pred) in input.gt.iter().zip(input.pred) {
+        trans_pose(&l, gt, &mut g);
+        trans_pose(&l, pred, &mut p);
+        let mut sum = 0.0;
+        for k in 0..j {
+            let d = dist(g[k], p[k]);
+            // Per-joint totals are updated before the NaN test: a NaN poisons the total.
+            totals[k] += d;
+            sum += d;
+            errors.push(d * r);
+        }
+        if sum.is_nan() {
+            nan_frames += 1;
+        } else {
+            frame_sums += sum;
+        }
+    }
+    let nf = n as f64;
+    let all = frame_sums / (nf - nan_frames as f64) * r / l.div_all;
+    let upper = l.upper.iter().map(|&k| totals[k]).sum::<f64>() * r / l.div_upper / nf;
+    let lower = l.lower.iter().map(|&k| totals[k]).sum::<f64>() * r / l.div_lower / nf;
+    Ok(SequenceScore {
+        frames: n as u64,
+        excluded: nan_frames,
+        upper,
+        lower,
+        all,
+        mpjpe: f64::NAN,
+        pa_mpjpe: f64::NAN,
+        accel: f64::NAN,
+        per_joint: totals.iter().map(|t| t * r / nf).collect(),
+        per_joint_weight: vec![nf; j],
+        errors_cm: errors,
+    })
+}

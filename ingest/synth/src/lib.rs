@@ -1,0 +1,307 @@
+//! Synthetic You2Me data in exactly the public release layout.
+//!
+//! Nobody on the project has the real tarballs, so the ingest path is exercised end to end on
+//! data generated here: two people (a chest-camera wearer and an interactee) doing the four
+//! You2Me activities, rendered from the wearer's chest camera, with ground truth written the
+//! way the release writes it (Kinect: normalised 25-joint text files; CMU Panoptic: `joints19`
+//! JSON in centimetres with y down), OpenPose-like detections with realistic failures,
+//! homography features from the true camera rotation, and optionally the unsynchronised
+//! "unprocessed" streams. Because the generator knows the truth (`synth.json`: who the CMU
+//! wearer is, the coupling between the two people, clock offsets), tests can check that
+//! ingest and methods recover it.
+//!
+//! The generative model and all conventions are described in `README.md` next to this crate.
+//! Output is byte-identical for the same seed and configuration.
+
+mod body;
+pub mod camera;
+mod motion;
+mod num;
+mod openpose;
+mod render;
+mod sim;
+mod write;
+
+pub use openpose::DetectorNoise;
+
+use serde::Serialize;
+use sim::{SeqSpec, Simulation};
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
+use you2me_core::{Activity, Capture};
+
+use rayon::prelude::*;
+
+/// What to generate.
+#[derive(Debug, Clone, Serialize)]
+pub struct SynthConfig {
+    pub seed: u64,
+    pub captures: Vec<Capture>,
+    pub sequences_per_activity: usize,
+    /// Frames per sequence (30 fps).
+    pub frames: usize,
+    /// 0..=1: how strongly the wearer's motion responds to the interactee's (0 = independent).
+    pub coupling: f64,
+    /// Also write `unprocessed/` (ego video and unsynchronised skeleton streams).
+    pub unprocessed: bool,
+    /// Side of the square ego frames, pixels.
+    pub image_size: u32,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            seed: 7,
+            captures: Capture::ALL.to_vec(),
+            sequences_per_activity: 1,
+            frames: 360,
+            coupling: 1.0,
+            unprocessed: false,
+            image_size: 227,
+        }
+    }
+}
+
+/// What was generated.
+#[derive(Debug, Clone)]
+pub struct SynthSummary {
+    pub sequences: Vec<(Capture, String)>,
+    pub frames_written: u64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: OpenCV: {message}")]
+    OpenCv { path: PathBuf, message: String },
+    #[error("{path}: cannot serialise JSON: {source}")]
+    Json {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{path}: invalid configuration: {message}")]
+    Config { path: PathBuf, message: String },
+    #[error("{path}: already holds a release folder that this generator did not write (no synth.json); refusing to overwrite")]
+    NotOurs { path: PathBuf },
+}
+
+/// The truth file's name at the top of the output.
+pub const TRUTH_FILE: &str = "synth.json";
+
+/// Kinect sequence numbers per activity, in the style of the real release (the first of each
+/// list is what one sequence per activity gets).
+fn kinect_numbers(activity: Activity) -> &'static [u32] {
+    match activity {
+        Activity::Conversation => &[43, 46, 47, 53, 54, 59],
+        Activity::HandGames => &[31, 26, 27, 28, 30, 32, 34, 35, 1, 2, 5],
+        Activity::ThrowCatch => &[41, 36, 37, 39, 40, 42, 55],
+        Activity::Sports => &[57, 56, 58],
+    }
+}
+
+fn kinect_token(activity: Activity) -> &'static str {
+    match activity {
+        Activity::Conversation => "convo",
+        Activity::HandGames => "patty",
+        Activity::ThrowCatch => "catch",
+        Activity::Sports => "sport",
+    }
+}
+
+/// The sequences of one capture: (name, activity).
+fn sequence_names(capture: Capture, per_activity: usize) -> Vec<(String, Activity)> {
+    let mut out = Vec::new();
+    match capture {
+        Capture::Kinect => {
+            for (a_idx, act) in Activity::ALL.into_iter().enumerate() {
+                let nums = kinect_numbers(act);
+                for j in 0..per_activity {
+                    // beyond the real numbers: 60 + 4 j + activity, unique across activities
+                    let n = nums.get(j).copied().unwrap_or(60 + 4 * (j - nums.len()) as u32 + a_idx as u32);
+                    out.push((format!("{}{n}", kinect_token(act)), act));
+                }
+            }
+        }
+        Capture::Panoptic => {
+            // the CMU release numbers sequences globally, activities in alphabetical order
+            let order = [
+                ("catch", Activity::ThrowCatch),
+                ("convo", Activity::Conversation),
+                ("hand", Activity::HandGames),
+                ("sports", Activity::Sports),
+            ];
+            let mut g = 1;
+            for (tok, act) in order {
+                for i in 1..=per_activity {
+                    out.push((format!("{g}-{tok}{i}"), act));
+                    g += 1;
+                }
+            }
+        }
+    }
+    out
+}
+
+fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
+    let mut out = Vec::new();
+    let bits = num::mix64(cfg.seed ^ 0x00C0_FFEE);
+    let mut captures = cfg.captures.clone();
+    // each capture once, in the fixed order of Capture::ALL
+    captures.sort();
+    captures.dedup();
+    for capture in captures {
+        let code: u64 = match capture {
+            Capture::Kinect => 1,
+            Capture::Panoptic => 2,
+        };
+        for (index, (name, activity)) in sequence_names(capture, cfg.sequences_per_activity).into_iter().enumerate() {
+            let seed = num::mix64(cfg.seed ^ num::mix64((code << 32) | index as u64));
+            // Wearer id and list order cycle through all four combinations (offset by the
+            // seed), so consecutive sequences differ and a fixed rule cannot work.
+            let i = index as u64;
+            let wearer_id = ((i ^ bits) & 1) as i64;
+            let wearer_first = (((i >> 1) ^ (bits >> 1)) & 1) == 0;
+            out.push(SeqSpec { capture, name, activity, seed, wearer_id, wearer_first });
+        }
+    }
+    out
+}
+
+fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
+    let bad = |m: &str| Err(SynthError::Config { path: out.to_path_buf(), message: m.to_string() });
+    if cfg.frames == 0 {
+        return bad("frames must be at least 1");
+    }
+    if cfg.frames > 1_000_000 {
+        return bad("frames must be at most 1000000");
+    }
+    if !(cfg.coupling.is_finite() && (0.0..=1.0).contains(&cfg.coupling)) {
+        return bad("coupling must be within 0..=1");
+    }
+    if !(32..=4096).contains(&cfg.image_size) {
+        return bad("image_size must be within 32..=4096");
+    }
+    if cfg.sequences_per_activity > 1000 {
+        return bad("sequences_per_activity must be at most 1000");
+    }
+    Ok(())
+}
+
+/// Make `out` ready: a previous synthetic output (it has `synth.json`) is replaced; a folder
+/// holding `kinect/` or `cmu/` without `synth.json` (perhaps the real release) is refused.
+fn prepare_out(out: &Path) -> Result<(), SynthError> {
+    if out.exists() && !out.is_dir() {
+        return Err(SynthError::Config { path: out.to_path_buf(), message: "not a directory".into() });
+    }
+    let truth = out.join(TRUTH_FILE);
+    let ours = truth.is_file();
+    for c in Capture::ALL {
+        let d = out.join(c.release_dir());
+        if d.exists() {
+            if !ours {
+                return Err(SynthError::NotOurs { path: d });
+            }
+            fs::remove_dir_all(&d).map_err(|e| SynthError::Io { path: d.clone(), source: e })?;
+        }
+    }
+    if ours {
+        fs::remove_file(&truth).map_err(|e| SynthError::Io { path: truth.clone(), source: e })?;
+    }
+    write::mkdirs(out)
+}
+
+#[derive(Serialize)]
+struct CameraTruth {
+    model: &'static str,
+    hfov_deg: f64,
+    intrinsics: camera::Intrinsics,
+    feature_intrinsics_100: camera::Intrinsics,
+    pixel_convention: &'static str,
+    homography: &'static str,
+}
+
+#[derive(Serialize)]
+struct Truth<'a> {
+    generator: &'static str,
+    version: &'static str,
+    seed: u64,
+    config: &'a SynthConfig,
+    detector_noise: &'a DetectorNoise,
+    camera: CameraTruth,
+    conventions: [&'static str; 5],
+    sequences: Vec<write::SeqTruth>,
+}
+
+/// Generate the dataset into `out` with the default detector noise.
+pub fn generate(out: &Path, cfg: &SynthConfig, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<SynthSummary, SynthError> {
+    generate_with_noise(out, cfg, &DetectorNoise::default(), progress)
+}
+
+/// [`generate`] with an explicit OpenPose noise model.
+pub fn generate_with_noise(
+    out: &Path,
+    cfg: &SynthConfig,
+    noise: &DetectorNoise,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<SynthSummary, SynthError> {
+    validate(out, cfg)?;
+    let rates = [noise.miss_rate, noise.drop_rate, noise.spurious_rate];
+    if !rates.iter().all(|r| r.is_finite() && (0.0..=1.0).contains(r)) || !(noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0) {
+        return Err(SynthError::Config { path: out.to_path_buf(), message: "detector noise rates must be within 0..=1".into() });
+    }
+    prepare_out(out)?;
+    let specs = specs(cfg);
+    let per_seq = cfg.frames as u64 * if cfg.unprocessed { 2 } else { 1 };
+    let prog = write::Progress { done: AtomicU64::new(0), total: per_seq * specs.len() as u64, report: progress };
+    let truths: Vec<write::SeqTruth> = specs
+        .par_iter()
+        .map(|spec| {
+            let sim = Simulation::new(spec, cfg.frames, cfg.coupling, cfg.image_size, noise);
+            write::write_sequence(out, &sim, cfg.unprocessed, &prog)
+        })
+        .collect::<Result<_, _>>()?;
+
+    let intr = camera::Intrinsics::chest(cfg.image_size);
+    let truth = Truth {
+        generator: "you2me-synth",
+        version: env!("CARGO_PKG_VERSION"),
+        seed: cfg.seed,
+        config: cfg,
+        detector_noise: noise,
+        camera: CameraTruth {
+            model: "pinhole chest camera, no distortion; origin 60% of the way from SpineMid to SpineShoulder, 11 cm (x height/1.75) in front; looks along the trunk's forward axis, image up = trunk up",
+            hfov_deg: camera::HFOV_DEG,
+            intrinsics: intr,
+            feature_intrinsics_100: intr.resized(camera::FEATURE_SIZE, camera::FEATURE_SIZE),
+            pixel_convention: "0-based, pixel centres at integers, x right, y down; centre-aligned resize x100 = (x + 0.5) * 100 / W - 0.5; mirror x -> 99 - x",
+            homography: "infinite homography of the true camera rotation: H = M K100 R_rel K100^-1 M, R_rel = R_next^T R_prev, maps mirrored 100x100 pixels of frame n to frame n+1, divided by H11",
+        },
+        conventions: [
+            "internal world: metres, +y up, floor y = 0, room [-4,4] x [0,3] x [-4,4]",
+            "video time of frame N (1-based) = (N - 1) / 30 s",
+            "kinect: Kinect v2 camera space (X sensor-left, Y up, Z out), then per person: shoulder width 0.1, SpineBase (0.5, 0.5, 0.5)",
+            "panoptic: (x, y, z)_cm = 100 * (x, -y, -z)_world (y down, right-handed)",
+            "mocap clock: mocap_s = offset_s + video_s * (1 + eps); univTime_ms = univ_zero_ms + 1000 * mocap_s",
+        ],
+        sequences: truths,
+    };
+    let path = out.join(TRUTH_FILE);
+    let mut bytes = serde_json::to_vec_pretty(&truth).map_err(|e| SynthError::Json { path: path.clone(), source: e })?;
+    bytes.push(b'\n');
+    write::write_atomic(&path, &bytes)?;
+
+    Ok(SynthSummary {
+        sequences: truth.sequences.iter().map(|s| (s.capture, s.name.clone())).collect(),
+        frames_written: truth.sequences.iter().map(|s| s.frames as u64).sum(),
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,943 @@
+//! The generative motion model: one [`Scenario`] per sequence, a pure function of time.
+//!
+//! Everything is closed-form in continuous time (sums of sinusoids, smoothed step schedules,
+//! event trains), so a pose can be evaluated at any instant: the synchronised frames at
+//! `(N-1)/30 s`, and the unsynchronised mocap streams on their own clocks.
+//!
+//! Each person has an "own" activity generator. The interactee's motion is exactly its own.
+//! The wearer's upper body (hand targets, lean, nods, head turn) and, in sports, its lateral
+//! shuffle and crouch are `(1 - c) * own + c * response`, where the response is an
+//! activity-specific function of the interactee's motion and `c` is the coupling.
+
+use crate::body::{PoseParams, Subject};
+use crate::num::{bump, lerp, lerp3, smoothstep};
+use rand::Rng;
+use serde::Serialize;
+use std::f64::consts::{PI, TAU};
+use you2me_core::Activity;
+
+/// Sum of sinusoids: a smooth, bounded random process.
+#[derive(Debug, Clone)]
+pub struct Osc {
+    terms: Vec<[f64; 3]>,
+}
+
+impl Osc {
+    pub fn new<R: Rng>(rng: &mut R, n: usize, f_lo: f64, f_hi: f64, rms: f64) -> Osc {
+        let a = rms * (2.0 / n.max(1) as f64).sqrt();
+        let terms = (0..n)
+            .map(|_| {
+                [
+                    a * rng.random_range(0.6..1.4),
+                    TAU * rng.random_range(f_lo..f_hi),
+                    rng.random_range(0.0..TAU),
+                ]
+            })
+            .collect();
+        Osc { terms }
+    }
+    pub fn at(&self, t: f64) -> f64 {
+        self.terms.iter().map(|[a, w, p]| a * (w * t + p).sin()).sum()
+    }
+}
+
+fn osc3<R: Rng>(rng: &mut R, f_lo: f64, f_hi: f64, rms: f64) -> [Osc; 3] {
+    [
+        Osc::new(rng, 3, f_lo, f_hi, rms),
+        Osc::new(rng, 3, f_lo, f_hi, rms),
+        Osc::new(rng, 3, f_lo, f_hi, rms),
+    ]
+}
+
+fn at3(o: &[Osc; 3], t: f64) -> [f64; 3] {
+    [o[0].at(t), o[1].at(t), o[2].at(t)]
+}
+
+fn add3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Piecewise-constant values with smooth transitions of `trans` seconds at each start.
+#[derive(Debug, Clone)]
+pub struct Steps<const N: usize> {
+    starts: Vec<f64>,
+    values: Vec<[f64; N]>,
+    trans: f64,
+}
+
+impl<const N: usize> Steps<N> {
+    pub fn at(&self, t: f64) -> [f64; N] {
+        let idx = self.starts.partition_point(|&s| s <= t);
+        if idx == 0 {
+            return self.values[0];
+        }
+        let i = idx - 1;
+        if i == 0 {
+            return self.values[0];
+        }
+        let s = smoothstep((t - self.starts[i]) / self.trans);
+        let (a, b) = (self.values[i - 1], self.values[i]);
+        let mut out = [0.0; N];
+        for k in 0..N {
+            out[k] = lerp(a[k], b[k], s);
+        }
+        out
+    }
+}
+
+/// Postures and their leg/trunk parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Posture {
+    Stand,
+    Sit,
+    Squat,
+    Lean,
+}
+
+impl Posture {
+    /// [hip flexion, knee flexion, trunk lean, sitting weight (hands rest on the lap)].
+    fn params(self) -> [f64; 4] {
+        match self {
+            Posture::Stand => [0.05, 0.07, 0.03, 0.0],
+            Posture::Sit => [1.52, 1.55, -0.05, 1.0],
+            Posture::Squat => [1.85, 2.1, 0.55, 0.0],
+            Posture::Lean => [0.15, 0.08, 0.40, 0.0],
+        }
+    }
+}
+
+/// Posture mix per activity: (posture, weight, min s, max s).
+fn posture_mix(activity: Activity) -> &'static [(Posture, f64, f64, f64)] {
+    match activity {
+        Activity::Conversation => &[
+            (Posture::Stand, 0.5, 8.0, 25.0),
+            (Posture::Sit, 0.4, 8.0, 25.0),
+            (Posture::Lean, 0.1, 3.0, 8.0),
+        ],
+        Activity::HandGames => &[(Posture::Stand, 0.7, 10.0, 30.0), (Posture::Sit, 0.3, 10.0, 30.0)],
+        Activity::ThrowCatch => &[
+            (Posture::Stand, 0.88, 6.0, 15.0),
+            (Posture::Squat, 0.07, 1.5, 3.0),
+            (Posture::Lean, 0.05, 1.5, 3.0),
+        ],
+        Activity::Sports => &[(Posture::Stand, 0.85, 4.0, 10.0), (Posture::Lean, 0.15, 1.0, 2.5)],
+    }
+}
+
+fn posture_schedule<R: Rng>(rng: &mut R, activity: Activity, t0: f64, t1: f64) -> (Steps<4>, Vec<(f64, Posture)>) {
+    let mix = posture_mix(activity);
+    let total: f64 = mix.iter().map(|m| m.1).sum();
+    let mut starts = Vec::new();
+    let mut values = Vec::new();
+    let mut labels = Vec::new();
+    let mut t = t0;
+    while t < t1 {
+        let mut x = rng.random_range(0.0..total);
+        let mut pick = mix[0];
+        for m in mix {
+            if x < m.1 {
+                pick = *m;
+                break;
+            }
+            x -= m.1;
+        }
+        starts.push(t);
+        values.push(pick.0.params());
+        labels.push((t, pick.0));
+        t += rng.random_range(pick.2..pick.3);
+    }
+    (Steps { starts, values, trans: 1.2 }, labels)
+}
+
+/// The upper-body "action" of a person: wrist targets with per-hand envelopes (0 = rest pose),
+/// and small trunk/head offsets.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Action {
+    pub hands: [[f64; 3]; 2],
+    pub env: [f64; 2],
+    pub lean: f64,
+    pub nod: f64,
+    pub head_yaw: f64,
+}
+
+impl Action {
+    /// A mirror image: left and right swap (targets are already side-relative), turns reverse.
+    pub fn mirrored(self) -> Action {
+        Action {
+            hands: [self.hands[1], self.hands[0]],
+            env: [self.env[1], self.env[0]],
+            head_yaw: -self.head_yaw,
+            ..self
+        }
+    }
+}
+
+// ---------------------------------------------------------------- conversation
+
+#[derive(Debug, Clone)]
+struct Gesture {
+    t0: f64,
+    dur: f64,
+    on: [f64; 2],
+    centre: [[f64; 3]; 2],
+}
+
+#[derive(Debug, Clone)]
+struct ConvoActor {
+    gestures: Vec<Gesture>,
+    wave: [[Osc; 3]; 2],
+    nod: Osc,
+    lean: Osc,
+    head_yaw: Osc,
+}
+
+impl ConvoActor {
+    fn new<R: Rng>(rng: &mut R, k: f64, t0: f64, t1: f64) -> ConvoActor {
+        let mut gestures = Vec::new();
+        let mut t = t0 + rng.random_range(0.0..2.0);
+        while t < t1 {
+            let dur = rng.random_range(1.0..3.5);
+            let which: f64 = rng.random_range(0.0..1.0);
+            let on = if which < 0.3 {
+                [1.0, 0.0]
+            } else if which < 0.7 {
+                [0.0, 1.0]
+            } else {
+                [1.0, 1.0]
+            };
+            let mut centre = [[0.0; 3]; 2];
+            for c in centre.iter_mut() {
+                *c = [
+                    rng.random_range(0.05..0.25) * k,
+                    rng.random_range(-0.35..-0.05) * k,
+                    rng.random_range(0.22..0.38) * k,
+                ];
+            }
+            gestures.push(Gesture { t0: t, dur, on, centre });
+            t += dur + rng.random_range(0.9..4.0);
+        }
+        ConvoActor {
+            gestures,
+            wave: [osc3(rng, 0.8, 2.0, 0.06 * k), osc3(rng, 0.8, 2.0, 0.06 * k)],
+            nod: Osc::new(rng, 3, 0.2, 0.8, 0.05),
+            lean: Osc::new(rng, 3, 0.05, 0.2, 0.04),
+            head_yaw: Osc::new(rng, 3, 0.05, 0.3, 0.12),
+        }
+    }
+
+    fn action(&self, t: f64) -> Action {
+        let mut act = Action {
+            lean: self.lean.at(t),
+            nod: self.nod.at(t),
+            head_yaw: self.head_yaw.at(t),
+            ..Default::default()
+        };
+        let idx = self.gestures.partition_point(|g| g.t0 - 0.4 <= t);
+        if idx > 0 {
+            let g = &self.gestures[idx - 1];
+            let e = bump(t, g.t0, 0.4, g.dur, 0.4);
+            for i in 0..2 {
+                act.env[i] = e * g.on[i];
+                act.hands[i] = add3(g.centre[i], at3(&self.wave[i], t));
+            }
+        }
+        act
+    }
+}
+
+// ---------------------------------------------------------------- hand games
+
+#[derive(Debug, Clone)]
+struct ClapActor {
+    tempo: f64,
+    phase0: f64,
+    rounds: Vec<(f64, f64)>,
+    k: f64,
+    reach: f64,
+    nod: Osc,
+    head_yaw: Osc,
+}
+
+impl ClapActor {
+    fn new<R: Rng>(rng: &mut R, k: f64, distance: f64, t0: f64, t1: f64) -> ClapActor {
+        let mut rounds = Vec::new();
+        let mut t = t0 + rng.random_range(0.0..2.0);
+        while t < t1 {
+            let play = rng.random_range(5.0..14.0);
+            rounds.push((t, t + play));
+            t += play + rng.random_range(1.5..4.0);
+        }
+        ClapActor {
+            tempo: rng.random_range(0.7..1.3),
+            phase0: rng.random_range(0.0..1.0),
+            rounds,
+            k,
+            // the two people's hands meet half-way between their chests
+            reach: distance / 2.0 - 0.03,
+            nod: Osc::new(rng, 3, 0.3, 1.0, 0.04),
+            head_yaw: Osc::new(rng, 3, 0.05, 0.3, 0.06),
+        }
+    }
+
+    fn action(&self, t: f64) -> Action {
+        let idx = self.rounds.partition_point(|r| r.0 - 0.5 <= t);
+        let env = if idx > 0 {
+            let r = self.rounds[idx - 1];
+            bump(t, r.0, 0.5, r.1 - r.0, 0.5)
+        } else {
+            0.0
+        };
+        let phi = self.tempo * t + self.phase0;
+        let n = phi.floor();
+        let f = phi - n;
+        // 0 at the own clap (f = 0), 1 at the partner's hands (f = 0.5)
+        let s = 0.5 - 0.5 * (TAU * f).cos();
+        let both = [1.0, 1.0];
+        let partner_on = match (n as i64).rem_euclid(4) {
+            1 => [1.0, 0.25],
+            3 => [0.25, 1.0],
+            _ => both,
+        };
+        let k = self.k;
+        let a = [0.03, -0.24 * k, 0.26 * k];
+        let b = [0.12, -0.10 * k, self.reach];
+        let mut hands = [[0.0; 3]; 2];
+        for i in 0..2 {
+            let si = s * partner_on[i];
+            let mut h = lerp3(a, b, si);
+            h[0] += 0.10 * k * (PI * si).sin();
+            hands[i] = h;
+        }
+        Action {
+            hands,
+            env: [env, env],
+            lean: 0.06 * s * env,
+            nod: self.nod.at(t),
+            head_yaw: self.head_yaw.at(t),
+        }
+    }
+}
+
+// ---------------------------------------------------------------- throw and catch
+
+#[derive(Debug, Clone, Copy)]
+enum Ev {
+    Throw { overhand: bool },
+    Catch { height: f64 },
+}
+
+/// One flight of the ball.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Flight {
+    pub release: f64,
+    pub arrive: f64,
+    pub by_wearer: bool,
+}
+
+#[derive(Debug, Clone)]
+struct Chain {
+    /// events of [wearer, interactee], sorted by time
+    events: [Vec<(f64, Ev)>; 2],
+    flights: Vec<Flight>,
+}
+
+impl Chain {
+    fn new<R: Rng>(rng: &mut R, distance: f64, t0: f64, t1: f64) -> Chain {
+        let mut events: [Vec<(f64, Ev)>; 2] = [Vec::new(), Vec::new()];
+        let mut flights = Vec::new();
+        let mut t = t0 + rng.random_range(0.0..2.0);
+        let ev_throw = |rng: &mut R| Ev::Throw { overhand: rng.random_range(0.0..1.0) < 0.6 };
+        while t < t1 {
+            // interactee throws, wearer catches after the flight
+            let fl = distance / rng.random_range(3.0..4.0);
+            events[1].push((t, ev_throw(rng)));
+            events[0].push((t + fl, Ev::Catch { height: rng.random_range(-0.15..0.15) }));
+            flights.push(Flight { release: t, arrive: t + fl, by_wearer: false });
+            // wearer returns it
+            let t2 = t + fl + rng.random_range(1.0..2.5);
+            let fl2 = distance / rng.random_range(3.0..4.0);
+            events[0].push((t2, ev_throw(rng)));
+            events[1].push((t2 + fl2, Ev::Catch { height: rng.random_range(-0.15..0.15) }));
+            flights.push(Flight { release: t2, arrive: t2 + fl2, by_wearer: true });
+            t = t2 + fl2 + rng.random_range(1.0..2.5);
+        }
+        Chain { events, flights }
+    }
+
+    /// The action of person `who` (0 = wearer, 1 = interactee) at `t`.
+    fn action(&self, who: usize, k: f64, t: f64) -> Action {
+        let evs = &self.events[who];
+        let lo = evs.partition_point(|e| e.0 < t - 1.2);
+        let hi = evs.partition_point(|e| e.0 <= t + 1.2);
+        let mut sum_env = [0.0; 2];
+        let mut acc = [[0.0; 3]; 2];
+        let mut max_env: [f64; 2] = [0.0; 2];
+        let mut lean = 0.0;
+        for &(te, ev) in &evs[lo..hi] {
+            let tau = t - te;
+            let (targets, envs, l) = event_pose(ev, tau, k);
+            for i in 0..2 {
+                if envs[i] > 0.0 {
+                    sum_env[i] += envs[i];
+                    max_env[i] = max_env[i].max(envs[i]);
+                    for c in 0..3 {
+                        acc[i][c] += envs[i] * targets[i][c];
+                    }
+                }
+            }
+            lean += l;
+        }
+        let mut act = Action { lean, ..Default::default() };
+        for i in 0..2 {
+            if sum_env[i] > 0.0 {
+                act.hands[i] = [acc[i][0] / sum_env[i], acc[i][1] / sum_env[i], acc[i][2] / sum_env[i]];
+                act.env[i] = max_env[i].min(1.0);
+            }
+        }
+        act
+    }
+}
+
+/// Smooth interpolation through keyframes (tau, target).
+fn keys(tau: f64, ks: &[(f64, [f64; 3])]) -> [f64; 3] {
+    if tau <= ks[0].0 {
+        return ks[0].1;
+    }
+    for w in ks.windows(2) {
+        if tau <= w[1].0 {
+            let s = smoothstep((tau - w[0].0) / (w[1].0 - w[0].0));
+            return lerp3(w[0].1, w[1].1, s);
+        }
+    }
+    ks[ks.len() - 1].1
+}
+
+fn scale3(v: [f64; 3], k: f64) -> [f64; 3] {
+    [v[0] * k, v[1] * k, v[2] * k]
+}
+
+/// Targets, envelopes and lean of one throw/catch event, `tau` seconds after it.
+fn event_pose(ev: Ev, tau: f64, k: f64) -> ([[f64; 3]; 2], [f64; 2], f64) {
+    match ev {
+        Ev::Throw { overhand: true } => {
+            let e = bump(tau, -0.7, 0.3, 1.0, 0.4);
+            let right = keys(
+                tau,
+                &[
+                    (-0.7, [0.15, -0.30, 0.20]),
+                    (-0.35, [0.12, 0.12, -0.12]),
+                    (-0.12, [0.10, 0.18, -0.05]),
+                    (0.0, [0.02, 0.12, 0.45]),
+                    (0.25, [-0.05, -0.20, 0.38]),
+                    (0.6, [0.10, -0.35, 0.25]),
+                ],
+            );
+            let left = [0.20, -0.15, 0.30];
+            ([scale3(left, k), scale3(right, k)], [0.5 * e, e], 0.08 * e)
+        }
+        Ev::Throw { overhand: false } => {
+            let e = bump(tau, -0.6, 0.3, 0.9, 0.4);
+            let h = keys(
+                tau,
+                &[
+                    (-0.6, [0.06, -0.28, 0.25]),
+                    (-0.25, [0.05, -0.48, 0.12]),
+                    (0.0, [0.05, -0.05, 0.42]),
+                    (0.3, [0.05, -0.08, 0.40]),
+                    (0.6, [0.10, -0.30, 0.25]),
+                ],
+            );
+            ([scale3(h, k), scale3(h, k)], [e, e], 0.1 * e)
+        }
+        Ev::Catch { height } => {
+            let e = bump(tau, -0.6, 0.3, 1.0, 0.4);
+            let h = keys(
+                tau,
+                &[
+                    (-0.6, [0.12, -0.25, 0.30]),
+                    (-0.2, [0.10, height, 0.45]),
+                    (0.0, [0.07, height - 0.03, 0.42]),
+                    (0.25, [0.05, -0.20, 0.25]),
+                    (0.6, [0.06, -0.28, 0.22]),
+                ],
+            );
+            ([scale3(h, k), scale3(h, k)], [e, e], 0.1 * e)
+        }
+    }
+}
+
+// ---------------------------------------------------------------- sports
+
+#[derive(Debug, Clone)]
+struct SportsActor {
+    dodge: Steps<1>,
+    /// (start, duration, lateral offset): runs out of the partner's view
+    excursions: Vec<(f64, f64, f64)>,
+    crouches: Vec<(f64, f64, f64)>,
+    feints: Vec<(f64, usize)>,
+    arms: [[Osc; 3]; 2],
+    k: f64,
+    nod: Osc,
+    head_yaw: Osc,
+}
+
+impl SportsActor {
+    fn new<R: Rng>(rng: &mut R, k: f64, excursions: bool, t0: f64, t1: f64) -> SportsActor {
+        let mut starts = Vec::new();
+        let mut values = Vec::new();
+        let mut t = t0;
+        while t < t1 {
+            starts.push(t);
+            values.push([rng.random_range(-1.0..1.0)]);
+            t += rng.random_range(0.8..2.5);
+        }
+        let dodge = Steps { starts, values, trans: 0.45 };
+        let mut exc = Vec::new();
+        if excursions {
+            let mut t = t0 + rng.random_range(3.0..10.0);
+            while t < t1 {
+                let dur = rng.random_range(2.5..5.0);
+                let sign = if rng.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+                exc.push((t, dur, sign * rng.random_range(2.4..3.0)));
+                t += dur + rng.random_range(8.0..16.0);
+            }
+        }
+        let mut crouches = Vec::new();
+        let mut t = t0 + rng.random_range(0.0..3.0);
+        while t < t1 {
+            let dur = rng.random_range(0.3..1.2);
+            crouches.push((t, dur, rng.random_range(0.5..1.0)));
+            t += dur + rng.random_range(2.0..6.0);
+        }
+        let mut feints = Vec::new();
+        let mut t = t0 + rng.random_range(0.0..2.0);
+        while t < t1 {
+            feints.push((t, if rng.random_range(0.0..1.0) < 0.5 { 0 } else { 1 }));
+            t += rng.random_range(1.5..4.0);
+        }
+        SportsActor {
+            dodge,
+            excursions: exc,
+            crouches,
+            feints,
+            arms: [osc3(rng, 0.4, 1.5, 0.06 * k), osc3(rng, 0.4, 1.5, 0.06 * k)],
+            k,
+            nod: Osc::new(rng, 3, 0.2, 0.8, 0.05),
+            head_yaw: Osc::new(rng, 3, 0.1, 0.5, 0.1),
+        }
+    }
+
+    fn dodge(&self, t: f64) -> f64 {
+        self.dodge.at(t)[0]
+    }
+
+    fn excursion(&self, t: f64) -> f64 {
+        let idx = self.excursions.partition_point(|e| e.0 - 0.8 <= t);
+        if idx == 0 {
+            return 0.0;
+        }
+        let (t0, dur, off) = self.excursions[idx - 1];
+        off * bump(t, t0, 0.8, dur, 0.8)
+    }
+
+    fn crouch(&self, t: f64) -> f64 {
+        let idx = self.crouches.partition_point(|c| c.0 - 0.25 <= t);
+        if idx == 0 {
+            return 0.0;
+        }
+        let (t0, dur, depth) = self.crouches[idx - 1];
+        depth * bump(t, t0, 0.25, dur, 0.35)
+    }
+
+    fn action(&self, t: f64) -> Action {
+        let k = self.k;
+        let ready = [0.28 * k, -0.22 * k, 0.25 * k];
+        let reach = [0.22 * k, 0.0, 0.45 * k];
+        let mut hands = [add3(ready, at3(&self.arms[0], t)), add3(ready, at3(&self.arms[1], t))];
+        let idx = self.feints.partition_point(|f| f.0 - 0.3 <= t);
+        if idx > 0 {
+            let (t0, hand) = self.feints[idx - 1];
+            let e = bump(t, t0, 0.3, 0.2, 0.4);
+            hands[hand] = lerp3(hands[hand], reach, e);
+        }
+        Action {
+            hands,
+            env: [1.0, 1.0],
+            lean: 0.25 * self.crouch(t),
+            nod: self.nod.at(t),
+            head_yaw: self.head_yaw.at(t),
+        }
+    }
+}
+
+// ---------------------------------------------------------------- the scenario
+
+#[derive(Debug, Clone)]
+enum Actor {
+    Convo(ConvoActor),
+    Clap(ClapActor),
+    Catch,
+    Sports(SportsActor),
+}
+
+/// Facts about the sequence that the truth file records.
+#[derive(Debug, Clone, Serialize)]
+pub struct Layout {
+    pub distance_m: f64,
+    pub centre_xz: [f64; 2],
+    /// Heading of the wearer->interactee axis (radians, world yaw convention).
+    pub axis_yaw: f64,
+    /// Response lag of the wearer (s).
+    pub lag_s: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub activity: Activity,
+    pub coupling: f64,
+    pub wearer: Subject,
+    pub interactee: Subject,
+    pub layout: Layout,
+    pub postures: [Vec<(f64, Posture)>; 2],
+    post: [Steps<4>; 2],
+    own: [Actor; 2],
+    chain: Option<Chain>,
+    own_chain: Option<Chain>,
+    yaw_osc: [Osc; 2],
+    twist: [Osc; 2],
+    lean_osc: [Osc; 2],
+    sway: [[Osc; 2]; 2],
+    look_away: Vec<(f64, f64, f64)>,
+    jitter: [[Osc; 3]; 2],
+    step_phase: [f64; 2],
+}
+
+/// Time margin around the video covered by every schedule (the unsynchronised mocap streams
+/// start a few seconds before the video and end after it).
+pub const MARGIN_S: f64 = 20.0;
+
+/// Keep people inside the 8 x 8 m room.
+const ROOM_LIMIT: f64 = 3.4;
+
+impl Scenario {
+    pub fn new<R: Rng>(rng: &mut R, activity: Activity, coupling: f64, duration: f64) -> Scenario {
+        let (t0, t1) = (-MARGIN_S, duration + MARGIN_S);
+        let wearer = Subject::sample(rng);
+        let interactee = Subject::sample(rng);
+        let distance = match activity {
+            // hands must meet in pat-a-cake, so the pair stands within arm's reach
+            Activity::HandGames => rng.random_range(1.0..1.2),
+            Activity::Conversation => rng.random_range(1.5..2.2),
+            Activity::ThrowCatch => rng.random_range(2.0..2.5),
+            Activity::Sports => rng.random_range(1.8..2.5),
+        };
+        let lag_s = match activity {
+            Activity::Conversation => rng.random_range(0.4..0.6),
+            Activity::HandGames => 0.03,
+            Activity::ThrowCatch => 0.0,
+            Activity::Sports => rng.random_range(0.25..0.4),
+        };
+        let layout = Layout {
+            distance_m: distance,
+            centre_xz: [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)],
+            axis_yaw: rng.random_range(-PI..PI),
+            lag_s,
+        };
+        let (pw, lw) = posture_schedule(rng, activity, t0, t1);
+        let (pi, li) = posture_schedule(rng, activity, t0, t1);
+        let (kw, ki) = (wearer.scale, interactee.scale);
+        let (own, chain, own_chain) = match activity {
+            Activity::Conversation => (
+                [Actor::Convo(ConvoActor::new(rng, kw, t0, t1)), Actor::Convo(ConvoActor::new(rng, ki, t0, t1))],
+                None,
+                None,
+            ),
+            Activity::HandGames => (
+                [
+                    Actor::Clap(ClapActor::new(rng, kw, distance, t0, t1)),
+                    Actor::Clap(ClapActor::new(rng, ki, distance, t0, t1)),
+                ],
+                None,
+                None,
+            ),
+            Activity::ThrowCatch => {
+                let chain = Chain::new(rng, distance, t0, t1);
+                let own_chain = Chain::new(rng, distance, t0, t1);
+                ([Actor::Catch, Actor::Catch], Some(chain), Some(own_chain))
+            }
+            Activity::Sports => (
+                [
+                    Actor::Sports(SportsActor::new(rng, kw, false, t0, t1)),
+                    Actor::Sports(SportsActor::new(rng, ki, true, t0, t1)),
+                ],
+                None,
+                None,
+            ),
+        };
+        let look_away = {
+            let (every, dur, ang) = match activity {
+                Activity::Sports => ((6.0, 14.0), (1.5, 4.0), (1.2, 1.8)),
+                Activity::Conversation => ((15.0, 30.0), (1.0, 2.5), (0.5, 0.9)),
+                _ => ((20.0, 40.0), (0.8, 1.5), (0.3, 0.6)),
+            };
+            let mut v = Vec::new();
+            let mut t = t0 + rng.random_range(every.0..every.1) * 0.5;
+            while t < t1 {
+                let d = rng.random_range(dur.0..dur.1);
+                let sign = if rng.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+                v.push((t, d, sign * rng.random_range(ang.0..ang.1)));
+                t += d + rng.random_range(every.0..every.1);
+            }
+            v
+        };
+        let yaw_rms = if activity == Activity::Sports { 0.15 } else { 0.10 };
+        Scenario {
+            activity,
+            coupling,
+            wearer,
+            interactee,
+            layout,
+            postures: [lw, li],
+            post: [pw, pi],
+            own,
+            chain,
+            own_chain,
+            yaw_osc: [Osc::new(rng, 4, 0.03, 0.4, yaw_rms), Osc::new(rng, 4, 0.03, 0.4, yaw_rms)],
+            twist: [Osc::new(rng, 3, 0.1, 0.6, 0.05), Osc::new(rng, 3, 0.1, 0.6, 0.05)],
+            lean_osc: [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
+            sway: [
+                [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
+                [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
+            ],
+            look_away,
+            jitter: [osc3(rng, 0.3, 1.5, 0.012), osc3(rng, 0.3, 1.5, 0.012)],
+            step_phase: [rng.random_range(0.0..TAU), rng.random_range(0.0..TAU)],
+        }
+    }
+
+    fn subject(&self, who: usize) -> &Subject {
+        if who == 0 {
+            &self.wearer
+        } else {
+            &self.interactee
+        }
+    }
+
+    /// Own action of person `who` (0 wearer, 1 interactee).
+    fn own_action(&self, who: usize, t: f64) -> Action {
+        let k = self.subject(who).scale;
+        match &self.own[who] {
+            Actor::Convo(a) => a.action(t),
+            Actor::Clap(a) => a.action(t),
+            Actor::Sports(a) => a.action(t),
+            Actor::Catch => {
+                // the interactee follows the shared chain; the wearer's "own" chain is an
+                // independent one (used with weight 1 - coupling)
+                let chain = if who == 1 { self.chain.as_ref() } else { self.own_chain.as_ref() };
+                chain.map(|c| c.action(who, k, t)).unwrap_or_default()
+            }
+        }
+    }
+
+    /// The wearer's response to the interactee.
+    fn response(&self, t: f64) -> Action {
+        let lag = self.layout.lag_s;
+        match self.activity {
+            Activity::Conversation | Activity::HandGames | Activity::Sports => {
+                self.own_action(1, t - lag).mirrored()
+            }
+            Activity::ThrowCatch => {
+                self.chain.as_ref().map(|c| c.action(0, self.wearer.scale, t)).unwrap_or_default()
+            }
+        }
+    }
+
+    fn sports(&self, who: usize) -> Option<&SportsActor> {
+        match &self.own[who] {
+            Actor::Sports(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Lateral offset (m) and crouch depth (0..1) of each person.
+    fn lateral_and_crouch(&self, t: f64) -> [(f64, f64); 2] {
+        match (self.sports(0), self.sports(1)) {
+            (Some(w), Some(i)) => {
+                let c = self.coupling;
+                let lag = self.layout.lag_s;
+                let lat_w = (1.0 - c) * w.dodge(t) + c * 0.9 * i.dodge(t - lag);
+                let cr_w = (1.0 - c) * w.crouch(t) + c * i.crouch(t - lag);
+                [(lat_w, cr_w), (i.dodge(t) + i.excursion(t), i.crouch(t))]
+            }
+            _ => [(0.0, 0.0), (0.0, 0.0)],
+        }
+    }
+
+    /// Balls in flight / held (throw-catch only).
+    pub fn flights(&self) -> &[Flight] {
+        self.chain.as_ref().map(|c| c.flights.as_slice()).unwrap_or(&[])
+    }
+
+    fn axes(&self) -> ([f64; 2], [f64; 2]) {
+        let a = self.layout.axis_yaw;
+        ([a.sin(), a.cos()], [a.cos(), -a.sin()])
+    }
+
+    /// World floor positions of the two people at `t`.
+    fn positions(&self, t: f64, lc: &[(f64, f64); 2]) -> [[f64; 2]; 2] {
+        let (fwd, lat) = self.axes();
+        let c = self.layout.centre_xz;
+        let half = self.layout.distance_m / 2.0;
+        let mut out = [[0.0; 2]; 2];
+        for who in 0..2 {
+            let dir = if who == 0 { -1.0 } else { 1.0 };
+            let l = lc[who].0;
+            let sx = self.sway[who][0].at(t);
+            let sz = self.sway[who][1].at(t);
+            out[who] = [
+                (c[0] + dir * half * fwd[0] + l * lat[0] + sx).clamp(-ROOM_LIMIT, ROOM_LIMIT),
+                (c[1] + dir * half * fwd[1] + l * lat[1] + sz).clamp(-ROOM_LIMIT, ROOM_LIMIT),
+            ];
+        }
+        out
+    }
+
+    /// Look-away turn of the wearer (radians).
+    fn look_away(&self, t: f64) -> f64 {
+        let idx = self.look_away.partition_point(|e| e.0 - 0.6 <= t);
+        if idx == 0 {
+            return 0.0;
+        }
+        let (t0, d, ang) = self.look_away[idx - 1];
+        ang * bump(t, t0, 0.6, d, 0.6)
+    }
+
+    /// Pose parameters of [wearer, interactee] at time `t` (seconds of video time).
+    pub fn sample(&self, t: f64) -> [PoseParams; 2] {
+        let c = self.coupling;
+        let lc = self.lateral_and_crouch(t);
+        let pos = self.positions(t, &lc);
+        // lateral speed drives a stepping motion of the legs
+        let dt = 0.05;
+        let lc_a = self.lateral_and_crouch(t - dt);
+        let lc_b = self.lateral_and_crouch(t + dt);
+        let own_i = self.own_action(1, t);
+        let act_w = {
+            let own = self.own_action(0, t);
+            let resp = self.response(t);
+            (own, resp)
+        };
+        let mut out = [PoseParams::default(); 2];
+        for who in 0..2 {
+            let sub = self.subject(who);
+            let k = sub.scale;
+            let post = if who == 0 && self.activity == Activity::HandGames {
+                // pat-a-cake partners sit or stand together: the wearer takes the
+                // interactee's posture to the degree of the coupling
+                let (a, b) = (self.post[0].at(t), self.post[1].at(t));
+                [lerp(a[0], b[0], c), lerp(a[1], b[1], c), lerp(a[2], b[2], c), lerp(a[3], b[3], c)]
+            } else {
+                self.post[who].at(t)
+            };
+            let sit = post[3];
+            let arm = sub.upper_arm + sub.forearm;
+            let rest_stand = [sub.shoulder_width_m / 2.0 + 0.03, -0.02 - 0.96 * arm, 0.05];
+            let rest_sit = [0.10 * k, -(sub.spine_lower + sub.spine_upper) + 0.12 * k, 0.28 * k];
+            let rest = lerp3(rest_stand, rest_sit, sit);
+            let blend_hands = |a: &Action| -> [[f64; 3]; 2] {
+                [lerp3(rest, a.hands[0], a.env[0]), lerp3(rest, a.hands[1], a.env[1])]
+            };
+            let (hands, lean_a, nod, head_yaw) = if who == 1 {
+                (blend_hands(&own_i), own_i.lean, own_i.nod, own_i.head_yaw)
+            } else {
+                let (own, resp) = &act_w;
+                let ho = blend_hands(own);
+                let hr = blend_hands(resp);
+                let mut h = [lerp3(ho[0], hr[0], c), lerp3(ho[1], hr[1], c)];
+                for (i, hi) in h.iter_mut().enumerate() {
+                    *hi = add3(*hi, at3(&self.jitter[i], t));
+                }
+                (h, lerp(own.lean, resp.lean, c), lerp(own.nod, resp.nod, c), lerp(own.head_yaw, resp.head_yaw, c))
+            };
+            let crouch = lc[who].1;
+            let speed = ((lc_b[who].0 - lc_a[who].0) / (2.0 * dt)).abs();
+            let step_amp = (speed / 1.5).min(1.0) * (1.0 - sit);
+            let ph = TAU * 1.8 * t + self.step_phase[who];
+            let mut legs = [[0.0; 3]; 2];
+            for (i, leg) in legs.iter_mut().enumerate() {
+                let s = if i == 0 { ph.sin() } else { -ph.sin() };
+                let lift = step_amp * s.max(0.0);
+                *leg = [
+                    post[0] + 0.7 * crouch + 0.25 * lift,
+                    0.04 + 0.12 * step_amp * s.max(0.0),
+                    post[1] + 1.1 * crouch + 0.45 * lift,
+                ];
+            }
+            let other = pos[1 - who];
+            let me = pos[who];
+            let heading = |to: [f64; 2]| (to[0] - me[0]).atan2(to[1] - me[1]);
+            let yaw = if who == 1 {
+                heading(other) + self.yaw_osc[1].at(t)
+            } else {
+                // The wearer follows the interactee's dodges (the defender's job) but not its
+                // runs to the side (sports), so the interactee leaves the chest camera's view.
+                let (_, lat) = self.axes();
+                let exc = match self.sports(1) {
+                    Some(s) => s.excursion(t),
+                    None => 0.0,
+                };
+                let target = [other[0] - exc * lat[0], other[1] - exc * lat[1]];
+                heading(target) + self.yaw_osc[0].at(t) + self.look_away(t)
+            };
+            out[who] = PoseParams {
+                root_xz: me,
+                yaw,
+                lean: post[2] + lean_a + 0.35 * crouch + self.lean_osc[who].at(t),
+                roll: 0.4 * self.lean_osc[who].at(t + 7.0),
+                twist: self.twist[who].at(t),
+                head_pitch: nod + 0.08 * sit,
+                head_yaw,
+                hands,
+                legs,
+            };
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::pose_body;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn motion_is_smooth_and_people_stay_apart() {
+        for act in Activity::ALL {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let sc = Scenario::new(&mut rng, act, 1.0, 30.0);
+            let mut prev: Option<crate::body::Body> = None;
+            for n in 0..900 {
+                let t = n as f64 / 30.0;
+                let [pw, pi] = sc.sample(t);
+                let bw = pose_body(&sc.wearer, &pw);
+                let bi = pose_body(&sc.interactee, &pi);
+                let d = (bw.spine_base - bi.spine_base).norm();
+                assert!(d > 0.8, "{act:?} too close {d} at {t}");
+                if let Some(p) = &prev {
+                    // no joint moves more than 25 cm in a frame (7.5 m/s), except the hands
+                    // (a throw's release reaches ~15 m/s at the finger tips)
+                    for (j, (a, b)) in p.kinect25().iter().zip(bw.kinect25().iter()).enumerate() {
+                        let d = you2me_core::skeleton::dist(*a, *b);
+                        let hand = matches!(j, 6 | 7 | 10 | 11 | 21..=24);
+                        let limit = if hand { 0.5 } else { 0.25 };
+                        assert!(d < limit, "{act:?} joint {j} moved {d} m at {t}");
+                    }
+                }
+                prev = Some(bw);
+            }
+        }
+    }
+}

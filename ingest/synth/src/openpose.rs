@@ -1,0 +1,154 @@
+//! A simulated OpenPose: the interactee's BODY_25 joints projected into the chest camera, with
+//! the failure modes a real detector has on ego video.
+
+use crate::body::Body;
+use crate::camera::{CameraPose, Intrinsics};
+use crate::num::join_g_comma;
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+
+/// Detector noise model.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DetectorNoise {
+    /// Probability that a visible keypoint is missed (written as 0,0,0).
+    pub miss_rate: f64,
+    /// Probability that a frame with a visible interactee has no detection at all.
+    pub drop_rate: f64,
+    /// Probability of an extra low-confidence false positive in a frame.
+    pub spurious_rate: f64,
+    /// Standard deviation of the keypoint position noise, pixels.
+    pub pixel_sigma: f64,
+}
+
+impl Default for DetectorNoise {
+    fn default() -> Self {
+        DetectorNoise { miss_rate: 0.10, drop_rate: 0.03, spurious_rate: 0.02, pixel_sigma: 2.0 }
+    }
+}
+
+/// Minimum number of keypoints inside the image for OpenPose to report a person.
+const MIN_VISIBLE: usize = 5;
+
+/// The OpenPose output of one frame plus what happened, for the truth file and tests.
+#[derive(Debug, Clone, Default)]
+pub struct Detection {
+    /// Each person: 75 numbers (x, y, c) in pixels.
+    pub people: Vec<Vec<f64>>,
+    /// Index of the interactee in `people`, if detected.
+    pub interactee: Option<usize>,
+    /// Interactee keypoints that were in view (and facing, for the face points).
+    pub visible: usize,
+    /// Of those, how many the detector missed.
+    pub missed: usize,
+    pub dropped: bool,
+    pub spurious: bool,
+}
+
+/// Detect the interactee `body` in the frame of `cam`.
+pub fn detect<R: Rng>(rng: &mut R, body: &Body, cam: &CameraPose, intr: &Intrinsics, noise: &DetectorNoise) -> Detection {
+    let pts = body.body25();
+    let head_fwd = body.head_rot.column(2).into_owned();
+    let to_cam_dir = cam.origin - body.head;
+    let face_visible = head_fwd.dot(&to_cam_dir) > 0.0;
+    let mut proj: Vec<Option<[f64; 2]>> = Vec::with_capacity(25);
+    for (j, p) in pts.iter().enumerate() {
+        let pc = cam.to_cam(*p);
+        let mut uv = if pc.z > 0.1 { intr.project(pc).filter(|uv| intr.in_image(*uv)) } else { None };
+        // nose and eyes (BODY_25 0, 15, 16) vanish when the face is turned away
+        if matches!(j, 0 | 15 | 16) && !face_visible {
+            uv = None;
+        }
+        proj.push(uv);
+    }
+    let visible = proj.iter().filter(|p| p.is_some()).count();
+    let mut det = Detection::default();
+    // Draw every random number unconditionally, so the stream does not depend on branches.
+    let drop_draw: f64 = rng.random_range(0.0..1.0);
+    let spur_draw: f64 = rng.random_range(0.0..1.0);
+    let px = Normal::new(0.0, noise.pixel_sigma.max(1e-9)).expect("sigma > 0");
+    let conf = Normal::new(0.75, 0.12).expect("constant parameters");
+    let mut kp = vec![0.0; 75];
+    let mut missed = 0;
+    for (j, uv) in proj.iter().enumerate() {
+        let miss: f64 = rng.random_range(0.0..1.0);
+        let (dx, dy, c): (f64, f64, f64) = (px.sample(rng), px.sample(rng), conf.sample(rng));
+        if let Some(uv) = uv {
+            if miss < noise.miss_rate {
+                missed += 1;
+                continue;
+            }
+            let x = (uv[0] + dx).clamp(0.0, intr.width as f64 - 1.0);
+            let y = (uv[1] + dy).clamp(0.0, intr.height as f64 - 1.0);
+            kp[3 * j] = x;
+            kp[3 * j + 1] = y;
+            kp[3 * j + 2] = c.clamp(0.05, 0.98);
+        }
+    }
+    if visible >= MIN_VISIBLE {
+        det.visible = visible;
+        if drop_draw < noise.drop_rate {
+            det.dropped = true;
+        } else {
+            det.missed = missed;
+            det.people.push(kp);
+            det.interactee = Some(0);
+        }
+    }
+    // A false positive: a few scattered low-confidence keypoints, listed first half the time.
+    let first: f64 = rng.random_range(0.0..1.0);
+    let centre = [rng.random_range(0.0..intr.width as f64), rng.random_range(0.0..intr.height as f64)];
+    let mut ghost = vec![0.0; 75];
+    let n_kp = rng.random_range(3..9);
+    for _ in 0..n_kp {
+        let j = rng.random_range(0..25usize);
+        ghost[3 * j] = (centre[0] + rng.random_range(-20.0..20.0)).clamp(0.0, intr.width as f64 - 1.0);
+        ghost[3 * j + 1] = (centre[1] + rng.random_range(-30.0..30.0)).clamp(0.0, intr.height as f64 - 1.0);
+        ghost[3 * j + 2] = rng.random_range(0.05..0.3);
+    }
+    if spur_draw < noise.spurious_rate && !det.dropped {
+        det.spurious = true;
+        if first < 0.5 {
+            det.people.insert(0, ghost);
+            det.interactee = det.interactee.map(|i| i + 1);
+        } else {
+            det.people.push(ghost);
+        }
+    }
+    det
+}
+
+/// The keypoints JSON of one frame, in OpenPose 1.3's shape (one line).
+pub fn keypoints_json(det: &Detection) -> String {
+    let mut s = String::from("{\"version\":1.3,\"people\":[");
+    for (i, p) in det.people.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        s.push_str("{\"person_id\":[-1],\"pose_keypoints_2d\":[");
+        s.push_str(&join_g_comma(p.iter().copied(), 6));
+        s.push_str(
+            "],\"face_keypoints_2d\":[],\"hand_left_keypoints_2d\":[],\"hand_right_keypoints_2d\":[],\
+             \"pose_keypoints_3d\":[],\"face_keypoints_3d\":[],\"hand_left_keypoints_3d\":[],\
+             \"hand_right_keypoints_3d\":[]}",
+        );
+    }
+    s.push_str("]}\n");
+    s
+}
+
+/// The interactee's arm keypoints (BODY_25 shoulders, elbows, wrists) relative to the neck and
+/// divided by the neck-to-mid-hip length in pixels: a pose description free of where the person
+/// is in the image and how far away. `None` per undetected joint; `None` overall without a
+/// neck or mid-hip. Used by the coupling test.
+#[cfg(test)]
+pub fn arm_keypoints(kp: &[f64]) -> Option<Vec<Option<[f64; 2]>>> {
+    let get = |j: usize| (kp[3 * j + 2] > 0.0).then(|| [kp[3 * j], kp[3 * j + 1]]);
+    let neck = get(1)?;
+    let hip = get(8)?;
+    let torso = ((neck[0] - hip[0]).powi(2) + (neck[1] - hip[1]).powi(2)).sqrt();
+    if torso < 1.0 {
+        return None;
+    }
+    Some([2, 3, 4, 5, 6, 7].iter().map(|&j| get(j).map(|p| [(p[0] - neck[0]) / torso, (p[1] - neck[1]) / torso])).collect())
+}

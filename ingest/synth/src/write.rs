@@ -1,0 +1,386 @@
+//! The release's file formats, written for one simulated sequence.
+
+use crate::camera::stack_135;
+use crate::motion::{Layout, Posture};
+use crate::num::{join_g, join_g_comma};
+use crate::openpose::keypoints_json;
+use crate::render::{body_prims, draw_prims, encode_jpeg, render_room, to_mat, Prim};
+use crate::sim::{kinect_released, KinectSensor, MocapClock, Simulation, FPS};
+use crate::body::Subject;
+use crate::SynthError;
+use nalgebra::Matrix3;
+use opencv::core::{Size, Vector};
+use opencv::prelude::*;
+use opencv::{imgcodecs, videoio};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use you2me_core::{Activity, Capture};
+
+/// Panoptic's HD frame rate, used by the unsynchronised `hdPose3d` stream.
+const PANOPTIC_HD_FPS: f64 = 29.97;
+/// Nominal rate of the Kinect body stream on the Kinect's own clock.
+const KINECT_FPS: f64 = 30.0;
+/// The unsynchronised streams run this long past the end of the video.
+const TAIL_S: f64 = 2.0;
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError + '_ {
+    move |source| SynthError::Io { path: path.to_path_buf(), source }
+}
+
+fn cv_err(path: &Path) -> impl FnOnce(opencv::Error) -> SynthError + '_ {
+    move |e| SynthError::OpenCv { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// The temporary name of `path` while it is being written (same directory, so the rename is
+/// atomic; a reader never sees a half-written file under the final name).
+fn temp_of(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// Write-to-temp-then-rename. No fsync: a dataset of ~10^4 small files would take minutes to
+/// sync, and a crash is recovered by regenerating (the output is deterministic).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    let tmp = temp_of(path);
+    fs::write(&tmp, bytes).map_err(io_err(path))?;
+    fs::rename(&tmp, path).map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        SynthError::Io { path: path.to_path_buf(), source: e }
+    })
+}
+
+pub fn mkdirs(path: &Path) -> Result<(), SynthError> {
+    fs::create_dir_all(path).map_err(io_err(path))
+}
+
+/// One Kinect ground-truth line: 75 numbers, 5 significant digits, like MATLAB `dlmwrite`.
+pub fn kinect_pose_text(pose: &[[f64; 3]; 25]) -> String {
+    let mut s = join_g(pose.iter().flat_map(|p| p.iter().copied()), 5);
+    s.push('\n');
+    s
+}
+
+/// A 3x3 homography as `dlmwrite(' ')` writes it: 3 text rows (row-major reading order).
+pub fn h3x3_text(h: &Matrix3<f64>) -> String {
+    let mut s = String::new();
+    for r in 0..3 {
+        s.push_str(&join_g((0..3).map(|c| h[(r, c)]), 5));
+        s.push('\n');
+    }
+    s
+}
+
+/// One Panoptic `body3DScene` JSON: bodies as (id, joints in cm, confidences).
+pub fn panoptic_json(univ_ms: f64, bodies: &[(i64, [[f64; 3]; 19], [f64; 19])]) -> String {
+    let mut s = format!("{{\"version\":0.7,\"univTime\":{univ_ms:.3},\"fpsType\":\"hd_29_97\",\"bodies\":[");
+    for (i, (id, joints, conf)) in bodies.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        s.push_str(&format!("{{\"id\":{id},\"joints19\":["));
+        let vals = joints.iter().zip(conf.iter()).flat_map(|(p, c)| [p[0], p[1], p[2], *c]);
+        s.push_str(&join_g_comma(vals, 6));
+        s.push_str("]}");
+    }
+    s.push_str("]}\n");
+    s
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PanopticTruth {
+    pub wearer_body_id: i64,
+    pub interactee_body_id: i64,
+    /// Position of the wearer in every frame's `bodies` list.
+    pub wearer_list_index: usize,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct OpenPoseTruth {
+    pub frames_with_interactee: u64,
+    /// Interactee in view but the frame has `people: []`.
+    pub dropped_frames: u64,
+    pub spurious_frames: u64,
+    /// Frames where the interactee was out of view or behind the camera.
+    pub out_of_view_frames: u64,
+    pub visible_keypoints: u64,
+    pub missed_keypoints: u64,
+    pub realised_miss_rate: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct UnprocessedTruth {
+    pub video: String,
+    /// Wearer (`kinect_skeleton.csv`) and interactee streams, or the Panoptic folder.
+    pub skeleton: Vec<String>,
+    /// Samples in the skeleton stream(s).
+    pub samples: u64,
+    /// Nominal sample rate on the mocap clock.
+    pub nominal_rate_hz: f64,
+    /// The same rate measured on the video clock: nominal * (1 + eps).
+    pub rate_on_video_clock_hz: f64,
+}
+
+/// The truth about one sequence, for `synth.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeqTruth {
+    pub capture: Capture,
+    pub name: String,
+    pub activity: Activity,
+    pub seed: u64,
+    pub frames: usize,
+    pub coupling: f64,
+    pub layout: Layout,
+    pub wearer: Subject,
+    pub interactee: Subject,
+    /// Posture segments [wearer, interactee] overlapping the video: (start s, posture).
+    pub postures: [Vec<(f64, Posture)>; 2],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub panoptic: Option<PanopticTruth>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kinect_sensor: Option<KinectSensor>,
+    pub openpose: OpenPoseTruth,
+    /// Mapping between video time and the mocap clock (Panoptic `univTime` uses it too).
+    pub mocap_clock: MocapClock,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unprocessed: Option<UnprocessedTruth>,
+}
+
+/// Progress shared by all sequences.
+pub struct Progress<'a> {
+    pub done: AtomicU64,
+    pub total: u64,
+    pub report: &'a (dyn Fn(u64, u64) + Sync),
+}
+
+impl Progress<'_> {
+    fn tick(&self) {
+        let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        (self.report)(d, self.total);
+    }
+}
+
+fn panoptic_bodies(sim: &Simulation, w: &crate::body::Body, i: &crate::body::Body, conf: &[[f64; 19]; 2]) -> Vec<(i64, [[f64; 3]; 19], [f64; 19])> {
+    let spec = &sim.spec;
+    let wb = (spec.wearer_id, Simulation::panoptic_cm(w), conf[0]);
+    let ib = (1 - spec.wearer_id, Simulation::panoptic_cm(i), conf[1]);
+    if spec.wearer_first {
+        vec![wb, ib]
+    } else {
+        vec![ib, wb]
+    }
+}
+
+/// Render frame `n` (0-based) to JPEG bytes.
+fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, SynthError> {
+    let f = &sim.frames[n];
+    let bg = render_room(&sim.room, &f.cam, &sim.intr, n as u32 + 1);
+    let mut mat = to_mat(&bg, &sim.intr).map_err(cv_err(path))?;
+    let mut prims = Vec::with_capacity(40);
+    body_prims(&f.interactee, &sim.looks[1], false, &mut prims);
+    body_prims(&f.wearer, &sim.looks[0], true, &mut prims);
+    if let Some(b) = f.ball {
+        prims.push(Prim::Blob { c: b, r: 0.11, col: [30.0, 120.0, 240.0] });
+    }
+    draw_prims(&mut mat, &prims, &f.cam, &sim.intr).map_err(cv_err(path))?;
+    encode_jpeg(&mat).map_err(cv_err(path))
+}
+
+/// Write all files of one sequence under `out`.
+pub fn write_sequence(out: &Path, sim: &Simulation, unprocessed: bool, progress: &Progress<'_>) -> Result<SeqTruth, SynthError> {
+    let spec = &sim.spec;
+    let seq_dir = out.join(spec.capture.release_dir()).join(&spec.name);
+    let sync = seq_dir.join("synchronized");
+    let frames_dir = sync.join("frames");
+    let hom_dir = seq_dir.join("features").join("homography");
+    let op_dir = seq_dir.join("features").join("openpose").join("output_json");
+    let (ego_dir, int_dir, skel_dir) = (sync.join("gt-egopose"), sync.join("gt-interactee"), sync.join("gt-skeletons"));
+    for d in [&frames_dir, &hom_dir, &op_dir] {
+        mkdirs(d)?;
+    }
+    match spec.capture {
+        Capture::Kinect => {
+            mkdirs(&ego_dir)?;
+            mkdirs(&int_dir)?;
+        }
+        Capture::Panoptic => mkdirs(&skel_dir)?,
+    }
+
+    (0..sim.frames.len()).into_par_iter().try_for_each(|n| -> Result<(), SynthError> {
+        let big_n = n + 1;
+        let f = &sim.frames[n];
+        let jpg_path = frames_dir.join(format!("imxx{big_n}.jpg"));
+        let jpg = render_frame(sim, n, &jpg_path)?;
+        write_atomic(&jpg_path, &jpg)?;
+        write_atomic(&op_dir.join(format!("imxx{big_n}_keypoints.json")), keypoints_json(&f.det).as_bytes())?;
+        match spec.capture {
+            Capture::Kinect => {
+                let w = kinect_released(&sim.kinect_raw(&f.wearer));
+                let i = kinect_released(&sim.kinect_raw(&f.interactee));
+                write_atomic(&ego_dir.join(format!("p{big_n}.txt")), kinect_pose_text(&w).as_bytes())?;
+                write_atomic(&int_dir.join(format!("pose2_{big_n}.txt")), kinect_pose_text(&i).as_bytes())?;
+                if big_n >= 2 {
+                    let mut line = join_g(stack_135(&sim.pairs, big_n), 5);
+                    line.push('\n');
+                    write_atomic(&hom_dir.join(format!("h{}.txt", big_n - 2)), line.as_bytes())?;
+                }
+            }
+            Capture::Panoptic => {
+                let univ = sim.clock.univ_zero_ms + 1000.0 * sim.clock.mocap_s(f.t);
+                let bodies = panoptic_bodies(sim, &f.wearer, &f.interactee, &f.conf);
+                write_atomic(&skel_dir.join(format!("body3DScene_{big_n}.json")), panoptic_json(univ, &bodies).as_bytes())?;
+                if big_n >= 2 {
+                    write_atomic(&hom_dir.join(format!("h{}.txt", big_n - 2)), h3x3_text(&sim.pairs[big_n - 2]).as_bytes())?;
+                }
+            }
+        }
+        progress.tick();
+        Ok(())
+    })?;
+
+    let unproc = if unprocessed { Some(write_unprocessed(&seq_dir, sim, &frames_dir, progress)?) } else { None };
+
+    let mut op = OpenPoseTruth::default();
+    for f in &sim.frames {
+        let d = &f.det;
+        if d.interactee.is_some() {
+            op.frames_with_interactee += 1;
+        }
+        if d.dropped {
+            op.dropped_frames += 1;
+        }
+        if d.spurious {
+            op.spurious_frames += 1;
+        }
+        if d.visible == 0 {
+            op.out_of_view_frames += 1;
+        }
+        if d.interactee.is_some() {
+            op.visible_keypoints += d.visible as u64;
+            op.missed_keypoints += d.missed as u64;
+        }
+    }
+    op.realised_miss_rate = if op.visible_keypoints > 0 { op.missed_keypoints as f64 / op.visible_keypoints as f64 } else { 0.0 };
+
+    let dur = sim.frames.len() as f64 / FPS;
+    let clip = |v: &Vec<(f64, Posture)>| -> Vec<(f64, Posture)> {
+        // segments overlapping [0, dur): the one in force at 0 and those starting later
+        let first = v.partition_point(|s| s.0 <= 0.0).saturating_sub(1);
+        v[first..].iter().filter(|s| s.0 < dur).copied().collect()
+    };
+    let sc = &sim.scenario;
+    Ok(SeqTruth {
+        capture: spec.capture,
+        name: spec.name.clone(),
+        activity: spec.activity,
+        seed: spec.seed,
+        frames: sim.frames.len(),
+        coupling: sc.coupling,
+        layout: sc.layout.clone(),
+        wearer: sc.wearer.clone(),
+        interactee: sc.interactee.clone(),
+        postures: [clip(&sc.postures[0]), clip(&sc.postures[1])],
+        panoptic: (spec.capture == Capture::Panoptic).then(|| PanopticTruth {
+            wearer_body_id: spec.wearer_id,
+            interactee_body_id: 1 - spec.wearer_id,
+            wearer_list_index: if spec.wearer_first { 0 } else { 1 },
+        }),
+        kinect_sensor: (spec.capture == Capture::Kinect).then_some(sim.kinect),
+        openpose: op,
+        mocap_clock: sim.clock,
+        unprocessed: unproc,
+    })
+}
+
+/// The unsynchronised part: the ego video and the skeleton stream(s) on the mocap clock.
+fn write_unprocessed(seq_dir: &Path, sim: &Simulation, frames_dir: &Path, progress: &Progress<'_>) -> Result<UnprocessedTruth, SynthError> {
+    let dir = seq_dir.join("unprocessed");
+    mkdirs(&dir)?;
+    let video = dir.join("ego.mp4");
+    // the container is chosen from the extension, so the temporary name keeps ".mp4"
+    let tmp = dir.join(".ego.tmp.mp4");
+    {
+        let size = Size::new(sim.intr.width as i32, sim.intr.height as i32);
+        let fourcc = videoio::VideoWriter::fourcc('a', 'v', 'c', '1').map_err(cv_err(&video))?;
+        let mut writer = videoio::VideoWriter::new_with_backend(&tmp, videoio::CAP_FFMPEG, fourcc, FPS, size, true)
+            .map_err(cv_err(&video))?;
+        if !writer.is_opened().map_err(cv_err(&video))? {
+            return Err(SynthError::OpenCv { path: video.clone(), message: "VideoWriter (FFmpeg, avc1) did not open".into() });
+        }
+        for n in 1..=sim.frames.len() {
+            let jpg_path = frames_dir.join(format!("imxx{n}.jpg"));
+            let bytes = fs::read(&jpg_path).map_err(io_err(&jpg_path))?;
+            let img = imgcodecs::imdecode(&Vector::<u8>::from_slice(&bytes), imgcodecs::IMREAD_COLOR).map_err(cv_err(&jpg_path))?;
+            writer.write(&img).map_err(cv_err(&video))?;
+            progress.tick();
+        }
+        writer.release().map_err(cv_err(&video))?;
+    }
+    fs::rename(&tmp, &video).map_err(io_err(&video))?;
+
+    let t_end = (sim.frames.len().max(1) - 1) as f64 / FPS + TAIL_S;
+    let mut rng = crate::sim::stream(sim.spec.seed, 6);
+    match sim.spec.capture {
+        Capture::Kinect => {
+            let mut header = String::from("timestamp_s");
+            for j in 0..25 {
+                header.push_str(&format!(",joint{j}_x,joint{j}_y,joint{j}_z"));
+            }
+            header.push('\n');
+            let (mut w_csv, mut i_csv) = (header.clone(), header);
+            let mut k = 0u64;
+            loop {
+                let tau = k as f64 / KINECT_FPS;
+                let t = sim.clock.video_s(tau);
+                if t > t_end {
+                    break;
+                }
+                let (w, i) = sim.bodies_at(t);
+                for (csv, b) in [(&mut w_csv, &w), (&mut i_csv, &i)] {
+                    csv.push_str(&format!("{tau:.6}"));
+                    for p in sim.kinect_raw(b) {
+                        csv.push_str(&format!(",{:.6},{:.6},{:.6}", p[0], p[1], p[2]));
+                    }
+                    csv.push('\n');
+                }
+                k += 1;
+            }
+            write_atomic(&dir.join("kinect_skeleton.csv"), w_csv.as_bytes())?;
+            write_atomic(&dir.join("kinect_skeleton_interactee.csv"), i_csv.as_bytes())?;
+            Ok(UnprocessedTruth {
+                video: "unprocessed/ego.mp4".into(),
+                skeleton: vec!["unprocessed/kinect_skeleton.csv".into(), "unprocessed/kinect_skeleton_interactee.csv".into()],
+                samples: k,
+                nominal_rate_hz: KINECT_FPS,
+                rate_on_video_clock_hz: KINECT_FPS * (1.0 + sim.clock.eps),
+            })
+        }
+        Capture::Panoptic => {
+            let hd = dir.join("hdPose3d");
+            mkdirs(&hd)?;
+            let mut k = 0u64;
+            loop {
+                let tau = k as f64 / PANOPTIC_HD_FPS;
+                let t = sim.clock.video_s(tau);
+                if t > t_end {
+                    break;
+                }
+                let (w, i) = sim.bodies_at(t);
+                let conf = sim.draw_conf(&mut rng);
+                let univ = sim.clock.univ_zero_ms + 1000.0 * tau;
+                let bodies = panoptic_bodies(sim, &w, &i, &conf);
+                write_atomic(&hd.join(format!("body3DScene_{k}.json")), panoptic_json(univ, &bodies).as_bytes())?;
+                k += 1;
+            }
+            Ok(UnprocessedTruth {
+                video: "unprocessed/ego.mp4".into(),
+                skeleton: vec!["unprocessed/hdPose3d".into()],
+                samples: k,
+                nominal_rate_hz: PANOPTIC_HD_FPS,
+                rate_on_video_clock_hz: PANOPTIC_HD_FPS * (1.0 + sim.clock.eps),
+            })
+        }
+    }
+}

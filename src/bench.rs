@@ -1,0 +1,105 @@
+//! `you2me-bench bench`: throughput of the pipeline's stages, each as a ratio to a floor
+//! measured in the same run on the same data (never a timed assertion).
+
+use crate::cli::BenchArgs;
+use crate::commands::{run_synth, CmdResult};
+use std::time::Instant;
+
+fn read_all(dir: &std::path::Path) -> u64 {
+    let mut bytes = 0;
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if let Ok(b) = std::fs::read(&p) {
+                bytes += b.len() as u64;
+            }
+        }
+    }
+    bytes
+}
+
+pub fn bench(a: BenchArgs) -> CmdResult {
+    let tmp;
+    let dir = match &a.dir {
+        Some(d) => d.clone(),
+        None => {
+            tmp = std::env::temp_dir().join(format!("you2me-bench-{}", std::process::id()));
+            tmp.clone()
+        }
+    };
+    let release = dir.join("release");
+    let data = dir.join("data");
+    let cfg = you2me_synth::SynthConfig { frames: a.frames, ..Default::default() };
+    let t = Instant::now();
+    let s = run_synth(&release, &cfg)?;
+    let synth_s = t.elapsed().as_secs_f64();
+    let frames = s.frames_written as f64;
+    println!("synth:   {:>8.0} frames/s ({} frames, {:.2} s)", frames / synth_s, s.frames_written, synth_s);
+
+    let t = Instant::now();
+    let bytes = read_all(&release);
+    let floor_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let _ = std::fs::remove_dir_all(&data);
+    crate::commands::ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default())?;
+    let ingest_s = t.elapsed().as_secs_f64();
+    println!(
+        "ingest:  {:>8.0} frames/s; floor (read every input byte, {} MB): {:.0} frames/s; ratio {:.2}",
+        frames / ingest_s,
+        bytes / 1_000_000,
+        frames / floor_s,
+        floor_s / ingest_s
+    );
+
+    let manifest = you2me_core::manifest::Manifest::read(&data.join("manifest.json"))?;
+    let t = Instant::now();
+    let mut seqs = Vec::new();
+    for e in &manifest.sequences {
+        seqs.push(you2me_core::format::load_sequence(&data.join(&e.file))?);
+    }
+    let load_s = t.elapsed().as_secs_f64();
+    println!("load:    {:>8.0} frames/s (MCAP -> SequenceData)", frames / load_s);
+
+    // eval: score the ground truth against itself shifted by one frame
+    let gts: Vec<_> = seqs.iter().map(you2me_eval::GroundTruth::from_sequence).collect();
+    let preds: Vec<_> = seqs
+        .iter()
+        .map(|d| {
+            let mut poses = d.wearer_released.clone();
+            poses.rotate_left(1);
+            you2me_eval::SequencePrediction { sequence: d.meta.sequence.clone(), capture: d.meta.capture, poses }
+        })
+        .collect();
+    let joint_frames: f64 = seqs.iter().map(|d| (d.frames() * d.joint_set().len()) as f64).sum();
+    let t = Instant::now();
+    let mut floor = 0.0;
+    for d in &seqs {
+        for p in &d.wearer_released {
+            for j in p {
+                floor += j[0] + j[1] + j[2];
+            }
+        }
+    }
+    let floor_s = t.elapsed().as_secs_f64().max(1e-9);
+    std::hint::black_box(floor);
+    for protocol in [you2me_eval::Protocol::You2Me, you2me_eval::Protocol::Clean] {
+        let opts = you2me_eval::EvalOptions { protocol, bootstrap_resamples: 0, ..Default::default() };
+        let t = Instant::now();
+        let _ = you2me_eval::evaluate("bench", &gts, &preds, &opts)?;
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "eval {:<6} {:>10.0} joint-frames/s; floor (sum the coordinates): {:.0}; ratio {:.4}",
+            protocol.name(),
+            joint_frames / s,
+            joint_frames / floor_s,
+            floor_s / s
+        );
+    }
+    if a.dir.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(())
+}

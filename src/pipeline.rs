@@ -1,0 +1,427 @@
+//! train, eval, report and demo: the glue between the library crates.
+
+use crate::cli::*;
+use crate::commands::{ingest_tree, progress_bar, run_synth, CmdResult, Failure};
+use anyhow::{anyhow, bail, Context};
+use std::path::{Path, PathBuf};
+use you2me_core::format::{load_sequence, SequenceData};
+use you2me_core::frame::{median, person_centric_to_released};
+use you2me_core::manifest::Manifest;
+use you2me_core::skeleton::{dist, shoulder_width};
+use you2me_core::{Capture, Pose};
+use you2me_eval::{EvalOptions, GroundTruth, Protocol, SequencePrediction, Split};
+
+/// The baselines trained by `you2me-baselines`.
+pub const BASELINES: [&str; 4] = ["stand", "sit", "motiongraph", "motiongraph2"];
+
+pub fn all_methods() -> Vec<&'static str> {
+    let mut v: Vec<&str> = BASELINES.to_vec();
+    v.push("deconvnet");
+    v.extend_from_slice(you2me_model::METHODS);
+    v.push("external");
+    v
+}
+
+fn check_method(name: &str) -> Result<(), Failure> {
+    if all_methods().contains(&name) {
+        Ok(())
+    } else {
+        Err(Failure::Usage(format!("unknown method {name:?}; one of: {}", all_methods().join(", "))))
+    }
+}
+
+/// `auto`: the unofficial split of public derivatives when the data are the real release
+/// (every sequence is listed in it), otherwise `alternating`.
+/// `alternating`: within each capture and activity, sequences sorted by name go to train and
+/// test in turn (first to train). Other names: the eval crate's built-in splits or a TOML file.
+pub fn resolve_split(name: &str, manifest: &Manifest) -> anyhow::Result<Split> {
+    if name == "auto" || name == "alternating" {
+        if name == "auto" {
+            if let Some(s) = you2me_eval::builtin_split(you2me_eval::DEFAULT_SPLIT) {
+                if manifest.sequences.iter().all(|e| s.in_train(e.capture, &e.sequence) || s.in_test(e.capture, &e.sequence)) {
+                    return Ok(s);
+                }
+            }
+        }
+        let mut train = Vec::new();
+        let mut test = Vec::new();
+        for capture in Capture::ALL {
+            for activity in you2me_core::Activity::ALL {
+                let mut names: Vec<&str> = manifest
+                    .sequences
+                    .iter()
+                    .filter(|e| e.capture == capture && e.activity == activity)
+                    .map(|e| e.sequence.as_str())
+                    .collect();
+                names.sort();
+                for (i, n) in names.into_iter().enumerate() {
+                    if i % 2 == 0 { train.push(n.to_string()) } else { test.push(n.to_string()) }
+                }
+            }
+        }
+        return Ok(Split { name: "alternating".into(), train, test, official: false, everything: false });
+    }
+    if let Some(s) = you2me_eval::builtin_split(name) {
+        return Ok(s);
+    }
+    let p = Path::new(name);
+    if p.exists() {
+        return Ok(you2me_eval::load_split(p)?);
+    }
+    bail!("unknown split {name:?}: use auto, alternating, {}, or a TOML file", you2me_eval::BUILTIN_SPLITS.join(", "))
+}
+
+fn read_manifest(data: &Path) -> anyhow::Result<Manifest> {
+    let p = data.join("manifest.json");
+    if !p.exists() {
+        bail!("{}: no manifest; run `you2me-bench ingest RELEASE_ROOT --out {}` first", p.display(), data.display());
+    }
+    Ok(Manifest::read(&p)?)
+}
+
+fn load_selected(data: &Path, manifest: &Manifest, pick: impl Fn(Capture, &str) -> bool) -> anyhow::Result<Vec<SequenceData>> {
+    let chosen: Vec<_> = manifest.sequences.iter().filter(|e| pick(e.capture, &e.sequence)).collect();
+    let pb = progress_bar(chosen.len() as u64, "load");
+    let mut out = Vec::with_capacity(chosen.len());
+    for e in chosen {
+        pb.set_message(e.sequence.clone());
+        out.push(load_sequence(&data.join(&e.file))?);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+fn read_config(path: &Option<PathBuf>) -> anyhow::Result<Option<serde_json::Value>> {
+    match path {
+        None => Ok(None),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
+            Ok(Some(serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", p.display()))?))
+        }
+    }
+}
+
+pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde_json::Value>, out: &Path, seed: u64) -> anyhow::Result<()> {
+    let manifest = read_manifest(data)?;
+    let split = resolve_split(split, &manifest)?;
+    let train = load_selected(data, &manifest, |c, s| split.in_train(c, s))?;
+    if train.is_empty() {
+        bail!("split {} has no training sequence in {}", split.name, data.display());
+    }
+    let t0 = std::time::Instant::now();
+    if BASELINES.contains(&method) {
+        you2me_baselines::train_baseline(method, &train, config.as_ref(), seed, out)?;
+    } else if you2me_model::METHODS.contains(&method) {
+        let pb = progress_bar(0, method);
+        let card = you2me_model::train(method, &train, config.as_ref(), seed, out, &|epoch, total, loss| {
+            pb.set_length(total as u64);
+            pb.set_position(epoch as u64);
+            pb.set_message(format!("loss {loss:.3}"));
+        });
+        pb.finish_and_clear();
+        card?;
+    } else {
+        unreachable_method(method)?;
+    }
+    eprintln!("trained {method} on {} sequence(s) of split {} in {:.1} s", train.len(), split.name, t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn unreachable_method(method: &str) -> anyhow::Result<()> {
+    match method {
+        "external" => bail!("`external` is not trained: give its predictions to eval with --predictions"),
+        "deconvnet" => bail!("deconvnet is not implemented yet (issue 6)"),
+        _ => bail!("unknown method {method}"),
+    }
+}
+
+pub fn train(a: TrainArgs) -> CmdResult {
+    check_method(&a.method)?;
+    if a.method == "external" {
+        return Err(Failure::Usage("`external` is not trained: give its predictions to eval with --predictions".into()));
+    }
+    if a.method == "deconvnet" {
+        return Err(crate::commands::not_yet("deconvnet", 6));
+    }
+    let out = a.out.clone().unwrap_or_else(|| a.data.join("models").join(&a.method));
+    let config = read_config(&a.config)?;
+    train_method(&a.data, &a.method, &a.split, config, &out, a.seed)?;
+    println!("model -> {}", out.display());
+    Ok(())
+}
+
+/// A trained method, loaded.
+enum Loaded {
+    Baseline(Box<dyn you2me_baselines::Method>),
+    Model(you2me_model::You2MeModel),
+    External(PathBuf),
+}
+
+fn ot_source(name: &str, seq: &SequenceData, pool: &[SequenceData]) -> anyhow::Result<you2me_model::OtSource> {
+    use you2me_model::OtSource;
+    Ok(match name {
+        "openpose" => OtSource::OpenPose,
+        "gt3d" => OtSource::GroundTruth3d,
+        "still" => OtSource::Still,
+        "zero" => OtSource::Zero,
+        "random" => {
+            // another sequence of another activity, of the same capture, first by name
+            let other = pool
+                .iter()
+                .filter(|o| o.meta.capture == seq.meta.capture && o.meta.activity != seq.meta.activity)
+                .min_by(|a, b| a.meta.sequence.cmp(&b.meta.sequence))
+                .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", seq.meta.sequence))?;
+            OtSource::Random { rows: other.keypoints.iter().map(|k| k.normalised()).collect() }
+        }
+        other => bail!("unknown --ot-source {other:?}"),
+    })
+}
+
+/// Predictions of one sequence in the released convention, plus the person-centric ones
+/// (for figures) when the method predicts person-centric poses.
+fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, pool: &[SequenceData]) -> anyhow::Result<(Vec<Pose>, Option<Vec<Pose>>)> {
+    let pc = match loaded {
+        Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
+        Loaded::Baseline(m) => m.predict(seq)?,
+        Loaded::Model(m) => m.predict_with(seq, &ot_source(ot, seq, pool)?)?,
+    };
+    if pc.len() != seq.frames() {
+        bail!("{}: the method predicted {} frames for {}", seq.meta.sequence, pc.len(), seq.frames());
+    }
+    // person-centric predictions carry no absolute size: use the wearer's median shoulder width
+    let set = seq.joint_set();
+    let s = median(seq.wearer_released.iter().map(|p| shoulder_width(set, p)));
+    let s = if s.is_finite() && s > 0.0 { s } else { 1.0 };
+    let released = pc.iter().map(|p| person_centric_to_released(seq.meta.capture, p, s)).collect();
+    Ok((released, Some(pc)))
+}
+
+fn results_name(method: &str, ot: &str) -> String {
+    if ot == "openpose" { method.to_string() } else { format!("{method}@ot-{ot}") }
+}
+
+pub struct EvalRequest<'a> {
+    pub data: &'a Path,
+    pub method: &'a str,
+    pub model: Option<PathBuf>,
+    pub predictions: Option<PathBuf>,
+    pub protocol: Protocol,
+    pub split: &'a str,
+    pub sequences: Option<Vec<String>>,
+    pub out: &'a Path,
+    pub ot_source: &'a str,
+    pub bootstrap: u32,
+    pub seed: u64,
+}
+
+pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<PathBuf> {
+    let manifest = read_manifest(r.data)?;
+    let split = resolve_split(r.split, &manifest)?;
+    let pick = |c: Capture, s: &str| match &r.sequences {
+        Some(list) => list.iter().any(|x| x == s),
+        None => split.in_test(c, s),
+    };
+    if let Some(list) = &r.sequences {
+        for s in list {
+            if !manifest.sequences.iter().any(|e| &e.sequence == s) {
+                bail!("--sequences: {s} is not in {}", r.data.join("manifest.json").display());
+            }
+        }
+    }
+    let test = load_selected(r.data, &manifest, pick)?;
+    if test.is_empty() {
+        bail!("no test sequence of split {} in {}", split.name, r.data.display());
+    }
+    let model_dir = r.model.clone().unwrap_or_else(|| r.data.join("models").join(r.method));
+    let loaded = if r.method == "external" {
+        let dir = r.predictions.clone().ok_or_else(|| anyhow!("--method external needs --predictions PRED_DIR"))?;
+        Loaded::External(dir)
+    } else {
+        if !model_dir.join("model.json").exists() {
+            bail!(
+                "{}: no trained model; run `you2me-bench train --data {} --method {}{}` first",
+                model_dir.display(),
+                r.data.display(),
+                r.method,
+                if r.model.is_some() { format!(" --out {}", model_dir.display()) } else { String::new() }
+            );
+        }
+        if you2me_model::METHODS.contains(&r.method) {
+            Loaded::Model(you2me_model::load(&model_dir)?)
+        } else {
+            Loaded::Baseline(you2me_baselines::load_baseline(&model_dir)?)
+        }
+    };
+    if r.ot_source != "openpose" && !matches!(loaded, Loaded::Model(_)) {
+        bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
+    }
+    let pb = progress_bar(test.len() as u64, "predict");
+    let mut gts = Vec::new();
+    let mut preds = Vec::new();
+    let mut pcs = Vec::new();
+    for seq in &test {
+        pb.set_message(seq.meta.sequence.clone());
+        let (released, pc) = predict(&loaded, seq, r.ot_source, &test)?;
+        gts.push(GroundTruth::from_sequence(seq));
+        preds.push(SequencePrediction { sequence: seq.meta.sequence.clone(), capture: seq.meta.capture, poses: released });
+        pcs.push(pc);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let opts = EvalOptions { protocol: r.protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label() };
+    let mut evaluation = you2me_eval::evaluate(r.method, &gts, &preds, &opts)?;
+    let prov = &mut evaluation.metrics.provenance;
+    prov.data_hash = manifest.data_hash();
+    if r.ot_source != "openpose" {
+        prov.ot_source = Some(r.ot_source.to_string());
+    }
+    if r.method != "external" {
+        let card: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(model_dir.join("model.json"))?)?;
+        prov.model = Some(card);
+    }
+    let dir = r.out.join(results_name(r.method, r.ot_source));
+    evaluation.write(&dir)?;
+    let extras = figures_data(r.method, &test, &pcs);
+    you2me_core::atomic::write_json(&dir.join("extras.json"), &extras)?;
+    Ok(dir)
+}
+
+/// Per-frame person-centric error (cm at 30 cm shoulders) and best/worst snapshots of the
+/// first test sequence of each capture, for the report's figures.
+fn figures_data(method: &str, test: &[SequenceData], pcs: &[Option<Vec<Pose>>]) -> you2me_reports::Extras {
+    let mut extras = you2me_reports::Extras::default();
+    for capture in Capture::ALL {
+        let Some((seq, Some(pc))) = test.iter().zip(pcs).find(|(s, _)| s.meta.capture == capture) else { continue };
+        let err: Vec<f64> = seq
+            .wearer_pc
+            .iter()
+            .zip(pc)
+            .map(|(t, p)| {
+                let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
+                if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 }
+            })
+            .collect();
+        let finite: Vec<(usize, f64)> = err.iter().copied().enumerate().filter(|(_, e)| e.is_finite()).collect();
+        let best = finite.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
+        let worst = finite.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
+        for (label, f) in [("best", best), ("worst", worst)] {
+            if let Some(f) = f {
+                extras.snapshots.push(you2me_reports::Snapshot {
+                    capture,
+                    sequence: seq.meta.sequence.clone(),
+                    frame: f as u32 + 1,
+                    joint_set: seq.joint_set(),
+                    truth: seq.wearer_pc[f].clone(),
+                    predictions: vec![(method.to_string(), pc[f].clone())],
+                    label: format!("{label} frame of {method}"),
+                });
+            }
+        }
+        extras.series.push(you2me_reports::SeriesData {
+            capture,
+            sequence: seq.meta.sequence.clone(),
+            per_method_error_cm: vec![(method.to_string(), err)],
+            interactee_visible: seq.keypoints.iter().map(|k| k.visible_fraction()).collect(),
+        });
+    }
+    extras
+}
+
+pub fn eval(a: EvalArgs) -> CmdResult {
+    check_method(&a.method)?;
+    let protocol = Protocol::parse(&a.protocol).ok_or_else(|| Failure::Usage(format!("--protocol {:?}: you2me or clean", a.protocol)))?;
+    if !["openpose", "gt3d", "still", "zero", "random"].contains(&a.ot_source.as_str()) {
+        return Err(Failure::Usage(format!("--ot-source {:?}: openpose, gt3d, still, zero or random", a.ot_source)));
+    }
+    if a.method == "deconvnet" {
+        return Err(crate::commands::not_yet("deconvnet", 6));
+    }
+    let sequences = a.sequences.as_ref().map(|s| s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect());
+    let dir = eval_method(&EvalRequest {
+        data: &a.data,
+        method: &a.method,
+        model: a.model.clone(),
+        predictions: a.predictions.clone(),
+        protocol,
+        split: &a.split,
+        sequences,
+        out: &a.out,
+        ot_source: &a.ot_source,
+        bootstrap: a.bootstrap,
+        seed: a.seed,
+    })?;
+    let m = you2me_eval::load_metrics(dir.join("metrics.json"))?;
+    for (cap, cm) in &m.captures {
+        if let Some(o) = &cm.overall {
+            println!("{} {} [{}]: upper {:.1} cm, lower {:.1} cm, all {:.1} cm ({} frames)", m.method, cap, m.protocol, o.upper_cm, o.lower_cm, o.all_cm, o.frames);
+        }
+    }
+    println!("results -> {}", dir.display());
+    Ok(())
+}
+
+pub fn report(a: ReportArgs) -> CmdResult {
+    for d in &a.results {
+        if !d.is_dir() {
+            return Err(Failure::Run(anyhow!("{}: no results folder; run `you2me-bench eval` first", d.display())));
+        }
+    }
+    let metrics = you2me_reports::load_results(&a.results)?;
+    let extras = you2me_reports::load_extras(&a.results)?;
+    let path = you2me_reports::write_report(&metrics, &extras, &a.out)?;
+    println!("report -> {}", path.display());
+    Ok(())
+}
+
+pub fn demo(a: DemoArgs) -> CmdResult {
+    let t0 = std::time::Instant::now();
+    let release = a.out.join("release");
+    let data = a.out.join("data");
+    let results = a.out.join("results");
+    let report_dir = a.out.join("report");
+    eprintln!("[1/5] synth -> {}", release.display());
+    let cfg = you2me_synth::SynthConfig { seed: a.seed, sequences_per_activity: 2, frames: 300, ..Default::default() };
+    run_synth(&release, &cfg)?;
+    eprintln!("[2/5] ingest -> {}", data.display());
+    ingest_tree(&release, &data, &you2me_ingest::IngestOptions { no_images: true, ..Default::default() })?;
+    let methods: Vec<&str> = BASELINES.iter().copied().chain(you2me_model::METHODS.iter().copied()).collect();
+    eprintln!("[3/5] train {} methods (small configs)", methods.len());
+    for m in &methods {
+        let out = data.join("models").join(m);
+        if out.join("model.json").exists() {
+            continue; // resume: finished models are kept
+        }
+        let config = you2me_model::METHODS.contains(m).then(|| serde_json::json!({"preset": "small"}));
+        train_method(&data, m, "alternating", config, &out, a.seed)?;
+    }
+    eprintln!("[4/5] eval");
+    let mut runs: Vec<(&str, &str)> = methods.iter().map(|m| (*m, "openpose")).collect();
+    runs.extend(["still", "zero", "random"].map(|o| ("ours", o)));
+    for protocol in [Protocol::You2Me, Protocol::Clean] {
+        let out = results.join(protocol.name());
+        for (m, ot) in &runs {
+            eval_method(&EvalRequest {
+                data: &data,
+                method: m,
+                model: None,
+                predictions: None,
+                protocol,
+                split: "alternating",
+                sequences: None,
+                out: &out,
+                ot_source: ot,
+                bootstrap: 1000,
+                seed: a.seed,
+            })?;
+        }
+    }
+    eprintln!("[5/5] report");
+    let dirs = vec![results.join("you2me"), results.join("clean")];
+    let metrics = you2me_reports::load_results(&dirs)?;
+    let extras = you2me_reports::load_extras(&dirs)?;
+    let path = you2me_reports::write_report(&metrics, &extras, &report_dir)?;
+    eprintln!("demo finished in {:.0} s", t0.elapsed().as_secs_f64());
+    println!("{}", path.display());
+    Ok(())
+}

@@ -1,0 +1,67 @@
+//! Helpers of the end-to-end tests: run the CLI, make synthetic release trees.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_you2me-bench"))
+}
+
+pub fn run(args: &[&str]) -> Output {
+    Command::new(bin()).args(args).output().expect("the binary runs")
+}
+
+pub fn run_ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "you2me-bench {:?} failed ({:?}):\n{}\n{}",
+        args,
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+/// A small synthetic release: one sequence per activity per capture, `frames` frames.
+pub fn synth(dir: &Path, captures: &str, frames: usize, seed: u64) -> PathBuf {
+    let out = dir.join("release");
+    run_ok(&[
+        "synth", "--out", out.to_str().unwrap(), "--captures", captures, "--frames", &frames.to_string(),
+        "--seed", &seed.to_string(),
+    ]);
+    out
+}
+
+/// Python with a module, or the reason it cannot be used.
+pub fn python_with(module: &str) -> Result<(), String> {
+    match Command::new("python3").args(["-c", &format!("import {module}")]).output() {
+        Ok(o) if o.status.success() => Ok(()),
+        Ok(_) => Err(format!("python3 has no `{module}` module (pip install {module})")),
+        Err(e) => Err(format!("python3 not runnable: {e}")),
+    }
+}
+
+/// All files under a folder, relative paths, sorted.
+pub fn tree(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
