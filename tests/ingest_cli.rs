@@ -36,8 +36,8 @@ fn synth_ingest_produces_valid_mcaps_for_both_captures() {
     let truth: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(release.join("synth.json")).unwrap()).unwrap();
     for s in seqs.iter().filter(|s| s["capture"] == "panoptic") {
         let choice = &s["wearer"];
-        assert_eq!(choice["rule"], "yaw-rate-correlation", "{s}");
-        assert!(choice["score"].as_f64().unwrap() >= 0.15);
+        assert_eq!(choice["rule"], "yaw-rate+bearing", "{s}");
+        assert!(choice["score"].as_f64().unwrap() >= 0.2);
         let t = truth["sequences"].as_array().unwrap().iter().find(|t| t["name"] == s["sequence"]).unwrap();
         assert_eq!(choice["body_id"], t["panoptic"]["wearer_body_id"], "{}", s["sequence"]);
     }
@@ -207,7 +207,7 @@ fn sharded_ingest_then_a_full_run_finishes_the_manifest() {
 #[test]
 fn ingest_is_deterministic() {
     let tmp = tempfile::tempdir().unwrap();
-    let release = synth(tmp.path(), "kinect,panoptic", 30, 19);
+    let release = synth(tmp.path(), "kinect,panoptic", 90, 19);
     let a = tmp.path().join("a");
     let b = tmp.path().join("b");
     run_ok(&["ingest", release.to_str().unwrap(), "--out", a.to_str().unwrap()]);

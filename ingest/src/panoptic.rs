@@ -15,10 +15,12 @@ use you2me_core::format::WearerChoice;
 use you2me_core::skeleton::{panoptic, Pose};
 
 pub const MAX_BODIES: usize = 16;
-/// Below this correlation neither body explains the camera motion.
-pub const MIN_CORRELATION: f64 = 0.3;
+/// Below this score neither body explains what the camera sees.
+pub const MIN_SCORE: f64 = 0.5;
 /// Below this margin the two bodies explain it equally well.
-pub const MIN_MARGIN: f64 = 0.15;
+pub const MIN_MARGIN: f64 = 0.2;
+/// The bearing cue needs at least this many frames with a detected neck.
+pub const MIN_BEARING_FRAMES: usize = 10;
 
 #[derive(Deserialize)]
 struct SceneFile {
@@ -189,23 +191,76 @@ pub fn yaw_rate_correlations(tracks: &Tracks, stacks: &[Vec<f64>]) -> [f64; 2] {
     out
 }
 
+/// Horizontal bearing (radians, positive to the left) of `other`'s neck seen from
+/// `wearer`'s chest, relative to `wearer`'s forward direction (Panoptic: up = -y).
+fn bearing(wearer: &Body, other: &Body) -> Option<f64> {
+    let l = wearer.pose[panoptic::L_SHOULDER];
+    let r = wearer.pose[panoptic::R_SHOULDER];
+    let (lx, lz) = (l[0] - r[0], l[2] - r[2]);
+    let norm = (lx * lx + lz * lz).sqrt();
+    if norm < 1e-9 {
+        return None;
+    }
+    let (lx, lz) = (lx / norm, lz / norm);
+    // forward = left x up with up = (0, -1, 0): (lx, 0, lz) x (0, -1, 0) = (lz, 0, -lx)
+    let (fx, fz) = (lz, -lx);
+    let n = wearer.pose[panoptic::NECK];
+    let c = wearer.pose[panoptic::BODY_CENTER];
+    let chest = [(n[0] + c[0]) / 2.0, (n[2] + c[2]) / 2.0];
+    let t = other.pose[panoptic::NECK];
+    let (vx, vz) = (t[0] - chest[0], t[2] - chest[1]);
+    Some((vx * lx + vz * lz).atan2(vx * fx + vz * fz))
+}
+
+/// Correlation, for each track as the wearer, of the other track's bearing with the
+/// detected neck's horizontal image position (`neck_x[f]`: x / width - 0.5, `None` when
+/// undetected). `None` when too few frames have both.
+pub fn bearing_correlations(tracks: &Tracks, neck_x: &[Option<f64>]) -> [Option<f64>; 2] {
+    let mut out = [None, None];
+    for (w, slot) in out.iter_mut().enumerate() {
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for f in 0..neck_x.len().min(tracks.tracks[0].len()) {
+            if let (Some(x), Some(a), Some(b)) = (neck_x[f], tracks.tracks[w][f].as_ref(), tracks.tracks[1 - w][f].as_ref()) {
+                if let Some(angle) = bearing(a, b) {
+                    xs.push(angle);
+                    ys.push(x);
+                }
+            }
+        }
+        if xs.len() >= MIN_BEARING_FRAMES {
+            *slot = Some(pearson(&xs, &ys));
+        }
+    }
+    out
+}
+
+/// Per-body evidence: (|r_yaw| + max(0, -r_bearing), r_yaw, r_bearing).
+pub fn wearer_scores(tracks: &Tracks, stacks: &[Vec<f64>], neck_x: &[Option<f64>]) -> [(f64, f64, Option<f64>); 2] {
+    let yaw = yaw_rate_correlations(tracks, stacks);
+    let bear = bearing_correlations(tracks, neck_x);
+    [0, 1].map(|t| (yaw[t].abs() + bear[t].map(|b| (-b).max(0.0)).unwrap_or(0.0), yaw[t], bear[t]))
+}
+
+fn describe(tracks: &Tracks, scores: &[(f64, f64, Option<f64>); 2]) -> String {
+    let one = |t: usize| {
+        let (s, y, b) = scores[t];
+        let b = b.map(|b| format!("{b:.3}")).unwrap_or_else(|| "n/a".into());
+        format!("body {}: score {s:.3} (r_yaw {y:.3}, r_bearing {b})", tracks.majority_id(t).map(|i| i.to_string()).unwrap_or("?".into()))
+    };
+    format!("{}; {}", one(0), one(1))
+}
+
 /// Choose the wearer track automatically, or refuse when the evidence is ambiguous.
-pub fn identify_wearer(sequence: &str, tracks: &Tracks, stacks: &[Vec<f64>]) -> Result<(usize, WearerChoice)> {
-    let r = yaw_rate_correlations(tracks, stacks);
-    let (w, o) = if r[0].abs() >= r[1].abs() { (0, 1) } else { (1, 0) };
-    let margin = r[w].abs() - r[o].abs();
-    let detail = format!(
-        "torso yaw rate vs camera yaw rate: r = {:.3} for body {:?}, r = {:.3} for body {:?}",
-        r[0],
-        tracks.majority_id(0),
-        r[1],
-        tracks.majority_id(1)
-    );
-    if r[w].abs() < MIN_CORRELATION || margin < MIN_MARGIN {
+pub fn identify_wearer(sequence: &str, tracks: &Tracks, stacks: &[Vec<f64>], neck_x: &[Option<f64>]) -> Result<(usize, WearerChoice)> {
+    let scores = wearer_scores(tracks, stacks, neck_x);
+    let (w, o) = if scores[0].0 >= scores[1].0 { (0, 1) } else { (1, 0) };
+    let margin = scores[w].0 - scores[o].0;
+    let detail = describe(tracks, &scores);
+    if scores[w].0 < MIN_SCORE || margin < MIN_MARGIN {
         return Err(IngestError::seq(
             sequence,
             format!(
-                "cannot tell which Panoptic body wears the camera ({detail}; need |r| >= {MIN_CORRELATION} and a margin >= {MIN_MARGIN}); give it with --wearer-map"
+                "cannot tell which Panoptic body wears the camera ({detail}; need a score >= {MIN_SCORE} and a margin >= {MIN_MARGIN}); give it with --wearer-map"
             ),
         ));
     }
@@ -215,7 +270,7 @@ pub fn identify_wearer(sequence: &str, tracks: &Tracks, stacks: &[Vec<f64>]) -> 
         WearerChoice {
             body_id,
             interactee_id: tracks.majority_id(o),
-            rule: "yaw-rate-correlation".into(),
+            rule: "yaw-rate+bearing".into(),
             score: Some(margin),
             detail,
         },
@@ -253,7 +308,7 @@ mod tests {
         let tracks = track(frames);
         // track 0 started as the interactee (listed first in frame 0)
         assert!(tracks.tracks[0].iter().all(|b| b.as_ref().unwrap().id == 1));
-        let (w, choice) = identify_wearer("x", &tracks, &stacks).unwrap();
+        let (w, choice) = identify_wearer("x", &tracks, &stacks, &[]).unwrap();
         assert_eq!(w, 1);
         assert!(choice.score.unwrap() > 0.5);
         assert!(choice.body_id == 3 || choice.body_id == 7);
@@ -263,7 +318,7 @@ mod tests {
     fn no_camera_motion_is_ambiguous() {
         let frames: Vec<Vec<Body>> = (0..50).map(|f| vec![body(0, 0.0, f as f64 * 0.01), body(1, 200.0, 0.0)]).collect();
         let stacks = vec![crate::homography::IDENTITY_COL_MAJOR.repeat(15); 50];
-        let e = identify_wearer("4-convo1", &track(frames), &stacks).unwrap_err().to_string();
+        let e = identify_wearer("4-convo1", &track(frames), &stacks, &[]).unwrap_err().to_string();
         assert!(e.contains("4-convo1") && e.contains("--wearer-map"), "{e}");
     }
 }

@@ -63,22 +63,17 @@ fn contiguous(files: &BTreeMap<u32, PathBuf>, dir: &Path, prefix: &str, suffix: 
 
 struct Hasher {
     groups: BTreeMap<String, Sha256>,
-    all: Sha256,
 }
 
 impl Hasher {
     fn new() -> Self {
-        Hasher { groups: BTreeMap::new(), all: Sha256::new() }
+        Hasher { groups: BTreeMap::new() }
     }
     fn add(&mut self, group: &str, name: &str, bytes: &[u8]) {
         let g = self.groups.entry(group.to_string()).or_default();
         g.update(name.as_bytes());
         g.update((bytes.len() as u64).to_le_bytes());
         g.update(bytes);
-        self.all.update(group.as_bytes());
-        self.all.update(name.as_bytes());
-        self.all.update((bytes.len() as u64).to_le_bytes());
-        self.all.update(bytes);
     }
     fn add_file(&mut self, group: &str, path: &Path, limit: u64) -> Result<Vec<u8>> {
         let bytes = text::read_limited(path, limit)?;
@@ -188,6 +183,47 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
     }
 
+    // The frame size, from the first JPEG header (checked on every frame below).
+    let first_size = {
+        let p = &frame_files[&1];
+        jpeg::jpeg_size(p, &text::read_limited(p, 64 << 20)?)?
+    };
+
+    // OpenPose.
+    let op_dir = seq.dir.join("features/openpose/output_json");
+    let op_files = list_numbered(&op_dir, "imxx", "_keypoints.json")?;
+    if op_files.is_none() {
+        warnings.push("no features/openpose/output_json: the interactee is never detected".into());
+    }
+    let mut detections = Vec::with_capacity(n as usize);
+    let mut op_missing = 0;
+    for k in 1..=n {
+        match op_files.as_ref().and_then(|f| f.get(&k)) {
+            Some(p) => {
+                hasher.add_file("openpose", p, text::MAX_JSON_BYTES)?;
+                detections.push(Some(openpose::read(p)?));
+            }
+            None => {
+                op_missing += 1;
+                detections.push(None);
+            }
+        }
+    }
+    if op_files.is_some() && op_missing > 0 {
+        warnings.push(format!("{op_missing} frame(s) without an OpenPose file (no detection)"));
+    }
+    let op_scale = openpose::detect_scale(detections.iter().flatten());
+
+    // The detected neck's horizontal position, for the Panoptic wearer's bearing cue.
+    let neck_x: Vec<Option<f64>> = detections
+        .iter()
+        .map(|d| {
+            let d = d.as_ref()?;
+            let k = &d.keypoints[3..6]; // BODY_25 #1 = Neck
+            (k[2] > 0.0).then(|| if op_scale == "unit" { k[0] - 0.5 } else { k[0] / first_size.0 as f64 - 0.5 })
+        })
+        .collect();
+
     // Wearer and interactee.
     let mut wearer: Vec<Pose> = Vec::with_capacity(n as usize);
     let mut wearer_conf: Option<Vec<Vec<f64>>> = None;
@@ -244,7 +280,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                             ),
                         )
                     })?;
-                    let r = panoptic::yaw_rate_correlations(&tracks, &stacks.values);
+                    let scores = panoptic::wearer_scores(&tracks, &stacks.values, &neck_x);
                     (
                         w,
                         WearerChoice {
@@ -252,11 +288,11 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                             interactee_id: tracks.majority_id(1 - w),
                             rule: "override".into(),
                             score: None,
-                            detail: format!("from --wearer-map; yaw-rate correlations r = {:.3}, {:.3}", r[0], r[1]),
+                            detail: format!("from --wearer-map; automatic scores {:.3} and {:.3}", scores[0].0, scores[1].0),
                         },
                     )
                 }
-                None => panoptic::identify_wearer(name, &tracks, &stacks.values)?,
+                None => panoptic::identify_wearer(name, &tracks, &stacks.values, &neck_x)?,
             };
             wearer_choice = Some(choice);
             let [t0, t1] = tracks.tracks;
@@ -302,31 +338,6 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             interactee_conf = Some(ic);
         }
     }
-
-    // OpenPose.
-    let op_dir = seq.dir.join("features/openpose/output_json");
-    let op_files = list_numbered(&op_dir, "imxx", "_keypoints.json")?;
-    if op_files.is_none() {
-        warnings.push("no features/openpose/output_json: the interactee is never detected".into());
-    }
-    let mut detections = Vec::with_capacity(n as usize);
-    let mut op_missing = 0;
-    for k in 1..=n {
-        match op_files.as_ref().and_then(|f| f.get(&k)) {
-            Some(p) => {
-                hasher.add_file("openpose", p, text::MAX_JSON_BYTES)?;
-                detections.push(Some(openpose::read(p)?));
-            }
-            None => {
-                op_missing += 1;
-                detections.push(None);
-            }
-        }
-    }
-    if op_files.is_some() && op_missing > 0 {
-        warnings.push(format!("{op_missing} frame(s) without an OpenPose file (no detection)"));
-    }
-    let op_scale = openpose::detect_scale(detections.iter().flatten());
 
     // Frames: size from the header, built-in scene feature, optional pass-through.
     let mut writer = SequenceWriter::create(out_file, seq.capture, RELEASE_FPS)?;
@@ -410,7 +421,6 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         tool_version: you2me_core::TOOL_VERSION.to_string(),
     };
     writer.finish(&meta)?;
-    let _ = hasher.all;
     Ok(ManifestEntry {
         sequence: name.to_string(),
         capture: seq.capture,

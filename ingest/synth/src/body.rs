@@ -177,7 +177,9 @@ fn two_bone(s: V3, target: V3, a: f64, b: f64, pole: V3) -> (V3, V3, V3) {
     let d_vec = target - s;
     let n = d_vec.norm();
     let u = if n > 1e-9 { d_vec / n } else { V3::new(0.0, -1.0, 0.0) };
-    let d = n.clamp((a - b).abs() + 1e-3, (a + b) * 0.9995);
+    // A wrist never comes closer to its shoulder than ~30 % of the arm's reach: near the
+    // shoulder the arm direction (and so the elbow) would swing wildly.
+    let d = n.clamp(((a - b).abs() + 1e-3).max(0.3 * (a + b)), (a + b) * 0.9995);
     let cos_a = ((a * a + d * d - b * b) / (2.0 * a * d)).clamp(-1.0, 1.0);
     let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
     let mut w = pole - u * pole.dot(&u);

@@ -425,12 +425,14 @@ fn event_pose(ev: Ev, tau: f64, k: f64) -> ([[f64; 3]; 2], [f64; 2], f64) {
             let right = keys(
                 tau,
                 &[
+                    // the wind-up goes out and up around the shoulder, never through it
                     (-0.7, [0.15, -0.30, 0.20]),
-                    (-0.35, [0.12, 0.12, -0.12]),
-                    (-0.12, [0.10, 0.18, -0.05]),
-                    (0.0, [0.02, 0.12, 0.45]),
-                    (0.25, [-0.05, -0.20, 0.38]),
-                    (0.6, [0.10, -0.35, 0.25]),
+                    (-0.45, [0.40, -0.12, -0.02]),
+                    (-0.25, [0.34, 0.22, -0.15]),
+                    (-0.10, [0.30, 0.30, -0.02]),
+                    (0.0, [0.10, 0.15, 0.45]),
+                    (0.25, [0.0, -0.15, 0.40]),
+                    (0.6, [0.12, -0.35, 0.25]),
                 ],
             );
             let left = [0.20, -0.15, 0.30];
@@ -552,7 +554,8 @@ impl SportsActor {
 
     fn action(&self, t: f64) -> Action {
         let k = self.k;
-        let ready = [0.28 * k, -0.22 * k, 0.25 * k];
+        // ready stance: hands low and out, below the chest camera's view unless feinting
+        let ready = [0.30 * k, -0.32 * k, 0.22 * k];
         let reach = [0.22 * k, 0.0, 0.45 * k];
         let mut hands = [add3(ready, at3(&self.arms[0], t)), add3(ready, at3(&self.arms[1], t))];
         let idx = self.feints.partition_point(|f| f.0 - 0.3 <= t);
@@ -927,11 +930,11 @@ mod tests {
                 let d = (bw.spine_base - bi.spine_base).norm();
                 assert!(d > 0.8, "{act:?} too close {d} at {t}");
                 if let Some(p) = &prev {
-                    // no joint moves more than 25 cm in a frame (7.5 m/s), except the hands
-                    // (a throw's release reaches ~15 m/s at the finger tips)
+                    // no joint moves more than 25 cm in a frame (7.5 m/s), except the arms
+                    // (an overhand throw swings the elbow at ~8 m/s and the finger tips at ~15)
                     for (j, (a, b)) in p.kinect25().iter().zip(bw.kinect25().iter()).enumerate() {
                         let d = you2me_core::skeleton::dist(*a, *b);
-                        let hand = matches!(j, 6 | 7 | 10 | 11 | 21..=24);
+                        let hand = matches!(j, 5..=7 | 9..=11 | 21..=24);
                         let limit = if hand { 0.5 } else { 0.25 };
                         assert!(d < limit, "{act:?} joint {j} moved {d} m at {t}");
                     }

@@ -344,7 +344,9 @@ impl Look {
 /// A drawable part in world coordinates.
 #[derive(Debug, Clone, Copy)]
 pub enum Prim {
-    Limb { a: V3, b: V3, r: f64, col: [f64; 3] },
+    /// `near`: clipping distance; the wearer's own limbs are cut at 15 cm so an arm sweeping
+    /// past the lens does not blot out the frame.
+    Limb { a: V3, b: V3, r: f64, col: [f64; 3], near: f64 },
     Blob { c: V3, r: f64, col: [f64; 3] },
     Quad { p: [V3; 4], col: [f64; 3] },
 }
@@ -352,7 +354,8 @@ pub enum Prim {
 /// The parts of a body. With `own` (the wearer seen from its own chest camera) only the limbs
 /// are drawn: the torso and head are behind the camera.
 pub fn body_prims(b: &Body, look: &Look, own: bool, out: &mut Vec<Prim>) {
-    let mut limb = |a: V3, bb: V3, r: f64, col: [f64; 3]| out.push(Prim::Limb { a, b: bb, r, col });
+    let near = if own { NEAR_OWN } else { NEAR };
+    let mut limb = |a: V3, bb: V3, r: f64, col: [f64; 3]| out.push(Prim::Limb { a, b: bb, r, col, near });
     for i in 0..2 {
         limb(b.shoulder[i], b.elbow[i], 0.048, look.shirt);
         limb(b.elbow[i], b.wrist[i], 0.038, look.skin);
@@ -373,6 +376,7 @@ pub fn body_prims(b: &Body, look: &Look, own: bool, out: &mut Vec<Prim>) {
 }
 
 const NEAR: f64 = 0.05;
+const NEAR_OWN: f64 = 0.15;
 const SHIFT: i32 = 4;
 
 fn to_point(uv: [f64; 2]) -> Point {
@@ -407,15 +411,15 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
     for &(z, i) in &items {
         let gain = 1.0 - 0.15 * ((z - 1.0) / 3.0).clamp(0.0, 1.0);
         match prims[i] {
-            Prim::Limb { a, b, r, col } => {
+            Prim::Limb { a, b, r, col, near } => {
                 let (mut pa, mut pb) = (cam.to_cam(a), cam.to_cam(b));
-                if pa.z < NEAR && pb.z < NEAR {
+                if pa.z < near && pb.z < near {
                     continue;
                 }
-                if pa.z < NEAR {
-                    pa = pb + (pa - pb) * ((pb.z - NEAR) / (pb.z - pa.z));
-                } else if pb.z < NEAR {
-                    pb = pa + (pb - pa) * ((pa.z - NEAR) / (pa.z - pb.z));
+                if pa.z < near {
+                    pa = pb + (pa - pb) * ((pb.z - near) / (pb.z - pa.z));
+                } else if pb.z < near {
+                    pb = pa + (pb - pa) * ((pa.z - near) / (pa.z - pb.z));
                 }
                 let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else { continue };
                 // A limb is a tapered band with round ends, each end's width from its own
