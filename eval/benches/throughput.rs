@@ -15,25 +15,47 @@ use you2me_eval::{evaluate, EvalOptions, GroundTruth, Protocol, SequencePredicti
 const SEQUENCES: usize = 20;
 
 fn env_or(name: &str, default: usize) -> usize {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 /// A moving, turning Kinect-like body: SpineBase near (0.5, 0.5, 0.5), shoulders 0.1 apart.
 fn ground_truth(frames: usize) -> Vec<GroundTruth> {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let per = frames / SEQUENCES;
-    let tokens = [("convo", Activity::Conversation), ("patty", Activity::HandGames), ("catch", Activity::ThrowCatch), ("sport", Activity::Sports)];
+    let tokens = [
+        ("convo", Activity::Conversation),
+        ("patty", Activity::HandGames),
+        ("catch", Activity::ThrowCatch),
+        ("sport", Activity::Sports),
+    ];
     (0..SEQUENCES)
         .map(|s| {
             let (token, activity) = tokens[s % 4];
-            let offsets: Vec<[f64; 3]> = (0..25).map(|_| [rng.random_range(-0.1..0.1), rng.random_range(-0.3..0.3), rng.random_range(-0.1..0.1)]).collect();
+            let offsets: Vec<[f64; 3]> = (0..25)
+                .map(|_| {
+                    [
+                        rng.random_range(-0.1..0.1),
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.1..0.1),
+                    ]
+                })
+                .collect();
             let released: Vec<Pose> = (0..per)
                 .map(|f| {
                     let a = 0.01 * f as f64 + s as f64;
                     let (sn, cs) = a.sin_cos();
                     let mut pose: Pose = offsets
                         .iter()
-                        .map(|o| [0.5 + cs * o[0] + sn * o[2], 0.5 + o[1], 0.5 - sn * o[0] + cs * o[2]])
+                        .map(|o| {
+                            [
+                                0.5 + cs * o[0] + sn * o[2],
+                                0.5 + o[1],
+                                0.5 - sn * o[0] + cs * o[2],
+                            ]
+                        })
                         .collect();
                     // shoulders 0.1 apart, across the body
                     pose[4] = [0.5 + 0.05 * sn, 0.7, 0.5 + 0.05 * cs];
@@ -41,7 +63,13 @@ fn ground_truth(frames: usize) -> Vec<GroundTruth> {
                     pose
                 })
                 .collect();
-            GroundTruth { sequence: format!("{token}{s}"), capture: Capture::Kinect, activity, released, confidence: None }
+            GroundTruth {
+                sequence: format!("{token}{s}"),
+                capture: Capture::Kinect,
+                activity,
+                released,
+                confidence: None,
+            }
         })
         .collect()
 }
@@ -55,7 +83,17 @@ fn predictions(gt: &[GroundTruth], seed: u64) -> Vec<SequencePrediction> {
             poses: g
                 .released
                 .iter()
-                .map(|p| p.iter().map(|q| [q[0] + rng.random_range(-0.01..0.01), q[1] + rng.random_range(-0.01..0.01), q[2] + rng.random_range(-0.01..0.01)]).collect())
+                .map(|p| {
+                    p.iter()
+                        .map(|q| {
+                            [
+                                q[0] + rng.random_range(-0.01..0.01),
+                                q[1] + rng.random_range(-0.01..0.01),
+                                q[2] + rng.random_range(-0.01..0.01),
+                            ]
+                        })
+                        .collect()
+                })
                 .collect(),
         })
         .collect()
@@ -98,15 +136,23 @@ fn main() {
         black_box(floor_pass(black_box(&gt), black_box(&preds)));
         floor += t.elapsed();
         for (i, protocol) in Protocol::ALL.into_iter().enumerate() {
-            let opts = EvalOptions { protocol, ..EvalOptions::default() };
+            let opts = EvalOptions {
+                protocol,
+                ..EvalOptions::default()
+            };
             let t = Instant::now();
-            let e = evaluate(&format!("method{m}"), &gt, &preds, &opts).expect("synthetic data scores");
+            let e =
+                evaluate(&format!("method{m}"), &gt, &preds, &opts).expect("synthetic data scores");
             scoring[i] += t.elapsed();
             black_box(&e);
         }
     }
     let fr = rate(joint_frames, floor);
-    println!("floor (sum of coordinates):   {:>8.3} s  {:>10.1} M joint-frames/s", floor.as_secs_f64(), fr / 1e6);
+    println!(
+        "floor (sum of coordinates):   {:>8.3} s  {:>10.1} M joint-frames/s",
+        floor.as_secs_f64(),
+        fr / 1e6
+    );
     for (i, protocol) in Protocol::ALL.into_iter().enumerate() {
         let r = rate(joint_frames, scoring[i]);
         println!(
@@ -120,7 +166,8 @@ fn main() {
     }
     // Writing the table is separate from scoring; time it once.
     let preds = predictions(&gt, 100);
-    let e = evaluate("method0", &gt, &preds, &EvalOptions::default()).expect("synthetic data scores");
+    let e =
+        evaluate("method0", &gt, &preds, &EvalOptions::default()).expect("synthetic data scores");
     let dir = tempfile::tempdir().expect("temporary directory");
     let t = Instant::now();
     e.write(dir.path()).expect("write results");

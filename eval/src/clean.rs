@@ -38,10 +38,20 @@ pub(crate) fn layout(capture: Capture) -> Layout {
     let (left, right) = set.shoulders();
     let (centre, origin) = match capture {
         Capture::Kinect => (Centre::Joint(kinect::SPINE_MID), Some(kinect::SPINE_MID)),
-        Capture::Panoptic => (Centre::Midpoint(panoptic::NECK, panoptic::BODY_CENTER), None),
+        Capture::Panoptic => (
+            Centre::Midpoint(panoptic::NECK, panoptic::BODY_CENTER),
+            None,
+        ),
     };
     let is_upper = (0..set.len()).map(|j| set.is_upper(j)).collect();
-    Layout { joints: set.len(), left, right, centre, origin, is_upper }
+    Layout {
+        joints: set.len(),
+        left,
+        right,
+        centre,
+        origin,
+        is_upper,
+    }
 }
 
 /// Align one skeleton: `rel` = joints minus the body centre (capture axes), `aligned` = `rel`
@@ -78,7 +88,11 @@ impl Acc {
         self.n += 1;
     }
     fn mean(self) -> f64 {
-        if self.n == 0 { f64::NAN } else { self.sum / self.n as f64 }
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.n as f64
+        }
     }
 }
 
@@ -164,7 +178,11 @@ pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
             let e = dist(gt_al[k], pr_al[k]) * k_scale;
             errors.push(e);
             per_joint[k].add(e);
-            if l.is_upper[k] { upper.add(e) } else { lower.add(e) }
+            if l.is_upper[k] {
+                upper.add(e)
+            } else {
+                lower.add(e)
+            }
             mpjpe.add(dist(gt_rel[k], pr_rel[k]) * k_scale);
             pa_x.push(pr_rel[k]);
             pa_y.push(gt_rel[k]);
@@ -192,7 +210,10 @@ pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
             }
         }
     }
-    let all = Acc { sum: upper.sum + lower.sum, n: upper.n + lower.n };
+    let all = Acc {
+        sum: upper.sum + lower.sum,
+        n: upper.n + lower.n,
+    };
     Ok(SequenceScore {
         frames,
         excluded,

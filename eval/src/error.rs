@@ -20,14 +20,35 @@ pub enum EvalError {
     #[error("{capture}/{sequence}: the sequence has no frames")]
     EmptySequence { capture: String, sequence: String },
     #[error("{capture}/{sequence}: the prediction has {predicted} frames, the ground truth {ground_truth}")]
-    FrameCount { capture: String, sequence: String, predicted: usize, ground_truth: usize },
+    FrameCount {
+        capture: String,
+        sequence: String,
+        predicted: usize,
+        ground_truth: usize,
+    },
     #[error("{capture}/{sequence} frame {frame}: the {what} has {got} joints, {capture} expects {expected}")]
-    JointCount { capture: String, sequence: String, frame: usize, what: &'static str, got: usize, expected: usize },
+    JointCount {
+        capture: String,
+        sequence: String,
+        frame: usize,
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("{capture}/{sequence}: the confidence has {got} frames, the ground truth {expected}")]
-    ConfidenceFrames { capture: String, sequence: String, got: usize, expected: usize },
+    ConfidenceFrames {
+        capture: String,
+        sequence: String,
+        got: usize,
+        expected: usize,
+    },
     /// The protocol cannot define its scale (or another per-sequence quantity).
     #[error("{capture}/{sequence}: {why}")]
-    Degenerate { capture: String, sequence: String, why: String },
+    Degenerate {
+        capture: String,
+        sequence: String,
+        why: String,
+    },
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -50,6 +71,9 @@ pub enum EvalError {
 
 impl EvalError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        EvalError::Io { path: path.into(), source }
+        EvalError::Io {
+            path: path.into(),
+            source,
+        }
     }
 }

@@ -24,7 +24,11 @@ pub(crate) fn is_finite(a: [f64; 3]) -> bool {
 
 #[inline]
 pub(crate) fn midpoint(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, (a[2] + b[2]) / 2.0]
+    [
+        (a[0] + b[0]) / 2.0,
+        (a[1] + b[1]) / 2.0,
+        (a[2] + b[2]) / 2.0,
+    ]
 }
 
 /// The body centre both protocols put at the origin.
@@ -82,13 +86,22 @@ pub(crate) fn procrustes_mean_error(x: &[[f64; 3]], y: &[[f64; 3]]) -> Option<f6
     if var_x <= 0.0 {
         // All predicted joints coincide: the best similarity collapses them onto the
         // ground-truth centroid.
-        return Some(y.iter().map(|b| (Vector3::from(*b) - my).norm()).sum::<f64>() * inv);
+        return Some(
+            y.iter()
+                .map(|b| (Vector3::from(*b) - my).norm())
+                .sum::<f64>()
+                * inv,
+        );
     }
     // Sorted singular values, so the last one is the smallest.
     let svd = h.try_svd(true, true, f64::EPSILON, 10_000)?;
     let u = svd.u?;
     let v = svd.v_t?.transpose();
-    let sign = if (v * u.transpose()).determinant() < 0.0 { -1.0 } else { 1.0 };
+    let sign = if (v * u.transpose()).determinant() < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
     let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, sign));
     let r = v * d * u.transpose();
     let sv = svd.singular_values;
@@ -107,14 +120,23 @@ mod tests {
     use super::*;
 
     fn cloud() -> Vec<[f64; 3]> {
-        vec![[0.0, 0.0, 0.0], [1.0, 0.2, -0.3], [0.1, 1.5, 0.4], [-0.7, 0.3, 1.1], [0.5, -0.9, 0.2]]
+        vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.2, -0.3],
+            [0.1, 1.5, 0.4],
+            [-0.7, 0.3, 1.1],
+            [0.5, -0.9, 0.2],
+        ]
     }
 
     #[test]
     fn procrustes_removes_similarity_but_not_reflection() {
         let y = cloud();
         // x = 2.5 * R * y + t, R a rotation about an oblique axis
-        let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, -0.5)), 1.1);
+        let r = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, -0.5)),
+            1.1,
+        );
         let x: Vec<[f64; 3]> = y
             .iter()
             .map(|p| {

@@ -41,7 +41,9 @@ use you2me_core::format::SequenceData;
 use you2me_core::{Activity, Capture, Pose};
 
 /// A scoring protocol.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum Protocol {
     /// The original script, bug for bug.
     #[default]
@@ -155,10 +157,16 @@ impl Evaluation {
 pub fn load_metrics(path: impl AsRef<Path>) -> Result<Metrics, EvalError> {
     let path = path.as_ref();
     let text = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
-    serde_json::from_slice(&text).map_err(|e| EvalError::Json { path: path.to_path_buf(), source: e })
+    serde_json::from_slice(&text).map_err(|e| EvalError::Json {
+        path: path.to_path_buf(),
+        source: e,
+    })
 }
 
-fn check_pair<'a>(gt: &'a GroundTruth, pred: &'a SequencePrediction) -> Result<PairInput<'a>, EvalError> {
+fn check_pair<'a>(
+    gt: &'a GroundTruth,
+    pred: &'a SequencePrediction,
+) -> Result<PairInput<'a>, EvalError> {
     let capture = gt.capture.name().to_string();
     let sequence = gt.sequence.clone();
     let n = gt.released.len();
@@ -166,7 +174,12 @@ fn check_pair<'a>(gt: &'a GroundTruth, pred: &'a SequencePrediction) -> Result<P
         return Err(EvalError::EmptySequence { capture, sequence });
     }
     if pred.poses.len() != n {
-        return Err(EvalError::FrameCount { capture, sequence, predicted: pred.poses.len(), ground_truth: n });
+        return Err(EvalError::FrameCount {
+            capture,
+            sequence,
+            predicted: pred.poses.len(),
+            ground_truth: n,
+        });
     }
     let expected = gt.capture.joint_set().len();
     let joints = |what: &'static str, poses: &[Pose]| -> Result<(), EvalError> {
@@ -186,7 +199,12 @@ fn check_pair<'a>(gt: &'a GroundTruth, pred: &'a SequencePrediction) -> Result<P
     joints("prediction", &pred.poses)?;
     if let Some(c) = &gt.confidence {
         if c.len() != n {
-            return Err(EvalError::ConfidenceFrames { capture, sequence, got: c.len(), expected: n });
+            return Err(EvalError::ConfidenceFrames {
+                capture,
+                sequence,
+                got: c.len(),
+                expected: n,
+            });
         }
         if let Some(f) = c.iter().position(|v| v.len() != expected) {
             return Err(EvalError::JointCount {
@@ -227,17 +245,26 @@ pub fn evaluate(
     let mut gt_by: BTreeMap<(Capture, String), &GroundTruth> = BTreeMap::new();
     for g in gt {
         if gt_by.insert(key(g.capture, &g.sequence), g).is_some() {
-            return Err(EvalError::DuplicateGroundTruth { capture: g.capture.name().into(), sequence: g.sequence.clone() });
+            return Err(EvalError::DuplicateGroundTruth {
+                capture: g.capture.name().into(),
+                sequence: g.sequence.clone(),
+            });
         }
     }
     let mut pred_by: HashMap<(Capture, String), &SequencePrediction> = HashMap::new();
     for p in preds {
         let k = key(p.capture, &p.sequence);
         if !gt_by.contains_key(&k) {
-            return Err(EvalError::UnknownSequence { capture: p.capture.name().into(), sequence: p.sequence.clone() });
+            return Err(EvalError::UnknownSequence {
+                capture: p.capture.name().into(),
+                sequence: p.sequence.clone(),
+            });
         }
         if pred_by.insert(k, p).is_some() {
-            return Err(EvalError::DuplicatePrediction { capture: p.capture.name().into(), sequence: p.sequence.clone() });
+            return Err(EvalError::DuplicatePrediction {
+                capture: p.capture.name().into(),
+                sequence: p.sequence.clone(),
+            });
         }
     }
     // (capture, name) order: deterministic output.
@@ -265,7 +292,10 @@ pub fn evaluate(
             .filter(|(g, _)| g.capture == capture)
             .map(|(g, s)| (*g, s))
             .collect();
-        captures.insert(capture.name().to_string(), capture_metrics(capture, &members, opts));
+        captures.insert(
+            capture.name().to_string(),
+            capture_metrics(capture, &members, opts),
+        );
     }
     let table = FrameErrors {
         method: method.to_string(),
@@ -324,7 +354,12 @@ fn sequence_metrics(s: &SequenceScore) -> GroupMetrics {
 }
 
 /// Frame-weighted group numbers with bootstrap intervals. `group` names the random stream.
-fn group_metrics(capture: Capture, group: &str, members: &[&SequenceScore], opts: &EvalOptions) -> GroupMetrics {
+fn group_metrics(
+    capture: Capture,
+    group: &str,
+    members: &[&SequenceScore],
+    opts: &EvalOptions,
+) -> GroupMetrics {
     let clean = opts.protocol == Protocol::Clean;
     let values: Vec<[f64; 6]> = members.iter().map(|s| s.values()).collect();
     let weights: Vec<f64> = members.iter().map(|s| s.frames as f64).collect();
@@ -355,7 +390,11 @@ fn group_metrics(capture: Capture, group: &str, members: &[&SequenceScore], opts
     }
 }
 
-fn capture_metrics(capture: Capture, members: &[(&GroundTruth, &SequenceScore)], opts: &EvalOptions) -> CaptureMetrics {
+fn capture_metrics(
+    capture: Capture,
+    members: &[(&GroundTruth, &SequenceScore)],
+    opts: &EvalOptions,
+) -> CaptureMetrics {
     if members.is_empty() {
         return CaptureMetrics::default();
     }
@@ -363,11 +402,17 @@ fn capture_metrics(capture: Capture, members: &[(&GroundTruth, &SequenceScore)],
     let all: Vec<&SequenceScore> = members.iter().map(|(_, s)| *s).collect();
     let mut per_activity = BTreeMap::new();
     for activity in Activity::ALL {
-        let group: Vec<&SequenceScore> =
-            members.iter().filter(|(g, _)| g.activity == activity).map(|(_, s)| *s).collect();
+        let group: Vec<&SequenceScore> = members
+            .iter()
+            .filter(|(g, _)| g.activity == activity)
+            .map(|(_, s)| *s)
+            .collect();
         if !group.is_empty() {
             let name = format!("activity/{}", activity.key());
-            per_activity.insert(activity.key().to_string(), group_metrics(capture, &name, &group, opts));
+            per_activity.insert(
+                activity.key().to_string(),
+                group_metrics(capture, &name, &group, opts),
+            );
         }
     }
     let names = capture.joint_set().names();
@@ -384,9 +429,15 @@ fn capture_metrics(capture: Capture, members: &[(&GroundTruth, &SequenceScore)],
     CaptureMetrics {
         overall: Some(group_metrics(capture, "overall", &all, opts)),
         per_activity,
-        per_sequence: members.iter().map(|(g, s)| (g.sequence.clone(), sequence_metrics(s))).collect(),
+        per_sequence: members
+            .iter()
+            .map(|(g, s)| (g.sequence.clone(), sequence_metrics(s)))
+            .collect(),
         per_joint,
-        sequence_activity: members.iter().map(|(g, _)| (g.sequence.clone(), g.activity.key().to_string())).collect(),
+        sequence_activity: members
+            .iter()
+            .map(|(g, _)| (g.sequence.clone(), g.activity.key().to_string()))
+            .collect(),
     }
 }
 

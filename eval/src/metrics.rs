@@ -15,7 +15,9 @@ fn nullable_f64<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
 
 fn nullable_f64_map<'de, D: Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
     let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
-    Ok(m.into_iter().map(|(k, v)| (k, v.unwrap_or(f64::NAN))).collect())
+    Ok(m.into_iter()
+        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+        .collect())
 }
 
 /// A 95 % interval from the sequence-level bootstrap.
@@ -80,7 +82,11 @@ pub struct CaptureMetrics {
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub per_sequence: BTreeMap<String, GroupMetrics>,
     /// Joint name -> error in cm.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty", deserialize_with = "nullable_f64_map")]
+    #[serde(
+        default,
+        skip_serializing_if = "BTreeMap::is_empty",
+        deserialize_with = "nullable_f64_map"
+    )]
     pub per_joint: BTreeMap<String, f64>,
     /// Sequence -> activity key, so readers can regroup.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]

@@ -36,7 +36,14 @@ pub(crate) struct SequenceScore {
 impl SequenceScore {
     /// The group metrics in a fixed order: upper, lower, all, mpjpe, pa_mpjpe, accel.
     pub(crate) fn values(&self) -> [f64; 6] {
-        [self.upper, self.lower, self.all, self.mpjpe, self.pa_mpjpe, self.accel]
+        [
+            self.upper,
+            self.lower,
+            self.all,
+            self.mpjpe,
+            self.pa_mpjpe,
+            self.accel,
+        ]
     }
 }
 

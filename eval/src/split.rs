@@ -51,7 +51,10 @@ impl Split {
     /// How reports should name the split, with its status.
     pub fn label(&self) -> String {
         if self.everything {
-            format!("{} (train = test = every sequence; not a held-out evaluation)", self.name)
+            format!(
+                "{} (train = test = every sequence; not a held-out evaluation)",
+                self.name
+            )
         } else if self.official {
             format!("{} (official)", self.name)
         } else {
@@ -62,17 +65,52 @@ impl Split {
 
 const AGE_TRAIN: [&str; 24] = [
     // Panoptic (7)
-    "1-catch1", "2-catch2", "4-convo1", "5-convo2", "6-convo3", "10-hand1", "13-sports1",
+    "1-catch1",
+    "2-catch2",
+    "4-convo1",
+    "5-convo2",
+    "6-convo3",
+    "10-hand1",
+    "13-sports1",
     // Kinect (17)
-    "patty1", "patty2", "patty5", "patty26", "patty27", "patty28", "patty30", "catch36", "catch37",
-    "catch39", "catch40", "convo43", "convo46", "convo47", "convo53", "sport56", "sport58",
+    "patty1",
+    "patty2",
+    "patty5",
+    "patty26",
+    "patty27",
+    "patty28",
+    "patty30",
+    "catch36",
+    "catch37",
+    "catch39",
+    "catch40",
+    "convo43",
+    "convo46",
+    "convo47",
+    "convo53",
+    "sport56",
+    "sport58",
 ];
 
 const AGE_TEST: [&str; 17] = [
     // Panoptic (7)
-    "3-catch3", "7-convo4", "8-convo5", "9-convo6", "11-hand2", "12-hand3", "14-sports2",
+    "3-catch3",
+    "7-convo4",
+    "8-convo5",
+    "9-convo6",
+    "11-hand2",
+    "12-hand3",
+    "14-sports2",
     // Kinect (10)
-    "patty31", "patty32", "patty34", "patty35", "catch41", "catch42", "catch55", "convo54", "convo59",
+    "patty31",
+    "patty32",
+    "patty34",
+    "patty35",
+    "catch41",
+    "catch42",
+    "catch55",
+    "convo54",
+    "convo59",
     "sport57",
 ];
 
@@ -87,7 +125,13 @@ pub fn builtin_split(name: &str) -> Option<Split> {
             official: false,
             everything: false,
         }),
-        "all" => Some(Split { name: name.to_string(), train: vec![], test: vec![], official: false, everything: true }),
+        "all" => Some(Split {
+            name: name.to_string(),
+            train: vec![],
+            test: vec![],
+            official: false,
+            everything: true,
+        }),
         _ => None,
     }
 }
@@ -108,7 +152,10 @@ struct SplitFile {
 /// lists (that would score on training data; the `all` split exists for that).
 pub fn load_split(path: &Path) -> Result<Split, EvalError> {
     let text = std::fs::read_to_string(path).map_err(|e| EvalError::io(path, e))?;
-    let bad = |message: String| EvalError::Split { path: path.to_path_buf(), message };
+    let bad = |message: String| EvalError::Split {
+        path: path.to_path_buf(),
+        message,
+    };
     let file: SplitFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
     if file.name.trim().is_empty() {
         return Err(bad("`name` is empty".into()));
@@ -119,7 +166,11 @@ pub fn load_split(path: &Path) -> Result<Split, EvalError> {
     let canonical = |entry: &str| -> Result<String, EvalError> {
         let (capture, name) = match entry.split_once('/') {
             Some((c, n)) => (
-                Some(Capture::parse(c).ok_or_else(|| bad(format!("{entry:?}: unknown capture {c:?} (kinect, panoptic or cmu)")))?),
+                Some(Capture::parse(c).ok_or_else(|| {
+                    bad(format!(
+                        "{entry:?}: unknown capture {c:?} (kinect, panoptic or cmu)"
+                    ))
+                })?),
                 n,
             ),
             None => (None, entry),
@@ -136,7 +187,10 @@ pub fn load_split(path: &Path) -> Result<Split, EvalError> {
         for entry in list {
             let c = canonical(entry)?;
             if !seen.insert(c.clone()) {
-                return Err(bad(format!("{entry:?} is listed twice in `{}`", ["train", "test"][which])));
+                return Err(bad(format!(
+                    "{entry:?} is listed twice in `{}`",
+                    ["train", "test"][which]
+                )));
             }
             lists[which].push(c);
         }
@@ -146,13 +200,23 @@ pub fn load_split(path: &Path) -> Result<Split, EvalError> {
     let base = |e: &str| e.rsplit('/').next().unwrap_or(e).to_string();
     for t in &test {
         for r in &train {
-            let overlap = if t.contains('/') && r.contains('/') { t == r } else { base(t) == base(r) };
+            let overlap = if t.contains('/') && r.contains('/') {
+                t == r
+            } else {
+                base(t) == base(r)
+            };
             if overlap {
                 return Err(bad(format!("{t:?} is in both `train` and `test`")));
             }
         }
     }
-    Ok(Split { name: file.name, train, test, official: file.official, everything: false })
+    Ok(Split {
+        name: file.name,
+        train,
+        test,
+        official: file.official,
+        everything: false,
+    })
 }
 
 #[cfg(test)]
@@ -167,7 +231,10 @@ mod tests {
         assert_eq!((count(&s.train, true), count(&s.test, true)), (7, 7));
         assert_eq!((count(&s.train, false), count(&s.test, false)), (17, 10));
         for n in s.train.iter().chain(&s.test) {
-            assert!(you2me_core::Activity::from_sequence_name(n).is_some(), "{n}");
+            assert!(
+                you2me_core::Activity::from_sequence_name(n).is_some(),
+                "{n}"
+            );
         }
         assert!(s.in_test(Capture::Kinect, "patty31") && !s.in_train(Capture::Kinect, "patty31"));
         assert!(s.label().contains("unofficial"));

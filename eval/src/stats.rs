@@ -87,7 +87,10 @@ fn percentile_interval(mut est: Vec<f64>) -> Option<Interval> {
         return None;
     }
     est.sort_by(|a, b| a.total_cmp(b));
-    Some(Interval { lo: quantile(&est, 0.025), hi: quantile(&est, 0.975) })
+    Some(Interval {
+        lo: quantile(&est, 0.025),
+        hi: quantile(&est, 0.975),
+    })
 }
 
 /// Frame-weighted mean over sequences. With `skip_nonfinite` (the `clean` protocol) sequences
@@ -101,7 +104,11 @@ pub(crate) fn weighted_mean(values: &[f64], weights: &[f64], skip_nonfinite: boo
         num += w * v;
         den += w;
     }
-    if den > 0.0 { num / den } else { f64::NAN }
+    if den > 0.0 {
+        num / den
+    } else {
+        f64::NAN
+    }
 }
 
 /// Percentile bootstrap intervals of `K` frame-weighted means sharing one set of resamples.
@@ -145,7 +152,9 @@ pub(crate) fn bootstrap_means<const K: usize>(
         return out;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut est: Vec<Vec<f64>> = (0..K).map(|_| Vec::with_capacity(resamples as usize)).collect();
+    let mut est: Vec<Vec<f64>> = (0..K)
+        .map(|_| Vec::with_capacity(resamples as usize))
+        .collect();
     for _ in 0..resamples {
         let mut a = [0.0; K];
         let mut b = [0.0; K];
@@ -190,14 +199,23 @@ fn part_value(g: &crate::metrics::GroupMetrics, part: Part) -> f64 {
 ///
 /// `None` when the protocols differ, the capture is missing from either, no sequence is
 /// shared, or `resamples` is 0.
-pub fn paired_test(a: &Metrics, b: &Metrics, capture: &str, part: Part, resamples: u32, seed: u64) -> Option<PairedTest> {
+pub fn paired_test(
+    a: &Metrics,
+    b: &Metrics,
+    capture: &str,
+    part: Part,
+    resamples: u32,
+    seed: u64,
+) -> Option<PairedTest> {
     if a.protocol != b.protocol || resamples == 0 {
         return None;
     }
     let (ca, cb) = (a.captures.get(capture)?, b.captures.get(capture)?);
     let mut rows: Vec<[f64; 4]> = Vec::new();
     for (name, ga) in &ca.per_sequence {
-        let Some(gb) = cb.per_sequence.get(name) else { continue };
+        let Some(gb) = cb.per_sequence.get(name) else {
+            continue;
+        };
         let (va, vb) = (part_value(ga, part), part_value(gb, part));
         let (wa, wb) = (ga.frames as f64, gb.frames as f64);
         if va.is_finite() && vb.is_finite() && wa > 0.0 && wb > 0.0 {

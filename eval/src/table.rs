@@ -52,36 +52,57 @@ impl FrameErrors {
     pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
         let rows = self.rows();
         let str_col = |name: &str, per_seq: &dyn Fn(&SequenceErrors) -> &str| -> Column {
-            let it = self.sequences.iter().flat_map(|s| std::iter::repeat_n(per_seq(s), s.errors_cm.len()));
+            let it = self
+                .sequences
+                .iter()
+                .flat_map(|s| std::iter::repeat_n(per_seq(s), s.errors_cm.len()));
             StringChunked::from_iter_values(name.into(), it).into_column()
         };
         let frame = UInt32Chunked::from_iter_values(
             "frame".into(),
-            self.sequences.iter().flat_map(|s| (0..s.errors_cm.len()).map(move |i| (i / s.joints.max(1)) as u32 + 1)),
+            self.sequences.iter().flat_map(|s| {
+                (0..s.errors_cm.len()).map(move |i| (i / s.joints.max(1)) as u32 + 1)
+            }),
         );
         let joint_names = |s: &SequenceErrors| s.capture.joint_set().names();
         let joint = StringChunked::from_iter_values(
             "joint".into(),
-            self.sequences
-                .iter()
-                .flat_map(|s| (0..s.errors_cm.len()).map(move |i| joint_names(s)[i % s.joints.max(1)])),
+            self.sequences.iter().flat_map(|s| {
+                (0..s.errors_cm.len()).map(move |i| joint_names(s)[i % s.joints.max(1)])
+            }),
         );
         let part = StringChunked::from_iter_values(
             "part".into(),
             self.sequences.iter().flat_map(|s| {
                 let set = s.capture.joint_set();
-                (0..s.errors_cm.len()).map(move |i| if set.is_upper(i % s.joints.max(1)) { "upper" } else { "lower" })
+                (0..s.errors_cm.len()).map(move |i| {
+                    if set.is_upper(i % s.joints.max(1)) {
+                        "upper"
+                    } else {
+                        "lower"
+                    }
+                })
             }),
         );
         let error = Float64Chunked::from_iter_options(
             "error_cm".into(),
-            self.sequences.iter().flat_map(|s| s.errors_cm.iter().map(|&e| e.is_finite().then_some(e))),
+            self.sequences
+                .iter()
+                .flat_map(|s| s.errors_cm.iter().map(|&e| e.is_finite().then_some(e))),
         );
         DataFrame::new(
             rows,
             vec![
-                Column::new_scalar("method".into(), Scalar::from(PlSmallStr::from(self.method.as_str())), rows),
-                Column::new_scalar("protocol".into(), Scalar::from(PlSmallStr::from(self.protocol.name())), rows),
+                Column::new_scalar(
+                    "method".into(),
+                    Scalar::from(PlSmallStr::from(self.method.as_str())),
+                    rows,
+                ),
+                Column::new_scalar(
+                    "protocol".into(),
+                    Scalar::from(PlSmallStr::from(self.protocol.name())),
+                    rows,
+                ),
                 str_col("capture", &|s| s.capture.name()),
                 str_col("sequence", &|s| s.sequence.as_str()),
                 str_col("activity", &|s| s.activity.key()),
@@ -95,10 +116,20 @@ impl FrameErrors {
 
     /// Write the table as Parquet (zstd) through a temporary file renamed into place.
     pub fn write_parquet(&self, path: &Path) -> Result<(), EvalError> {
-        if self.sequences.iter().any(|s| s.joints == 0 || s.joints != s.capture.joint_set().len()) {
-            return Err(EvalError::Parquet { path: path.to_path_buf(), message: "a sequence has the wrong joint count".into() });
+        if self
+            .sequences
+            .iter()
+            .any(|s| s.joints == 0 || s.joints != s.capture.joint_set().len())
+        {
+            return Err(EvalError::Parquet {
+                path: path.to_path_buf(),
+                message: "a sequence has the wrong joint count".into(),
+            });
         }
-        let pq = |e: PolarsError| EvalError::Parquet { path: path.to_path_buf(), message: e.to_string() };
+        let pq = |e: PolarsError| EvalError::Parquet {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
         let mut df = self.to_dataframe().map_err(pq)?;
         let tmp = you2me_core::atomic::temp_path(path);
         let result = (|| -> Result<(), EvalError> {

@@ -14,7 +14,11 @@ use you2me_core::skeleton::{kinect as k, panoptic as pj};
 const TOL: f64 = 1e-9;
 
 fn close(a: f64, b: f64, what: &str) {
-    assert!((a - b).abs() <= TOL, "{what}: got {a}, expected {b} (diff {})", a - b);
+    assert!(
+        (a - b).abs() <= TOL,
+        "{what}: got {a}, expected {b} (diff {})",
+        a - b
+    );
 }
 
 /// A Kinect pose already in `trans_pose`'s output frame: SpineMid at the origin, y up,
@@ -60,12 +64,20 @@ fn facing_wrong_kinect() -> Pose {
 /// Rotation about +y with the rows of trans_pose.m, then a translation.
 fn yaw(pose: &[[f64; 3]], a: f64, t: [f64; 3]) -> Pose {
     pose.iter()
-        .map(|p| [a.cos() * p[0] + a.sin() * p[2] + t[0], p[1] + t[1], -a.sin() * p[0] + a.cos() * p[2] + t[2]])
+        .map(|p| {
+            [
+                a.cos() * p[0] + a.sin() * p[2] + t[0],
+                p[1] + t[1],
+                -a.sin() * p[0] + a.cos() * p[2] + t[2],
+            ]
+        })
         .collect()
 }
 
 fn scaled(pose: &[[f64; 3]], s: f64) -> Pose {
-    pose.iter().map(|p| [p[0] * s, p[1] * s, p[2] * s]).collect()
+    pose.iter()
+        .map(|p| [p[0] * s, p[1] * s, p[2] * s])
+        .collect()
 }
 
 fn moved(mut pose: Pose, joint: usize, d: [f64; 3]) -> Pose {
@@ -95,11 +107,20 @@ fn gt(capture: Capture, name: &str, released: Vec<Pose>) -> GroundTruth {
 }
 
 fn pred(capture: Capture, name: &str, poses: Vec<Pose>) -> SequencePrediction {
-    SequencePrediction { sequence: name.to_string(), capture, poses }
+    SequencePrediction {
+        sequence: name.to_string(),
+        capture,
+        poses,
+    }
 }
 
 fn opts(protocol: Protocol) -> EvalOptions {
-    EvalOptions { protocol, bootstrap_resamples: 200, seed: 7, split_name: "test".into() }
+    EvalOptions {
+        protocol,
+        bootstrap_resamples: 200,
+        seed: 7,
+        split_name: "test".into(),
+    }
 }
 
 fn run(protocol: Protocol, g: GroundTruth, p: SequencePrediction) -> Evaluation {
@@ -129,7 +150,11 @@ fn you2me_positive_yaw_displaced_joints_and_scale_from_last_prediction() {
         yaw(&moved(c.clone(), k::KNEE_RIGHT, d2), 0.7, [0.0, 0.0, 0.0]),
         yaw(&wide, 3.0, [2.0, 1.0, -1.0]),
     ];
-    let e = run(Protocol::You2Me, gt(Capture::Kinect, "convo43", gts), pred(Capture::Kinect, "convo43", preds));
+    let e = run(
+        Protocol::You2Me,
+        gt(Capture::Kinect, "convo43", gts),
+        pred(Capture::Kinect, "convo43", preds),
+    );
     let s = seq(&e, "kinect", "convo43");
     let r = 30.0 / 0.12;
     let (e1, e2, e3) = (len3(d1), len3(d2), 0.02);
@@ -155,15 +180,31 @@ fn you2me_positive_yaw_displaced_joints_and_scale_from_last_prediction() {
 fn you2me_signless_acos_turns_negative_yaw_by_twice_its_angle() {
     let c = canonical_kinect();
     // GT at yaw -0.4 comes back turned by -0.8; the prediction at +0.5 comes back as itself.
-    let g = gt(Capture::Kinect, "patty31", vec![yaw(&c, -0.4, [0.5, 0.5, 0.5])]);
-    let p = pred(Capture::Kinect, "patty31", vec![yaw(&c, 0.5, [0.2, 0.4, 0.1])]);
+    let g = gt(
+        Capture::Kinect,
+        "patty31",
+        vec![yaw(&c, -0.4, [0.5, 0.5, 0.5])],
+    );
+    let p = pred(
+        Capture::Kinect,
+        "patty31",
+        vec![yaw(&c, 0.5, [0.2, 0.4, 0.1])],
+    );
     let e = run(Protocol::You2Me, g.clone(), p.clone());
     let s = seq(&e, "kinect", "patty31");
     let chord: Vec<f64> = c.iter().map(|q| 2.0 * (0.4f64).sin() * rho(*q)).collect();
     let r = 300.0;
     close(s.all_cm, chord.iter().sum::<f64>() * r / 25.0, "all");
-    close(s.upper_cm, k::UPPER.iter().map(|&j| chord[j]).sum::<f64>() * r / 15.0, "upper");
-    close(s.lower_cm, k::LOWER.iter().map(|&j| chord[j]).sum::<f64>() * r / 9.0, "lower");
+    close(
+        s.upper_cm,
+        k::UPPER.iter().map(|&j| chord[j]).sum::<f64>() * r / 15.0,
+        "upper",
+    );
+    close(
+        s.lower_cm,
+        k::LOWER.iter().map(|&j| chord[j]).sum::<f64>() * r / 9.0,
+        "lower",
+    );
     // A signed yaw (the clean protocol) sees two copies of the same pose.
     let clean = run(Protocol::Clean, g, p);
     assert!(seq(&clean, "kinect", "patty31").all_cm < 1e-9);
@@ -171,7 +212,11 @@ fn you2me_signless_acos_turns_negative_yaw_by_twice_its_angle() {
 
     // Both at the same negative yaw: both turned by the same 2 phi, so no error.
     let g = gt(Capture::Kinect, "patty32", vec![yaw(&c, -1.0, [0.0; 3])]);
-    let p = pred(Capture::Kinect, "patty32", vec![yaw(&c, -1.0, [1.0, 2.0, 3.0])]);
+    let p = pred(
+        Capture::Kinect,
+        "patty32",
+        vec![yaw(&c, -1.0, [1.0, 2.0, 3.0])],
+    );
     assert!(seq(&run(Protocol::You2Me, g, p), "kinect", "patty32").all_cm < 1e-9);
 }
 
@@ -184,20 +229,44 @@ fn you2me_hand_tip_flip_uses_3_14159() {
     let mut behind = h.clone();
     behind[k::HAND_TIP_LEFT] = [-0.3, 0.1, 0.1];
     behind[k::HAND_TIP_RIGHT] = [-0.3, 0.12, -0.1];
-    let g = gt(Capture::Kinect, "catch36", vec![yaw(&h, 0.8, [0.5, 0.5, 0.5])]);
-    let p = pred(Capture::Kinect, "catch36", vec![yaw(&behind, 0.2, [0.0; 3])]);
+    let g = gt(
+        Capture::Kinect,
+        "catch36",
+        vec![yaw(&h, 0.8, [0.5, 0.5, 0.5])],
+    );
+    let p = pred(
+        Capture::Kinect,
+        "catch36",
+        vec![yaw(&behind, 0.2, [0.0; 3])],
+    );
     let s = seq(&run(Protocol::You2Me, g, p), "kinect", "catch36").clone();
     // By hand: the GT joint (x, y, z) goes to (cos a x + sin a z, y, -sin a x + cos a z).
-    let turned = |q: [f64; 3]| [a.cos() * q[0] + a.sin() * q[2], q[1], -a.sin() * q[0] + a.cos() * q[2]];
-    let d: Vec<f64> = (0..25).map(|j| len3(crate::geometry::sub(turned(h[j]), behind[j]))).collect();
+    let turned = |q: [f64; 3]| {
+        [
+            a.cos() * q[0] + a.sin() * q[2],
+            q[1],
+            -a.sin() * q[0] + a.cos() * q[2],
+        ]
+    };
+    let d: Vec<f64> = (0..25)
+        .map(|j| len3(crate::geometry::sub(turned(h[j]), behind[j])))
+        .collect();
     close(s.all_cm, d.iter().sum::<f64>() * 300.0 / 25.0, "all");
-    close(d[k::HEAD], 2.0 * (a / 2.0).sin() * rho(h[k::HEAD]), "chord check of the hand formula");
+    close(
+        d[k::HEAD],
+        2.0 * (a / 2.0).sin() * rho(h[k::HEAD]),
+        "chord check of the hand formula",
+    );
 
     // Only one tip in front: no flip.
     let mut one = h.clone();
     one[k::HAND_TIP_RIGHT] = [-0.3, 0.12, -0.1];
     let g = gt(Capture::Kinect, "catch37", vec![one.clone()]);
-    let p = pred(Capture::Kinect, "catch37", vec![yaw(&one, 1.0, [0.3, 0.0, 0.0])]);
+    let p = pred(
+        Capture::Kinect,
+        "catch37",
+        vec![yaw(&one, 1.0, [0.3, 0.0, 0.0])],
+    );
     assert!(seq(&run(Protocol::You2Me, g, p), "kinect", "catch37").all_cm < 1e-9);
 
     // The literal 3.14159 is visible: the prediction is the GT turned by exactly pi (reached
@@ -205,9 +274,18 @@ fn you2me_hand_tip_flip_uses_3_14159() {
     // the chord of pi - 3.14159.
     let pi = std::f64::consts::PI;
     let g = gt(Capture::Kinect, "catch39", vec![h.clone()]);
-    let p = pred(Capture::Kinect, "catch39", vec![yaw(&h, -pi / 2.0, [0.1, 0.2, 0.3])]);
+    let p = pred(
+        Capture::Kinect,
+        "catch39",
+        vec![yaw(&h, -pi / 2.0, [0.1, 0.2, 0.3])],
+    );
     let s = seq(&run(Protocol::You2Me, g, p), "kinect", "catch39").clone();
-    let expected: f64 = h.iter().map(|q| 2.0 * ((pi - a) / 2.0).sin() * rho(*q)).sum::<f64>() * 300.0 / 25.0;
+    let expected: f64 = h
+        .iter()
+        .map(|q| 2.0 * ((pi - a) / 2.0).sin() * rho(*q))
+        .sum::<f64>()
+        * 300.0
+        / 25.0;
     assert!(expected > 1e-5);
     close(s.all_cm, expected, "all with pi vs 3.14159");
 }
@@ -215,17 +293,33 @@ fn you2me_hand_tip_flip_uses_3_14159() {
 #[test]
 fn you2me_nan_joint_poisons_its_total_and_skips_the_frame_in_all() {
     let c = canonical_kinect();
-    let gts = vec![yaw(&c, 0.2, [0.5; 3]), yaw(&c, 0.4, [0.5; 3]), yaw(&c, 0.6, [0.5; 3])];
+    let gts = vec![
+        yaw(&c, 0.2, [0.5; 3]),
+        yaw(&c, 0.4, [0.5; 3]),
+        yaw(&c, 0.6, [0.5; 3]),
+    ];
     let mut p2 = moved(c.clone(), k::KNEE_RIGHT, [0.04, 0.0, 0.0]);
     p2[k::ELBOW_LEFT] = [f64::NAN; 3];
-    let preds = vec![moved(c.clone(), k::KNEE_RIGHT, [0.0, 0.03, 0.0]), p2, c.clone()];
-    let e = run(Protocol::You2Me, gt(Capture::Kinect, "sport56", gts), pred(Capture::Kinect, "sport56", preds));
+    let preds = vec![
+        moved(c.clone(), k::KNEE_RIGHT, [0.0, 0.03, 0.0]),
+        p2,
+        c.clone(),
+    ];
+    let e = run(
+        Protocol::You2Me,
+        gt(Capture::Kinect, "sport56", gts),
+        pred(Capture::Kinect, "sport56", preds),
+    );
     let s = seq(&e, "kinect", "sport56");
     let r = 300.0;
     assert!(s.upper_cm.is_nan(), "ElbowLeft's NaN total poisons upper");
     // Per-joint totals include frame 2 (KneeRight 0.04), the frame sums do not.
     close(s.lower_cm, (0.03 + 0.04) * r / 9.0 / 3.0, "lower");
-    close(s.all_cm, 0.03 / 2.0 * r / 25.0, "all over the 2 non-NaN frames");
+    close(
+        s.all_cm,
+        0.03 / 2.0 * r / 25.0,
+        "all over the 2 non-NaN frames",
+    );
     assert_eq!((s.frames, s.excluded), (3, 1));
     let pj = &e.metrics.captures["kinect"].per_joint;
     assert!(pj["ElbowLeft"].is_nan());
@@ -248,7 +342,11 @@ fn you2me_scale_comes_from_the_last_predicted_frame_raw() {
     // matters, the GT's does not.
     let gts = vec![scaled(&c, 3.0), c.clone()];
     let preds = vec![scaled(&c, 2.0), scaled(&moved(c.clone(), k::HEAD, d), 1.5)];
-    let e = run(Protocol::You2Me, gt(Capture::Kinect, "convo46", gts), pred(Capture::Kinect, "convo46", preds));
+    let e = run(
+        Protocol::You2Me,
+        gt(Capture::Kinect, "convo46", gts),
+        pred(Capture::Kinect, "convo46", preds),
+    );
     let s = seq(&e, "kinect", "convo46");
     let r = 30.0 / 0.15;
     // Frame 1: GT 3c vs prediction 2c, both centred on SpineMid: joint j differs by |c_j|.
@@ -257,11 +355,23 @@ fn you2me_scale_comes_from_the_last_predicted_frame_raw() {
     let f2: Vec<f64> = (0..25)
         .map(|j| {
             let extra = if j == k::HEAD { d } else { [0.0; 3] };
-            len3([0.5 * c[j][0] + 1.5 * extra[0], 0.5 * c[j][1] + 1.5 * extra[1], 0.5 * c[j][2] + 1.5 * extra[2]])
+            len3([
+                0.5 * c[j][0] + 1.5 * extra[0],
+                0.5 * c[j][1] + 1.5 * extra[1],
+                0.5 * c[j][2] + 1.5 * extra[2],
+            ])
         })
         .collect();
-    close(s.all_cm, (f1.iter().sum::<f64>() + f2.iter().sum::<f64>()) / 2.0 * r / 25.0, "all");
-    close(s.upper_cm, k::UPPER.iter().map(|&j| f1[j] + f2[j]).sum::<f64>() * r / 15.0 / 2.0, "upper");
+    close(
+        s.all_cm,
+        (f1.iter().sum::<f64>() + f2.iter().sum::<f64>()) / 2.0 * r / 25.0,
+        "all",
+    );
+    close(
+        s.upper_cm,
+        k::UPPER.iter().map(|&j| f1[j] + f2[j]).sum::<f64>() * r / 15.0 / 2.0,
+        "upper",
+    );
 
     // Last predicted shoulders missing: an error naming the sequence and frame.
     let mut bad = c.clone();
@@ -274,7 +384,10 @@ fn you2me_scale_comes_from_the_last_predicted_frame_raw() {
     )
     .unwrap_err()
     .to_string();
-    assert!(err.contains("kinect/convo47") && err.contains("frame 2"), "{err}");
+    assert!(
+        err.contains("kinect/convo47") && err.contains("frame 2"),
+        "{err}"
+    );
 }
 
 // ---------------------------------------------------------------- you2me, Panoptic
@@ -314,18 +427,33 @@ fn y_down(pose: &[[f64; 3]]) -> Pose {
 fn you2me_panoptic_analogue_negates_y_and_divides_by_joint_counts() {
     let c = canonical_panoptic();
     let d = [3.0, -4.0, 0.0];
-    let gts = vec![y_down(&yaw(&c, 0.4, [100.0, -150.0, 30.0])), y_down(&yaw(&c, 2.0, [0.0; 3]))];
+    let gts = vec![
+        y_down(&yaw(&c, 0.4, [100.0, -150.0, 30.0])),
+        y_down(&yaw(&c, 2.0, [0.0; 3])),
+    ];
     let preds = vec![
         y_down(&yaw(&moved(c.clone(), pj::L_KNEE, d), 1.0, [10.0; 3])),
-        y_down(&yaw(&moved(c.clone(), pj::L_KNEE, d), 0.2, [-5.0, 0.0, 9.0])),
+        y_down(&yaw(
+            &moved(c.clone(), pj::L_KNEE, d),
+            0.2,
+            [-5.0, 0.0, 9.0],
+        )),
     ];
-    let e = run(Protocol::You2Me, gt(Capture::Panoptic, "3-catch3", gts), pred(Capture::Panoptic, "3-catch3", preds));
+    let e = run(
+        Protocol::You2Me,
+        gt(Capture::Panoptic, "3-catch3", gts),
+        pred(Capture::Panoptic, "3-catch3", preds),
+    );
     let s = seq(&e, "panoptic", "3-catch3");
     let r = 30.0 / 34.0;
     close(s.all_cm, 5.0 * r / 19.0, "all");
     close(s.lower_cm, 5.0 * r / 7.0, "lower");
     close(s.upper_cm, 0.0, "upper");
-    close(e.metrics.captures["panoptic"].per_joint["lKnee"], 5.0 * r, "lKnee");
+    close(
+        e.metrics.captures["panoptic"].per_joint["lKnee"],
+        5.0 * r,
+        "lKnee",
+    );
     assert_eq!(e.metrics.captures["panoptic"].per_joint.len(), 19);
     assert_eq!(e.metrics.captures["kinect"], CaptureMetrics::default());
     // The wrists stand in for the hand tips: both in front -> the GT is flipped.
@@ -335,7 +463,11 @@ fn you2me_panoptic_analogue_negates_y_and_divides_by_joint_counts() {
     let g = gt(Capture::Panoptic, "7-convo4", vec![y_down(&front)]);
     let p = pred(Capture::Panoptic, "7-convo4", vec![y_down(&c)]);
     let s = seq(&run(Protocol::You2Me, g, p), "panoptic", "7-convo4").clone();
-    assert!(s.upper_cm > 1.0, "the GT was flipped by its wrists: {}", s.upper_cm);
+    assert!(
+        s.upper_cm > 1.0,
+        "the GT was flipped by its wrists: {}",
+        s.upper_cm
+    );
 }
 
 // ---------------------------------------------------------------- clean
@@ -376,16 +508,26 @@ fn clean_is_zero_up_to_per_frame_yaw_translation_and_sequence_scale() {
             .enumerate()
             .map(|(f, (b, a))| scaled(&yaw(b, a, [-(f as f64), 2.0, 0.1]), unit))
             .collect();
-        let e = run(Protocol::Clean, gt(Capture::Kinect, "catch40", gts), pred(Capture::Kinect, "catch40", preds));
+        let e = run(
+            Protocol::Clean,
+            gt(Capture::Kinect, "catch40", gts),
+            pred(Capture::Kinect, "catch40", preds),
+        );
         let s = seq(&e, "kinect", "catch40");
-        for (v, what) in [(s.upper_cm, "upper"), (s.lower_cm, "lower"), (s.all_cm, "all")] {
+        for (v, what) in [
+            (s.upper_cm, "upper"),
+            (s.lower_cm, "lower"),
+            (s.all_cm, "all"),
+        ] {
             assert!(v.abs() < 1e-9, "{what} = {v} at unit {unit}");
         }
         assert!(s.pa_mpjpe_cm.unwrap() < 1e-9);
         assert!(s.mpjpe_cm.unwrap() > 1.0, "MPJPE does not remove the yaw");
         assert_eq!((s.frames, s.excluded), (6, 0));
         // The origin joint is in no average and has no table entry.
-        assert!(!e.metrics.captures["kinect"].per_joint.contains_key("SpineMid"));
+        assert!(!e.metrics.captures["kinect"]
+            .per_joint
+            .contains_key("SpineMid"));
         assert_eq!(e.metrics.captures["kinect"].per_joint.len(), 24);
         assert!(e.table.sequences[0].get(1, k::SPINE_MID).is_none());
     }
@@ -397,12 +539,30 @@ fn clean_hand_computed_errors() {
     let bodies = kinect_motion(4);
     let d = [0.006, 0.0, 0.008];
     for unit in [1.0, 40.0] {
-        let gts: Vec<Pose> = bodies.iter().map(|b| scaled(&yaw(b, -1.3, [0.5; 3]), unit)).collect();
-        let preds: Vec<Pose> =
-            bodies.iter().map(|b| scaled(&yaw(&moved(b.clone(), k::ELBOW_LEFT, d), -1.3, [0.5; 3]), unit)).collect();
-        let e = run(Protocol::Clean, gt(Capture::Kinect, "patty26", gts), pred(Capture::Kinect, "patty26", preds));
+        let gts: Vec<Pose> = bodies
+            .iter()
+            .map(|b| scaled(&yaw(b, -1.3, [0.5; 3]), unit))
+            .collect();
+        let preds: Vec<Pose> = bodies
+            .iter()
+            .map(|b| {
+                scaled(
+                    &yaw(&moved(b.clone(), k::ELBOW_LEFT, d), -1.3, [0.5; 3]),
+                    unit,
+                )
+            })
+            .collect();
+        let e = run(
+            Protocol::Clean,
+            gt(Capture::Kinect, "patty26", gts),
+            pred(Capture::Kinect, "patty26", preds),
+        );
         let s = seq(&e, "kinect", "patty26");
-        close(s.upper_cm, 3.0 / 15.0, "upper (15 upper joints without SpineMid)");
+        close(
+            s.upper_cm,
+            3.0 / 15.0,
+            "upper (15 upper joints without SpineMid)",
+        );
         close(s.lower_cm, 0.0, "lower");
         close(s.all_cm, 3.0 / 24.0, "all (24 joints)");
         close(s.mpjpe_cm.unwrap(), 3.0 / 24.0, "mpjpe");
@@ -411,40 +571,88 @@ fn clean_hand_computed_errors() {
         // error over the body, so it is not 0.
         let pa = s.pa_mpjpe_cm.unwrap();
         assert!(pa > 0.01 && pa <= 3.0 / 24f64.sqrt() + 1e-12, "{pa}");
-        close(s.accel_cm.unwrap(), 0.0, "a constant offset has no acceleration");
-        close(e.metrics.captures["kinect"].per_joint["ElbowLeft"], 3.0, "ElbowLeft");
-        close(e.table.sequences[0].get(3, k::ELBOW_LEFT).unwrap(), 3.0, "table");
+        close(
+            s.accel_cm.unwrap(),
+            0.0,
+            "a constant offset has no acceleration",
+        );
+        close(
+            e.metrics.captures["kinect"].per_joint["ElbowLeft"],
+            3.0,
+            "ElbowLeft",
+        );
+        close(
+            e.table.sequences[0].get(3, k::ELBOW_LEFT).unwrap(),
+            3.0,
+            "table",
+        );
     }
 
     // A prediction at 1.1 times the GT's size (about SpineMid) is penalised: the prediction
     // is taken to be in the ground truth's units. Joint j is off by 0.1 |c_j| -> * 300 cm.
     let c = canonical_kinect();
     let big: Pose = scaled(&c, 1.1);
-    let e = run(Protocol::Clean, gt(Capture::Kinect, "patty27", vec![c.clone()]), pred(Capture::Kinect, "patty27", vec![big]));
-    let expected: f64 = (0..25).filter(|&j| j != k::SPINE_MID).map(|j| 0.1 * len3(c[j]) * 300.0).sum::<f64>() / 24.0;
-    close(seq(&e, "kinect", "patty27").all_cm, expected, "scaled prediction");
+    let e = run(
+        Protocol::Clean,
+        gt(Capture::Kinect, "patty27", vec![c.clone()]),
+        pred(Capture::Kinect, "patty27", vec![big]),
+    );
+    let expected: f64 = (0..25)
+        .filter(|&j| j != k::SPINE_MID)
+        .map(|j| 0.1 * len3(c[j]) * 300.0)
+        .sum::<f64>()
+        / 24.0;
+    close(
+        seq(&e, "kinect", "patty27").all_cm,
+        expected,
+        "scaled prediction",
+    );
 
     // Acceleration: ElbowLeft offsets 0, 0, 0.01, 0 along x -> second differences 0.01, 0.02.
     let c4 = vec![c.clone(); 4];
     let offs = [0.0, 0.0, 0.01, 0.0];
-    let p4: Vec<Pose> = offs.iter().map(|&o| moved(c.clone(), k::ELBOW_LEFT, [o, 0.0, 0.0])).collect();
-    let e = run(Protocol::Clean, gt(Capture::Kinect, "patty28", c4), pred(Capture::Kinect, "patty28", p4));
-    close(seq(&e, "kinect", "patty28").accel_cm.unwrap(), (0.01 + 0.02) * 300.0 / 48.0, "accel");
+    let p4: Vec<Pose> = offs
+        .iter()
+        .map(|&o| moved(c.clone(), k::ELBOW_LEFT, [o, 0.0, 0.0]))
+        .collect();
+    let e = run(
+        Protocol::Clean,
+        gt(Capture::Kinect, "patty28", c4),
+        pred(Capture::Kinect, "patty28", p4),
+    );
+    close(
+        seq(&e, "kinect", "patty28").accel_cm.unwrap(),
+        (0.01 + 0.02) * 300.0 / 48.0,
+        "accel",
+    );
 }
 
 #[test]
 fn clean_excludes_invalid_joints_and_frames_consistently() {
     let c = canonical_panoptic();
     let d = [0.0, 2.0, 0.0];
-    let gts: Vec<Pose> = (0..4).map(|f| y_down(&yaw(&c, 0.5 * f as f64 - 1.0, [5.0; 3]))).collect();
-    let mut preds: Vec<Pose> =
-        (0..4).map(|f| y_down(&yaw(&moved(c.clone(), pj::L_KNEE, d), 1.0 - f as f64, [0.0; 3]))).collect();
+    let gts: Vec<Pose> = (0..4)
+        .map(|f| y_down(&yaw(&c, 0.5 * f as f64 - 1.0, [5.0; 3])))
+        .collect();
+    let mut preds: Vec<Pose> = (0..4)
+        .map(|f| {
+            y_down(&yaw(
+                &moved(c.clone(), pj::L_KNEE, d),
+                1.0 - f as f64,
+                [0.0; 3],
+            ))
+        })
+        .collect();
     preds[2][pj::R_SHOULDER] = [f64::NAN; 3]; // frame 3 cannot be aligned
     let mut conf = vec![vec![0.9; 19]; 4];
     conf[1][pj::L_KNEE] = -1.0; // frame 2: lKnee invalid in the GT
     let mut g = gt(Capture::Panoptic, "9-convo6", gts);
     g.confidence = Some(conf);
-    let e = run(Protocol::Clean, g, pred(Capture::Panoptic, "9-convo6", preds));
+    let e = run(
+        Protocol::Clean,
+        g,
+        pred(Capture::Panoptic, "9-convo6", preds),
+    );
     let s = seq(&e, "panoptic", "9-convo6");
     let err = 2.0 * 30.0 / 34.0;
     assert_eq!(s.frames, 3);
@@ -452,17 +660,29 @@ fn clean_excludes_invalid_joints_and_frames_consistently() {
     close(s.lower_cm, 2.0 * err / (7.0 + 6.0 + 7.0), "lower");
     close(s.upper_cm, 0.0, "upper");
     close(s.all_cm, 2.0 * err / (3.0 * 19.0 - 1.0), "all");
-    close(e.metrics.captures["panoptic"].per_joint["lKnee"], err, "lKnee over its 2 valid frames");
+    close(
+        e.metrics.captures["panoptic"].per_joint["lKnee"],
+        err,
+        "lKnee over its 2 valid frames",
+    );
     let t = &e.table.sequences[0];
     assert!(t.get(2, pj::L_KNEE).is_none() && t.get(3, pj::NECK).is_none());
     close(t.get(4, pj::L_KNEE).unwrap(), err, "table");
     // No valid GT shoulder at all: an error naming the sequence.
     let mut g = gt(Capture::Panoptic, "9-convo6", vec![c.clone()]);
     g.confidence = Some(vec![vec![-1.0; 19]]);
-    let err = evaluate("m", &[g], &[pred(Capture::Panoptic, "9-convo6", vec![c])], &opts(Protocol::Clean))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("panoptic/9-convo6") && err.contains("shoulder"), "{err}");
+    let err = evaluate(
+        "m",
+        &[g],
+        &[pred(Capture::Panoptic, "9-convo6", vec![c])],
+        &opts(Protocol::Clean),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("panoptic/9-convo6") && err.contains("shoulder"),
+        "{err}"
+    );
 }
 
 // ---------------------------------------------------------------- inputs and groups
@@ -475,16 +695,39 @@ fn bad_inputs_are_errors_naming_the_sequence() {
     let cases: Vec<(Vec<GroundTruth>, Vec<SequencePrediction>, &str)> = vec![
         (vec![], vec![], "no sequences"),
         (vec![g()], vec![], "kinect/convo53: no prediction"),
-        (vec![g()], vec![pred(Capture::Kinect, "convo53", vec![c.clone()])], "1 frames"),
-        (vec![g()], vec![pred(Capture::Panoptic, "convo53", vec![c.clone(); 2])], "panoptic/convo53"),
+        (
+            vec![g()],
+            vec![pred(Capture::Kinect, "convo53", vec![c.clone()])],
+            "1 frames",
+        ),
+        (
+            vec![g()],
+            vec![pred(Capture::Panoptic, "convo53", vec![c.clone(); 2])],
+            "panoptic/convo53",
+        ),
         (vec![g(), g()], vec![], "twice"),
         (
             vec![g()],
-            vec![pred(Capture::Kinect, "convo53", vec![c.clone(); 2]), pred(Capture::Kinect, "convo53", vec![c.clone(); 2])],
+            vec![
+                pred(Capture::Kinect, "convo53", vec![c.clone(); 2]),
+                pred(Capture::Kinect, "convo53", vec![c.clone(); 2]),
+            ],
             "predicted twice",
         ),
-        (vec![g()], vec![pred(Capture::Kinect, "convo53", vec![c.clone(), c[..20].to_vec()])], "frame 2"),
-        (vec![gt(Capture::Kinect, "convo54", vec![])], vec![pred(Capture::Kinect, "convo54", vec![])], "no frames"),
+        (
+            vec![g()],
+            vec![pred(
+                Capture::Kinect,
+                "convo53",
+                vec![c.clone(), c[..20].to_vec()],
+            )],
+            "frame 2",
+        ),
+        (
+            vec![gt(Capture::Kinect, "convo54", vec![])],
+            vec![pred(Capture::Kinect, "convo54", vec![])],
+            "no frames",
+        ),
     ];
     for (g, p, want) in cases {
         let e = evaluate("m", &g, &p, &o).unwrap_err().to_string();
@@ -492,7 +735,13 @@ fn bad_inputs_are_errors_naming_the_sequence() {
     }
     let mut bad_conf = g();
     bad_conf.confidence = Some(vec![vec![1.0; 25]]);
-    let e = evaluate("m", &[bad_conf], &[pred(Capture::Kinect, "convo53", vec![c.clone(); 2])], &o).unwrap_err();
+    let e = evaluate(
+        "m",
+        &[bad_conf],
+        &[pred(Capture::Kinect, "convo53", vec![c.clone(); 2])],
+        &o,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("confidence"));
     assert!("nope".parse::<Protocol>().is_err());
     assert_eq!("clean".parse::<Protocol>().unwrap(), Protocol::Clean);
@@ -501,7 +750,15 @@ fn bad_inputs_are_errors_naming_the_sequence() {
 #[test]
 fn garbage_numbers_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e300, -1e-300];
+    let specials = [
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        0.0,
+        -0.0,
+        1e300,
+        -1e-300,
+    ];
     for capture in Capture::ALL {
         let j = capture.joint_set().len();
         let mut pose = || -> Pose {
@@ -509,7 +766,11 @@ fn garbage_numbers_never_panic() {
                 .map(|_| {
                     let mut v = [0.0; 3];
                     for x in &mut v {
-                        *x = if rng.random_bool(0.2) { specials[rng.random_range(0..specials.len())] } else { rng.random_range(-1.0..1.0) };
+                        *x = if rng.random_bool(0.2) {
+                            specials[rng.random_range(0..specials.len())]
+                        } else {
+                            rng.random_range(-1.0..1.0)
+                        };
                     }
                     v
                 })
@@ -552,8 +813,14 @@ fn dataset(seed: u64, noise: f64, bias: f64) -> (Vec<GroundTruth>, Vec<SequenceP
             Capture::Kinect => canonical_kinect(),
             Capture::Panoptic => y_down(&canonical_panoptic()),
         };
-        let unit = if capture == Capture::Kinect { 0.1 / 30.0 } else { 34.0 / 30.0 };
-        let g: Vec<Pose> = (0..n).map(|f| yaw(&base, 0.1 * f as f64, [0.0; 3])).collect();
+        let unit = if capture == Capture::Kinect {
+            0.1 / 30.0
+        } else {
+            34.0 / 30.0
+        };
+        let g: Vec<Pose> = (0..n)
+            .map(|f| yaw(&base, 0.1 * f as f64, [0.0; 3]))
+            .collect();
         let seq_bias = bias + rng.random_range(-1.0..1.0);
         let p: Vec<Pose> = g
             .iter()
@@ -594,7 +861,11 @@ fn groups_are_frame_weighted_means_with_intervals() {
         assert_eq!(o.frames, den as u64);
         assert_eq!(o.sequences, Some(5));
         let ci = o.all_ci.unwrap();
-        assert!(ci.lo <= o.all_cm && o.all_cm <= ci.hi, "{ci:?} vs {}", o.all_cm);
+        assert!(
+            ci.lo <= o.all_cm && o.all_cm <= ci.hi,
+            "{ci:?} vs {}",
+            o.all_cm
+        );
         let conv = &km.per_activity["conversation"];
         assert!(conv.all_ci.is_some() && km.per_activity["throw_catch"].all_ci.is_none());
         assert_eq!(km.sequence_activity["patty31"], "hand_games");
@@ -633,7 +904,8 @@ fn bootstrap_intervals_reach_nominal_coverage() {
     for d in 0..datasets {
         let weights: Vec<f64> = (0..m).map(|_| rng.random_range(100..1000) as f64).collect();
         let values: Vec<[f64; 1]> = (0..m).map(|_| [mu + 4.0 * normal(&mut rng)]).collect();
-        let [ci] = stats::bootstrap_means(&values, &weights, false, 1000, stats::group_seed(d, "sim"));
+        let [ci] =
+            stats::bootstrap_means(&values, &weights, false, 1000, stats::group_seed(d, "sim"));
         let ci = ci.unwrap();
         if ci.lo <= mu && mu <= ci.hi {
             covered += 1;
@@ -656,13 +928,21 @@ fn paired_test_detects_real_differences_only() {
     let oa = a.captures["kinect"].overall.as_ref().unwrap().all_cm;
     let ob = b.captures["kinect"].overall.as_ref().unwrap().all_cm;
     close(t.diff_cm, oa - ob, "diff of the overall numbers");
-    assert!(t.diff_cm < 0.0 && t.ci.hi < 0.0 && t.p_value < 0.01, "{t:?}");
+    assert!(
+        t.diff_cm < 0.0 && t.ci.hi < 0.0 && t.p_value < 0.01,
+        "{t:?}"
+    );
     let same = paired_test(&a, &a, "kinect", Part::Upper, 500, 1).unwrap();
     assert_eq!(same.diff_cm, 0.0);
     assert_eq!(same.p_value, 1.0);
     assert!(paired_test(&a, &b, "mars", Part::All, 100, 1).is_none());
-    let other = evaluate("x", &g, &p_bad, &opts(Protocol::You2Me)).unwrap().metrics;
-    assert!(paired_test(&a, &other, "kinect", Part::All, 100, 1).is_none(), "protocols differ");
+    let other = evaluate("x", &g, &p_bad, &opts(Protocol::You2Me))
+        .unwrap()
+        .metrics;
+    assert!(
+        paired_test(&a, &other, "kinect", Part::All, 100, 1).is_none(),
+        "protocols differ"
+    );
 }
 
 // ---------------------------------------------------------------- outputs
@@ -671,7 +951,10 @@ fn paired_test_detects_real_differences_only() {
 fn outputs_round_trip_and_parquet_reads_back() {
     use polars::prelude::*;
     let (g, p) = dataset(9, 1.0, 1.0);
-    let frames: usize = g.iter().map(|s| s.released.len() * s.capture.joint_set().len()).sum();
+    let frames: usize = g
+        .iter()
+        .map(|s| s.released.len() * s.capture.joint_set().len())
+        .sum();
     for protocol in Protocol::ALL {
         let e = evaluate("ours", &g, &p, &opts(protocol)).unwrap();
         assert_eq!(e.table.rows(), frames);
@@ -687,28 +970,65 @@ fn outputs_round_trip_and_parquet_reads_back() {
         let file = std::fs::File::open(dir.path().join("errors.parquet")).unwrap();
         let df = ParquetReader::new(file).finish().unwrap();
         assert_eq!(df.height(), frames);
-        let cols: Vec<String> = df.get_column_names().iter().map(|c| c.to_string()).collect();
+        let cols: Vec<String> = df
+            .get_column_names()
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
         assert_eq!(
             cols,
-            ["method", "protocol", "capture", "sequence", "activity", "frame", "joint", "part", "error_cm"]
+            [
+                "method", "protocol", "capture", "sequence", "activity", "frame", "joint", "part",
+                "error_cm"
+            ]
         );
         assert_eq!(df.column("frame").unwrap().dtype(), &DataType::UInt32);
         assert_eq!(df.column("error_cm").unwrap().dtype(), &DataType::Float64);
         let nulls = df.column("error_cm").unwrap().null_count();
         // clean: the Kinect origin joint in every Kinect frame; you2me: nothing is NaN.
-        let kinect_frames: usize =
-            g.iter().filter(|s| s.capture == Capture::Kinect).map(|s| s.released.len()).sum();
-        assert_eq!(nulls, if protocol == Protocol::Clean { kinect_frames } else { 0 });
+        let kinect_frames: usize = g
+            .iter()
+            .filter(|s| s.capture == Capture::Kinect)
+            .map(|s| s.released.len())
+            .sum();
+        assert_eq!(
+            nulls,
+            if protocol == Protocol::Clean {
+                kinect_frames
+            } else {
+                0
+            }
+        );
         let first = df.column("frame").unwrap().u32().unwrap().get(0);
         assert_eq!(first, Some(1));
-        let m = df.column("method").unwrap().str().unwrap().get(0).map(|s| s.to_string());
+        let m = df
+            .column("method")
+            .unwrap()
+            .str()
+            .unwrap()
+            .get(0)
+            .map(|s| s.to_string());
         assert_eq!(m.as_deref(), Some("ours"));
-        let part = df.column("part").unwrap().str().unwrap().get(0).map(|s| s.to_string());
+        let part = df
+            .column("part")
+            .unwrap()
+            .str()
+            .unwrap()
+            .get(0)
+            .map(|s| s.to_string());
         assert_eq!(part.as_deref(), Some("lower"), "SpineBase is a lower joint");
     }
     // A capture without sequences is written as {}.
-    let only_kinect: Vec<GroundTruth> = g.iter().filter(|s| s.capture == Capture::Kinect).cloned().collect();
-    let pk: Vec<SequencePrediction> = p.iter().filter(|s| s.capture == Capture::Kinect).cloned().collect();
+    let only_kinect: Vec<GroundTruth> = g
+        .iter()
+        .filter(|s| s.capture == Capture::Kinect)
+        .cloned()
+        .collect();
+    let pk: Vec<SequencePrediction> = p
+        .iter()
+        .filter(|s| s.capture == Capture::Kinect)
+        .cloned()
+        .collect();
     let e = evaluate("ours", &only_kinect, &pk, &opts(Protocol::You2Me)).unwrap();
     let json = serde_json::to_value(&e.metrics).unwrap();
     assert_eq!(json["captures"]["panoptic"], serde_json::json!({}));
@@ -716,14 +1036,20 @@ fn outputs_round_trip_and_parquet_reads_back() {
 
 #[test]
 fn pyarrow_reads_the_parquet_file() {
-    let python = std::process::Command::new("python3").arg("-c").arg("import pyarrow.parquet").output();
+    let python = std::process::Command::new("python3")
+        .arg("-c")
+        .arg("import pyarrow.parquet")
+        .output();
     match python {
         Err(e) => {
             println!("skipped: python3 is not available ({e})");
             return;
         }
         Ok(out) if !out.status.success() => {
-            println!("skipped: pyarrow is not importable: {}", String::from_utf8_lossy(&out.stderr).trim());
+            println!(
+                "skipped: pyarrow is not importable: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
             return;
         }
         Ok(_) => {}
@@ -739,9 +1065,22 @@ fn pyarrow_reads_the_parquet_file() {
         .arg(&file)
         .output()
         .unwrap();
-    assert!(out.status.success(), "pyarrow failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "pyarrow failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
-    let got: Vec<usize> = text.split_whitespace().map(|v| v.parse().unwrap()).collect();
-    let nulls: usize = e.table.sequences.iter().flat_map(|s| &s.errors_cm).filter(|v| !v.is_finite()).count();
+    let got: Vec<usize> = text
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let nulls: usize = e
+        .table
+        .sequences
+        .iter()
+        .flat_map(|s| &s.errors_cm)
+        .filter(|v| !v.is_finite())
+        .count();
     assert_eq!(got, vec![e.table.rows(), nulls]);
 }

@@ -344,7 +344,8 @@ fn svgs_are_well_formed_labelled_and_render_to_non_blank_pictures() {
             let frac = inked as f64 / px.len() as f64;
             assert!(frac > 0.01, "{name}: only {:.3} % of the pixels are not white", 100.0 * frac);
             let ours_px = px.iter().filter(|p| near(**p, ours_color)).count();
-            assert!(ours_px > 50, "{name}: ours' colour appears on only {ours_px} pixels");
+            // More than the legend's swatch (16 x 14 px) alone could give: the data must be drawn.
+            assert!(ours_px > 1000, "{name}: ours' colour appears on only {ours_px} pixels");
         }
     }
 }

@@ -24,15 +24,16 @@ fn main() {
     let epochs: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(8);
     let methods: Vec<String> = args.get(3).map(|s| s.split(',').map(String::from).collect()).unwrap_or(vec!["ours".into(), "ours-no-ot".into(), "ours-regression".into()]);
     let extra: serde_json::Value = args.get(4).map(|s| serde_json::from_str(s).unwrap()).unwrap_or(serde_json::json!({}));
-    let train = synthetic::sequences("tr", 6, 500, 1, coupled);
-    let test = synthetic::sequences("te", 2, 500, 1000, coupled);
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let train = synthetic::sequences("tr", 6, 500, seed, coupled);
+    let test = synthetic::sequences("te", 2, 500, 1000 + seed, coupled);
     let mut cfg = serde_json::json!({"preset": "small", "epochs": epochs});
     for (k, v) in extra.as_object().unwrap() { cfg[k] = v.clone(); }
     for m in methods {
         let dir = std::env::temp_dir().join(format!("explore-{m}-{coupled}"));
         let _ = std::fs::remove_dir_all(&dir);
         let t0 = Instant::now();
-        let card = you2me_model::train(&m, &train, Some(&cfg), 1, &dir, &|e, t, l| eprint!("\r{m} {e}/{t} loss {l:.4}   ")).unwrap();
+        let card = you2me_model::train(&m, &train, Some(&cfg), seed, &dir, &|e, t, l| eprint!("\r{m} {e}/{t} loss {l:.4}   ")).unwrap();
         let secs = t0.elapsed().as_secs_f64();
         let model = load(&dir).unwrap();
         let preds: Vec<_> = test.iter().map(|s| model.predict_with(s, &OtSource::OpenPose).unwrap()).collect();

@@ -47,7 +47,9 @@ pub mod config;
 pub mod error;
 pub mod features;
 pub mod infer;
+mod head;
 mod kernels;
+mod lstm;
 pub mod net;
 pub mod quant;
 mod store;
@@ -68,6 +70,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 use you2me_baselines::{Method, MethodError, ModelCard, MODEL_CARD_FILE};
 use you2me_core::format::SequenceData;
@@ -80,6 +83,8 @@ const PART_FORMAT: u32 = 1;
 const PART_FILE: &str = "part.json";
 const VOCAB_FILE: &str = "vocab.json";
 const NET_FORMAT: &str = "you2me-model-net-1";
+/// Largest gate tensor (window x batch x 4D) for which two networks train concurrently.
+const CONCURRENT_MAX_ELEMENTS: usize = 1 << 20;
 
 /// How poses are represented at the output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -231,8 +236,9 @@ fn train_command_hint(method: &str) -> String {
 /// Train `method` on `train` and write the model folder `out` (created if needed). Each
 /// capture present in `train` gets its own networks. `config` is a JSON object (see
 /// [`Config::from_json`]). `progress(epoch, total_epochs, loss)` is called after every epoch
-/// of every network, counting epochs over all networks of all captures (a resumed run starts
-/// counting after the epochs it skips). Training resumes from the checkpoints in `out` when
+/// of every network, counting epochs over all networks of all captures (epochs restored from
+/// a checkpoint count as done; the upper and lower networks train concurrently, so their
+/// calls interleave, from two threads). Training resumes from the checkpoints in `out` when
 /// they match the data, seed and config (the epoch count may grow).
 pub fn train(
     method: &str,
@@ -242,6 +248,19 @@ pub fn train(
     out: &Path,
     progress: &(dyn Fn(usize, usize, f64) + Sync),
 ) -> Result<ModelCard, ModelError> {
+    train_model(method, train, config, seed, out, progress).map(|(_, card)| card)
+}
+
+/// [`train`], also returning the trained model as it is in memory (it predicts exactly what
+/// [`load`] of the folder predicts).
+pub fn train_model(
+    method: &str,
+    train: &[SequenceData],
+    config: Option<&serde_json::Value>,
+    seed: u64,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<(You2MeModel, ModelCard), ModelError> {
     let start = Instant::now();
     let variant = Variant::of(method).ok_or_else(|| ModelError::UnknownMethod(method.to_string()))?;
     let cfg = Config::from_json(method, config)?;
@@ -266,14 +285,15 @@ pub fn train(
     };
     let total = cfg.epochs * nets_per_capture * by_capture.len();
     let mut params = serde_json::Map::new();
-    let mut offset = 0;
+    let mut parts = BTreeMap::new();
+    let counter = AtomicUsize::new(0);
     for (&capture, seqs) in &by_capture {
         let dir = out.join(capture.name());
         std::fs::create_dir_all(&dir).map_err(|e| ModelError::io(&dir, e))?;
         you2me_core::atomic::sweep_temporaries(&dir);
-        let p = train_capture(method, variant, &cfg, seed, capture, seqs, &dir, offset, total, progress)?;
-        offset += cfg.epochs * nets_per_capture;
+        let (p, part) = train_capture(method, variant, &cfg, seed, capture, seqs, &dir, &counter, total, progress)?;
         params.insert(capture.name().into(), p);
+        parts.insert(capture, part);
     }
     // A part of a capture this model was not trained on (left by an earlier run) would be
     // misleading beside the new card.
@@ -298,7 +318,7 @@ pub fn train(
         training_seconds: start.elapsed().as_secs_f64(),
     };
     store::write_json(&card_path, &card)?;
-    Ok(card)
+    Ok((You2MeModel { name: method.to_string(), dir: out.to_path_buf(), card: card.clone(), parts }, card))
 }
 
 fn check_sequence(method: &str, seq: &SequenceData) -> Result<(), ModelError> {
@@ -329,10 +349,10 @@ fn train_capture(
     capture: Capture,
     seqs: &[&SequenceData],
     dir: &Path,
-    offset: usize,
+    counter: &AtomicUsize,
     total: usize,
     progress: &(dyn Fn(usize, usize, f64) + Sync),
-) -> Result<serde_json::Value, ModelError> {
+) -> Result<(serde_json::Value, Part), ModelError> {
     let set = capture.joint_set();
     let j = set.len();
     let mut notes = Vec::new();
@@ -419,8 +439,7 @@ fn train_capture(
 
     // Normalisation, fitted on the training frames.
     let m_norm = Standardiser::fit(seqs.iter().flat_map(|s| s.homography.iter().map(|h| h.as_slice())), M_DIM);
-    let o_norm = (variant.use_ot && cfg.ot_input == OtInput::Gt3d)
-        .then(|| Standardiser::fit(ot_rows.iter().flat_map(|r| r.iter().map(|x| x.as_slice())), ot_dim));
+    let o_norm = variant.use_ot.then(|| Standardiser::fit(ot_rows.iter().flat_map(|r| r.iter().map(|x| x.as_slice())), ot_dim));
     let s_norm = if scene_dim > 0 {
         let rows: Vec<Vec<f64>> =
             seqs.iter().flat_map(|s| s.scene.iter().flatten().map(|r| r.iter().map(|&v| v as f64).collect())).collect();
@@ -546,23 +565,41 @@ fn train_capture(
             jobs_out.push(("full".to_string(), shape, None, Some(init), net_seqs));
         }
     }
-    let mut net_offset = offset;
-    for (name, shape, codebook, init_coords, net_seqs) in jobs_out {
-        let job = train::Job {
-            method,
-            capture,
-            net_name: &name,
-            shape,
-            cfg,
-            seed,
-            seqs: net_seqs,
-            windows: windows.clone(),
-            checkpoint: train::checkpoint_path(dir, &name),
-        };
-        let (net, report) = train::train_net(&job, net_offset, total, progress)?;
-        net_offset += cfg.epochs;
+    let jobs: Vec<(train::Job, Option<usize>, Option<Vec<f32>>)> = jobs_out
+        .into_iter()
+        .map(|(name, shape, codebook, init_coords, net_seqs)| {
+            let checkpoint = train::checkpoint_path(dir, &name);
+            (
+                train::Job { method, capture, net_name: name, shape, cfg, seed, seqs: net_seqs, windows: windows.clone(), checkpoint },
+                codebook,
+                init_coords,
+            )
+        })
+        .collect();
+    // The upper and lower networks are independent: at small sizes train them side by side,
+    // one per core. At large sizes candle's own threads (matrix products, and the pool that
+    // runs its large elementwise ops) already use both cores, and two networks would fight
+    // over that pool.
+    let concurrent = cfg.window * cfg.batch * 4 * cfg.hidden <= CONCURRENT_MAX_ELEMENTS;
+    let results: Vec<Result<(Net, train::Report), ModelError>> = match jobs.as_slice() {
+        [a, b] if concurrent => {
+            let (ra, rb) = rayon::join(|| train::train_net(&a.0, counter, total, progress), || train::train_net(&b.0, counter, total, progress));
+            vec![ra, rb]
+        }
+        _ => jobs.iter().map(|j| train::train_net(&j.0, counter, total, progress)).collect(),
+    };
+    for ((job, codebook, init_coords), r) in jobs.iter().zip(results) {
+        let (net, report) = r?;
+        let name = job.net_name.clone();
         reports.insert(name.clone(), serde_json::to_value(&report).unwrap_or(serde_json::Value::Null));
-        net_metas.push(NetMeta { name: name.clone(), shape, bn_eps: cfg.bn_eps, file: format!("{name}.safetensors"), codebook, init_coords });
+        net_metas.push(NetMeta {
+            name: name.clone(),
+            shape: job.shape,
+            bn_eps: cfg.bn_eps,
+            file: format!("{name}.safetensors"),
+            codebook: *codebook,
+            init_coords: init_coords.clone(),
+        });
         trained.push((name, net));
     }
 
@@ -599,7 +636,7 @@ fn train_capture(
         })
     });
     let parameter_count: usize = part.nets.iter().map(|n| n.shape.parameter_count()).sum();
-    Ok(serde_json::json!({
+    let params = serde_json::json!({
         "sequences": seqs.len(),
         "frames": frames,
         "valid_frames": poses.len(),
@@ -615,7 +652,9 @@ fn train_capture(
         "networks": reports,
         "parameter_count": parameter_count,
         "notes": notes,
-    }))
+    });
+    let nets = trained.iter().map(|(_, net)| InferNet::new(net)).collect::<Result<Vec<_>, _>>()?;
+    Ok((params, Part { meta: part, vocab, nets }))
 }
 
 fn store_mix(seed: u64, tag: &str) -> u64 {

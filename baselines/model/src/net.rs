@@ -8,13 +8,14 @@
 //! logits, or 3J coordinates).
 //!
 //! Tensors are time-major: row `t * B + b` is frame t of window b. The input projection of
-//! each layer is one matrix product over all frames; only the recurrent product runs frame by
-//! frame.
+//! each layer is one matrix product over all frames; the recurrence of a layer is one fused op
+//! ([`crate::lstm`]).
 //!
 //! Weights are drawn from a ChaCha stream (PyTorch's default ranges), never from candle's
 //! global RNG, so a seed fixes the model.
 
 use crate::error::{ModelError, TensorCtx};
+use crate::head::{HeadLoss, Targets};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::VarMap;
 use rand::Rng;
@@ -146,10 +147,10 @@ pub struct Batch {
     pub scene: Option<Tensor>,
     /// Cluster ids [T*B] (u32) or coordinates [T*B, dim] (f32) of the previous frame.
     pub prev: Tensor,
-    /// Cluster ids [T*B] (u32) or coordinates [T*B, dim] (f32) of the frame.
-    pub target: Tensor,
-    /// [T*B] f32: 1 for frames that count in the loss.
-    pub mask: Tensor,
+    /// Cluster ids or coordinates of every row.
+    pub target: Targets,
+    /// 1 for rows that count in the loss.
+    pub mask: Vec<f32>,
     pub count: f64,
 }
 
@@ -162,37 +163,6 @@ pub struct BnBatch {
 
 fn linear(x: &Tensor, w: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     x.matmul(&w.t()?)?.broadcast_add(b)
-}
-
-/// One LSTM layer over a time-major input projection `xp` [T, B, 4D] (bias included);
-/// returns the hidden states [T, B, D].
-fn lstm_layer(xp: &Tensor, w_hh: &Tensor, t: usize, d: usize) -> candle_core::Result<Tensor> {
-    let whh_t = w_hh.t()?;
-    let mut hs = Vec::with_capacity(t);
-    let mut h: Option<Tensor> = None;
-    let mut c: Option<Tensor> = None;
-    for step in 0..t {
-        let x = xp.get(step)?;
-        // h_0 = 0: the first step has no recurrent term.
-        let g = match &h {
-            Some(h) => (x + h.matmul(&whh_t)?)?,
-            None => x,
-        };
-        let s = candle_nn::ops::sigmoid(&g)?;
-        let i = s.narrow(1, 0, d)?;
-        let f = s.narrow(1, d, d)?;
-        let o = s.narrow(1, 3 * d, d)?;
-        let gg = g.narrow(1, 2 * d, d)?.tanh()?;
-        let c_new = match &c {
-            Some(c) => ((f * c)? + (i * gg)?)?,
-            None => (i * gg)?,
-        };
-        let h_new = (o * c_new.tanh()?)?;
-        hs.push(h_new.clone());
-        h = Some(h_new);
-        c = Some(c_new);
-    }
-    Tensor::stack(&hs, 0)
 }
 
 impl Net {
@@ -290,9 +260,10 @@ impl Net {
         Ok(out)
     }
 
-    /// Network outputs [T*B, out_dim]; in training mode also the scene embedding's batch
-    /// statistics (batch norm normalises with them; inference uses the running averages).
-    pub fn forward(&self, batch: &Batch, train: bool) -> Result<(Tensor, Option<BnBatch>), ModelError> {
+    /// The top layer's hidden states [T*B, D]; in training mode also the scene embedding's
+    /// batch statistics (batch norm normalises with them; inference uses the running
+    /// averages).
+    pub fn hidden(&self, batch: &Batch, train: bool) -> Result<(Tensor, Option<BnBatch>), ModelError> {
         let s = &self.shape;
         let p = |n: &str| self.var(n).map(|v| v.as_tensor().clone());
         let ctx = "network forward";
@@ -333,30 +304,27 @@ impl Net {
         parts.push(z);
         let u = Tensor::cat(&parts, 1).ctx(ctx)?;
         let (t, b, d) = (batch.t, batch.b, s.hidden);
-        let xp0 = linear(&u, &p("lstm0.w_ih")?, &p("lstm0.b")?).ctx(ctx)?.reshape((t, b, 4 * d)).ctx(ctx)?;
-        let h0 = lstm_layer(&xp0, &p("lstm0.w_hh")?, t, d).ctx(ctx)?;
-        let xp1 = linear(&h0.reshape((rows, d)).ctx(ctx)?, &p("lstm1.w_ih")?, &p("lstm1.b")?)
-            .ctx(ctx)?
-            .reshape((t, b, 4 * d))
-            .ctx(ctx)?;
-        let h1 = lstm_layer(&xp1, &p("lstm1.w_hh")?, t, d).ctx(ctx)?;
-        let out = linear(&h1.reshape((rows, d)).ctx(ctx)?, &p("out.w")?, &p("out.b")?).ctx(ctx)?;
-        Ok((out, bn))
+        let xp0 = u.matmul(&p("lstm0.w_ih")?.t().ctx(ctx)?).ctx(ctx)?.reshape((t, b, 4 * d)).ctx(ctx)?;
+        let h0 = crate::lstm::layer(&xp0, &p("lstm0.w_hh")?, &p("lstm0.b")?, t, b, d).ctx(ctx)?;
+        let h0 = h0.contiguous().ctx(ctx)?.reshape((rows, d)).ctx(ctx)?;
+        let xp1 = h0.matmul(&p("lstm1.w_ih")?.t().ctx(ctx)?).ctx(ctx)?.reshape((t, b, 4 * d)).ctx(ctx)?;
+        let h1 = crate::lstm::layer(&xp1, &p("lstm1.w_hh")?, &p("lstm1.b")?, t, b, d).ctx(ctx)?;
+        let h1 = h1.contiguous().ctx(ctx)?.reshape((rows, d)).ctx(ctx)?;
+        Ok((h1, bn))
     }
 
-    /// The sequence loss: masked mean cross-entropy of the true cluster, or masked mean
-    /// squared coordinate error.
-    pub fn loss(&self, out: &Tensor, batch: &Batch) -> Result<Tensor, ModelError> {
+    /// The outputs [T*B, out_dim] from the hidden states (logits or coordinates).
+    pub fn outputs(&self, h: &Tensor) -> Result<Tensor, ModelError> {
+        linear(h, self.var("out.w")?.as_tensor(), self.var("out.b")?.as_tensor()).ctx("output layer")
+    }
+
+    /// The sequence loss of a batch from its hidden states: masked mean cross-entropy of the
+    /// true cluster, or masked mean squared coordinate error (one fused op, [`crate::head`]).
+    pub fn loss(&self, h: &Tensor, batch: Batch) -> Result<Tensor, ModelError> {
         let ctx = "loss";
-        let per_frame = match self.shape.head {
-            Head::Classify { .. } => {
-                let logp = candle_nn::ops::log_softmax(out, 1).ctx(ctx)?;
-                let idx = batch.target.unsqueeze(1).ctx(ctx)?;
-                logp.gather(&idx, 1).ctx(ctx)?.squeeze(1).ctx(ctx)?.neg().ctx(ctx)?
-            }
-            Head::Regress { .. } => (out - &batch.target).ctx(ctx)?.sqr().ctx(ctx)?.mean_keepdim(1).ctx(ctx)?.squeeze(1).ctx(ctx)?,
-        };
-        (per_frame * &batch.mask).ctx(ctx)?.sum_all().ctx(ctx)?.affine(1.0 / batch.count.max(1.0), 0.0).ctx(ctx)
+        let n = batch.t * batch.b;
+        let op = HeadLoss { n, d: self.shape.hidden, out: self.shape.out_dim(), targets: batch.target, mask: batch.mask };
+        h.apply_op3(self.var("out.w")?.as_tensor(), self.var("out.b")?.as_tensor(), op).ctx(ctx)
     }
 
     /// Fold a batch's statistics into the running averages (PyTorch: unbiased variance).

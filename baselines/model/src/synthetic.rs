@@ -1,8 +1,8 @@
 //! A small generator of synthetic [`SequenceData`] with a known link between the two people,
 //! for the tests and the benchmark (no real data is needed).
 //!
-//! * The interactee makes arm gestures: piecewise-constant (left, right) arm elevations with
-//!   short ramps, rendered as OpenPose BODY_25 keypoints of a person facing the camera (a few
+//! * The interactee gestures: its (left, right) arm elevations move continuously between
+//!   random targets, rendered as OpenPose BODY_25 keypoints of a person facing the camera (a few
 //!   joints dropped, pixel noise), and as a 3D skeleton.
 //! * The wearer's upper body answers: when `coupled`, its arms mirror the interactee's
 //!   `lag` frames later; otherwise they follow an independent gesture process of the same
@@ -24,10 +24,9 @@ use you2me_core::frame::{person_centric_to_released, to_person_centric};
 use you2me_core::skeleton::kinect as k;
 use you2me_core::{Activity, Capture, Pose};
 
-/// Arm elevation levels (radians from hanging down): down, forward, up.
-const LEVELS: [f64; 3] = [0.15, 1.5, 2.7];
-/// (left, right) level pairs of the gestures.
-const GESTURES: [(usize, usize); 6] = [(0, 0), (2, 0), (0, 2), (2, 2), (1, 1), (1, 0)];
+/// Range of the arm elevations (radians from hanging down; pi/2 = pointing forward).
+const ARM_MIN: f64 = 0.1;
+const ARM_MAX: f64 = 2.8;
 const IMAGE_W: u32 = 1920;
 const IMAGE_H: u32 = 1080;
 /// Released units per shoulder width (Kinect metres, Panoptic centimetres).
@@ -69,29 +68,29 @@ impl SynthOptions {
     }
 }
 
-/// Per-frame (left, right) arm elevations: gestures held 25-70 frames, 6-frame ramps.
+/// Per-frame (left, right) arm elevations: each arm moves without pause toward a new random
+/// elevation every 8-25 frames (eased in and out), so the pose keeps changing and only the
+/// interactee's motion tells where the wearer's arms are going next.
 fn gesture_track(rng: &mut ChaCha8Rng, n: usize) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(n);
-    let pick = |rng: &mut ChaCha8Rng| {
-        let g = GESTURES[rng.random_range(0..GESTURES.len())];
-        (LEVELS[g.0], LEVELS[g.1])
+    let arm = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+        let mut out = Vec::with_capacity(n + 32);
+        let mut cur = rng.random_range(ARM_MIN..ARM_MAX);
+        while out.len() < n {
+            let next = rng.random_range(ARM_MIN..ARM_MAX);
+            let len = rng.random_range(8..26);
+            for i in 0..len {
+                let a = (i + 1) as f64 / len as f64;
+                let ease = 0.5 - 0.5 * (std::f64::consts::PI * a).cos();
+                out.push(cur + ease * (next - cur));
+            }
+            cur = next;
+        }
+        out.truncate(n);
+        out
     };
-    let mut cur = pick(rng);
-    while out.len() < n {
-        let next = pick(rng);
-        let ramp = 6;
-        for i in 0..ramp {
-            let a = (i + 1) as f64 / ramp as f64;
-            out.push((cur.0 + a * (next.0 - cur.0), cur.1 + a * (next.1 - cur.1)));
-        }
-        cur = next;
-        let hold = rng.random_range(25..70);
-        for _ in 0..hold {
-            out.push(cur);
-        }
-    }
-    out.truncate(n);
-    out
+    let l = arm(rng);
+    let r = arm(rng);
+    l.into_iter().zip(r).collect()
 }
 
 /// Posture 0 (standing) .. 1 (sitting): held 150-300 frames, 25-frame transitions.

@@ -15,26 +15,24 @@
 //!   and the per-epoch learning rates and losses are written as one safetensors file (the
 //!   counters in its metadata), atomically. A run with the same out dir and the same inputs
 //!   and config (the epoch count aside) continues after the last completed epoch.
-//! * candle's backward pass walks the graph recursively, and a 512-frame window makes a
-//!   graph thousands of nodes deep, so training runs on a thread with a large stack.
 
 use crate::config::Config;
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
 use crate::net::{Batch, Head, Net, NetShape};
 use crate::store::{read_tensors, write_tensors, Fnv};
+use crate::head::Targets;
 use candle_core::{backprop::GradStore, DType, Device, Tensor, Var};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use you2me_core::Capture;
 
 const CKPT_FORMAT: &str = "you2me-model-checkpoint-1";
-/// Stack of the training thread (virtual memory; only the pages used are touched).
-const TRAIN_STACK: usize = 1 << 30;
 
 /// Per-frame targets and teacher-forced previous-frame inputs of one sequence.
 pub enum Labels {
@@ -55,7 +53,7 @@ pub struct NetSeq<'a> {
 pub struct Job<'a> {
     pub method: &'a str,
     pub capture: Capture,
-    pub net_name: &'a str,
+    pub net_name: String,
     pub shape: NetShape,
     pub cfg: &'a Config,
     pub seed: u64,
@@ -107,29 +105,43 @@ pub fn teacher_forced_coords(target: &[f32], valid: &[bool], init: &[f32]) -> Ve
     prev
 }
 
+/// Adam on plain vectors: the parameters' master copies live here and are written into the
+/// candle variables after each step (a handful of large elementwise candle ops per parameter
+/// would cost more than the update itself).
 struct Adam {
     vars: Vec<Var>,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
+    shapes: Vec<Vec<usize>>,
+    params: Vec<Vec<f32>>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
     step: u64,
 }
 
 impl Adam {
     fn new(vars: Vec<Var>) -> Result<Adam, ModelError> {
-        let zeros = |v: &Var| v.as_tensor().zeros_like().ctx("optimiser state");
-        let m = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
-        let v = vars.iter().map(zeros).collect::<Result<Vec<_>, _>>()?;
-        Ok(Adam { vars, m, v, step: 0 })
+        let ctx = "optimiser state";
+        let mut params = Vec::new();
+        let mut shapes = Vec::new();
+        for v in &vars {
+            params.push(v.as_tensor().flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?);
+            shapes.push(v.as_tensor().dims().to_vec());
+        }
+        let m: Vec<Vec<f32>> = params.iter().map(|p| vec![0.0; p.len()]).collect();
+        let v = m.clone();
+        Ok(Adam { vars, shapes, params, m, v, step: 0 })
     }
 
     /// One update; returns the gradient norm before clipping.
     fn step(&mut self, grads: &GradStore, lr: f64, cfg: &Config) -> Result<f64, ModelError> {
         let ctx = "optimiser step";
-        let gs: Vec<Option<Tensor>> = self.vars.iter().map(|v| grads.get(v.as_tensor()).map(|g| g.detach())).collect();
-        let mut sq = 0.0f64;
-        for g in gs.iter().flatten() {
-            sq += g.sqr().ctx(ctx)?.sum_all().ctx(ctx)?.to_dtype(DType::F64).ctx(ctx)?.to_scalar::<f64>().ctx(ctx)?;
+        let mut gs: Vec<Option<Vec<f32>>> = Vec::with_capacity(self.vars.len());
+        for v in &self.vars {
+            gs.push(match grads.get(v.as_tensor()) {
+                Some(g) => Some(g.flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?),
+                None => None,
+            });
         }
+        let sq: f64 = gs.iter().flatten().map(|g| g.iter().map(|&x| x as f64 * x as f64).sum::<f64>()).sum();
         let norm = sq.sqrt();
         if !norm.is_finite() {
             return Err(ModelError::Tensor {
@@ -140,21 +152,33 @@ impl Adam {
         let scale = if cfg.clip_grad_norm > 0.0 && norm > cfg.clip_grad_norm { cfg.clip_grad_norm / norm } else { 1.0 };
         self.step += 1;
         let (b1, b2) = (cfg.adam_beta1, cfg.adam_beta2);
-        let bc1 = 1.0 - b1.powi(self.step.min(i32::MAX as u64) as i32);
-        let bc2 = 1.0 - b2.powi(self.step.min(i32::MAX as u64) as i32);
+        let e = self.step.min(i32::MAX as u64) as i32;
+        let (bc1, bc2) = (1.0 - b1.powi(e), 1.0 - b2.powi(e));
+        let (b1f, b2f, eps) = (b1 as f32, b2 as f32, cfg.adam_eps as f32);
+        let step_size = (lr / bc1) as f32;
+        let inv_bc2 = (1.0 / bc2) as f32;
+        let scale = scale as f32;
         for (i, g) in gs.into_iter().enumerate() {
             let Some(g) = g else { continue };
-            let g = if scale != 1.0 { g.affine(scale, 0.0).ctx(ctx)? } else { g };
-            let m = (self.m[i].affine(b1, 0.0).ctx(ctx)? + g.affine(1.0 - b1, 0.0).ctx(ctx)?).ctx(ctx)?;
-            let v = (self.v[i].affine(b2, 0.0).ctx(ctx)? + g.sqr().ctx(ctx)?.affine(1.0 - b2, 0.0).ctx(ctx)?).ctx(ctx)?;
-            let denom = v.affine(1.0 / bc2, 0.0).ctx(ctx)?.sqrt().ctx(ctx)?.affine(1.0, cfg.adam_eps).ctx(ctx)?;
-            let update = m.affine(lr / bc1, 0.0).ctx(ctx)?.div(&denom).ctx(ctx)?;
-            let next = (self.vars[i].as_tensor().detach() - update).ctx(ctx)?;
-            self.vars[i].set(&next).ctx(ctx)?;
-            self.m[i] = m;
-            self.v[i] = v;
+            let (p, m, v) = (&mut self.params[i], &mut self.m[i], &mut self.v[i]);
+            for k in 0..p.len() {
+                let gk = g[k] * scale;
+                m[k] = b1f * m[k] + (1.0 - b1f) * gk;
+                v[k] = b2f * v[k] + (1.0 - b2f) * gk * gk;
+                p[k] -= step_size * m[k] / ((v[k] * inv_bc2).sqrt() + eps);
+            }
+            let t = Tensor::from_slice(p, self.shapes[i].as_slice(), &Device::Cpu).ctx(ctx)?;
+            self.vars[i].set(&t).ctx(ctx)?;
         }
         Ok(norm)
+    }
+
+    fn moments(&self, i: usize) -> Result<(Tensor, Tensor), ModelError> {
+        let s = self.shapes[i].as_slice();
+        Ok((
+            Tensor::from_slice(&self.m[i], s, &Device::Cpu).ctx("saving optimiser state")?,
+            Tensor::from_slice(&self.v[i], s, &Device::Cpu).ctx("saving optimiser state")?,
+        ))
     }
 }
 
@@ -163,7 +187,7 @@ fn fingerprint(job: &Job) -> u64 {
     h.str(CKPT_FORMAT);
     h.str(job.method);
     h.str(job.capture.name());
-    h.str(job.net_name);
+    h.str(&job.net_name);
     h.str(&job.cfg.resume_key().to_string());
     h.str(&serde_json::to_string(&job.shape).unwrap_or_default());
     h.u64(job.seed);
@@ -252,14 +276,8 @@ fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
     let dev = Device::Cpu;
     let count = mask.iter().map(|&m| m as f64).sum();
     let (prev, target) = match job.shape.head {
-        Head::Classify { .. } => (
-            Tensor::from_vec(prev_c, rows, &dev).ctx(ctx)?,
-            Tensor::from_vec(tgt_c, rows, &dev).ctx(ctx)?,
-        ),
-        Head::Regress { .. } => (
-            Tensor::from_vec(prev_x, (rows, dim), &dev).ctx(ctx)?,
-            Tensor::from_vec(tgt_x, (rows, dim), &dev).ctx(ctx)?,
-        ),
+        Head::Classify { .. } => (Tensor::from_vec(prev_c, rows, &dev).ctx(ctx)?, Targets::Clusters(tgt_c)),
+        Head::Regress { .. } => (Tensor::from_vec(prev_x, (rows, dim), &dev).ctx(ctx)?, Targets::Coords(tgt_x)),
     };
     Ok(Batch {
         t,
@@ -268,7 +286,7 @@ fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
         scene: if scd > 0 { Some(Tensor::from_vec(scene, (rows, scd), &dev).ctx(ctx)?) } else { None },
         prev,
         target,
-        mask: Tensor::from_vec(mask, rows, &dev).ctx(ctx)?,
+        mask,
         count,
     })
 }
@@ -319,10 +337,10 @@ fn try_resume(job: &Job, fp: u64) -> Result<Option<Resumed>, String> {
         for (store, prefix) in [(&mut adam.m, "adam_m."), (&mut adam.v, "adam_v.")] {
             let key = format!("{prefix}{name}");
             let t = tensors.get(&key).ok_or_else(|| format!("tensor {key} is missing"))?;
-            if t.dims() != store[i].dims() {
+            if t.dims() != adam.shapes[i].as_slice() {
                 return Err(format!("tensor {key} has the wrong shape"));
             }
-            store[i] = t.clone();
+            store[i] = t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(|e| e.to_string())?;
         }
     }
     adam.step = step;
@@ -332,8 +350,9 @@ fn try_resume(job: &Job, fp: u64) -> Result<Option<Resumed>, String> {
 fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
     let mut tensors = r.net.tensors("param.")?;
     for (i, name) in r.net.names.iter().enumerate() {
-        tensors.push((format!("adam_m.{name}"), r.adam.m[i].clone()));
-        tensors.push((format!("adam_v.{name}"), r.adam.v[i].clone()));
+        let (m, v) = r.adam.moments(i)?;
+        tensors.push((format!("adam_m.{name}"), m));
+        tensors.push((format!("adam_v.{name}"), v));
     }
     let mut meta = HashMap::new();
     meta.insert("format".to_string(), CKPT_FORMAT.to_string());
@@ -345,29 +364,11 @@ fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
     write_tensors(&job.checkpoint, &tensors, meta)
 }
 
-/// Train (or resume) one network. `progress(done, total, loss)` is called after every epoch
-/// with the global epoch count `offset + epoch + 1`.
+/// Train (or resume) one network. `progress(done, total, loss)` is called after every epoch;
+/// `done` counts completed epochs over every network sharing `counter`.
 pub fn train_net(
     job: &Job,
-    offset: usize,
-    total: usize,
-    progress: &(dyn Fn(usize, usize, f64) + Sync),
-) -> Result<(Net, Report), ModelError> {
-    std::thread::scope(|s| {
-        let handle = std::thread::Builder::new()
-            .name(format!("train-{}", job.net_name))
-            .stack_size(TRAIN_STACK)
-            .spawn_scoped(s, || train_inner(job, offset, total, progress))
-            .map_err(|e| ModelError::io(&job.checkpoint, e))?;
-        handle.join().unwrap_or_else(|_| {
-            Err(ModelError::training(job.method, job.capture, format!("the training thread of {} panicked", job.net_name)))
-        })
-    })
-}
-
-fn train_inner(
-    job: &Job,
-    offset: usize,
+    counter: &AtomicUsize,
     total: usize,
     progress: &(dyn Fn(usize, usize, f64) + Sync),
 ) -> Result<(Net, Report), ModelError> {
@@ -388,6 +389,8 @@ fn train_inner(
         }
     };
     let resumed = state.lrs.len();
+    // Epochs done by an earlier run count toward the progress total too.
+    counter.fetch_add(resumed, Ordering::SeqCst);
     let batches = job.windows.len().div_ceil(cfg.batch);
     for epoch in resumed..cfg.epochs {
         let lr = cfg.lr_at(epoch);
@@ -400,8 +403,9 @@ fn train_inner(
             if batch.count == 0.0 {
                 continue;
             }
-            let (out, bn) = state.net.forward(&batch, true)?;
-            let loss = state.net.loss(&out, &batch)?;
+            let count = batch.count;
+            let (h, bn) = state.net.hidden(&batch, true)?;
+            let loss = state.net.loss(&h, batch)?;
             let lv = loss.to_dtype(DType::F64).ctx("loss")?.to_scalar::<f64>().ctx("loss")?;
             if !lv.is_finite() {
                 return Err(ModelError::training(
@@ -415,14 +419,15 @@ fn train_inner(
             if let Some(bn) = bn {
                 state.net.update_bn(&bn, cfg.bn_momentum);
             }
-            sum += lv * batch.count;
-            frames += batch.count;
+            sum += lv * count;
+            frames += count;
         }
         let mean = if frames > 0.0 { sum / frames } else { 0.0 };
         state.lrs.push(lr);
         state.losses.push(mean);
         save_checkpoint(job, fp, &state)?;
-        progress(offset + epoch + 1, total, mean);
+        let done = counter.fetch_add(1, Ordering::SeqCst) + 1;
+        progress(done, total, mean);
     }
     let report = Report {
         windows: job.windows.len(),

@@ -260,13 +260,22 @@ pub fn generate_with_noise(
     let specs = specs(cfg);
     let per_seq = cfg.frames as u64 * if cfg.unprocessed { 2 } else { 1 };
     let prog = write::Progress { done: AtomicU64::new(0), total: per_seq * specs.len() as u64, report: progress };
-    let truths: Vec<write::SeqTruth> = specs
+    let mut truths: Vec<write::SeqTruth> = specs
         .par_iter()
         .map(|spec| {
             let sim = Simulation::new(spec, cfg.frames, cfg.coupling, cfg.image_size, noise);
-            write::write_sequence(out, &sim, cfg.unprocessed, &prog)
+            write::write_sequence(out, &sim, &prog)
         })
         .collect::<Result<_, _>>()?;
+    if cfg.unprocessed {
+        // One sequence at a time (the encoder runs under a process-wide malloc setting, see
+        // write_unprocessed); the simulation is recomputed rather than kept (deterministic,
+        // and cheap next to rendering).
+        for (spec, truth) in specs.iter().zip(truths.iter_mut()) {
+            let sim = Simulation::new(spec, cfg.frames, cfg.coupling, cfg.image_size, noise);
+            truth.unprocessed = Some(write::write_unprocessed(out, &sim, &prog)?);
+        }
+    }
 
     let intr = camera::Intrinsics::chest(cfg.image_size);
     let truth = Truth {

@@ -3,6 +3,7 @@
 
 use crate::body::Body;
 use crate::camera::{CameraPose, Intrinsics};
+use crate::render::{occluded, Prim};
 use crate::num::join_g_comma;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -37,7 +38,8 @@ pub struct Detection {
     pub people: Vec<Vec<f64>>,
     /// Index of the interactee in `people`, if detected.
     pub interactee: Option<usize>,
-    /// Interactee keypoints that were in view (and facing, for the face points).
+    /// Interactee keypoints that were in view, not hidden behind the wearer's limbs, and (for
+    /// the face points) facing the camera.
     pub visible: usize,
     /// Of those, how many the detector missed.
     pub missed: usize,
@@ -45,8 +47,16 @@ pub struct Detection {
     pub spurious: bool,
 }
 
-/// Detect the interactee `body` in the frame of `cam`.
-pub fn detect<R: Rng>(rng: &mut R, body: &Body, cam: &CameraPose, intr: &Intrinsics, noise: &DetectorNoise) -> Detection {
+/// Detect the interactee `body` in the frame of `cam`; `occluders` (the wearer's own limbs)
+/// hide the keypoints behind them.
+pub fn detect<R: Rng>(
+    rng: &mut R,
+    body: &Body,
+    cam: &CameraPose,
+    intr: &Intrinsics,
+    noise: &DetectorNoise,
+    occluders: &[Prim],
+) -> Detection {
     let pts = body.body25();
     let head_fwd = body.head_rot.column(2).into_owned();
     let to_cam_dir = cam.origin - body.head;
@@ -55,6 +65,9 @@ pub fn detect<R: Rng>(rng: &mut R, body: &Body, cam: &CameraPose, intr: &Intrins
     for (j, p) in pts.iter().enumerate() {
         let pc = cam.to_cam(*p);
         let mut uv = if pc.z > 0.1 { intr.project(pc).filter(|uv| intr.in_image(*uv)) } else { None };
+        if uv.is_some_and(|uv| occluded(occluders, cam, intr, uv, pc.z)) {
+            uv = None;
+        }
         // nose and eyes (BODY_25 0, 15, 16) vanish when the face is turned away
         if matches!(j, 0 | 15 | 16) && !face_visible {
             uv = None;

@@ -473,6 +473,34 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
     Ok(())
 }
 
+/// Whether pixel `uv` of a point at depth `z` is hidden behind one of the limbs in `prims`
+/// (same clipping and widths as [`draw_prims`]). Used to hide the interactee's keypoints
+/// behind the wearer's own arms and legs.
+pub fn occluded(prims: &[Prim], cam: &CameraPose, intr: &Intrinsics, uv: [f64; 2], z: f64) -> bool {
+    for p in prims {
+        let Prim::Limb { a, b, r, near, .. } = *p else { continue };
+        let (mut pa, mut pb) = (cam.to_cam(a), cam.to_cam(b));
+        if (pa.z < near && pb.z < near) || pa.z.min(pb.z) >= z {
+            continue;
+        }
+        if pa.z < near {
+            pa = pb + (pa - pb) * ((pb.z - near) / (pb.z - pa.z));
+        } else if pb.z < near {
+            pb = pa + (pb - pa) * ((pa.z - near) / (pa.z - pb.z));
+        }
+        let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else { continue };
+        let (dx, dy) = (ub[0] - ua[0], ub[1] - ua[1]);
+        let l2 = dx * dx + dy * dy;
+        let s = if l2 > 1e-12 { (((uv[0] - ua[0]) * dx + (uv[1] - ua[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let (qx, qy) = (ua[0] + s * dx, ua[1] + s * dy);
+        let rad = r * intr.fx / (pa.z + s * (pb.z - pa.z));
+        if (uv[0] - qx).powi(2) + (uv[1] - qy).powi(2) <= rad * rad {
+            return true;
+        }
+    }
+    false
+}
+
 /// Wrap BGR bytes in a Mat (copied).
 pub fn to_mat(buf: &[u8], intr: &Intrinsics) -> opencv::Result<Mat> {
     let mut m = Mat::new_rows_cols_with_default(intr.height as i32, intr.width as i32, core::CV_8UC3, Scalar::all(0.0))?;

@@ -9,7 +9,7 @@ use crate::sim::{kinect_released, KinectSensor, MocapClock, Simulation, FPS};
 use crate::body::Subject;
 use crate::SynthError;
 use nalgebra::Matrix3;
-use opencv::core::{Size, Vector};
+use opencv::core::{self, Mat, Scalar, Size, Vector};
 use opencv::prelude::*;
 use opencv::{imgcodecs, videoio};
 use rayon::prelude::*;
@@ -23,6 +23,8 @@ use you2me_core::{Activity, Capture};
 const PANOPTIC_HD_FPS: f64 = 29.97;
 /// Nominal rate of the Kinect body stream on the Kinect's own clock.
 const KINECT_FPS: f64 = 30.0;
+/// A softball-sized ball (m).
+const BALL_RADIUS: f64 = 0.06;
 /// The unsynchronised streams run this long past the end of the video.
 const TAIL_S: f64 = 2.0;
 
@@ -113,6 +115,8 @@ pub struct OpenPoseTruth {
 #[derive(Debug, Clone, Serialize)]
 pub struct UnprocessedTruth {
     pub video: String,
+    /// Video frame size; odd frame sides are padded by one replicated pixel (H.264 4:2:0).
+    pub video_size: [u32; 2],
     /// Wearer (`kinect_skeleton.csv`) and interactee streams, or the Panoptic folder.
     pub skeleton: Vec<String>,
     /// Samples in the skeleton stream(s).
@@ -182,14 +186,14 @@ fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, Synt
     body_prims(&f.interactee, &sim.looks[1], false, &mut prims);
     body_prims(&f.wearer, &sim.looks[0], true, &mut prims);
     if let Some(b) = f.ball {
-        prims.push(Prim::Blob { c: b, r: 0.11, col: [30.0, 120.0, 240.0] });
+        prims.push(Prim::Blob { c: b, r: BALL_RADIUS, col: [30.0, 120.0, 240.0] });
     }
     draw_prims(&mut mat, &prims, &f.cam, &sim.intr).map_err(cv_err(path))?;
     encode_jpeg(&mat).map_err(cv_err(path))
 }
 
 /// Write all files of one sequence under `out`.
-pub fn write_sequence(out: &Path, sim: &Simulation, unprocessed: bool, progress: &Progress<'_>) -> Result<SeqTruth, SynthError> {
+pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> Result<SeqTruth, SynthError> {
     let spec = &sim.spec;
     let seq_dir = out.join(spec.capture.release_dir()).join(&spec.name);
     let sync = seq_dir.join("synchronized");
@@ -240,8 +244,6 @@ pub fn write_sequence(out: &Path, sim: &Simulation, unprocessed: bool, progress:
         Ok(())
     })?;
 
-    let unproc = if unprocessed { Some(write_unprocessed(&seq_dir, sim, &frames_dir, progress)?) } else { None };
-
     let mut op = OpenPoseTruth::default();
     for f in &sim.frames {
         let d = &f.det;
@@ -290,20 +292,58 @@ pub fn write_sequence(out: &Path, sim: &Simulation, unprocessed: bool, progress:
         kinect_sensor: (spec.capture == Capture::Kinect).then_some(sim.kinect),
         openpose: op,
         mocap_clock: sim.clock,
-        unprocessed: unproc,
+        unprocessed: None,
     })
 }
 
-/// The unsynchronised part: the ego video and the skeleton stream(s) on the mocap clock.
-fn write_unprocessed(seq_dir: &Path, sim: &Simulation, frames_dir: &Path, progress: &Progress<'_>) -> Result<UnprocessedTruth, SynthError> {
+/// While alive, memory handed out by glibc's malloc is filled with a fixed byte pattern
+/// (`mallopt(M_PERTURB)`; elsewhere a no-op).
+///
+/// The OpenCV 4.6 / FFmpeg / x264 encode path reads some heap memory it never wrote (the
+/// video differed from run to run with identical input frames, and became byte-identical
+/// under `MALLOC_PERTURB_`), so its output depended on what earlier, multi-threaded work left
+/// in the heap. A fixed fill makes those bytes, and the video, reproducible. The setting is
+/// process-wide, so it is held only while the encoder runs and then switched off again.
+struct FixedMallocFill;
+
+impl FixedMallocFill {
+    fn on() -> FixedMallocFill {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: mallopt only changes glibc's fill byte for later malloc/free calls.
+        unsafe {
+            libc::mallopt(libc::M_PERTURB, 0xA5);
+        }
+        FixedMallocFill
+    }
+}
+
+impl Drop for FixedMallocFill {
+    fn drop(&mut self) {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: as above; 0 restores glibc's default (no fill).
+        unsafe {
+            libc::mallopt(libc::M_PERTURB, 0);
+        }
+    }
+}
+
+/// The unsynchronised part: the ego video (from the JPEGs already written) and the skeleton
+/// stream(s) on the mocap clock.
+pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> Result<UnprocessedTruth, SynthError> {
+    let seq_dir = out.join(sim.spec.capture.release_dir()).join(&sim.spec.name);
+    let frames_dir = seq_dir.join("synchronized").join("frames");
     let dir = seq_dir.join("unprocessed");
     mkdirs(&dir)?;
     let video = dir.join("ego.mp4");
     // the container is chosen from the extension, so the temporary name keeps ".mp4"
     let tmp = dir.join(".ego.tmp.mp4");
+    // H.264 in 4:2:0 needs even sides: an odd frame (227) is padded by one replicated
+    // column/row at the right/bottom, so the top-left W x H of the video is the frame.
+    let (pad_x, pad_y) = ((sim.intr.width % 2) as i32, (sim.intr.height % 2) as i32);
     {
-        let size = Size::new(sim.intr.width as i32, sim.intr.height as i32);
+        let size = Size::new(sim.intr.width as i32 + pad_x, sim.intr.height as i32 + pad_y);
         let fourcc = videoio::VideoWriter::fourcc('a', 'v', 'c', '1').map_err(cv_err(&video))?;
+        let _fill = FixedMallocFill::on();
         let mut writer = videoio::VideoWriter::new_with_backend(&tmp, videoio::CAP_FFMPEG, fourcc, FPS, size, true)
             .map_err(cv_err(&video))?;
         if !writer.is_opened().map_err(cv_err(&video))? {
@@ -313,13 +353,17 @@ fn write_unprocessed(seq_dir: &Path, sim: &Simulation, frames_dir: &Path, progre
             let jpg_path = frames_dir.join(format!("imxx{n}.jpg"));
             let bytes = fs::read(&jpg_path).map_err(io_err(&jpg_path))?;
             let img = imgcodecs::imdecode(&Vector::<u8>::from_slice(&bytes), imgcodecs::IMREAD_COLOR).map_err(cv_err(&jpg_path))?;
-            writer.write(&img).map_err(cv_err(&video))?;
+            let mut padded = Mat::default();
+            core::copy_make_border(&img, &mut padded, 0, pad_y, 0, pad_x, core::BORDER_REPLICATE, Scalar::default())
+                .map_err(cv_err(&jpg_path))?;
+            writer.write(&padded).map_err(cv_err(&video))?;
             progress.tick();
         }
         writer.release().map_err(cv_err(&video))?;
     }
     fs::rename(&tmp, &video).map_err(io_err(&video))?;
 
+    let video_size = [sim.intr.width + pad_x as u32, sim.intr.height + pad_y as u32];
     let t_end = (sim.frames.len().max(1) - 1) as f64 / FPS + TAIL_S;
     let mut rng = crate::sim::stream(sim.spec.seed, 6);
     match sim.spec.capture {
@@ -351,6 +395,7 @@ fn write_unprocessed(seq_dir: &Path, sim: &Simulation, frames_dir: &Path, progre
             write_atomic(&dir.join("kinect_skeleton_interactee.csv"), i_csv.as_bytes())?;
             Ok(UnprocessedTruth {
                 video: "unprocessed/ego.mp4".into(),
+                video_size,
                 skeleton: vec!["unprocessed/kinect_skeleton.csv".into(), "unprocessed/kinect_skeleton_interactee.csv".into()],
                 samples: k,
                 nominal_rate_hz: KINECT_FPS,
@@ -376,6 +421,7 @@ fn write_unprocessed(seq_dir: &Path, sim: &Simulation, frames_dir: &Path, progre
             }
             Ok(UnprocessedTruth {
                 video: "unprocessed/ego.mp4".into(),
+                video_size,
                 skeleton: vec!["unprocessed/hdPose3d".into()],
                 samples: k,
                 nominal_rate_hz: PANOPTIC_HD_FPS,

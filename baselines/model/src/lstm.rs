@@ -1,0 +1,327 @@
+//! One LSTM layer over a whole window as a single candle op, with a hand-written
+//! backpropagation through time.
+//!
+//! Composed from candle's elementwise ops, a layer costs about fifteen graph nodes per frame;
+//! at 2 layers x 512 frames that is a graph thousands of nodes deep, whose per-node overhead
+//! dominated training at small sizes (and whose recursive backward walk needs a deep stack).
+//! Here the forward pass runs the recurrence in place and the backward pass is the textbook
+//! BPTT, with every matrix product going through `gemm` (the kernel candle itself uses).
+//!
+//! Input: xp [T, B, 4D], the layer's input projection, gates in PyTorch order (i, f, g, o);
+//! w_hh [4D, D]; the bias b [4D] (added here, so no large elementwise candle op remains:
+//! those run on candle's spinning thread pool, which fights with a second network training
+//! on the other core). Output: [T, B, 6D] holding per frame (h | c | i | f | g | o)
+//! (the activated gates are kept for the backward pass). Only the h and c columns are
+//! differentiable outputs; callers narrow to h.
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+
+type CResult<T> = candle_core::Result<T>;
+
+fn msg(s: impl Into<String>) -> candle_core::Error {
+    candle_core::Error::Msg(s.into())
+}
+
+#[inline]
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// candle's thread count, read once: `candle_core::utils::get_num_threads` parses
+/// /proc/cpuinfo on every call, which cost more than the products themselves here.
+pub fn threads() -> usize {
+    static N: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *N.get_or_init(candle_core::utils::get_num_threads)
+}
+
+/// C[m x n] (row-major, contiguous) = (accumulate ? C : 0) + A[m x k] B[k x n], A and B given
+/// by element strides. Bounds are checked before the unchecked kernel runs.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: &mut [f32],
+    accumulate: bool,
+    a: &[f32],
+    a_rs: usize,
+    a_cs: usize,
+    b: &[f32],
+    b_rs: usize,
+    b_cs: usize,
+) -> CResult<()> {
+    if m == 0 || n == 0 {
+        return Ok(());
+    }
+    if k == 0 {
+        if !accumulate {
+            c[..m * n].fill(0.0);
+        }
+        return Ok(());
+    }
+    let last = |rs: usize, cs: usize, r: usize, cc: usize| (r - 1) * rs + (cc - 1) * cs;
+    if c.len() < m * n || a.len() <= last(a_rs, a_cs, m, k) || b.len() <= last(b_rs, b_cs, k, n) {
+        return Err(msg("lstm: matrix product out of bounds"));
+    }
+    let threads = threads();
+    let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    // SAFETY: every index the kernel touches lies within the slices (checked above); the
+    // destination does not alias the inputs (distinct borrows).
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            1.0f32,
+            1.0f32,
+            false,
+            false,
+            false,
+            par,
+        );
+    }
+    Ok(())
+}
+
+/// The layer op; `t`, `b`, `d` are checked against the input shapes.
+pub struct LstmLayer {
+    pub t: usize,
+    pub b: usize,
+    pub d: usize,
+}
+
+fn slice<'a>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> CResult<&'a [f32]> {
+    let v = match s {
+        CpuStorage::F32(v) => v.as_slice(),
+        _ => return Err(msg(format!("lstm: {what} must be f32"))),
+    };
+    let (start, end) = l.contiguous_offsets().ok_or_else(|| msg(format!("lstm: {what} must be contiguous")))?;
+    if end - start != len {
+        return Err(msg(format!("lstm: {what} has {} values, expected {len}", end - start)));
+    }
+    Ok(&v[start..end])
+}
+
+/// The recurrence. `xp` [T*B, 4D], `w` [4D, D], `bias` [4D]; returns [T*B, 6D].
+pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize) -> CResult<Vec<f32>> {
+    let g4 = 4 * d;
+    let w6 = 6 * d;
+    let mut y = vec![0.0f32; t * b * w6];
+    let mut g = vec![0.0f32; b * g4];
+    for step in 0..t {
+        g.copy_from_slice(&xp[step * b * g4..(step + 1) * b * g4]);
+        for row in g.chunks_exact_mut(g4) {
+            for (x, bb) in row.iter_mut().zip(bias) {
+                *x += bb;
+            }
+        }
+        if step > 0 {
+            // g += h_{t-1} W^T: h rows of the previous frame sit at stride 6D in y.
+            let prev = &y[(step - 1) * b * w6..step * b * w6];
+            matmul(b, g4, d, &mut g, true, prev, w6, 1, w, 1, d)?;
+        }
+        for bi in 0..b {
+            let gr = &g[bi * g4..(bi + 1) * g4];
+            let row = (step * b + bi) * w6;
+            for j in 0..d {
+                let i = sigmoid(gr[j]);
+                let f = sigmoid(gr[d + j]);
+                let gg = gr[2 * d + j].tanh();
+                let o = sigmoid(gr[3 * d + j]);
+                let c_prev = if step > 0 { y[((step - 1) * b + bi) * w6 + d + j] } else { 0.0 };
+                let c = f * c_prev + i * gg;
+                let h = o * c.tanh();
+                y[row + j] = h;
+                y[row + d + j] = c;
+                y[row + 2 * d + j] = i;
+                y[row + 3 * d + j] = f;
+                y[row + 4 * d + j] = gg;
+                y[row + 5 * d + j] = o;
+            }
+        }
+    }
+    Ok(y)
+}
+
+/// BPTT. `y` is the forward output, `dy` its gradient (h and c columns used). Returns
+/// (d xp [T*B, 4D], d w [4D, D], d bias [4D]).
+pub fn backward(y: &[f32], dy: &[f32], w: &[f32], t: usize, b: usize, d: usize) -> CResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+    let g4 = 4 * d;
+    let w6 = 6 * d;
+    let mut dxp = vec![0.0f32; t * b * g4];
+    let mut dh_next = vec![0.0f32; b * d];
+    let mut dc_next = vec![0.0f32; b * d];
+    for step in (0..t).rev() {
+        for bi in 0..b {
+            let row = (step * b + bi) * w6;
+            let gr = (step * b + bi) * g4;
+            for j in 0..d {
+                let c = y[row + d + j];
+                let i = y[row + 2 * d + j];
+                let f = y[row + 3 * d + j];
+                let gg = y[row + 4 * d + j];
+                let o = y[row + 5 * d + j];
+                let tc = c.tanh();
+                let dh = dy[row + j] + dh_next[bi * d + j];
+                let dc = dy[row + d + j] + dc_next[bi * d + j] + dh * o * (1.0 - tc * tc);
+                let c_prev = if step > 0 { y[((step - 1) * b + bi) * w6 + d + j] } else { 0.0 };
+                dxp[gr + j] = dc * gg * i * (1.0 - i);
+                dxp[gr + d + j] = dc * c_prev * f * (1.0 - f);
+                dxp[gr + 2 * d + j] = dc * i * (1.0 - gg * gg);
+                dxp[gr + 3 * d + j] = dh * tc * o * (1.0 - o);
+                dc_next[bi * d + j] = dc * f;
+            }
+        }
+        if step > 0 {
+            // dh_{t-1} = dG_t W
+            let dg = &dxp[step * b * g4..(step + 1) * b * g4];
+            matmul(b, d, g4, &mut dh_next, false, dg, g4, 1, w, d, 1)?;
+        } else {
+            dh_next.fill(0.0);
+        }
+    }
+    // dW = sum_t dG_t^T h_{t-1}, as one product over frames 1..T.
+    let mut dw = vec![0.0f32; g4 * d];
+    if t > 1 {
+        let rows = (t - 1) * b;
+        matmul(g4, d, rows, &mut dw, false, &dxp[b * g4..], 1, g4, y, w6, 1)?;
+    }
+    let mut db = vec![0.0f32; g4];
+    for row in dxp.chunks_exact(g4) {
+        for (a, v) in db.iter_mut().zip(row) {
+            *a += v;
+        }
+    }
+    Ok((dxp, dw, db))
+}
+
+impl CustomOp3 for LstmLayer {
+    fn name(&self) -> &'static str {
+        "lstm-layer"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let (t, b, d) = (self.t, self.b, self.d);
+        if l1.shape().dims() != [t, b, 4 * d] || l2.shape().dims() != [4 * d, d] || l3.shape().dims() != [4 * d] {
+            return Err(msg(format!(
+                "lstm: shapes {:?}, {:?}, {:?} do not match T={t} B={b} D={d}",
+                l1.shape(),
+                l2.shape(),
+                l3.shape()
+            )));
+        }
+        let xp = slice(s1, l1, t * b * 4 * d, "input")?;
+        let w = slice(s2, l2, 4 * d * d, "w_hh")?;
+        let bias = slice(s3, l3, 4 * d, "bias")?;
+        let y = forward(xp, w, bias, t, b, d)?;
+        Ok((CpuStorage::F32(y), Shape::from((t, b, 6 * d))))
+    }
+
+    fn bwd(
+        &self,
+        _xp: &Tensor,
+        w: &Tensor,
+        _bias: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (t, b, d) = (self.t, self.b, self.d);
+        let y = res.flatten_all()?.to_vec1::<f32>()?;
+        let dy = grad.flatten_all()?.to_vec1::<f32>()?;
+        let wv = w.flatten_all()?.to_vec1::<f32>()?;
+        let (dxp, dw, db) = backward(&y, &dy, &wv, t, b, d)?;
+        let dev = res.device();
+        Ok((
+            Some(Tensor::from_vec(dxp, (t, b, 4 * d), dev)?),
+            Some(Tensor::from_vec(dw, (4 * d, d), dev)?),
+            Some(Tensor::from_vec(db, 4 * d, dev)?),
+        ))
+    }
+}
+
+/// Hidden states [T, B, D] of one layer over `xp` [T, B, 4D] (without bias).
+pub fn layer(xp: &Tensor, w_hh: &Tensor, bias: &Tensor, t: usize, b: usize, d: usize) -> CResult<Tensor> {
+    let y = xp.contiguous()?.apply_op3(&w_hh.contiguous()?, &bias.contiguous()?, LstmLayer { t, b, d })?;
+    y.narrow(2, 0, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Var};
+
+    /// The same layer from candle's own ops (autograd through every gate).
+    fn reference(xp: &Tensor, w_hh: &Tensor, bias: &Tensor, t: usize, d: usize) -> CResult<Tensor> {
+        let whh_t = w_hh.t()?;
+        let xp = xp.broadcast_add(bias)?;
+        let mut hs = Vec::new();
+        let mut h: Option<Tensor> = None;
+        let mut c: Option<Tensor> = None;
+        for step in 0..t {
+            let x = xp.get(step)?;
+            let g = match &h {
+                Some(h) => (x + h.matmul(&whh_t)?)?,
+                None => x,
+            };
+            let s = candle_nn::ops::sigmoid(&g)?;
+            let i = s.narrow(1, 0, d)?;
+            let f = s.narrow(1, d, d)?;
+            let o = s.narrow(1, 3 * d, d)?;
+            let gg = g.narrow(1, 2 * d, d)?.tanh()?;
+            let c_new = match &c {
+                Some(c) => ((f * c)? + (i * gg)?)?,
+                None => (i * gg)?,
+            };
+            let h_new = (o * c_new.tanh()?)?;
+            hs.push(h_new.clone());
+            h = Some(h_new);
+            c = Some(c_new);
+        }
+        Tensor::stack(&hs, 0)
+    }
+
+    #[test]
+    fn fused_layer_matches_autograd_in_value_and_gradient() {
+        let (t, b, d) = (7usize, 3usize, 5usize);
+        let dev = Device::Cpu;
+        let vals = |n: usize, s: u64| -> Vec<f32> {
+            (0..n).map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8).collect()
+        };
+        let xp = Var::from_vec(vals(t * b * 4 * d, 1), (t, b, 4 * d), &dev).unwrap();
+        let w = Var::from_vec(vals(4 * d * d, 2), (4 * d, d), &dev).unwrap();
+        let bias = Var::from_vec(vals(4 * d, 4), 4 * d, &dev).unwrap();
+        // a loss that weights every output differently
+        let weights = Tensor::from_vec(vals(t * b * d, 3), (t, b, d), &dev).unwrap();
+        let ours = layer(xp.as_tensor(), w.as_tensor(), bias.as_tensor(), t, b, d).unwrap();
+        let refr = reference(xp.as_tensor(), w.as_tensor(), bias.as_tensor(), t, d).unwrap();
+        let diff = (&ours - &refr).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(diff < 1e-5, "forward differs by {diff}");
+        let g1 = (&ours * &weights).unwrap().sum_all().unwrap().backward().unwrap();
+        let g2 = (&refr * &weights).unwrap().sum_all().unwrap().backward().unwrap();
+        for v in [&xp, &w, &bias] {
+            let a = g1.get(v.as_tensor()).unwrap();
+            let r = g2.get(v.as_tensor()).unwrap();
+            let diff = (a - r).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let scale = r.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            assert!(diff < 1e-5 * scale.max(1.0), "gradient differs by {diff} (scale {scale})");
+        }
+    }
+}

@@ -1,0 +1,132 @@
+//! End-to-end: synth -> ingest -> train -> eval -> report through the CLI, external
+//! predictions, and the user-facing errors of train/eval.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+/// A small ingested dataset with two sequences per activity and capture.
+fn dataset(dir: &Path) -> std::path::PathBuf {
+    let release = dir.join("release");
+    run_ok(&["synth", "--out", release.to_str().unwrap(), "--frames", "150", "--sequences-per-activity", "2", "--seed", "7"]);
+    let data = dir.join("data");
+    run_ok(&["ingest", release.to_str().unwrap(), "--out", data.to_str().unwrap(), "--no-images"]);
+    data
+}
+
+#[test]
+fn baselines_train_eval_and_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let d = data.to_str().unwrap();
+    let results = tmp.path().join("results");
+    let r = results.to_str().unwrap();
+    // eval before train names the train command
+    let out = run(&["eval", "--data", d, "--method", "stand", "--split", "alternating", "--out", r]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("you2me-bench train --data"), "{}", stderr(&out));
+    for m in ["stand", "sit", "motiongraph"] {
+        run_ok(&["train", "--data", d, "--method", m, "--split", "alternating"]);
+        let card = read_json(&data.join("models").join(m).join("model.json"));
+        assert_eq!(card["method"], m);
+        assert!(!card["train_sequences"].as_array().unwrap().is_empty());
+        for protocol in ["you2me", "clean"] {
+            let rp = results.join(protocol);
+            run_ok(&["eval", "--data", d, "--method", m, "--split", "alternating", "--protocol", protocol, "--out", rp.to_str().unwrap(), "--bootstrap", "200"]);
+            let metrics = read_json(&rp.join(m).join("metrics.json"));
+            assert_eq!(metrics["protocol"], protocol);
+            for cap in ["kinect", "panoptic"] {
+                let o = &metrics["captures"][cap]["overall"];
+                let all = o["all_cm"].as_f64().unwrap();
+                assert!(all > 0.5 && all < 60.0, "{m} {cap} {protocol}: {all}");
+                assert_eq!(metrics["captures"][cap]["per_activity"].as_object().unwrap().len(), 4);
+            }
+            assert!(rp.join(m).join("errors.parquet").exists());
+        }
+    }
+    // a seed gives byte-identical metrics
+    let again = tmp.path().join("again");
+    run_ok(&["eval", "--data", d, "--method", "motiongraph", "--split", "alternating", "--protocol", "clean", "--out", again.to_str().unwrap(), "--bootstrap", "200"]);
+    assert_eq!(
+        std::fs::read(again.join("motiongraph/metrics.json")).unwrap(),
+        std::fs::read(results.join("clean/motiongraph/metrics.json")).unwrap()
+    );
+    // pyarrow reads the per-frame table
+    if python_with("pyarrow").is_ok() {
+        let p = results.join("clean/stand/errors.parquet");
+        let o = std::process::Command::new("python3")
+            .args(["-c", "import sys, pyarrow.parquet as pq; t = pq.read_table(sys.argv[1]); print(t.num_rows, ','.join(t.column_names))", p.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout);
+        let rows: usize = text.split_whitespace().next().unwrap().parse().unwrap();
+        assert_eq!(rows, 4 * 150 * 25 + 4 * 150 * 19, "{text}");
+        assert!(text.contains("error_cm"));
+    } else {
+        eprintln!("SKIPPED the pyarrow check: {}", python_with("pyarrow").unwrap_err());
+    }
+    // report
+    let report = tmp.path().join("report");
+    run_ok(&["report", "--results", results.join("you2me").to_str().unwrap(), results.join("clean").to_str().unwrap(), "--out", report.to_str().unwrap()]);
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("motiongraph") && md.contains("stand"), "{md}");
+    let svgs: Vec<_> = tree(&report).into_iter().filter(|p| p.extension().is_some_and(|e| e == "svg")).collect();
+    assert!(svgs.len() >= 3, "{svgs:?}");
+    for s in &svgs {
+        assert!(md.contains(&s.display().to_string()), "report.md links {s:?}");
+    }
+}
+
+#[test]
+fn external_predictions_equal_to_the_truth_score_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let preds = tmp.path().join("preds");
+    let manifest = read_json(&data.join("manifest.json"));
+    let mut names = Vec::new();
+    for e in manifest["sequences"].as_array().unwrap() {
+        let seq = you2me_core::format::load_sequence(&data.join(e["file"].as_str().unwrap())).unwrap();
+        let dir = preds.join(seq.meta.capture.name()).join(&seq.meta.sequence);
+        std::fs::create_dir_all(&dir).unwrap();
+        for (i, pose) in seq.wearer_released.iter().enumerate() {
+            let line: Vec<String> = pose.iter().flat_map(|p| p.iter()).map(|v| format!("{v}")).collect();
+            // commas for Kinect (as sample.py writes), spaces for Panoptic
+            let sep = if seq.meta.capture == you2me_core::Capture::Kinect { "," } else { " " };
+            std::fs::write(dir.join(format!("r{}.txt", i + 1)), line.join(sep) + "\r\n").unwrap();
+        }
+        names.push(seq.meta.sequence.clone());
+    }
+    let d = data.to_str().unwrap();
+    let out = tmp.path().join("results");
+    run_ok(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names.join(","), "--out", out.to_str().unwrap(), "--bootstrap", "100"]);
+    let m = read_json(&out.join("external/metrics.json"));
+    for cap in ["kinect", "panoptic"] {
+        let o = &m["captures"][cap]["overall"];
+        assert!(o["all_cm"].as_f64().unwrap().abs() < 1e-9, "{cap}: {o}");
+    }
+    // a wrong number count names the file
+    let bad = preds.join("kinect").join(&names[0]).join("r3.txt");
+    std::fs::write(&bad, "1,2,3").unwrap();
+    let o = run(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names[0], "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("r3.txt"), "{}", stderr(&o));
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [
+        vec!["train", "--method", "nonsense"],
+        vec!["eval", "--method", "stand", "--protocol", "matlab"],
+        vec!["synth", "--out", "x", "--captures", "vicon"],
+        vec!["frobnicate"],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+}
