@@ -206,8 +206,24 @@ pub fn slug(s: &str) -> String {
     out.trim_matches('-').to_string()
 }
 
-/// A compact, sorted `key=value` summary of a model config.
+/// A compact, sorted `key=value` summary of a model: for a model card, its `config` and its
+/// training time (the full parameters go to the report's "Method parameters" section).
 pub fn model_summary(v: &serde_json::Value) -> String {
+    if let Some(config) = v.get("config") {
+        let mut s = model_summary_all(config);
+        if let Some(t) = v.get("training_seconds").and_then(|t| t.as_f64()) {
+            if !s.is_empty() {
+                s.push_str(", ");
+            }
+            s.push_str(&format!("trained in {t:.1} s"));
+        }
+        return s;
+    }
+    model_summary_all(v)
+}
+
+/// Every leaf of a JSON value as sorted `key=value` pairs.
+pub fn model_summary_all(v: &serde_json::Value) -> String {
     fn walk(prefix: &str, v: &serde_json::Value, out: &mut Vec<String>) {
         match v {
             serde_json::Value::Object(map) => {
@@ -375,6 +391,24 @@ fn provenance(sections: &[(String, Vec<Entry>)], extras: &Extras, text: &mut Str
     }
     if !t.rows.is_empty() {
         t.render(text);
+    }
+    // Every parameter a method chose (the baselines' reconstructions depend on them), once per
+    // method, collapsed so that the tables stay readable.
+    let mut seen = std::collections::BTreeSet::new();
+    let mut details = String::new();
+    for (_, es) in sections {
+        for e in es {
+            if let Some(params) = e.m.provenance.model.as_ref().and_then(|m| m.get("parameters")) {
+                if seen.insert(e.m.method.clone()) {
+                    let pretty = serde_json::to_string_pretty(params).unwrap_or_default();
+                    let _ = writeln!(details, "<details><summary><code>{}</code></summary>\n\n```json\n{pretty}\n```\n\n</details>\n", e.m.method);
+                }
+            }
+        }
+    }
+    if !details.is_empty() {
+        text.push_str("### Method parameters\n\n");
+        text.push_str(&details);
     }
     // Results sets: numbers from different data or splits are not comparable, so say so.
     for (protocol, es) in sections {

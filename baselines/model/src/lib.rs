@@ -581,12 +581,22 @@ fn train_capture(
     // runs its large elementwise ops) already use both cores, and two networks would fight
     // over that pool.
     let concurrent = cfg.window * cfg.batch * 4 * cfg.hidden <= CONCURRENT_MAX_ELEMENTS;
-    let results: Vec<Result<(Net, train::Report), ModelError>> = match jobs.as_slice() {
-        [a, b] if concurrent => {
-            let (ra, rb) = rayon::join(|| train::train_net(&a.0, counter, total, progress), || train::train_net(&b.0, counter, total, progress));
+    let mut prepared = Vec::new();
+    for (job, _, _) in &jobs {
+        let p = train::prepare(job)?;
+        counter.fetch_add(p.epochs_done(), std::sync::atomic::Ordering::SeqCst);
+        prepared.push(p);
+    }
+    let mut prepared = prepared.into_iter();
+    let results: Vec<Result<(Net, train::Report), ModelError>> = match (jobs.as_slice(), prepared.next(), prepared.next()) {
+        ([a, b], Some(pa), Some(pb)) if concurrent => {
+            let (ra, rb) = rayon::join(
+                || train::train_net(&a.0, pa, counter, total, progress),
+                || train::train_net(&b.0, pb, counter, total, progress),
+            );
             vec![ra, rb]
         }
-        _ => jobs.iter().map(|j| train::train_net(&j.0, counter, total, progress)).collect(),
+        (js, pa, pb) => js.iter().zip(pa.into_iter().chain(pb)).map(|(j, p)| train::train_net(&j.0, p, counter, total, progress)).collect(),
     };
     for ((job, codebook, init_coords), r) in jobs.iter().zip(results) {
         let (net, report) = r?;

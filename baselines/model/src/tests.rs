@@ -1,1 +1,106 @@
+//! Internal checks: the incremental inference step against the training forward pass.
 
+use crate::features::{assemble, openpose_rows, InputSpec, Standardiser, M_DIM, OPENPOSE_DIM};
+use crate::head::Targets;
+use crate::infer::{Decoded, Init, InferNet};
+use crate::net::{Batch, Head, Net, NetShape};
+use crate::synthetic::{sequence, SynthOptions};
+use crate::OtInput;
+use candle_core::{Device, Tensor};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn spec_for(seq: &you2me_core::format::SequenceData, scene_dim: usize) -> InputSpec {
+    let m_norm = Standardiser::fit(seq.homography.iter().map(|h| h.as_slice()), M_DIM);
+    let rows = openpose_rows(seq).unwrap();
+    let o_norm = Some(Standardiser::fit(rows.iter().map(|r| r.as_slice()), OPENPOSE_DIM));
+    let s_norm = (scene_dim > 0).then(|| {
+        let r: Vec<Vec<f64>> = seq.scene.as_ref().unwrap().iter().map(|r| r.iter().map(|&v| v as f64).collect()).collect();
+        Standardiser::fit(r.iter().map(|x| x.as_slice()), scene_dim)
+    });
+    InputSpec {
+        use_ot: true,
+        ot_input: OtInput::Openpose,
+        ot_dim: OPENPOSE_DIM,
+        scene_dim,
+        scene_extractor: Some("synthetic".into()),
+        m_norm,
+        o_norm,
+        s_norm,
+        still_ot: vec![0.0; OPENPOSE_DIM],
+    }
+}
+
+/// Teacher-forced outputs of the candle training graph and of the incremental decoder agree
+/// for every head, with and without x_t (running batch-norm statistics included).
+#[test]
+fn incremental_step_matches_the_training_forward() {
+    let seq = sequence(&SynthOptions::new("check", 40, 3));
+    let n = seq.frames();
+    for (head, scene_dim) in [(Head::Classify { k: 7 }, 64usize), (Head::Classify { k: 5 }, 0), (Head::Regress { dim: 75 }, 64)] {
+        let spec = spec_for(&seq, scene_dim);
+        let rows = openpose_rows(&seq).unwrap();
+        let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
+        let shape = NetShape { static_dim: spec.static_dim(), scene_dim, embed: 6, hidden: 9, head };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut net = Net::init(shape, 1e-5, &mut rng).unwrap();
+        if scene_dim > 0 {
+            // non-trivial running statistics
+            net.bn_mean = (0..6).map(|i| 0.1 * i as f32 - 0.2).collect();
+            net.bn_var = (0..6).map(|i| 0.5 + 0.3 * i as f32).collect();
+        }
+        let dev = Device::Cpu;
+        let (prev_t, forced) = match head {
+            Head::Classify { k } => {
+                let ids: Vec<u32> = (0..n as u32).map(|t| (t * 3 + 1) % k as u32).collect();
+                // previous-frame input of frame t is ids[t-1]; frame 0 gets the init cluster 2
+                let mut prev = vec![2u32];
+                prev.extend_from_slice(&ids[..n - 1]);
+                (Tensor::from_vec(prev, n, &dev).unwrap(), Decoded::Clusters(ids))
+            }
+            Head::Regress { dim } => {
+                let c: Vec<f32> = (0..n * dim).map(|i| ((i % 13) as f32 - 6.0) * 0.1).collect();
+                let mut prev = vec![0.25f32; dim];
+                prev.extend_from_slice(&c[..(n - 1) * dim]);
+                (Tensor::from_vec(prev, (n, dim), &dev).unwrap(), Decoded::Coords(c))
+            }
+        };
+        let batch = Batch {
+            t: n,
+            b: 1,
+            stat: Tensor::from_slice(&inputs.stat, (n, inputs.static_dim), &dev).unwrap(),
+            scene: (scene_dim > 0).then(|| Tensor::from_slice(&inputs.scene, (n, scene_dim), &dev).unwrap()),
+            prev: prev_t,
+            target: Targets::Clusters(vec![0; n]),
+            mask: vec![1.0; n],
+            count: n as f64,
+        };
+        let (h, _) = net.hidden(&batch, false).unwrap();
+        let want = net.outputs(&h).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let inf = InferNet::new(&net).unwrap();
+        let pre = inf.precompute(&inputs).unwrap();
+        let init = match head {
+            Head::Classify { .. } => Init::Cluster(2),
+            Head::Regress { dim } => Init::Coords(vec![0.25; dim]),
+        };
+        let (_, got) = inf.decode(&pre, n, &init, Some(&forced));
+        assert_eq!(got.len(), want.len());
+        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "{head:?} scene {scene_dim}: incremental and batch outputs differ by {worst}");
+        // free-running decoding feeds back its own argmax: the first frame agrees with the
+        // forced run (same init), and the output has one cluster per frame
+        let (free, _) = inf.decode(&pre, n, &init, None);
+        match free {
+            Decoded::Clusters(c) => {
+                assert_eq!(c.len(), n);
+                let k = want.len() / n;
+                let first = (0..k).fold(0, |b, i| if want[i] > want[b] { i } else { b });
+                assert_eq!(c[0] as usize, first);
+            }
+            Decoded::Coords(c) => {
+                assert_eq!(c.len(), want.len());
+                assert!(c[..75].iter().zip(&want[..75]).all(|(a, b)| (a - b).abs() < 1e-4));
+            }
+        }
+    }
+}

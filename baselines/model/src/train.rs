@@ -364,33 +364,54 @@ fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
     write_tensors(&job.checkpoint, &tensors, meta)
 }
 
-/// Train (or resume) one network. `progress(done, total, loss)` is called after every epoch;
-/// `done` counts completed epochs over every network sharing `counter`.
+/// A network ready to train: restored from its checkpoint or freshly initialised.
+pub struct Prepared {
+    state: Resumed,
+    fingerprint: u64,
+    discarded: Option<String>,
+}
+
+impl Prepared {
+    /// Epochs already done (restored from the checkpoint).
+    pub fn epochs_done(&self) -> usize {
+        self.state.lrs.len()
+    }
+}
+
+/// Restore `job`'s network from its checkpoint when the checkpoint belongs to it, otherwise
+/// initialise it from the seed.
+pub fn prepare(job: &Job) -> Result<Prepared, ModelError> {
+    if job.windows.is_empty() {
+        return Err(ModelError::training(job.method, job.capture, "no training windows (every sequence is empty)"));
+    }
+    let fp = fingerprint(job);
+    Ok(match try_resume(job, fp) {
+        Ok(Some(state)) => Prepared { state, fingerprint: fp, discarded: None },
+        other => {
+            let discarded = other.err().map(|why| format!("{}: not resumed, {why}; training from scratch", job.checkpoint.display()));
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("init/{}/{}", job.capture.name(), job.net_name), 0));
+            let net = Net::init(job.shape, job.cfg.bn_eps, &mut rng)?;
+            let adam = Adam::new(net.vars()?)?;
+            Prepared { state: Resumed { net, adam, lrs: Vec::new(), losses: Vec::new() }, fingerprint: fp, discarded }
+        }
+    })
+}
+
+/// Train a prepared network through the remaining epochs. After every epoch,
+/// `progress(done, total, loss)` is called with `done` = the new value of `counter`, which
+/// counts completed epochs over every network sharing it (the caller adds restored epochs
+/// before any network starts, so the numbers do not depend on thread timing).
 pub fn train_net(
     job: &Job,
+    prepared: Prepared,
     counter: &AtomicUsize,
     total: usize,
     progress: &(dyn Fn(usize, usize, f64) + Sync),
 ) -> Result<(Net, Report), ModelError> {
     let start = Instant::now();
     let cfg = job.cfg;
-    if job.windows.is_empty() {
-        return Err(ModelError::training(job.method, job.capture, "no training windows (every sequence is empty)"));
-    }
-    let fp = fingerprint(job);
-    let (mut state, discarded) = match try_resume(job, fp) {
-        Ok(Some(r)) => (r, None),
-        other => {
-            let discarded = other.err().map(|why| format!("{}: not resumed, {why}; training from scratch", job.checkpoint.display()));
-            let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("init/{}/{}", job.capture.name(), job.net_name), 0));
-            let net = Net::init(job.shape, cfg.bn_eps, &mut rng)?;
-            let adam = Adam::new(net.vars()?)?;
-            (Resumed { net, adam, lrs: Vec::new(), losses: Vec::new() }, discarded)
-        }
-    };
+    let Prepared { mut state, fingerprint: fp, discarded } = prepared;
     let resumed = state.lrs.len();
-    // Epochs done by an earlier run count toward the progress total too.
-    counter.fetch_add(resumed, Ordering::SeqCst);
     let batches = job.windows.len().div_ceil(cfg.batch);
     for epoch in resumed..cfg.epochs {
         let lr = cfg.lr_at(epoch);
