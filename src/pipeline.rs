@@ -206,16 +206,16 @@ pub struct EvalRequest<'a> {
     pub method: &'a str,
     pub model: Option<PathBuf>,
     pub predictions: Option<PathBuf>,
-    pub protocol: Protocol,
+    /// Each protocol with the results folder it writes to; predictions are made once.
+    pub protocols: Vec<(Protocol, PathBuf)>,
     pub split: &'a str,
     pub sequences: Option<Vec<String>>,
-    pub out: &'a Path,
     pub ot_source: &'a str,
     pub bootstrap: u32,
     pub seed: u64,
 }
 
-pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<PathBuf> {
+pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     let manifest = read_manifest(r.data)?;
     let split = resolve_split(r.split, &manifest)?;
     let pick = |c: Capture, s: &str| match &r.sequences {
@@ -269,22 +269,28 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<PathBuf> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let opts = EvalOptions { protocol: r.protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label() };
-    let mut evaluation = you2me_eval::evaluate(r.method, &gts, &preds, &opts)?;
-    let prov = &mut evaluation.metrics.provenance;
-    prov.data_hash = manifest.data_hash();
-    if r.ot_source != "openpose" {
-        prov.ot_source = Some(r.ot_source.to_string());
-    }
-    if r.method != "external" {
-        let card: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(model_dir.join("model.json"))?)?;
-        prov.model = Some(card);
-    }
-    let dir = r.out.join(results_name(r.method, r.ot_source));
-    evaluation.write(&dir)?;
+    let card: Option<serde_json::Value> = if r.method == "external" {
+        None
+    } else {
+        Some(serde_json::from_str(&std::fs::read_to_string(model_dir.join("model.json"))?)?)
+    };
     let extras = figures_data(r.method, &test, &pcs);
-    you2me_core::atomic::write_json(&dir.join("extras.json"), &extras)?;
-    Ok(dir)
+    let mut dirs = Vec::new();
+    for (protocol, out) in &r.protocols {
+        let opts = EvalOptions { protocol: *protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label() };
+        let mut evaluation = you2me_eval::evaluate(r.method, &gts, &preds, &opts)?;
+        let prov = &mut evaluation.metrics.provenance;
+        prov.data_hash = manifest.data_hash();
+        if r.ot_source != "openpose" {
+            prov.ot_source = Some(r.ot_source.to_string());
+        }
+        prov.model = card.clone();
+        let dir = out.join(results_name(r.method, r.ot_source));
+        evaluation.write(&dir)?;
+        you2me_core::atomic::write_json(&dir.join("extras.json"), &extras)?;
+        dirs.push(dir);
+    }
+    Ok(dirs)
 }
 
 /// Per-frame person-centric error (cm at 30 cm shoulders) and best/worst snapshots of the
@@ -343,14 +349,14 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         method: &a.method,
         model: a.model.clone(),
         predictions: a.predictions.clone(),
-        protocol,
+        protocols: vec![(protocol, a.out.clone())],
         split: &a.split,
         sequences,
-        out: &a.out,
         ot_source: &a.ot_source,
         bootstrap: a.bootstrap,
         seed: a.seed,
     })?;
+    let dir = &dir[0];
     let m = you2me_eval::load_metrics(dir.join("metrics.json"))?;
     for (cap, cm) in &m.captures {
         if let Some(o) = &cm.overall {
@@ -398,23 +404,21 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     eprintln!("[4/5] eval");
     let mut runs: Vec<(&str, &str)> = methods.iter().map(|m| (*m, "openpose")).collect();
     runs.extend(["still", "zero", "random"].map(|o| ("ours", o)));
-    for protocol in [Protocol::You2Me, Protocol::Clean] {
-        let out = results.join(protocol.name());
-        for (m, ot) in &runs {
-            eval_method(&EvalRequest {
-                data: &data,
-                method: m,
-                model: None,
-                predictions: None,
-                protocol,
-                split: "alternating",
-                sequences: None,
-                out: &out,
-                ot_source: ot,
-                bootstrap: 1000,
-                seed: a.seed,
-            })?;
-        }
+    let protocols: Vec<(Protocol, PathBuf)> =
+        [Protocol::You2Me, Protocol::Clean].into_iter().map(|p| (p, results.join(p.name()))).collect();
+    for (m, ot) in &runs {
+        eval_method(&EvalRequest {
+            data: &data,
+            method: m,
+            model: None,
+            predictions: None,
+            protocols: protocols.clone(),
+            split: "alternating",
+            sequences: None,
+            ot_source: ot,
+            bootstrap: 1000,
+            seed: a.seed,
+        })?;
     }
     eprintln!("[5/5] report");
     let dirs = vec![results.join("you2me"), results.join("clean")];

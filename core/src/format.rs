@@ -650,3 +650,45 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
         meta,
     })
 }
+
+/// The JPEG bytes of every frame (`/camera/image`), in frame order; an error when the file was
+/// ingested with `--no-images` or a frame is missing.
+pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
+    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    let meta = meta_from_buf(path, &buf)?;
+    if !meta.has_images {
+        return Err(CoreError::format(path, "ingested without images (--no-images); re-ingest to use the frames"));
+    }
+    #[derive(Deserialize)]
+    struct Img {
+        timestamp: Stamp,
+        data: String,
+    }
+    #[derive(Deserialize)]
+    struct Stamp {
+        sec: u64,
+        nsec: u64,
+    }
+    let n = meta.frames as usize;
+    let mut out: Vec<Option<Vec<u8>>> = vec![None; n];
+    for msg in mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))? {
+        let msg = msg.map_err(|e| mcap_err(path, e))?;
+        if msg.channel.topic != topics::IMAGE {
+            continue;
+        }
+        let img: Img = serde_json::from_slice(&msg.data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
+        let t = img.timestamp.sec as f64 + img.timestamp.nsec as f64 * 1e-9;
+        let frame = (t * meta.fps).round() as usize + 1;
+        if frame == 0 || frame > n {
+            return Err(CoreError::format(path, format!("image at {t} s is outside the sequence")));
+        }
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(img.data.as_bytes())
+            .map_err(|e| CoreError::format(path, format!("frame {frame}: bad base64 image: {e}")))?;
+        out[frame - 1] = Some(bytes);
+    }
+    out.into_iter()
+        .enumerate()
+        .map(|(i, b)| b.ok_or_else(|| CoreError::format(path, format!("frame {}: no image", i + 1))))
+        .collect()
+}
