@@ -139,8 +139,12 @@ pub struct SeqTruth {
     pub layout: Layout,
     pub wearer: Subject,
     pub interactee: Subject,
-    /// Posture segments [wearer, interactee] overlapping the video: (start s, posture).
+    /// Own posture schedules [wearer, interactee] overlapping the video: (start s, posture).
     pub postures: [Vec<(f64, Posture)>; 2],
+    /// Weight w of the interactee's posture in the wearer's (hand games: pat-a-cake partners
+    /// sit or stand together): wearer leg/trunk parameters = (1 - w) own + w interactee's.
+    /// 0 for the other activities.
+    pub wearer_posture_follows_interactee: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub panoptic: Option<PanopticTruth>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -284,6 +288,7 @@ pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> 
         wearer: sc.wearer.clone(),
         interactee: sc.interactee.clone(),
         postures: [clip(&sc.postures[0]), clip(&sc.postures[1])],
+        wearer_posture_follows_interactee: if spec.activity == Activity::HandGames { sc.coupling } else { 0.0 },
         panoptic: (spec.capture == Capture::Panoptic).then(|| PanopticTruth {
             wearer_body_id: spec.wearer_id,
             interactee_body_id: 1 - spec.wearer_id,

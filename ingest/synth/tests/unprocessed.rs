@@ -9,6 +9,14 @@ use you2me_synth::{generate, SynthConfig};
 
 const FRAMES: usize = 45;
 
+/// The tests of this file run one at a time: byte-identical H.264 output is only guaranteed
+/// when no other generation runs in the same process at the same time (see the crate README).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn cfg() -> SynthConfig {
     SynthConfig { frames: FRAMES, unprocessed: true, ..SynthConfig::default() }
 }
@@ -27,6 +35,7 @@ fn normalise(raw: &[f64]) -> Vec<f64> {
 
 #[test]
 fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let summary = generate(dir.path(), &cfg(), &|_, _| {}).unwrap();
     assert_eq!(summary.sequences.len(), 8);
@@ -38,7 +47,7 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
         let un = seq.join("unprocessed");
 
         // the video has the frames, at an even size (227 padded to 228)
-        let mut cap = videoio::VideoCapture::from_file(un.join("ego.mp4").to_str().unwrap(), videoio::CAP_FFMPEG).unwrap();
+        let cap = videoio::VideoCapture::from_file(un.join("ego.mp4").to_str().unwrap(), videoio::CAP_FFMPEG).unwrap();
         assert!(cap.is_opened().unwrap());
         assert_eq!(cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap() as usize, FRAMES);
         assert_eq!(cap.get(videoio::CAP_PROP_FRAME_WIDTH).unwrap(), 228.0);
@@ -100,6 +109,7 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
 
 #[test]
 fn unprocessed_output_is_byte_identical_too() {
+    let _serial = serial();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let cfg = SynthConfig { captures: vec![Capture::Panoptic], ..cfg() };
     generate(a.path(), &cfg, &|_, _| {}).unwrap();
