@@ -80,6 +80,10 @@ pub struct IngestArgs {
     /// Do not pass the JPEG frames into the MCAP files.
     #[arg(long)]
     pub no_images: bool,
+    /// Compute the homography stacks from the frames (DIS flow + normalised DLT) instead of
+    /// reading the shipped files.
+    #[arg(long)]
+    pub recompute_homography: bool,
 }
 
 #[derive(Args, Debug)]

@@ -33,9 +33,6 @@ pub fn run(cli: Cli) -> CmdResult {
     }
 }
 
-pub fn not_yet(what: &str, issue: u32) -> Failure {
-    Failure::Usage(format!("{what} is not implemented yet (issue {issue}); nothing was done"))
-}
 
 pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(total);
@@ -120,6 +117,7 @@ fn ingest(a: IngestArgs) -> CmdResult {
         jobs: a.jobs,
         keep_going: a.keep_going,
         no_images: a.no_images,
+        recompute_homography: a.recompute_homography,
         ..Default::default()
     };
     if let Some(s) = &a.shard {

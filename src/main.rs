@@ -23,6 +23,11 @@ fn main() {
         let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
         eprintln!("error: internal error ({msg}{at}); please report it");
     }));
+    // candle's CPU thread pool spin-waits; for this project's small networks one thread was
+    // measured twice as fast on 2 cores (baselines/deconvnet benches). The user's setting wins.
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        std::env::set_var("CANDLE_NUM_THREADS", "1");
+    }
     let args = cli::Cli::parse();
     let filter = if args.verbose { "debug" } else { "warn" };
     let _ = tracing_subscriber::fmt()

@@ -121,6 +121,23 @@ pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde
         });
         pb.finish_and_clear();
         card?;
+    } else if method == "deconvnet" {
+        let mut with_frames = Vec::with_capacity(train.len());
+        for seq in train {
+            let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} vanished from the manifest", seq.meta.sequence))?;
+            let jpegs = you2me_core::format::load_images(&data.join(&e.file))?;
+            with_frames.push((seq, jpegs));
+        }
+        let pb = progress_bar(0, method);
+        let card = you2me_deconvnet::train(&with_frames, config.as_ref(), seed, out, &|epoch, total, loss| {
+            pb.set_length(total as u64);
+            pb.set_position(epoch as u64);
+            pb.set_message(format!("loss {loss:.3}"));
+        });
+        pb.finish_and_clear();
+        card?;
+        eprintln!("trained {method} on {} sequence(s) of split {} in {:.1} s", with_frames.len(), split.name, t0.elapsed().as_secs_f64());
+        return Ok(());
     } else {
         unreachable_method(method)?;
     }
@@ -131,7 +148,6 @@ pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde
 fn unreachable_method(method: &str) -> anyhow::Result<()> {
     match method {
         "external" => bail!("`external` is not trained: give its predictions to eval with --predictions"),
-        "deconvnet" => bail!("deconvnet is not implemented yet (issue 6)"),
         _ => bail!("unknown method {method}"),
     }
 }
@@ -140,9 +156,6 @@ pub fn train(a: TrainArgs) -> CmdResult {
     check_method(&a.method)?;
     if a.method == "external" {
         return Err(Failure::Usage("`external` is not trained: give its predictions to eval with --predictions".into()));
-    }
-    if a.method == "deconvnet" {
-        return Err(crate::commands::not_yet("deconvnet", 6));
     }
     let out = a.out.clone().unwrap_or_else(|| a.data.join("models").join(&a.method));
     let config = read_config(&a.config)?;
@@ -155,6 +168,7 @@ pub fn train(a: TrainArgs) -> CmdResult {
 enum Loaded {
     Baseline(Box<dyn you2me_baselines::Method>),
     Model(you2me_model::You2MeModel),
+    Deconv(you2me_deconvnet::DeconvNet, PathBuf),
     External(PathBuf),
 }
 
@@ -185,6 +199,11 @@ fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, pool: &[SequenceData])
         Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
         Loaded::Baseline(m) => m.predict(seq)?,
         Loaded::Model(m) => m.predict_with(seq, &ot_source(ot, seq, pool)?)?,
+        Loaded::Deconv(m, data) => {
+            let manifest = read_manifest(data)?;
+            let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;
+            m.predict_frames(seq, &you2me_core::format::load_images(&data.join(&e.file))?)?
+        }
     };
     if pc.len() != seq.frames() {
         bail!("{}: the method predicted {} frames for {}", seq.meta.sequence, pc.len(), seq.frames());
@@ -249,6 +268,8 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         }
         if you2me_model::METHODS.contains(&r.method) {
             Loaded::Model(you2me_model::load(&model_dir)?)
+        } else if r.method == "deconvnet" {
+            Loaded::Deconv(you2me_deconvnet::load(&model_dir)?, r.data.to_path_buf())
         } else {
             Loaded::Baseline(you2me_baselines::load_baseline(&model_dir)?)
         }
@@ -340,9 +361,6 @@ pub fn eval(a: EvalArgs) -> CmdResult {
     if !["openpose", "gt3d", "still", "zero", "random"].contains(&a.ot_source.as_str()) {
         return Err(Failure::Usage(format!("--ot-source {:?}: openpose, gt3d, still, zero or random", a.ot_source)));
     }
-    if a.method == "deconvnet" {
-        return Err(crate::commands::not_yet("deconvnet", 6));
-    }
     let sequences = a.sequences.as_ref().map(|s| s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect());
     let dir = eval_method(&EvalRequest {
         data: &a.data,
@@ -390,15 +408,23 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     let cfg = you2me_synth::SynthConfig { seed: a.seed, sequences_per_activity: 2, frames: 300, ..Default::default() };
     run_synth(&release, &cfg)?;
     eprintln!("[2/5] ingest -> {}", data.display());
-    ingest_tree(&release, &data, &you2me_ingest::IngestOptions { no_images: true, ..Default::default() })?;
-    let methods: Vec<&str> = BASELINES.iter().copied().chain(you2me_model::METHODS.iter().copied()).collect();
+    ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default())?;
+    let methods: Vec<&str> =
+        BASELINES.iter().copied().chain(["deconvnet"]).chain(you2me_model::METHODS.iter().copied()).collect();
     eprintln!("[3/5] train {} methods (small configs)", methods.len());
     for m in &methods {
         let out = data.join("models").join(m);
         if out.join("model.json").exists() {
             continue; // resume: finished models are kept
         }
-        let config = you2me_model::METHODS.contains(m).then(|| serde_json::json!({"preset": "small"}));
+        let config = if you2me_model::METHODS.contains(m) {
+            Some(serde_json::json!({"preset": "small"}))
+        } else if *m == "deconvnet" {
+            // the small preset at 32 px trains in about a minute on 2 cores
+            Some(serde_json::json!({"preset": "small", "input_size": 32, "epochs": 3}))
+        } else {
+            None
+        };
         train_method(&data, m, "alternating", config, &out, a.seed)?;
     }
     eprintln!("[4/5] eval");

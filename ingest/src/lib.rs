@@ -36,6 +36,8 @@ pub struct IngestOptions {
     pub shard: Option<(usize, usize)>,
     /// Do not pass JPEG frames into the MCAP.
     pub no_images: bool,
+    /// Compute homographies from the frames instead of reading the shipped files.
+    pub recompute_homography: bool,
 }
 
 /// What an ingest run did.
@@ -126,7 +128,11 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
     let total = all.len() as u64;
     let done = AtomicU64::new(0);
     let run = |seq: &SequenceDir| -> (SequenceDir, std::result::Result<(ManifestEntry, bool), IngestError>) {
-        let sopts = SequenceOptions { wearer_override: opts.wearer_map.get(&seq.name).copied(), images: !opts.no_images };
+        let sopts = SequenceOptions {
+            wearer_override: opts.wearer_map.get(&seq.name).copied(),
+            images: !opts.no_images,
+            recompute_homography: opts.recompute_homography,
+        };
         let rel = format!("{}/{}.mcap", seq.capture.name(), seq.name);
         let target = out.join(&rel);
         let result = (|| {

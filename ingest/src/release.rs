@@ -25,6 +25,8 @@ pub struct SequenceOptions {
     pub wearer_override: Option<i64>,
     /// Pass JPEG frames into the MCAP (`foxglove.CompressedImage`).
     pub images: bool,
+    /// Compute the homography stacks from the frames instead of reading the shipped files.
+    pub recompute_homography: bool,
 }
 
 /// Numbered files `prefix{N}suffix` of a folder; `None` when the folder does not exist.
@@ -86,7 +88,7 @@ impl Hasher {
 /// Hash every input file of a sequence (to skip unchanged sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images).as_bytes());
+    h.update(format!("{:?}|{}|{:?}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography).as_bytes());
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
         if let Some(files) = list_numbered(&seq.dir.join(sub), prefix, suffix)? {
@@ -181,6 +183,21 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     };
     if stacks.layout.is_some_and(|l| l != expected_layout) {
         warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
+    }
+
+    // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT).
+    let mut stacks = stacks;
+    let mut layout = layout;
+    if opts.recompute_homography {
+        let mut jpegs = Vec::with_capacity(n as usize);
+        for k in 1..=n {
+            jpegs.push(text::read_limited(&frame_files[&k], 64 << 20)?);
+        }
+        let computed = you2me_features::stacks_from_jpegs(&jpegs, &you2me_features::HomographyOptions::default())
+            .map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: {e}")))?;
+        stacks.sources = vec!["recomputed"; computed.len()];
+        stacks.values = computed;
+        layout = "recomputed-dis-dlt";
     }
 
     // The frame size, from the first JPEG header (checked on every frame below).

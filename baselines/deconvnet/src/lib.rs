@@ -1,0 +1,532 @@
+//! DeconvNet (Xiao, Wu & Wei, ECCV 2018, "Simple Baselines for Human Pose Estimation and
+//! Tracking") as You2Me used it: a baseline that sees only the ego frame and regresses the
+//! wearer's 3D pose in the person-centric frame (shoulder widths; forward, left, up).
+//!
+//! # Network
+//! * a ResNet backbone (stem convolution + BatchNorm + ReLU + 2x2 max pool, then residual
+//!   stages, the first at stride 1 and each later one at stride 2): ResNet-50 (bottleneck
+//!   blocks 3-4-6-3, widths 64-128-256-512) in the `paper` preset, a tiny ResNet (three basic
+//!   blocks of 16/32/32 channels) in the `small` preset;
+//! * `deconv_layers` (3) blocks of a 4x4 stride-2 transposed convolution (`deconv_filters`
+//!   filters: 256 in `paper`, 16 in `small`), BatchNorm and ReLU;
+//! * the head: Simple Baselines ends with a 1x1 convolution to J heatmaps; You2Me changed "the
+//!   output space for 3D joints", which we read as a regression over the 3J person-centric
+//!   coordinates: a 1x1 convolution to `head_channels` maps, average pooling to a
+//!   `head_grid` x `head_grid` grid (so that where things are in the image survives, unlike a
+//!   global pool), flatten, and a linear layer to 3J.
+//!
+//! # Training
+//! From scratch (no pretrained weights can be downloaded here), on every frame whose
+//! person-centric pose is finite, with Adam and the mean squared error of the coordinates
+//! standardised per coordinate over the training frames (so that the zero output is the mean
+//! pose). Frames are decoded with OpenCV at reduced size, resized to `input_size` squared
+//! (aspect ratio not kept) and normalised with the ImageNet mean and std. The frame order
+//! of every epoch is a ChaCha stream seeded from (seed, capture, epoch), weights are drawn
+//! from a ChaCha stream, so the same inputs and seed give the same model. Differences from
+//! the original: 2x2 (not 3x3) stem pool, because candle can only differentiate pools whose
+//! kernel equals their stride; Kaiming (not N(0, 0.001)) initialisation of the deconvolutions,
+//! since there is no pretrained backbone whose features a tiny init would preserve.
+//!
+//! # Model folder
+//! One network per capture (the Kinect and Panoptic skeletons differ): `<capture>.safetensors`
+//! (weights, BatchNorm running statistics, target mean/std; config in its metadata), the
+//! per-epoch checkpoint `<capture>.checkpoint.safetensors` (weights, Adam moments, losses; a
+//! rerun with the same inputs and config, the epoch count aside, resumes after the last
+//! finished epoch), and `model.json` (the [`ModelCard`], method `deconvnet`), written last.
+//! Every file goes to a temporary name and is renamed.
+
+pub mod config;
+pub mod error;
+pub mod image;
+mod net;
+mod store;
+
+#[cfg(test)]
+mod tests;
+
+pub use config::Config;
+pub use error::DeconvError;
+
+use candle_core::{backprop::GradStore, DType, Device, Tensor, Var};
+use error::TensorCtx;
+use net::Net;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use store::{mix, read_tensors, write_tensors, Fnv};
+use you2me_baselines::ModelCard;
+use you2me_core::format::SequenceData;
+use you2me_core::{Capture, Pose};
+
+/// The method name in model cards.
+pub const METHOD: &str = "deconvnet";
+const MODEL_FORMAT: &str = "you2me-deconvnet-model-1";
+const CKPT_FORMAT: &str = "you2me-deconvnet-checkpoint-1";
+const ADAM_BETA1: f64 = 0.9;
+const ADAM_BETA2: f64 = 0.999;
+const ADAM_EPS: f64 = 1e-8;
+
+fn model_path(dir: &Path, capture: Capture) -> PathBuf {
+    dir.join(format!("{}.safetensors", capture.name()))
+}
+
+fn checkpoint_path(dir: &Path, capture: Capture) -> PathBuf {
+    dir.join(format!("{}.checkpoint.safetensors", capture.name()))
+}
+
+/// One capture's trained network.
+struct Part {
+    net: Net,
+    mean: Vec<f32>,
+    std: Vec<f32>,
+}
+
+/// A trained (or loaded) DeconvNet: one network per trained capture.
+pub struct DeconvNet {
+    dir: PathBuf,
+    config: Config,
+    parts: BTreeMap<Capture, Part>,
+}
+
+impl DeconvNet {
+    pub fn name(&self) -> &str {
+        METHOD
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The person-centric pose of every frame of `seq` from its frames (`jpegs[i]` = frame
+    /// i + 1), in the joint set of the sequence's capture.
+    pub fn predict_frames(&self, seq: &SequenceData, jpegs: &[Vec<u8>]) -> Result<Vec<Pose>, DeconvError> {
+        let name = &seq.meta.sequence;
+        let capture = seq.meta.capture;
+        let part = self.parts.get(&capture).ok_or_else(|| DeconvError::MissingCapture { dir: self.dir.clone(), capture })?;
+        if jpegs.len() != seq.frames() {
+            return Err(DeconvError::sequence(name, format!("{} frames but {} images", seq.frames(), jpegs.len())));
+        }
+        let size = part.net.cfg.input_size;
+        let hint = (seq.meta.image_width, seq.meta.image_height);
+        let chunk = if size >= 128 { 8 } else { 64 };
+        let j = part.net.dim / 3;
+        let mut out = Vec::with_capacity(jpegs.len());
+        for (c, block) in jpegs.chunks(chunk).enumerate() {
+            let frames = image::decode_all(name, block, hint, size).map_err(|e| match e {
+                DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: frame + c * chunk, message },
+                other => other,
+            })?;
+            let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
+            let x = image::batch(&refs, size)?;
+            let (y, _) = part.net.forward(&x, false)?;
+            let rows = y.to_vec2::<f32>().ctx("prediction")?;
+            for row in rows {
+                let pose: Pose = (0..j)
+                    .map(|k| {
+                        let v = |d: usize| (row[3 * k + d] * part.std[3 * k + d] + part.mean[3 * k + d]) as f64;
+                        [v(0), v(1), v(2)]
+                    })
+                    .collect();
+                out.push(pose);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Adam on plain vectors (the moments go into the checkpoint).
+struct Adam {
+    vars: Vec<Var>,
+    shapes: Vec<Vec<usize>>,
+    params: Vec<Vec<f32>>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+    step: u64,
+}
+
+impl Adam {
+    fn new(vars: Vec<Var>) -> Result<Adam, DeconvError> {
+        let ctx = "optimiser state";
+        let mut params = Vec::new();
+        let mut shapes = Vec::new();
+        for v in &vars {
+            params.push(v.as_tensor().flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?);
+            shapes.push(v.as_tensor().dims().to_vec());
+        }
+        let m: Vec<Vec<f32>> = params.iter().map(|p| vec![0.0; p.len()]).collect();
+        let v = m.clone();
+        Ok(Adam { vars, shapes, params, m, v, step: 0 })
+    }
+
+    fn step(&mut self, grads: &GradStore, lr: f64) -> Result<(), DeconvError> {
+        let ctx = "optimiser step";
+        self.step += 1;
+        let e = self.step.min(i32::MAX as u64) as i32;
+        let (bc1, bc2) = (1.0 - ADAM_BETA1.powi(e), 1.0 - ADAM_BETA2.powi(e));
+        let (b1, b2, eps) = (ADAM_BETA1 as f32, ADAM_BETA2 as f32, ADAM_EPS as f32);
+        let step_size = (lr / bc1) as f32;
+        let inv_bc2 = (1.0 / bc2) as f32;
+        for i in 0..self.vars.len() {
+            let Some(g) = grads.get(self.vars[i].as_tensor()) else { continue };
+            let g = g.flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?;
+            if g.iter().any(|x| !x.is_finite()) {
+                return Err(DeconvError::Tensor {
+                    context: ctx.into(),
+                    source: candle_core::Error::Msg("the gradient is not finite (training diverged); lower `lr`".into()),
+                });
+            }
+            let (p, m, v) = (&mut self.params[i], &mut self.m[i], &mut self.v[i]);
+            for k in 0..p.len() {
+                m[k] = b1 * m[k] + (1.0 - b1) * g[k];
+                v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
+                p[k] -= step_size * m[k] / ((v[k] * inv_bc2).sqrt() + eps);
+            }
+            let t = Tensor::from_slice(p, self.shapes[i].as_slice(), &Device::Cpu).ctx(ctx)?;
+            self.vars[i].set(&t).ctx(ctx)?;
+        }
+        Ok(())
+    }
+}
+
+/// One capture's training frames.
+struct CaptureData {
+    capture: Capture,
+    frames: Vec<Vec<u8>>,
+    /// Standardised targets, frames x dim.
+    targets: Vec<f32>,
+    mean: Vec<f32>,
+    std: Vec<f32>,
+    dim: usize,
+    total_frames: usize,
+}
+
+fn gather(capture: Capture, seqs: &[&(SequenceData, Vec<Vec<u8>>)], cfg: &Config) -> Result<CaptureData, DeconvError> {
+    let j = capture.joint_set().len();
+    let dim = 3 * j;
+    let mut frames = Vec::new();
+    let mut raw: Vec<f32> = Vec::new();
+    let mut total_frames = 0;
+    for (seq, jpegs) in seqs {
+        let name = &seq.meta.sequence;
+        if jpegs.len() != seq.frames() {
+            return Err(DeconvError::sequence(name, format!("{} frames but {} images", seq.frames(), jpegs.len())));
+        }
+        total_frames += seq.frames();
+        let mut keep = Vec::new();
+        for (i, pose) in seq.wearer_pc.iter().enumerate() {
+            if pose.len() != j {
+                return Err(DeconvError::frame(name, i + 1, format!("person-centric pose has {} joints, {capture} has {j}", pose.len())));
+            }
+            if pose.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+                keep.push(i);
+                raw.extend(pose.iter().flat_map(|p| p.iter().map(|&v| v as f32)));
+            }
+        }
+        let sel: Vec<Vec<u8>> = keep.iter().map(|&i| jpegs[i].clone()).collect();
+        let decoded = image::decode_all(name, &sel, (seq.meta.image_width, seq.meta.image_height), cfg.input_size).map_err(|e| match e {
+            DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: keep[frame - 1] + 1, message },
+            other => other,
+        })?;
+        frames.extend(decoded);
+    }
+    let n = frames.len();
+    if n == 0 {
+        return Err(DeconvError::Training { capture, message: "no training frame has a finite person-centric pose".into() });
+    }
+    let mut mean = vec![0f64; dim];
+    for row in raw.chunks_exact(dim) {
+        for (m, &v) in mean.iter_mut().zip(row) {
+            *m += v as f64;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= n as f64);
+    let mut var = vec![0f64; dim];
+    for row in raw.chunks_exact(dim) {
+        for k in 0..dim {
+            var[k] += (row[k] as f64 - mean[k]).powi(2);
+        }
+    }
+    let std: Vec<f32> = var.iter().map(|v| { let s = (v / n as f64).sqrt(); if s > 1e-6 { s as f32 } else { 1.0 } }).collect();
+    let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
+    let targets: Vec<f32> = raw.chunks_exact(dim).flat_map(|row| (0..dim).map(|k| (row[k] - mean[k]) / std[k]).collect::<Vec<_>>()).collect();
+    Ok(CaptureData { capture, frames, targets, mean, std, dim, total_frames })
+}
+
+fn fingerprint(cfg: &Config, seed: u64, d: &CaptureData) -> u64 {
+    let mut h = Fnv::default();
+    h.str(CKPT_FORMAT);
+    h.str(&cfg.resume_key().to_string());
+    h.u64(seed);
+    h.str(d.capture.name());
+    h.u64(d.frames.len() as u64);
+    for f in &d.frames {
+        h.bytes(f);
+    }
+    h.f32s(&d.targets);
+    h.finish()
+}
+
+struct State {
+    net: Net,
+    adam: Adam,
+    losses: Vec<f64>,
+    lrs: Vec<f64>,
+}
+
+fn save_checkpoint(path: &Path, fp: u64, s: &State) -> Result<(), DeconvError> {
+    let mut tensors = s.net.tensors()?;
+    for (i, n) in s.net.names.iter().enumerate() {
+        let shape = s.adam.shapes[i].as_slice();
+        tensors.push((format!("adam.m.{n}"), Tensor::from_slice(&s.adam.m[i], shape, &Device::Cpu).ctx("checkpoint")?));
+        tensors.push((format!("adam.v.{n}"), Tensor::from_slice(&s.adam.v[i], shape, &Device::Cpu).ctx("checkpoint")?));
+    }
+    let meta = HashMap::from([
+        ("format".to_string(), CKPT_FORMAT.to_string()),
+        ("fingerprint".to_string(), fp.to_string()),
+        ("adam_step".to_string(), s.adam.step.to_string()),
+        ("losses".to_string(), serde_json::to_string(&s.losses).unwrap_or_default()),
+        ("lrs".to_string(), serde_json::to_string(&s.lrs).unwrap_or_default()),
+    ]);
+    write_tensors(path, &tensors, meta)
+}
+
+/// Restore a checkpoint that belongs to this run; `Err(reason)` when one exists but cannot be used.
+fn try_resume(path: &Path, fp: u64, cfg: &Config, dim: usize) -> Result<Option<State>, String> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let (mut t, meta) = read_tensors(path).map_err(|e| e.to_string())?;
+    if meta.get("format").map(String::as_str) != Some(CKPT_FORMAT) {
+        return Err("written by another version".into());
+    }
+    if meta.get("fingerprint") != Some(&fp.to_string()) {
+        return Err("its inputs, config or seed differ".into());
+    }
+    let losses: Vec<f64> = meta.get("losses").and_then(|s| serde_json::from_str(s).ok()).ok_or("no losses")?;
+    let lrs: Vec<f64> = meta.get("lrs").and_then(|s| serde_json::from_str(s).ok()).ok_or("no learning rates")?;
+    let step: u64 = meta.get("adam_step").and_then(|s| s.parse().ok()).ok_or("no Adam step")?;
+    if losses.len() > cfg.epochs || losses.len() != lrs.len() {
+        return Err(format!("it has {} epochs, more than the {} asked for", losses.len(), cfg.epochs));
+    }
+    let mut moments = Vec::new();
+    let names: Vec<String> = t.keys().filter_map(|k| k.strip_prefix("adam.m.").map(str::to_string)).collect();
+    for n in &names {
+        let m = t.remove(&format!("adam.m.{n}")).ok_or("missing moment")?;
+        let v = t.remove(&format!("adam.v.{n}")).ok_or("missing moment")?;
+        moments.push((n.clone(), m, v));
+    }
+    let net = Net::from_saved(cfg, dim, t, path).map_err(|e| e.to_string())?;
+    let mut adam = Adam::new(net.var_list()).map_err(|e| e.to_string())?;
+    let index: HashMap<&String, usize> = net.names.iter().enumerate().map(|(i, n)| (n, i)).collect();
+    if moments.len() != net.names.len() {
+        return Err("Adam moments do not match the parameters".into());
+    }
+    for (n, m, v) in moments {
+        let i = *index.get(&n).ok_or("Adam moment of an unknown parameter")?;
+        let flat = |x: Tensor| x.flatten_all().and_then(|x| x.to_vec1::<f32>()).map_err(|e| e.to_string());
+        adam.m[i] = flat(m)?;
+        adam.v[i] = flat(v)?;
+        if adam.m[i].len() != adam.params[i].len() || adam.v[i].len() != adam.params[i].len() {
+            return Err(format!("Adam moment of {n} has the wrong size"));
+        }
+    }
+    adam.step = step;
+    Ok(Some(State { net, adam, losses, lrs }))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_capture(
+    d: &CaptureData,
+    cfg: &Config,
+    seed: u64,
+    out: &Path,
+    done_before: usize,
+    total: usize,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<(Part, serde_json::Value), DeconvError> {
+    let start = Instant::now();
+    let capture = d.capture;
+    let fp = fingerprint(cfg, seed, d);
+    let ckpt = checkpoint_path(out, capture);
+    let (mut state, discarded) = match try_resume(&ckpt, fp, cfg, d.dim) {
+        Ok(Some(s)) => (s, None),
+        other => {
+            let why = other.err().map(|w| format!("{}: not resumed, {w}; training from scratch", ckpt.display()));
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, &format!("init/{}", capture.name()), 0));
+            let net = Net::init(cfg, d.dim, &mut rng)?;
+            let adam = Adam::new(net.var_list())?;
+            (State { net, adam, losses: Vec::new(), lrs: Vec::new() }, why)
+        }
+    };
+    let resumed = state.losses.len();
+    let n = d.frames.len();
+    for epoch in resumed..cfg.epochs {
+        let lr = cfg.lr_at(epoch);
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, &format!("order/{}", capture.name()), epoch as u64));
+        order.shuffle(&mut rng);
+        let (mut sum, mut count) = (0.0f64, 0usize);
+        for chunk in order.chunks(cfg.batch_size) {
+            // BatchNorm needs more than one frame; a last batch of one joins nothing and is skipped.
+            if chunk.len() < 2 && n >= 2 {
+                continue;
+            }
+            let refs: Vec<&[u8]> = chunk.iter().map(|&i| d.frames[i].as_slice()).collect();
+            let x = image::batch(&refs, cfg.input_size)?;
+            let y: Vec<f32> = chunk.iter().flat_map(|&i| d.targets[i * d.dim..(i + 1) * d.dim].iter().copied()).collect();
+            let y = Tensor::from_vec(y, (chunk.len(), d.dim), &Device::Cpu).ctx("targets")?;
+            let (pred, stats) = state.net.forward(&x, true)?;
+            let loss = pred.sub(&y).ctx("loss")?.sqr().ctx("loss")?.mean_all().ctx("loss")?;
+            let lv = loss.to_dtype(DType::F64).ctx("loss")?.to_scalar::<f64>().ctx("loss")?;
+            if !lv.is_finite() {
+                return Err(DeconvError::Training { capture, message: format!("the loss is not finite at epoch {} (training diverged); lower `lr`", epoch + 1) });
+            }
+            let grads = loss.backward().ctx("backward pass")?;
+            state.adam.step(&grads, lr)?;
+            state.net.update_bn(&stats)?;
+            sum += lv * chunk.len() as f64;
+            count += chunk.len();
+        }
+        let mean = if count > 0 { sum / count as f64 } else { 0.0 };
+        state.losses.push(mean);
+        state.lrs.push(lr);
+        save_checkpoint(&ckpt, fp, &state)?;
+        progress(done_before + epoch + 1, total, mean);
+    }
+    let params = serde_json::json!({
+        "frames": d.total_frames,
+        "training_frames": n,
+        "parameters": net::Layout::new(cfg, d.dim).parameter_count(),
+        "output_size": cfg.output_size(),
+        "epochs_resumed": resumed,
+        "epochs_trained": cfg.epochs - resumed,
+        "adam_steps": state.adam.step,
+        "loss_per_epoch": state.losses,
+        "lr_per_epoch": state.lrs,
+        "checkpoint_discarded": discarded,
+        "seconds_this_run": start.elapsed().as_secs_f64(),
+    });
+    Ok((Part { net: state.net, mean: d.mean.clone(), std: d.std.clone() }, params))
+}
+
+fn save_part(path: &Path, capture: Capture, part: &Part) -> Result<(), DeconvError> {
+    let mut tensors = part.net.tensors()?;
+    let dim = part.net.dim;
+    tensors.push(("target.mean".into(), Tensor::from_slice(&part.mean, dim, &Device::Cpu).ctx("saving")?));
+    tensors.push(("target.std".into(), Tensor::from_slice(&part.std, dim, &Device::Cpu).ctx("saving")?));
+    let meta = HashMap::from([
+        ("format".to_string(), MODEL_FORMAT.to_string()),
+        ("capture".to_string(), capture.name().to_string()),
+        ("dim".to_string(), dim.to_string()),
+        ("config".to_string(), serde_json::to_string(&part.net.cfg).unwrap_or_default()),
+    ]);
+    write_tensors(path, &tensors, meta)
+}
+
+/// Train DeconvNet on `train` (each sequence with its frames' JPEG bytes, `jpegs[i]` = frame
+/// i + 1) and save the model folder `out` (created if needed); one network per capture.
+/// `config`: `None`/`null` = the `small` preset, or `{"preset": "small" | "paper", ...field
+/// overrides}` (unknown keys are errors). `progress(epochs_done, total_epochs, mean_loss)` is
+/// called after every epoch (epochs counted over all captures).
+pub fn train(
+    train: &[(SequenceData, Vec<Vec<u8>>)],
+    config: Option<&serde_json::Value>,
+    seed: u64,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<ModelCard, DeconvError> {
+    train_model(train, config, seed, out, progress).map(|(_, card)| card)
+}
+
+/// [`train`], also returning the trained model.
+pub fn train_model(
+    train: &[(SequenceData, Vec<Vec<u8>>)],
+    config: Option<&serde_json::Value>,
+    seed: u64,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize, f64) + Sync),
+) -> Result<(DeconvNet, ModelCard), DeconvError> {
+    let start = Instant::now();
+    let cfg = Config::from_json(config)?;
+    if train.is_empty() {
+        return Err(DeconvError::NoTrainingData);
+    }
+    let mut by_capture: BTreeMap<Capture, Vec<&(SequenceData, Vec<Vec<u8>>)>> = BTreeMap::new();
+    for item in train {
+        by_capture.entry(item.0.meta.capture).or_default().push(item);
+    }
+    std::fs::create_dir_all(out).map_err(|e| DeconvError::io(out, e))?;
+    let total = cfg.epochs * by_capture.len();
+    let mut parts = BTreeMap::new();
+    let mut params = serde_json::Map::new();
+    for (k, (&capture, seqs)) in by_capture.iter().enumerate() {
+        let data = gather(capture, seqs, &cfg)?;
+        let (part, p) = train_capture(&data, &cfg, seed, out, k * cfg.epochs, total, progress)?;
+        params.insert(capture.name().into(), p);
+        parts.insert(capture, part);
+    }
+    for (&capture, part) in &parts {
+        save_part(&model_path(out, capture), capture, part)?;
+    }
+    for capture in Capture::ALL {
+        if !parts.contains_key(&capture) {
+            let p = model_path(out, capture);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| DeconvError::io(&p, e))?;
+            }
+        }
+    }
+    let card = ModelCard {
+        method: METHOD.to_string(),
+        tool_version: you2me_core::TOOL_VERSION.to_string(),
+        config: serde_json::to_value(&cfg).map_err(|e| DeconvError::config(e.to_string()))?,
+        train_sequences: train.iter().map(|(s, _)| (s.meta.capture, s.meta.sequence.clone())).collect(),
+        parameters: serde_json::json!({ "seed": seed, "captures": params }),
+        training_seconds: start.elapsed().as_secs_f64(),
+    };
+    you2me_core::atomic::write_json(&out.join(you2me_baselines::MODEL_CARD_FILE), &card)?;
+    Ok((DeconvNet { dir: out.to_path_buf(), config: cfg, parts }, card))
+}
+
+/// Read a model folder written by [`train`].
+pub fn load(dir: &Path) -> Result<DeconvNet, DeconvError> {
+    let card_path = dir.join(you2me_baselines::MODEL_CARD_FILE);
+    let card = you2me_baselines::read_card(dir)?;
+    if card.method != METHOD {
+        return Err(DeconvError::artifact(&card_path, format!("method {:?} is not {METHOD}", card.method)));
+    }
+    let config: Config = serde_json::from_value(card.config.clone())
+        .map_err(|e| DeconvError::artifact(&card_path, format!("config: {e}")))?;
+    config.validate().map_err(|e| DeconvError::artifact(&card_path, e.to_string()))?;
+    let mut captures: Vec<Capture> = card.train_sequences.iter().map(|(c, _)| *c).collect();
+    captures.sort();
+    captures.dedup();
+    if captures.is_empty() {
+        return Err(DeconvError::artifact(&card_path, "the card lists no training sequences"));
+    }
+    let mut parts = BTreeMap::new();
+    for capture in captures {
+        let path = model_path(dir, capture);
+        let (mut t, meta) = read_tensors(&path)?;
+        if meta.get("format").map(String::as_str) != Some(MODEL_FORMAT) {
+            return Err(DeconvError::artifact(&path, format!("not a {MODEL_FORMAT} file")));
+        }
+        let dim = 3 * capture.joint_set().len();
+        let mut vec = |key: &str| -> Result<Vec<f32>, DeconvError> {
+            let x = t.remove(key).ok_or_else(|| DeconvError::artifact(&path, format!("missing tensor {key}")))?;
+            let v = x.flatten_all().and_then(|x| x.to_vec1::<f32>()).map_err(|e| DeconvError::artifact(&path, format!("{key}: {e}")))?;
+            if v.len() != dim {
+                return Err(DeconvError::artifact(&path, format!("{key} has {} values, {capture} needs {dim}", v.len())));
+            }
+            Ok(v)
+        };
+        let mean = vec("target.mean")?;
+        let std = vec("target.std")?;
+        let net = Net::from_saved(&config, dim, t, &path)?;
+        parts.insert(capture, Part { net, mean, std });
+    }
+    Ok(DeconvNet { dir: dir.to_path_buf(), config, parts })
+}

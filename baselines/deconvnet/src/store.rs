@@ -1,0 +1,65 @@
+//! Safetensors files (tensors + string metadata), written atomically.
+
+use crate::error::DeconvError;
+use candle_core::{Device, Tensor};
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+pub fn write_tensors(path: &Path, tensors: &[(String, Tensor)], meta: HashMap<String, String>) -> Result<(), DeconvError> {
+    let bytes = safetensors::serialize(tensors.iter().map(|(n, t)| (n.as_str(), t)), Some(meta))
+        .map_err(|e| DeconvError::artifact(path, format!("cannot serialise tensors: {e}")))?;
+    Ok(you2me_core::atomic::write_bytes(path, &bytes)?)
+}
+
+pub fn read_tensors(path: &Path) -> Result<(BTreeMap<String, Tensor>, HashMap<String, String>), DeconvError> {
+    let bytes = std::fs::read(path).map_err(|e| DeconvError::io(path, e))?;
+    let bad = |e: String| DeconvError::artifact(path, format!("not a valid safetensors file: {e}"));
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let meta = header.metadata().clone().unwrap_or_default();
+    let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).map_err(|e| bad(e.to_string()))?;
+    Ok((tensors.into_iter().collect(), meta))
+}
+
+/// FNV-1a, for fingerprints of training inputs (not for security).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    pub fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= x as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    pub fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.bytes(s.as_bytes());
+    }
+    pub fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    pub fn f32s(&mut self, v: &[f32]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            self.bytes(&x.to_bits().to_le_bytes());
+        }
+    }
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A seed for one named random stream.
+pub fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
+    let mut h = Fnv::default();
+    h.u64(seed);
+    h.str(tag);
+    h.u64(extra);
+    h.finish()
+}

@@ -1,0 +1,155 @@
+//! Throughput of the homography features against a decode-only floor.
+//!
+//! (a) 60 JPEG frames at 1920x1080: `stacks_from_jpegs` vs decoding the same frames at the
+//!     reduced DCT size only (both with rayon over frames).
+//! (b) the same frames as a 1080p H.264 video: `stacks_from_video` vs a VideoCapture read loop.
+//!
+//! `cargo bench -p you2me-features --bench homography`
+
+use opencv::core::{self, Mat, Rect, Scalar, Size, Vector};
+use opencv::prelude::*;
+use opencv::{imgcodecs, imgproc, videoio};
+use rayon::prelude::*;
+use std::time::Instant;
+use you2me_features::homography::decode_reduced_grey;
+use you2me_features::{stacks_from_jpegs, stacks_from_video, HomographyOptions};
+
+const W: i32 = 1920;
+const H: i32 = 1080;
+const N: usize = 60;
+const REPS: usize = 3;
+
+fn texture() -> opencv::Result<Mat> {
+    let mut noise = Mat::new_rows_cols_with_default(H + 200, W + 200, core::CV_8UC3, Scalar::all(0.0))?;
+    core::randu(&mut noise, &Scalar::all(0.0), &Scalar::all(255.0))?;
+    let mut blurred = Mat::default();
+    imgproc::gaussian_blur_def(&noise, &mut blurred, Size::new(0, 0), 3.0)?;
+    // restore contrast after the blur
+    let mut out = Mat::default();
+    core::normalize(&blurred, &mut out, 0.0, 255.0, core::NORM_MINMAX, -1, &core::no_array())?;
+    Ok(out)
+}
+
+fn frames(tex: &Mat) -> opencv::Result<Vec<Mat>> {
+    (0..N)
+        .map(|i| {
+            let roi = Mat::roi(tex, Rect::new(2 * i as i32, i as i32, W, H))?;
+            roi.try_clone()
+        })
+        .collect()
+}
+
+fn best_of<F: FnMut()>(mut f: F) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..REPS {
+        let t = Instant::now();
+        f();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let tex = texture()?;
+    let imgs = frames(&tex)?;
+    let opts = HomographyOptions::default();
+    if std::env::var("CV_THREADS").is_ok() {
+        core::set_num_threads(std::env::var("CV_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1))?;
+    }
+    println!("rayon threads: {}, OpenCV threads: {}", rayon::current_num_threads(), core::get_num_threads()?);
+
+    // per-stage costs, one thread
+    let stage = |name: &str, f: &mut dyn FnMut()| {
+        let t = Instant::now();
+        for _ in 0..20 {
+            f();
+        }
+        println!("  stage {name}: {:.2} ms", t.elapsed().as_secs_f64() * 1e3 / 20.0);
+    };
+    let grey: Vec<Mat> = imgs.iter().take(2).map(|m| you2me_features::grey100_from_bgr(m).expect("grey")).collect();
+    stage("grey100_from_bgr (1080p BGR)", &mut || {
+        you2me_features::grey100_from_bgr(&imgs[0]).expect("grey");
+    });
+    for (flow, fit) in [
+        (you2me_features::Flow::Dis, you2me_features::Fit::Robust),
+        (you2me_features::Flow::Dis, you2me_features::Fit::AllPoints),
+        (you2me_features::Flow::Farneback, you2me_features::Fit::Robust),
+    ] {
+        let o = HomographyOptions { flow, fit };
+        stage(&format!("pairwise_homography {flow:?} {fit:?}"), &mut || {
+            you2me_features::pairwise_homography(&grey[0], &grey[1], &o).expect("h");
+        });
+    }
+
+    // (a) JPEG
+    let params = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 90]);
+    let jpegs: Vec<Vec<u8>> = imgs
+        .iter()
+        .map(|m| {
+            let mut buf = Vector::<u8>::new();
+            imgcodecs::imencode(".jpg", m, &mut buf, &params).map(|_| buf.to_vec())
+        })
+        .collect::<Result<_, _>>()?;
+    stage("decode_reduced_grey (1080p JPEG, 1/8)", &mut || {
+        decode_reduced_grey(&jpegs[0]).expect("decode");
+    });
+    stage("grey100_from_jpeg", &mut || {
+        you2me_features::grey100_from_jpeg(&jpegs[0]).expect("decode");
+    });
+    let kb = jpegs.iter().map(|j| j.len()).sum::<usize>() as f64 / N as f64 / 1024.0;
+    let floor = best_of(|| {
+        let _: Vec<Mat> = jpegs.par_iter().map(|j| decode_reduced_grey(j).expect("decode")).collect();
+    });
+    let feat = best_of(|| {
+        let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
+        assert_eq!(s.len(), N);
+    });
+    let s = stacks_from_jpegs(&jpegs, &opts)?;
+    let tx: f64 = s[1..].iter().map(|v| v[132]).sum::<f64>() / (N - 1) as f64;
+    println!(
+        "(a) JPEG 1920x1080 ({kb:.0} KiB/frame), {N} frames: decode-only (reduced DCT) {:.1} fps, features {:.1} fps, ratio {:.2}; mean H13 {tx:.3} (expect about +{:.3}: content moves left, mirrored)",
+        N as f64 / floor,
+        N as f64 / feat,
+        floor / feat,
+        2.0 * 100.0 / W as f64
+    );
+
+    // (b) H.264 video
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("bench.mp4");
+    {
+        let fourcc = videoio::VideoWriter::fourcc('a', 'v', 'c', '1')?;
+        let mut w = videoio::VideoWriter::new_with_backend(path.to_str().unwrap_or("bench.mp4"), videoio::CAP_FFMPEG, fourcc, 30.0, Size::new(W, H), true)?;
+        if !w.is_opened()? {
+            return Err("VideoWriter avc1 did not open".into());
+        }
+        for m in &imgs {
+            w.write(m)?;
+        }
+        w.release()?;
+    }
+    let mb = std::fs::metadata(&path)?.len() as f64 / 1e6;
+    let floor = best_of(|| {
+        let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG).expect("open");
+        let mut n = 0;
+        loop {
+            let mut f = Mat::default();
+            if !cap.read(&mut f).expect("read") || f.empty() {
+                break;
+            }
+            n += 1;
+        }
+        assert_eq!(n, N);
+    });
+    let feat = best_of(|| {
+        let s = stacks_from_video(&path, &opts).expect("features");
+        assert_eq!(s.len(), N);
+    });
+    println!(
+        "(b) H.264 1920x1080 ({mb:.1} MB, {N} frames): decode-only {:.1} fps, features {:.1} fps, ratio {:.2}",
+        N as f64 / floor,
+        N as f64 / feat,
+        floor / feat
+    );
+    Ok(())
+}

@@ -1,0 +1,33 @@
+use std::path::PathBuf;
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum FeatureError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{context}: OpenCV: {message}")]
+    OpenCv { context: String, message: String },
+    #[error("{path}:{line}: {message}")]
+    Parse { path: PathBuf, line: usize, message: String },
+    #[error("invalid input: {0}")]
+    Input(String),
+    #[error("degenerate homography fit: {0}")]
+    Degenerate(String),
+    #[error("synchronisation refused: {0}")]
+    SyncRefused(String),
+}
+
+impl FeatureError {
+    pub(crate) fn cv(context: impl Into<String>) -> impl FnOnce(opencv::Error) -> FeatureError {
+        let context = context.into();
+        move |e| FeatureError::OpenCv { context, message: e.to_string() }
+    }
+
+    pub(crate) fn parse(path: &std::path::Path, line: usize, message: impl Into<String>) -> FeatureError {
+        FeatureError::Parse { path: path.to_path_buf(), line, message: message.into() }
+    }
+}

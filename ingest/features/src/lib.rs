@@ -1,0 +1,36 @@
+//! Features computed from raw pixels and raw recordings, for data that does not ship them.
+//!
+//! * [`homography`]: the release's camera-motion feature (paper: m_t). Frames are reduced to
+//!   100x100 grey and mirrored left-right ([`grey100_from_jpeg`], [`grey100_from_bgr`]);
+//!   dense flow (DIS or Farneback) between successive frames is sampled on the 17x17 grid at
+//!   0-based pixels 9, 14, ..., 89 (MATLAB's 10..90); a Hartley-normalised DLT gives the
+//!   pairwise homography, divided by H11; frame t's 135-number stack holds the motions
+//!   (t-15 -> t-14) ... (t-1 -> t), oldest first, each block column-major, identity before
+//!   frame 1. This is the convention of `you2me-ingest` and of the synthetic generator
+//!   (`H = M K100 R_rel K100^-1 M`, M the mirror x -> 99 - x).
+//! * [`sync`]: the offset and rate between the ego video's clock and a skeleton stream's
+//!   clock, from camera yaw rate against torso yaw rate; [`raw`] reads the unsynchronised
+//!   streams (Kinect CSV, Panoptic `hdPose3d` JSON).
+//! * [`npy`]: scene features computed elsewhere, imported from a numpy `.npy` file.
+//!
+//! Every function returns a typed [`FeatureError`] naming the file and line or frame.
+
+pub mod dlt;
+mod error;
+pub mod homography;
+pub mod npy;
+pub mod raw;
+pub mod sync;
+
+pub use dlt::dlt_homography;
+pub use error::FeatureError;
+pub use homography::{
+    grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
+    stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions,
+};
+pub use npy::scene_from_npy;
+pub use raw::{
+    read_kinect_csv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_yaw_series_kinect, trunk_yaw_series_panoptic, KinectSample,
+    PanopticBody, PanopticFrame,
+};
+pub use sync::{estimate_offset, yaw_rate_from_stacks, SyncEstimate};

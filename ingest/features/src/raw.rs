@@ -1,0 +1,276 @@
+//! Readers for the unsynchronised skeleton streams of `unprocessed/`, and torso yaw.
+//!
+//! * `kinect_skeleton.csv`: a header `timestamp_s,joint0_x,joint0_y,joint0_z,...` then one
+//!   line per sample: time in seconds on the Kinect's clock and 25 joints in Kinect v2 camera
+//!   space (metres; X sensor-left, Y up, Z out of the sensor).
+//! * `hdPose3d/body3DScene_{K}.json`: Panoptic JSON with `univTime` (ms) and `bodies`, each
+//!   with `id` and `joints19` (x, y, z, confidence; cm, y down).
+
+use crate::FeatureError;
+use nalgebra::{Matrix3, Vector3};
+use serde::Deserialize;
+use std::path::Path;
+
+/// One Kinect body sample.
+#[derive(Debug, Clone)]
+pub struct KinectSample {
+    pub t_s: f64,
+    pub joints: [[f64; 3]; 25],
+}
+
+/// One Panoptic body in one frame.
+#[derive(Debug, Clone)]
+pub struct PanopticBody {
+    pub id: i64,
+    /// (x, y, z, confidence), centimetres, y down.
+    pub joints: [[f64; 4]; 19],
+}
+
+/// One `body3DScene_{K}.json`.
+#[derive(Debug, Clone)]
+pub struct PanopticFrame {
+    pub index: u64,
+    pub univ_time_ms: f64,
+    pub bodies: Vec<PanopticBody>,
+}
+
+/// Read a Kinect skeleton CSV (header line first; 76 comma-separated numbers per line).
+pub fn read_kinect_csv(path: &Path) -> Result<Vec<KinectSample>, FeatureError> {
+    let text = std::fs::read_to_string(path).map_err(|source| FeatureError::Io { path: path.to_path_buf(), source })?;
+    let mut out = Vec::new();
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, h)) if h.trim_start_matches('\u{feff}').trim().starts_with("timestamp") => {
+            let cols = h.split(',').count();
+            if cols != 76 {
+                return Err(FeatureError::parse(path, 1, format!("header has {cols} columns, expected 76 (timestamp + 25 x 3)")));
+            }
+        }
+        Some(_) => return Err(FeatureError::parse(path, 1, "expected a header starting with `timestamp`")),
+        None => return Err(FeatureError::parse(path, 1, "empty file")),
+    }
+    for (i, line) in lines {
+        let ln = i + 1;
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let mut vals = [0.0f64; 76];
+        let mut n = 0;
+        for tok in line.split(',') {
+            if n >= 76 {
+                return Err(FeatureError::parse(path, ln, "more than 76 columns"));
+            }
+            vals[n] = tok.trim().parse::<f64>().map_err(|_| FeatureError::parse(path, ln, format!("column {}: `{tok}` is not a number", n + 1)))?;
+            if !vals[n].is_finite() {
+                return Err(FeatureError::parse(path, ln, format!("column {}: non-finite value", n + 1)));
+            }
+            n += 1;
+        }
+        if n != 76 {
+            return Err(FeatureError::parse(path, ln, format!("{n} columns, expected 76")));
+        }
+        if let Some(last) = out.last().map(|s: &KinectSample| s.t_s) {
+            if vals[0] <= last {
+                return Err(FeatureError::parse(path, ln, format!("timestamp {} does not increase (previous {last})", vals[0])));
+            }
+        }
+        let mut joints = [[0.0; 3]; 25];
+        for (j, p) in joints.iter_mut().enumerate() {
+            p.copy_from_slice(&vals[1 + 3 * j..4 + 3 * j]);
+        }
+        out.push(KinectSample { t_s: vals[0], joints });
+    }
+    Ok(out)
+}
+
+#[derive(Deserialize)]
+struct RawScene {
+    #[serde(rename = "univTime")]
+    univ_time: f64,
+    #[serde(default)]
+    bodies: Vec<RawBody>,
+}
+
+#[derive(Deserialize)]
+struct RawBody {
+    id: i64,
+    joints19: Vec<f64>,
+}
+
+/// Read every `body3DScene_{K}.json` in `dir`, sorted by K.
+pub fn read_panoptic_hdpose(dir: &Path) -> Result<Vec<PanopticFrame>, FeatureError> {
+    let io = |source| FeatureError::Io { path: dir.to_path_buf(), source };
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let entry = entry.map_err(io)?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if let Some(k) = name.strip_prefix("body3DScene_").and_then(|s| s.strip_suffix(".json")).and_then(|s| s.parse::<u64>().ok()) {
+            files.push((k, entry.path()));
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(FeatureError::parse(dir, 0, "no body3DScene_{K}.json files"));
+    }
+    let mut out = Vec::with_capacity(files.len());
+    for (k, path) in files {
+        let text = std::fs::read_to_string(&path).map_err(|source| FeatureError::Io { path: path.clone(), source })?;
+        let raw: RawScene = serde_json::from_str(&text).map_err(|e| FeatureError::parse(&path, e.line(), e.to_string()))?;
+        if !raw.univ_time.is_finite() {
+            return Err(FeatureError::parse(&path, 1, "univTime is not finite"));
+        }
+        let mut bodies = Vec::with_capacity(raw.bodies.len());
+        for b in raw.bodies {
+            if b.joints19.len() != 76 {
+                return Err(FeatureError::parse(&path, 1, format!("body {}: joints19 has {} numbers, expected 76", b.id, b.joints19.len())));
+            }
+            let mut joints = [[0.0; 4]; 19];
+            for (j, p) in joints.iter_mut().enumerate() {
+                p.copy_from_slice(&b.joints19[4 * j..4 * j + 4]);
+            }
+            bodies.push(PanopticBody { id: b.id, joints });
+        }
+        if let Some(prev) = out.last().map(|f: &PanopticFrame| f.univ_time_ms) {
+            if raw.univ_time <= prev {
+                return Err(FeatureError::parse(&path, 1, format!("univTime {} does not increase (previous {prev})", raw.univ_time)));
+            }
+        }
+        out.push(PanopticFrame { index: k, univ_time_ms: raw.univ_time, bodies });
+    }
+    Ok(out)
+}
+
+/// Yaw (rad, about +up, positive = turning toward the body's left) of the shoulder line in a
+/// right-handed y-up frame: `atan2(s_x, s_z)`, s = right shoulder - left shoulder. It differs
+/// from the facing direction's yaw by a constant, so its rate is the torso's yaw rate.
+fn yaw_of(left: [f64; 3], right: [f64; 3]) -> f64 {
+    (right[0] - left[0]).atan2(right[2] - left[2])
+}
+
+/// Torso yaw from Kinect v2 joints (ShoulderLeft 4, ShoulderRight 8; camera space is
+/// right-handed with Y up).
+pub fn torso_yaw_kinect(joints: &[[f64; 3]; 25]) -> f64 {
+    yaw_of(joints[4], joints[8])
+}
+
+/// Torso yaw from Panoptic joints19 (lShoulder 3, rShoulder 9), after turning the y-down
+/// frame into y-up by a rotation of pi about x: (x, y, z) -> (x, -y, -z).
+pub fn torso_yaw_panoptic(joints: &[[f64; 4]; 19]) -> f64 {
+    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
+    yaw_of(up(joints[3]), up(joints[9]))
+}
+
+fn trunk_frame(up_from: [f64; 3], up_to: [f64; 3], left: [f64; 3], right: [f64; 3]) -> Option<Matrix3<f64>> {
+    let v = |p: [f64; 3]| Vector3::new(p[0], p[1], p[2]);
+    let up = (v(up_to) - v(up_from)).try_normalize(1e-9)?;
+    let l = v(left) - v(right);
+    let l = (l - up * up.dot(&l)).try_normalize(1e-9)?;
+    let f = l.cross(&up);
+    Some(Matrix3::from_columns(&[l, up, f]))
+}
+
+/// Yaw about the trunk's own up axis, integrated over the samples (rad, starts at 0; positive
+/// = turning left). This is what a chest camera's horizontal image motion measures: when the
+/// trunk leans, rotation about the world vertical and about the trunk's up axis differ, and
+/// pitch or roll rates leak into a world-frame yaw. A sample whose trunk frame is degenerate
+/// repeats the previous value.
+fn integrated_trunk_yaw(frames: &[Option<Matrix3<f64>>]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(frames.len());
+    let mut acc = 0.0;
+    let mut last: Option<Matrix3<f64>> = None;
+    for f in frames {
+        if let (Some(a), Some(b)) = (last, f) {
+            let r = a.transpose() * b;
+            acc += (r[(0, 2)] - r[(2, 0)]).atan2(r[(0, 0)] + r[(2, 2)]);
+        }
+        if f.is_some() {
+            last = *f;
+        }
+        out.push(acc);
+    }
+    out
+}
+
+/// Integrated yaw about the trunk's up axis (SpineMid 1 -> SpineShoulder 20; left from the
+/// shoulders 4 and 8) of Kinect samples.
+pub fn trunk_yaw_series_kinect(samples: &[KinectSample]) -> Vec<f64> {
+    let frames: Vec<Option<Matrix3<f64>>> = samples.iter().map(|s| trunk_frame(s.joints[1], s.joints[20], s.joints[4], s.joints[8])).collect();
+    integrated_trunk_yaw(&frames)
+}
+
+/// Integrated yaw about the trunk's up axis (BodyCenter 2 -> mid-shoulders; left from the
+/// shoulders 3 and 9) of Panoptic bodies (y down, converted to y up).
+pub fn trunk_yaw_series_panoptic(bodies: &[&PanopticBody]) -> Vec<f64> {
+    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
+    let frames: Vec<Option<Matrix3<f64>>> = bodies
+        .iter()
+        .map(|b| {
+            let (l, r) = (up(b.joints[3]), up(b.joints[9]));
+            let mid = [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0, (l[2] + r[2]) / 2.0];
+            trunk_frame(up(b.joints[2]), mid, l, r)
+        })
+        .collect();
+    integrated_trunk_yaw(&frames)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kinect_csv_errors_name_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("k.csv");
+        let mut s = String::from("timestamp_s");
+        for j in 0..25 {
+            s.push_str(&format!(",joint{j}_x,joint{j}_y,joint{j}_z"));
+        }
+        s.push('\n');
+        let row = |t: f64| format!("{t}{}\n", ",0.5".repeat(75));
+        s.push_str(&row(0.0));
+        s.push_str(&row(0.033));
+        std::fs::write(&p, &s).unwrap();
+        let v = read_kinect_csv(&p).unwrap();
+        assert_eq!(v.len(), 2);
+        assert_eq!(v[1].t_s, 0.033);
+        s.push_str("0.07,1,2\n");
+        std::fs::write(&p, &s).unwrap();
+        let e = read_kinect_csv(&p).unwrap_err().to_string();
+        assert!(e.contains("k.csv:4:"), "{e}");
+    }
+
+    #[test]
+    fn panoptic_errors_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let j: Vec<String> = (0..76).map(|i| format!("{i}")).collect();
+        std::fs::write(dir.path().join("body3DScene_0.json"), format!("{{\"univTime\":100.5,\"bodies\":[{{\"id\":1,\"joints19\":[{}]}}]}}", j.join(","))).unwrap();
+        let v = read_panoptic_hdpose(dir.path()).unwrap();
+        assert_eq!(v[0].bodies[0].joints[1], [4.0, 5.0, 6.0, 7.0]);
+        std::fs::write(dir.path().join("body3DScene_1.json"), "{\"univTime\":\n oops}").unwrap();
+        let e = read_panoptic_hdpose(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("body3DScene_1.json:2:"), "{e}");
+    }
+
+    #[test]
+    fn yaw_turns_left_positive_in_both_conventions() {
+        // facing +z with the left shoulder at +x (y up): a turn to the left by 0.1 rad
+        let rot = |p: [f64; 3], a: f64| [p[0] * a.cos() + p[2] * a.sin(), p[1], -p[0] * a.sin() + p[2] * a.cos()];
+        let (l, r) = ([0.2, 1.4, 0.0], [-0.2, 1.4, 0.0]);
+        let mut k = [[0.0; 3]; 25];
+        k[4] = l;
+        k[8] = r;
+        let y0 = torso_yaw_kinect(&k);
+        k[4] = rot(l, 0.1);
+        k[8] = rot(r, 0.1);
+        assert!((torso_yaw_kinect(&k) - y0 - 0.1).abs() < 1e-12);
+        let pan = |p: [f64; 3]| [100.0 * p[0], -100.0 * p[1], -100.0 * p[2], 0.8];
+        let mut j = [[0.0; 4]; 19];
+        j[3] = pan(l);
+        j[9] = pan(r);
+        let y0 = torso_yaw_panoptic(&j);
+        j[3] = pan(rot(l, 0.1));
+        j[9] = pan(rot(r, 0.1));
+        assert!((torso_yaw_panoptic(&j) - y0 - 0.1).abs() < 1e-12);
+    }
+}
