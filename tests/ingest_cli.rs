@@ -216,3 +216,34 @@ fn ingest_is_deterministic() {
         assert_eq!(std::fs::read(a.join(&f)).unwrap(), std::fs::read(b.join(&f)).unwrap(), "{f:?}");
     }
 }
+
+#[test]
+fn recomputed_homographies_agree_with_the_shipped_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let release = synth(tmp.path(), "kinect", 60, 3);
+    let shipped = tmp.path().join("shipped");
+    let recomputed = tmp.path().join("recomputed");
+    run_ok(&["ingest", release.to_str().unwrap(), "--out", shipped.to_str().unwrap(), "--no-images"]);
+    run_ok(&["ingest", release.to_str().unwrap(), "--out", recomputed.to_str().unwrap(), "--no-images", "--recompute-homography"]);
+    let mut errors = Vec::new();
+    for f in tree(&shipped).into_iter().filter(|p| p.extension().is_some_and(|e| e == "mcap")) {
+        let a = you2me_core::format::load_sequence(&shipped.join(&f)).unwrap();
+        let b = you2me_core::format::load_sequence(&recomputed.join(&f)).unwrap();
+        assert_eq!(b.meta.homography_layout, "recomputed-dis-dlt");
+        for (ha, hb) in a.homography.iter().zip(&b.homography).skip(1) {
+            // where the newest block sends the centre of the 100x100 image, in pixels
+            let map = |h: &[f64]| {
+                let m = &h[126..135]; // column-major
+                let (x, y) = (49.5, 49.5);
+                let w = m[2] * x + m[5] * y + m[8];
+                ((m[0] * x + m[3] * y + m[6]) / w, (m[1] * x + m[4] * y + m[7]) / w)
+            };
+            let (pa, pb) = (map(ha), map(hb));
+            errors.push(((pa.0 - pb.0).powi(2) + (pa.1 - pb.1).powi(2)).sqrt());
+        }
+    }
+    errors.sort_by(|a, b| a.total_cmp(b));
+    let median = errors[errors.len() / 2];
+    eprintln!("recomputed vs shipped: median centre error {median:.3} px over {} frames", errors.len());
+    assert!(median < 0.5, "median error {median} px");
+}
