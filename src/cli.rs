@@ -99,8 +99,9 @@ pub struct TrainArgs {
     pub data: PathBuf,
     #[arg(long)]
     pub method: String,
-    /// Built-in split name or a TOML file.
-    #[arg(long, default_value = "unofficial-age")]
+    /// auto (the unofficial public split on the real release, else alternating), alternating,
+    /// unofficial-age, all, or a TOML file.
+    #[arg(long, default_value = "auto")]
     pub split: String,
     /// JSON file of method parameters.
     #[arg(long)]
@@ -126,7 +127,8 @@ pub struct EvalArgs {
     pub predictions: Option<PathBuf>,
     #[arg(long, default_value = "you2me")]
     pub protocol: String,
-    #[arg(long, default_value = "unofficial-age")]
+    /// auto, alternating, unofficial-age, all, or a TOML file (as for train).
+    #[arg(long, default_value = "auto")]
     pub split: String,
     /// Comma-separated sequence names (overrides the split's test set).
     #[arg(long)]
