@@ -172,7 +172,7 @@ enum Loaded {
     External(PathBuf),
 }
 
-fn ot_source(name: &str, seq: &SequenceData, pool: &[SequenceData]) -> anyhow::Result<you2me_model::OtSource> {
+fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, pool: &[SequenceData]) -> anyhow::Result<you2me_model::OtSource> {
     use you2me_model::OtSource;
     Ok(match name {
         "openpose" => OtSource::OpenPose,
@@ -186,7 +186,8 @@ fn ot_source(name: &str, seq: &SequenceData, pool: &[SequenceData]) -> anyhow::R
                 .filter(|o| o.meta.capture == seq.meta.capture && o.meta.activity != seq.meta.activity)
                 .min_by(|a, b| a.meta.sequence.cmp(&b.meta.sequence))
                 .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", seq.meta.sequence))?;
-            OtSource::Random { rows: other.keypoints.iter().map(|k| k.normalised()).collect() }
+            let input = model.ot_input(seq.meta.capture).unwrap_or(you2me_model::OtInput::Openpose);
+            OtSource::Random { rows: you2me_model::ot_rows_of(input, other)? }
         }
         other => bail!("unknown --ot-source {other:?}"),
     })
@@ -198,7 +199,7 @@ fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, pool: &[SequenceData])
     let pc = match loaded {
         Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
         Loaded::Baseline(m) => m.predict(seq)?,
-        Loaded::Model(m) => m.predict_with(seq, &ot_source(ot, seq, pool)?)?,
+        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, seq, pool)?)?,
         Loaded::Deconv(m, data) => {
             let manifest = read_manifest(data)?;
             let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;

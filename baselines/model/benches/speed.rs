@@ -1,1 +1,99 @@
-fn main() {}
+//! Inference and training speed of `ours` (two networks) at the `paper` and `small` presets,
+//! on synthetic data: `cargo bench -p you2me-model --bench speed`.
+//!
+//! * Inference: `predict_with(OpenPose)` on one sequence, everything included (features,
+//!   input projections, the frame-by-frame decoding of both networks, pose assembly); best of
+//!   three runs, plus the CPU time per frame (both networks, summed over threads), which does
+//!   not depend on what else the machine runs.
+//! * Training: frames per second through both networks, from the progress callbacks, so
+//!   k-means and data preparation are not counted (checkpoint writing after each epoch is).
+//!   `paper` runs two epochs of one batch (B x W = 32 x 512 frames) per network: two Adam
+//!   steps each, the second timed. `small` runs three epochs over ~3000 frames.
+
+use std::sync::Mutex;
+use std::time::Instant;
+use you2me_model::synthetic::{sequence, sequences, SynthOptions};
+use you2me_model::{load, train, OtSource};
+
+/// CPU seconds (user + system) of this process so far, from /proc (Linux; 0 elsewhere).
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let t = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (t(11) + t(12)) / 100.0
+}
+
+struct Result {
+    preset: &'static str,
+    infer_fps: f64,
+    infer_cpu_per_frame_ms: f64,
+    infer_frames: usize,
+    train_fps: f64,
+    train_note: String,
+    train_total_s: f64,
+}
+
+fn run(preset: &'static str) -> Result {
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let out = dir.path().join(preset);
+    let (train_seqs, epochs, window, batch) = match preset {
+        // one sequence giving exactly B windows of W frames: one batch per epoch
+        "paper" => (vec![sequence(&SynthOptions::new("bench", 512 + 31 * 32, 1))], 2usize, 512usize, 32usize),
+        _ => (sequences("bench", 6, 500, 1, true), 3, 64, 8),
+    };
+    let cfg = serde_json::json!({"preset": preset, "epochs": epochs});
+    let stamps = Mutex::new(Vec::new());
+    let start = Instant::now();
+    let record = |e: usize, total: usize, loss: f64| {
+        stamps.lock().unwrap().push((Instant::now(), e));
+        eprintln!("  {preset}: epoch {e}/{total} loss {loss:.3} at {:.1}s", start.elapsed().as_secs_f64());
+    };
+    let card = train("ours", &train_seqs, Some(&cfg), 1, &out, &record).expect("training");
+    let total_s = start.elapsed().as_secs_f64();
+    let stamps = stamps.into_inner().unwrap();
+    let windows = card.parameters["captures"]["kinect"]["windows"].as_u64().unwrap_or(0) as usize;
+    let frames_per_epoch = windows * window;
+    let (train_fps, note) = match preset {
+        "paper" => {
+            // networks train one after the other: (upper 1, upper 2, lower 1, lower 2)
+            let t = (stamps[1].0 - stamps[0].0) + (stamps[3].0 - stamps[2].0);
+            (frames_per_epoch as f64 / t.as_secs_f64(), format!("1 step of B={batch} x W={window} per network, timed"))
+        }
+        _ => {
+            // networks train side by side: epochs 2 and 3 of both end at stamps 2..6
+            let t = stamps[5].0 - stamps[1].0;
+            (2.0 * frames_per_epoch as f64 / t.as_secs_f64(), format!("{windows} windows x W={window}, epochs 2-3 timed"))
+        }
+    };
+    let model = load(&out).expect("loading");
+    let n = if preset == "paper" { 2000 } else { 3000 };
+    let test = sequence(&SynthOptions::new("bench-test", n, 99));
+    let mut best = f64::INFINITY;
+    let c0 = cpu_seconds();
+    for _ in 0..3 {
+        let s = Instant::now();
+        let p = model.predict_with(&test, &OtSource::OpenPose).expect("prediction");
+        best = best.min(s.elapsed().as_secs_f64());
+        assert_eq!(p.len(), n);
+    }
+    let cpu = (cpu_seconds() - c0) / 3.0;
+    Result { preset, infer_fps: n as f64 / best, infer_cpu_per_frame_ms: cpu / n as f64 * 1e3, infer_frames: n, train_fps, train_note: note, train_total_s: total_s }
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; nothing to parse.
+    let threads = rayon::current_num_threads();
+    eprintln!("you2me-model speed, {threads} threads");
+    let results: Vec<Result> = ["small", "paper"].into_iter().map(run).collect();
+    println!();
+    println!("| preset | inference frames/s (both LSTMs, wall) | inference CPU ms/frame (both LSTMs) | training frames/s (both LSTMs) | training run incl. k-means, s |");
+    println!("|---|---|---|---|---|");
+    for r in &results {
+        println!(
+            "| {} | {:.0} ({}-frame sequence) | {:.3} | {:.0} ({}) | {:.1} |",
+            r.preset, r.infer_fps, r.infer_frames, r.infer_cpu_per_frame_ms, r.train_fps, r.train_note, r.train_total_s
+        );
+    }
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("\nload average at the end: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+}

@@ -3,8 +3,11 @@
 //! * m_t: the 135 homography numbers, standardised per dimension with the training mean and
 //!   deviation and clamped to +-10. The raw stack mixes entries near 1 with translations of
 //!   tens of pixels; unscaled, the translations would dominate the first LSTM layer's input.
-//! * o_t (OpenPose): the 50 normalised keypoints as in the paper, left in [0, 1] with 0 for
-//!   missing joints, because the zeros carry their own signal (paper Sec. 3.3).
+//! * o_t (OpenPose): the paper's 50 numbers (x / width, y / height, 0 for missing joints),
+//!   then standardised per dimension with training statistics that include the zeros. Raw,
+//!   every coordinate sits near 0.5 and moves by about 0.1, which the first layer learned from
+//!   far too slowly (on synthetic data the raw input was ignored entirely in a small budget);
+//!   a missing joint still maps to its own distinct value, so the zeros keep their signal.
 //! * o_t (GT 3D): the interactee's 3D joints in a person-centric frame (Panoptic: the
 //!   wearer's frame of that frame, from `body_frames`; Kinect: the interactee's own frame,
 //!   since Kinect interactees are normalised separately), standardised; missing values -> 0
@@ -66,9 +69,9 @@ impl Standardiser {
     }
 
     fn apply_into(&self, x: &[f64], out: &mut [f32]) {
-        for d in 0..self.dim() {
+        for (d, o) in out.iter_mut().enumerate().take(self.dim()) {
             let v = x.get(d).copied().unwrap_or(f64::NAN);
-            out[d] = if v.is_finite() { ((v - self.mean[d]) / self.std[d]).clamp(-Z_CLAMP, Z_CLAMP) as f32 } else { 0.0 };
+            *o = if v.is_finite() { ((v - self.mean[d]) / self.std[d]).clamp(-Z_CLAMP, Z_CLAMP) as f32 } else { 0.0 };
         }
     }
 }
@@ -85,7 +88,7 @@ pub struct InputSpec {
     pub scene_dim: usize,
     pub scene_extractor: Option<String>,
     pub m_norm: Standardiser,
-    /// GT-3D o_t only.
+    /// Standardisation of o_t (present whenever o_t is used).
     pub o_norm: Option<Standardiser>,
     pub s_norm: Option<Standardiser>,
     /// The average standing o_t of the training set, raw (the `Still` source).

@@ -6,13 +6,15 @@
 //! embedding's contribution to the first layer is precomputed per cluster (W_ih,z times row c
 //! of W_z), so feeding back cluster c is a row lookup. What remains per frame is the
 //! recurrent product of layer 1, layer 2's products and the output layer, run by
-//! [`crate::kernels::matvec_add`]; the two networks of a split model decode in parallel.
+//! the private `kernels` module (in half precision for large networks, see [`HALF_ABOVE_BYTES`]); the
+//! two networks of a split model decode in parallel.
 
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
-use crate::kernels::{matvec_add, sigmoid};
+use crate::kernels::{matvec_add, matvec_add_f16, sigmoid, to_f16};
 use crate::net::{Head, Net};
-use candle_core::{Device, Tensor};
+use crate::lstm::matmul;
+use candle_core::Tensor;
 
 /// The previous-frame input at t = 0.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,24 +31,64 @@ pub enum Decoded {
     Coords(Vec<f32>),
 }
 
+/// Networks whose per-frame weights (layer-1 recurrent, layer 2, output) exceed this many
+/// bytes in f32 decode with half-precision weights: they no longer fit a core's L2 cache, so
+/// the loop is bound by how fast they stream (the paper's size: 13 MB per network). Smaller
+/// networks keep f32 and decode exactly like the training graph.
+pub const HALF_ABOVE_BYTES: usize = 4 << 20;
+
+/// A row-major matrix in f32 or in half precision.
+enum Weights {
+    F32(Vec<f32>),
+    F16(Vec<u16>),
+}
+
+impl Weights {
+    fn new(v: Vec<f32>, half: bool) -> Weights {
+        if half {
+            Weights::F16(to_f16(&v))
+        } else {
+            Weights::F32(v)
+        }
+    }
+    #[inline]
+    fn matvec_add(&self, rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
+        match self {
+            Weights::F32(w) => matvec_add(w, rows, cols, x, y),
+            Weights::F16(w) => matvec_add_f16(w, rows, cols, x, y),
+        }
+    }
+}
+
+struct SceneMap {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    scale: Vec<f32>,
+    shift: Vec<f32>,
+}
+
 pub struct InferNet {
     head: Head,
     hidden: usize,
     static_dim: usize,
-    /// x_t = (W_x s_t + b_x) * scale + shift (batch norm folded).
-    scene: Option<(Tensor, Tensor, Tensor, Tensor)>,
+    /// x_t = (W_x s_t + b_x) * scale + shift (batch norm folded): W_x [E, S], b_x, scale,
+    /// shift [E].
+    scene: Option<SceneMap>,
+    embed: usize,
     /// Layer-1 input weights of m_t (+) o_t (+) x_t: [4D, static_dim (+ E)].
-    w_pre: Tensor,
+    w_pre: Vec<f32>,
+    pre_cols: usize,
     /// Layer-1 bias (+ the regression embedding's bias pushed through W_ih,z).
-    b_pre: Tensor,
+    b_pre: Vec<f32>,
     /// Classify: [K, 4D] per-cluster contribution; Regress: [4D, dim] matrix.
     prev_w: Vec<f32>,
-    whh0: Vec<f32>,
+    whh0: Weights,
     /// [4D, 2D]: W_ih of layer 2 beside W_hh of layer 2, applied to (h1 (+) h2).
-    w1: Vec<f32>,
+    w1: Weights,
     b1: Vec<f32>,
-    wout: Vec<f32>,
+    wout: Weights,
     bout: Vec<f32>,
+    half: bool,
 }
 
 fn vec_of(t: &Tensor, what: &str) -> Result<Vec<f32>, ModelError> {
@@ -54,7 +96,16 @@ fn vec_of(t: &Tensor, what: &str) -> Result<Vec<f32>, ModelError> {
 }
 
 impl InferNet {
+    /// Decoding weights for `net`, in half precision when they exceed [`HALF_ABOVE_BYTES`].
     pub fn new(net: &Net) -> Result<InferNet, ModelError> {
+        let s = net.shape;
+        let d = s.hidden;
+        let bytes = 4 * (4 * d * d + 4 * d * 2 * d + s.out_dim() * d);
+        InferNet::with_precision(net, bytes > HALF_ABOVE_BYTES)
+    }
+
+    /// Decoding weights for `net`, in half precision if `half`.
+    pub fn with_precision(net: &Net, half: bool) -> Result<InferNet, ModelError> {
         let s = net.shape;
         let ctx = "preparing inference weights";
         let p = |n: &str| -> Result<Tensor, ModelError> { Ok(net.var(n)?.as_tensor().detach()) };
@@ -84,12 +135,7 @@ impl InferNet {
                 .collect();
             let beta = vec_of(&p("bn.bias")?, ctx)?;
             let shift: Vec<f32> = net.bn_mean.iter().zip(&scale).zip(beta).map(|((m, sc), b)| b - m * sc).collect();
-            Some((
-                p("x.w")?,
-                p("x.b")?,
-                Tensor::from_vec(scale, (1, e), &Device::Cpu).ctx(ctx)?,
-                Tensor::from_vec(shift, (1, e), &Device::Cpu).ctx(ctx)?,
-            ))
+            Some(SceneMap { w: vec_of(&p("x.w")?, ctx)?, b: vec_of(&p("x.b")?, ctx)?, scale, shift })
         } else {
             None
         };
@@ -99,50 +145,63 @@ impl InferNet {
             hidden: d,
             static_dim: s.static_dim,
             scene,
-            w_pre,
-            b_pre,
+            embed: e,
+            w_pre: vec_of(&w_pre, ctx)?,
+            pre_cols,
+            b_pre: vec_of(&b_pre, ctx)?,
             prev_w,
-            whh0: vec_of(&p("lstm0.w_hh")?, ctx)?,
-            w1: vec_of(&w1, ctx)?,
+            whh0: Weights::new(vec_of(&p("lstm0.w_hh")?, ctx)?, half),
+            w1: Weights::new(vec_of(&w1, ctx)?, half),
             b1: vec_of(&p("lstm1.b")?, ctx)?,
-            wout: vec_of(&p("out.w")?, ctx)?,
+            wout: Weights::new(vec_of(&p("out.w")?, ctx)?, half),
             bout: vec_of(&p("out.b")?, ctx)?,
+            half,
         })
     }
 
     /// The first layer's input projection (without the previous-pose term) of every frame,
-    /// frames x 4D row-major.
+    /// frames x 4D row-major. Plain matrix products and loops: candle's large elementwise ops
+    /// would run on its spinning thread pool while the other network decodes.
     pub fn precompute(&self, inputs: &Inputs) -> Result<Vec<f32>, ModelError> {
         let ctx = "inference input projection";
         let n = inputs.frames;
-        if n == 0 {
-            return Ok(Vec::new());
-        }
+        let err = |m: String| ModelError::Tensor { context: ctx.into(), source: candle_core::Error::Msg(m) };
         if inputs.static_dim != self.static_dim {
-            return Err(ModelError::Tensor {
-                context: ctx.into(),
-                source: candle_core::Error::Msg(format!("{} input columns, the network has {}", inputs.static_dim, self.static_dim)),
-            });
+            return Err(err(format!("{} input columns, the network has {}", inputs.static_dim, self.static_dim)));
         }
-        let stat = Tensor::from_slice(&inputs.stat, (n, inputs.static_dim), &Device::Cpu).ctx(ctx)?;
-        let u = match &self.scene {
-            Some((w, b, scale, shift)) => {
-                let s = Tensor::from_slice(&inputs.scene, (n, inputs.scene_dim), &Device::Cpu).ctx(ctx)?;
-                let x = s
-                    .matmul(&w.t().ctx(ctx)?)
-                    .ctx(ctx)?
-                    .broadcast_add(b)
-                    .ctx(ctx)?
-                    .broadcast_mul(scale)
-                    .ctx(ctx)?
-                    .broadcast_add(shift)
-                    .ctx(ctx)?;
-                Tensor::cat(&[stat, x], 1).ctx(ctx)?
+        let g4 = 4 * self.hidden;
+        let mut pre = vec![0.0f32; n * g4];
+        if n == 0 {
+            return Ok(pre);
+        }
+        for row in pre.chunks_exact_mut(g4) {
+            row.copy_from_slice(&self.b_pre);
+        }
+        let sd = self.static_dim;
+        matmul(n, g4, sd, &mut pre, true, &inputs.stat, sd, 1, &self.w_pre, 1, self.pre_cols).ctx(ctx)?;
+        if let Some(sc) = &self.scene {
+            let (e, s) = (self.embed, inputs.scene_dim);
+            if inputs.scene.len() != n * s || sc.w.len() != e * s {
+                return Err(err(format!("scene features have {s} columns, the network expects {}", sc.w.len() / e.max(1))));
             }
-            None => stat,
-        };
-        let pre = u.matmul(&self.w_pre.t().ctx(ctx)?).ctx(ctx)?.broadcast_add(&self.b_pre).ctx(ctx)?;
-        vec_of(&pre, ctx)
+            let mut x = vec![0.0f32; n * e];
+            for row in x.chunks_exact_mut(e) {
+                row.copy_from_slice(&sc.b);
+            }
+            matmul(n, e, s, &mut x, true, &inputs.scene, s, 1, &sc.w, 1, s).ctx(ctx)?;
+            for row in x.chunks_exact_mut(e) {
+                for ((v, a), b) in row.iter_mut().zip(&sc.scale).zip(&sc.shift) {
+                    *v = *v * a + b;
+                }
+            }
+            matmul(n, g4, e, &mut pre, true, &x, e, 1, &self.w_pre[sd..], 1, self.pre_cols).ctx(ctx)?;
+        }
+        Ok(pre)
+    }
+
+    /// Whether the per-frame weights are stored in half precision.
+    pub fn is_half(&self) -> bool {
+        self.half
     }
 
     pub fn out_dim(&self) -> usize {
@@ -196,13 +255,13 @@ impl InferNet {
                 }
                 Head::Regress { dim } => matvec_add(&self.prev_w, g4, dim, &prev_coords, &mut g),
             }
-            matvec_add(&self.whh0, g4, d, &hcat[..d], &mut g);
+            self.whh0.matvec_add(g4, d, &hcat[..d], &mut g);
             cell(&g, &mut c0, &mut hcat[..d]);
             g.copy_from_slice(&self.b1);
-            matvec_add(&self.w1, g4, 2 * d, &hcat, &mut g);
+            self.w1.matvec_add(g4, 2 * d, &hcat, &mut g);
             cell(&g, &mut c1, &mut hcat[d..]);
             out.copy_from_slice(&self.bout);
-            matvec_add(&self.wout, od, d, &hcat[d..], &mut out);
+            self.wout.matvec_add(od, d, &hcat[d..], &mut out);
             if keep_raw {
                 raw.extend_from_slice(&out);
             }

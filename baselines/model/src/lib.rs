@@ -14,16 +14,22 @@
 //!   the lower body; a frame's pose is the upper centroid joined with the lower centroid.
 //! * **Training**: windows of W frames, 32 apart (the official windowing), batches of B,
 //!   Adam at `lr` for the first half of the epochs and `lr_late` after, teacher forcing;
-//!   checkpoints after every epoch, resumed on restart ([`train`] module docs).
+//!   checkpoints after every epoch, resumed on restart ([`mod@train`] module docs).
 //! * **Test time**: greedy argmax fed back frame by frame with an incremental LSTM step
 //!   ([`infer`] module docs).
+//! * **CPU training**: each LSTM layer (input projection, recurrence, hand-written BPTT) and
+//!   the output layer with its loss are single candle ops (`lstm`, `head` modules), Adam runs on
+//!   plain vectors, and at small sizes the upper and lower networks train side by side, one per
+//!   core. Weights are initialised from a ChaCha stream, so a seed fixes the model.
 //!
 //! # Variants ([`METHODS`])
 //! `ours`; `ours-no-ot` (o_t removed); `ours-no-xt` (x_t removed); `ours-no-both`;
 //! `ours-single` (one network over `k_single` full-body clusters, paper supplement);
 //! `ours-regression` (one network with a linear head regressing the 3J person-centric
 //! coordinates under a mean-squared error, fed its previous frame's coordinates).
-//! The second-person source at test time (paper Table 3) is an [`OtSource`].
+//! The second-person source at test time (paper Table 3) is an [`OtSource`]; the GT-3D source
+//! needs a model trained with `"ot_input": "gt3d"`, whose [`Method::predict`] then uses GT 3D
+//! (every other model's uses OpenPose).
 //!
 //! # Model folder
 //! `model.json` (the baselines' [`ModelCard`], written last, so a folder with a card is
@@ -37,9 +43,15 @@
 //! * The scene feature s_t is whatever the ingest stored (the built-in 64-d feature unless
 //!   ResNet features were imported); x_t is dropped, with a note in the card, when the
 //!   training data has none.
-//! * m_t and s_t are standardised with training statistics (clamped to +-10): the raw
-//!   homography stack mixes values near 1 with translations of tens of pixels.
+//! * m_t, o_t and s_t are standardised with training statistics (clamped to +-10): the raw
+//!   homography stack mixes values near 1 with translations of tens of pixels, and raw
+//!   OpenPose coordinates all sit near 0.5 ([`features`] module docs).
+//! * Networks too large for a core's L2 cache (the paper's size) decode with half-precision
+//!   weights, sums in f32 ([`infer::HALF_ABOVE_BYTES`]); training and small networks are f32.
 //! * The global gradient norm is clipped (`clip_grad_norm`, 5 by default; 0 turns it off).
+//! * Training frames are those whose ground truth has every joint finite and, for Panoptic,
+//!   no joint with a negative confidence; the others are masked out of the loss and of the
+//!   k-means.
 //! * The `small` preset uses a larger learning rate (3e-3, then 3e-4) since it trains for
 //!   only a few epochs.
 
@@ -251,7 +263,7 @@ pub fn train(
     train_model(method, train, config, seed, out, progress).map(|(_, card)| card)
 }
 
-/// [`train`], also returning the trained model as it is in memory (it predicts exactly what
+/// [`train()`], also returning the trained model as it is in memory (it predicts exactly what
 /// [`load`] of the folder predicts).
 pub fn train_model(
     method: &str,
@@ -357,13 +369,26 @@ fn train_capture(
     let j = set.len();
     let mut notes = Vec::new();
 
-    // Ground truth: frames with every joint finite count.
-    let valid: Vec<Vec<bool>> = seqs.iter().map(|s| s.wearer_pc.iter().map(|p| finite_pose(p, j)).collect()).collect();
+    // Ground truth: a frame counts when every joint is finite and, where the capture has
+    // confidences (Panoptic), none is negative (the release's mark of an invalid joint).
+    let valid: Vec<Vec<bool>> = seqs
+        .iter()
+        .map(|s| {
+            s.wearer_pc
+                .iter()
+                .enumerate()
+                .map(|(t, p)| {
+                    let conf_ok = s.wearer_confidence.as_ref().and_then(|c| c.get(t)).is_none_or(|c| c.iter().all(|&v| v >= 0.0));
+                    finite_pose(p, j) && conf_ok
+                })
+                .collect()
+        })
+        .collect();
     let poses: Vec<&Pose> =
         seqs.iter().zip(&valid).flat_map(|(s, v)| s.wearer_pc.iter().zip(v).filter(|(_, ok)| **ok).map(|(p, _)| p)).collect();
     let frames: usize = seqs.iter().map(|s| s.frames()).sum();
     if poses.is_empty() {
-        return Err(ModelError::training(method, capture, format!("none of the {frames} training frames has a finite pose")));
+        return Err(ModelError::training(method, capture, format!("none of the {frames} training frames has a pose with every joint finite and valid")));
     }
     let mut mean_pose: Pose = vec![[0.0; 3]; j];
     for p in &poses {
@@ -674,7 +699,7 @@ fn store_mix(seed: u64, tag: &str) -> u64 {
     h.finish()
 }
 
-/// Load a model folder written by [`train`].
+/// Load a model folder written by [`train()`].
 pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
     let card_path = dir.join(MODEL_CARD_FILE);
     let card: ModelCard = store::read_json(&card_path)?;

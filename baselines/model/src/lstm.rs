@@ -1,20 +1,24 @@
-//! One LSTM layer over a whole window as a single candle op, with a hand-written
-//! backpropagation through time.
+//! One LSTM layer over a whole window, input projection included, as a single candle op with a
+//! hand-written backpropagation through time.
 //!
-//! Composed from candle's elementwise ops, a layer costs about fifteen graph nodes per frame;
-//! at 2 layers x 512 frames that is a graph thousands of nodes deep, whose per-node overhead
-//! dominated training at small sizes (and whose recursive backward walk needs a deep stack).
-//! Here the forward pass runs the recurrence in place and the backward pass is the textbook
-//! BPTT, with every matrix product going through `gemm` (the kernel candle itself uses).
+//! Why one op: composed from candle's elementwise ops a layer costs about fifteen graph nodes
+//! per frame, and at 2 layers x 512 frames the per-node overhead dominated training (and the
+//! recursive backward walk needed a deep stack). And why the projection is inside: candle runs
+//! every elementwise op of 64K elements or more (gradient accumulations included) on its own
+//! spinning thread pool, which stalls whenever the cores are busy (a second network training
+//! beside this one, other tests); with the gate pre-activations and the cell states kept inside
+//! the op, no tensor of the small preset's graph reaches that size.
 //!
-//! Input: xp [T, B, 4D], the layer's input projection, gates in PyTorch order (i, f, g, o);
-//! w_hh [4D, D]; the bias b [4D] (added here, so no large elementwise candle op remains:
-//! those run on candle's spinning thread pool, which fights with a second network training
-//! on the other core). Output: [T, B, 6D] holding per frame (h | c | i | f | g | o)
-//! (the activated gates are kept for the backward pass). Only the h and c columns are
-//! differentiable outputs; callers narrow to h.
+//! Inputs: `x` [T*B, Ix] (differentiable; rows time-major, row t*B + b), `w_ih` [4D, Is + Ix]
+//! whose first Is columns act on `stat` [T*B, Is], data owned by the op (m_t and o_t, which
+//! need no gradient), and `w_hh_b` [4D, D + 1] = (W_hh | bias). Gates in PyTorch order
+//! (i, f, g, o). Output: the hidden states h [T, B, D]. The forward pass caches the cell states
+//! and activated gates for the backward pass.
+//!
+//! Every matrix product goes through `gemm`, the kernel candle itself uses.
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Shape, Tensor};
+use std::sync::{Arc, Mutex};
 
 type CResult<T> = candle_core::Result<T>;
 
@@ -93,11 +97,37 @@ pub fn matmul(
     Ok(())
 }
 
-/// The layer op; `t`, `b`, `d` are checked against the input shapes.
+/// The layer op; sizes are checked against the input shapes.
 pub struct LstmLayer {
     pub t: usize,
     pub b: usize,
     pub d: usize,
+    /// Non-differentiable input columns, [T*B, stat_cols] (empty when `stat_cols` = 0).
+    pub stat: Arc<Vec<f32>>,
+    pub stat_cols: usize,
+    /// (y [T*B, 6D] = h | c | i | f | g | o) of the last forward pass.
+    cache: Mutex<Option<Vec<f32>>>,
+}
+
+impl LstmLayer {
+    pub fn new(t: usize, b: usize, d: usize, stat: Arc<Vec<f32>>, stat_cols: usize) -> LstmLayer {
+        LstmLayer { t, b, d, stat, stat_cols, cache: Mutex::new(None) }
+    }
+
+    /// xp [T*B, 4D] = stat W_s^T + x W_x^T (bias added in the recurrence).
+    fn project(&self, x: &[f32], xcols: usize, w_ih: &[f32]) -> CResult<Vec<f32>> {
+        let rows = self.t * self.b;
+        let g4 = 4 * self.d;
+        let cols = self.stat_cols + xcols;
+        let mut xp = vec![0.0f32; rows * g4];
+        if self.stat_cols > 0 {
+            matmul(rows, g4, self.stat_cols, &mut xp, false, &self.stat, self.stat_cols, 1, w_ih, 1, cols)?;
+        }
+        if xcols > 0 {
+            matmul(rows, g4, xcols, &mut xp, true, x, xcols, 1, &w_ih[self.stat_cols..], 1, cols)?;
+        }
+        Ok(xp)
+    }
 }
 
 fn slice<'a>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> CResult<&'a [f32]> {
@@ -110,6 +140,17 @@ fn slice<'a>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> CResult<&
         return Err(msg(format!("lstm: {what} has {} values, expected {len}", end - start)));
     }
     Ok(&v[start..end])
+}
+
+/// W_hh [4D, D] and the bias [4D] from (W_hh | bias) [4D, D + 1].
+fn split_whb(whb: &[f32], d: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut w = Vec::with_capacity(4 * d * d);
+    let mut b = Vec::with_capacity(4 * d);
+    for row in whb.chunks_exact(d + 1) {
+        w.extend_from_slice(&row[..d]);
+        b.push(row[d]);
+    }
+    (w, b)
 }
 
 /// The recurrence. `xp` [T*B, 4D], `w` [4D, D], `bias` [4D]; returns [T*B, 6D].
@@ -220,47 +261,110 @@ impl CustomOp3 for LstmLayer {
         l3: &Layout,
     ) -> CResult<(CpuStorage, Shape)> {
         let (t, b, d) = (self.t, self.b, self.d);
-        if l1.shape().dims() != [t, b, 4 * d] || l2.shape().dims() != [4 * d, d] || l3.shape().dims() != [4 * d] {
+        let rows = t * b;
+        let xd = l1.shape().dims();
+        let xcols = if xd.len() == 2 && xd[0] == rows { xd[1] } else { usize::MAX };
+        let cols = self.stat_cols.wrapping_add(xcols);
+        if xcols == usize::MAX
+            || l2.shape().dims() != [4 * d, cols]
+            || l3.shape().dims() != [4 * d, d + 1]
+            || self.stat.len() != rows * self.stat_cols
+        {
             return Err(msg(format!(
-                "lstm: shapes {:?}, {:?}, {:?} do not match T={t} B={b} D={d}",
+                "lstm: shapes {:?}, {:?}, {:?} (+{} static columns) do not match T={t} B={b} D={d}",
                 l1.shape(),
                 l2.shape(),
-                l3.shape()
+                l3.shape(),
+                self.stat_cols
             )));
         }
-        let xp = slice(s1, l1, t * b * 4 * d, "input")?;
-        let w = slice(s2, l2, 4 * d * d, "w_hh")?;
-        let bias = slice(s3, l3, 4 * d, "bias")?;
-        let y = forward(xp, w, bias, t, b, d)?;
-        Ok((CpuStorage::F32(y), Shape::from((t, b, 6 * d))))
+        let x = slice(s1, l1, rows * xcols, "input")?;
+        let w_ih = slice(s2, l2, 4 * d * cols, "w_ih")?;
+        let whb = slice(s3, l3, 4 * d * (d + 1), "w_hh | bias")?;
+        let xp = self.project(x, xcols, w_ih)?;
+        let (w_hh, bias) = split_whb(whb, d);
+        let y = forward(&xp, &w_hh, &bias, t, b, d)?;
+        let h: Vec<f32> = y.chunks_exact(6 * d).flat_map(|r| r[..d].iter().copied()).collect();
+        if let Ok(mut c) = self.cache.lock() {
+            *c = Some(y);
+        }
+        Ok((CpuStorage::F32(h), Shape::from((t, b, d))))
     }
 
     fn bwd(
         &self,
-        _xp: &Tensor,
-        w: &Tensor,
-        _bias: &Tensor,
-        res: &Tensor,
+        x: &Tensor,
+        w_ih: &Tensor,
+        whb: &Tensor,
+        _res: &Tensor,
         grad: &Tensor,
     ) -> CResult<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (t, b, d) = (self.t, self.b, self.d);
-        let y = res.flatten_all()?.to_vec1::<f32>()?;
-        let dy = grad.flatten_all()?.to_vec1::<f32>()?;
-        let wv = w.flatten_all()?.to_vec1::<f32>()?;
-        let (dxp, dw, db) = backward(&y, &dy, &wv, t, b, d)?;
-        let dev = res.device();
+        let rows = t * b;
+        let g4 = 4 * d;
+        let xcols = x.dim(1)?;
+        let cols = self.stat_cols + xcols;
+        let xv = x.flatten_all()?.to_vec1::<f32>()?;
+        let wv = w_ih.flatten_all()?.to_vec1::<f32>()?;
+        let (w_hh, bias) = split_whb(&whb.flatten_all()?.to_vec1::<f32>()?, d);
+        let cached = self.cache.lock().ok().and_then(|mut c| c.take());
+        let y = match cached {
+            Some(y) => y,
+            None => forward(&self.project(&xv, xcols, &wv)?, &w_hh, &bias, t, b, d)?,
+        };
+        // The op's output is h only: spread its gradient into the h columns of y's layout.
+        let dh = grad.flatten_all()?.to_vec1::<f32>()?;
+        let mut dy = vec![0.0f32; rows * 6 * d];
+        for (dst, src) in dy.chunks_exact_mut(6 * d).zip(dh.chunks_exact(d)) {
+            dst[..d].copy_from_slice(src);
+        }
+        let (dxp, dw_hh, db) = backward(&y, &dy, &w_hh, t, b, d)?;
+        // dx = dxp W_x; dW_ih = dxp^T (stat | x)
+        let mut dx = vec![0.0f32; rows * xcols];
+        matmul(rows, xcols, g4, &mut dx, false, &dxp, g4, 1, &wv[self.stat_cols..], cols, 1)?;
+        let mut dw = vec![0.0f32; g4 * cols];
+        if self.stat_cols > 0 {
+            let mut part = vec![0.0f32; g4 * self.stat_cols];
+            matmul(g4, self.stat_cols, rows, &mut part, false, &dxp, 1, g4, &self.stat, self.stat_cols, 1)?;
+            for (dst, src) in dw.chunks_exact_mut(cols).zip(part.chunks_exact(self.stat_cols)) {
+                dst[..self.stat_cols].copy_from_slice(src);
+            }
+        }
+        let mut part = vec![0.0f32; g4 * xcols];
+        matmul(g4, xcols, rows, &mut part, false, &dxp, 1, g4, &xv, xcols, 1)?;
+        for (dst, src) in dw.chunks_exact_mut(cols).zip(part.chunks_exact(xcols)) {
+            dst[self.stat_cols..].copy_from_slice(src);
+        }
+        let mut dwhb = Vec::with_capacity(g4 * (d + 1));
+        for (row, bb) in dw_hh.chunks_exact(d).zip(&db) {
+            dwhb.extend_from_slice(row);
+            dwhb.push(*bb);
+        }
+        let dev = x.device();
         Ok((
-            Some(Tensor::from_vec(dxp, (t, b, 4 * d), dev)?),
-            Some(Tensor::from_vec(dw, (4 * d, d), dev)?),
-            Some(Tensor::from_vec(db, 4 * d, dev)?),
+            Some(Tensor::from_vec(dx, (rows, xcols), dev)?),
+            Some(Tensor::from_vec(dw, (g4, cols), dev)?),
+            Some(Tensor::from_vec(dwhb, (g4, d + 1), dev)?),
         ))
     }
 }
 
-/// Hidden states [T, B, D] of one layer over `xp` [T, B, 4D] (without bias).
-pub fn layer(xp: &Tensor, w_hh: &Tensor, bias: &Tensor, t: usize, b: usize, d: usize) -> CResult<Tensor> {
-    let y = xp.contiguous()?.apply_op3(&w_hh.contiguous()?, &bias.contiguous()?, LstmLayer { t, b, d })?;
-    y.narrow(2, 0, d)
+/// Hidden states [T, B, D] of one layer. `x` [T*B, Ix] is the differentiable input,
+/// `stat` [T*B, Is] the constant one (`w_ih` [4D, Is + Ix] covers both).
+#[allow(clippy::too_many_arguments)]
+pub fn layer(
+    x: &Tensor,
+    stat: Arc<Vec<f32>>,
+    stat_cols: usize,
+    w_ih: &Tensor,
+    w_hh: &Tensor,
+    bias: &Tensor,
+    t: usize,
+    b: usize,
+    d: usize,
+) -> CResult<Tensor> {
+    let whb = Tensor::cat(&[w_hh, &bias.unsqueeze(1)?], 1)?;
+    x.contiguous()?.apply_op3(&w_ih.contiguous()?, &whb, LstmLayer::new(t, b, d, stat, stat_cols))
 }
 
 #[cfg(test)]
@@ -300,28 +404,39 @@ mod tests {
 
     #[test]
     fn fused_layer_matches_autograd_in_value_and_gradient() {
-        let (t, b, d) = (7usize, 3usize, 5usize);
+        let (t, b, d, is, ix) = (7usize, 3usize, 5usize, 4usize, 3usize);
+        let rows = t * b;
         let dev = Device::Cpu;
         let vals = |n: usize, s: u64| -> Vec<f32> {
             (0..n).map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8).collect()
         };
-        let xp = Var::from_vec(vals(t * b * 4 * d, 1), (t, b, 4 * d), &dev).unwrap();
-        let w = Var::from_vec(vals(4 * d * d, 2), (4 * d, d), &dev).unwrap();
-        let bias = Var::from_vec(vals(4 * d, 4), 4 * d, &dev).unwrap();
-        // a loss that weights every output differently
-        let weights = Tensor::from_vec(vals(t * b * d, 3), (t, b, d), &dev).unwrap();
-        let ours = layer(xp.as_tensor(), w.as_tensor(), bias.as_tensor(), t, b, d).unwrap();
-        let refr = reference(xp.as_tensor(), w.as_tensor(), bias.as_tensor(), t, d).unwrap();
-        let diff = (&ours - &refr).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-        assert!(diff < 1e-5, "forward differs by {diff}");
-        let g1 = (&ours * &weights).unwrap().sum_all().unwrap().backward().unwrap();
-        let g2 = (&refr * &weights).unwrap().sum_all().unwrap().backward().unwrap();
-        for v in [&xp, &w, &bias] {
-            let a = g1.get(v.as_tensor()).unwrap();
-            let r = g2.get(v.as_tensor()).unwrap();
-            let diff = (a - r).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-            let scale = r.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-            assert!(diff < 1e-5 * scale.max(1.0), "gradient differs by {diff} (scale {scale})");
+        for stat_cols in [is, 0] {
+            let stat = vals(rows * stat_cols, 9);
+            let x = Var::from_vec(vals(rows * ix, 1), (rows, ix), &dev).unwrap();
+            let w_ih = Var::from_vec(vals(4 * d * (stat_cols + ix), 5), (4 * d, stat_cols + ix), &dev).unwrap();
+            let w = Var::from_vec(vals(4 * d * d, 2), (4 * d, d), &dev).unwrap();
+            let bias = Var::from_vec(vals(4 * d, 4), 4 * d, &dev).unwrap();
+            // a loss that weights every output differently
+            let weights = Tensor::from_vec(vals(t * b * d, 3), (t, b, d), &dev).unwrap();
+            let ours = layer(x.as_tensor(), Arc::new(stat.clone()), stat_cols, w_ih.as_tensor(), w.as_tensor(), bias.as_tensor(), t, b, d).unwrap();
+            let input = if stat_cols > 0 {
+                Tensor::cat(&[&Tensor::from_vec(stat.clone(), (rows, stat_cols), &dev).unwrap(), x.as_tensor()], 1).unwrap()
+            } else {
+                x.as_tensor().clone()
+            };
+            let xp = input.matmul(&w_ih.as_tensor().t().unwrap()).unwrap().reshape((t, b, 4 * d)).unwrap();
+            let refr = reference(&xp, w.as_tensor(), bias.as_tensor(), t, d).unwrap();
+            let diff = (&ours - &refr).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            assert!(diff < 1e-5, "forward differs by {diff}");
+            let g1 = (&ours * &weights).unwrap().sum_all().unwrap().backward().unwrap();
+            let g2 = (&refr * &weights).unwrap().sum_all().unwrap().backward().unwrap();
+            for (name, v) in [("x", &x), ("w_ih", &w_ih), ("w_hh", &w), ("bias", &bias)] {
+                let a = g1.get(v.as_tensor()).unwrap();
+                let r = g2.get(v.as_tensor()).unwrap();
+                let diff = (a - r).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                let scale = r.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+                assert!(diff < 1e-5 * scale.max(1.0), "{name}: gradient differs by {diff} (scale {scale})");
+            }
         }
     }
 }

@@ -8,8 +8,7 @@
 //! logits, or 3J coordinates).
 //!
 //! Tensors are time-major: row `t * B + b` is frame t of window b. The input projection of
-//! each layer is one matrix product over all frames; the recurrence of a layer is one fused op
-//! ([`crate::lstm`]).
+//! each layer and its recurrence are one fused op (the private `lstm` module).
 //!
 //! Weights are drawn from a ChaCha stream (PyTorch's default ranges), never from candle's
 //! global RNG, so a seed fixes the model.
@@ -141,11 +140,12 @@ pub struct Net {
 pub struct Batch {
     pub t: usize,
     pub b: usize,
-    /// [T*B, static_dim]
-    pub stat: Tensor,
+    /// [T*B, static_dim] row-major (m_t and o_t need no gradient: they go into the first
+    /// LSTM op as data).
+    pub stat: std::sync::Arc<Vec<f32>>,
     /// [T*B, scene_dim]
     pub scene: Option<Tensor>,
-    /// Cluster ids [T*B] (u32) or coordinates [T*B, dim] (f32) of the previous frame.
+    /// Cluster ids `[T*B]` (u32) or coordinates `[T*B, dim]` (f32) of the previous frame.
     pub prev: Tensor,
     /// Cluster ids or coordinates of every row.
     pub target: Targets,
@@ -268,7 +268,7 @@ impl Net {
         let p = |n: &str| self.var(n).map(|v| v.as_tensor().clone());
         let ctx = "network forward";
         let rows = batch.t * batch.b;
-        let mut parts = vec![batch.stat.clone()];
+        let mut parts = Vec::new();
         let mut bn = None;
         if s.uses_scene() {
             let scene = batch.scene.as_ref().ok_or_else(|| ModelError::Tensor {
@@ -302,14 +302,16 @@ impl Net {
             Head::Regress { .. } => linear(&batch.prev, &p("z.w")?, &p("z.b")?).ctx(ctx)?,
         };
         parts.push(z);
-        let u = Tensor::cat(&parts, 1).ctx(ctx)?;
+        let xz = Tensor::cat(&parts, 1).ctx(ctx)?;
         let (t, b, d) = (batch.t, batch.b, s.hidden);
-        let xp0 = u.matmul(&p("lstm0.w_ih")?.t().ctx(ctx)?).ctx(ctx)?.reshape((t, b, 4 * d)).ctx(ctx)?;
-        let h0 = crate::lstm::layer(&xp0, &p("lstm0.w_hh")?, &p("lstm0.b")?, t, b, d).ctx(ctx)?;
-        let h0 = h0.contiguous().ctx(ctx)?.reshape((rows, d)).ctx(ctx)?;
-        let xp1 = h0.matmul(&p("lstm1.w_ih")?.t().ctx(ctx)?).ctx(ctx)?.reshape((t, b, 4 * d)).ctx(ctx)?;
-        let h1 = crate::lstm::layer(&xp1, &p("lstm1.w_hh")?, &p("lstm1.b")?, t, b, d).ctx(ctx)?;
-        let h1 = h1.contiguous().ctx(ctx)?.reshape((rows, d)).ctx(ctx)?;
+        let layer = |x: &Tensor, stat: std::sync::Arc<Vec<f32>>, cols: usize, l: usize| -> Result<Tensor, ModelError> {
+            crate::lstm::layer(x, stat, cols, &p(&format!("lstm{l}.w_ih"))?, &p(&format!("lstm{l}.w_hh"))?, &p(&format!("lstm{l}.b"))?, t, b, d)
+                .ctx(ctx)?
+                .reshape((rows, d))
+                .ctx(ctx)
+        };
+        let h0 = layer(&xz, batch.stat.clone(), s.static_dim, 0)?;
+        let h1 = layer(&h0, std::sync::Arc::new(Vec::new()), 0, 1)?;
         Ok((h1, bn))
     }
 
@@ -319,7 +321,7 @@ impl Net {
     }
 
     /// The sequence loss of a batch from its hidden states: masked mean cross-entropy of the
-    /// true cluster, or masked mean squared coordinate error (one fused op, [`crate::head`]).
+    /// true cluster, or masked mean squared coordinate error (one fused op, the private `head` module).
     pub fn loss(&self, h: &Tensor, batch: Batch) -> Result<Tensor, ModelError> {
         let ctx = "loss";
         let n = batch.t * batch.b;

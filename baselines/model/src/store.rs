@@ -26,8 +26,11 @@ pub fn write_tensors(path: &Path, tensors: &[(String, Tensor)], meta: HashMap<St
     Ok(you2me_core::atomic::write_bytes(path, &bytes)?)
 }
 
+/// Named tensors and the string metadata of a safetensors file.
+pub type TensorFile = (HashMap<String, Tensor>, HashMap<String, String>);
+
 /// Read a safetensors file: its tensors and its metadata.
-pub fn read_tensors(path: &Path) -> Result<(HashMap<String, Tensor>, HashMap<String, String>), ModelError> {
+pub fn read_tensors(path: &Path) -> Result<TensorFile, ModelError> {
     let bytes = std::fs::read(path).map_err(|e| ModelError::io(path, e))?;
     let bad = |e: String| ModelError::artifact(path, format!("not a valid safetensors file: {e}"));
     let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;

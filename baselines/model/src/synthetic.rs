@@ -117,13 +117,11 @@ fn posture_track(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 fn turning_track(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(n);
     while out.len() < n {
-        for _ in 0..rng.random_range(60..150) {
-            out.push(0.0);
-        }
+        let still = rng.random_range(60..150);
+        out.resize(out.len() + still, 0.0);
         let w = if rng.random::<bool>() { 0.06 } else { -0.06 };
-        for _ in 0..rng.random_range(20..40) {
-            out.push(w);
-        }
+        let turning = rng.random_range(20..40);
+        out.resize(out.len() + turning, w);
     }
     out.truncate(n);
     out

@@ -68,7 +68,7 @@ fn incremental_step_matches_the_training_forward() {
         let batch = Batch {
             t: n,
             b: 1,
-            stat: Tensor::from_slice(&inputs.stat, (n, inputs.static_dim), &dev).unwrap(),
+            stat: std::sync::Arc::new(inputs.stat.clone()),
             scene: (scene_dim > 0).then(|| Tensor::from_slice(&inputs.scene, (n, scene_dim), &dev).unwrap()),
             prev: prev_t,
             target: Targets::Clusters(vec![0; n]),
@@ -86,7 +86,12 @@ fn incremental_step_matches_the_training_forward() {
         let (_, got) = inf.decode(&pre, n, &init, Some(&forced));
         assert_eq!(got.len(), want.len());
         let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(!inf.is_half(), "small networks decode in f32");
         assert!(worst < 1e-4, "{head:?} scene {scene_dim}: incremental and batch outputs differ by {worst}");
+        // half-precision weights (what large networks use) stay close
+        let (_, got_h) = InferNet::with_precision(&net, true).unwrap().decode(&pre, n, &init, Some(&forced));
+        let worst_h = got_h.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst_h < 5e-3, "{head:?} scene {scene_dim}: half-precision decoding differs by {worst_h}");
         // free-running decoding feeds back its own argmax: the first frame agrees with the
         // forced run (same init), and the output has one cluster per frame
         let (free, _) = inf.decode(&pre, n, &init, None);
@@ -102,5 +107,82 @@ fn incremental_step_matches_the_training_forward() {
                 assert!(c[..75].iter().zip(&want[..75]).all(|(a, b)| (a - b).abs() < 1e-4));
             }
         }
+    }
+}
+
+/// Not a check: prints where a small-preset training step spends its time
+/// (`cargo test --release -p you2me-model step_profile -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn step_profile() {
+    use std::time::Instant;
+    let seq = sequence(&SynthOptions::new("prof", 600, 3));
+    let spec = spec_for(&seq, 64);
+    let rows = openpose_rows(&seq).unwrap();
+    let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
+    let shape = NetShape { static_dim: spec.static_dim(), scene_dim: 64, embed: 32, hidden: 64, head: Head::Classify { k: 64 } };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+    let (t, b) = (64usize, 8usize);
+    let dev = Device::Cpu;
+    let n = t * b;
+    let mk = || Batch {
+        t,
+        b,
+        stat: std::sync::Arc::new(inputs.stat[..n * inputs.static_dim].to_vec()),
+        scene: Some(Tensor::from_slice(&inputs.scene[..n * 64], (n, 64), &dev).unwrap()),
+        prev: Tensor::from_vec((0..n as u32).map(|i| i % 64).collect::<Vec<_>>(), n, &dev).unwrap(),
+        target: Targets::Clusters((0..n as u32).map(|i| (i * 7) % 64).collect()),
+        mask: vec![1.0; n],
+        count: n as f64,
+    };
+    let (mut tf, mut tl, mut tb) = (0.0, 0.0, 0.0);
+    let reps = 50;
+    for _ in 0..reps {
+        let batch = mk();
+        let s = Instant::now();
+        let (h, _) = net.hidden(&batch, true).unwrap();
+        tf += s.elapsed().as_secs_f64();
+        let s = Instant::now();
+        let loss = net.loss(&h, batch).unwrap();
+        let _ = loss.to_scalar::<f32>().unwrap();
+        tl += s.elapsed().as_secs_f64();
+        let s = Instant::now();
+        let _g = loss.backward().unwrap();
+        tb += s.elapsed().as_secs_f64();
+    }
+    let ms = |x: f64| x / reps as f64 * 1e3;
+    eprintln!("per step: hidden {:.2} ms, loss {:.2} ms, backward {:.2} ms", ms(tf), ms(tl), ms(tb));
+}
+
+fn cpu_seconds() -> f64 {
+    // utime + stime of this process, in clock ticks (100 Hz on Linux)
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let t = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (t(11) + t(12)) / 100.0
+}
+
+/// Not a check: the paper-size decoding loop alone
+/// (`cargo test --release -p you2me-model decode_profile -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn decode_profile() {
+    use std::time::Instant;
+    let shape = NetShape { static_dim: 185, scene_dim: 64, embed: 256, hidden: 512, head: Head::Classify { k: 700 } };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+    let n = 1000;
+    let pre: Vec<f32> = (0..n * 2048).map(|i| ((i % 97) as f32 - 48.0) / 100.0).collect();
+    for (half, parallel) in [(false, false), (false, true), (true, false), (true, true)] {
+        let inf = InferNet::with_precision(&net, half).unwrap();
+        let (c0, w0) = (cpu_seconds(), Instant::now());
+        if parallel {
+            rayon::join(|| inf.decode(&pre, n, &Init::Cluster(0), None), || inf.decode(&pre, n, &Init::Cluster(0), None));
+        } else {
+            inf.decode(&pre, n, &Init::Cluster(0), None);
+        }
+        let (c, w) = (cpu_seconds() - c0, w0.elapsed().as_secs_f64());
+        eprintln!("half={half} parallel={parallel}: {n} frames in {w:.3}s wall, {c:.2}s cpu -> {:.0} frames/s per network wall", n as f64 / w);
     }
 }

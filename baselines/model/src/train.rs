@@ -282,7 +282,7 @@ fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
     Ok(Batch {
         t,
         b,
-        stat: Tensor::from_vec(stat, (rows, sd), &dev).ctx(ctx)?,
+        stat: std::sync::Arc::new(stat),
         scene: if scd > 0 { Some(Tensor::from_vec(scene, (rows, scd), &dev).ctx(ctx)?) } else { None },
         prev,
         target,

@@ -49,9 +49,11 @@ fn scratch() -> &'static Path {
     DIR.get_or_init(|| tempfile::tempdir().unwrap()).path()
 }
 
+type Trained = Arc<(You2MeModel, PathBuf)>;
+
 /// One trained model per (method, coupled, config), trained once.
-fn trained(method: &str, coupled: bool, config: serde_json::Value) -> Arc<(You2MeModel, PathBuf)> {
-    static CACHE: OnceLock<Mutex<HashMap<String, Arc<(You2MeModel, PathBuf)>>>> = OnceLock::new();
+fn trained(method: &str, coupled: bool, config: serde_json::Value) -> Trained {
+    static CACHE: OnceLock<Mutex<HashMap<String, Trained>>> = OnceLock::new();
     let key = format!("{method}-{coupled}-{config}");
     let mut cache = CACHE.get_or_init(|| Mutex::new(HashMap::new())).lock().unwrap_or_else(|e| e.into_inner());
     if let Some(m) = cache.get(&key) {
@@ -59,7 +61,9 @@ fn trained(method: &str, coupled: bool, config: serde_json::Value) -> Arc<(You2M
     }
     let dir = scratch().join(format!("m{}", cache.len()));
     let _guard = training();
+    let t0 = std::time::Instant::now();
     let (model, _) = train_model(method, &data(coupled).train, Some(&config), 1, &dir, &quiet).unwrap();
+    eprintln!("trained {key} in {:.1}s", t0.elapsed().as_secs_f64());
     let m = Arc::new((model, dir));
     cache.insert(key, m.clone());
     m
