@@ -8,6 +8,7 @@
 
 pub mod atomic;
 pub mod error;
+pub mod fingerprint;
 pub mod format;
 pub mod frame;
 pub mod manifest;

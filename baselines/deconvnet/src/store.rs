@@ -20,40 +20,7 @@ pub fn read_tensors(path: &Path) -> Result<(BTreeMap<String, Tensor>, HashMap<St
     Ok((tensors.into_iter().collect(), meta))
 }
 
-/// FNV-1a, for fingerprints of training inputs (not for security).
-#[derive(Debug, Clone, Copy)]
-pub struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    pub fn bytes(&mut self, b: &[u8]) {
-        for &x in b {
-            self.0 ^= x as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    pub fn str(&mut self, s: &str) {
-        self.u64(s.len() as u64);
-        self.bytes(s.as_bytes());
-    }
-    pub fn u64(&mut self, v: u64) {
-        self.bytes(&v.to_le_bytes());
-    }
-    pub fn f32s(&mut self, v: &[f32]) {
-        self.u64(v.len() as u64);
-        for x in v {
-            self.bytes(&x.to_bits().to_le_bytes());
-        }
-    }
-    pub fn finish(&self) -> u64 {
-        self.0
-    }
-}
+pub use you2me_core::fingerprint::Fnv;
 
 /// A seed for one named random stream.
 pub fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
