@@ -14,6 +14,9 @@ use clap::Parser;
 fn main() {
     // A panic is a bug; the user sees one clear line, not a backtrace.
     std::panic::set_hook(Box::new(|info| {
+        if you2me_core::format::in_guarded_parse() {
+            return; // becomes an ordinary error naming the file
+        }
         let msg = info
             .payload()
             .downcast_ref::<&str>()

@@ -110,8 +110,13 @@ pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde
         bail!("split {} has no training sequence in {}", split.name, data.display());
     }
     let t0 = std::time::Instant::now();
+    // wall-clock time lives in timing.json, outside the byte-identical model card
+    let write_timing = |seconds: f64| -> anyhow::Result<()> {
+        Ok(you2me_core::atomic::write_json(&out.join("timing.json"), &serde_json::json!({"training_seconds": seconds}))?)
+    };
     if BASELINES.contains(&method) {
-        you2me_baselines::train_baseline(method, &train, config.as_ref(), seed, out)?;
+        let card = you2me_baselines::train_baseline(method, &train, config.as_ref(), seed, out)?;
+        write_timing(card.training_seconds)?;
     } else if you2me_model::METHODS.contains(&method) {
         let pb = progress_bar(0, method);
         let card = you2me_model::train(method, &train, config.as_ref(), seed, out, &|epoch, total, loss| {
@@ -135,7 +140,7 @@ pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde
             pb.set_message(format!("loss {loss:.3}"));
         });
         pb.finish_and_clear();
-        card?;
+        write_timing(card?.training_seconds)?;
         eprintln!("trained {method} on {} sequence(s) of split {} in {:.1} s", with_frames.len(), split.name, t0.elapsed().as_secs_f64());
         return Ok(());
     } else {

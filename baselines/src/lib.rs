@@ -65,6 +65,9 @@ pub struct ModelCard {
     pub train_sequences: Vec<(Capture, String)>,
     /// Every chosen parameter, shown in the report: `{"seed", "captures": {capture: {...}}}`.
     pub parameters: serde_json::Value,
+    /// Wall-clock training time of this run. Not written to `model.json` (a seed must give
+    /// byte-identical model folders); the CLI records it in `timing.json` beside it.
+    #[serde(skip_serializing, default)]
     pub training_seconds: f64,
 }
 

@@ -479,7 +479,7 @@ impl SequenceData {
 /// Read the metadata record only.
 pub fn read_meta(path: &Path) -> Result<SequenceMeta> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    meta_from_buf(path, &buf)
+    guarded(path, || meta_from_buf(path, &buf))
 }
 
 fn meta_from_buf(path: &Path, buf: &[u8]) -> Result<SequenceMeta> {
@@ -499,9 +499,102 @@ fn meta_from_buf(path: &Path, buf: &[u8]) -> Result<SequenceMeta> {
     Err(CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))
 }
 
+/// Largest uncompressed chunk accepted (ingest writes chunks of about 1 MB).
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+/// Walk the top-level records and refuse a chunk whose declared uncompressed size is absurd,
+/// before the `mcap` reader allocates that size (found by fuzzing: a flipped byte made it
+/// ask for exabytes).
+fn check_chunk_sizes(path: &Path, buf: &[u8]) -> Result<()> {
+    const MAGIC: usize = 8;
+    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
+    if buf.len() < MAGIC {
+        return Err(bad("shorter than the MCAP magic".into()));
+    }
+    let mut at = MAGIC;
+    while at + 9 <= buf.len() {
+        let op = buf[at];
+        let len = u64::from_le_bytes(buf[at + 1..at + 9].try_into().unwrap_or([0; 8]));
+        let body = at + 9;
+        if len > (buf.len() - body) as u64 {
+            return Err(bad(format!("record at byte {at} runs past the end of the file")));
+        }
+        if op == 0x06 {
+            check_chunk(path, at, &buf[body..body + len as usize])?;
+        }
+        if op == 0x02 {
+            break; // footer
+        }
+        at = body + len as usize;
+    }
+    Ok(())
+}
+
+thread_local! {
+    static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// True while a [`guarded`] parse runs on this thread: a panic hook can stay silent, since the
+/// panic becomes an ordinary error.
+pub fn in_guarded_parse() -> bool {
+    GUARDED.with(|g| g.get())
+}
+
+/// Run a parse of untrusted bytes through the `mcap` crate, turning a panic inside it (the
+/// fuzzer found `capacity overflow` on corrupt chunks) into an error naming the file.
+fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    let was = GUARDED.with(|g| g.replace(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    GUARDED.with(|g| g.set(was));
+    r.unwrap_or_else(|_| Err(CoreError::Mcap { path: path.to_path_buf(), message: "corrupt records (reader panicked)".into() }))
+}
+
+/// Validate one chunk record's body: its declared sizes, and every record inside it fits in
+/// the decompressed data (the `mcap` reader allocates whatever an inner record claims).
+fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
+    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: format!("chunk at byte {at}: {m}") };
+    let u64_at = |o: usize| body.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let uncompressed = u64_at(16).ok_or_else(|| bad("truncated header".into()))?;
+    if uncompressed > MAX_CHUNK_BYTES {
+        return Err(bad(format!("claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})")));
+    }
+    let clen = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize).ok_or_else(|| bad("truncated header".into()))?;
+    let comp_end = 32usize.checked_add(clen).filter(|&e| e <= body.len()).ok_or_else(|| bad("bad compression name".into()))?;
+    let compression = std::str::from_utf8(&body[32..comp_end]).map_err(|_| bad("bad compression name".into()))?;
+    let rlen = u64_at(comp_end).ok_or_else(|| bad("truncated header".into()))?;
+    let records = body.get(comp_end + 8..).filter(|r| r.len() as u64 >= rlen).ok_or_else(|| bad("records run past the chunk".into()))?;
+    let records = &records[..rlen as usize];
+    let plain;
+    let data: &[u8] = match compression {
+        "" => records,
+        "zstd" => {
+            plain = zstd::bulk::decompress(records, uncompressed as usize).map_err(|e| bad(format!("zstd: {e}")))?;
+            &plain
+        }
+        other => return Err(bad(format!("unsupported chunk compression {other:?}"))),
+    };
+    if data.len() as u64 != uncompressed {
+        return Err(bad(format!("decompresses to {} bytes, header says {uncompressed}", data.len())));
+    }
+    let mut i = 0usize;
+    while i < data.len() {
+        let len = data.get(i + 1..i + 9).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad("truncated inner record".into()))?;
+        if len > (data.len() - i - 9) as u64 {
+            return Err(bad(format!("inner record at offset {i} claims {len} bytes")));
+        }
+        i += 9 + len as usize;
+    }
+    Ok(())
+}
+
 /// Load a sequence (everything but the images).
 pub fn load_sequence(path: &Path) -> Result<SequenceData> {
+    guarded(path, || load_sequence_unguarded(path))
+}
+
+fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    check_chunk_sizes(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     let n = meta.frames as usize;
     let set = meta.capture.joint_set();
@@ -618,7 +711,12 @@ pub struct Inspection {
 
 /// Summarise an ingested MCAP file from its summary section.
 pub fn inspect(path: &Path) -> Result<Inspection> {
+    guarded(path, || inspect_unguarded(path))
+}
+
+fn inspect_unguarded(path: &Path) -> Result<Inspection> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    check_chunk_sizes(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| mcap_err(path, e))?
@@ -654,7 +752,12 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
 /// The JPEG bytes of every frame (`/camera/image`), in frame order; an error when the file was
 /// ingested with `--no-images` or a frame is missing.
 pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
+    guarded(path, || load_images_unguarded(path))
+}
+
+fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    check_chunk_sizes(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     if !meta.has_images {
         return Err(CoreError::format(path, "ingested without images (--no-images); re-ingest to use the frames"));
@@ -691,4 +794,22 @@ pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
         .enumerate()
         .map(|(i, b)| b.ok_or_else(|| CoreError::format(path, format!("frame {}: no image", i + 1))))
         .collect()
+}
+
+#[cfg(test)]
+mod fuzz_regressions {
+    /// Inputs the fuzzer (tests/fuzz) found to abort or panic the reader; each must now be a
+    /// clean error.
+    #[test]
+    fn fuzzer_findings_are_errors() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fuzz/artifacts/mcap_sequence");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap().flatten() {
+            let p = e.path();
+            assert!(super::load_sequence(&p).is_err(), "{}", p.display());
+            let _ = super::inspect(&p);
+            n += 1;
+        }
+        assert!(n >= 3, "artifacts missing in {}", dir.display());
+    }
 }

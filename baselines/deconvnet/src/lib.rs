@@ -347,7 +347,6 @@ fn train_capture(
     total: usize,
     progress: &(dyn Fn(usize, usize, f64) + Sync),
 ) -> Result<(Part, serde_json::Value), DeconvError> {
-    let start = Instant::now();
     let capture = d.capture;
     let fp = fingerprint(cfg, seed, d);
     let ckpt = checkpoint_path(out, capture);
@@ -407,7 +406,6 @@ fn train_capture(
         "loss_per_epoch": state.losses,
         "lr_per_epoch": state.lrs,
         "checkpoint_discarded": discarded,
-        "seconds_this_run": start.elapsed().as_secs_f64(),
     });
     Ok((Part { net: state.net, mean: d.mean.clone(), std: d.std.clone() }, params))
 }

@@ -76,6 +76,8 @@ pub struct Report {
     pub loss_per_epoch: Vec<f64>,
     /// Why an existing checkpoint was not resumed, if there was one.
     pub checkpoint_discarded: Option<String>,
+    /// Wall-clock time; not written, so that a seed gives byte-identical model folders.
+    #[serde(skip_serializing, default)]
     pub seconds_this_run: f64,
 }
 
