@@ -483,20 +483,72 @@ pub fn read_meta(path: &Path) -> Result<SequenceMeta> {
 }
 
 fn meta_from_buf(path: &Path, buf: &[u8]) -> Result<SequenceMeta> {
-    let summary = mcap::Summary::read(buf)
-        .map_err(|e| mcap_err(path, e))?
-        .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
-    for idx in &summary.metadata_indexes {
-        if idx.name == METADATA_NAME {
-            let md = mcap::read::metadata(buf, idx).map_err(|e| mcap_err(path, e))?;
-            let json = md
-                .metadata
-                .get("json")
-                .ok_or_else(|| CoreError::format(path, "sequence metadata has no `json` entry"))?;
-            return serde_json::from_str(json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e });
+    let json = metadata_json(path, buf)?
+        .ok_or_else(|| CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))?;
+    serde_json::from_str(&json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })
+}
+
+/// The `json` entry of the `you2me.sequence` metadata record, found by walking the top-level
+/// records and parsing the Metadata record by hand with every length bounds-checked (the
+/// `mcap` crate's summary parser allocates whatever a corrupt string length claims).
+fn metadata_json(path: &Path, buf: &[u8]) -> Result<Option<String>> {
+    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
+    struct Cursor<'a> {
+        b: &'a [u8],
+        i: usize,
+    }
+    impl<'a> Cursor<'a> {
+        fn u32(&mut self) -> Option<u32> {
+            let v = self.b.get(self.i..self.i + 4)?;
+            self.i += 4;
+            Some(u32::from_le_bytes(v.try_into().ok()?))
+        }
+        fn bytes(&mut self, n: usize) -> Option<&'a [u8]> {
+            let v = self.b.get(self.i..self.i.checked_add(n)?)?;
+            self.i += n;
+            Some(v)
+        }
+        fn string(&mut self) -> Option<&'a str> {
+            let n = self.u32()? as usize;
+            std::str::from_utf8(self.bytes(n)?).ok()
         }
     }
-    Err(CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))
+    if buf.len() < 8 {
+        return Err(bad("shorter than the MCAP magic".into()));
+    }
+    let mut at = 8;
+    while at + 9 <= buf.len() {
+        let op = buf[at];
+        let len = u64::from_le_bytes(buf[at + 1..at + 9].try_into().unwrap_or([0; 8]));
+        let body = at + 9;
+        if len > (buf.len() - body) as u64 {
+            return Err(bad(format!("record at byte {at} runs past the end of the file")));
+        }
+        let rec = &buf[body..body + len as usize];
+        if op == 0x0C {
+            let mut c = Cursor { b: rec, i: 0 };
+            let err = || bad(format!("corrupt metadata record at byte {at}"));
+            let name = c.string().ok_or_else(err)?;
+            if name == METADATA_NAME {
+                let map_len = c.u32().ok_or_else(err)? as usize;
+                let map = c.bytes(map_len).ok_or_else(err)?;
+                let mut m = Cursor { b: map, i: 0 };
+                while m.i < map.len() {
+                    let k = m.string().ok_or_else(err)?;
+                    let v = m.string().ok_or_else(err)?;
+                    if k == "json" {
+                        return Ok(Some(v.to_string()));
+                    }
+                }
+                return Err(CoreError::format(path, "sequence metadata has no `json` entry"));
+            }
+        }
+        if op == 0x02 {
+            break;
+        }
+        at = body + len as usize;
+    }
+    Ok(None)
 }
 
 /// Largest uncompressed chunk accepted (ingest writes chunks of about 1 MB).
