@@ -554,10 +554,10 @@ fn metadata_json(path: &Path, buf: &[u8]) -> Result<Option<String>> {
 /// Largest uncompressed chunk accepted (ingest writes chunks of about 1 MB).
 pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
-/// Walk the top-level records and refuse a chunk whose declared uncompressed size is absurd,
-/// before the `mcap` reader allocates that size (found by fuzzing: a flipped byte made it
-/// ask for exabytes).
-fn check_chunk_sizes(path: &Path, buf: &[u8]) -> Result<()> {
+/// Walk the top-level records: refuse a chunk whose declared sizes are absurd and any record
+/// whose length-prefixed fields overrun it, before the `mcap` reader allocates what they claim
+/// (found by fuzzing: a flipped byte made it ask for exabytes).
+fn check_records(path: &Path, buf: &[u8]) -> Result<()> {
     const MAGIC: usize = 8;
     let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
     if buf.len() < MAGIC {
@@ -573,6 +573,8 @@ fn check_chunk_sizes(path: &Path, buf: &[u8]) -> Result<()> {
         }
         if op == 0x06 {
             check_chunk(path, at, &buf[body..body + len as usize])?;
+        } else {
+            check_fields(path, at, op, &buf[body..body + len as usize])?;
         }
         if op == 0x02 {
             break; // footer
@@ -599,6 +601,70 @@ fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(was));
     r.unwrap_or_else(|_| Err(CoreError::Mcap { path: path.to_path_buf(), message: "corrupt records (reader panicked)".into() }))
+}
+
+/// Field layouts of the MCAP records that carry length-prefixed strings, maps or bytes.
+#[derive(Clone, Copy)]
+enum Field {
+    Fixed(usize),
+    /// u32 length + UTF-8 bytes
+    Str,
+    /// u32 length + bytes (maps of fixed-size entries, schema data)
+    Bytes32,
+    /// u32 byte length + (string, string) pairs
+    StrMap,
+}
+
+/// Check that every length-prefixed field of a record fits inside the record, before the
+/// `mcap` crate's parser allocates what the prefix claims (the fuzzer found 4 GB requests).
+fn check_fields(path: &Path, at: usize, op: u8, body: &[u8]) -> Result<()> {
+    use Field::*;
+    let layout: &[Field] = match op {
+        0x03 => &[Fixed(2), Str, Str, Bytes32],                                  // Schema
+        0x04 => &[Fixed(4), Str, Str, StrMap],                                   // Channel
+        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)],                 // ChunkIndex
+        0x0A => &[Fixed(40), Str, Str],                                          // AttachmentIndex
+        0x0B => &[Fixed(8 + 2 + 4 * 4 + 16), Bytes32],                           // Statistics
+        0x0C => &[Str, StrMap],                                                  // Metadata
+        0x0D => &[Fixed(16), Str],                                               // MetadataIndex
+        _ => return Ok(()),
+    };
+    let bad = || CoreError::Mcap { path: path.to_path_buf(), message: format!("record {op:#04x} at byte {at}: a length runs past the record") };
+    let take_len = |i: &mut usize| -> Result<usize> {
+        let b = body.get(*i..*i + 4).ok_or_else(bad)?;
+        *i += 4;
+        let n = u32::from_le_bytes(b.try_into().map_err(|_| bad())?) as usize;
+        if n > body.len() - *i {
+            return Err(bad());
+        }
+        Ok(n)
+    };
+    let mut i = 0usize;
+    for f in layout {
+        match *f {
+            Fixed(n) => {
+                if n > body.len() - i {
+                    return Err(bad());
+                }
+                i += n;
+            }
+            Str | Bytes32 => i += take_len(&mut i)?,
+            StrMap => {
+                let n = take_len(&mut i)?;
+                let end = i + n;
+                while i < end {
+                    for _ in 0..2 {
+                        let k = take_len(&mut i)?;
+                        if i + k > end {
+                            return Err(bad());
+                        }
+                        i += k;
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Validate one chunk record's body: its declared sizes, and every record inside it fits in
@@ -646,7 +712,7 @@ pub fn load_sequence(path: &Path) -> Result<SequenceData> {
 
 fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_chunk_sizes(path, &buf)?;
+    check_records(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     let n = meta.frames as usize;
     let set = meta.capture.joint_set();
@@ -768,7 +834,7 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
 
 fn inspect_unguarded(path: &Path) -> Result<Inspection> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_chunk_sizes(path, &buf)?;
+    check_records(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| mcap_err(path, e))?
@@ -809,7 +875,7 @@ pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
 
 fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_chunk_sizes(path, &buf)?;
+    check_records(path, &buf)?;
     let meta = meta_from_buf(path, &buf)?;
     if !meta.has_images {
         return Err(CoreError::format(path, "ingested without images (--no-images); re-ingest to use the frames"));
