@@ -43,7 +43,8 @@ fn every_method_trains_predicts_and_reloads_bit_identically() {
         assert_eq!(card.train_sequences.len(), 5);
         assert!(card.parameters["captures"]["kinect"].is_object(), "{method}: {}", card.parameters);
         assert!(card.parameters["captures"]["panoptic"].is_object());
-        assert_eq!(read_card(dir.path()).unwrap(), card);
+        // the wall-clock time is not written (byte-identical model folders)
+        assert_eq!(read_card(dir.path()).unwrap(), ModelCard { training_seconds: 0.0, ..card.clone() });
         let loaded = load_baseline(dir.path()).unwrap();
         let again = load_baseline(dir.path()).unwrap();
         assert_eq!(loaded.name(), method);

@@ -156,7 +156,8 @@ fn reloaded_model_predicts_identically_and_the_card_is_complete() {
     assert_eq!(card.method, "ours");
     assert_eq!(card.train_sequences.len(), 6);
     assert_eq!(card.config["hidden"], 64);
-    assert!(card.training_seconds > 0.0);
+    // wall-clock time is measured but not written (byte-identical model folders)
+    assert_eq!(card.training_seconds, 0.0);
     let q = &card.parameters["captures"]["kinect"]["quantisation"];
     let upper = q["mean_distance_to_nearest_cluster_cm"]["upper"].as_f64().unwrap();
     let joined = q["joined_quantised_to_continuous_cm"].as_f64().unwrap();
