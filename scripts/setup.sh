@@ -4,7 +4,8 @@
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-if ! pkg-config --exists opencv4 2>/dev/null || [ ! -e /usr/lib/llvm-14/lib/libclang.so ] && ! ls /usr/lib/llvm-*/lib/libclang.so >/dev/null 2>&1; then
+have_libclang() { ls /usr/lib/llvm-*/lib/libclang.so >/dev/null 2>&1 || ls /usr/lib/llvm-*/lib/libclang-*.so* >/dev/null 2>&1; }
+if ! pkg-config --exists opencv4 2>/dev/null || ! have_libclang || ! command -v rsvg-convert >/dev/null; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends libopencv-dev clang libclang-dev pkg-config librsvg2-bin >/dev/null
 fi
