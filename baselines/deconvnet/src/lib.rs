@@ -47,7 +47,8 @@ mod tests;
 pub use config::Config;
 pub use error::DeconvError;
 
-use candle_core::{backprop::GradStore, DType, Device, Tensor, Var};
+use you2me_model::optim::{Adam, AdamSettings};
+use candle_core::{DType, Device, Tensor};
 use error::TensorCtx;
 use net::Net;
 use rand::seq::SliceRandom;
@@ -65,9 +66,12 @@ use you2me_core::{Capture, Pose};
 pub const METHOD: &str = "deconvnet";
 const MODEL_FORMAT: &str = "you2me-deconvnet-model-1";
 const CKPT_FORMAT: &str = "you2me-deconvnet-checkpoint-1";
-const ADAM_BETA1: f64 = 0.9;
-const ADAM_BETA2: f64 = 0.999;
-const ADAM_EPS: f64 = 1e-8;
+/// Adam's constants (no gradient clipping, as in Simple Baselines).
+const ADAM: AdamSettings = AdamSettings { beta1: 0.9, beta2: 0.999, eps: 1e-8, clip_grad_norm: 0.0 };
+
+fn optimiser_error(e: you2me_model::ModelError) -> DeconvError {
+    DeconvError::Tensor { context: "optimiser".into(), source: candle_core::Error::Msg(e.to_string()) }
+}
 
 fn model_path(dir: &Path, capture: Capture) -> PathBuf {
     dir.join(format!("{}.safetensors", capture.name()))
@@ -134,60 +138,6 @@ impl DeconvNet {
             }
         }
         Ok(out)
-    }
-}
-
-/// Adam on plain vectors (the moments go into the checkpoint).
-struct Adam {
-    vars: Vec<Var>,
-    shapes: Vec<Vec<usize>>,
-    params: Vec<Vec<f32>>,
-    m: Vec<Vec<f32>>,
-    v: Vec<Vec<f32>>,
-    step: u64,
-}
-
-impl Adam {
-    fn new(vars: Vec<Var>) -> Result<Adam, DeconvError> {
-        let ctx = "optimiser state";
-        let mut params = Vec::new();
-        let mut shapes = Vec::new();
-        for v in &vars {
-            params.push(v.as_tensor().flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?);
-            shapes.push(v.as_tensor().dims().to_vec());
-        }
-        let m: Vec<Vec<f32>> = params.iter().map(|p| vec![0.0; p.len()]).collect();
-        let v = m.clone();
-        Ok(Adam { vars, shapes, params, m, v, step: 0 })
-    }
-
-    fn step(&mut self, grads: &GradStore, lr: f64) -> Result<(), DeconvError> {
-        let ctx = "optimiser step";
-        self.step += 1;
-        let e = self.step.min(i32::MAX as u64) as i32;
-        let (bc1, bc2) = (1.0 - ADAM_BETA1.powi(e), 1.0 - ADAM_BETA2.powi(e));
-        let (b1, b2, eps) = (ADAM_BETA1 as f32, ADAM_BETA2 as f32, ADAM_EPS as f32);
-        let step_size = (lr / bc1) as f32;
-        let inv_bc2 = (1.0 / bc2) as f32;
-        for i in 0..self.vars.len() {
-            let Some(g) = grads.get(self.vars[i].as_tensor()) else { continue };
-            let g = g.flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?;
-            if g.iter().any(|x| !x.is_finite()) {
-                return Err(DeconvError::Tensor {
-                    context: ctx.into(),
-                    source: candle_core::Error::Msg("the gradient is not finite (training diverged); lower `lr`".into()),
-                });
-            }
-            let (p, m, v) = (&mut self.params[i], &mut self.m[i], &mut self.v[i]);
-            for k in 0..p.len() {
-                m[k] = b1 * m[k] + (1.0 - b1) * g[k];
-                v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
-                p[k] -= step_size * m[k] / ((v[k] * inv_bc2).sqrt() + eps);
-            }
-            let t = Tensor::from_slice(p, self.shapes[i].as_slice(), &Device::Cpu).ctx(ctx)?;
-            self.vars[i].set(&t).ctx(ctx)?;
-        }
-        Ok(())
     }
 }
 
@@ -356,7 +306,7 @@ fn train_capture(
             let why = other.err().map(|w| format!("{}: not resumed, {w}; training from scratch", ckpt.display()));
             let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, &format!("init/{}", capture.name()), 0));
             let net = Net::init(cfg, d.dim, &mut rng)?;
-            let adam = Adam::new(net.var_list())?;
+            let adam = Adam::new(net.var_list()).map_err(optimiser_error)?;
             (State { net, adam, losses: Vec::new(), lrs: Vec::new() }, why)
         }
     };
@@ -384,7 +334,7 @@ fn train_capture(
                 return Err(DeconvError::Training { capture, message: format!("the loss is not finite at epoch {} (training diverged); lower `lr`", epoch + 1) });
             }
             let grads = loss.backward().ctx("backward pass")?;
-            state.adam.step(&grads, lr)?;
+            state.adam.step(&grads, lr, &ADAM).map_err(optimiser_error)?;
             state.net.update_bn(&stats)?;
             sum += lv * chunk.len() as f64;
             count += chunk.len();

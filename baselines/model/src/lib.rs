@@ -63,6 +63,7 @@ mod head;
 mod kernels;
 mod lstm;
 pub mod net;
+pub mod optim;
 pub mod quant;
 mod store;
 pub mod synthetic;

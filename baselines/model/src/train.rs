@@ -20,9 +20,10 @@ use crate::config::Config;
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
 use crate::net::{Batch, Head, Net, NetShape};
+use crate::optim::{Adam, AdamSettings};
 use crate::store::{read_tensors, write_tensors, Fnv};
 use crate::head::Targets;
-use candle_core::{backprop::GradStore, DType, Device, Tensor, Var};
+use candle_core::{DType, Device, Tensor};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -105,83 +106,6 @@ pub fn teacher_forced_coords(target: &[f32], valid: &[bool], init: &[f32]) -> Ve
         }
     }
     prev
-}
-
-/// Adam on plain vectors: the parameters' master copies live here and are written into the
-/// candle variables after each step (a handful of large elementwise candle ops per parameter
-/// would cost more than the update itself).
-struct Adam {
-    vars: Vec<Var>,
-    shapes: Vec<Vec<usize>>,
-    params: Vec<Vec<f32>>,
-    m: Vec<Vec<f32>>,
-    v: Vec<Vec<f32>>,
-    step: u64,
-}
-
-impl Adam {
-    fn new(vars: Vec<Var>) -> Result<Adam, ModelError> {
-        let ctx = "optimiser state";
-        let mut params = Vec::new();
-        let mut shapes = Vec::new();
-        for v in &vars {
-            params.push(v.as_tensor().flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?);
-            shapes.push(v.as_tensor().dims().to_vec());
-        }
-        let m: Vec<Vec<f32>> = params.iter().map(|p| vec![0.0; p.len()]).collect();
-        let v = m.clone();
-        Ok(Adam { vars, shapes, params, m, v, step: 0 })
-    }
-
-    /// One update; returns the gradient norm before clipping.
-    fn step(&mut self, grads: &GradStore, lr: f64, cfg: &Config) -> Result<f64, ModelError> {
-        let ctx = "optimiser step";
-        let mut gs: Vec<Option<Vec<f32>>> = Vec::with_capacity(self.vars.len());
-        for v in &self.vars {
-            gs.push(match grads.get(v.as_tensor()) {
-                Some(g) => Some(g.flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?),
-                None => None,
-            });
-        }
-        let sq: f64 = gs.iter().flatten().map(|g| g.iter().map(|&x| x as f64 * x as f64).sum::<f64>()).sum();
-        let norm = sq.sqrt();
-        if !norm.is_finite() {
-            return Err(ModelError::Tensor {
-                context: ctx.into(),
-                source: candle_core::Error::Msg("the gradient is not finite (training diverged); lower `lr`".into()),
-            });
-        }
-        let scale = if cfg.clip_grad_norm > 0.0 && norm > cfg.clip_grad_norm { cfg.clip_grad_norm / norm } else { 1.0 };
-        self.step += 1;
-        let (b1, b2) = (cfg.adam_beta1, cfg.adam_beta2);
-        let e = self.step.min(i32::MAX as u64) as i32;
-        let (bc1, bc2) = (1.0 - b1.powi(e), 1.0 - b2.powi(e));
-        let (b1f, b2f, eps) = (b1 as f32, b2 as f32, cfg.adam_eps as f32);
-        let step_size = (lr / bc1) as f32;
-        let inv_bc2 = (1.0 / bc2) as f32;
-        let scale = scale as f32;
-        for (i, g) in gs.into_iter().enumerate() {
-            let Some(g) = g else { continue };
-            let (p, m, v) = (&mut self.params[i], &mut self.m[i], &mut self.v[i]);
-            for k in 0..p.len() {
-                let gk = g[k] * scale;
-                m[k] = b1f * m[k] + (1.0 - b1f) * gk;
-                v[k] = b2f * v[k] + (1.0 - b2f) * gk * gk;
-                p[k] -= step_size * m[k] / ((v[k] * inv_bc2).sqrt() + eps);
-            }
-            let t = Tensor::from_slice(p, self.shapes[i].as_slice(), &Device::Cpu).ctx(ctx)?;
-            self.vars[i].set(&t).ctx(ctx)?;
-        }
-        Ok(norm)
-    }
-
-    fn moments(&self, i: usize) -> Result<(Tensor, Tensor), ModelError> {
-        let s = self.shapes[i].as_slice();
-        Ok((
-            Tensor::from_slice(&self.m[i], s, &Device::Cpu).ctx("saving optimiser state")?,
-            Tensor::from_slice(&self.v[i], s, &Device::Cpu).ctx("saving optimiser state")?,
-        ))
-    }
 }
 
 fn fingerprint(job: &Job) -> u64 {
@@ -438,7 +362,7 @@ pub fn train_net(
                 ));
             }
             let grads = loss.backward().ctx("backward pass")?;
-            state.adam.step(&grads, lr, cfg)?;
+            state.adam.step(&grads, lr, &AdamSettings::of(cfg))?;
             if let Some(bn) = bn {
                 state.net.update_bn(&bn, cfg.bn_momentum);
             }
