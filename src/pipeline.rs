@@ -173,7 +173,8 @@ pub fn train(a: TrainArgs) -> CmdResult {
 enum Loaded {
     Baseline(Box<dyn you2me_baselines::Method>),
     Model(you2me_model::You2MeModel),
-    Deconv(you2me_deconvnet::DeconvNet, PathBuf),
+    /// The network, and the data folder with its manifest (the frames are read per sequence).
+    Deconv(you2me_deconvnet::DeconvNet, PathBuf, Manifest),
     External(PathBuf),
 }
 
@@ -205,8 +206,7 @@ fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, pool: &[SequenceData])
         Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
         Loaded::Baseline(m) => m.predict(seq)?,
         Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, seq, pool)?)?,
-        Loaded::Deconv(m, data) => {
-            let manifest = read_manifest(data)?;
+        Loaded::Deconv(m, data, manifest) => {
             let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;
             m.predict_frames(seq, &you2me_core::format::load_images(&data.join(&e.file))?)?
         }
@@ -275,7 +275,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         if you2me_model::METHODS.contains(&r.method) {
             Loaded::Model(you2me_model::load(&model_dir)?)
         } else if r.method == "deconvnet" {
-            Loaded::Deconv(you2me_deconvnet::load(&model_dir)?, r.data.to_path_buf())
+            Loaded::Deconv(you2me_deconvnet::load(&model_dir)?, r.data.to_path_buf(), manifest.clone())
         } else {
             Loaded::Baseline(you2me_baselines::load_baseline(&model_dir)?)
         }
