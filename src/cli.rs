@@ -24,6 +24,8 @@ pub enum Command {
     Synth(SynthArgs),
     /// Ingest a release tree (kinect/<seq>, cmu/<seq>) into one MCAP per sequence.
     Ingest(IngestArgs),
+    /// Ingest one ROS 2 bag (.db3 or .mcap storage): video and body-tracker skeletons.
+    IngestBag(IngestBagArgs),
     /// Summarise an ingested MCAP file.
     Inspect(InspectArgs),
     /// Train a method on the training sequences of a split.
@@ -84,6 +86,57 @@ pub struct IngestArgs {
     /// reading the shipped files.
     #[arg(long)]
     pub recompute_homography: bool,
+    /// Ingest the raw, unsynchronised recordings (<seq>/unprocessed: one video plus the
+    /// skeleton stream), aligning the clocks by camera yaw against the wearer's trunk yaw.
+    #[arg(long)]
+    pub raw: bool,
+    /// With --raw: align by hand instead of estimating. SECONDS (skeleton time of video frame
+    /// 0) or SECONDS@RATE for every sequence, SEQ=SECONDS[@RATE] for one; repeatable.
+    #[arg(long, value_name = "[SEQ=]SECONDS[@RATE]")]
+    pub offset: Vec<String>,
+    /// Scene feature s_t: thumbnail (built in), npy:DIR (DIR/<seq>.npy, frames x D) or
+    /// onnx:MODEL.onnx (an image model, 1x3xHxW RGB in [0,1]).
+    #[arg(long, default_value = "thumbnail")]
+    pub scene: String,
+}
+
+#[derive(Args, Debug)]
+pub struct IngestBagArgs {
+    /// The bag: its folder (metadata.yaml + storage), a .db3 file or a .mcap file.
+    pub bag: PathBuf,
+    /// Name of the sequence written (must hold an activity token, e.g. 1-convo1).
+    #[arg(long)]
+    pub sequence: String,
+    /// sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image topic of the ego camera.
+    #[arg(long)]
+    pub video_topic: String,
+    /// visualization_msgs/msg/MarkerArray (one namespace per person) or
+    /// geometry_msgs/msg/PoseArray (the wearer) topic; 25 Kinect v2 joints in order.
+    #[arg(long)]
+    pub skeleton_topic: String,
+    /// PoseArray topic of the interactee (MarkerArray bags use --interactee-ns).
+    #[arg(long)]
+    pub interactee_topic: Option<String>,
+    /// MarkerArray namespace of the wearer (needed when there are several).
+    #[arg(long)]
+    pub wearer_ns: Option<String>,
+    /// MarkerArray namespace of the interactee (default: the one other namespace).
+    #[arg(long)]
+    pub interactee_ns: Option<String>,
+    /// Frame of the joint positions: kinect (x left, y up, z forward) or optical (x right, y down, z forward).
+    #[arg(long, default_value = "kinect")]
+    pub skeleton_frame: String,
+    /// OpenPose output for the bag's images (<name>_{F:012}_keypoints.json, F = 0-based image).
+    #[arg(long)]
+    pub openpose: Option<PathBuf>,
+    #[arg(long, default_value = "you2me-data")]
+    pub out: PathBuf,
+    /// Do not pass the images into the MCAP file.
+    #[arg(long)]
+    pub no_images: bool,
+    /// Scene feature s_t: thumbnail, npy:DIR (DIR/<NAME>.npy, one row per image) or onnx:MODEL.onnx.
+    #[arg(long, default_value = "thumbnail")]
+    pub scene: String,
 }
 
 #[derive(Args, Debug)]

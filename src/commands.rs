@@ -24,6 +24,7 @@ pub fn run(cli: Cli) -> CmdResult {
     match cli.command {
         Command::Synth(a) => synth(a),
         Command::Ingest(a) => ingest(a),
+        Command::IngestBag(a) => ingest_bag(a),
         Command::Inspect(a) => inspect(a),
         Command::Train(a) => crate::pipeline::train(a),
         Command::Eval(a) => crate::pipeline::eval(a),
@@ -118,8 +119,16 @@ fn ingest(a: IngestArgs) -> CmdResult {
         keep_going: a.keep_going,
         no_images: a.no_images,
         recompute_homography: a.recompute_homography,
+        raw: a.raw,
         ..Default::default()
     };
+    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene).map_err(|e| Failure::Usage(e.to_string()))?;
+    opts.scene = you2me_ingest::scene::Scene::load(&spec)?;
+    for spec in &a.offset {
+        if let Err(e) = opts.offsets.add(spec) {
+            return Err(Failure::Usage(e.to_string()));
+        }
+    }
     if let Some(s) = &a.shard {
         opts.shard = Some(parse_shard(s)?);
     }
@@ -151,6 +160,40 @@ fn ingest(a: IngestArgs) -> CmdResult {
         return Err(Failure::Run(anyhow!("{} sequence(s) failed; see manifest.json", m.failed.len())));
     }
     Ok(())
+}
+
+fn ingest_bag(a: IngestBagArgs) -> CmdResult {
+    use you2me_ingest::rosbag::{BagOptions, SkeletonFrame};
+    let frame = match a.skeleton_frame.as_str() {
+        "kinect" => SkeletonFrame::Kinect,
+        "optical" => SkeletonFrame::Optical,
+        other => return Err(Failure::Usage(format!("--skeleton-frame {other}: expected kinect or optical"))),
+    };
+    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene).map_err(|e| Failure::Usage(e.to_string()))?;
+    let scene = you2me_ingest::scene::Scene::load(&spec)?;
+    let opts = BagOptions {
+        scene,
+        sequence: a.sequence.clone(),
+        video_topic: a.video_topic,
+        skeleton_topic: a.skeleton_topic,
+        interactee_topic: a.interactee_topic,
+        wearer_ns: a.wearer_ns,
+        interactee_ns: a.interactee_ns,
+        frame,
+        openpose: a.openpose,
+        images: !a.no_images,
+    };
+    match you2me_ingest::rosbag::ingest_bag(&a.bag, &a.out, &opts) {
+        Ok(e) => {
+            println!("ingested {} ({} frames) -> {}", e.sequence, e.frames, a.out.join(&e.file).display());
+            for w in &e.warnings {
+                eprintln!("warning: {w}");
+            }
+            Ok(())
+        }
+        Err(you2me_ingest::IngestError::Usage(m)) => Err(Failure::Usage(m)),
+        Err(e) => Err(Failure::Run(e.into())),
+    }
 }
 
 fn inspect(a: InspectArgs) -> CmdResult {

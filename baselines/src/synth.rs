@@ -272,6 +272,7 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         source_hashes: BTreeMap::new(),
         warnings: vec![],
         tool_version: you2me_core::TOOL_VERSION.into(),
+        sync: None,
     };
     let seq = SequenceData {
         meta,

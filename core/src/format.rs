@@ -164,6 +164,29 @@ pub struct SequenceMeta {
     pub source_hashes: BTreeMap<String, String>,
     pub warnings: Vec<String>,
     pub tool_version: String,
+    /// How a raw, unsynchronised recording was aligned (absent for release sequences).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sync: Option<SyncInfo>,
+}
+
+/// The alignment of a raw recording's skeleton stream to its video:
+/// `skeleton_s = offset_s + rate * video_s`, video frame i (0-based) at `i / fps`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SyncInfo {
+    pub offset_s: f64,
+    pub rate: f64,
+    /// `estimated` (camera yaw vs torso yaw correlation) or `override` (--offset).
+    pub method: String,
+    /// Normalised correlation at the estimate (also computed for overrides).
+    pub confidence: Option<f64>,
+    /// Best over second-best separated correlation peak (estimates only).
+    pub peak_ratio: Option<f64>,
+    /// The video file, relative to the sequence folder.
+    pub video: String,
+    /// Frames the video holds.
+    pub video_frames: u32,
+    /// The video frame (0-based) that became frame 1 of this sequence.
+    pub first_video_frame: u32,
 }
 
 /// Everything written for one frame.
@@ -706,6 +729,39 @@ fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
 }
 
 /// Load a sequence (everything but the images).
+/// Largest outside MCAP file (e.g. a ROS 2 bag) read by [`for_each_mcap_message`].
+pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
+
+/// Call `f(topic, schema name, log time ns, payload)` for every message of an MCAP file from
+/// outside (e.g. a ROS 2 bag in MCAP storage), in file order, with the same record checks and
+/// panic guard as [`load_sequence`]. Chunks compressed with anything but zstd or nothing are
+/// refused by the reader with an error naming the file.
+pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
+    let md = std::fs::metadata(path).map_err(|e| CoreError::io(path, e))?;
+    if md.len() > MAX_OUTSIDE_MCAP_BYTES {
+        return Err(CoreError::Mcap { path: path.to_path_buf(), message: format!("{} bytes: larger than the limit of {MAX_OUTSIDE_MCAP_BYTES}", md.len()) }.into());
+    }
+    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
+    let mut user_error: Option<E> = None;
+    guarded(path, || {
+        check_records(path, &buf)?;
+        let stream = mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))?;
+        for msg in stream {
+            let msg = msg.map_err(|e| mcap_err(path, e))?;
+            let schema = msg.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
+            if let Err(e) = f(&msg.channel.topic, schema, msg.log_time, &msg.data) {
+                user_error = Some(e);
+                break;
+            }
+        }
+        Ok(())
+    })?;
+    match user_error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
 pub fn load_sequence(path: &Path) -> Result<SequenceData> {
     guarded(path, || load_sequence_unguarded(path))
 }

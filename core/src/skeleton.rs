@@ -188,6 +188,16 @@ pub fn shoulder_width(set: JointSet, pose: &[[f64; 3]]) -> f64 {
     dist(pose[l], pose[r])
 }
 
+/// The release's normalisation of Kinect v2 camera-space joints (metres): scaled to a
+/// shoulder width of exactly 0.1 and translated so that SpineBase sits at (0.5, 0.5, 0.5).
+/// Axes are kept. A degenerate shoulder line (width below 1e-9) keeps the scale.
+pub fn kinect_release_normalise(raw: &[[f64; 3]]) -> Pose {
+    let sw = shoulder_width(JointSet::Kinect25, raw);
+    let s = if sw > 1e-9 { 0.1 / sw } else { 1.0 };
+    let base = raw[kinect::SPINE_BASE];
+    raw.iter().map(|p| [(p[0] - base[0]) * s + 0.5, (p[1] - base[1]) * s + 0.5, (p[2] - base[2]) * s + 0.5]).collect()
+}
+
 /// Flatten a pose to `3J` numbers (x, y, z per joint).
 pub fn flatten(pose: &[[f64; 3]]) -> Vec<f64> {
     pose.iter().flat_map(|p| p.iter().copied()).collect()

@@ -76,6 +76,35 @@ pub fn thumbnail_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     Ok(out)
 }
 
+/// The built-in s_t of a decoded BGR (or grey) frame, e.g. from a video: grey, then an
+/// area-averaged 8x8 thumbnail, as [`thumbnail_feature`] computes from a JPEG.
+pub fn thumbnail_from_bgr(frame: &Mat) -> std::result::Result<Vec<f32>, String> {
+    let grey = if frame.channels() == 3 {
+        let mut g = Mat::default();
+        opencv::imgproc::cvt_color_def(frame, &mut g, opencv::imgproc::COLOR_BGR2GRAY).map_err(|e| e.to_string())?;
+        g
+    } else {
+        frame.clone()
+    };
+    let mut small = Mat::default();
+    opencv::imgproc::resize(&grey, &mut small, Size::new(8, 8), 0.0, 0.0, opencv::imgproc::INTER_AREA).map_err(|e| e.to_string())?;
+    let mut out = Vec::with_capacity(64);
+    for y in 0..8 {
+        for x in 0..8 {
+            out.push(*small.at_2d::<u8>(y, x).map_err(|e| e.to_string())? as f32 / 255.0);
+        }
+    }
+    Ok(out)
+}
+
+/// JPEG (quality 90) of a decoded frame, for passing video frames into the MCAP.
+pub fn encode_bgr(frame: &Mat) -> std::result::Result<Vec<u8>, String> {
+    let mut buf = Vector::<u8>::new();
+    let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 90]);
+    opencv::imgcodecs::imencode(".jpg", frame, &mut buf, &params).map_err(|e| e.to_string())?;
+    Ok(buf.to_vec())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,5 +1,6 @@
-//! Ingest: the public You2Me release (both captures, exactly as shipped) into one MCAP file
-//! per sequence plus `manifest.json`.
+//! Ingest: the public You2Me release (both captures, exactly as shipped), raw unsynchronised
+//! recordings ([`raw`]) and ROS 2 bags ([`rosbag`]) into one MCAP file per sequence plus
+//! `manifest.json`, with a pluggable scene feature ([`scene`]).
 //!
 //! Data flows one way: release folders -> [`release::ingest_sequence`] -> `DATA/<capture>/<seq>.mcap`.
 //! Nothing here knows about methods or metrics. Every input is read through the bounded,
@@ -10,7 +11,10 @@ pub mod homography;
 pub mod jpeg;
 pub mod openpose;
 pub mod panoptic;
+pub mod raw;
 pub mod release;
+pub mod rosbag;
+pub mod scene;
 pub mod text;
 
 pub use error::{IngestError, Result};
@@ -38,6 +42,56 @@ pub struct IngestOptions {
     pub no_images: bool,
     /// Compute homographies from the frames instead of reading the shipped files.
     pub recompute_homography: bool,
+    /// Ingest the raw, unsynchronised recordings (`<seq>/unprocessed/`) instead of the
+    /// synchronised release folders.
+    pub raw: bool,
+    /// Alignments given by hand for raw sequences (`--offset`): per sequence, or for all.
+    pub offsets: OffsetOverrides,
+    /// The s_t extractor (`--scene`).
+    pub scene: scene::Scene,
+}
+
+/// `--offset` values: `SEQ=SECONDS[@RATE]` for one sequence, `SECONDS[@RATE]` for all.
+#[derive(Debug, Clone, Default)]
+pub struct OffsetOverrides {
+    pub all: Option<raw::OffsetOverride>,
+    pub per_sequence: BTreeMap<String, raw::OffsetOverride>,
+}
+
+impl OffsetOverrides {
+    pub fn get(&self, sequence: &str) -> Option<raw::OffsetOverride> {
+        self.per_sequence.get(sequence).copied().or(self.all)
+    }
+
+    /// Parse one `--offset` value.
+    pub fn add(&mut self, spec: &str) -> Result<()> {
+        let bad = |m: &str| IngestError::Usage(format!("--offset {spec:?}: {m} (expected SECONDS, SECONDS@RATE or SEQ=SECONDS[@RATE])"));
+        let (seq, value) = match spec.split_once('=') {
+            Some((s, v)) => (Some(s.trim()), v.trim()),
+            None => (None, spec.trim()),
+        };
+        let (off, rate) = match value.split_once('@') {
+            Some((o, r)) => (o, Some(r)),
+            None => (value, None),
+        };
+        let offset_s: f64 = off.trim().parse().map_err(|_| bad("the offset is not a number"))?;
+        let rate: f64 = match rate {
+            Some(r) => r.trim().parse().map_err(|_| bad("the rate is not a number"))?,
+            None => 1.0,
+        };
+        if !offset_s.is_finite() || !(rate.is_finite() && (0.9..=1.1).contains(&rate)) {
+            return Err(bad("the offset must be finite and the rate within 0.9..1.1"));
+        }
+        let o = raw::OffsetOverride { offset_s, rate };
+        match seq {
+            Some(name) => {
+                validate_sequence_name(name).map_err(|e| bad(&e.to_string()))?;
+                self.per_sequence.insert(name.to_string(), o);
+            }
+            None => self.all = Some(o),
+        }
+        Ok(())
+    }
 }
 
 /// What an ingest run did.
@@ -51,6 +105,11 @@ pub struct IngestReport {
 /// Find `<root>/{kinect,cmu}/<seq>/synchronized` (also one level further down, for roots
 /// that hold the tarballs' outer folders). Sorted, deterministic.
 pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
+    discover_with(root, "synchronized")
+}
+
+/// Sequence folders `<root>/{kinect,cmu}/<seq>` that hold the folder `inner`.
+pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Vec<SequenceDir>> {
     let meta = std::fs::metadata(root).map_err(|e| IngestError::io(root, e))?;
     if !meta.is_dir() {
         return Err(IngestError::parse(root, "release root is not a folder"));
@@ -71,7 +130,7 @@ pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
             for e in entries {
                 let e = e.map_err(|err| IngestError::io(&cap_dir, err))?;
                 let path = e.path();
-                if !path.join("synchronized").is_dir() {
+                if !path.join(inner).is_dir() {
                     continue;
                 }
                 let name = e.file_name().to_string_lossy().to_string();
@@ -107,9 +166,24 @@ pub fn read_wearer_map(path: &Path) -> Result<BTreeMap<String, i64>> {
 /// Ingest every sequence under `root` into `out`. `progress(done, total)` is called after
 /// each sequence. Unchanged sequences (same inputs, MCAP still present) are skipped.
 pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(u64, u64, &str) + Sync)) -> Result<IngestReport> {
-    let mut all = discover(root)?;
+    let inner = if opts.raw { "unprocessed" } else { "synchronized" };
+    let mut all = discover_with(root, inner)?;
     if all.is_empty() {
-        return Err(IngestError::parse(root, "no sequences: expected <root>/kinect/<seq>/synchronized or <root>/cmu/<seq>/synchronized"));
+        return Err(IngestError::parse(root, format!("no sequences: expected <root>/kinect/<seq>/{inner} or <root>/cmu/<seq>/{inner}")));
+    }
+    for name in opts.offsets.per_sequence.keys() {
+        if !opts.raw {
+            return Err(IngestError::Usage("--offset applies to raw recordings: add --raw".into()));
+        }
+        if !all.iter().any(|s| &s.name == name) {
+            return Err(IngestError::Usage(format!("--offset names {name}, which is not a raw sequence under {}", root.display())));
+        }
+    }
+    if opts.offsets.all.is_some() && !opts.raw {
+        return Err(IngestError::Usage("--offset applies to raw recordings: add --raw".into()));
+    }
+    if opts.raw && opts.recompute_homography {
+        return Err(IngestError::Usage("--recompute-homography is implied by --raw (raw homographies always come from the video)".into()));
     }
     for name in opts.wearer_map.keys() {
         if !all.iter().any(|s| s.capture == Capture::Panoptic && &s.name == name) {
@@ -132,17 +206,19 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
             wearer_override: opts.wearer_map.get(&seq.name).copied(),
             images: !opts.no_images,
             recompute_homography: opts.recompute_homography,
+            scene: opts.scene.clone(),
         };
         let rel = format!("{}/{}.mcap", seq.capture.name(), seq.name);
         let target = out.join(&rel);
+        let ropts = raw::RawOptions { wearer_override: sopts.wearer_override, images: sopts.images, offset: opts.offsets.get(&seq.name), scene: opts.scene.clone() };
         let result = (|| {
-            let ih = release::input_hash(seq, &sopts)?;
+            let ih = if opts.raw { raw::input_hash(seq, &ropts)? } else { release::input_hash(seq, &sopts)? };
             if let Some(prev) = previous.as_ref().and_then(|m| m.find(seq.capture, &seq.name)) {
                 if prev.input_hash == ih && target.exists() && file_sha256(&target)? == prev.sha256 {
                     return Ok((prev.clone(), true));
                 }
             }
-            let mut entry = release::ingest_sequence(seq, &target, &sopts)?;
+            let mut entry = if opts.raw { raw::ingest_raw_sequence(seq, &target, &ropts)? } else { release::ingest_sequence(seq, &target, &sopts)? };
             entry.file = rel.clone();
             entry.sha256 = file_sha256(&target)?;
             entry.input_hash = ih;
@@ -186,7 +262,7 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
     }
     // Sequences that vanished from the release root leave the manifest (unless sharded).
     if opts.shard.is_none() {
-        let present = discover(root)?;
+        let present = discover_with(root, inner)?;
         manifest.sequences.retain(|e| present.iter().any(|s| s.capture == e.capture && s.name == e.sequence));
     }
     manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));

@@ -27,6 +27,8 @@ pub struct SequenceOptions {
     pub images: bool,
     /// Compute the homography stacks from the frames instead of reading the shipped files.
     pub recompute_homography: bool,
+    /// The s_t extractor.
+    pub scene: crate::scene::Scene,
 }
 
 /// Numbered files `prefix{N}suffix` of a folder; `None` when the folder does not exist.
@@ -88,7 +90,7 @@ impl Hasher {
 /// Hash every input file of a sequence (to skip unchanged sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("{:?}|{}|{:?}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography).as_bytes());
+    h.update(format!("{:?}|{}|{:?}|{}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography, opts.scene.fingerprint()).as_bytes());
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
         if let Some(files) = list_numbered(&seq.dir.join(sub), prefix, suffix)? {
@@ -357,6 +359,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     }
 
     // Frames: size from the header, built-in scene feature, optional pass-through.
+    let seq_scene = opts.scene.for_sequence(name, n as usize)?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, RELEASE_FPS)?;
     let mut size: Option<(u32, u32)> = None;
     for k in 1..=n {
@@ -371,7 +374,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             }
             _ => {}
         }
-        let scene = jpeg::thumbnail_feature(path, &bytes)?;
+        let scene = seq_scene.of_frame((k - 1) as usize, Some((path, &bytes)), None)?;
         let (w, h) = (w, h);
         let i = (k - 1) as usize;
         let det = detections[i].as_ref();
@@ -405,7 +408,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             interactee_body_id: interactee_ids.get(i).copied().flatten(),
             keypoints: &keypoints,
             homography: &hmsg,
-            scene: Some((jpeg::THUMBNAIL_EXTRACTOR, &scene)),
+            scene: Some((seq_scene.name(), &scene)),
             jpeg: opts.images.then_some(bytes.as_slice()),
         };
         writer.write_frame(&rec)?;
@@ -429,13 +432,14 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         has_interactee_3d: interactee.is_some(),
         has_images: opts.images,
         homography_layout: layout.to_string(),
-        scene_extractor: Some(jpeg::THUMBNAIL_EXTRACTOR.to_string()),
-        scene_dim: Some(64),
+        scene_extractor: Some(seq_scene.name().to_string()),
+        scene_dim: Some(seq_scene.dim() as u32),
         openpose_scale: op_scale.to_string(),
         wearer: wearer_choice.clone(),
         source_hashes: hasher.groups.into_iter().map(|(k, v)| (k, hex(&v.finalize()))).collect(),
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
+        sync: None,
     };
     writer.finish(&meta)?;
     Ok(ManifestEntry {

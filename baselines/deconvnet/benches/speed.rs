@@ -52,6 +52,7 @@ fn sequence(frames: usize) -> (SequenceData, Vec<Vec<u8>>) {
         source_hashes: BTreeMap::new(),
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
+        sync: None,
     };
     let seq = SequenceData {
         meta,

@@ -70,6 +70,7 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
         source_hashes: BTreeMap::new(),
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
+        sync: None,
     };
     let seq = SequenceData {
         meta,

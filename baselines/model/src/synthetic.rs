@@ -388,6 +388,7 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
         source_hashes: BTreeMap::new(),
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
+        sync: None,
     };
     SequenceData {
         meta,

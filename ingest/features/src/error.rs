@@ -17,8 +17,10 @@ pub enum FeatureError {
     Input(String),
     #[error("degenerate homography fit: {0}")]
     Degenerate(String),
-    #[error("synchronisation refused: {0}")]
-    SyncRefused(String),
+    /// `best`: the correlation of the best alignment found, when there was one (a caller that
+    /// compares candidate streams must not prefer a weaker one because this one was refused).
+    #[error("synchronisation refused: {message}")]
+    SyncRefused { message: String, best: Option<f64> },
 }
 
 impl FeatureError {

@@ -320,31 +320,64 @@ pub fn stacks_from_jpegs(jpegs: &[Vec<u8>], opts: &HomographyOptions) -> Result<
     stacks_from_frames(&frames, opts)
 }
 
+/// A video file opened for sequential decoding (OpenCV VideoCapture, FFmpeg backend).
+pub struct VideoReader {
+    cap: videoio::VideoCapture,
+    context: String,
+    /// Frames per second the container declares (0 when it declares none).
+    pub fps: f64,
+    /// Frame count the container declares (an estimate for some containers).
+    pub declared_frames: u64,
+}
+
+impl VideoReader {
+    pub fn open(path: &Path) -> Result<VideoReader, FeatureError> {
+        let context = path.display().to_string();
+        if !path.is_file() {
+            return Err(FeatureError::Io { path: path.to_path_buf(), source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file") });
+        }
+        let cap = videoio::VideoCapture::from_file(&context, videoio::CAP_FFMPEG).map_err(FeatureError::cv(context.clone()))?;
+        if !cap.is_opened().map_err(FeatureError::cv(context.clone()))? {
+            return Err(FeatureError::OpenCv { context, message: "VideoCapture did not open the file".into() });
+        }
+        let fps = cap.get(videoio::CAP_PROP_FPS).unwrap_or(0.0);
+        let n = cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap_or(0.0);
+        Ok(VideoReader {
+            cap,
+            context,
+            fps: if fps.is_finite() && fps > 0.0 { fps } else { 0.0 },
+            declared_frames: if n.is_finite() && n > 0.0 { n as u64 } else { 0 },
+        })
+    }
+
+    /// The next frame (BGR, as decoded), or `None` at the end.
+    pub fn next_frame(&mut self) -> Result<Option<Mat>, FeatureError> {
+        let mut frame = Mat::default();
+        match self.cap.read(&mut frame) {
+            Ok(true) if !frame.empty() => Ok(Some(frame)),
+            Ok(_) => Ok(None),
+            Err(e) => Err(FeatureError::OpenCv { context: self.context.clone(), message: e.to_string() }),
+        }
+    }
+}
+
 /// The per-frame stacks of a video file (OpenCV VideoCapture, FFmpeg backend). One thread
 /// decodes while the caller's thread converts and computes the flow.
 pub fn stacks_from_video(path: &Path, opts: &HomographyOptions) -> Result<Vec<Vec<f64>>, FeatureError> {
     let ctx = path.display().to_string();
-    if !path.is_file() {
-        return Err(FeatureError::Io { path: path.to_path_buf(), source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file") });
-    }
-    let mut cap = videoio::VideoCapture::from_file(&ctx, videoio::CAP_FFMPEG).map_err(FeatureError::cv(ctx.clone()))?;
-    if !cap.is_opened().map_err(FeatureError::cv(ctx.clone()))? {
-        return Err(FeatureError::OpenCv { context: ctx, message: "VideoCapture did not open the file".into() });
-    }
+    let mut reader = VideoReader::open(path)?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Mat, FeatureError>>(8);
     std::thread::scope(|scope| -> Result<Vec<Vec<f64>>, FeatureError> {
-        let reader_ctx = ctx.clone();
         scope.spawn(move || loop {
-            let mut frame = Mat::default();
-            match cap.read(&mut frame) {
-                Ok(true) if !frame.empty() => {
+            match reader.next_frame() {
+                Ok(Some(frame)) => {
                     if tx.send(Ok(frame)).is_err() {
                         break;
                     }
                 }
-                Ok(_) => break,
+                Ok(None) => break,
                 Err(e) => {
-                    let _ = tx.send(Err(FeatureError::OpenCv { context: reader_ctx.clone(), message: e.to_string() }));
+                    let _ = tx.send(Err(e));
                     break;
                 }
             }

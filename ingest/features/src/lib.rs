@@ -26,7 +26,7 @@ pub use dlt::dlt_homography;
 pub use error::FeatureError;
 pub use homography::{
     grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
-    stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions,
+    stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
 };
 pub use npy::scene_from_npy;
 pub use raw::{

@@ -27,8 +27,12 @@ pub const OFFSET_RANGE_S: f64 = 10.0;
 pub const PEAK_SEPARATION_S: f64 = 1.0;
 /// The best peak must exceed the second by this factor ...
 pub const MIN_PEAK_RATIO: f64 = 1.25;
-/// ... and reach this correlation.
+/// ... and reach this correlation ...
 pub const MIN_CONFIDENCE: f64 = 0.3;
+/// ... unless the best peak leaves this many times less unexplained variance (1 - r^2) than
+/// the second: a near-perfect match (r = 0.997) beside a strong echo of a repetitive motion
+/// (r = 0.82) is not ambiguous although their ratio is small.
+pub const MIN_RESIDUAL_RATIO: f64 = 4.0;
 /// Equal clocks, and 30 vs 29.97 Hz either way.
 pub const NOMINAL_RATES: [f64; 3] = [1.0, 30.0 / 29.97, 29.97 / 30.0];
 /// A rate other than 1 is reported only when it leaves at most this fraction of the
@@ -166,7 +170,7 @@ fn parabola(cm: f64, c0: f64, cp: f64) -> f64 {
 /// Coarse grid: offsets within ±10 s in steps of one video frame, rates 1 ± 0.002 in steps of
 /// 2e-4 plus 30/29.97 and 29.97/30 (the clocks are parameterised about the middle of the video,
 /// so offset and rate errors do not trade off). Refuses when the correlation is weak or a
-/// second peak more than 1 s away comes close. Fine grid: ±1 frame in 0.05-frame steps and
+/// second peak more than 1 s away comes close (in correlation and in unexplained variance). Fine grid: ±1 frame in 0.05-frame steps and
 /// ±2e-4 in rate steps of 2e-5 around the coarse best, then parabolic interpolation of the
 /// offset. The reported rate is 1 unless 30/29.97, 29.97/30 or the free fit cuts `1 - NCC`
 /// to below [`RATE_GAIN`] times that of equal clocks (seconds of video cannot resolve a drift of 1e-3;
@@ -221,7 +225,7 @@ pub fn estimate_offset(video_yaw_rate: &[f64], fps: f64, skel_times: &[f64], ske
         }
     }
     let Some((c_best, k_best, r_best, curve)) = best else {
-        return Err(FeatureError::SyncRefused("the streams never overlap by half the video within ±10 s".into()));
+        return Err(FeatureError::SyncRefused { message: "the streams never overlap by half the video within ±10 s".into(), best: None });
     };
 
     // second-best local maximum more than PEAK_SEPARATION_S away
@@ -245,12 +249,16 @@ pub fn estimate_offset(video_yaw_rate: &[f64], fps: f64, skel_times: &[f64], ske
     }
     let peak_ratio = if second > 1e-9 { c_best / second } else { f64::INFINITY };
     if c_best < MIN_CONFIDENCE {
-        return Err(FeatureError::SyncRefused(format!("best correlation {c_best:.3} is below {MIN_CONFIDENCE}")));
+        return Err(FeatureError::SyncRefused { message: format!("best correlation {c_best:.3} is below {MIN_CONFIDENCE}"), best: Some(c_best) });
     }
-    if peak_ratio < MIN_PEAK_RATIO {
-        return Err(FeatureError::SyncRefused(format!(
-            "ambiguous: best peak {c_best:.3} vs a second peak {second:.3} more than {PEAK_SEPARATION_S} s away (ratio {peak_ratio:.2} < {MIN_PEAK_RATIO})"
-        )));
+    let residual_ratio = if second.is_finite() { (1.0 - second * second).max(0.0) / (1.0 - c_best * c_best).max(1e-12) } else { f64::INFINITY };
+    if peak_ratio < MIN_PEAK_RATIO && residual_ratio < MIN_RESIDUAL_RATIO {
+        return Err(FeatureError::SyncRefused {
+            message: format!(
+            "ambiguous: best peak {c_best:.3} vs a second peak {second:.3} more than {PEAK_SEPARATION_S} s away (ratio {peak_ratio:.2} < {MIN_PEAK_RATIO}, unexplained variance ratio {residual_ratio:.1} < {MIN_RESIDUAL_RATIO})"
+            ),
+            best: Some(c_best),
+        });
     }
 
     // fine grid around the coarse best, over the coarse best rate's neighbourhood and over

@@ -241,17 +241,11 @@ impl Simulation {
     }
 }
 
-/// Kinect release normalisation: scale to a shoulder width of exactly 0.1 and move SpineBase
-/// to (0.5, 0.5, 0.5).
+/// Kinect release normalisation (shoulder width 0.1, SpineBase at 0.5): the one of
+/// `you2me_core`, which the raw-recording ingest applies too.
 pub fn kinect_released(raw: &[[f64; 3]; 25]) -> [[f64; 3]; 25] {
-    let sw = you2me_core::skeleton::shoulder_width(you2me_core::JointSet::Kinect25, raw);
-    let s = if sw > 1e-9 { 0.1 / sw } else { 1.0 };
-    let sb = raw[0];
+    let v = you2me_core::skeleton::kinect_release_normalise(raw);
     let mut out = [[0.0; 3]; 25];
-    for (o, p) in out.iter_mut().zip(raw.iter()) {
-        for c in 0..3 {
-            o[c] = (p[c] - sb[c]) * s + 0.5;
-        }
-    }
+    out.copy_from_slice(&v);
     out
 }

@@ -368,6 +368,18 @@ pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) 
     }
     fs::rename(&tmp, &video).map_err(io_err(&video))?;
 
+    // OpenPose run on the video, named the way OpenPose names per-frame output of a video
+    // (`<video>_<frame, 12 digits, 0-based>_keypoints.json`). The video is frame-identical to
+    // the synchronised JPEGs, so the detections are those of the synchronised folder.
+    let op_dir = dir.join("openpose");
+    mkdirs(&op_dir)?;
+    let op_src = seq_dir.join("features").join("openpose").join("output_json");
+    for n in 1..=sim.frames.len() {
+        let src = op_src.join(format!("imxx{n}_keypoints.json"));
+        let bytes = fs::read(&src).map_err(io_err(&src))?;
+        write_atomic(&op_dir.join(format!("ego_{:012}_keypoints.json", n - 1)), &bytes)?;
+    }
+
     let video_size = [sim.intr.width + pad_x as u32, sim.intr.height + pad_y as u32];
     let t_end = (sim.frames.len().max(1) - 1) as f64 / FPS + TAIL_S;
     let mut rng = crate::sim::stream(sim.spec.seed, 6);

@@ -1,0 +1,646 @@
+//! Raw, unsynchronised recordings: the ego video plus a skeleton stream on its own clock,
+//! aligned and written in the same MCAP layout as a release sequence.
+//!
+//! Layout (`<root>/{kinect,cmu}/<seq>/unprocessed/`, as the release and `synth --unprocessed`
+//! have it):
+//! * exactly one video (`.mp4`, `.mov`, `.mkv`, `.avi`; e.g. the GoPro file);
+//! * Kinect: `kinect_skeleton.csv` (wearer) and optionally `kinect_skeleton_interactee.csv`,
+//!   camera-space metres with a timestamp column (see `you2me_features::raw`);
+//! * Panoptic: `hdPose3d/body3DScene_{K}.json` with `univTime`;
+//! * optionally `openpose/`: OpenPose run on the video, `<name>_{F:012}_keypoints.json`
+//!   (F = 0-based video frame, OpenPose's naming for video input) or `imxx{N}_keypoints.json`.
+//!
+//! The clocks are aligned by [`you2me_features::estimate_offset`] (camera yaw rate from the
+//! homographies against the wearer's trunk yaw rate), unless `--offset` gives the alignment.
+//! For Panoptic the wearer is the body whose trunk turns with the camera. Skeletons are
+//! resampled at the video frames by linear interpolation; the sequence covers the video
+//! frames inside the skeleton stream. Two passes over the video: one for the homographies
+//! (needed before anything can be aligned), one streaming frames into the MCAP, so memory does
+//! not grow with the video's length beyond the per-frame features.
+
+use crate::error::{IngestError, Result};
+use crate::release::SequenceDir;
+use crate::{jpeg, openpose, text};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice};
+use you2me_core::manifest::{hex, ManifestEntry};
+use you2me_core::skeleton::{kinect_release_normalise, Pose};
+use you2me_core::{Activity, Capture};
+use opencv::prelude::*;
+use you2me_features::{FeatureError, HomographyOptions, SyncEstimate, VideoReader};
+
+/// Video file extensions recognised in `unprocessed/`.
+pub const VIDEO_EXTENSIONS: [&str; 4] = ["mp4", "mov", "mkv", "avi"];
+/// Largest skeleton CSV read (a 100k-sample Kinect stream is about 80 MB).
+pub const MAX_SKELETON_CSV_BYTES: u64 = 2 << 30;
+/// A Panoptic wearer must out-correlate every other body by this much.
+pub const MIN_WEARER_MARGIN: f64 = 0.1;
+/// Any positive focal length works for the yaw-rate signal: the correlation is normalised.
+const NOMINAL_F100: f64 = 35.0;
+
+/// An alignment given by the user: `skeleton_s = offset_s + rate * video_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetOverride {
+    pub offset_s: f64,
+    pub rate: f64,
+}
+
+/// Options of one raw sequence's ingest.
+#[derive(Debug, Clone, Default)]
+pub struct RawOptions {
+    /// Panoptic body id of the wearer (skips the wearer search, not the alignment).
+    pub wearer_override: Option<i64>,
+    /// Re-encode the video frames as JPEG into the MCAP.
+    pub images: bool,
+    /// Skip the estimate and use this alignment.
+    pub offset: Option<OffsetOverride>,
+    /// The s_t extractor (imported rows are indexed by video frame).
+    pub scene: crate::scene::Scene,
+}
+
+/// Find `<root>/{kinect,cmu}/<seq>/unprocessed` (also one level further down). Sorted.
+pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
+    crate::discover_with(root, "unprocessed")
+}
+
+fn list_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| IngestError::io(dir, e))? {
+        out.push(e.map_err(|e| IngestError::io(dir, e))?.path());
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// The one video file of `unprocessed/`.
+pub fn find_video(raw_dir: &Path) -> Result<PathBuf> {
+    let videos: Vec<PathBuf> = list_dir(raw_dir)?
+        .into_iter()
+        .filter(|p| p.is_file())
+        .filter(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            !name.starts_with('.')
+                && p.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.as_str()))
+        })
+        .collect();
+    match videos.as_slice() {
+        [one] => Ok(one.clone()),
+        [] => Err(IngestError::parse(raw_dir, format!("no video file ({}) in the raw folder", VIDEO_EXTENSIONS.join(", ")))),
+        many => Err(IngestError::parse(
+            raw_dir,
+            format!("{} video files; keep exactly one ego video here: {}", many.len(), many.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")),
+        )),
+    }
+}
+
+/// Hash of the raw inputs' names, sizes and mtimes plus the options (to skip unchanged
+/// sequences on a rerun).
+pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(format!("raw|{:?}|{}|{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.offset, opts.scene.fingerprint()).as_bytes());
+    h.update(you2me_core::TOOL_VERSION.as_bytes());
+    let raw = seq.dir.join("unprocessed");
+    let mut stack = vec![raw.clone()];
+    while let Some(d) = stack.pop() {
+        for p in list_dir(&d)? {
+            let md = std::fs::metadata(&p).map_err(|e| IngestError::io(&p, e))?;
+            if md.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let mtime = md.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+            let rel = p.strip_prefix(&raw).unwrap_or(&p).display().to_string();
+            h.update(format!("{rel}|{}|{mtime:?}\n", md.len()).as_bytes());
+        }
+    }
+    Ok(hex(&h.finalize()))
+}
+
+pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
+    match e {
+        FeatureError::Io { path, source } => IngestError::io(path, source),
+        FeatureError::Parse { path, line, message } => IngestError::parse_line(path, line, message),
+        other => IngestError::parse(path, other.to_string()),
+    }
+}
+
+/// A skeleton stream on its own clock: sample times (s) and rows of numbers per sample.
+pub(crate) struct Stream {
+    times: Vec<f64>,
+    rows: Vec<Vec<f64>>,
+    max_gap: f64,
+}
+
+impl Stream {
+    pub(crate) fn new(times: Vec<f64>, rows: Vec<Vec<f64>>) -> Stream {
+        let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+        d.sort_by(f64::total_cmp);
+        let median = d.get(d.len() / 2).copied().unwrap_or(1.0);
+        Stream { times, rows, max_gap: 2.5 * median }
+    }
+
+    /// Linear interpolation at `q`; `None` outside the stream or across a gap. Columns listed
+    /// in `min_cols` take the smaller neighbour instead (confidences: -1 marks invalid).
+    pub(crate) fn at(&self, q: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
+        let n = self.times.len();
+        if n < 2 || !(q >= self.times[0] && q <= self.times[n - 1]) {
+            return None;
+        }
+        // first sample at or after q; a query on a sample takes it as it is
+        let j = self.times.partition_point(|&t| t < q);
+        if self.times[j] == q {
+            return Some(self.rows[j].clone());
+        }
+        let i = j - 1;
+        let (t0, t1) = (self.times[i], self.times[j]);
+        if t1 - t0 > self.max_gap {
+            return None;
+        }
+        let s = if t1 > t0 { (q - t0) / (t1 - t0) } else { 0.0 };
+        let (a, b) = (&self.rows[i], &self.rows[j]);
+        let mut out: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect();
+        for &c in min_cols {
+            out[c] = a[c].min(b[c]);
+        }
+        Some(out)
+    }
+}
+
+/// The camera yaw per frame from the video's homographies.
+fn camera_yaw_rate(video: &Path, stacks: &[Vec<f64>]) -> Result<Vec<f64>> {
+    you2me_features::yaw_rate_from_stacks(stacks, NOMINAL_F100).map_err(|e| feature_err(video, e))
+}
+
+/// OpenPose detections by 0-based video frame.
+pub(crate) fn read_openpose(dir: &Path, range: std::ops::RangeInclusive<u32>, hasher: &mut Sha256) -> Result<Option<BTreeMap<u32, openpose::Detection>>> {
+    if !dir.is_dir() {
+        return Ok(None);
+    }
+    let mut files = BTreeMap::new();
+    for p in list_dir(dir)? {
+        let Some(name) = p.file_name().map(|n| n.to_string_lossy().to_string()) else { continue };
+        let Some(stem) = name.strip_suffix("_keypoints.json") else { continue };
+        let frame = if let Some(n) = text::frame_number(&name, "imxx", "_keypoints.json") {
+            n.checked_sub(1)
+        } else {
+            stem.rsplit('_').next().filter(|d| !d.is_empty() && d.len() <= 12 && d.bytes().all(|b| b.is_ascii_digit())).and_then(|d| d.parse::<u32>().ok())
+        };
+        let Some(frame) = frame else { continue };
+        if files.insert(frame, p.clone()).is_some() {
+            return Err(IngestError::parse(&p, format!("a second OpenPose file for video frame {frame}")));
+        }
+    }
+    let mut out = BTreeMap::new();
+    for (frame, path) in files.range(range) {
+        let bytes = text::read_limited(path, text::MAX_JSON_BYTES)?;
+        hasher.update(path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default().as_bytes());
+        hasher.update(&bytes);
+        out.insert(*frame, openpose::read(path)?);
+    }
+    Ok(Some(out))
+}
+
+pub(crate) fn sha256_file(path: &Path) -> Result<String> {
+    let mut h = Sha256::new();
+    let mut f = std::fs::File::open(path).map_err(|e| IngestError::io(path, e))?;
+    std::io::copy(&mut f, &mut h).map_err(|e| IngestError::io(path, e))?;
+    Ok(hex(&h.finalize()))
+}
+
+fn sha256_bytes(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+/// Per video frame: the wearer's and interactee's released-convention poses (NaN where the
+/// stream has no sample), with confidences and body ids for Panoptic.
+struct Resampled {
+    wearer: Vec<Option<Pose>>,
+    wearer_conf: Option<Vec<Vec<f64>>>,
+    interactee: Option<Vec<Pose>>,
+    interactee_conf: Option<Vec<Vec<f64>>>,
+    ids: Option<(i64, Option<i64>)>,
+}
+
+fn skeleton_time(sync: &OffsetOverride, frame: usize, fps: f64) -> f64 {
+    sync.offset_s + sync.rate * frame as f64 / fps
+}
+
+fn rows_to_pose(row: &[f64], stride: usize) -> Pose {
+    row.chunks_exact(stride).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+fn sync_info(est: &SyncEstimate) -> OffsetOverride {
+    OffsetOverride { offset_s: est.offset_s, rate: est.rate }
+}
+
+/// Read one raw sequence, align it and write `out_file` (atomically).
+pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions) -> Result<ManifestEntry> {
+    let name = seq.name.as_str();
+    let activity = Activity::from_sequence_name(name)
+        .ok_or_else(|| IngestError::seq(name, "no activity token (convo, patty/hand, catch, sport/sports) in the name"))?;
+    let raw_dir = seq.dir.join("unprocessed");
+    let video = find_video(&raw_dir)?;
+    let mut warnings = Vec::new();
+    let mut hashes: BTreeMap<String, String> = BTreeMap::new();
+
+    // Pass 1: homographies (and the frame count) from the video.
+    let stacks = you2me_features::stacks_from_video(&video, &HomographyOptions::default()).map_err(|e| feature_err(&video, e))?;
+    let fps = {
+        let r = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
+        if r.fps > 0.0 {
+            r.fps
+        } else {
+            warnings.push("the video declares no frame rate: 30 fps assumed".into());
+            30.0
+        }
+    };
+    let n_video = stacks.len();
+    let yaw_rate = camera_yaw_rate(&video, &stacks)?;
+    hashes.insert("video".into(), sha256_file(&video)?);
+
+    let (sync, estimate, resampled) = match seq.capture {
+        Capture::Kinect => kinect(seq, &raw_dir, fps, n_video, &yaw_rate, opts, &mut hashes, &mut warnings)?,
+        Capture::Panoptic => panoptic(seq, &raw_dir, fps, n_video, &yaw_rate, opts, &mut hashes, &mut warnings)?,
+    };
+
+    // The sequence: video frames whose wearer sample exists, from the first to the last.
+    let covered: Vec<usize> = (0..n_video).filter(|&i| resampled.wearer[i].is_some()).collect();
+    let (Some(&first), Some(&last)) = (covered.first(), covered.last()) else {
+        return Err(IngestError::seq(
+            name,
+            format!(
+                "the skeleton stream does not overlap the video at offset {:.4} s, rate {:.6} (video {n_video} frames at {fps} fps)",
+                sync.offset_s, sync.rate
+            ),
+        ));
+    };
+    let n = last - first + 1;
+    if first > 0 || last + 1 < n_video {
+        warnings.push(format!("video frames {}..{} of {n_video} lie outside the skeleton stream and are dropped", first, last));
+    }
+    let gaps = (first..=last).filter(|&i| resampled.wearer[i].is_none()).count();
+    if gaps > 0 {
+        warnings.push(format!("{gaps} frame(s) fall into gaps of the skeleton stream (scored as invalid)"));
+    }
+
+    let mut op_hasher = Sha256::new();
+    let detections = read_openpose(&raw_dir.join("openpose"), first as u32..=last as u32, &mut op_hasher)?;
+    match &detections {
+        None => warnings.push("no unprocessed/openpose folder: the interactee is never detected".into()),
+        Some(d) => {
+            hashes.insert("openpose".into(), hex(&op_hasher.finalize()));
+            let missing = n - d.len();
+            if missing > 0 {
+                warnings.push(format!("{missing} frame(s) without an OpenPose file (no detection)"));
+            }
+        }
+    }
+    let op_scale = openpose::detect_scale(detections.iter().flat_map(|d| d.values()));
+
+    // Pass 2: stream the frames into the MCAP.
+    let seq_scene = opts.scene.for_sequence(name, n_video)?;
+    let mut reader = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
+    let mut writer = SequenceWriter::create(out_file, seq.capture, fps)?;
+    let joints = seq.capture.joint_set().len();
+    let nan_pose = vec![[f64::NAN; 3]; joints];
+    let mut size = (0u32, 0u32);
+    for v in 0..=last {
+        let frame_err = |m: String| IngestError::parse(&video, format!("frame {}: {m}", v + 1));
+        let Some(bgr) = reader.next_frame().map_err(|e| feature_err(&video, e))? else {
+            return Err(frame_err(format!("the second decode ended early ({} frames in the first)", n_video)));
+        };
+        if v < first {
+            continue;
+        }
+        let k = (v - first + 1) as u32;
+        let (w, h) = (bgr.cols() as u32, bgr.rows() as u32);
+        if k == 1 {
+            size = (w, h);
+        } else if size != (w, h) {
+            return Err(frame_err(format!("frame is {w}x{h}, earlier frames are {}x{}", size.0, size.1)));
+        }
+        let scene = seq_scene.of_frame(v, None, Some(&bgr))?;
+        let jpeg_bytes = if opts.images { Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?) } else { None };
+        let det = detections.as_ref().and_then(|d| d.get(&(v as u32)));
+        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
+        if op_scale == "unit" {
+            for c in kp.chunks_exact_mut(3) {
+                c[0] *= w as f64;
+                c[1] *= h as f64;
+            }
+        }
+        let keypoints = KeypointsMsg { frame: k, image_width: w, image_height: h, people: det.map(|d| d.people), chosen: det.and_then(|d| d.chosen), keypoints: kp };
+        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[v].clone() };
+        let wearer = resampled.wearer[v].as_deref().unwrap_or(&nan_pose);
+        let rec = FrameRecord {
+            frame: k,
+            wearer_released: wearer,
+            wearer_confidence: resampled.wearer_conf.as_ref().map(|c| c[v].as_slice()),
+            wearer_body_id: resampled.ids.map(|i| i.0).filter(|_| resampled.wearer[v].is_some()),
+            interactee_released: resampled.interactee.as_ref().map(|p| p[v].as_slice()),
+            interactee_confidence: resampled.interactee_conf.as_ref().map(|c| c[v].as_slice()),
+            interactee_body_id: resampled.ids.and_then(|i| i.1),
+            keypoints: &keypoints,
+            homography: &hmsg,
+            scene: Some((seq_scene.name(), &scene)),
+            jpeg: jpeg_bytes.as_deref(),
+        };
+        writer.write_frame(&rec)?;
+    }
+    let undefined = (first..=last)
+        .filter(|&i| resampled.wearer[i].as_ref().is_none_or(|p| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()))
+        .count();
+    if undefined > gaps {
+        warnings.push(format!("{} frame(s) where the wearer's shoulders give no person-centric frame", undefined - gaps));
+    }
+    let wearer_choice = resampled.ids.map(|(id, other)| WearerChoice {
+        body_id: id,
+        interactee_id: other,
+        rule: if opts.wearer_override.is_some() { "override".into() } else { "sync-correlation".into() },
+        score: estimate.as_ref().and_then(|e| e.1),
+        detail: estimate.as_ref().map(|e| e.2.clone()).unwrap_or_default(),
+    });
+    let rel_video = video.strip_prefix(&seq.dir).unwrap_or(&video).display().to_string();
+    let meta = SequenceMeta {
+        sequence: name.to_string(),
+        capture: seq.capture,
+        activity,
+        frames: n as u32,
+        fps,
+        image_width: size.0,
+        image_height: size.1,
+        has_interactee_3d: resampled.interactee.is_some(),
+        has_images: opts.images,
+        homography_layout: "recomputed-dis-dlt".into(),
+        scene_extractor: Some(seq_scene.name().to_string()),
+        scene_dim: Some(seq_scene.dim() as u32),
+        openpose_scale: op_scale.to_string(),
+        wearer: wearer_choice.clone(),
+        source_hashes: hashes,
+        warnings: warnings.clone(),
+        tool_version: you2me_core::TOOL_VERSION.to_string(),
+        sync: Some(SyncInfo {
+            offset_s: sync.offset_s,
+            rate: sync.rate,
+            method: if estimate.is_some() { "estimated".into() } else { "override".into() },
+            confidence: estimate.as_ref().map(|e| e.0.confidence),
+            peak_ratio: estimate.as_ref().map(|e| e.0.peak_ratio),
+            video: rel_video,
+            video_frames: n_video as u32,
+            first_video_frame: first as u32,
+        }),
+    };
+    writer.finish(&meta)?;
+    Ok(ManifestEntry {
+        sequence: name.to_string(),
+        capture: seq.capture,
+        activity,
+        frames: n as u32,
+        file: String::new(),
+        sha256: String::new(),
+        input_hash: String::new(),
+        wearer: wearer_choice,
+        warnings,
+    })
+}
+
+/// (estimate, wearer margin, detail) of an estimated alignment; `None` for overrides.
+type Estimate = Option<(SyncEstimate, Option<f64>, String)>;
+
+fn check_skeleton_size(path: &Path) -> Result<()> {
+    let md = std::fs::metadata(path).map_err(|e| IngestError::io(path, e))?;
+    if md.len() > MAX_SKELETON_CSV_BYTES {
+        return Err(IngestError::parse(path, format!("{} bytes: larger than the limit of {MAX_SKELETON_CSV_BYTES}", md.len())));
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn kinect(
+    seq: &SequenceDir,
+    raw_dir: &Path,
+    fps: f64,
+    n_video: usize,
+    yaw_rate: &[f64],
+    opts: &RawOptions,
+    hashes: &mut BTreeMap<String, String>,
+    warnings: &mut Vec<String>,
+) -> Result<(OffsetOverride, Estimate, Resampled)> {
+    let wearer_csv = raw_dir.join("kinect_skeleton.csv");
+    let read = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<Vec<you2me_features::KinectSample>> {
+        check_skeleton_size(p)?;
+        let bytes = std::fs::read(p).map_err(|e| IngestError::io(p, e))?;
+        hashes.insert(key.into(), sha256_bytes(&bytes));
+        you2me_features::read_kinect_csv(p).map_err(|e| feature_err(p, e))
+    };
+    if !wearer_csv.is_file() {
+        return Err(IngestError::parse(&wearer_csv, "missing: a raw Kinect sequence needs the wearer's skeleton stream"));
+    }
+    let samples = read(&wearer_csv, hashes, "skeleton")?;
+    if samples.len() < 2 {
+        return Err(IngestError::parse(&wearer_csv, format!("{} sample(s): too few to resample", samples.len())));
+    }
+    let times: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
+    let (sync, estimate) = match opts.offset {
+        Some(o) => (o, None),
+        None => {
+            let yaw = you2me_features::trunk_yaw_series_kinect(&samples);
+            let e = you2me_features::estimate_offset(yaw_rate, fps, &times, &yaw)
+                .map_err(|e| IngestError::seq(&seq.name, format!("{e} (give --offset {}=SECONDS to align by hand)", seq.name)))?;
+            (sync_info(&e), Some((e, None, format!("camera yaw vs trunk yaw: correlation {:.3}, peak ratio {:.2}", e.confidence, e.peak_ratio))))
+        }
+    };
+    let rows = |s: &[you2me_features::KinectSample]| s.iter().map(|x| x.joints.iter().flatten().copied().collect()).collect();
+    let stream = Stream::new(times, rows(&samples));
+    let wearer: Vec<Option<Pose>> =
+        (0..n_video).map(|i| stream.at(skeleton_time(&sync, i, fps), &[]).map(|r| kinect_release_normalise(&rows_to_pose(&r, 3)))).collect();
+    let inter_csv = raw_dir.join("kinect_skeleton_interactee.csv");
+    let interactee = if inter_csv.is_file() {
+        let s = read(&inter_csv, hashes, "skeleton-interactee")?;
+        let st = Stream::new(s.iter().map(|x| x.t_s).collect(), rows(&s));
+        let mut missing = 0;
+        let poses = (0..n_video)
+            .map(|i| match st.at(skeleton_time(&sync, i, fps), &[]) {
+                Some(r) => kinect_release_normalise(&rows_to_pose(&r, 3)),
+                None => {
+                    missing += 1;
+                    vec![[f64::NAN; 3]; 25]
+                }
+            })
+            .collect();
+        if missing > 0 {
+            warnings.push(format!("{missing} video frame(s) outside the interactee's stream (NaN)"));
+        }
+        Some(poses)
+    } else {
+        warnings.push("no kinect_skeleton_interactee.csv: the interactee's 3D pose is absent".into());
+        None
+    };
+    Ok((sync, estimate, Resampled { wearer, wearer_conf: None, interactee, interactee_conf: None, ids: None }))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn panoptic(
+    seq: &SequenceDir,
+    raw_dir: &Path,
+    fps: f64,
+    n_video: usize,
+    yaw_rate: &[f64],
+    opts: &RawOptions,
+    hashes: &mut BTreeMap<String, String>,
+    warnings: &mut Vec<String>,
+) -> Result<(OffsetOverride, Estimate, Resampled)> {
+    let hd = raw_dir.join("hdPose3d");
+    if !hd.is_dir() {
+        return Err(IngestError::parse(&hd, "missing: a raw Panoptic sequence needs hdPose3d/body3DScene_{K}.json"));
+    }
+    let frames = you2me_features::read_panoptic_hdpose(&hd).map_err(|e| feature_err(&hd, e))?;
+    {
+        let mut h = Sha256::new();
+        for f in &frames {
+            h.update(format!("{}|{}|", f.index, f.univ_time_ms).as_bytes());
+            for b in &f.bodies {
+                h.update(b.id.to_le_bytes());
+                for j in &b.joints {
+                    for v in j {
+                        h.update(v.to_le_bytes());
+                    }
+                }
+            }
+        }
+        hashes.insert("skeleton".into(), hex(&h.finalize()));
+    }
+    let t0 = frames[0].univ_time_ms;
+    // one stream per body id
+    let mut by_id: BTreeMap<i64, (Vec<f64>, Vec<&you2me_features::PanopticBody>)> = BTreeMap::new();
+    for f in &frames {
+        for b in &f.bodies {
+            let e = by_id.entry(b.id).or_default();
+            e.0.push((f.univ_time_ms - t0) / 1000.0);
+            e.1.push(b);
+        }
+    }
+    if by_id.is_empty() {
+        return Err(IngestError::parse(&hd, "no body in any frame"));
+    }
+    let (wearer_id, sync, estimate) = match (opts.wearer_override, opts.offset) {
+        (Some(id), Some(o)) => {
+            if !by_id.contains_key(&id) {
+                return Err(IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>())));
+            }
+            (id, o, None)
+        }
+        _ => {
+            // estimate the alignment for every candidate (or the given one)
+            let mut results: Vec<(i64, std::result::Result<SyncEstimate, FeatureError>)> = Vec::new();
+            for (id, (t, bodies)) in &by_id {
+                if opts.wearer_override.is_some_and(|w| w != *id) {
+                    continue;
+                }
+                let yaw = you2me_features::trunk_yaw_series_panoptic(bodies);
+                results.push((*id, you2me_features::estimate_offset(yaw_rate, fps, t, &yaw)));
+            }
+            if let (Some(id), true) = (opts.wearer_override, results.is_empty()) {
+                return Err(IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>())));
+            }
+            // the body whose trunk matches the camera best must be accepted itself: a weaker,
+            // unambiguous match of another body is no evidence when the best one was refused
+            let best_of = |r: &std::result::Result<SyncEstimate, FeatureError>| match r {
+                Ok(e) => Some(e.confidence),
+                Err(FeatureError::SyncRefused { best, .. }) => *best,
+                Err(_) => None,
+            };
+            if let Some((id, r)) = results.iter().filter(|(_, r)| best_of(r).is_some()).max_by(|a, b| best_of(&a.1).unwrap_or(-1.0).total_cmp(&best_of(&b.1).unwrap_or(-1.0))) {
+                if let Err(e) = r {
+                    return Err(IngestError::seq(&seq.name, format!("body {id} turns with the camera best, but its alignment is refused: {e}; give --offset (and --wearer-map)")));
+                }
+            }
+            let mut ok: Vec<(i64, SyncEstimate)> = results.iter().filter_map(|(id, r)| r.as_ref().ok().map(|e| (*id, *e))).collect();
+            ok.sort_by(|a, b| b.1.confidence.total_cmp(&a.1.confidence).then(a.0.cmp(&b.0)));
+            let Some(&(best_id, best)) = ok.first() else {
+                let why: Vec<String> = results.iter().map(|(id, r)| format!("body {id}: {}", r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())).collect();
+                return Err(IngestError::seq(&seq.name, format!("no body's trunk turns with the camera ({}); give --offset and --wearer-map", why.join("; "))));
+            };
+            let second = ok.get(1).map(|x| x.1.confidence);
+            let margin = second.map(|s| best.confidence - s);
+            if opts.wearer_override.is_none() && margin.is_some_and(|m| m < MIN_WEARER_MARGIN) {
+                return Err(IngestError::seq(
+                    &seq.name,
+                    format!(
+                        "ambiguous wearer: bodies {} and {} correlate {:.3} and {:.3} with the camera (margin below {MIN_WEARER_MARGIN}); give --wearer-map",
+                        best_id,
+                        ok[1].0,
+                        best.confidence,
+                        ok[1].1.confidence
+                    ),
+                ));
+            }
+            let sync = opts.offset.unwrap_or(sync_info(&best));
+            let detail = format!(
+                "camera yaw vs trunk yaw: correlation {:.3}, peak ratio {:.2}; next body {}",
+                best.confidence,
+                best.peak_ratio,
+                second.map(|s| format!("{s:.3}")).unwrap_or_else(|| "none".into())
+            );
+            let est = if opts.offset.is_some() { None } else { Some((best, margin.or(Some(best.confidence)), detail)) };
+            (best_id, sync, est)
+        }
+    };
+    // the interactee: the other body present in most frames
+    let interactee_id = by_id.iter().filter(|(id, _)| **id != wearer_id).max_by_key(|(id, (t, _))| (t.len(), std::cmp::Reverse(**id))).map(|(id, _)| *id);
+    let stream_of = |id: i64| -> Stream {
+        let (t, bodies) = &by_id[&id];
+        Stream::new(t.clone(), bodies.iter().map(|b| b.joints.iter().flatten().copied().collect()).collect())
+    };
+    let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
+    let resample = |s: &Stream| -> Vec<Option<Vec<f64>>> { (0..n_video).map(|i| s.at(skeleton_time(&sync, i, fps), &conf_cols)).collect() };
+    let w = resample(&stream_of(wearer_id));
+    let wearer: Vec<Option<Pose>> = w.iter().map(|r| r.as_ref().map(|r| rows_to_pose(r, 4))).collect();
+    let wearer_conf: Vec<Vec<f64>> = w.iter().map(|r| r.as_ref().map(|r| r.chunks_exact(4).map(|c| c[3]).collect()).unwrap_or_else(|| vec![-1.0; 19])).collect();
+    let (interactee, interactee_conf) = match interactee_id {
+        Some(id) => {
+            let r = resample(&stream_of(id));
+            let missing = r.iter().filter(|x| x.is_none()).count();
+            if missing > 0 {
+                warnings.push(format!("{missing} video frame(s) without the interactee's body (NaN)"));
+            }
+            (
+                Some(r.iter().map(|x| x.as_ref().map(|x| rows_to_pose(x, 4)).unwrap_or_else(|| vec![[f64::NAN; 3]; 19])).collect()),
+                Some(r.iter().map(|x| x.as_ref().map(|x| x.chunks_exact(4).map(|c| c[3]).collect()).unwrap_or_else(|| vec![-1.0; 19])).collect()),
+            )
+        }
+        None => {
+            warnings.push("only one body in hdPose3d: the interactee's 3D pose is absent".into());
+            (None, None)
+        }
+    };
+    Ok((sync, estimate, Resampled { wearer, wearer_conf: Some(wearer_conf), interactee, interactee_conf, ids: Some((wearer_id, interactee_id)) }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stream_interpolates_and_refuses_gaps() {
+        let s = Stream::new(vec![0.0, 1.0, 2.0, 10.0], vec![vec![0.0, 1.0], vec![2.0, 0.5], vec![4.0, 1.0], vec![0.0, 1.0]]);
+        assert_eq!(s.at(0.5, &[]), Some(vec![1.0, 0.75]));
+        assert_eq!(s.at(0.5, &[1]), Some(vec![1.0, 0.5]));
+        assert_eq!(s.at(2.0, &[]), Some(vec![4.0, 1.0]));
+        assert_eq!(s.at(-0.1, &[]), None);
+        assert_eq!(s.at(5.0, &[]), None, "8 s gap > 2.5 x the median interval");
+        assert_eq!(s.at(10.1, &[]), None);
+    }
+
+    #[test]
+    fn video_discovery_wants_exactly_one() {
+        let d = tempfile::tempdir().unwrap();
+        assert!(find_video(d.path()).unwrap_err().to_string().contains("no video"));
+        std::fs::write(d.path().join("GOPR0001.MP4"), b"x").unwrap();
+        assert_eq!(find_video(d.path()).unwrap(), d.path().join("GOPR0001.MP4"));
+        std::fs::write(d.path().join("b.mov"), b"x").unwrap();
+        assert!(find_video(d.path()).unwrap_err().to_string().contains("2 video files"));
+    }
+}

@@ -1,0 +1,665 @@
+//! ROS 2 bags (`.db3` and `.mcap` storage) into one sequence MCAP.
+//!
+//! A bag holds the ego video (`sensor_msgs/msg/CompressedImage` or `sensor_msgs/msg/Image`)
+//! and a body tracker's skeletons (`visualization_msgs/msg/MarkerArray`, one namespace per
+//! person, or `geometry_msgs/msg/PoseArray`, one message per person) on one clock, so no
+//! offset has to be estimated: the skeletons are resampled at the image times. Joints are
+//! Kinect v2's 25 in their order (markers sorted by id within a namespace, poses in order),
+//! in metres, in the Kinect camera frame (x left, y up, z forward) or an optical frame
+//! (x right, y down, z forward).
+//!
+//! Raw bytes come from `rosbags-rs` (`.db3`; its own CDR decoding is wrong, so it is not used)
+//! or from the `mcap` crate (`.mcap`); payloads are decoded with the `cdr` crate into the
+//! Humble-and-later message layouts below (Foxy's shorter Marker is tried second).
+
+use crate::error::{IngestError, Result};
+use crate::raw::{feature_err, read_openpose, Stream};
+use crate::{jpeg, openpose};
+use opencv::core::{Mat, Vector};
+use opencv::prelude::*;
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter};
+use you2me_core::manifest::{hex, Manifest, ManifestEntry};
+use you2me_core::skeleton::{kinect_release_normalise, Pose};
+use you2me_core::sequence::validate_sequence_name;
+use you2me_core::{Activity, Capture};
+use you2me_features::HomographyOptions;
+
+/// Largest message payload accepted (a 1080p raw BGR image is 6.2 MB).
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+/// Joints per skeleton (Kinect v2).
+pub const JOINTS: usize = 25;
+
+#[derive(Deserialize)]
+struct Time {
+    sec: i32,
+    nanosec: u32,
+}
+
+#[derive(Deserialize)]
+struct Header {
+    stamp: Time,
+    #[allow(dead_code)]
+    frame_id: String,
+}
+
+#[derive(Deserialize)]
+struct Point {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct RosPose {
+    position: Point,
+    orientation: Quaternion,
+}
+
+#[derive(Deserialize)]
+struct PoseArray {
+    header: Header,
+    poses: Vec<RosPose>,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Color {
+    r: f32,
+    g: f32,
+    b: f32,
+    a: f32,
+}
+
+#[derive(Deserialize)]
+struct CompressedImage {
+    header: Header,
+    format: String,
+    data: Vec<u8>,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Uv {
+    u: f32,
+    v: f32,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct MeshFile {
+    filename: String,
+    data: Vec<u8>,
+}
+
+/// `visualization_msgs/msg/Marker` as of Humble (also Iron, Jazzy and later).
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Marker {
+    header: Header,
+    ns: String,
+    id: i32,
+    kind: i32,
+    action: i32,
+    pose: RosPose,
+    scale: Point,
+    color: Color,
+    lifetime: Time,
+    frame_locked: bool,
+    points: Vec<Point>,
+    colors: Vec<Color>,
+    texture_resource: String,
+    texture: CompressedImage,
+    uv_coordinates: Vec<Uv>,
+    text: String,
+    mesh_resource: String,
+    mesh_file: MeshFile,
+    mesh_use_embedded_materials: bool,
+}
+
+/// `visualization_msgs/msg/Marker` of Foxy and Galactic (no texture or mesh file).
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct MarkerFoxy {
+    header: Header,
+    ns: String,
+    id: i32,
+    kind: i32,
+    action: i32,
+    pose: RosPose,
+    scale: Point,
+    color: Color,
+    lifetime: Time,
+    frame_locked: bool,
+    points: Vec<Point>,
+    colors: Vec<Color>,
+    text: String,
+    mesh_resource: String,
+    mesh_use_embedded_materials: bool,
+}
+
+#[derive(Deserialize)]
+struct MarkerArray {
+    markers: Vec<Marker>,
+}
+
+#[derive(Deserialize)]
+struct MarkerArrayFoxy {
+    markers: Vec<MarkerFoxy>,
+}
+
+#[derive(Deserialize)]
+struct Image {
+    header: Header,
+    height: u32,
+    width: u32,
+    encoding: String,
+    #[allow(dead_code)]
+    is_bigendian: u8,
+    step: u32,
+    data: Vec<u8>,
+}
+
+/// Frame of the skeleton coordinates in the bag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SkeletonFrame {
+    /// Kinect camera space: x left (seen from the sensor), y up, z forward.
+    #[default]
+    Kinect,
+    /// ROS optical frame: x right, y down, z forward.
+    Optical,
+}
+
+/// Which topics and namespaces hold what.
+#[derive(Debug, Clone, Default)]
+pub struct BagOptions {
+    /// Sequence name (with an activity token) of the output.
+    pub sequence: String,
+    pub video_topic: String,
+    pub skeleton_topic: String,
+    /// A second topic for the interactee (PoseArray bags); MarkerArray bags use a namespace.
+    pub interactee_topic: Option<String>,
+    pub wearer_ns: Option<String>,
+    pub interactee_ns: Option<String>,
+    pub frame: SkeletonFrame,
+    /// OpenPose run on the bag's images (frame = 0-based image index).
+    pub openpose: Option<PathBuf>,
+    pub images: bool,
+    /// The s_t extractor (imported rows are indexed by image, 0-based).
+    pub scene: crate::scene::Scene,
+}
+
+/// One message of a bag.
+struct BagMessage<'a> {
+    topic: &'a str,
+    /// The message type, e.g. `sensor_msgs/msg/Image`.
+    kind: &'a str,
+    log_ns: u64,
+    data: &'a [u8],
+}
+
+/// The storage file(s) of a bag given as a folder (with metadata.yaml) or as one file.
+fn storage_of(bag: &Path) -> Result<(bool, PathBuf)> {
+    let is_ext = |p: &Path, e: &str| p.extension().is_some_and(|x| x.eq_ignore_ascii_case(e));
+    if bag.is_file() {
+        if is_ext(bag, "mcap") {
+            return Ok((true, bag.to_path_buf()));
+        }
+        if is_ext(bag, "db3") {
+            return Ok((false, bag.parent().map(Path::to_path_buf).unwrap_or_default()));
+        }
+        return Err(IngestError::parse(bag, "not a ROS 2 bag: expected a bag folder, a .db3 or a .mcap file"));
+    }
+    let entries: Vec<PathBuf> = std::fs::read_dir(bag).map_err(|e| IngestError::io(bag, e))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let mut mcaps: Vec<&PathBuf> = entries.iter().filter(|p| is_ext(p, "mcap")).collect();
+    mcaps.sort();
+    if entries.iter().any(|p| is_ext(p, "db3")) {
+        return Ok((false, bag.to_path_buf()));
+    }
+    match mcaps.as_slice() {
+        [one] => Ok((true, (*one).clone())),
+        [] => Err(IngestError::parse(bag, "no .db3 or .mcap storage file in the bag folder")),
+        _ => Err(IngestError::parse(bag, "several .mcap files in the bag folder: split bags are not supported; give one file")),
+    }
+}
+
+/// Call `f` for every message of the named topics, in storage order; returns topic -> type.
+fn for_each_message(bag: &Path, topics: &[&str], mut f: impl FnMut(BagMessage<'_>) -> Result<()>) -> Result<BTreeMap<String, String>> {
+    let (is_mcap, storage) = storage_of(bag)?;
+    let mut types = BTreeMap::new();
+    let check = |topic: &str, len: usize| -> Result<()> {
+        if len > MAX_MESSAGE_BYTES {
+            return Err(IngestError::parse(&storage, format!("a message on {topic} has {len} bytes (limit {MAX_MESSAGE_BYTES})")));
+        }
+        Ok(())
+    };
+    if is_mcap {
+        you2me_core::format::for_each_mcap_message(&storage, |topic, schema, log_ns, data| -> Result<()> {
+            if !topics.contains(&topic) {
+                return Ok(());
+            }
+            types.entry(topic.to_string()).or_insert_with(|| schema.to_string());
+            check(topic, data.len())?;
+            f(BagMessage { topic, kind: schema, log_ns, data })
+        })?;
+    } else {
+        let db_err = |e: rosbags_rs::ReaderError| IngestError::parse(&storage, format!("ROS 2 bag: {e}"));
+        let mut reader = rosbags_rs::Reader::new(&storage).map_err(db_err)?;
+        reader.open().map_err(db_err)?;
+        for t in reader.topics() {
+            if topics.contains(&t.name.as_str()) {
+                types.insert(t.name.clone(), t.message_type.clone());
+            }
+        }
+        for t in topics {
+            if !types.contains_key(*t) {
+                return Err(IngestError::parse(bag, format!("topic {t} is not in the bag (topics: {})", reader.topics().iter().map(|t| t.name.clone()).collect::<Vec<_>>().join(", "))));
+            }
+        }
+        let wanted: Vec<rosbags_rs::Connection> = reader.connections().iter().filter(|c| topics.contains(&c.topic.as_str())).cloned().collect();
+        if !wanted.is_empty() {
+            for msg in reader.messages_filtered(Some(&wanted), None, None).map_err(db_err)? {
+                let msg = msg.map_err(db_err)?;
+                check(&msg.topic, msg.data.len())?;
+                let kind = types.get(&msg.topic).map(String::as_str).unwrap_or("");
+                f(BagMessage { topic: &msg.topic, kind, log_ns: msg.timestamp, data: &msg.data })?;
+            }
+        }
+    }
+    for t in topics {
+        if !types.contains_key(*t) {
+            return Err(IngestError::parse(bag, format!("topic {t} is not in the bag")));
+        }
+    }
+    Ok(types)
+}
+
+fn stamp_s(h: &Header, log_ns: u64) -> f64 {
+    if h.stamp.sec == 0 && h.stamp.nanosec == 0 {
+        log_ns as f64 * 1e-9
+    } else {
+        h.stamp.sec as f64 + h.stamp.nanosec as f64 * 1e-9
+    }
+}
+
+fn to_kinect(p: &Point, frame: SkeletonFrame) -> [f64; 3] {
+    match frame {
+        SkeletonFrame::Kinect => [p.x, p.y, p.z],
+        // optical (x right, y down) -> Kinect camera space (x left, y up): half a turn about z
+        SkeletonFrame::Optical => [-p.x, -p.y, p.z],
+    }
+}
+
+/// A decoded image: the time and the BGR (or grey) pixels; the JPEG bytes when it was one.
+fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, Mat, Option<Vec<u8>>)> {
+    let bad = |m: String| IngestError::parse(storage, format!("image {index}: {m}"));
+    let cdr_bad = |e: cdr::Error| bad(format!("CDR: {e}"));
+    match kind {
+        "sensor_msgs/msg/CompressedImage" => {
+            let m: CompressedImage = cdr::deserialize(data).map_err(cdr_bad)?;
+            let img = opencv::imgcodecs::imdecode(&Vector::<u8>::from_slice(&m.data), opencv::imgcodecs::IMREAD_COLOR).map_err(|e| bad(e.to_string()))?;
+            if img.empty() {
+                return Err(bad(format!("format {:?}: OpenCV could not decode it", m.format)));
+            }
+            let is_jpeg = m.data.starts_with(&[0xFF, 0xD8]);
+            Ok((stamp_s(&m.header, log_ns), img, is_jpeg.then_some(m.data)))
+        }
+        "sensor_msgs/msg/Image" => {
+            let m: Image = cdr::deserialize(data).map_err(cdr_bad)?;
+            let (w, h, step) = (m.width as usize, m.height as usize, m.step as usize);
+            let (channels, code) = match m.encoding.as_str() {
+                "bgr8" => (3, None),
+                "rgb8" => (3, Some(opencv::imgproc::COLOR_RGB2BGR)),
+                "mono8" => (1, None),
+                "bgra8" => (4, Some(opencv::imgproc::COLOR_BGRA2BGR)),
+                "rgba8" => (4, Some(opencv::imgproc::COLOR_RGBA2BGR)),
+                other => return Err(bad(format!("encoding {other:?} (supported: bgr8, rgb8, mono8, bgra8, rgba8)"))),
+            };
+            if w == 0 || h == 0 || step < w * channels || m.data.len() < step * h {
+                return Err(bad(format!("{w}x{h}, step {step}: {} data bytes do not fit", m.data.len())));
+            }
+            let typ = match channels {
+                1 => opencv::core::CV_8UC1,
+                3 => opencv::core::CV_8UC3,
+                _ => opencv::core::CV_8UC4,
+            };
+            let mut img = Mat::new_rows_cols_with_default(h as i32, w as i32, typ, opencv::core::Scalar::all(0.0)).map_err(|e| bad(e.to_string()))?;
+            {
+                let dst = img.data_bytes_mut().map_err(|e| bad(e.to_string()))?;
+                for y in 0..h {
+                    dst[y * w * channels..(y + 1) * w * channels].copy_from_slice(&m.data[y * step..y * step + w * channels]);
+                }
+            }
+            if let Some(code) = code {
+                let mut out = Mat::default();
+                opencv::imgproc::cvt_color_def(&img, &mut out, code).map_err(|e| bad(e.to_string()))?;
+                img = out;
+            }
+            Ok((stamp_s(&m.header, log_ns), img, None))
+        }
+        other => Err(bad(format!("topic type {other}: expected sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image"))),
+    }
+}
+
+/// Skeleton samples of one message: namespace (or topic) -> (time, joints).
+fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame: SkeletonFrame, index: usize, storage: &Path) -> Result<Vec<(String, f64, Option<Pose>)>> {
+    let bad = |m: String| IngestError::parse(storage, format!("{topic} message {index}: {m}"));
+    match kind {
+        "geometry_msgs/msg/PoseArray" => {
+            let m: PoseArray = cdr::deserialize(data).map_err(|e| bad(format!("CDR: {e}")))?;
+            let t = stamp_s(&m.header, log_ns);
+            if m.poses.is_empty() {
+                return Ok(vec![(topic.to_string(), t, None)]);
+            }
+            if m.poses.len() != JOINTS {
+                return Err(bad(format!("{} poses, expected {JOINTS} (Kinect v2 joints)", m.poses.len())));
+            }
+            Ok(vec![(topic.to_string(), t, Some(m.poses.iter().map(|p| to_kinect(&p.position, frame)).collect()))])
+        }
+        "visualization_msgs/msg/MarkerArray" => {
+            // (ns, id, stamp, position) of every added marker, in either layout
+            let markers: Vec<(String, i32, f64, [f64; 3])> = match cdr::deserialize::<MarkerArray>(data) {
+                Ok(m) => m.markers.into_iter().filter(|k| k.action == 0).map(|k| (k.ns, k.id, stamp_s(&k.header, log_ns), to_kinect(&k.pose.position, frame))).collect(),
+                Err(e) => match cdr::deserialize::<MarkerArrayFoxy>(data) {
+                    Ok(m) => m.markers.into_iter().filter(|k| k.action == 0).map(|k| (k.ns, k.id, stamp_s(&k.header, log_ns), to_kinect(&k.pose.position, frame))).collect(),
+                    Err(_) => return Err(bad(format!("CDR: {e}"))),
+                },
+            };
+            let mut by_ns: BTreeMap<String, Vec<(i32, f64, [f64; 3])>> = BTreeMap::new();
+            for (ns, id, t, p) in markers {
+                by_ns.entry(ns).or_default().push((id, t, p));
+            }
+            Ok(by_ns
+                .into_iter()
+                .map(|(ns, mut v)| {
+                    v.sort_by_key(|x| x.0);
+                    let t = v[0].1;
+                    let pose = (v.len() == JOINTS).then(|| v.iter().map(|x| x.2).collect());
+                    (ns, t, pose)
+                })
+                .collect())
+        }
+        other => Err(bad(format!("topic type {other}: expected visualization_msgs/msg/MarkerArray or geometry_msgs/msg/PoseArray"))),
+    }
+}
+
+/// Ingest one bag into `<out>/kinect/<sequence>.mcap` and add it to `<out>/manifest.json`.
+pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestEntry> {
+    validate_sequence_name(&opts.sequence).map_err(|e| IngestError::Usage(format!("--sequence: {e}")))?;
+    let name = opts.sequence.as_str();
+    let activity = Activity::from_sequence_name(name)
+        .ok_or_else(|| IngestError::Usage(format!("--sequence {name}: no activity token (convo, patty/hand, catch, sport/sports) in the name")))?;
+    let (_, storage) = storage_of(bag)?;
+    let mut topics = vec![opts.video_topic.as_str(), opts.skeleton_topic.as_str()];
+    if let Some(t) = &opts.interactee_topic {
+        topics.push(t.as_str());
+    }
+    let mut warnings = Vec::new();
+
+    // Pass 1: skeletons, image times, the 100x100 grey frames for the homographies.
+    let mut image_times: Vec<f64> = Vec::new();
+    let mut greys: Vec<Mat> = Vec::new();
+    let mut size: Option<(u32, u32)> = None;
+    let mut samples: BTreeMap<String, Vec<(f64, Option<Pose>)>> = BTreeMap::new();
+    let mut skeleton_messages = 0usize;
+    let mut hasher = Sha256::new();
+    for_each_message(bag, &topics, |m| {
+        hasher.update(m.topic.as_bytes());
+        hasher.update(m.log_ns.to_le_bytes());
+        hasher.update(m.data);
+        if m.topic == opts.video_topic {
+            let (t, img, _) = decode_image(m.kind, m.data, m.log_ns, image_times.len(), &storage)?;
+            let (w, h) = (img.cols() as u32, img.rows() as u32);
+            match size {
+                None => size = Some((w, h)),
+                Some(s) if s != (w, h) => {
+                    return Err(IngestError::parse(&storage, format!("image {}: {w}x{h}, earlier images are {}x{}", image_times.len(), s.0, s.1)));
+                }
+                _ => {}
+            }
+            if image_times.last().is_some_and(|&p| t <= p) {
+                return Err(IngestError::parse(&storage, format!("image {}: time {t:.6} s does not increase", image_times.len())));
+            }
+            greys.push(you2me_features::grey100_from_bgr(&img).map_err(|e| feature_err(&storage, e))?);
+            image_times.push(t);
+        } else {
+            skeleton_messages += 1;
+            for (key, t, pose) in decode_skeletons(m.kind, m.topic, m.data, m.log_ns, opts.frame, skeleton_messages, &storage)? {
+                samples.entry(key).or_default().push((t, pose));
+            }
+        }
+        Ok(())
+    })?;
+    let n = image_times.len();
+    if n < 2 {
+        return Err(IngestError::parse(bag, format!("{} image(s) on {}: too few for a sequence", n, opts.video_topic)));
+    }
+    // which stream is whom
+    let keys: Vec<String> = samples.keys().cloned().collect();
+    let (wearer_key, interactee_key) = match &opts.interactee_topic {
+        Some(t) => (opts.skeleton_topic.clone(), Some(t.clone())),
+        None if keys.len() == 1 && keys[0] == opts.skeleton_topic => (opts.skeleton_topic.clone(), None),
+        None => {
+            let w = match &opts.wearer_ns {
+                Some(ns) if keys.contains(ns) => ns.clone(),
+                Some(ns) => return Err(IngestError::Usage(format!("--wearer-ns {ns}: the MarkerArray namespaces are {}", keys.join(", ")))),
+                None if keys.len() == 1 => keys[0].clone(),
+                None => return Err(IngestError::Usage(format!("the MarkerArray holds namespaces {}: give --wearer-ns (and --interactee-ns)", keys.join(", ")))),
+            };
+            let i = match &opts.interactee_ns {
+                Some(ns) if keys.contains(ns) => Some(ns.clone()),
+                Some(ns) => return Err(IngestError::Usage(format!("--interactee-ns {ns}: the MarkerArray namespaces are {}", keys.join(", ")))),
+                None => {
+                    let others: Vec<&String> = keys.iter().filter(|k| **k != w).collect();
+                    match others.as_slice() {
+                        [one] => Some((*one).clone()),
+                        [] => None,
+                        _ => return Err(IngestError::Usage(format!("the MarkerArray holds namespaces {}: give --interactee-ns", keys.join(", ")))),
+                    }
+                }
+            };
+            (w, i)
+        }
+    };
+    let stream_of = |key: &str| -> Stream {
+        let v: Vec<&(f64, Option<Pose>)> = samples.get(key).map(|v| v.iter().filter(|s| s.1.is_some()).collect()).unwrap_or_default();
+        Stream::new(v.iter().map(|s| s.0).collect(), v.iter().map(|s| s.1.iter().flatten().flatten().copied().collect()).collect())
+    };
+    let resample = |s: &Stream| -> Vec<Option<Pose>> {
+        image_times.iter().map(|&t| s.at(t, &[]).map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>()))).collect()
+    };
+    let wearer = resample(&stream_of(&wearer_key));
+    let interactee = interactee_key.as_ref().map(|k| resample(&stream_of(k)));
+    let covered: Vec<usize> = (0..n).filter(|&i| wearer[i].is_some()).collect();
+    let (Some(&first), Some(&last)) = (covered.first(), covered.last()) else {
+        return Err(IngestError::parse(bag, format!("no image time falls inside the wearer's skeleton stream ({wearer_key})")));
+    };
+    if first > 0 || last + 1 < n {
+        warnings.push(format!("images {first}..{last} of {n} lie inside the skeleton stream; the others are dropped"));
+    }
+    let gaps = (first..=last).filter(|&i| wearer[i].is_none()).count();
+    if gaps > 0 {
+        warnings.push(format!("{gaps} frame(s) fall into gaps of the wearer's skeleton stream (scored as invalid)"));
+    }
+    if interactee.is_none() {
+        warnings.push("no interactee skeleton: the interactee's 3D pose is absent".into());
+    }
+    let stacks = you2me_features::stacks_from_frames(&greys, &HomographyOptions::default()).map_err(|e| feature_err(&storage, e))?;
+    drop(greys);
+    let mut dts: Vec<f64> = image_times.windows(2).map(|w| w[1] - w[0]).collect();
+    dts.sort_by(f64::total_cmp);
+    // to a millihertz: stamps in integer nanoseconds make 30 Hz come out as 30.00003
+    let fps = (1000.0 / dts[dts.len() / 2]).round() / 1000.0;
+
+    let mut op_hasher = Sha256::new();
+    let detections = match &opts.openpose {
+        Some(dir) => {
+            if !dir.is_dir() {
+                return Err(IngestError::parse(dir, "--openpose: not a folder"));
+            }
+            read_openpose(dir, first as u32..=last as u32, &mut op_hasher)?
+        }
+        None => {
+            warnings.push("no --openpose folder: the interactee is never detected".into());
+            None
+        }
+    };
+    let op_scale = openpose::detect_scale(detections.iter().flat_map(|d| d.values()));
+
+    // Pass 2: frames into the MCAP (images decoded again only for the scene feature and the
+    // pass-through, so the bag's pixels are never all in memory).
+    let target = out.join(Capture::Kinect.name()).join(format!("{name}.mcap"));
+    std::fs::create_dir_all(out.join(Capture::Kinect.name())).map_err(|e| IngestError::io(out, e))?;
+    let seq_scene = opts.scene.for_sequence(name, n)?;
+    let mut writer = SequenceWriter::create(&target, Capture::Kinect, fps)?;
+    let (w, h) = size.unwrap_or((0, 0));
+    let nan = vec![[f64::NAN; 3]; JOINTS];
+    let mut index = 0usize;
+    for_each_message(bag, &[opts.video_topic.as_str()], |m| {
+        let i = index;
+        index += 1;
+        if i < first || i > last {
+            return Ok(());
+        }
+        let (_, img, jpeg_bytes) = decode_image(m.kind, m.data, m.log_ns, i, &storage)?;
+        let k = (i - first + 1) as u32;
+        let frame_err = |e: String| IngestError::parse(&storage, format!("image {i}: {e}"));
+        let scene = seq_scene.of_frame(i, None, Some(&img))?;
+        let pass = if opts.images {
+            Some(match jpeg_bytes {
+                Some(b) => b,
+                None => jpeg::encode_bgr(&img).map_err(frame_err)?,
+            })
+        } else {
+            None
+        };
+        let det = detections.as_ref().and_then(|d| d.get(&(i as u32)));
+        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
+        if op_scale == "unit" {
+            for c in kp.chunks_exact_mut(3) {
+                c[0] *= w as f64;
+                c[1] *= h as f64;
+            }
+        }
+        let keypoints = KeypointsMsg { frame: k, image_width: w, image_height: h, people: det.map(|d| d.people), chosen: det.and_then(|d| d.chosen), keypoints: kp };
+        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[i].clone() };
+        let rec = FrameRecord {
+            frame: k,
+            wearer_released: wearer[i].as_deref().unwrap_or(&nan),
+            wearer_confidence: None,
+            wearer_body_id: None,
+            interactee_released: interactee.as_ref().map(|p| p[i].as_deref().unwrap_or(&nan)),
+            interactee_confidence: None,
+            interactee_body_id: None,
+            keypoints: &keypoints,
+            homography: &hmsg,
+            scene: Some((seq_scene.name(), &scene)),
+            jpeg: pass.as_deref(),
+        };
+        writer.write_frame(&rec)?;
+        Ok(())
+    })?;
+    let frames = (last - first + 1) as u32;
+    let mut source_hashes = BTreeMap::new();
+    source_hashes.insert("bag".to_string(), hex(&hasher.finalize()));
+    if detections.is_some() {
+        source_hashes.insert("openpose".to_string(), hex(&op_hasher.finalize()));
+    }
+    let meta = SequenceMeta {
+        sequence: name.to_string(),
+        capture: Capture::Kinect,
+        activity,
+        frames,
+        fps,
+        image_width: w,
+        image_height: h,
+        has_interactee_3d: interactee.is_some(),
+        has_images: opts.images,
+        homography_layout: "recomputed-dis-dlt".into(),
+        scene_extractor: Some(seq_scene.name().to_string()),
+        scene_dim: Some(seq_scene.dim() as u32),
+        openpose_scale: op_scale.to_string(),
+        wearer: None,
+        source_hashes,
+        warnings: warnings.clone(),
+        tool_version: you2me_core::TOOL_VERSION.to_string(),
+        sync: None,
+    };
+    writer.finish(&meta)?;
+
+    let rel = format!("{}/{name}.mcap", Capture::Kinect.name());
+    let entry = ManifestEntry {
+        sequence: name.to_string(),
+        capture: Capture::Kinect,
+        activity,
+        frames,
+        file: rel,
+        sha256: crate::raw::sha256_file(&target)?,
+        input_hash: String::new(),
+        wearer: None,
+        warnings,
+    };
+    let manifest_path = out.join("manifest.json");
+    let mut manifest = if manifest_path.exists() { Manifest::read(&manifest_path)? } else { Manifest::default() };
+    manifest.tool_version = you2me_core::TOOL_VERSION.to_string();
+    if manifest.release_root.is_empty() {
+        manifest.release_root = bag.display().to_string();
+    }
+    manifest.sequences.retain(|e| !(e.capture == Capture::Kinect && e.sequence == name));
+    manifest.sequences.push(entry.clone());
+    manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    manifest.write(&manifest_path)?;
+    Ok(entry)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cdr_le(body: &[u8]) -> Vec<u8> {
+        let mut v = vec![0, 1, 0, 0];
+        v.extend_from_slice(body);
+        v
+    }
+
+    #[test]
+    fn pose_array_decodes_with_alignment_after_the_header() {
+        // stamp (8), frame_id "k\0" (4 + 2), pad to 8 from the body start, 25 poses
+        let mut b = Vec::new();
+        b.extend_from_slice(&5i32.to_le_bytes());
+        b.extend_from_slice(&7u32.to_le_bytes());
+        b.extend_from_slice(&2u32.to_le_bytes());
+        b.extend_from_slice(b"k\0");
+        while b.len() % 4 != 0 {
+            b.push(0);
+        }
+        b.extend_from_slice(&25u32.to_le_bytes());
+        for j in 0..25 {
+            while b.len() % 8 != 0 {
+                b.push(0);
+            }
+            for v in [j as f64, 1.0, 2.0, 0.0, 0.0, 0.0, 1.0] {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let s = decode_skeletons("geometry_msgs/msg/PoseArray", "/p", &cdr_le(&b), 0, SkeletonFrame::Optical, 1, Path::new("x.db3")).unwrap();
+        let pose = s[0].2.as_ref().unwrap();
+        assert!((s[0].1 - 5.000000007).abs() < 1e-12);
+        assert_eq!(pose[3], [-3.0, -1.0, 2.0]);
+        let e = decode_skeletons("geometry_msgs/msg/PoseArray", "/p", &cdr_le(&b[..40]), 0, SkeletonFrame::Kinect, 4, Path::new("x.db3")).unwrap_err().to_string();
+        assert!(e.contains("x.db3") && e.contains("/p message 4"), "{e}");
+    }
+}
