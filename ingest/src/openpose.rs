@@ -68,6 +68,26 @@ pub fn read(path: &Path) -> Result<Detection> {
     })
 }
 
+/// The keypoint message of one frame: coordinates in pixels (files written with
+/// `--keypoint_scale 3` are rescaled by the frame size), zeros when nobody was detected.
+pub fn keypoints_msg(det: Option<&Detection>, scale: &str, frame: u32, width: u32, height: u32) -> you2me_core::format::KeypointsMsg {
+    let mut keypoints = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
+    if scale == "unit" {
+        for c in keypoints.chunks_exact_mut(3) {
+            c[0] *= width as f64;
+            c[1] *= height as f64;
+        }
+    }
+    you2me_core::format::KeypointsMsg {
+        frame,
+        image_width: width,
+        image_height: height,
+        people: det.map(|d| d.people),
+        chosen: det.and_then(|d| d.chosen),
+        keypoints,
+    }
+}
+
 /// `pixels` when coordinates exceed 1 anywhere, `unit` ([0,1], OpenPose --keypoint_scale 3)
 /// otherwise. Sequences without any detection count as `pixels`.
 pub fn detect_scale<'a>(detections: impl IntoIterator<Item = &'a Detection>) -> &'static str {

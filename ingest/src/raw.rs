@@ -24,7 +24,7 @@ use crate::{jpeg, openpose, text};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice};
+use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice};
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
 use you2me_core::{Activity, Capture};
@@ -324,14 +324,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         let scene = seq_scene.of_frame(v, None, Some(&bgr))?;
         let jpeg_bytes = if opts.images { Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?) } else { None };
         let det = detections.as_ref().and_then(|d| d.get(&(v as u32)));
-        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
-        if op_scale == "unit" {
-            for c in kp.chunks_exact_mut(3) {
-                c[0] *= w as f64;
-                c[1] *= h as f64;
-            }
-        }
-        let keypoints = KeypointsMsg { frame: k, image_width: w, image_height: h, people: det.map(|d| d.people), chosen: det.and_then(|d| d.chosen), keypoints: kp };
+        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[v].clone() };
         let wearer = resampled.wearer[v].as_deref().unwrap_or(&nan_pose);
         let rec = FrameRecord {
@@ -525,10 +518,11 @@ fn panoptic(
     if by_id.is_empty() {
         return Err(IngestError::parse(&hd, "no body in any frame"));
     }
+    let unknown_id = |id: i64| IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>()));
     let (wearer_id, sync, estimate) = match (opts.wearer_override, opts.offset) {
         (Some(id), Some(o)) => {
             if !by_id.contains_key(&id) {
-                return Err(IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>())));
+                return Err(unknown_id(id));
             }
             (id, o, None)
         }
@@ -543,7 +537,7 @@ fn panoptic(
                 results.push((*id, you2me_features::estimate_offset(yaw_rate, fps, t, &yaw)));
             }
             if let (Some(id), true) = (opts.wearer_override, results.is_empty()) {
-                return Err(IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>())));
+                return Err(unknown_id(id));
             }
             // the body whose trunk matches the camera best must be accepted itself: a weaker,
             // unambiguous match of another body is no evidence when the best one was refused

@@ -5,7 +5,7 @@ use crate::{homography, jpeg, openpose, panoptic, text};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter, WearerChoice};
+use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, WearerChoice};
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{unflatten, Pose};
 use you2me_core::{Activity, Capture, RELEASE_FPS};
@@ -378,25 +378,11 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         let (w, h) = (w, h);
         let i = (k - 1) as usize;
         let det = detections[i].as_ref();
-        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
-        if op_scale == "unit" {
-            for c in kp.chunks_exact_mut(3) {
-                c[0] *= w as f64;
-                c[1] *= h as f64;
-            }
-        }
-        if let Some(bad) = kp.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
+        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
+        if let Some(bad) = keypoints.keypoints.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
             let p = op_files.as_ref().and_then(|f| f.get(&k)).cloned().unwrap_or_default();
             return Err(IngestError::parse(p, format!("keypoint ({}, {}) far outside the {w}x{h} frame", bad[0], bad[1])));
         }
-        let keypoints = KeypointsMsg {
-            frame: k,
-            image_width: w,
-            image_height: h,
-            people: det.map(|d| d.people),
-            chosen: det.and_then(|d| d.chosen),
-            keypoints: kp,
-        };
         let hmsg = HomographyMsg { frame: k, source: stacks.sources[i].to_string(), values: stacks.values[i].clone() };
         let rec = FrameRecord {
             frame: k,

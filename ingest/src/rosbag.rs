@@ -21,7 +21,7 @@ use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use you2me_core::format::{FrameRecord, HomographyMsg, KeypointsMsg, SequenceMeta, SequenceWriter};
+use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter};
 use you2me_core::manifest::{hex, Manifest, ManifestEntry};
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
 use you2me_core::sequence::validate_sequence_name;
@@ -547,14 +547,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             None
         };
         let det = detections.as_ref().and_then(|d| d.get(&(i as u32)));
-        let mut kp = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
-        if op_scale == "unit" {
-            for c in kp.chunks_exact_mut(3) {
-                c[0] *= w as f64;
-                c[1] *= h as f64;
-            }
-        }
-        let keypoints = KeypointsMsg { frame: k, image_width: w, image_height: h, people: det.map(|d| d.people), chosen: det.and_then(|d| d.chosen), keypoints: kp };
+        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[i].clone() };
         let rec = FrameRecord {
             frame: k,
