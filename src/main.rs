@@ -31,6 +31,7 @@ fn main() {
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         std::env::set_var("CANDLE_NUM_THREADS", "1");
     }
+    you2me_features::use_frame_parallelism();
     let args = cli::Cli::parse();
     let filter = if args.verbose { "debug" } else { "warn" };
     let _ = tracing_subscriber::fmt()

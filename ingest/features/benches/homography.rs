@@ -17,7 +17,9 @@ use you2me_features::{stacks_from_jpegs, stacks_from_video, HomographyOptions};
 const W: i32 = 1920;
 const H: i32 = 1080;
 const N: usize = 60;
-const REPS: usize = 3;
+const REPS: usize = 5;
+/// Standard deviation of the per-frame noise of the video frames (grey levels).
+const NOISE_SIGMA: f64 = 16.0;
 
 fn texture() -> opencv::Result<Mat> {
     let mut noise = Mat::new_rows_cols_with_default(H + 200, W + 200, core::CV_8UC3, Scalar::all(0.0))?;
@@ -53,9 +55,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tex = texture()?;
     let imgs = frames(&tex)?;
     let opts = HomographyOptions::default();
-    if std::env::var("CV_THREADS").is_ok() {
-        core::set_num_threads(std::env::var("CV_THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1))?;
-    }
+    // as the CLI runs (OPENCV_THREADS=N to compare with OpenCV's own pool)
+    you2me_features::use_frame_parallelism();
     println!("rayon threads: {}, OpenCV threads: {}", rayon::current_num_threads(), core::get_num_threads()?);
 
     // per-stage costs, one thread
@@ -123,12 +124,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !w.is_opened()? {
             return Err("VideoWriter avc1 did not open".into());
         }
+        // sensor-like noise per frame, so that the encoder spends bits as a GoPro does
+        // (tens of Mbit/s; a clean shifted texture compresses to almost nothing and decodes
+        // three times faster than real footage, which would understate the ratio)
+        core::set_rng_seed(7)?;
         for m in &imgs {
-            w.write(m)?;
+            let mut noise = Mat::new_rows_cols_with_default(H, W, core::CV_16SC3, Scalar::all(0.0))?;
+            core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(NOISE_SIGMA))?;
+            let mut noisy = Mat::default();
+            core::add(m, &noise, &mut noisy, &core::no_array(), core::CV_8UC3)?;
+            w.write(&noisy)?;
         }
         w.release()?;
     }
     let mb = std::fs::metadata(&path)?.len() as f64 / 1e6;
+    println!("    video bitrate {:.0} Mbit/s at 30 fps", mb * 8.0 * 30.0 / N as f64);
     let floor = best_of(|| {
         let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG).expect("open");
         let mut n = 0;

@@ -23,6 +23,17 @@ pub mod raw;
 pub mod sync;
 
 pub use dlt::dlt_homography;
+
+/// Turn off OpenCV's own thread pool (unless `OPENCV_THREADS` is set): the pipeline
+/// parallelises over frames and sequences with rayon, and a second pool inside every call
+/// oversubscribes small machines. Measured on 2 cores (`cargo bench -p you2me-features`):
+/// DIS flow on a 100x100 pair 1.88 ms with OpenCV's pool, 0.85 ms without; the JPEG feature
+/// ratio 0.76 -> 0.80. Call once at start-up, before any worker thread runs.
+pub fn use_frame_parallelism() {
+    let n = std::env::var("OPENCV_THREADS").ok().and_then(|v| v.parse::<i32>().ok()).unwrap_or(1);
+    // a failure leaves OpenCV's default, which is only slower
+    let _ = opencv::core::set_num_threads(n);
+}
 pub use error::FeatureError;
 pub use homography::{
     grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
