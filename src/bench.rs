@@ -98,8 +98,62 @@ pub fn bench(a: BenchArgs) -> CmdResult {
             floor_s / s
         );
     }
+    if !a.memory.is_empty() {
+        memory(&dir, &a.memory)?;
+    }
     if a.dir.is_none() {
         let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(())
+}
+
+/// Peak resident memory (KiB) over the children waited for so far (Linux `ru_maxrss`).
+fn children_peak_kib() -> i64 {
+    // SAFETY: getrusage writes into the zeroed struct we own.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
+    if rc == 0 {
+        ru.ru_maxrss
+    } else {
+        -1
+    }
+}
+
+/// Peak memory of `ingest` and `eval` as child processes on ever longer sequences: the
+/// children's peak is a running maximum, so the lengths run in increasing order and each
+/// reading is the peak of the longest run so far.
+fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
+    let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot find the running binary: {e}"))?;
+    let mut lengths = lengths.to_vec();
+    lengths.sort_unstable();
+    let run = |args: &[&str]| -> anyhow::Result<()> {
+        let out = std::process::Command::new(&exe).args(args).output()?;
+        if !out.status.success() {
+            anyhow::bail!("{:?} failed: {}", args, String::from_utf8_lossy(&out.stderr));
+        }
+        Ok(())
+    };
+    println!("memory (peak resident set of the child process; 4 Kinect sequences each):");
+    for n in lengths {
+        let base = dir.join(format!("mem{n}"));
+        let release = base.join("release");
+        let data = base.join("data");
+        let cfg = you2me_synth::SynthConfig { frames: n, captures: vec![you2me_core::Capture::Kinect], ..Default::default() };
+        run_synth(&release, &cfg)?;
+        let (r, d) = (release.to_string_lossy().to_string(), data.to_string_lossy().to_string());
+        run(&["ingest", &r, "--out", &d, "--jobs", "1", "--no-images"])?;
+        let ingest_kib = children_peak_kib();
+        run(&["train", "--data", &d, "--method", "stand", "--split", "all"])?;
+        run(&["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &base.join("results").to_string_lossy()])?;
+        let eval_kib = children_peak_kib();
+        let mcap: u64 = std::fs::read_dir(data.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
+        println!(
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak (running max) {:>7.1} MiB; MCAP files {:.1} MiB",
+            ingest_kib as f64 / 1024.0,
+            eval_kib as f64 / 1024.0,
+            mcap as f64 / 1048576.0
+        );
+        let _ = std::fs::remove_dir_all(&base);
     }
     Ok(())
 }

@@ -223,4 +223,8 @@ pub struct BenchArgs {
     /// Frames per synthetic sequence.
     #[arg(long, default_value_t = 600)]
     pub frames: usize,
+    /// Also measure the peak memory of ingest and eval (child processes) on Kinect sequences
+    /// of these lengths, e.g. 1000,8000.
+    #[arg(long, value_delimiter = ',')]
+    pub memory: Vec<usize>,
 }

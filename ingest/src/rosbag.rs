@@ -303,8 +303,9 @@ fn to_kinect(p: &Point, frame: SkeletonFrame) -> [f64; 3] {
     }
 }
 
-/// A decoded image: the time and the BGR (or grey) pixels; the JPEG bytes when it was one.
-fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, Mat, Option<Vec<u8>>)> {
+/// A decoded image message (`kind` its ROS type): the time (s) and the BGR (or grey) pixels;
+/// the JPEG bytes when it was one. Errors name `storage` and the image index.
+pub fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, Mat, Option<Vec<u8>>)> {
     let bad = |m: String| IngestError::parse(storage, format!("image {index}: {m}"));
     let cdr_bad = |e: cdr::Error| bad(format!("CDR: {e}"));
     match kind {
@@ -354,8 +355,11 @@ fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Pa
     }
 }
 
-/// Skeleton samples of one message: namespace (or topic) -> (time, joints).
-fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame: SkeletonFrame, index: usize, storage: &Path) -> Result<Vec<(String, f64, Option<Pose>)>> {
+/// Skeleton samples of one message (`kind` its ROS type): (namespace or topic, time in s,
+/// the 25 joints or `None` when the person is incomplete). Errors name `storage`, the topic
+/// and the message index.
+#[allow(clippy::type_complexity)]
+pub fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame: SkeletonFrame, index: usize, storage: &Path) -> Result<Vec<(String, f64, Option<Pose>)>> {
     let bad = |m: String| IngestError::parse(storage, format!("{topic} message {index}: {m}"));
     match kind {
         "geometry_msgs/msg/PoseArray" => {
