@@ -9,15 +9,15 @@
 //! (x right, y down, z forward).
 //!
 //! Raw bytes come from `rosbags-rs` (`.db3`; its own CDR decoding is wrong, so it is not used)
-//! or from the `mcap` crate (`.mcap`); payloads are decoded with the `cdr` crate into the
-//! Humble-and-later message layouts below (Foxy's shorter Marker is tried second).
+//! or from the `mcap` crate (`.mcap`); payloads are decoded by the bounded CDR reader below
+//! in the Humble-and-later message layouts (Foxy's shorter Marker is tried second). The `cdr`
+//! crate is not used: it allocates a string's length before checking it against the payload.
 
 use crate::error::{IngestError, Result};
 use crate::raw::{feature_err, read_openpose, Stream};
 use crate::{jpeg, openpose};
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
-use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -33,144 +33,251 @@ pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
 /// Joints per skeleton (Kinect v2).
 pub const JOINTS: usize = 25;
 
-#[derive(Deserialize)]
+/// A reader of one XCDR1 payload as ROS 2 writes it: a 4-byte encapsulation header (byte 1:
+/// 0 or 2 big endian, 1 or 3 little endian), then primitives aligned to their size counted from
+/// the byte after the header. Every length and count is checked against the bytes left before
+/// anything is allocated: the `cdr` crate sizes a string's buffer from its length prefix first,
+/// so one corrupt message could ask for 4 GiB (found by fuzzing `ros_message`).
+struct Cdr<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    little: bool,
+}
+
+type CdrResult<T> = std::result::Result<T, String>;
+
+impl<'a> Cdr<'a> {
+    fn new(buf: &'a [u8]) -> CdrResult<Cdr<'a>> {
+        if buf.len() < 4 {
+            return Err("shorter than the 4-byte encapsulation header".into());
+        }
+        let little = match buf[1] {
+            0 | 2 => false,
+            1 | 3 => true,
+            k => return Err(format!("encapsulation kind {k} is not CDR")),
+        };
+        Ok(Cdr { buf, pos: 4, little })
+    }
+
+    fn left(&self) -> usize {
+        self.buf.len() - self.pos
+    }
+
+    fn take(&mut self, n: usize) -> CdrResult<&'a [u8]> {
+        if n > self.left() {
+            return Err(format!("truncated: {n} bytes wanted at byte {}, {} left", self.pos, self.left()));
+        }
+        let s = &self.buf[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+
+    fn align(&mut self, n: usize) -> CdrResult<()> {
+        let pad = (n - (self.pos - 4) % n) % n;
+        self.take(pad).map(|_| ())
+    }
+
+    fn fixed<const N: usize>(&mut self) -> CdrResult<[u8; N]> {
+        self.align(N)?;
+        let mut b: [u8; N] = self.take(N)?.try_into().map_err(|_| "internal: slice size".to_string())?;
+        if !self.little {
+            b.reverse();
+        }
+        Ok(b)
+    }
+
+    fn u8(&mut self) -> CdrResult<u8> {
+        Ok(self.take(1)?[0])
+    }
+    fn u32(&mut self) -> CdrResult<u32> {
+        Ok(u32::from_le_bytes(self.fixed::<4>()?))
+    }
+    fn i32(&mut self) -> CdrResult<i32> {
+        Ok(i32::from_le_bytes(self.fixed::<4>()?))
+    }
+    fn f32(&mut self) -> CdrResult<f32> {
+        Ok(f32::from_le_bytes(self.fixed::<4>()?))
+    }
+    fn f64(&mut self) -> CdrResult<f64> {
+        Ok(f64::from_le_bytes(self.fixed::<8>()?))
+    }
+
+    /// A sequence count whose elements take at least `min_size` bytes each.
+    fn count(&mut self, min_size: usize) -> CdrResult<usize> {
+        let n = self.u32()? as usize;
+        if n.saturating_mul(min_size.max(1)) > self.left() {
+            return Err(format!("a count of {n} at byte {} cannot fit in the {} bytes left", self.pos, self.left()));
+        }
+        Ok(n)
+    }
+
+    fn bytes(&mut self) -> CdrResult<&'a [u8]> {
+        let n = self.count(1)?;
+        self.take(n)
+    }
+
+    /// A string: length including the terminating NUL, then the bytes.
+    fn string(&mut self) -> CdrResult<String> {
+        let b = self.bytes()?;
+        let b = b.strip_suffix(&[0]).unwrap_or(b);
+        String::from_utf8(b.to_vec()).map_err(|_| "a string is not UTF-8".to_string())
+    }
+
+    fn time(&mut self) -> CdrResult<Time> {
+        Ok(Time { sec: self.i32()?, nanosec: self.u32()? })
+    }
+
+    fn header(&mut self) -> CdrResult<Header> {
+        let stamp = self.time()?;
+        self.string()?; // frame_id
+        Ok(Header { stamp })
+    }
+
+    fn point(&mut self) -> CdrResult<Point> {
+        Ok(Point { x: self.f64()?, y: self.f64()?, z: self.f64()? })
+    }
+
+    /// geometry_msgs/Pose: the position (the orientation is read past).
+    fn pose(&mut self) -> CdrResult<Point> {
+        let p = self.point()?;
+        for _ in 0..4 {
+            self.f64()?;
+        }
+        Ok(p)
+    }
+
+    /// The end of a message: at most 3 bytes of padding may follow.
+    fn finish(&self) -> CdrResult<()> {
+        if self.left() > 3 {
+            return Err(format!("{} bytes left after the message", self.left()));
+        }
+        Ok(())
+    }
+}
+
 struct Time {
     sec: i32,
     nanosec: u32,
 }
 
-#[derive(Deserialize)]
 struct Header {
     stamp: Time,
-    #[allow(dead_code)]
-    frame_id: String,
 }
 
-#[derive(Deserialize)]
 struct Point {
     x: f64,
     y: f64,
     z: f64,
 }
 
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct RosPose {
-    position: Point,
-    orientation: Quaternion,
-}
-
-#[derive(Deserialize)]
 struct PoseArray {
     header: Header,
-    poses: Vec<RosPose>,
+    poses: Vec<Point>,
 }
 
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct Color {
-    r: f32,
-    g: f32,
-    b: f32,
-    a: f32,
+fn pose_array(data: &[u8]) -> CdrResult<PoseArray> {
+    let mut c = Cdr::new(data)?;
+    let header = c.header()?;
+    let n = c.count(56)?;
+    let poses = (0..n).map(|_| c.pose()).collect::<CdrResult<_>>()?;
+    c.finish()?;
+    Ok(PoseArray { header, poses })
 }
 
-#[derive(Deserialize)]
-struct CompressedImage {
-    header: Header,
-    format: String,
-    data: Vec<u8>,
-}
-
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct Uv {
-    u: f32,
-    v: f32,
-}
-
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct MeshFile {
-    filename: String,
-    data: Vec<u8>,
-}
-
-/// `visualization_msgs/msg/Marker` as of Humble (also Iron, Jazzy and later).
-#[derive(Deserialize)]
-#[allow(dead_code)]
+/// The parts of a visualization_msgs/Marker that carry a skeleton joint.
 struct Marker {
     header: Header,
     ns: String,
     id: i32,
-    kind: i32,
     action: i32,
-    pose: RosPose,
-    scale: Point,
-    color: Color,
-    lifetime: Time,
-    frame_locked: bool,
-    points: Vec<Point>,
-    colors: Vec<Color>,
-    texture_resource: String,
-    texture: CompressedImage,
-    uv_coordinates: Vec<Uv>,
-    text: String,
-    mesh_resource: String,
-    mesh_file: MeshFile,
-    mesh_use_embedded_materials: bool,
+    position: Point,
 }
 
-/// `visualization_msgs/msg/Marker` of Foxy and Galactic (no texture or mesh file).
-#[derive(Deserialize)]
-#[allow(dead_code)]
-struct MarkerFoxy {
+/// MarkerArray in the layout of Humble and later (`humble`), or of Foxy and Galactic (no
+/// texture_resource, texture, uv_coordinates, mesh_file).
+fn marker_array(data: &[u8], humble: bool) -> CdrResult<Vec<Marker>> {
+    let mut c = Cdr::new(data)?;
+    let n = c.count(64)?;
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let header = c.header()?;
+        let ns = c.string()?;
+        let id = c.i32()?;
+        c.i32()?; // type
+        let action = c.i32()?;
+        let position = c.pose()?;
+        c.point()?; // scale
+        for _ in 0..4 {
+            c.f32()?; // color
+        }
+        c.time()?; // lifetime
+        c.u8()?; // frame_locked
+        let points = c.count(24)?;
+        for _ in 0..points {
+            c.point()?;
+        }
+        let colors = c.count(16)?;
+        for _ in 0..4 * colors {
+            c.f32()?;
+        }
+        if humble {
+            c.string()?; // texture_resource
+            c.header()?; // texture: sensor_msgs/CompressedImage
+            c.string()?;
+            c.bytes()?;
+            let uv = c.count(8)?;
+            for _ in 0..2 * uv {
+                c.f32()?;
+            }
+        }
+        c.string()?; // text
+        c.string()?; // mesh_resource
+        if humble {
+            c.string()?; // mesh_file.filename
+            c.bytes()?; // mesh_file.data
+        }
+        c.u8()?; // mesh_use_embedded_materials
+        out.push(Marker { header, ns, id, action, position });
+    }
+    c.finish()?;
+    Ok(out)
+}
+
+struct CompressedImage<'a> {
     header: Header,
-    ns: String,
-    id: i32,
-    kind: i32,
-    action: i32,
-    pose: RosPose,
-    scale: Point,
-    color: Color,
-    lifetime: Time,
-    frame_locked: bool,
-    points: Vec<Point>,
-    colors: Vec<Color>,
-    text: String,
-    mesh_resource: String,
-    mesh_use_embedded_materials: bool,
+    format: String,
+    data: &'a [u8],
 }
 
-#[derive(Deserialize)]
-struct MarkerArray {
-    markers: Vec<Marker>,
+fn compressed_image(data: &[u8]) -> CdrResult<CompressedImage<'_>> {
+    let mut c = Cdr::new(data)?;
+    let header = c.header()?;
+    let format = c.string()?;
+    let data = c.bytes()?;
+    c.finish()?;
+    Ok(CompressedImage { header, format, data })
 }
 
-#[derive(Deserialize)]
-struct MarkerArrayFoxy {
-    markers: Vec<MarkerFoxy>,
-}
-
-#[derive(Deserialize)]
-struct Image {
+struct Image<'a> {
     header: Header,
     height: u32,
     width: u32,
     encoding: String,
-    #[allow(dead_code)]
-    is_bigendian: u8,
     step: u32,
-    data: Vec<u8>,
+    data: &'a [u8],
+}
+
+fn image(data: &[u8]) -> CdrResult<Image<'_>> {
+    let mut c = Cdr::new(data)?;
+    let header = c.header()?;
+    let height = c.u32()?;
+    let width = c.u32()?;
+    let encoding = c.string()?;
+    c.u8()?; // is_bigendian: 8-bit encodings only, so it does not matter
+    let step = c.u32()?;
+    let data = c.bytes()?;
+    c.finish()?;
+    Ok(Image { header, height, width, encoding, step, data })
 }
 
 /// Frame of the skeleton coordinates in the bag.
@@ -307,19 +414,19 @@ fn to_kinect(p: &Point, frame: SkeletonFrame) -> [f64; 3] {
 /// the JPEG bytes when it was one. Errors name `storage` and the image index.
 pub fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, Mat, Option<Vec<u8>>)> {
     let bad = |m: String| IngestError::parse(storage, format!("image {index}: {m}"));
-    let cdr_bad = |e: cdr::Error| bad(format!("CDR: {e}"));
+    let cdr_bad = |e: String| bad(format!("CDR: {e}"));
     match kind {
         "sensor_msgs/msg/CompressedImage" => {
-            let m: CompressedImage = cdr::deserialize(data).map_err(cdr_bad)?;
-            let img = opencv::imgcodecs::imdecode(&Vector::<u8>::from_slice(&m.data), opencv::imgcodecs::IMREAD_COLOR).map_err(|e| bad(e.to_string()))?;
+            let m = compressed_image(data).map_err(cdr_bad)?;
+            let img = opencv::imgcodecs::imdecode(&Vector::<u8>::from_slice(m.data), opencv::imgcodecs::IMREAD_COLOR).map_err(|e| bad(e.to_string()))?;
             if img.empty() {
                 return Err(bad(format!("format {:?}: OpenCV could not decode it", m.format)));
             }
             let is_jpeg = m.data.starts_with(&[0xFF, 0xD8]);
-            Ok((stamp_s(&m.header, log_ns), img, is_jpeg.then_some(m.data)))
+            Ok((stamp_s(&m.header, log_ns), img, is_jpeg.then(|| m.data.to_vec())))
         }
         "sensor_msgs/msg/Image" => {
-            let m: Image = cdr::deserialize(data).map_err(cdr_bad)?;
+            let m = image(data).map_err(cdr_bad)?;
             let (w, h, step) = (m.width as usize, m.height as usize, m.step as usize);
             let (channels, code) = match m.encoding.as_str() {
                 "bgr8" => (3, None),
@@ -363,7 +470,7 @@ pub fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame
     let bad = |m: String| IngestError::parse(storage, format!("{topic} message {index}: {m}"));
     match kind {
         "geometry_msgs/msg/PoseArray" => {
-            let m: PoseArray = cdr::deserialize(data).map_err(|e| bad(format!("CDR: {e}")))?;
+            let m = pose_array(data).map_err(|e| bad(format!("CDR: {e}")))?;
             let t = stamp_s(&m.header, log_ns);
             if m.poses.is_empty() {
                 return Ok(vec![(topic.to_string(), t, None)]);
@@ -371,17 +478,13 @@ pub fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame
             if m.poses.len() != JOINTS {
                 return Err(bad(format!("{} poses, expected {JOINTS} (Kinect v2 joints)", m.poses.len())));
             }
-            Ok(vec![(topic.to_string(), t, Some(m.poses.iter().map(|p| to_kinect(&p.position, frame)).collect()))])
+            Ok(vec![(topic.to_string(), t, Some(m.poses.iter().map(|p| to_kinect(p, frame)).collect()))])
         }
         "visualization_msgs/msg/MarkerArray" => {
             // (ns, id, stamp, position) of every added marker, in either layout
-            let markers: Vec<(String, i32, f64, [f64; 3])> = match cdr::deserialize::<MarkerArray>(data) {
-                Ok(m) => m.markers.into_iter().filter(|k| k.action == 0).map(|k| (k.ns, k.id, stamp_s(&k.header, log_ns), to_kinect(&k.pose.position, frame))).collect(),
-                Err(e) => match cdr::deserialize::<MarkerArrayFoxy>(data) {
-                    Ok(m) => m.markers.into_iter().filter(|k| k.action == 0).map(|k| (k.ns, k.id, stamp_s(&k.header, log_ns), to_kinect(&k.pose.position, frame))).collect(),
-                    Err(_) => return Err(bad(format!("CDR: {e}"))),
-                },
-            };
+            let decoded = marker_array(data, true).or_else(|e| marker_array(data, false).map_err(|_| e)).map_err(|e| bad(format!("CDR: {e}")))?;
+            let markers: Vec<(String, i32, f64, [f64; 3])> =
+                decoded.into_iter().filter(|k| k.action == 0).map(|k| (k.ns, k.id, stamp_s(&k.header, log_ns), to_kinect(&k.position, frame))).collect();
             let mut by_ns: BTreeMap<String, Vec<(i32, f64, [f64; 3])>> = BTreeMap::new();
             for (ns, id, t, p) in markers {
                 by_ns.entry(ns).or_default().push((id, t, p));
@@ -658,5 +761,35 @@ mod tests {
         assert_eq!(pose[3], [-3.0, -1.0, 2.0]);
         let e = decode_skeletons("geometry_msgs/msg/PoseArray", "/p", &cdr_le(&b[..40]), 0, SkeletonFrame::Kinect, 4, Path::new("x.db3")).unwrap_err().to_string();
         assert!(e.contains("x.db3") && e.contains("/p message 4"), "{e}");
+    }
+
+    #[test]
+    fn lengths_beyond_the_payload_are_refused_before_allocating() {
+        // CompressedImage whose frame_id claims 4 GiB, then one whose data count does
+        let mut b = Vec::new();
+        b.extend_from_slice(&[0u8; 8]);
+        b.extend_from_slice(&u32::MAX.to_le_bytes());
+        let e = compressed_image(&cdr_le(&b)).err().unwrap();
+        assert!(e.contains("cannot fit"), "{e}");
+        let mut b = vec![0u8; 8];
+        b.extend_from_slice(&1u32.to_le_bytes());
+        b.push(0);
+        b.extend_from_slice(&[0, 0, 0]);
+        b.extend_from_slice(&5u32.to_le_bytes());
+        b.extend_from_slice(b"jpeg\0");
+        b.extend_from_slice(&[0, 0, 0]);
+        b.extend_from_slice(&0x7FFF_FFFFu32.to_le_bytes());
+        let e = compressed_image(&cdr_le(&b)).err().unwrap();
+        assert!(e.contains("cannot fit"), "{e}");
+        // big-endian payloads decode too
+        let mut be = vec![0u8, 0, 0, 0];
+        be.extend_from_slice(&3i32.to_be_bytes());
+        be.extend_from_slice(&9u32.to_be_bytes());
+        be.extend_from_slice(&1u32.to_be_bytes());
+        be.push(0);
+        be.extend_from_slice(&[0, 0, 0]);
+        be.extend_from_slice(&0u32.to_be_bytes());
+        let p = pose_array(&be).unwrap();
+        assert_eq!((p.header.stamp.sec, p.header.stamp.nanosec, p.poses.len()), (3, 9, 0));
     }
 }
