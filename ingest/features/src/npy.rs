@@ -67,10 +67,15 @@ pub fn scene_from_npy(path: &Path) -> Result<Vec<Vec<f32>>, FeatureError> {
         [r, c] => (*r, *c),
         _ => return Err(bad(path, format!("shape {dims:?}: expected frames x D"))),
     };
-    let n = rows.checked_mul(cols).ok_or_else(|| bad(path, "shape overflows"))?;
+    if rows == 0 || cols == 0 {
+        return Err(bad(path, format!("shape {rows}x{cols} holds no feature")));
+    }
+    // checked: a shape from a corrupt header must not overflow or size an allocation
+    // (found by fuzzing npy_scene)
+    let need = rows.checked_mul(cols).and_then(|n| n.checked_mul(size)).ok_or_else(|| bad(path, "shape overflows"))?;
     let data = &bytes[end..];
-    if data.len() != n * size {
-        return Err(bad(path, format!("shape {rows}x{cols} of {size}-byte floats needs {} data bytes, file has {}", n * size, data.len())));
+    if data.len() != need {
+        return Err(bad(path, format!("shape {rows}x{cols} of {size}-byte floats needs {need} data bytes, file has {}", data.len())));
     }
     let value = |i: usize| -> f32 {
         let b = &data[i * size..(i + 1) * size];
@@ -127,6 +132,11 @@ mod tests {
         assert!(scene_from_npy(&p).is_err());
         std::fs::write(&p, b"garbage").unwrap();
         assert!(scene_from_npy(&p).is_err());
+        // fuzzer finds: a shape whose byte count overflows, and a huge row count of width 0
+        write_npy(&p, "<f8", false, "(4, 6666666666666666666)", &[0u8; 8]);
+        assert!(scene_from_npy(&p).unwrap_err().to_string().contains("overflows"));
+        write_npy(&p, "<f4", false, "(6666666666666666666, 0)", &[]);
+        assert!(scene_from_npy(&p).unwrap_err().to_string().contains("no feature"));
     }
 
     #[test]
