@@ -146,7 +146,7 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Vec<SequenceDir>
     Ok(out)
 }
 
-fn file_sha256(path: &Path) -> Result<String> {
+pub(crate) fn file_sha256(path: &Path) -> Result<String> {
     use sha2::Digest;
     let mut h = sha2::Sha256::new();
     let mut f = std::fs::File::open(path).map_err(|e| IngestError::io(path, e))?;

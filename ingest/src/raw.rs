@@ -99,7 +99,7 @@ pub fn find_video(raw_dir: &Path) -> Result<PathBuf> {
 /// sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("raw|{:?}|{}|{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.offset, opts.scene.fingerprint()).as_bytes());
+    h.update(format!("raw|{:?}|{}|{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.offset, opts.scene.fingerprint(&seq.name)).as_bytes());
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     let raw = seq.dir.join("unprocessed");
     let mut stack = vec![raw.clone()];
@@ -202,17 +202,6 @@ pub(crate) fn read_openpose(dir: &Path, range: std::ops::RangeInclusive<u32>, ha
     Ok(Some(out))
 }
 
-pub(crate) fn sha256_file(path: &Path) -> Result<String> {
-    let mut h = Sha256::new();
-    let mut f = std::fs::File::open(path).map_err(|e| IngestError::io(path, e))?;
-    std::io::copy(&mut f, &mut h).map_err(|e| IngestError::io(path, e))?;
-    Ok(hex(&h.finalize()))
-}
-
-fn sha256_bytes(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
 /// Per video frame: the wearer's and interactee's released-convention poses (NaN where the
 /// stream has no sample), with confidences and body ids for Panoptic.
 struct Resampled {
@@ -247,18 +236,17 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
 
     // Pass 1: homographies (and the frame count) from the video.
     let stacks = you2me_features::stacks_from_video(&video, &HomographyOptions::default()).map_err(|e| feature_err(&video, e))?;
-    let fps = {
-        let r = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
-        if r.fps > 0.0 {
-            r.fps
-        } else {
-            warnings.push("the video declares no frame rate: 30 fps assumed".into());
-            30.0
-        }
+    // opened now for its frame rate, read in pass 2
+    let mut reader = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
+    let fps = if reader.fps > 0.0 {
+        reader.fps
+    } else {
+        warnings.push("the video declares no frame rate: 30 fps assumed".into());
+        30.0
     };
     let n_video = stacks.len();
     let yaw_rate = camera_yaw_rate(&video, &stacks)?;
-    hashes.insert("video".into(), sha256_file(&video)?);
+    hashes.insert("video".into(), crate::file_sha256(&video)?);
 
     let (sync, estimate, resampled) = match seq.capture {
         Capture::Kinect => kinect(seq, &raw_dir, fps, n_video, &yaw_rate, opts, &mut hashes, &mut warnings)?,
@@ -301,7 +289,6 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
 
     // Pass 2: stream the frames into the MCAP.
     let seq_scene = opts.scene.for_sequence(name, n_video)?;
-    let mut reader = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, fps)?;
     let joints = seq.capture.joint_set().len();
     let nan_pose = vec![[f64::NAN; 3]; joints];
@@ -424,8 +411,7 @@ fn kinect(
     let wearer_csv = raw_dir.join("kinect_skeleton.csv");
     let read = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<Vec<you2me_features::KinectSample>> {
         check_skeleton_size(p)?;
-        let bytes = std::fs::read(p).map_err(|e| IngestError::io(p, e))?;
-        hashes.insert(key.into(), sha256_bytes(&bytes));
+        hashes.insert(key.into(), crate::file_sha256(p)?);
         you2me_features::read_kinect_csv(p).map_err(|e| feature_err(p, e))
     };
     if !wearer_csv.is_file() {

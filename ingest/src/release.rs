@@ -90,7 +90,7 @@ impl Hasher {
 /// Hash every input file of a sequence (to skip unchanged sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("{:?}|{}|{:?}|{}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography, opts.scene.fingerprint()).as_bytes());
+    h.update(format!("{:?}|{}|{:?}|{}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography, opts.scene.fingerprint(&seq.name)).as_bytes());
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
         if let Some(files) = list_numbered(&seq.dir.join(sub), prefix, suffix)? {

@@ -626,8 +626,9 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     };
     let op_scale = openpose::detect_scale(detections.iter().flat_map(|d| d.values()));
 
-    // Pass 2: frames into the MCAP (images decoded again only for the scene feature and the
-    // pass-through, so the bag's pixels are never all in memory).
+    // Pass 2: frames into the MCAP, decoding the images again for the scene feature and the
+    // pass-through, so decoded pixels are never all in memory (the storage itself is: an
+    // outside MCAP is read whole by `for_each_mcap_message`).
     let target = out.join(Capture::Kinect.name()).join(format!("{name}.mcap"));
     std::fs::create_dir_all(out.join(Capture::Kinect.name())).map_err(|e| IngestError::io(out, e))?;
     let seq_scene = opts.scene.for_sequence(name, n)?;
@@ -707,7 +708,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         activity,
         frames,
         file: rel,
-        sha256: crate::raw::sha256_file(&target)?,
+        sha256: crate::file_sha256(&target)?,
         input_hash: String::new(),
         wearer: None,
         warnings,

@@ -152,11 +152,16 @@ impl Scene {
         })
     }
 
-    /// Part of the input hash: what was extracted, with what.
-    pub fn fingerprint(&self) -> String {
+    /// Part of a sequence's input hash: what is extracted, with what. Imported features add
+    /// their file's size and mtime, so an updated `.npy` is ingested again on a rerun.
+    pub fn fingerprint(&self, sequence: &str) -> String {
         match self {
             Scene::Thumbnail => jpeg::THUMBNAIL_EXTRACTOR.to_string(),
-            Scene::Npy(d) => format!("npy:{}", d.display()),
+            Scene::Npy(d) => {
+                let md = std::fs::metadata(d.join(format!("{sequence}.npy"))).ok();
+                let mtime = md.as_ref().and_then(|m| m.modified().ok()).and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+                format!("npy:{}|{:?}|{mtime:?}", d.display(), md.map(|m| m.len()))
+            }
             Scene::Onnx(m) => m.name.clone(),
         }
     }
