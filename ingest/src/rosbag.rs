@@ -462,6 +462,24 @@ pub fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage:
     }
 }
 
+/// The time, size and 100x100 grey feature image of an image message. A JPEG is decoded at
+/// reduced size in the DCT domain (its size read from the header), as for release frames;
+/// anything else is decoded whole.
+fn grey100_of_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, (u32, u32), Mat)> {
+    let grey_err = |e| feature_err(storage, e);
+    if kind == "sensor_msgs/msg/CompressedImage" {
+        let m = compressed_image(data).map_err(|e| IngestError::parse(storage, format!("image {index}: CDR: {e}")))?;
+        if m.data.starts_with(&[0xFF, 0xD8]) {
+            let size = jpeg::jpeg_size(storage, m.data)?;
+            let grey = you2me_features::grey100_from_jpeg(m.data).map_err(grey_err)?;
+            return Ok((stamp_s(&m.header, log_ns), size, grey));
+        }
+    }
+    let (t, img, _) = decode_image(kind, data, log_ns, index, storage)?;
+    let grey = you2me_features::grey100_from_bgr(&img).map_err(grey_err)?;
+    Ok((t, (img.cols() as u32, img.rows() as u32), grey))
+}
+
 /// Skeleton samples of one message (`kind` its ROS type): (namespace or topic, time in s,
 /// the 25 joints or `None` when the person is incomplete). Errors name `storage`, the topic
 /// and the message index.
@@ -528,8 +546,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         hasher.update(m.log_ns.to_le_bytes());
         hasher.update(m.data);
         if m.topic == opts.video_topic {
-            let (t, img, _) = decode_image(m.kind, m.data, m.log_ns, image_times.len(), &storage)?;
-            let (w, h) = (img.cols() as u32, img.rows() as u32);
+            let (t, (w, h), grey) = grey100_of_image(m.kind, m.data, m.log_ns, image_times.len(), &storage)?;
             match size {
                 None => size = Some((w, h)),
                 Some(s) if s != (w, h) => {
@@ -540,7 +557,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             if image_times.last().is_some_and(|&p| t <= p) {
                 return Err(IngestError::parse(&storage, format!("image {}: time {t:.6} s does not increase", image_times.len())));
             }
-            greys.push(you2me_features::grey100_from_bgr(&img).map_err(|e| feature_err(&storage, e))?);
+            greys.push(grey);
             image_times.push(t);
         } else {
             skeleton_messages += 1;
