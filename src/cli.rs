@@ -87,7 +87,7 @@ pub struct IngestArgs {
     #[arg(long)]
     pub recompute_homography: bool,
     /// Ingest the raw, unsynchronised recordings (<seq>/unprocessed: one video plus the
-    /// skeleton stream), aligning the clocks by camera yaw against the wearer's trunk yaw.
+    /// skeleton stream), aligning the clocks by the camera's rotation against the wearer's trunk rotation.
     #[arg(long)]
     pub raw: bool,
     /// With --raw: align by hand instead of estimating. SECONDS (skeleton time of video frame

@@ -175,7 +175,7 @@ pub struct SequenceMeta {
 pub struct SyncInfo {
     pub offset_s: f64,
     pub rate: f64,
-    /// `estimated` (camera yaw vs torso yaw correlation) or `override` (--offset).
+    /// `estimated` (camera vs trunk rotation correlation) or `override` (--offset).
     pub method: String,
     /// Normalised correlation at the estimate (also computed for overrides).
     pub confidence: Option<f64>,

@@ -10,8 +10,8 @@
 //! * optionally `openpose/`: OpenPose run on the video, `<name>_{F:012}_keypoints.json`
 //!   (F = 0-based video frame, OpenPose's naming for video input) or `imxx{N}_keypoints.json`.
 //!
-//! The clocks are aligned by [`you2me_features::estimate_offset`] (camera yaw rate from the
-//! homographies against the wearer's trunk yaw rate), unless `--offset` gives the alignment.
+//! The clocks are aligned by [`you2me_features::estimate_offset`] (camera rotation rates from
+//! the homographies against the wearer's trunk rotation rates: yaw, pitch and roll), unless `--offset` gives the alignment.
 //! For Panoptic the wearer is the body whose trunk turns with the camera. Skeletons are
 //! resampled at the video frames by linear interpolation; the sequence covers the video
 //! frames inside the skeleton stream. Two passes over the video: one for the homographies
@@ -37,7 +37,9 @@ pub const VIDEO_EXTENSIONS: [&str; 4] = ["mp4", "mov", "mkv", "avi"];
 pub const MAX_SKELETON_CSV_BYTES: u64 = 2 << 30;
 /// A Panoptic wearer must out-correlate every other body by this much.
 pub const MIN_WEARER_MARGIN: f64 = 0.1;
-/// Any positive focal length works for the yaw-rate signal: the correlation is normalised.
+/// Focal length of the 100x100 feature image for a GoPro-like 110 deg field of view. The
+/// correlation is normalised, so a wrong value only weighs yaw and pitch (pixels / focal
+/// length) against roll (an angle in the image).
 const NOMINAL_F100: f64 = 35.0;
 
 /// An alignment given by the user: `skeleton_s = offset_s + rate * video_s`.
@@ -168,9 +170,9 @@ impl Stream {
     }
 }
 
-/// The camera yaw per frame from the video's homographies.
-fn camera_yaw_rate(video: &Path, stacks: &[Vec<f64>]) -> Result<Vec<f64>> {
-    you2me_features::yaw_rate_from_stacks(stacks, NOMINAL_F100).map_err(|e| feature_err(video, e))
+/// The camera rotation (yaw, pitch, roll) per frame from the video's homographies.
+fn camera_rotation_rates(video: &Path, stacks: &[Vec<f64>]) -> Result<Vec<[f64; 3]>> {
+    you2me_features::rotation_rates_from_stacks(stacks, NOMINAL_F100).map_err(|e| feature_err(video, e))
 }
 
 /// OpenPose detections by 0-based video frame.
@@ -245,12 +247,12 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         30.0
     };
     let n_video = stacks.len();
-    let yaw_rate = camera_yaw_rate(&video, &stacks)?;
+    let camera_rates = camera_rotation_rates(&video, &stacks)?;
     hashes.insert("video".into(), crate::file_sha256(&video)?);
 
     let (sync, estimate, resampled) = match seq.capture {
-        Capture::Kinect => kinect(seq, &raw_dir, fps, n_video, &yaw_rate, opts, &mut hashes, &mut warnings)?,
-        Capture::Panoptic => panoptic(seq, &raw_dir, fps, n_video, &yaw_rate, opts, &mut hashes, &mut warnings)?,
+        Capture::Kinect => kinect(seq, &raw_dir, fps, n_video, &camera_rates, opts, &mut hashes, &mut warnings)?,
+        Capture::Panoptic => panoptic(seq, &raw_dir, fps, n_video, &camera_rates, opts, &mut hashes, &mut warnings)?,
     };
 
     // The sequence: video frames whose wearer sample exists, from the first to the last.
@@ -403,7 +405,7 @@ fn kinect(
     raw_dir: &Path,
     fps: f64,
     n_video: usize,
-    yaw_rate: &[f64],
+    camera_rates: &[[f64; 3]],
     opts: &RawOptions,
     hashes: &mut BTreeMap<String, String>,
     warnings: &mut Vec<String>,
@@ -425,10 +427,10 @@ fn kinect(
     let (sync, estimate) = match opts.offset {
         Some(o) => (o, None),
         None => {
-            let yaw = you2me_features::trunk_yaw_series_kinect(&samples);
-            let e = you2me_features::estimate_offset(yaw_rate, fps, &times, &yaw)
+            let trunk = you2me_features::trunk_rotation_series_kinect(&samples);
+            let e = you2me_features::estimate_offset(camera_rates, fps, &times, &trunk)
                 .map_err(|e| IngestError::seq(&seq.name, format!("{e} (give --offset {}=SECONDS to align by hand)", seq.name)))?;
-            (sync_info(&e), Some((e, None, format!("camera yaw vs trunk yaw: correlation {:.3}, peak ratio {:.2}", e.confidence, e.peak_ratio))))
+            (sync_info(&e), Some((e, None, format!("camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}", e.confidence, e.peak_ratio))))
         }
     };
     let rows = |s: &[you2me_features::KinectSample]| s.iter().map(|x| x.joints.iter().flatten().copied().collect()).collect();
@@ -466,7 +468,7 @@ fn panoptic(
     raw_dir: &Path,
     fps: f64,
     n_video: usize,
-    yaw_rate: &[f64],
+    camera_rates: &[[f64; 3]],
     opts: &RawOptions,
     hashes: &mut BTreeMap<String, String>,
     warnings: &mut Vec<String>,
@@ -519,8 +521,8 @@ fn panoptic(
                 if opts.wearer_override.is_some_and(|w| w != *id) {
                     continue;
                 }
-                let yaw = you2me_features::trunk_yaw_series_panoptic(bodies);
-                results.push((*id, you2me_features::estimate_offset(yaw_rate, fps, t, &yaw)));
+                let trunk = you2me_features::trunk_rotation_series_panoptic(bodies);
+                results.push((*id, you2me_features::estimate_offset(camera_rates, fps, t, &trunk)));
             }
             if let (Some(id), true) = (opts.wearer_override, results.is_empty()) {
                 return Err(unknown_id(id));
@@ -559,7 +561,7 @@ fn panoptic(
             }
             let sync = opts.offset.unwrap_or(sync_info(&best));
             let detail = format!(
-                "camera yaw vs trunk yaw: correlation {:.3}, peak ratio {:.2}; next body {}",
+                "camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}; next body {}",
                 best.confidence,
                 best.peak_ratio,
                 second.map(|s| format!("{s:.3}")).unwrap_or_else(|| "none".into())

@@ -9,7 +9,7 @@
 //!   frame 1. This is the convention of `you2me-ingest` and of the synthetic generator
 //!   (`H = M K100 R_rel K100^-1 M`, M the mirror x -> 99 - x).
 //! * [`sync`]: the offset and rate between the ego video's clock and a skeleton stream's
-//!   clock, from camera yaw rate against torso yaw rate; [`raw`] reads the unsynchronised
+//!   clock, from the camera's rotation rates against the trunk's (yaw, pitch, roll); [`raw`] reads the unsynchronised
 //!   streams (Kinect CSV, Panoptic `hdPose3d` JSON).
 //! * [`npy`]: scene features computed elsewhere, imported from a numpy `.npy` file.
 //!
@@ -41,7 +41,7 @@ pub use homography::{
 };
 pub use npy::scene_from_npy;
 pub use raw::{
-    read_kinect_csv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_yaw_series_kinect, trunk_yaw_series_panoptic, KinectSample,
+    read_kinect_csv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
     PanopticBody, PanopticFrame,
 };
-pub use sync::{estimate_offset, yaw_rate_from_stacks, SyncEstimate};
+pub use sync::{estimate_offset, rotation_rates_from_stacks, SyncEstimate};

@@ -170,19 +170,23 @@ fn trunk_frame(up_from: [f64; 3], up_to: [f64; 3], left: [f64; 3], right: [f64; 
     Some(Matrix3::from_columns(&[l, up, f]))
 }
 
-/// Yaw about the trunk's own up axis, integrated over the samples (rad, starts at 0; positive
-/// = turning left). This is what a chest camera's horizontal image motion measures: when the
-/// trunk leans, rotation about the world vertical and about the trunk's up axis differ, and
-/// pitch or roll rates leak into a world-frame yaw. A sample whose trunk frame is degenerate
-/// repeats the previous value.
-fn integrated_trunk_yaw(frames: &[Option<Matrix3<f64>>]) -> Vec<f64> {
+/// The trunk's rotation about its own axes, integrated over the samples (rad, each starts at
+/// 0): `[yaw about up (positive = turning left), pitch about left (positive = leaning
+/// forward), roll about forward (positive = the left shoulder rising)]`. A chest camera turns
+/// with the trunk, so these are what its image motion measures: when the trunk leans, rotation
+/// about the world vertical and about the trunk's up axis differ, and pitch or roll leak into a
+/// world-frame yaw. A sample whose trunk frame is degenerate repeats the previous value.
+fn integrated_trunk_rotation(frames: &[Option<Matrix3<f64>>]) -> Vec<[f64; 3]> {
     let mut out = Vec::with_capacity(frames.len());
-    let mut acc = 0.0;
+    let mut acc = [0.0; 3];
     let mut last: Option<Matrix3<f64>> = None;
     for f in frames {
         if let (Some(a), Some(b)) = (last, f) {
+            // b's axes in a's frame (columns left, up, forward); small-angle rotation vector
             let r = a.transpose() * b;
-            acc += (r[(0, 2)] - r[(2, 0)]).atan2(r[(0, 0)] + r[(2, 2)]);
+            acc[0] += (r[(0, 2)] - r[(2, 0)]).atan2(r[(0, 0)] + r[(2, 2)]);
+            acc[1] += (r[(2, 1)] - r[(1, 2)]).atan2(r[(1, 1)] + r[(2, 2)]);
+            acc[2] += (r[(1, 0)] - r[(0, 1)]).atan2(r[(0, 0)] + r[(1, 1)]);
         }
         if f.is_some() {
             last = *f;
@@ -192,16 +196,16 @@ fn integrated_trunk_yaw(frames: &[Option<Matrix3<f64>>]) -> Vec<f64> {
     out
 }
 
-/// Integrated yaw about the trunk's up axis (SpineMid 1 -> SpineShoulder 20; left from the
-/// shoulders 4 and 8) of Kinect samples.
-pub fn trunk_yaw_series_kinect(samples: &[KinectSample]) -> Vec<f64> {
+/// Integrated trunk rotation (see [`integrated_trunk_rotation`]; up SpineMid 1 -> SpineShoulder
+/// 20, left from the shoulders 4 and 8) of Kinect samples.
+pub fn trunk_rotation_series_kinect(samples: &[KinectSample]) -> Vec<[f64; 3]> {
     let frames: Vec<Option<Matrix3<f64>>> = samples.iter().map(|s| trunk_frame(s.joints[1], s.joints[20], s.joints[4], s.joints[8])).collect();
-    integrated_trunk_yaw(&frames)
+    integrated_trunk_rotation(&frames)
 }
 
-/// Integrated yaw about the trunk's up axis (BodyCenter 2 -> mid-shoulders; left from the
-/// shoulders 3 and 9) of Panoptic bodies (y down, converted to y up).
-pub fn trunk_yaw_series_panoptic(bodies: &[&PanopticBody]) -> Vec<f64> {
+/// Integrated trunk rotation (up BodyCenter 2 -> mid-shoulders; left from the shoulders 3 and 9)
+/// of Panoptic bodies (y down, converted to y up).
+pub fn trunk_rotation_series_panoptic(bodies: &[&PanopticBody]) -> Vec<[f64; 3]> {
     let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
     let frames: Vec<Option<Matrix3<f64>>> = bodies
         .iter()
@@ -211,7 +215,7 @@ pub fn trunk_yaw_series_panoptic(bodies: &[&PanopticBody]) -> Vec<f64> {
             trunk_frame(up(b.joints[2]), mid, l, r)
         })
         .collect();
-    integrated_trunk_yaw(&frames)
+    integrated_trunk_rotation(&frames)
 }
 
 #[cfg(test)]

@@ -4,8 +4,8 @@ mod common;
 
 use common::{generate, seq_dir};
 use you2me_features::{
-    estimate_offset, read_kinect_csv, read_panoptic_hdpose, stacks_from_video, trunk_yaw_series_kinect, trunk_yaw_series_panoptic,
-    yaw_rate_from_stacks, HomographyOptions, PanopticBody,
+    estimate_offset, read_kinect_csv, read_panoptic_hdpose, stacks_from_video, trunk_rotation_series_kinect, trunk_rotation_series_panoptic,
+    rotation_rates_from_stacks, HomographyOptions, PanopticBody,
 };
 
 #[test]
@@ -23,12 +23,12 @@ fn offsets_are_recovered_within_one_frame() {
         let name = seq["name"].as_str().unwrap();
         let stacks = stacks_from_video(&d.join("unprocessed/ego.mp4"), &HomographyOptions::default()).unwrap();
         assert_eq!(stacks.len(), frames, "{name}");
-        let v = yaw_rate_from_stacks(&stacks, f100).unwrap();
+        let v = rotation_rates_from_stacks(&stacks, f100).unwrap();
         let (true_off, eps) = (seq["mocap_clock"]["offset_s"].as_f64().unwrap(), seq["mocap_clock"]["eps"].as_f64().unwrap());
         let est = if d.join("unprocessed/kinect_skeleton.csv").is_file() {
             let s = read_kinect_csv(&d.join("unprocessed/kinect_skeleton.csv")).unwrap();
             let t: Vec<f64> = s.iter().map(|x| x.t_s).collect();
-            let y = trunk_yaw_series_kinect(&s);
+            let y = trunk_rotation_series_kinect(&s);
             estimate_offset(&v, fps, &t, &y)
         } else {
             let f = read_panoptic_hdpose(&d.join("unprocessed/hdPose3d")).unwrap();
@@ -41,7 +41,7 @@ fn offsets_are_recovered_within_one_frame() {
             for id in ids {
                 let (t, bodies): (Vec<f64>, Vec<&PanopticBody>) =
                     f.iter().filter_map(|fr| fr.bodies.iter().find(|b| b.id == id).map(|b| ((fr.univ_time_ms - t0) / 1000.0, b))).unzip();
-                let y = trunk_yaw_series_panoptic(&bodies);
+                let y = trunk_rotation_series_panoptic(&bodies);
                 let e = estimate_offset(&v, fps, &t, &y);
                 let score = |r: &Result<you2me_features::SyncEstimate, _>| r.as_ref().map(|e| e.confidence).unwrap_or(-1.0);
                 if best.as_ref().is_none_or(|b| score(&e) > score(&b.1)) {
@@ -73,8 +73,9 @@ fn offsets_are_recovered_within_one_frame() {
     }
     let worst = errs.iter().fold(0.0f64, |a, &b| a.max(b));
     eprintln!("{good} of {} sequences within one frame; worst {worst:.3} frames", seqs.len());
-    // Goal: >= 95 % within one frame. Measured: 7 of 8 (2-convo1, a conversation with little
-    // camera yaw, is 1.1 frames off even at the true rate). Guard the measured level.
+    // Goal: >= 95 % within one frame (measured at the CLI: 140 of 144 12 s clips, the rest
+    // refused). These 10 s clips: 7 of 8, patty31 refused as ambiguous (a refusal asks for
+    // --offset; an accepted estimate far off would be the real failure). Guard that level.
     assert!(good + 1 >= seqs.len(), "{good} of {}", seqs.len());
-    assert!(errs.len() == seqs.len() && worst < 1.5, "worst error {worst:.3} frames");
+    assert!(errs.len() + 1 >= seqs.len() && worst < 1.0, "{} accepted, worst error {worst:.3} frames", errs.len());
 }

@@ -10,7 +10,7 @@ fuzz_target!(|data: &[u8]| {
         let p = common::put("kinect_skeleton.csv", rest);
         if let Ok(s) = you2me_features::read_kinect_csv(&p) {
             assert!(s.windows(2).all(|w| w[1].t_s > w[0].t_s));
-            let y = you2me_features::trunk_yaw_series_kinect(&s);
+            let y = you2me_features::trunk_rotation_series_kinect(&s);
             assert_eq!(y.len(), s.len());
         }
     } else {
@@ -20,7 +20,7 @@ fuzz_target!(|data: &[u8]| {
         if let Ok(f) = you2me_features::read_panoptic_hdpose(&d) {
             for fr in &f {
                 let bodies: Vec<&you2me_features::PanopticBody> = fr.bodies.iter().collect();
-                let _ = you2me_features::trunk_yaw_series_panoptic(&bodies);
+                let _ = you2me_features::trunk_rotation_series_panoptic(&bodies);
             }
         }
     }
