@@ -107,32 +107,34 @@ pub fn bench(a: BenchArgs) -> CmdResult {
     Ok(())
 }
 
-/// Peak resident memory (KiB) over the children waited for so far (Linux `ru_maxrss`).
-fn children_peak_kib() -> i64 {
-    // SAFETY: getrusage writes into the zeroed struct we own.
+/// Run the binary with `args` as a child process and return its own peak resident set (KiB,
+/// Linux `ru_maxrss` from `wait4` for exactly that child). Its stderr goes to `log`, which
+/// a failure quotes.
+fn run_measured(exe: &std::path::Path, args: &[&str], log: &std::path::Path) -> anyhow::Result<i64> {
+    let err = std::fs::File::create(log)?;
+    let child = std::process::Command::new(exe).args(args).stdout(std::process::Stdio::null()).stderr(err).spawn()?;
+    let pid = child.id() as libc::pid_t;
+    let mut status: libc::c_int = 0;
+    // SAFETY: wait4 writes into the zeroed struct and the status integer we own; the child
+    // is ours and not waited for elsewhere (the `Child` handle is dropped without waiting).
     let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let rc = unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
-    if rc == 0 {
-        ru.ru_maxrss
-    } else {
-        -1
+    let rc = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    drop(child);
+    if rc != pid {
+        anyhow::bail!("{args:?}: wait4 failed: {}", std::io::Error::last_os_error());
     }
+    if !(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0) {
+        anyhow::bail!("{args:?} failed: {}", std::fs::read_to_string(log).unwrap_or_default().trim());
+    }
+    Ok(ru.ru_maxrss)
 }
 
-/// Peak memory of `ingest` and `eval` as child processes on ever longer sequences: the
-/// children's peak is a running maximum, so the lengths run in increasing order and each
-/// reading is the peak of the longest run so far.
+/// Peak memory of `ingest` and `eval`, each measured as its own child process, on ever
+/// longer sequences.
 fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
     let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot find the running binary: {e}"))?;
     let mut lengths = lengths.to_vec();
     lengths.sort_unstable();
-    let run = |args: &[&str]| -> anyhow::Result<()> {
-        let out = std::process::Command::new(&exe).args(args).output()?;
-        if !out.status.success() {
-            anyhow::bail!("{:?} failed: {}", args, String::from_utf8_lossy(&out.stderr));
-        }
-        Ok(())
-    };
     println!("memory (peak resident set of the child process; 4 Kinect sequences each):");
     for n in lengths {
         let base = dir.join(format!("mem{n}"));
@@ -141,14 +143,14 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         let cfg = you2me_synth::SynthConfig { frames: n, captures: vec![you2me_core::Capture::Kinect], ..Default::default() };
         run_synth(&release, &cfg)?;
         let (r, d) = (release.to_string_lossy().to_string(), data.to_string_lossy().to_string());
-        run(&["ingest", &r, "--out", &d, "--jobs", "1", "--no-images"])?;
-        let ingest_kib = children_peak_kib();
-        run(&["train", "--data", &d, "--method", "stand", "--split", "all"])?;
-        run(&["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &base.join("results").to_string_lossy()])?;
-        let eval_kib = children_peak_kib();
+        let log = base.join("child.log");
+        let ingest_kib = run_measured(&exe, &["ingest", &r, "--out", &d, "--jobs", "1", "--no-images"], &log)?;
+        run_measured(&exe, &["train", "--data", &d, "--method", "stand", "--split", "all"], &log)?;
+        let results = base.join("results").to_string_lossy().to_string();
+        let eval_kib = run_measured(&exe, &["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?;
         let mcap: u64 = std::fs::read_dir(data.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak (running max) {:>7.1} MiB; MCAP files {:.1} MiB",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB; MCAP files {:.1} MiB",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
             mcap as f64 / 1048576.0

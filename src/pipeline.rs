@@ -178,7 +178,17 @@ enum Loaded {
     External(PathBuf),
 }
 
-fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, pool: &[SequenceData]) -> anyhow::Result<you2me_model::OtSource> {
+/// The `--ot-source random` partner of `seq`: another sequence of another activity of the same
+/// capture among `pool` (the test sequences), first by name.
+fn random_partner<'m>(seq: &SequenceData, pool: &[&'m you2me_core::manifest::ManifestEntry]) -> anyhow::Result<&'m you2me_core::manifest::ManifestEntry> {
+    pool.iter()
+        .filter(|e| e.capture == seq.meta.capture && e.activity != seq.meta.activity)
+        .min_by(|a, b| a.sequence.cmp(&b.sequence))
+        .copied()
+        .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", seq.meta.sequence))
+}
+
+fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, partner: Option<&SequenceData>) -> anyhow::Result<you2me_model::OtSource> {
     use you2me_model::OtSource;
     Ok(match name {
         "openpose" => OtSource::OpenPose,
@@ -186,12 +196,7 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, 
         "still" => OtSource::Still,
         "zero" => OtSource::Zero,
         "random" => {
-            // another sequence of another activity, of the same capture, first by name
-            let other = pool
-                .iter()
-                .filter(|o| o.meta.capture == seq.meta.capture && o.meta.activity != seq.meta.activity)
-                .min_by(|a, b| a.meta.sequence.cmp(&b.meta.sequence))
-                .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", seq.meta.sequence))?;
+            let other = partner.ok_or_else(|| anyhow!("--ot-source random: no partner sequence for {}", seq.meta.sequence))?;
             let input = model.ot_input(seq.meta.capture).unwrap_or(you2me_model::OtInput::Openpose);
             OtSource::Random { rows: you2me_model::ot_rows_of(input, other)? }
         }
@@ -201,11 +206,11 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, 
 
 /// Predictions of one sequence in the released convention, plus the person-centric ones
 /// (for figures) when the method predicts person-centric poses.
-fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, pool: &[SequenceData]) -> anyhow::Result<(Vec<Pose>, Option<Vec<Pose>>)> {
+fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, partner: Option<&SequenceData>) -> anyhow::Result<(Vec<Pose>, Option<Vec<Pose>>)> {
     let pc = match loaded {
         Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
         Loaded::Baseline(m) => m.predict(seq)?,
-        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, seq, pool)?)?,
+        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, seq, partner)?)?,
         Loaded::Deconv(m, data, manifest) => {
             let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;
             m.predict_frames(seq, &you2me_core::format::load_images(&data.join(&e.file))?)?
@@ -254,7 +259,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             }
         }
     }
-    let test = load_selected(r.data, &manifest, pick)?;
+    let test: Vec<&you2me_core::manifest::ManifestEntry> = manifest.sequences.iter().filter(|e| pick(e.capture, &e.sequence)).collect();
     if test.is_empty() {
         bail!("no test sequence of split {} in {}", split.name, r.data.display());
     }
@@ -283,16 +288,33 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     if r.ot_source != "openpose" && !matches!(loaded, Loaded::Model(_)) {
         bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
     }
-    let pb = progress_bar(test.len() as u64, "predict");
-    let mut gts = Vec::new();
-    let mut preds = Vec::new();
-    let mut pcs = Vec::new();
-    for seq in &test {
-        pb.set_message(seq.meta.sequence.clone());
-        let (released, pc) = predict(&loaded, seq, r.ot_source, &test)?;
-        gts.push(GroundTruth::from_sequence(seq));
-        preds.push(SequencePrediction { sequence: seq.meta.sequence.clone(), capture: seq.meta.capture, poses: released });
-        pcs.push(pc);
+    // One sequence at a time: load, predict, score under every protocol, then drop it, so
+    // memory holds one sequence plus the scores (per-frame errors), not the whole test set.
+    let pb = progress_bar(test.len() as u64, "eval");
+    let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
+    let mut extras = you2me_reports::Extras::default();
+    let mut partner: Option<SequenceData> = None;
+    for e in &test {
+        pb.set_message(e.sequence.clone());
+        let seq = load_sequence(&r.data.join(&e.file))?;
+        if r.ot_source == "random" {
+            let p = random_partner(&seq, &test)?;
+            if partner.as_ref().is_none_or(|d| d.meta.capture != p.capture || d.meta.sequence != p.sequence) {
+                partner = Some(load_sequence(&r.data.join(&p.file))?);
+            }
+        }
+        let (released, pc) = predict(&loaded, &seq, r.ot_source, partner.as_ref())?;
+        let gt = GroundTruth::from_sequence(&seq);
+        let pred = SequencePrediction { sequence: seq.meta.sequence.clone(), capture: seq.meta.capture, poses: released };
+        for ((protocol, _), out) in r.protocols.iter().zip(&mut scored) {
+            out.push(you2me_eval::score_sequence(&gt, &pred, *protocol)?);
+        }
+        // the report's figures show the first test sequence (by manifest order) of each capture
+        if let Some(pc) = &pc {
+            if !extras.series.iter().any(|x| x.capture == seq.meta.capture) {
+                add_figures_data(&mut extras, r.method, &seq, pc);
+            }
+        }
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -301,11 +323,10 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     } else {
         Some(serde_json::from_str(&std::fs::read_to_string(model_dir.join("model.json"))?)?)
     };
-    let extras = figures_data(r.method, &test, &pcs);
     let mut dirs = Vec::new();
-    for (protocol, out) in &r.protocols {
+    for ((protocol, out), scored) in r.protocols.iter().zip(scored) {
         let opts = EvalOptions { protocol: *protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label() };
-        let mut evaluation = you2me_eval::evaluate(r.method, &gts, &preds, &opts)?;
+        let mut evaluation = you2me_eval::summarise(r.method, scored, &opts)?;
         let prov = &mut evaluation.metrics.provenance;
         prov.data_hash = manifest.data_hash();
         if r.ot_source != "openpose" {
@@ -320,12 +341,11 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-/// Per-frame person-centric error (cm at 30 cm shoulders) and best/worst snapshots of the
-/// first test sequence of each capture, for the report's figures.
-fn figures_data(method: &str, test: &[SequenceData], pcs: &[Option<Vec<Pose>>]) -> you2me_reports::Extras {
-    let mut extras = you2me_reports::Extras::default();
-    for capture in Capture::ALL {
-        let Some((seq, Some(pc))) = test.iter().zip(pcs).find(|(s, _)| s.meta.capture == capture) else { continue };
+/// Per-frame person-centric error (cm at 30 cm shoulders) and best/worst snapshots of one
+/// test sequence, for the report's figures.
+fn add_figures_data(extras: &mut you2me_reports::Extras, method: &str, seq: &SequenceData, pc: &[Pose]) {
+    let capture = seq.meta.capture;
+    {
         let err: Vec<f64> = seq
             .wearer_pc
             .iter()
@@ -358,7 +378,6 @@ fn figures_data(method: &str, test: &[SequenceData], pcs: &[Option<Vec<Pose>>]) 
             interactee_visible: seq.keypoints.iter().map(|k| k.visible_fraction()).collect(),
         });
     }
-    extras
 }
 
 pub fn eval(a: EvalArgs) -> CmdResult {

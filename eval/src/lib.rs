@@ -226,6 +226,45 @@ fn check_pair<'a>(
     })
 }
 
+/// One sequence scored by [`score_sequence`]: what [`summarise`] needs, without the poses, so
+/// a caller can score sequence after sequence and keep only these (the per-frame, per-joint
+/// errors for the table and the sequence's numbers).
+#[derive(Debug, Clone)]
+pub struct ScoredSequence {
+    pub capture: Capture,
+    pub sequence: String,
+    pub activity: Activity,
+    pub protocol: Protocol,
+    score: SequenceScore,
+}
+
+/// Score one sequence's prediction against its ground truth (the same capture, name and frame
+/// count, or an error naming the sequence).
+pub fn score_sequence(
+    gt: &GroundTruth,
+    pred: &SequencePrediction,
+    protocol: Protocol,
+) -> Result<ScoredSequence, EvalError> {
+    if (gt.capture, gt.sequence.as_str()) != (pred.capture, pred.sequence.as_str()) {
+        return Err(EvalError::UnknownSequence {
+            capture: pred.capture.name().into(),
+            sequence: pred.sequence.clone(),
+        });
+    }
+    let pair = check_pair(gt, pred)?;
+    let score = match protocol {
+        Protocol::You2Me => you2me::score(&pair),
+        Protocol::Clean => clean::score(&pair),
+    }?;
+    Ok(ScoredSequence {
+        capture: gt.capture,
+        sequence: gt.sequence.clone(),
+        activity: gt.activity,
+        protocol,
+        score,
+    })
+}
+
 /// Score one method on the given sequences.
 ///
 /// Every ground-truth sequence needs exactly one prediction with the same (capture, name)
@@ -274,24 +313,45 @@ pub fn evaluate(
             capture: g.capture.name().into(),
             sequence: g.sequence.clone(),
         })?;
-        pairs.push(check_pair(g, p)?);
+        check_pair(g, p)?;
+        pairs.push((*g, *p));
     }
-    let scores: Vec<SequenceScore> = pairs
+    let scored: Vec<ScoredSequence> = pairs
         .par_iter()
-        .map(|p| match opts.protocol {
-            Protocol::You2Me => you2me::score(p),
-            Protocol::Clean => clean::score(p),
-        })
+        .map(|(g, p)| score_sequence(g, p, opts.protocol))
         .collect::<Result<_, _>>()?;
+    summarise(method, scored, opts)
+}
 
+/// The metrics and the error table of sequences scored one by one with [`score_sequence`]
+/// (in any order; each (capture, name) once, all with `opts.protocol`).
+pub fn summarise(
+    method: &str,
+    mut scored: Vec<ScoredSequence>,
+    opts: &EvalOptions,
+) -> Result<Evaluation, EvalError> {
+    if scored.is_empty() {
+        return Err(EvalError::NoSequences);
+    }
+    scored.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    for w in scored.windows(2) {
+        if (w[0].capture, &w[0].sequence) == (w[1].capture, &w[1].sequence) {
+            return Err(EvalError::DuplicateGroundTruth {
+                capture: w[1].capture.name().into(),
+                sequence: w[1].sequence.clone(),
+            });
+        }
+    }
+    if let Some(s) = scored.iter().find(|s| s.protocol != opts.protocol) {
+        return Err(EvalError::Degenerate {
+            capture: s.capture.name().into(),
+            sequence: s.sequence.clone(),
+            why: format!("scored with protocol {}, summarised as {}", s.protocol, opts.protocol),
+        });
+    }
     let mut captures = BTreeMap::new();
     for capture in Capture::ALL {
-        let members: Vec<(&GroundTruth, &SequenceScore)> = gt_by
-            .values()
-            .zip(&scores)
-            .filter(|(g, _)| g.capture == capture)
-            .map(|(g, s)| (*g, s))
-            .collect();
+        let members: Vec<&ScoredSequence> = scored.iter().filter(|s| s.capture == capture).collect();
         captures.insert(
             capture.name().to_string(),
             capture_metrics(capture, &members, opts),
@@ -300,15 +360,14 @@ pub fn evaluate(
     let table = FrameErrors {
         method: method.to_string(),
         protocol: opts.protocol,
-        sequences: gt_by
-            .values()
-            .zip(scores)
-            .map(|(g, s)| SequenceErrors {
-                capture: g.capture,
-                sequence: g.sequence.clone(),
-                activity: g.activity,
-                joints: g.capture.joint_set().len(),
-                errors_cm: s.errors_cm,
+        sequences: scored
+            .into_iter()
+            .map(|s| SequenceErrors {
+                capture: s.capture,
+                joints: s.capture.joint_set().len(),
+                sequence: s.sequence,
+                activity: s.activity,
+                errors_cm: s.score.errors_cm,
             })
             .collect(),
     };
@@ -392,20 +451,20 @@ fn group_metrics(
 
 fn capture_metrics(
     capture: Capture,
-    members: &[(&GroundTruth, &SequenceScore)],
+    members: &[&ScoredSequence],
     opts: &EvalOptions,
 ) -> CaptureMetrics {
     if members.is_empty() {
         return CaptureMetrics::default();
     }
     let clean = opts.protocol == Protocol::Clean;
-    let all: Vec<&SequenceScore> = members.iter().map(|(_, s)| *s).collect();
+    let all: Vec<&SequenceScore> = members.iter().map(|s| &s.score).collect();
     let mut per_activity = BTreeMap::new();
     for activity in Activity::ALL {
         let group: Vec<&SequenceScore> = members
             .iter()
-            .filter(|(g, _)| g.activity == activity)
-            .map(|(_, s)| *s)
+            .filter(|s| s.activity == activity)
+            .map(|s| &s.score)
             .collect();
         if !group.is_empty() {
             let name = format!("activity/{}", activity.key());
@@ -431,12 +490,12 @@ fn capture_metrics(
         per_activity,
         per_sequence: members
             .iter()
-            .map(|(g, s)| (g.sequence.clone(), sequence_metrics(s)))
+            .map(|s| (s.sequence.clone(), sequence_metrics(&s.score)))
             .collect(),
         per_joint,
         sequence_activity: members
             .iter()
-            .map(|(g, _)| (g.sequence.clone(), g.activity.key().to_string()))
+            .map(|s| (s.sequence.clone(), s.activity.key().to_string()))
             .collect(),
     }
 }

@@ -1084,3 +1084,45 @@ fn pyarrow_reads_the_parquet_file() {
         .count();
     assert_eq!(got, vec![e.table.rows(), nulls]);
 }
+
+// ---------------------------------------------------------------- one sequence at a time
+
+#[test]
+fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
+    let (g, p) = dataset(5, 1.5, 0.5);
+    for protocol in Protocol::ALL {
+        let batch = evaluate("ours", &g, &p, &opts(protocol)).unwrap();
+        // in reverse order, as a caller streaming through the manifest might
+        let scored: Vec<ScoredSequence> = g
+            .iter()
+            .zip(&p)
+            .rev()
+            .map(|(g, p)| score_sequence(g, p, protocol).unwrap())
+            .collect();
+        let one_by_one = summarise("ours", scored, &opts(protocol)).unwrap();
+        assert_eq!(one_by_one.metrics, batch.metrics, "{protocol}");
+        // the tables hold NaN for excluded joint-frames: compare bit patterns
+        let bits = |e: &Evaluation| -> Vec<(String, Vec<u64>)> {
+            e.table.sequences.iter().map(|s| (s.sequence.clone(), s.errors_cm.iter().map(|v| v.to_bits()).collect())).collect()
+        };
+        assert_eq!(bits(&one_by_one), bits(&batch), "{protocol}");
+    }
+    // the same sequence twice, a prediction of another sequence, a protocol mix: errors
+    let twice = vec![
+        score_sequence(&g[0], &p[0], Protocol::Clean).unwrap(),
+        score_sequence(&g[0], &p[0], Protocol::Clean).unwrap(),
+    ];
+    let e = summarise("ours", twice, &opts(Protocol::Clean)).unwrap_err();
+    assert!(e.to_string().contains(&g[0].sequence), "{e}");
+    let other = p.iter().find(|x| x.sequence != g[0].sequence).unwrap();
+    assert!(score_sequence(&g[0], other, Protocol::Clean).is_err());
+    let mixed = vec![
+        score_sequence(&g[0], &p[0], Protocol::You2Me).unwrap(),
+        score_sequence(&g[1], &p[1], Protocol::Clean).unwrap(),
+    ];
+    assert!(summarise("ours", mixed, &opts(Protocol::Clean)).is_err());
+    assert!(matches!(
+        summarise("ours", Vec::new(), &opts(Protocol::Clean)),
+        Err(EvalError::NoSequences)
+    ));
+}
