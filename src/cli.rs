@@ -59,6 +59,10 @@ pub struct SynthArgs {
     /// Also write raw, unsynchronised recordings (MP4 + skeleton streams).
     #[arg(long)]
     pub unprocessed: bool,
+    /// The simulated OpenPose sees through the wearer's own limbs. A control for the o_t
+    /// ablation: hidden keypoints reveal the wearer's hands even at --coupling 0.
+    #[arg(long)]
+    pub no_self_occlusion: bool,
 }
 
 #[derive(Args, Debug)]

@@ -62,8 +62,12 @@ pub fn parse_captures(s: &str) -> Result<Vec<you2me_core::Capture>, Failure> {
 }
 
 pub fn run_synth(out: &Path, cfg: &you2me_synth::SynthConfig) -> anyhow::Result<you2me_synth::SynthSummary> {
+    run_synth_with_noise(out, cfg, &you2me_synth::DetectorNoise::default())
+}
+
+pub fn run_synth_with_noise(out: &Path, cfg: &you2me_synth::SynthConfig, noise: &you2me_synth::DetectorNoise) -> anyhow::Result<you2me_synth::SynthSummary> {
     let pb = progress_bar(0, "synth");
-    let summary = you2me_synth::generate(out, cfg, &|done, total| {
+    let summary = you2me_synth::generate_with_noise(out, cfg, noise, &|done, total| {
         pb.set_length(total);
         pb.set_position(done);
     });
@@ -87,7 +91,8 @@ fn synth(a: SynthArgs) -> CmdResult {
         unprocessed: a.unprocessed,
         ..Default::default()
     };
-    let s = run_synth(&a.out, &cfg)?;
+    let noise = you2me_synth::DetectorNoise { self_occlusion: !a.no_self_occlusion, ..Default::default() };
+    let s = run_synth_with_noise(&a.out, &cfg, &noise)?;
     println!("wrote {} sequence(s), {} frames -> {}", s.sequences.len(), s.frames_written, a.out.display());
     Ok(())
 }

@@ -20,11 +20,16 @@ pub struct DetectorNoise {
     pub spurious_rate: f64,
     /// Standard deviation of the keypoint position noise, pixels.
     pub pixel_sigma: f64,
+    /// Whether the wearer's own arms and legs hide the interactee's keypoints behind them (as
+    /// they hide them from a real detector). The hidden keypoints tell where the wearer's
+    /// hands are even when the two people move independently, so `false` is the control
+    /// that isolates the interaction signal in o_t.
+    pub self_occlusion: bool,
 }
 
 impl Default for DetectorNoise {
     fn default() -> Self {
-        DetectorNoise { miss_rate: 0.10, drop_rate: 0.03, spurious_rate: 0.02, pixel_sigma: 2.0 }
+        DetectorNoise { miss_rate: 0.10, drop_rate: 0.03, spurious_rate: 0.02, pixel_sigma: 2.0, self_occlusion: true }
     }
 }
 
@@ -48,7 +53,7 @@ pub struct Detection {
 }
 
 /// Detect the interactee `body` in the frame of `cam`; `occluders` (the wearer's own limbs)
-/// hide the keypoints behind them.
+/// hide the keypoints behind them unless `noise.self_occlusion` is off.
 pub fn detect<R: Rng>(
     rng: &mut R,
     body: &Body,
@@ -65,7 +70,7 @@ pub fn detect<R: Rng>(
     for (j, p) in pts.iter().enumerate() {
         let pc = cam.to_cam(*p);
         let mut uv = if pc.z > 0.1 { intr.project(pc).filter(|uv| intr.in_image(*uv)) } else { None };
-        if uv.is_some_and(|uv| occluded(occluders, cam, intr, uv, pc.z)) {
+        if noise.self_occlusion && uv.is_some_and(|uv| occluded(occluders, cam, intr, uv, pc.z)) {
             uv = None;
         }
         // nose and eyes (BODY_25 0, 15, 16) vanish when the face is turned away

@@ -255,3 +255,25 @@ fn kinect_normalisation_is_exact_before_rounding() {
     }
 }
 
+
+#[test]
+fn self_occlusion_hides_keypoints_and_can_be_switched_off() {
+    // the same motion and random streams; only whether the wearer's limbs hide keypoints
+    let with = DetectorNoise::default();
+    let without = DetectorNoise { self_occlusion: false, ..with };
+    let (mut hidden_frames, mut frames) = (0, 0);
+    for (i, act) in Activity::ALL.into_iter().enumerate() {
+        let a = Simulation::new(&spec(act, 40 + i as u64), 300, 0.0, 227, &with);
+        let b = Simulation::new(&spec(act, 40 + i as u64), 300, 0.0, 227, &without);
+        for (fa, fb) in a.frames.iter().zip(&b.frames) {
+            frames += 1;
+            // hiding only ever removes keypoints
+            assert!(fa.det.visible <= fb.det.visible || fa.det.visible < 5);
+            if fa.det.visible < fb.det.visible {
+                hidden_frames += 1;
+            }
+        }
+    }
+    // the wearer's hands pass in front of the interactee now and then, not always
+    assert!(hidden_frames > frames / 50 && hidden_frames < frames / 2, "{hidden_frames} of {frames}");
+}
