@@ -132,9 +132,9 @@ fn bad_bag_input_is_refused_with_a_clear_line_and_no_output() {
 fn raw_recordings_are_aligned_and_ingested() {
     let dir = tempfile::tempdir().unwrap();
     let release = dir.path().join("release");
-    // 30 s clips: on 10 s clips a conversation with little camera yaw can be 1.6 frames off
-    // or refused as ambiguous (measured: 44 of 48 within one frame at 360 frames, 4 refused,
-    // none wrong; 24 of 24 at 900 frames)
+    // 30 s clips (measured with yaw, pitch and roll: 48 of 48 within one frame at 900 frames,
+    // seeds 11 and 12; 140 of 144 at the default 360 frames, seeds 11-16, 4 refused as
+    // ambiguous, none accepted wrong)
     run_ok(&["synth", "--out", release.to_str().unwrap(), "--frames", "900", "--seed", "21", "--unprocessed"]);
     let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(release.join("synth.json")).unwrap()).unwrap();
     let data = dir.path().join("data");
@@ -164,9 +164,9 @@ fn raw_recordings_are_aligned_and_ingested() {
         assert!(d.keypoints.iter().filter(|k| k.chosen.is_some()).count() > d.frames() / 2, "{name}: OpenPose of the video is read");
     }
     eprintln!("{within} of {} within one frame", seqs.len());
-    // measured at this seed: 7 of 8 within 0.3 frames, 3-hand1 1.13 (its clock runs 7e-4
-    // fast; the rate is kept at 1, which costs 0.3 frames at time 0)
-    assert!(within + 1 >= seqs.len(), "{within} of {} within one frame", seqs.len());
+    // measured at this seed: 8 of 8, the worst 0.40 frames (3-hand1, whose clock runs 7e-4
+    // fast; the rate is kept at 1, which costs up to 0.3 frames at time 0)
+    assert_eq!(within, seqs.len(), "{within} of {} within one frame", seqs.len());
 
     // --offset overrides the estimate (and is recorded as such)
     let t = &seqs[0];

@@ -5,7 +5,10 @@
 //! upper / lower / all errors in cm per sequence, per activity and overall, per-joint errors,
 //! sequence-level bootstrap 95 % intervals, and the per-frame per-joint error table.
 //! [`Evaluation::write`] stores them as `metrics.json` (schema in [`metrics`], INTERFACE.md)
-//! and `errors.parquet`. [`paired_test`] compares two methods' `metrics.json`.
+//! and `errors.parquet`. [`paired_test`] compares two methods' `metrics.json`. A caller that
+//! cannot hold every sequence at once scores them one by one with [`score_sequence`] and
+//! hands the [`ScoredSequence`]s (no poses, only the errors) to [`summarise`], which gives
+//! the same result as [`evaluate`].
 //!
 //! Two protocols ([`Protocol`]):
 //! * `you2me`: the original `calc_error.m` / `trans_pose.m`, reproduced with its quirks for

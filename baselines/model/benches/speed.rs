@@ -9,6 +9,9 @@
 //!   k-means and data preparation are not counted (checkpoint writing after each epoch is).
 //!   `paper` runs two epochs of one batch (B x W = 32 x 512 frames) per network: two Adam
 //!   steps each, the second timed. `small` runs three epochs over ~3000 frames.
+//!
+//! The floor for training is the same step in PyTorch on the same CPU:
+//! `python3 baselines/model/benches/pytorch_reference.py` (needs `pip install torch`).
 
 use std::sync::Mutex;
 use std::time::Instant;
