@@ -345,39 +345,37 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
 /// test sequence, for the report's figures.
 fn add_figures_data(extras: &mut you2me_reports::Extras, method: &str, seq: &SequenceData, pc: &[Pose]) {
     let capture = seq.meta.capture;
-    {
-        let err: Vec<f64> = seq
-            .wearer_pc
-            .iter()
-            .zip(pc)
-            .map(|(t, p)| {
-                let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
-                if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 }
-            })
-            .collect();
-        let finite: Vec<(usize, f64)> = err.iter().copied().enumerate().filter(|(_, e)| e.is_finite()).collect();
-        let best = finite.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
-        let worst = finite.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
-        for (label, f) in [("best", best), ("worst", worst)] {
-            if let Some(f) = f {
-                extras.snapshots.push(you2me_reports::Snapshot {
-                    capture,
-                    sequence: seq.meta.sequence.clone(),
-                    frame: f as u32 + 1,
-                    joint_set: seq.joint_set(),
-                    truth: seq.wearer_pc[f].clone(),
-                    predictions: vec![(method.to_string(), pc[f].clone())],
-                    label: format!("{label} frame of {method}"),
-                });
-            }
+    let err: Vec<f64> = seq
+        .wearer_pc
+        .iter()
+        .zip(pc)
+        .map(|(t, p)| {
+            let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
+            if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 }
+        })
+        .collect();
+    let finite: Vec<(usize, f64)> = err.iter().copied().enumerate().filter(|(_, e)| e.is_finite()).collect();
+    let best = finite.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
+    let worst = finite.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
+    for (label, f) in [("best", best), ("worst", worst)] {
+        if let Some(f) = f {
+            extras.snapshots.push(you2me_reports::Snapshot {
+                capture,
+                sequence: seq.meta.sequence.clone(),
+                frame: f as u32 + 1,
+                joint_set: seq.joint_set(),
+                truth: seq.wearer_pc[f].clone(),
+                predictions: vec![(method.to_string(), pc[f].clone())],
+                label: format!("{label} frame of {method}"),
+            });
         }
-        extras.series.push(you2me_reports::SeriesData {
-            capture,
-            sequence: seq.meta.sequence.clone(),
-            per_method_error_cm: vec![(method.to_string(), err)],
-            interactee_visible: seq.keypoints.iter().map(|k| k.visible_fraction()).collect(),
-        });
     }
+    extras.series.push(you2me_reports::SeriesData {
+        capture,
+        sequence: seq.meta.sequence.clone(),
+        per_method_error_cm: vec![(method.to_string(), err)],
+        interactee_visible: seq.keypoints.iter().map(|k| k.visible_fraction()).collect(),
+    });
 }
 
 pub fn eval(a: EvalArgs) -> CmdResult {

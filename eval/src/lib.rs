@@ -254,10 +254,18 @@ pub fn score_sequence(
             sequence: pred.sequence.clone(),
         });
     }
-    let pair = check_pair(gt, pred)?;
+    score_checked(gt, &check_pair(gt, pred)?, protocol)
+}
+
+/// [`score_sequence`] of a pair [`check_pair`] has accepted.
+fn score_checked(
+    gt: &GroundTruth,
+    pair: &PairInput<'_>,
+    protocol: Protocol,
+) -> Result<ScoredSequence, EvalError> {
     let score = match protocol {
-        Protocol::You2Me => you2me::score(&pair),
-        Protocol::Clean => clean::score(&pair),
+        Protocol::You2Me => you2me::score(pair),
+        Protocol::Clean => clean::score(pair),
     }?;
     Ok(ScoredSequence {
         capture: gt.capture,
@@ -316,12 +324,11 @@ pub fn evaluate(
             capture: g.capture.name().into(),
             sequence: g.sequence.clone(),
         })?;
-        check_pair(g, p)?;
-        pairs.push((*g, *p));
+        pairs.push((*g, check_pair(g, p)?));
     }
     let scored: Vec<ScoredSequence> = pairs
         .par_iter()
-        .map(|(g, p)| score_sequence(g, p, opts.protocol))
+        .map(|(g, pair)| score_checked(g, pair, opts.protocol))
         .collect::<Result<_, _>>()?;
     summarise(method, scored, opts)
 }
