@@ -11,7 +11,7 @@
 
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
-use crate::kernels::{matvec_add, matvec_add_f16, sigmoid, to_f16};
+use crate::kernels::{matvec_add, matvec_add_f16, to_f16};
 use crate::net::{Head, Net};
 use crate::lstm::matmul;
 use candle_core::Tensor;
@@ -256,10 +256,10 @@ impl InferNet {
                 Head::Regress { dim } => matvec_add(&self.prev_w, g4, dim, &prev_coords, &mut g),
             }
             self.whh0.matvec_add(g4, d, &hcat[..d], &mut g);
-            cell(&g, &mut c0, &mut hcat[..d]);
+            cell(&mut g, &mut c0, &mut hcat[..d]);
             g.copy_from_slice(&self.b1);
             self.w1.matvec_add(g4, 2 * d, &hcat, &mut g);
-            cell(&g, &mut c1, &mut hcat[d..]);
+            cell(&mut g, &mut c1, &mut hcat[d..]);
             out.copy_from_slice(&self.bout);
             self.wout.matvec_add(od, d, &hcat[d..], &mut out);
             if keep_raw {
@@ -290,16 +290,9 @@ impl InferNet {
     }
 }
 
-/// One LSTM cell update from the gate pre-activations g = (i, f, g, o).
+/// One LSTM cell update from the gate pre-activations g = (i, f, g, o), activated in place
+/// (the same elementwise code as training).
 #[inline]
-fn cell(g: &[f32], c: &mut [f32], h: &mut [f32]) {
-    let d = c.len();
-    for j in 0..d {
-        let i = sigmoid(g[j]);
-        let f = sigmoid(g[d + j]);
-        let gg = g[2 * d + j].tanh();
-        let o = sigmoid(g[3 * d + j]);
-        c[j] = f * c[j] + i * gg;
-        h[j] = o * c[j].tanh();
-    }
+fn cell(g: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    crate::cell::forward(g, c, h);
 }

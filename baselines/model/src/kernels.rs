@@ -242,11 +242,6 @@ pub fn to_f16(v: &[f32]) -> Vec<u16> {
     v.iter().map(|&x| half::f16::from_f32(x).to_bits()).collect()
 }
 
-#[inline]
-pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -55,6 +55,7 @@
 //! * The `small` preset uses a larger learning rate (3e-3, then 3e-4) since it trains for
 //!   only a few epochs.
 
+mod cell;
 pub mod config;
 pub mod error;
 pub mod features;

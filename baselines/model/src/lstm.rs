@@ -26,11 +26,6 @@ fn msg(s: impl Into<String>) -> candle_core::Error {
     candle_core::Error::Msg(s.into())
 }
 
-#[inline]
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
-}
-
 /// candle's thread count, read once: `candle_core::utils::get_num_threads` parses
 /// /proc/cpuinfo on every call, which cost more than the products themselves here.
 pub fn threads() -> usize {
@@ -114,18 +109,33 @@ impl LstmLayer {
         LstmLayer { t, b, d, stat, stat_cols, cache: Mutex::new(None) }
     }
 
-    /// xp [T*B, 4D] = stat W_s^T + x W_x^T (bias added in the recurrence).
+    /// The rows (stat | x) [T*B, Is + Ix]: one product over both parts instead of two, since
+    /// at T*B = 16384 rows a product with Is = 185 columns ran at half the speed of one
+    /// with 697 (its output, 128 MB, is written per pass whatever the depth).
+    fn joined<'a>(&self, x: &'a [f32], xcols: usize) -> std::borrow::Cow<'a, [f32]> {
+        if self.stat_cols == 0 {
+            return std::borrow::Cow::Borrowed(x);
+        }
+        if xcols == 0 {
+            return std::borrow::Cow::Owned(self.stat.to_vec());
+        }
+        let cols = self.stat_cols + xcols;
+        let mut out = Vec::with_capacity(self.t * self.b * cols);
+        for (s, xr) in self.stat.chunks_exact(self.stat_cols).zip(x.chunks_exact(xcols)) {
+            out.extend_from_slice(s);
+            out.extend_from_slice(xr);
+        }
+        std::borrow::Cow::Owned(out)
+    }
+
+    /// xp [T*B, 4D] = (stat | x) W_ih^T (bias added in the recurrence).
     fn project(&self, x: &[f32], xcols: usize, w_ih: &[f32]) -> CResult<Vec<f32>> {
         let rows = self.t * self.b;
         let g4 = 4 * self.d;
         let cols = self.stat_cols + xcols;
+        let input = self.joined(x, xcols);
         let mut xp = vec![0.0f32; rows * g4];
-        if self.stat_cols > 0 {
-            matmul(rows, g4, self.stat_cols, &mut xp, false, &self.stat, self.stat_cols, 1, w_ih, 1, cols)?;
-        }
-        if xcols > 0 {
-            matmul(rows, g4, xcols, &mut xp, true, x, xcols, 1, &w_ih[self.stat_cols..], 1, cols)?;
-        }
+        matmul(rows, g4, cols, &mut xp, false, &input, cols, 1, w_ih, 1, cols)?;
         Ok(xp)
     }
 }
@@ -153,12 +163,35 @@ fn split_whb(whb: &[f32], d: usize) -> (Vec<f32>, Vec<f32>) {
     (w, b)
 }
 
+/// Batch items per parallel task of the elementwise gate loops: enough work per task that
+/// rayon's overhead (a few microseconds) stays small beside it (under test a handful of
+/// values, so that the small test layers run on several tasks).
+fn items_per_task(b: usize, d: usize) -> usize {
+    const VALUES_PER_TASK: usize = if cfg!(test) { 8 } else { 4096 };
+    (VALUES_PER_TASK / d.max(1)).clamp(1, b.max(1))
+}
+
 /// The recurrence. `xp` [T*B, 4D], `w` [4D, D], `bias` [4D]; returns [T*B, 6D].
 pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize) -> CResult<Vec<f32>> {
+    use rayon::prelude::*;
     let g4 = 4 * d;
     let w6 = 6 * d;
+    if xp.len() != t * b * g4 || w.len() != g4 * d || bias.len() != g4 {
+        return Err(msg("lstm: forward sizes do not match"));
+    }
+    // W^T [D, 4D], made once per window: the per-frame product h_{t-1} W^T then reads its
+    // right-hand side row-major, which gemm packs four to five times faster at B = 32 rows
+    // than the strided W (measured: 39 vs 175 GFLOP/s on 2 cores).
+    let mut wt = vec![0.0f32; d * g4];
+    for (r, row) in w.chunks_exact(d).enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            wt[c * g4 + r] = *v;
+        }
+    }
     let mut y = vec![0.0f32; t * b * w6];
     let mut g = vec![0.0f32; b * g4];
+    let zeros = vec![0.0f32; d];
+    let per_task = items_per_task(b, d);
     for step in 0..t {
         g.copy_from_slice(&xp[step * b * g4..(step + 1) * b * g4]);
         for row in g.chunks_exact_mut(g4) {
@@ -166,67 +199,67 @@ pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize
                 *x += bb;
             }
         }
-        if step > 0 {
+        let (done, rest) = y.split_at_mut(step * b * w6);
+        let prev = if step > 0 { Some(&done[(step - 1) * b * w6..]) } else { None };
+        if let Some(prev) = prev {
             // g += h_{t-1} W^T: h rows of the previous frame sit at stride 6D in y.
-            let prev = &y[(step - 1) * b * w6..step * b * w6];
-            matmul(b, g4, d, &mut g, true, prev, w6, 1, w, 1, d)?;
+            matmul(b, g4, d, &mut g, true, prev, w6, 1, &wt, g4, 1)?;
         }
-        for bi in 0..b {
-            let gr = &g[bi * g4..(bi + 1) * g4];
-            let row = (step * b + bi) * w6;
-            for j in 0..d {
-                let i = sigmoid(gr[j]);
-                let f = sigmoid(gr[d + j]);
-                let gg = gr[2 * d + j].tanh();
-                let o = sigmoid(gr[3 * d + j]);
-                let c_prev = if step > 0 { y[((step - 1) * b + bi) * w6 + d + j] } else { 0.0 };
-                let c = f * c_prev + i * gg;
-                let h = o * c.tanh();
-                y[row + j] = h;
-                y[row + d + j] = c;
-                y[row + 2 * d + j] = i;
-                y[row + 3 * d + j] = f;
-                y[row + 4 * d + j] = gg;
-                y[row + 5 * d + j] = o;
+        let cur = &mut rest[..b * w6];
+        cur.par_chunks_mut(per_task * w6).zip(g.par_chunks_mut(per_task * g4)).enumerate().for_each(|(task, (rows, gates))| {
+            for (k, (row, gr)) in rows.chunks_exact_mut(w6).zip(gates.chunks_exact_mut(g4)).enumerate() {
+                let bi = task * per_task + k;
+                let c_prev = prev.map_or(&zeros[..], |p| &p[bi * w6 + d..bi * w6 + 2 * d]);
+                // y row = h | c | i f g o
+                let (hc, acts) = row.split_at_mut(2 * d);
+                let (h, c) = hc.split_at_mut(d);
+                c.copy_from_slice(c_prev);
+                crate::cell::forward(gr, c, h);
+                acts.copy_from_slice(gr);
             }
-        }
+        });
     }
     Ok(y)
 }
 
-/// BPTT. `y` is the forward output, `dy` its gradient (h and c columns used). Returns
-/// (d xp [T*B, 4D], d w [4D, D], d bias [4D]).
-pub fn backward(y: &[f32], dy: &[f32], w: &[f32], t: usize, b: usize, d: usize) -> CResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+/// BPTT. `y` is the forward output, `dh_out` [T*B, D] the gradient of the layer's outputs h
+/// (the cell states are not outputs). Returns (d xp [T*B, 4D], d w [4D, D], d bias [4D]).
+pub fn backward(y: &[f32], dh_out: &[f32], w: &[f32], t: usize, b: usize, d: usize) -> CResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+    use rayon::prelude::*;
     let g4 = 4 * d;
     let w6 = 6 * d;
+    if y.len() != t * b * w6 || dh_out.len() != t * b * d || w.len() != g4 * d {
+        return Err(msg("lstm: backward sizes do not match"));
+    }
     let mut dxp = vec![0.0f32; t * b * g4];
     let mut dh_next = vec![0.0f32; b * d];
     let mut dc_next = vec![0.0f32; b * d];
+    let zeros = vec![0.0f32; d];
+    let per_task = items_per_task(b, d);
     for step in (0..t).rev() {
-        for bi in 0..b {
-            let row = (step * b + bi) * w6;
-            let gr = (step * b + bi) * g4;
-            for j in 0..d {
-                let c = y[row + d + j];
-                let i = y[row + 2 * d + j];
-                let f = y[row + 3 * d + j];
-                let gg = y[row + 4 * d + j];
-                let o = y[row + 5 * d + j];
-                let tc = c.tanh();
-                let dh = dy[row + j] + dh_next[bi * d + j];
-                let dc = dy[row + d + j] + dc_next[bi * d + j] + dh * o * (1.0 - tc * tc);
-                let c_prev = if step > 0 { y[((step - 1) * b + bi) * w6 + d + j] } else { 0.0 };
-                dxp[gr + j] = dc * gg * i * (1.0 - i);
-                dxp[gr + d + j] = dc * c_prev * f * (1.0 - f);
-                dxp[gr + 2 * d + j] = dc * i * (1.0 - gg * gg);
-                dxp[gr + 3 * d + j] = dh * tc * o * (1.0 - o);
-                dc_next[bi * d + j] = dc * f;
-            }
-        }
+        let rows = &y[step * b * w6..(step + 1) * b * w6];
+        let prev = if step > 0 { Some(&y[(step - 1) * b * w6..step * b * w6]) } else { None };
+        let dho = &dh_out[step * b * d..(step + 1) * b * d];
+        let dg_step = &mut dxp[step * b * g4..(step + 1) * b * g4];
+        dg_step
+            .par_chunks_mut(per_task * g4)
+            .zip(dc_next.par_chunks_mut(per_task * d))
+            .enumerate()
+            .for_each(|(task, (dgs, dcs))| {
+                let mut dh = vec![0.0f32; d];
+                for (k, (dg, dcn)) in dgs.chunks_exact_mut(g4).zip(dcs.chunks_exact_mut(d)).enumerate() {
+                    let bi = task * per_task + k;
+                    let row = &rows[bi * w6..(bi + 1) * w6];
+                    let c_prev = prev.map_or(&zeros[..], |p| &p[bi * w6 + d..bi * w6 + 2 * d]);
+                    for ((t, a), b) in dh.iter_mut().zip(&dho[bi * d..(bi + 1) * d]).zip(&dh_next[bi * d..(bi + 1) * d]) {
+                        *t = a + b;
+                    }
+                    crate::cell::backward(&row[2 * d..], &row[d..2 * d], c_prev, &dh, dcn, dg);
+                }
+            });
         if step > 0 {
             // dh_{t-1} = dG_t W
-            let dg = &dxp[step * b * g4..(step + 1) * b * g4];
-            matmul(b, d, g4, &mut dh_next, false, dg, g4, 1, w, d, 1)?;
+            matmul(b, d, g4, &mut dh_next, false, dg_step, g4, 1, w, d, 1)?;
         } else {
             dh_next.fill(0.0);
         }
@@ -312,29 +345,14 @@ impl CustomOp3 for LstmLayer {
             Some(y) => y,
             None => forward(&self.project(&xv, xcols, &wv)?, &w_hh, &bias, t, b, d)?,
         };
-        // The op's output is h only: spread its gradient into the h columns of y's layout.
         let dh = grad.flatten_all()?.to_vec1::<f32>()?;
-        let mut dy = vec![0.0f32; rows * 6 * d];
-        for (dst, src) in dy.chunks_exact_mut(6 * d).zip(dh.chunks_exact(d)) {
-            dst[..d].copy_from_slice(src);
-        }
-        let (dxp, dw_hh, db) = backward(&y, &dy, &w_hh, t, b, d)?;
+        let (dxp, dw_hh, db) = backward(&y, &dh, &w_hh, t, b, d)?;
         // dx = dxp W_x; dW_ih = dxp^T (stat | x)
         let mut dx = vec![0.0f32; rows * xcols];
         matmul(rows, xcols, g4, &mut dx, false, &dxp, g4, 1, &wv[self.stat_cols..], cols, 1)?;
         let mut dw = vec![0.0f32; g4 * cols];
-        if self.stat_cols > 0 {
-            let mut part = vec![0.0f32; g4 * self.stat_cols];
-            matmul(g4, self.stat_cols, rows, &mut part, false, &dxp, 1, g4, &self.stat, self.stat_cols, 1)?;
-            for (dst, src) in dw.chunks_exact_mut(cols).zip(part.chunks_exact(self.stat_cols)) {
-                dst[..self.stat_cols].copy_from_slice(src);
-            }
-        }
-        let mut part = vec![0.0f32; g4 * xcols];
-        matmul(g4, xcols, rows, &mut part, false, &dxp, 1, g4, &xv, xcols, 1)?;
-        for (dst, src) in dw.chunks_exact_mut(cols).zip(part.chunks_exact(xcols)) {
-            dst[self.stat_cols..].copy_from_slice(src);
-        }
+        let input = self.joined(&xv, xcols);
+        matmul(g4, cols, rows, &mut dw, false, &dxp, 1, g4, &input, cols, 1)?;
         let mut dwhb = Vec::with_capacity(g4 * (d + 1));
         for (row, bb) in dw_hh.chunks_exact(d).zip(&db) {
             dwhb.extend_from_slice(row);
