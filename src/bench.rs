@@ -107,26 +107,45 @@ pub fn bench(a: BenchArgs) -> CmdResult {
     Ok(())
 }
 
-/// Run the binary with `args` as a child process and return its own peak resident set (KiB,
-/// Linux `ru_maxrss` from `wait4` for exactly that child). Its stderr goes to `log`, which
-/// a failure quotes.
-fn run_measured(exe: &std::path::Path, args: &[&str], log: &std::path::Path) -> anyhow::Result<i64> {
-    let err = std::fs::File::create(log)?;
-    let child = std::process::Command::new(exe).args(args).stdout(std::process::Stdio::null()).stderr(err).spawn()?;
-    let pid = child.id() as libc::pid_t;
-    let mut status: libc::c_int = 0;
-    // SAFETY: wait4 writes into the zeroed struct and the status integer we own; the child
-    // is ours and not waited for elsewhere (the `Child` handle is dropped without waiting).
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let rc = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    drop(child);
-    if rc != pid {
-        anyhow::bail!("{args:?}: wait4 failed: {}", std::io::Error::last_os_error());
+/// Set by `bench --memory` for its children: the file where a child writes its own peak
+/// resident set when it finishes.
+pub const PEAK_FILE_ENV: &str = "YOU2ME_BENCH_PEAK_FILE";
+
+/// When [`PEAK_FILE_ENV`] names a file, write this process's peak resident set (KiB, `VmHWM`
+/// of /proc/self/status) into it. Why not `wait4`'s `ru_maxrss`: Linux folds the parent's
+/// peak into a child's at `exec` (the child starts from the parent's address space), so
+/// every child measured at least as much as the bench process itself; `VmHWM` counts only
+/// the address space the child's own program built.
+pub fn write_own_peak_memory() {
+    let Some(file) = std::env::var_os(PEAK_FILE_ENV) else { return };
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kib = status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok());
+    if let Some(kib) = kib {
+        let _ = std::fs::write(file, kib.to_string());
     }
-    if !(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0) {
+}
+
+/// Run the binary with `args` as a child process and return its own peak resident set (KiB,
+/// as the child reports it through [`PEAK_FILE_ENV`]). Its stderr goes to `log`, which a
+/// failure quotes.
+fn run_measured(exe: &std::path::Path, args: &[&str], log: &std::path::Path) -> anyhow::Result<u64> {
+    let err = std::fs::File::create(log)?;
+    let peak_file = log.with_extension("peak");
+    let _ = std::fs::remove_file(&peak_file);
+    let status = std::process::Command::new(exe)
+        .args(args)
+        .env(PEAK_FILE_ENV, &peak_file)
+        .stdout(std::process::Stdio::null())
+        .stderr(err)
+        .status()?;
+    if !status.success() {
         anyhow::bail!("{args:?} failed: {}", std::fs::read_to_string(log).unwrap_or_default().trim());
     }
-    Ok(ru.ru_maxrss)
+    let kib = std::fs::read_to_string(&peak_file)
+        .ok()
+        .and_then(|s| s.trim().parse::<u64>().ok())
+        .ok_or_else(|| anyhow::anyhow!("{args:?}: the child reported no peak memory (no /proc/self/status?)"))?;
+    Ok(kib)
 }
 
 /// Peak memory of `ingest` and `eval`, each measured as its own child process, on ever
@@ -148,12 +167,25 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         run_measured(&exe, &["train", "--data", &d, "--method", "stand", "--split", "all"], &log)?;
         let results = base.join("results").to_string_lossy().to_string();
         let eval_kib = run_measured(&exe, &["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?;
-        let mcap: u64 = std::fs::read_dir(data.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
+        // The same sequences with the frames' JPEGs passed through: eval streams the file and
+        // skips the images unread, so its peak should not follow the file size.
+        let data_img = base.join("data-images");
+        let di = data_img.to_string_lossy().to_string();
+        run_measured(&exe, &["ingest", &r, "--out", &di, "--jobs", "1"], &log)?;
+        run_measured(&exe, &["train", "--data", &di, "--method", "stand", "--split", "all"], &log)?;
+        let results_img = base.join("results-images").to_string_lossy().to_string();
+        let eval_img_kib = run_measured(&exe, &["eval", "--data", &di, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results_img], &log)?;
+        let size = |d: &std::path::Path| -> f64 {
+            let b: u64 = std::fs::read_dir(d.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
+            b as f64 / 1048576.0
+        };
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB; MCAP files {:.1} MiB",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
-            mcap as f64 / 1048576.0
+            size(&data),
+            eval_img_kib as f64 / 1024.0,
+            size(&data_img)
         );
         let _ = std::fs::remove_dir_all(&base);
     }

@@ -40,7 +40,9 @@ fn main() {
         .without_time()
         .try_init();
     let verbose = args.verbose;
-    match commands::run(args) {
+    let outcome = commands::run(args);
+    bench::write_own_peak_memory();
+    match outcome {
         Ok(()) => {}
         Err(commands::Failure::Usage(msg)) => {
             eprintln!("error: {msg}");

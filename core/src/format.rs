@@ -501,20 +501,13 @@ impl SequenceData {
 
 /// Read the metadata record only.
 pub fn read_meta(path: &Path) -> Result<SequenceMeta> {
-    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    guarded(path, || meta_from_buf(path, &buf))
+    guarded(path, || meta_of_file(path))
 }
 
-fn meta_from_buf(path: &Path, buf: &[u8]) -> Result<SequenceMeta> {
-    let json = metadata_json(path, buf)?
-        .ok_or_else(|| CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))?;
-    serde_json::from_str(&json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })
-}
-
-/// The `json` entry of the `you2me.sequence` metadata record, found by walking the top-level
-/// records and parsing the Metadata record by hand with every length bounds-checked (the
-/// `mcap` crate's summary parser allocates whatever a corrupt string length claims).
-fn metadata_json(path: &Path, buf: &[u8]) -> Result<Option<String>> {
+/// The `json` entry of a `you2me.sequence` Metadata record body (None for another name),
+/// parsed by hand with every length bounds-checked (the `mcap` crate's summary parser
+/// allocates whatever a corrupt string length claims).
+fn metadata_json(path: &Path, at: u64, rec: &[u8]) -> Result<Option<String>> {
     let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
     struct Cursor<'a> {
         b: &'a [u8],
@@ -536,42 +529,150 @@ fn metadata_json(path: &Path, buf: &[u8]) -> Result<Option<String>> {
             std::str::from_utf8(self.bytes(n)?).ok()
         }
     }
-    if buf.len() < 8 {
+    let mut c = Cursor { b: rec, i: 0 };
+    let err = || bad(format!("corrupt metadata record at byte {at}"));
+    let name = c.string().ok_or_else(err)?;
+    if name != METADATA_NAME {
+        return Ok(None);
+    }
+    let map_len = c.u32().ok_or_else(err)? as usize;
+    let map = c.bytes(map_len).ok_or_else(err)?;
+    let mut m = Cursor { b: map, i: 0 };
+    while m.i < map.len() {
+        let k = m.string().ok_or_else(err)?;
+        let v = m.string().ok_or_else(err)?;
+        if k == "json" {
+            return Ok(Some(v.to_string()));
+        }
+    }
+    Err(CoreError::format(path, "sequence metadata has no `json` entry"))
+}
+
+/// The sequence metadata, found by walking the top-level records and reading only the
+/// Metadata ones (every other record is skipped with a seek).
+fn meta_of_file(path: &Path) -> Result<SequenceMeta> {
+    let mut json = None;
+    walk_records(path, u64::MAX, |op| op == 0x0C, |at, _op, body| {
+        json = metadata_json(path, at, body)?;
+        Ok(json.is_none())
+    })?;
+    let json = json.ok_or_else(|| CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))?;
+    serde_json::from_str(&json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })
+}
+
+/// Walk the top-level records of an MCAP file from disk, one record in memory at a time:
+/// `want(op)` says which record bodies to read (the others are skipped with a seek) and
+/// `f(byte offset, op, body)` returns whether to go on. Stops after the footer. Every length
+/// is checked against the file size, and no body larger than [`MAX_CHUNK_BYTES`] is read.
+fn walk_records(
+    path: &Path,
+    max_file_bytes: u64,
+    mut want: impl FnMut(u8) -> bool,
+    mut f: impl FnMut(u64, u8, &[u8]) -> Result<bool>,
+) -> Result<()> {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |e| CoreError::io(path, e);
+    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
+    let file = File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    if size > max_file_bytes {
+        return Err(bad(format!("{size} bytes: larger than the limit of {max_file_bytes}")));
+    }
+    let mut r = std::io::BufReader::with_capacity(1 << 16, file);
+    const MAGIC: u64 = 8;
+    if size < MAGIC {
         return Err(bad("shorter than the MCAP magic".into()));
     }
-    let mut at = 8;
-    while at + 9 <= buf.len() {
-        let op = buf[at];
-        let len = u64::from_le_bytes(buf[at + 1..at + 9].try_into().unwrap_or([0; 8]));
-        let body = at + 9;
-        if len > (buf.len() - body) as u64 {
+    r.seek(SeekFrom::Start(MAGIC)).map_err(io)?;
+    let mut at = MAGIC;
+    let mut body = Vec::new();
+    while at + 9 <= size {
+        let mut head = [0u8; 9];
+        r.read_exact(&mut head).map_err(io)?;
+        let op = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        if len > size - at - 9 {
             return Err(bad(format!("record at byte {at} runs past the end of the file")));
         }
-        let rec = &buf[body..body + len as usize];
-        if op == 0x0C {
-            let mut c = Cursor { b: rec, i: 0 };
-            let err = || bad(format!("corrupt metadata record at byte {at}"));
-            let name = c.string().ok_or_else(err)?;
-            if name == METADATA_NAME {
-                let map_len = c.u32().ok_or_else(err)? as usize;
-                let map = c.bytes(map_len).ok_or_else(err)?;
-                let mut m = Cursor { b: map, i: 0 };
-                while m.i < map.len() {
-                    let k = m.string().ok_or_else(err)?;
-                    let v = m.string().ok_or_else(err)?;
-                    if k == "json" {
-                        return Ok(Some(v.to_string()));
-                    }
-                }
-                return Err(CoreError::format(path, "sequence metadata has no `json` entry"));
+        if want(op) {
+            if len > MAX_CHUNK_BYTES {
+                return Err(bad(format!("record at byte {at} claims {len} bytes (limit {MAX_CHUNK_BYTES})")));
             }
+            body.resize(len as usize, 0);
+            r.read_exact(&mut body).map_err(io)?;
+            if !f(at, op, &body)? {
+                return Ok(());
+            }
+        } else {
+            r.seek_relative(len as i64).map_err(io)?;
         }
         if op == 0x02 {
-            break;
+            break; // footer
         }
-        at = body + len as usize;
+        at += 9 + len;
     }
-    Ok(None)
+    Ok(())
+}
+
+/// Call `f(topic, schema name, log time ns, payload)` for every message of an MCAP file in
+/// file order, reading one chunk at a time (memory does not grow with the file), with each
+/// record's length-prefixed fields checked before the `mcap` crate parses it. Messages on
+/// topics `skip` names are passed over without being copied; `f` returns whether to go on.
+fn stream_messages(
+    path: &Path,
+    max_file_bytes: u64,
+    skip: &dyn Fn(&str) -> bool,
+    f: &mut dyn FnMut(&str, &str, u64, &[u8]) -> Result<bool>,
+) -> Result<()> {
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    // channel id -> (topic, schema id)
+    let mut channels: BTreeMap<u16, (String, u16)> = BTreeMap::new();
+    let mut on_record = |at: u64, op: u8, body: &[u8]| -> Result<bool> {
+        check_fields(path, at as usize, op, body)?;
+        match op {
+            0x03 | 0x04 | 0x05 => {}
+            _ => return Ok(true),
+        }
+        match mcap::parse_record(op, body).map_err(|e| mcap_err(path, e))? {
+            mcap::records::Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
+            mcap::records::Record::Channel(c) => {
+                channels.insert(c.id, (c.topic, c.schema_id));
+            }
+            mcap::records::Record::Message { header, data } => {
+                let (topic, schema_id) = channels
+                    .get(&header.channel_id)
+                    .ok_or_else(|| CoreError::Mcap { path: path.to_path_buf(), message: format!("message at byte {at} on unknown channel {}", header.channel_id) })?;
+                if !skip(topic) {
+                    let schema = schemas.get(schema_id).map(String::as_str).unwrap_or("");
+                    return f(topic, schema, header.log_time, &data);
+                }
+            }
+            _ => {}
+        }
+        Ok(true)
+    };
+    let mut go_on = true;
+    // Besides schemas, channels, messages and chunks, the small records whose strings and maps
+    // a corrupt file could overrun (indexes, statistics, metadata) are read and checked, so a
+    // damaged file is refused as a whole as before; message indexes and attachments are skipped.
+    let read = |op: u8| matches!(op, 0x03 | 0x04 | 0x05 | 0x06 | 0x08 | 0x0A | 0x0B | 0x0C | 0x0D);
+    walk_records(path, max_file_bytes, read, |at, op, body| {
+        if op == 0x06 {
+            let data = chunk_records(path, at as usize, body)?;
+            let mut i = 0usize;
+            while i < data.len() && go_on {
+                let inner_op = data[i];
+                let len = u64::from_le_bytes(data[i + 1..i + 9].try_into().unwrap_or([0; 8])) as usize;
+                go_on = on_record(at, inner_op, &data[i + 9..i + 9 + len])?;
+                i += 9 + len;
+            }
+        } else {
+            go_on = on_record(at, op, body)?;
+        }
+        Ok(go_on)
+    })
 }
 
 /// Largest uncompressed chunk accepted (ingest writes chunks of about 1 MB).
@@ -624,6 +725,17 @@ fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(was));
     r.unwrap_or_else(|_| Err(CoreError::Mcap { path: path.to_path_buf(), message: "corrupt records (reader panicked)".into() }))
+}
+
+/// The metadata's frame count, refused when the file is too small to hold that many frames
+/// (each frame's messages take at least a byte even compressed), so that a corrupt count
+/// cannot make the reader allocate per-frame slots for billions of frames.
+fn frames_within_file(path: &Path, meta: &SequenceMeta) -> Result<usize> {
+    let size = std::fs::metadata(path).map_err(|e| CoreError::io(path, e))?.len();
+    if meta.frames as u64 > size {
+        return Err(CoreError::format(path, format!("metadata claims {} frames, more than a {size}-byte file can hold", meta.frames)));
+    }
+    Ok(meta.frames as usize)
 }
 
 /// Field layouts of the MCAP records that carry length-prefixed strings, maps or bytes.
@@ -693,6 +805,12 @@ fn check_fields(path: &Path, at: usize, op: u8, body: &[u8]) -> Result<()> {
 /// Validate one chunk record's body: its declared sizes, and every record inside it fits in
 /// the decompressed data (the `mcap` reader allocates whatever an inner record claims).
 fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
+    chunk_records(path, at, body).map(|_| ())
+}
+
+/// The records of a chunk, decompressed, after the checks of [`check_chunk`]: every inner
+/// record's 9-byte header and body lie inside the returned bytes.
+fn chunk_records<'a>(path: &Path, at: usize, body: &'a [u8]) -> Result<std::borrow::Cow<'a, [u8]>> {
     let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: format!("chunk at byte {at}: {m}") };
     let u64_at = |o: usize| body.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
     let uncompressed = u64_at(16).ok_or_else(|| bad("truncated header".into()))?;
@@ -705,13 +823,9 @@ fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
     let rlen = u64_at(comp_end).ok_or_else(|| bad("truncated header".into()))?;
     let records = body.get(comp_end + 8..).filter(|r| r.len() as u64 >= rlen).ok_or_else(|| bad("records run past the chunk".into()))?;
     let records = &records[..rlen as usize];
-    let plain;
-    let data: &[u8] = match compression {
-        "" => records,
-        "zstd" => {
-            plain = zstd::bulk::decompress(records, uncompressed as usize).map_err(|e| bad(format!("zstd: {e}")))?;
-            &plain
-        }
+    let data: std::borrow::Cow<'a, [u8]> = match compression {
+        "" => std::borrow::Cow::Borrowed(records),
+        "zstd" => std::borrow::Cow::Owned(zstd::bulk::decompress(records, uncompressed as usize).map_err(|e| bad(format!("zstd: {e}")))?),
         other => return Err(bad(format!("unsupported chunk compression {other:?}"))),
     };
     if data.len() as u64 != uncompressed {
@@ -725,10 +839,9 @@ fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
         }
         i += 9 + len as usize;
     }
-    Ok(())
+    Ok(data)
 }
 
-/// Load a sequence (everything but the images).
 /// Largest outside MCAP file (e.g. a ROS 2 bag) read by [`for_each_mcap_message`].
 pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
 
@@ -737,24 +850,15 @@ pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
 /// panic guard as [`load_sequence`]. Chunks compressed with anything but zstd or nothing are
 /// refused by the reader with an error naming the file.
 pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
-    let md = std::fs::metadata(path).map_err(|e| CoreError::io(path, e))?;
-    if md.len() > MAX_OUTSIDE_MCAP_BYTES {
-        return Err(CoreError::Mcap { path: path.to_path_buf(), message: format!("{} bytes: larger than the limit of {MAX_OUTSIDE_MCAP_BYTES}", md.len()) }.into());
-    }
-    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
     let mut user_error: Option<E> = None;
     guarded(path, || {
-        check_records(path, &buf)?;
-        let stream = mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))?;
-        for msg in stream {
-            let msg = msg.map_err(|e| mcap_err(path, e))?;
-            let schema = msg.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
-            if let Err(e) = f(&msg.channel.topic, schema, msg.log_time, &msg.data) {
+        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| false, &mut |topic, schema, log_ns, data| match f(topic, schema, log_ns, data) {
+            Ok(()) => Ok(true),
+            Err(e) => {
                 user_error = Some(e);
-                break;
+                Ok(false)
             }
-        }
-        Ok(())
+        })
     })?;
     match user_error {
         Some(e) => Err(e),
@@ -762,15 +866,15 @@ pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(
     }
 }
 
+/// Load a sequence (everything but the images), streaming: memory holds the per-frame
+/// values and one chunk of the file, whatever the file's size (images are skipped unread).
 pub fn load_sequence(path: &Path) -> Result<SequenceData> {
     guarded(path, || load_sequence_unguarded(path))
 }
 
 fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
-    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_records(path, &buf)?;
-    let meta = meta_from_buf(path, &buf)?;
-    let n = meta.frames as usize;
+    let meta = meta_of_file(path)?;
+    let n = frames_within_file(path, &meta)?;
     let set = meta.capture.joint_set();
     let bad = |frame: u32, what: &str| CoreError::format(path, format!("frame {frame}: {what}"));
     let mut wearer_released: Vec<Option<Pose>> = vec![None; n];
@@ -788,14 +892,22 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
             Ok(frame as usize - 1)
         }
     };
-    let stream = mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))?;
-    for msg in stream {
-        let msg = msg.map_err(|e| mcap_err(path, e))?;
-        let topic = msg.channel.topic.as_str();
+    let wanted = |t: &str| {
+        matches!(
+            t,
+            topics::WEARER_RELEASED
+                | topics::WEARER_PERSON_CENTRIC
+                | topics::INTERACTEE_RELEASED
+                | topics::INTERACTEE_KEYPOINTS
+                | topics::HOMOGRAPHY
+                | topics::SCENE_FEATURE
+        )
+    };
+    stream_messages(path, u64::MAX, &|t| !wanted(t), &mut |topic, _schema, _log_ns, data| {
         let json_err = |e| CoreError::Json { path: path.to_path_buf(), source: e };
         match topic {
             topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
-                let p: PoseMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let p: PoseMsg = serde_json::from_slice(&data).map_err(json_err)?;
                 let i = slot(p.frame)?;
                 if p.positions.len() != 3 * set.len() {
                     return Err(bad(p.frame, "pose has the wrong number of values"));
@@ -814,7 +926,7 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
                 }
             }
             topics::INTERACTEE_KEYPOINTS => {
-                let k: KeypointsMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let k: KeypointsMsg = serde_json::from_slice(&data).map_err(json_err)?;
                 let i = slot(k.frame)?;
                 if k.keypoints.len() != 75 {
                     return Err(bad(k.frame, "keypoints must have 75 values"));
@@ -822,7 +934,7 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
                 keypoints[i] = Some(k);
             }
             topics::HOMOGRAPHY => {
-                let h: HomographyMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let h: HomographyMsg = serde_json::from_slice(&data).map_err(json_err)?;
                 let i = slot(h.frame)?;
                 if h.values.len() != 135 {
                     return Err(bad(h.frame, "homography stack must have 135 values"));
@@ -830,13 +942,14 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
                 homography[i] = Some(h.values);
             }
             topics::SCENE_FEATURE => {
-                let s: SceneFeatureMsg = serde_json::from_slice(&msg.data).map_err(json_err)?;
+                let s: SceneFeatureMsg = serde_json::from_slice(&data).map_err(json_err)?;
                 let i = slot(s.frame)?;
                 scene[i] = Some(s.values);
             }
             _ => {}
         }
-    }
+        Ok(true)
+    })?;
     fn all<T>(path: &Path, v: Vec<Option<T>>, what: &str) -> Result<Vec<T>> {
         let mut out = Vec::with_capacity(v.len());
         for (i, x) in v.into_iter().enumerate() {
@@ -889,9 +1002,9 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
 }
 
 fn inspect_unguarded(path: &Path) -> Result<Inspection> {
+    let meta = meta_of_file(path)?;
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
     check_records(path, &buf)?;
-    let meta = meta_from_buf(path, &buf)?;
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| mcap_err(path, e))?
         .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
@@ -930,9 +1043,7 @@ pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
 }
 
 fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
-    let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_records(path, &buf)?;
-    let meta = meta_from_buf(path, &buf)?;
+    let meta = meta_of_file(path)?;
     if !meta.has_images {
         return Err(CoreError::format(path, "ingested without images (--no-images); re-ingest to use the frames"));
     }
@@ -946,14 +1057,10 @@ fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
         sec: u64,
         nsec: u64,
     }
-    let n = meta.frames as usize;
+    let n = frames_within_file(path, &meta)?;
     let mut out: Vec<Option<Vec<u8>>> = vec![None; n];
-    for msg in mcap::MessageStream::new(&buf).map_err(|e| mcap_err(path, e))? {
-        let msg = msg.map_err(|e| mcap_err(path, e))?;
-        if msg.channel.topic != topics::IMAGE {
-            continue;
-        }
-        let img: Img = serde_json::from_slice(&msg.data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
+    stream_messages(path, u64::MAX, &|t| t != topics::IMAGE, &mut |_topic, _schema, _log_ns, data| {
+        let img: Img = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
         let t = img.timestamp.sec as f64 + img.timestamp.nsec as f64 * 1e-9;
         let frame = (t * meta.fps).round() as usize + 1;
         if frame == 0 || frame > n {
@@ -963,7 +1070,8 @@ fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
             .decode(img.data.as_bytes())
             .map_err(|e| CoreError::format(path, format!("frame {frame}: bad base64 image: {e}")))?;
         out[frame - 1] = Some(bytes);
-    }
+        Ok(true)
+    })?;
     out.into_iter()
         .enumerate()
         .map(|(i, b)| b.ok_or_else(|| CoreError::format(path, format!("frame {}: no image", i + 1))))

@@ -26,11 +26,12 @@ fn msg(s: impl Into<String>) -> candle_core::Error {
     candle_core::Error::Msg(s.into())
 }
 
-/// candle's thread count, read once: `candle_core::utils::get_num_threads` parses
-/// /proc/cpuinfo on every call, which cost more than the products themselves here.
+/// Threads for this module's products: rayon's pool, which the gate loops use too. Not
+/// candle's count: the CLI sets `CANDLE_NUM_THREADS=1` because candle's own pool spin-waits
+/// (measured twice as slow for the small DeconvNet), and following it left the LSTM's
+/// products, most of a training step, on one core.
 pub fn threads() -> usize {
-    static N: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *N.get_or_init(candle_core::utils::get_num_threads)
+    rayon::current_num_threads()
 }
 
 /// C[m x n] (row-major, contiguous) = (accumulate ? C : 0) + A[m x k] B[k x n], A and B given
