@@ -35,6 +35,9 @@ impl SequenceErrors {
     }
 }
 
+/// Rows per Parquet row group (and per block built in memory while writing).
+pub const ROW_GROUP_ROWS: usize = 1 << 16;
+
 /// All per-frame per-joint errors of one evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameErrors {
@@ -50,45 +53,46 @@ impl FrameErrors {
 
     /// The table as a polars DataFrame.
     pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
-        let rows = self.rows();
-        let str_col = |name: &str, per_seq: &dyn Fn(&SequenceErrors) -> &str| -> Column {
-            let it = self
-                .sequences
+        self.rows_dataframe(0, self.rows())
+    }
+
+    /// Rows `start..end` of the table (sequence-major, then frame, then joint) as a DataFrame.
+    pub fn rows_dataframe(&self, start: usize, end: usize) -> PolarsResult<DataFrame> {
+        let end = end.min(self.rows());
+        let start = start.min(end);
+        let rows = end - start;
+        // Whole sequences before `start` are stepped over, not iterated row by row.
+        let (mut first, mut offset) = (0, start);
+        while first < self.sequences.len() && offset >= self.sequences[first].errors_cm.len() {
+            offset -= self.sequences[first].errors_cm.len();
+            first += 1;
+        }
+        // (sequence, index into its errors) of every row in the range
+        let cells = || {
+            self.sequences[first..]
                 .iter()
-                .flat_map(|s| std::iter::repeat_n(per_seq(s), s.errors_cm.len()));
-            StringChunked::from_iter_values(name.into(), it).into_column()
+                .flat_map(|s| (0..s.errors_cm.len()).map(move |i| (s, i)))
+                .skip(offset)
+                .take(rows)
         };
-        let frame = UInt32Chunked::from_iter_values(
-            "frame".into(),
-            self.sequences.iter().flat_map(|s| {
-                (0..s.errors_cm.len()).map(move |i| (i / s.joints.max(1)) as u32 + 1)
-            }),
-        );
-        let joint_names = |s: &SequenceErrors| s.capture.joint_set().names();
+        let str_col = |name: &str, per_seq: &dyn Fn(&SequenceErrors) -> &str| -> Column {
+            StringChunked::from_iter_values(name.into(), cells().map(|(s, _)| per_seq(s))).into_column()
+        };
+        let frame = UInt32Chunked::from_iter_values("frame".into(), cells().map(|(s, i)| (i / s.joints.max(1)) as u32 + 1));
         let joint = StringChunked::from_iter_values(
             "joint".into(),
-            self.sequences.iter().flat_map(|s| {
-                (0..s.errors_cm.len()).map(move |i| joint_names(s)[i % s.joints.max(1)])
-            }),
+            cells().map(|(s, i)| s.capture.joint_set().names()[i % s.joints.max(1)]),
         );
         let part = StringChunked::from_iter_values(
             "part".into(),
-            self.sequences.iter().flat_map(|s| {
-                let set = s.capture.joint_set();
-                (0..s.errors_cm.len()).map(move |i| {
-                    if set.is_upper(i % s.joints.max(1)) {
-                        "upper"
-                    } else {
-                        "lower"
-                    }
-                })
-            }),
+            cells().map(|(s, i)| if s.capture.joint_set().is_upper(i % s.joints.max(1)) { "upper" } else { "lower" }),
         );
         let error = Float64Chunked::from_iter_options(
             "error_cm".into(),
-            self.sequences
-                .iter()
-                .flat_map(|s| s.errors_cm.iter().map(|&e| e.is_finite().then_some(e))),
+            cells().map(|(s, i)| {
+                let e = s.errors_cm[i];
+                e.is_finite().then_some(e)
+            }),
         );
         DataFrame::new(
             rows,
@@ -130,11 +134,23 @@ impl FrameErrors {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
-        let mut df = self.to_dataframe().map_err(pq)?;
         let tmp = you2me_core::atomic::temp_path(path);
         let result = (|| -> Result<(), EvalError> {
             let mut file = std::fs::File::create(&tmp).map_err(|e| EvalError::io(&tmp, e))?;
-            ParquetWriter::new(&mut file).finish(&mut df).map_err(pq)?;
+            // One row group at a time, so that memory holds one block of rows, not the table.
+            let total = self.rows();
+            let schema = self.rows_dataframe(0, 0).map_err(pq)?.schema().as_ref().clone();
+            let mut writer = ParquetWriter::new(&mut file).batched(&schema).map_err(pq)?;
+            let mut at = 0;
+            while at < total {
+                let end = (at + ROW_GROUP_ROWS).min(total);
+                let mut block = self.rows_dataframe(at, end).map_err(pq)?;
+                block.align_chunks_par();
+                writer.write_batch(&block).map_err(pq)?;
+                at = end;
+            }
+            writer.finish().map_err(pq)?;
+            drop(writer);
             file.sync_all().map_err(|e| EvalError::io(&tmp, e))?;
             drop(file);
             std::fs::rename(&tmp, path).map_err(|e| EvalError::io(path, e))

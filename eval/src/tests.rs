@@ -1035,6 +1035,35 @@ fn outputs_round_trip_and_parquet_reads_back() {
 }
 
 #[test]
+fn a_table_larger_than_a_row_group_is_written_in_blocks_and_reads_back_whole() {
+    use polars::prelude::*;
+    // 3 sequences whose rows straddle the row-group boundary at unaligned places
+    let sequences: Vec<SequenceErrors> = (0..3)
+        .map(|k| SequenceErrors {
+            capture: if k == 1 { Capture::Panoptic } else { Capture::Kinect },
+            sequence: format!("1-convo{k}"),
+            activity: Activity::Conversation,
+            joints: if k == 1 { 19 } else { 25 },
+            errors_cm: (0..(if k == 1 { 19 } else { 25 }) * (1000 + 7 * k))
+                .map(|i| if i % 97 == 5 { f64::NAN } else { (i * 31 % 1009) as f64 / 10.0 })
+                .collect(),
+        })
+        .collect();
+    let table = FrameErrors { method: "ours".into(), protocol: Protocol::Clean, sequences };
+    assert!(table.rows() > crate::table::ROW_GROUP_ROWS, "the test needs two row groups");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("errors.parquet");
+    table.write_parquet(&path).unwrap();
+    let back = ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
+    let whole = table.to_dataframe().unwrap();
+    assert_eq!(back.height(), table.rows());
+    assert!(back.equals_missing(&whole), "the blocks read back as the whole table, in order");
+    // a block is exactly the corresponding slice of the whole table
+    let (a, b) = (crate::table::ROW_GROUP_ROWS - 3, crate::table::ROW_GROUP_ROWS + 40_000);
+    assert!(table.rows_dataframe(a, b).unwrap().equals_missing(&whole.slice(a as i64, b - a)));
+}
+
+#[test]
 fn pyarrow_reads_the_parquet_file() {
     let python = std::process::Command::new("python3")
         .arg("-c")
