@@ -85,6 +85,11 @@ fn run(preset: &'static str) -> Result {
 
 fn main() {
     // `cargo bench` passes `--bench`; nothing to parse.
+    // As the CLI runs: candle's own ops on one thread (its pool spin-waits); this crate's
+    // products and gate loops on rayon's threads.
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        std::env::set_var("CANDLE_NUM_THREADS", "1");
+    }
     let threads = rayon::current_num_threads();
     eprintln!("you2me-model speed, {threads} threads");
     let results: Vec<Result> = ["small", "paper"].into_iter().map(run).collect();
