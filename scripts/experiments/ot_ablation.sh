@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The o_t ablation of issue 7 on synthetic data: the same generator at coupling 1 and 0 (with
+# --no-self-occlusion, so that o_t carries only the interaction), then for each training seed
+# ours, ours-no-ot, ours-regression, ours-no-xt, ours-no-both, ours tested with zero and random
+# o_t, and ours trained and tested with the interactee's ground-truth 3D pose (gt3d), each
+# scored under the clean protocol and compared in a report (paired bootstrap tests).
+#
+#   scripts/experiments/ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]
+#
+# The fourth session ran `ot_ablation.sh /tmp/exp8 12 600 60 1` (about 40 minutes on 2 cores).
+set -euo pipefail
+out=${1:?usage: ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]}
+per=${2:-12}; frames=${3:-600}; epochs=${4:-60}; shift $(( $# < 4 ? $# : 4 ))
+seeds=("$@"); [ ${#seeds[@]} -gt 0 ] || seeds=(1)
+here=$(cd "$(dirname "$0")/../.." && pwd)
+bin="$here/target/release/you2me-bench"
+[ -x "$bin" ] || (cd "$here" && cargo build --release --locked)
+mkdir -p "$out"
+cfg="$out/config.json"; cfg3d="$out/config-gt3d.json"
+echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64}" > "$cfg"
+echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"ot_input\":\"gt3d\"}" > "$cfg3d"
+for c in 1 0; do
+  if [ ! -f "$out/data-c$c/manifest.json" ]; then
+    rm -rf "$out/release-c$c"
+    "$bin" synth --out "$out/release-c$c" --frames "$frames" --sequences-per-activity "$per" --seed 31 \
+      --coupling "$c" --no-self-occlusion > /dev/null
+    "$bin" ingest "$out/release-c$c" --out "$out/data-c$c" --no-images > /dev/null
+  fi
+done
+# train (once) and evaluate one method: data tag, method, seed, config, model suffix, o_t source
+run() {
+  local data=$1 method=$2 seed=$3 config=$4 suffix=$5 source=$6
+  local model="$out/models-$data-seed$seed/$method$suffix"
+  [ -f "$model/model.json" ] || "$bin" train --data "$out/data-$data" --method "$method" --split alternating \
+    --config "$config" --seed "$seed" --out "$model" > /dev/null
+  "$bin" eval --data "$out/data-$data" --method "$method" --model "$model" --split alternating \
+    --protocol clean --bootstrap 2000 --ot-source "$source" --out "$out/results-$data-seed$seed" > /dev/null
+}
+for seed in "${seeds[@]}"; do
+  for c in c1 c0; do
+    for m in ours ours-no-ot ours-regression ours-no-xt ours-no-both; do run $c $m "$seed" "$cfg" "" openpose; done
+    run $c ours "$seed" "$cfg" "" zero
+    run $c ours "$seed" "$cfg" "" random
+    run $c ours "$seed" "$cfg3d" -gt3d gt3d
+    "$bin" report --results "$out/results-$c-seed$seed" --out "$out/report-$c-seed$seed" > /dev/null
+    echo "coupling ${c#c}, seed $seed: $out/report-$c-seed$seed/report.md"
+  done
+done
