@@ -161,31 +161,33 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         let data = base.join("data");
         let cfg = you2me_synth::SynthConfig { frames: n, captures: vec![you2me_core::Capture::Kinect], ..Default::default() };
         run_synth(&release, &cfg)?;
-        let (r, d) = (release.to_string_lossy().to_string(), data.to_string_lossy().to_string());
+        let r = release.to_string_lossy().to_string();
         let log = base.join("child.log");
-        let ingest_kib = run_measured(&exe, &["ingest", &r, "--out", &d, "--jobs", "1", "--no-images"], &log)?;
-        run_measured(&exe, &["train", "--data", &d, "--method", "stand", "--split", "all"], &log)?;
-        let results = base.join("results").to_string_lossy().to_string();
-        let eval_kib = run_measured(&exe, &["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?;
+        // ingest, train `stand`, eval: (ingest peak, eval peak) in KiB and the MCAP MiB
+        let measure = |data: &std::path::Path, images: bool| -> anyhow::Result<(u64, u64, f64)> {
+            let d = data.to_string_lossy().to_string();
+            let mut ingest = vec!["ingest", r.as_str(), "--out", d.as_str(), "--jobs", "1"];
+            if !images {
+                ingest.push("--no-images");
+            }
+            let ingest_kib = run_measured(&exe, &ingest, &log)?;
+            run_measured(&exe, &["train", "--data", &d, "--method", "stand", "--split", "all"], &log)?;
+            let results = data.with_extension("results").to_string_lossy().to_string();
+            let eval_kib = run_measured(&exe, &["eval", "--data", &d, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?;
+            let bytes: u64 = std::fs::read_dir(data.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
+            Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0))
+        };
+        let (ingest_kib, eval_kib, mcap_mib) = measure(&data, false)?;
         // The same sequences with the frames' JPEGs passed through: eval streams the file and
         // skips the images unread, so its peak should not follow the file size.
-        let data_img = base.join("data-images");
-        let di = data_img.to_string_lossy().to_string();
-        run_measured(&exe, &["ingest", &r, "--out", &di, "--jobs", "1"], &log)?;
-        run_measured(&exe, &["train", "--data", &di, "--method", "stand", "--split", "all"], &log)?;
-        let results_img = base.join("results-images").to_string_lossy().to_string();
-        let eval_img_kib = run_measured(&exe, &["eval", "--data", &di, "--method", "stand", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results_img], &log)?;
-        let size = |d: &std::path::Path| -> f64 {
-            let b: u64 = std::fs::read_dir(d.join("kinect")).into_iter().flatten().flatten().filter_map(|e| e.metadata().ok()).map(|m| m.len()).sum();
-            b as f64 / 1048576.0
-        };
+        let (_, eval_img_kib, mcap_img_mib) = measure(&base.join("data-images"), true)?;
         println!(
             "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
-            size(&data),
+            mcap_mib,
             eval_img_kib as f64 / 1024.0,
-            size(&data_img)
+            mcap_img_mib
         );
         let _ = std::fs::remove_dir_all(&base);
     }

@@ -616,12 +616,13 @@ fn walk_records(
 
 /// Call `f(topic, schema name, log time ns, payload)` for every message of an MCAP file in
 /// file order, reading one chunk at a time (memory does not grow with the file), with each
-/// record's length-prefixed fields checked before the `mcap` crate parses it. Messages on
-/// topics `skip` names are passed over without being copied; `f` returns whether to go on.
+/// record's length-prefixed fields checked before the `mcap` crate parses it. `f` sees the
+/// messages on the topics `keep` accepts (the others are not copied) and returns whether to
+/// go on.
 fn stream_messages(
     path: &Path,
     max_file_bytes: u64,
-    skip: &dyn Fn(&str) -> bool,
+    keep: &dyn Fn(&str) -> bool,
     f: &mut dyn FnMut(&str, &str, u64, &[u8]) -> Result<bool>,
 ) -> Result<()> {
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
@@ -644,7 +645,7 @@ fn stream_messages(
                 let (topic, schema_id) = channels
                     .get(&header.channel_id)
                     .ok_or_else(|| CoreError::Mcap { path: path.to_path_buf(), message: format!("message at byte {at} on unknown channel {}", header.channel_id) })?;
-                if !skip(topic) {
+                if keep(topic) {
                     let schema = schemas.get(schema_id).map(String::as_str).unwrap_or("");
                     return f(topic, schema, header.log_time, &data);
                 }
@@ -677,36 +678,6 @@ fn stream_messages(
 
 /// Largest uncompressed chunk accepted (ingest writes chunks of about 1 MB).
 pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
-
-/// Walk the top-level records: refuse a chunk whose declared sizes are absurd and any record
-/// whose length-prefixed fields overrun it, before the `mcap` reader allocates what they claim
-/// (found by fuzzing: a flipped byte made it ask for exabytes).
-fn check_records(path: &Path, buf: &[u8]) -> Result<()> {
-    const MAGIC: usize = 8;
-    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
-    if buf.len() < MAGIC {
-        return Err(bad("shorter than the MCAP magic".into()));
-    }
-    let mut at = MAGIC;
-    while at + 9 <= buf.len() {
-        let op = buf[at];
-        let len = u64::from_le_bytes(buf[at + 1..at + 9].try_into().unwrap_or([0; 8]));
-        let body = at + 9;
-        if len > (buf.len() - body) as u64 {
-            return Err(bad(format!("record at byte {at} runs past the end of the file")));
-        }
-        if op == 0x06 {
-            check_chunk(path, at, &buf[body..body + len as usize])?;
-        } else {
-            check_fields(path, at, op, &buf[body..body + len as usize])?;
-        }
-        if op == 0x02 {
-            break; // footer
-        }
-        at = body + len as usize;
-    }
-    Ok(())
-}
 
 thread_local! {
     static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
@@ -802,14 +773,9 @@ fn check_fields(path: &Path, at: usize, op: u8, body: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// Validate one chunk record's body: its declared sizes, and every record inside it fits in
-/// the decompressed data (the `mcap` reader allocates whatever an inner record claims).
-fn check_chunk(path: &Path, at: usize, body: &[u8]) -> Result<()> {
-    chunk_records(path, at, body).map(|_| ())
-}
-
-/// The records of a chunk, decompressed, after the checks of [`check_chunk`]: every inner
-/// record's 9-byte header and body lie inside the returned bytes.
+/// The records of a chunk, decompressed, after checking its declared sizes and that every
+/// record inside fits in the decompressed data (the `mcap` reader allocates whatever an inner
+/// record claims): every inner record's 9-byte header and body lie inside the returned bytes.
 fn chunk_records<'a>(path: &Path, at: usize, body: &'a [u8]) -> Result<std::borrow::Cow<'a, [u8]>> {
     let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: format!("chunk at byte {at}: {m}") };
     let u64_at = |o: usize| body.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
@@ -852,7 +818,7 @@ pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
 pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
     let mut user_error: Option<E> = None;
     guarded(path, || {
-        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| false, &mut |topic, schema, log_ns, data| match f(topic, schema, log_ns, data) {
+        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| true, &mut |topic, schema, log_ns, data| match f(topic, schema, log_ns, data) {
             Ok(()) => Ok(true),
             Err(e) => {
                 user_error = Some(e);
@@ -903,7 +869,7 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
                 | topics::SCENE_FEATURE
         )
     };
-    stream_messages(path, u64::MAX, &|t| !wanted(t), &mut |topic, _schema, _log_ns, data| {
+    stream_messages(path, u64::MAX, &wanted, &mut |topic, _schema, _log_ns, data| {
         let json_err = |e| CoreError::Json { path: path.to_path_buf(), source: e };
         match topic {
             topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
@@ -1003,8 +969,9 @@ pub fn inspect(path: &Path) -> Result<Inspection> {
 
 fn inspect_unguarded(path: &Path) -> Result<Inspection> {
     let meta = meta_of_file(path)?;
+    // the loader's record checks, before the `mcap` crate's summary parser sees the bytes
+    stream_messages(path, u64::MAX, &|_| false, &mut |_, _, _, _| Ok(true))?;
     let buf = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
-    check_records(path, &buf)?;
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| mcap_err(path, e))?
         .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
@@ -1059,7 +1026,7 @@ fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
     }
     let n = frames_within_file(path, &meta)?;
     let mut out: Vec<Option<Vec<u8>>> = vec![None; n];
-    stream_messages(path, u64::MAX, &|t| t != topics::IMAGE, &mut |_topic, _schema, _log_ns, data| {
+    stream_messages(path, u64::MAX, &|t| t == topics::IMAGE, &mut |_topic, _schema, _log_ns, data| {
         let img: Img = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
         let t = img.timestamp.sec as f64 + img.timestamp.nsec as f64 * 1e-9;
         let frame = (t * meta.fps).round() as usize + 1;

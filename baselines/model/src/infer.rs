@@ -256,10 +256,10 @@ impl InferNet {
                 Head::Regress { dim } => matvec_add(&self.prev_w, g4, dim, &prev_coords, &mut g),
             }
             self.whh0.matvec_add(g4, d, &hcat[..d], &mut g);
-            cell(&mut g, &mut c0, &mut hcat[..d]);
+            crate::cell::forward(&mut g, &mut c0, &mut hcat[..d]);
             g.copy_from_slice(&self.b1);
             self.w1.matvec_add(g4, 2 * d, &hcat, &mut g);
-            cell(&mut g, &mut c1, &mut hcat[d..]);
+            crate::cell::forward(&mut g, &mut c1, &mut hcat[d..]);
             out.copy_from_slice(&self.bout);
             self.wout.matvec_add(od, d, &hcat[d..], &mut out);
             if keep_raw {
@@ -290,9 +290,3 @@ impl InferNet {
     }
 }
 
-/// One LSTM cell update from the gate pre-activations g = (i, f, g, o), activated in place
-/// (the same elementwise code as training).
-#[inline]
-fn cell(g: &mut [f32], c: &mut [f32], h: &mut [f32]) {
-    crate::cell::forward(g, c, h);
-}

@@ -15,9 +15,5 @@ fuzz_target!(|data: &[u8]| {
     let _ = you2me_core::format::inspect(&p);
     let _ = you2me_core::format::load_images(&p);
     // the same streaming reader as it serves ROS 2 bags in MCAP storage
-    let mut messages = 0usize;
-    let _ = you2me_core::format::for_each_mcap_message::<you2me_core::CoreError>(&p, |_, _, _, data| {
-        messages += data.len().min(1);
-        Ok(())
-    });
+    let _ = you2me_core::format::for_each_mcap_message::<you2me_core::CoreError>(&p, |_, _, _, _| Ok(()));
 });
