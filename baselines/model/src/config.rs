@@ -56,6 +56,13 @@ pub struct Config {
     pub bn_eps: f64,
     /// Which interactee input the model is trained on.
     pub ot_input: OtInput,
+    /// Probability that a training frame's previous-frame input (z_t) is the label of a
+    /// random frame of the same sequence instead of the true previous one. The paper trains
+    /// with pure teacher forcing (0). Above 0, the network cannot lean on copying z_t, which at
+    /// test time is its own, possibly wrong, previous output, and has to read m_t, o_t and
+    /// x_t: a cheap stand-in for scheduled sampling.
+    #[serde(default)]
+    pub prev_noise: f64,
 }
 
 impl Config {
@@ -82,6 +89,7 @@ impl Config {
             bn_momentum: 0.1,
             bn_eps: 1e-5,
             ot_input: OtInput::Openpose,
+            prev_noise: 0.0,
         }
     }
 
@@ -172,6 +180,9 @@ impl Config {
                 return Err(ModelError::config(method, format!("`{name}` must be in [0, 1), got {v}")));
             }
         }
+        if !(self.prev_noise.is_finite() && (0.0..=1.0).contains(&self.prev_noise)) {
+            return Err(ModelError::config(method, format!("`prev_noise` must be in [0, 1], got {}", self.prev_noise)));
+        }
         if !(self.clip_grad_norm.is_finite() && self.clip_grad_norm >= 0.0) {
             return Err(ModelError::config(method, format!("`clip_grad_norm` must be >= 0, got {}", self.clip_grad_norm)));
         }
@@ -224,6 +235,12 @@ mod tests {
         assert!(Config::from_json("ours", Some(&serde_json::json!({"preset": "huge"}))).is_err());
         assert!(Config::from_json("ours", Some(&serde_json::json!({"batch": 0}))).is_err());
         assert!(Config::from_json("ours", Some(&serde_json::json!([1]))).is_err());
+        assert!(Config::from_json("ours", Some(&serde_json::json!({"prev_noise": 1.5}))).is_err());
+        assert_eq!(Config::from_json("ours", Some(&serde_json::json!({"prev_noise": 0.25}))).unwrap().prev_noise, 0.25);
+        // configs written before prev_noise existed still read, as pure teacher forcing
+        let mut old = serde_json::to_value(Config::small()).unwrap();
+        old.as_object_mut().unwrap().remove("prev_noise");
+        assert_eq!(serde_json::from_value::<Config>(old).unwrap().prev_noise, 0.0);
         // epochs do not change the resume key; anything else does
         let a = Config { epochs: 1, ..Config::small() };
         let b = Config { epochs: 2, ..Config::small() };

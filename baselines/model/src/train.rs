@@ -25,6 +25,7 @@ use crate::store::{read_tensors, write_tensors, Fnv};
 use crate::head::Targets;
 use candle_core::{DType, Device, Tensor};
 use rand::seq::SliceRandom;
+use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -150,13 +151,16 @@ fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
     h.finish()
 }
 
-fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
+/// Assemble the windows `idx` into one batch. `rng` draws the frames whose previous-frame
+/// input is replaced (see [`Config::prev_noise`]); it is only consulted when that is above 0.
+fn build_batch(job: &Job, idx: &[usize], rng: &mut ChaCha8Rng) -> Result<Batch, ModelError> {
     let ctx = "building a batch";
     let b = idx.len();
     let t = idx.iter().map(|&w| job.windows[w].2).max().unwrap_or(0);
     let rows = t * b;
     let sd = job.shape.static_dim;
     let scd = job.shape.scene_dim;
+    let noise = job.cfg.prev_noise;
     let mut stat = vec![0.0f32; rows * sd];
     let mut scene = vec![0.0f32; rows * scd];
     let mut mask = vec![0.0f32; rows];
@@ -187,13 +191,20 @@ fn build_batch(job: &Job, idx: &[usize]) -> Result<Batch, ModelError> {
                 scene[r * scd..(r + 1) * scd].copy_from_slice(&seq.inputs.scene[f * scd..(f + 1) * scd]);
             }
             mask[r] = if tt < len && seq.valid[f] { 1.0 } else { 0.0 };
+            // The frame whose label stands in for the previous one: the true previous frame
+            // (teacher forcing), or with probability prev_noise a random frame of the sequence.
+            // Frames without ground truth have no label to lend, so they leave teacher forcing on.
+            let p = if noise > 0.0 && rng.random::<f64>() < noise { rng.random_range(0..seq.valid.len()) } else { f };
+            let from_target = p != f && seq.valid[p];
+            let p = if from_target { p } else { f };
             match &seq.labels {
                 Labels::Clusters { prev, target } => {
-                    prev_c[r] = prev[f];
+                    prev_c[r] = if from_target { target[p] } else { prev[f] };
                     tgt_c[r] = target[f];
                 }
                 Labels::Coords { prev, target, .. } => {
-                    prev_x[r * dim..(r + 1) * dim].copy_from_slice(&prev[f * dim..(f + 1) * dim]);
+                    let src = if from_target { target } else { prev };
+                    prev_x[r * dim..(r + 1) * dim].copy_from_slice(&src[p * dim..(p + 1) * dim]);
                     tgt_x[r * dim..(r + 1) * dim].copy_from_slice(&target[f * dim..(f + 1) * dim]);
                 }
             }
@@ -345,8 +356,11 @@ pub fn train_net(
         let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("order/{}/{}", job.capture.name(), job.net_name), epoch as u64));
         order.shuffle(&mut rng);
         let (mut sum, mut frames) = (0.0f64, 0.0f64);
+        // Its own stream, so that prev_noise = 0 leaves the window order (and every earlier
+        // result) exactly as it was.
+        let mut noise_rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("prev-noise/{}/{}", job.capture.name(), job.net_name), epoch as u64));
         for chunk in order.chunks(cfg.batch) {
-            let batch = build_batch(job, chunk)?;
+            let batch = build_batch(job, chunk, &mut noise_rng)?;
             if batch.count == 0.0 {
                 continue;
             }
@@ -394,4 +408,64 @@ pub fn train_net(
 /// Where a network's checkpoint lives.
 pub fn checkpoint_path(dir: &Path, net: &str) -> PathBuf {
     dir.join(format!("{net}.ckpt.safetensors"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job_of<'a>(cfg: &'a Config, inputs: &'a Inputs, valid: &'a [bool], target: Vec<u32>) -> Job<'a> {
+        let prev = teacher_forced_clusters(&target, valid, 0);
+        Job {
+            method: "ours",
+            capture: Capture::Kinect,
+            net_name: "upper".into(),
+            shape: NetShape { static_dim: inputs.static_dim, scene_dim: 0, embed: 4, hidden: 4, head: Head::Classify { k: 40 } },
+            cfg,
+            seed: 3,
+            seqs: vec![NetSeq { name: "s", inputs, labels: Labels::Clusters { prev, target }, valid }],
+            windows: vec![(0, 0, 20), (0, 20, 20), (0, 40, 20)],
+            checkpoint: PathBuf::from("unused"),
+        }
+    }
+
+    fn prev_of(batch: &Batch) -> Vec<u32> {
+        batch.prev.to_vec1::<u32>().unwrap()
+    }
+
+    /// prev_noise = 0 is exact teacher forcing; prev_noise = 1 replaces the previous-frame
+    /// input of (almost) every frame with the label of a valid frame of the same sequence,
+    /// leaves the targets alone, and is reproducible from the stream's seed.
+    #[test]
+    fn prev_noise_replaces_previous_frame_inputs_with_labels_of_the_sequence() {
+        let n = 60;
+        let inputs = Inputs { frames: n, static_dim: 2, scene_dim: 0, stat: vec![0.5; n * 2], scene: Vec::new() };
+        let valid: Vec<bool> = (0..n).map(|f| f % 7 != 3).collect();
+        // labels 0..n (0 where not valid), so every label names its frame
+        let target: Vec<u32> = (0..n).map(|f| if valid[f] { f as u32 } else { 0 }).collect();
+        let idx = [0usize, 1, 2];
+        let clean_cfg = Config { prev_noise: 0.0, ..Config::small() };
+        let clean = job_of(&clean_cfg, &inputs, &valid, target.clone());
+        let forced = prev_of(&build_batch(&clean, &idx, &mut ChaCha8Rng::seed_from_u64(1)).unwrap());
+        let Labels::Clusters { prev: want, .. } = &clean.seqs[0].labels else { unreachable!() };
+        // rows are tt * b + bi with window bi starting at 20 bi
+        for (r, &p) in forced.iter().enumerate() {
+            assert_eq!(p, want[(r % 3) * 20 + r / 3], "row {r}");
+        }
+        let noisy_cfg = Config { prev_noise: 1.0, ..Config::small() };
+        let noisy = job_of(&noisy_cfg, &inputs, &valid, target.clone());
+        let a = build_batch(&noisy, &idx, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let b = build_batch(&noisy, &idx, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
+        let (pa, pb) = (prev_of(&a), prev_of(&b));
+        assert_eq!(pa, pb, "the same stream gives the same batch");
+        let changed = pa.iter().zip(&forced).filter(|(x, y)| x != y).count();
+        assert!(changed > n * 3 / 4, "only {changed} of {n} inputs replaced");
+        for &p in &pa {
+            assert!(valid[p as usize] || p == 0, "input {p} is the label of a frame without ground truth");
+        }
+        let Targets::Clusters(t) = &a.target else { panic!("classification targets") };
+        for (r, &v) in t.iter().enumerate() {
+            assert_eq!(v, target[(r % 3) * 20 + r / 3], "target of row {r} changed");
+        }
+    }
 }
