@@ -284,6 +284,7 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         keypoints,
         homography,
         scene: scene_feats,
+        first_frame: 0,
     };
     Synth { seq, posture: label }
 }

@@ -488,6 +488,9 @@ pub struct SequenceData {
     pub keypoints: Vec<KeypointsMsg>,
     pub homography: Vec<Vec<f64>>,
     pub scene: Option<Vec<Vec<f32>>>,
+    /// Index (0-based) of this value's first frame in its sequence: 0 for a whole sequence,
+    /// the block's start for a block of [`stream_sequence`].
+    pub first_frame: usize,
 }
 
 impl SequenceData {
@@ -835,29 +838,119 @@ pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(
 /// Load a sequence (everything but the images), streaming: memory holds the per-frame
 /// values and one chunk of the file, whatever the file's size (images are skipped unread).
 pub fn load_sequence(path: &Path) -> Result<SequenceData> {
-    guarded(path, || load_sequence_unguarded(path))
+    let mut whole = None;
+    guarded(path, || {
+        read_blocks(path, usize::MAX, &mut |block| {
+            whole = Some(block);
+            Ok(true)
+        })
+    })?;
+    // A sequence of 0 frames still yields its one (empty) block.
+    whole.ok_or_else(|| CoreError::format(path, "no frames block (internal)"))
 }
 
-fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
+/// Frames per block of [`stream_sequence`] unless the caller asks otherwise: about 16 MB of
+/// values for a Kinect sequence.
+pub const DEFAULT_BLOCK_FRAMES: usize = 4096;
+
+/// Read a sequence block by block: `f` gets frames `first_frame .. first_frame + frames()` as
+/// a [`SequenceData`] of at most `block_frames` frames, in order, so that memory holds one
+/// block (plus one chunk of the file) however long the sequence is. A sequence of 0 frames
+/// gives one empty block. The file's messages must come in frame order, as
+/// [`SequenceWriter`] writes them; a message of a frame before the current block is an error
+/// naming both frames. Errors from `f` are returned as they are, with the same record checks
+/// and panic guard as [`load_sequence`].
+pub fn stream_sequence<E: From<CoreError>>(
+    path: &Path,
+    block_frames: usize,
+    mut f: impl FnMut(SequenceData) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    let mut user_error: Option<E> = None;
+    guarded(path, || {
+        read_blocks(path, block_frames.max(1), &mut |block| match f(block) {
+            Ok(()) => Ok(true),
+            Err(e) => {
+                user_error = Some(e);
+                Ok(false)
+            }
+        })
+    })?;
+    match user_error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// The per-frame slots of frames `start .. start + len` while their messages arrive.
+struct BlockSlots {
+    start: usize,
+    wearer_released: Vec<Option<Pose>>,
+    wearer_conf: Vec<Option<Vec<f64>>>,
+    wearer_pc: Vec<Option<Pose>>,
+    body_frames: Vec<Option<BodyFrame>>,
+    interactee: Vec<Option<Pose>>,
+    keypoints: Vec<Option<KeypointsMsg>>,
+    homography: Vec<Option<Vec<f64>>>,
+    scene: Vec<Option<Vec<f32>>>,
+}
+
+impl BlockSlots {
+    fn new(start: usize, len: usize) -> Self {
+        BlockSlots {
+            start,
+            wearer_released: vec![None; len],
+            wearer_conf: vec![None; len],
+            wearer_pc: vec![None; len],
+            body_frames: vec![None; len],
+            interactee: vec![None; len],
+            keypoints: vec![None; len],
+            homography: vec![None; len],
+            scene: vec![None; len],
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.wearer_pc.len()
+    }
+
+    /// The finished block, or an error naming the first frame (1-based) that lacks a message.
+    fn into_block(self, path: &Path, meta: &SequenceMeta) -> Result<SequenceData> {
+        let start = self.start;
+        fn all<T>(path: &Path, start: usize, v: Vec<Option<T>>, what: &str) -> Result<Vec<T>> {
+            let mut out = Vec::with_capacity(v.len());
+            for (i, x) in v.into_iter().enumerate() {
+                out.push(x.ok_or_else(|| CoreError::format(path, format!("frame {}: no {what} message", start + i + 1)))?);
+            }
+            Ok(out)
+        }
+        let n = self.len();
+        let has_conf = n > 0 && self.wearer_conf.iter().all(|c| c.is_some());
+        let interactee_released = if meta.has_interactee_3d { Some(all(path, start, self.interactee, "interactee pose")?) } else { None };
+        let scene = if meta.scene_extractor.is_some() { Some(all(path, start, self.scene, "scene feature")?) } else { None };
+        Ok(SequenceData {
+            wearer_released: all(path, start, self.wearer_released, "released wearer pose")?,
+            wearer_confidence: if has_conf { Some(self.wearer_conf.into_iter().flatten().collect()) } else { None },
+            wearer_pc: all(path, start, self.wearer_pc, "person-centric wearer pose")?,
+            body_frames: self.body_frames,
+            interactee_released,
+            keypoints: all(path, start, self.keypoints, "keypoints")?,
+            homography: all(path, start, self.homography, "homography")?,
+            scene,
+            first_frame: start,
+            meta: meta.clone(),
+        })
+    }
+}
+
+/// The reader behind [`load_sequence`] and [`stream_sequence`]; `f` returns whether to go on.
+fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData) -> Result<bool>) -> Result<()> {
     let meta = meta_of_file(path)?;
     let n = frames_within_file(path, &meta)?;
     let set = meta.capture.joint_set();
     let bad = |frame: u32, what: &str| CoreError::format(path, format!("frame {frame}: {what}"));
-    let mut wearer_released: Vec<Option<Pose>> = vec![None; n];
-    let mut wearer_conf: Vec<Option<Vec<f64>>> = vec![None; n];
-    let mut wearer_pc: Vec<Option<Pose>> = vec![None; n];
-    let mut body_frames: Vec<Option<BodyFrame>> = vec![None; n];
-    let mut interactee: Vec<Option<Pose>> = vec![None; n];
-    let mut keypoints: Vec<Option<KeypointsMsg>> = vec![None; n];
-    let mut homography: Vec<Option<Vec<f64>>> = vec![None; n];
-    let mut scene: Vec<Option<Vec<f32>>> = vec![None; n];
-    let slot = |frame: u32| -> Result<usize> {
-        if frame == 0 || frame as usize > n {
-            Err(bad(frame, "frame number outside 1..=frames"))
-        } else {
-            Ok(frame as usize - 1)
-        }
-    };
+    let block_len = |start: usize| block_frames.min(n - start);
+    let mut slots = BlockSlots::new(0, block_len(0));
+    let mut stopped = false;
     let wanted = |t: &str| {
         matches!(
             t,
@@ -871,72 +964,86 @@ fn load_sequence_unguarded(path: &Path) -> Result<SequenceData> {
     };
     stream_messages(path, u64::MAX, &wanted, &mut |topic, _schema, _log_ns, data| {
         let json_err = |e| CoreError::Json { path: path.to_path_buf(), source: e };
+        // Every message names its frame; find (and, moving forward, open) its block.
+        let mut slot = |frame: u32| -> Result<Option<usize>> {
+            if frame == 0 || frame as usize > n {
+                return Err(bad(frame, "frame number outside 1..=frames"));
+            }
+            let i = frame as usize - 1;
+            if i < slots.start {
+                return Err(bad(
+                    frame,
+                    &format!("message after one of frame {}: the file is not in frame order (re-ingest it)", slots.start + 1),
+                ));
+            }
+            while i >= slots.start + slots.len() {
+                let next = slots.start + slots.len();
+                let done = std::mem::replace(&mut slots, BlockSlots::new(next, block_len(next)));
+                if !f(done.into_block(path, &meta)?)? {
+                    stopped = true;
+                    return Ok(None);
+                }
+            }
+            Ok(Some(i - slots.start))
+        };
         match topic {
             topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
-                let p: PoseMsg = serde_json::from_slice(&data).map_err(json_err)?;
-                let i = slot(p.frame)?;
+                let p: PoseMsg = serde_json::from_slice(data).map_err(json_err)?;
+                let Some(i) = slot(p.frame)? else { return Ok(false) };
                 if p.positions.len() != 3 * set.len() {
                     return Err(bad(p.frame, "pose has the wrong number of values"));
                 }
                 let pose = unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad(p.frame, "bad pose"))?;
                 match topic {
                     topics::WEARER_RELEASED => {
-                        wearer_released[i] = Some(pose);
-                        wearer_conf[i] = p.confidence;
+                        slots.wearer_released[i] = Some(pose);
+                        slots.wearer_conf[i] = p.confidence;
                     }
                     topics::WEARER_PERSON_CENTRIC => {
-                        wearer_pc[i] = Some(pose);
-                        body_frames[i] = p.body_frame;
+                        slots.wearer_pc[i] = Some(pose);
+                        slots.body_frames[i] = p.body_frame;
                     }
-                    _ => interactee[i] = Some(pose),
+                    _ => slots.interactee[i] = Some(pose),
                 }
             }
             topics::INTERACTEE_KEYPOINTS => {
-                let k: KeypointsMsg = serde_json::from_slice(&data).map_err(json_err)?;
-                let i = slot(k.frame)?;
+                let k: KeypointsMsg = serde_json::from_slice(data).map_err(json_err)?;
+                let Some(i) = slot(k.frame)? else { return Ok(false) };
                 if k.keypoints.len() != 75 {
                     return Err(bad(k.frame, "keypoints must have 75 values"));
                 }
-                keypoints[i] = Some(k);
+                slots.keypoints[i] = Some(k);
             }
             topics::HOMOGRAPHY => {
-                let h: HomographyMsg = serde_json::from_slice(&data).map_err(json_err)?;
-                let i = slot(h.frame)?;
+                let h: HomographyMsg = serde_json::from_slice(data).map_err(json_err)?;
+                let Some(i) = slot(h.frame)? else { return Ok(false) };
                 if h.values.len() != 135 {
                     return Err(bad(h.frame, "homography stack must have 135 values"));
                 }
-                homography[i] = Some(h.values);
+                slots.homography[i] = Some(h.values);
             }
             topics::SCENE_FEATURE => {
-                let s: SceneFeatureMsg = serde_json::from_slice(&data).map_err(json_err)?;
-                let i = slot(s.frame)?;
-                scene[i] = Some(s.values);
+                let s: SceneFeatureMsg = serde_json::from_slice(data).map_err(json_err)?;
+                let Some(i) = slot(s.frame)? else { return Ok(false) };
+                slots.scene[i] = Some(s.values);
             }
             _ => {}
         }
         Ok(true)
     })?;
-    fn all<T>(path: &Path, v: Vec<Option<T>>, what: &str) -> Result<Vec<T>> {
-        let mut out = Vec::with_capacity(v.len());
-        for (i, x) in v.into_iter().enumerate() {
-            out.push(x.ok_or_else(|| CoreError::format(path, format!("frame {}: no {what} message", i + 1)))?);
-        }
-        Ok(out)
+    if stopped {
+        return Ok(());
     }
-    let has_conf = wearer_conf.iter().all(|c| c.is_some()) && n > 0;
-    let interactee_released = if meta.has_interactee_3d { Some(all(path, interactee, "interactee pose")?) } else { None };
-    let scene = if meta.scene_extractor.is_some() { Some(all(path, scene, "scene feature")?) } else { None };
-    Ok(SequenceData {
-        wearer_released: all(path, wearer_released, "released wearer pose")?,
-        wearer_confidence: if has_conf { Some(wearer_conf.into_iter().flatten().collect()) } else { None },
-        wearer_pc: all(path, wearer_pc, "person-centric wearer pose")?,
-        body_frames,
-        interactee_released,
-        keypoints: all(path, keypoints, "keypoints")?,
-        homography: all(path, homography, "homography")?,
-        scene,
-        meta,
-    })
+    // The last block, and any blocks after the last message (whose frames lack messages: the
+    // first of them is reported).
+    loop {
+        let next = slots.start + slots.len();
+        let last = next >= n;
+        let done = std::mem::replace(&mut slots, BlockSlots::new(next, if last { 0 } else { block_len(next) }));
+        if !f(done.into_block(path, &meta)?)? || last {
+            return Ok(());
+        }
+    }
 }
 
 /// One channel's line in an [`Inspection`].
@@ -1060,5 +1167,128 @@ mod fuzz_regressions {
             n += 1;
         }
         assert!(n >= 3, "artifacts missing in {}", dir.display());
+    }
+}
+
+#[cfg(test)]
+mod block_tests {
+    use super::*;
+
+    /// A Panoptic sequence of `n` frames with interactee poses and scene features.
+    fn write_sequence(path: &Path, n: u32) -> SequenceMeta {
+        let capture = Capture::Panoptic;
+        let j = capture.joint_set().len();
+        let mut w = SequenceWriter::create(path, capture, 30.0).unwrap();
+        for f in 1..=n {
+            let pose: Vec<[f64; 3]> = (0..j).map(|k| [k as f64 + f as f64 * 0.01, -(k as f64), 0.5 * k as f64 + 1.0]).collect();
+            let inter: Vec<[f64; 3]> = pose.iter().map(|p| [p[0] + 100.0, p[1], p[2]]).collect();
+            let conf: Vec<f64> = (0..j).map(|k| if (k + f as usize) % 5 == 0 { -1.0 } else { 0.9 }).collect();
+            let kp = KeypointsMsg { frame: f, image_width: 640, image_height: 480, people: Some(1), chosen: Some(0), keypoints: vec![f as f64; 75] };
+            let h = HomographyMsg { frame: f, source: "shipped".into(), values: vec![f as f64 * 0.5; 135] };
+            let scene = vec![f as f32; 4];
+            w.write_frame(&FrameRecord {
+                frame: f,
+                wearer_released: &pose,
+                wearer_confidence: Some(&conf),
+                wearer_body_id: Some(1),
+                interactee_released: Some(&inter),
+                interactee_confidence: None,
+                interactee_body_id: Some(2),
+                keypoints: &kp,
+                homography: &h,
+                scene: Some(("test", &scene)),
+                jpeg: None,
+            })
+            .unwrap();
+        }
+        let meta = SequenceMeta {
+            sequence: "11-hand1".into(),
+            capture,
+            activity: Activity::HandGames,
+            frames: n,
+            fps: 30.0,
+            image_width: 640,
+            image_height: 480,
+            has_interactee_3d: true,
+            has_images: false,
+            homography_layout: "test".into(),
+            scene_extractor: Some("test".into()),
+            scene_dim: Some(4),
+            openpose_scale: "pixels".into(),
+            wearer: None,
+            source_hashes: BTreeMap::new(),
+            warnings: Vec::new(),
+            tool_version: "test".into(),
+            sync: None,
+        };
+        w.finish(&meta).unwrap();
+        meta
+    }
+
+    fn bits(p: &[Pose]) -> Vec<u64> {
+        p.iter().flatten().flatten().map(|v| v.to_bits()).collect()
+    }
+
+    /// Blocks of any size, put together, are the whole sequence, each block knowing where it
+    /// starts; a stop from the callback ends the walk.
+    #[test]
+    fn blocks_put_together_are_the_whole_sequence() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.mcap");
+        write_sequence(&path, 23);
+        let whole = load_sequence(&path).unwrap();
+        assert_eq!((whole.frames(), whole.first_frame), (23, 0));
+        for block in [1usize, 5, 22, 23, 24, 4096] {
+            let mut got: Vec<SequenceData> = Vec::new();
+            stream_sequence::<CoreError>(&path, block, |b| {
+                got.push(b);
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!(got.len(), 23usize.div_ceil(block), "block {block}");
+            let mut at = 0;
+            for b in &got {
+                assert_eq!(b.first_frame, at, "block {block}");
+                assert!(b.frames() <= block && b.frames() > 0);
+                at += b.frames();
+            }
+            assert_eq!(at, 23);
+            let cat = |f: &dyn Fn(&SequenceData) -> Vec<Pose>| got.iter().flat_map(f).collect::<Vec<Pose>>();
+            assert_eq!(bits(&cat(&|b| b.wearer_released.clone())), bits(&whole.wearer_released));
+            assert_eq!(bits(&cat(&|b| b.wearer_pc.clone())), bits(&whole.wearer_pc));
+            assert_eq!(bits(&cat(&|b| b.interactee_released.clone().unwrap())), bits(whole.interactee_released.as_ref().unwrap()));
+            let conf: Vec<Vec<f64>> = got.iter().flat_map(|b| b.wearer_confidence.clone().unwrap()).collect();
+            assert_eq!(&conf, whole.wearer_confidence.as_ref().unwrap());
+            let hom: Vec<Vec<f64>> = got.iter().flat_map(|b| b.homography.clone()).collect();
+            assert_eq!(hom, whole.homography);
+            let kp: Vec<u32> = got.iter().flat_map(|b| b.keypoints.iter().map(|k| k.frame)).collect();
+            assert_eq!(kp, (1..=23).collect::<Vec<u32>>());
+            let sc: Vec<Vec<f32>> = got.iter().flat_map(|b| b.scene.clone().unwrap()).collect();
+            assert_eq!(&sc, whole.scene.as_ref().unwrap());
+            assert_eq!(got.iter().flat_map(|b| b.body_frames.clone()).count(), 23);
+        }
+        // the callback's error ends the walk and comes back unchanged
+        let mut seen = 0;
+        let r = stream_sequence::<CoreError>(&path, 5, |_| {
+            seen += 1;
+            if seen == 2 { Err(CoreError::format(Path::new("x"), "stop")) } else { Ok(()) }
+        });
+        assert!(r.unwrap_err().to_string().contains("stop"));
+        assert_eq!(seen, 2);
+    }
+
+    /// A sequence of no frames is one empty block.
+    #[test]
+    fn an_empty_sequence_is_one_empty_block() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("e.mcap");
+        write_sequence(&path, 0);
+        let mut blocks = Vec::new();
+        stream_sequence::<CoreError>(&path, 8, |b| {
+            blocks.push(b.frames());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(blocks, vec![0]);
     }
 }

@@ -16,8 +16,7 @@
 //! negating y commutes with a rotation about y and leaves every distance unchanged.
 
 use crate::geometry::{dist, is_finite, norm, procrustes_mean_error, sub, Centre};
-use crate::score::{PairInput, SequenceScore};
-use crate::EvalError;
+use crate::score::SequenceScore;
 use you2me_core::frame::median;
 use you2me_core::skeleton::{kinect, panoptic};
 use you2me_core::Capture;
@@ -96,106 +95,164 @@ impl Acc {
     }
 }
 
-pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
-    let l = layout(input.capture);
-    let j = l.joints;
-    let n = input.gt.len();
-    let conf_ok = |f: usize, k: usize| -> bool {
-        // `!(c < 0)` would let NaN through; a NaN confidence is no confidence.
-        input.confidence.is_none_or(|c| c[f][k] >= 0.0)
-    };
-    let gt_ok = |f: usize, k: usize| is_finite(input.gt[f][k]) && conf_ok(f, k);
+/// The ground-truth shoulder widths of a sequence, collected before scoring: the clean
+/// protocol's one scale per sequence is 30 / their median.
+#[derive(Debug, Clone, Default)]
+pub struct ShoulderWidths {
+    widths: Vec<f64>,
+}
 
-    // One scale per sequence from the ground-truth wearer's own shoulders.
-    let widths = (0..n)
-        .filter(|&f| gt_ok(f, l.left) && gt_ok(f, l.right))
-        .map(|f| dist(input.gt[f][l.left], input.gt[f][l.right]));
-    let width = median(widths);
-    let k_scale = 30.0 / width;
-    if !(k_scale.is_finite() && k_scale > 0.0) {
-        return Err(input.degenerate(format!(
-            "the clean protocol scales by the median ground-truth shoulder width, which is {width} \
-             (no frame has valid, distinct shoulders)"
-        )));
+impl ShoulderWidths {
+    /// Add frames of ground truth (with their confidence, where the capture has one).
+    pub fn push(&mut self, capture: Capture, gt: &[you2me_core::Pose], confidence: Option<&[Vec<f64>]>) {
+        let l = layout(capture);
+        for (f, pose) in gt.iter().enumerate() {
+            let conf = confidence.and_then(|c| c.get(f)).map(Vec::as_slice);
+            if let (Some(a), Some(b)) = (pose.get(l.left), pose.get(l.right)) {
+                if joint_ok(pose, conf, l.left) && joint_ok(pose, conf, l.right) {
+                    self.widths.push(dist(*a, *b));
+                }
+            }
+        }
     }
-    let centre_ok = |f: usize| match l.centre {
-        Centre::Joint(a) => gt_ok(f, a),
-        Centre::Midpoint(a, b) => gt_ok(f, a) && gt_ok(f, b),
-    };
 
-    let mut gt_rel = vec![[0.0; 3]; j];
-    let mut gt_al = vec![[0.0; 3]; j];
-    let mut pr_rel = vec![[0.0; 3]; j];
-    let mut pr_al = vec![[0.0; 3]; j];
+    /// 30 / the median width.
+    pub(crate) fn scale(&self) -> f64 {
+        30.0 / median(self.widths.iter().copied())
+    }
+}
+
+/// A ground-truth joint that counts: finite, and confidence >= 0 where there is one (`!(c <
+/// 0)` would let NaN through; a NaN confidence is no confidence).
+#[inline]
+fn joint_ok(pose: &[[f64; 3]], conf: Option<&[f64]>, k: usize) -> bool {
+    is_finite(pose[k]) && conf.is_none_or(|c| c[k] >= 0.0)
+}
+
+/// The clean protocol over one sequence, fed frame by frame.
+pub(crate) struct Scorer {
+    l: Layout,
+    k_scale: f64,
+    /// Frames pushed so far (the 0-based index of the next one).
+    f: usize,
+    gt_rel: Vec<[f64; 3]>,
+    gt_al: Vec<[f64; 3]>,
+    pr_rel: Vec<[f64; 3]>,
+    pr_al: Vec<[f64; 3]>,
     // Root-relative joints of the last three frames (NaN where invalid) for the acceleration.
-    let mut hist_gt = vec![[[f64::NAN; 3]; 3]; j];
-    let mut hist_pr = vec![[[f64::NAN; 3]; 3]; j];
-    let mut pa_x: Vec<[f64; 3]> = Vec::with_capacity(j);
-    let mut pa_y: Vec<[f64; 3]> = Vec::with_capacity(j);
+    hist_gt: Vec<[[f64; 3]; 3]>,
+    hist_pr: Vec<[[f64; 3]; 3]>,
+    pa_x: Vec<[f64; 3]>,
+    pa_y: Vec<[f64; 3]>,
+    upper: Acc,
+    lower: Acc,
+    mpjpe: Acc,
+    pa: Acc,
+    accel: Acc,
+    per_joint: Vec<Acc>,
+    frames: u64,
+    excluded: u64,
+}
 
-    let mut upper = Acc::default();
-    let mut lower = Acc::default();
-    let mut mpjpe = Acc::default();
-    let mut pa = Acc::default();
-    let mut accel = Acc::default();
-    let mut per_joint = vec![Acc::default(); j];
-    let mut errors = Vec::with_capacity(n * j);
-    let mut frames = 0u64;
-    let mut excluded = 0u64;
-    let scored_joints = j - usize::from(l.origin.is_some());
+impl Scorer {
+    /// `Err(why)` when the widths give no usable scale.
+    pub(crate) fn new(capture: Capture, widths: &ShoulderWidths) -> Result<Scorer, String> {
+        let l = layout(capture);
+        let j = l.joints;
+        let k_scale = widths.scale();
+        if !(k_scale.is_finite() && k_scale > 0.0) {
+            return Err(format!(
+                "the clean protocol scales by the median ground-truth shoulder width, which is {} \
+                 (no frame has valid, distinct shoulders)",
+                30.0 / k_scale
+            ));
+        }
+        Ok(Scorer {
+            l,
+            k_scale,
+            f: 0,
+            gt_rel: vec![[0.0; 3]; j],
+            gt_al: vec![[0.0; 3]; j],
+            pr_rel: vec![[0.0; 3]; j],
+            pr_al: vec![[0.0; 3]; j],
+            hist_gt: vec![[[f64::NAN; 3]; 3]; j],
+            hist_pr: vec![[[f64::NAN; 3]; 3]; j],
+            pa_x: Vec::with_capacity(j),
+            pa_y: Vec::with_capacity(j),
+            upper: Acc::default(),
+            lower: Acc::default(),
+            mpjpe: Acc::default(),
+            pa: Acc::default(),
+            accel: Acc::default(),
+            per_joint: vec![Acc::default(); j],
+            frames: 0,
+            excluded: 0,
+        })
+    }
 
-    for f in 0..n {
-        let (gt, pred) = (&input.gt[f], &input.pred[f]);
+    /// Score the next frame; its per-joint errors (cm, NaN where excluded) go to `errors`.
+    pub(crate) fn push(&mut self, gt: &[[f64; 3]], conf: Option<&[f64]>, pred: &[[f64; 3]], errors: &mut Vec<f64>) {
+        let l = &self.l;
+        let j = l.joints;
+        let k_scale = self.k_scale;
+        let f = self.f;
+        self.f += 1;
         let slot = f % 3;
-        let frame_ok = gt_ok(f, l.left)
-            && gt_ok(f, l.right)
-            && centre_ok(f)
-            && align(&l, gt, &mut gt_rel, &mut gt_al)
-            && align(&l, pred, &mut pr_rel, &mut pr_al);
+        let gt_ok = |k: usize| joint_ok(gt, conf, k);
+        let centre_ok = match l.centre {
+            Centre::Joint(a) => gt_ok(a),
+            Centre::Midpoint(a, b) => gt_ok(a) && gt_ok(b),
+        };
+        let frame_ok = gt_ok(l.left)
+            && gt_ok(l.right)
+            && centre_ok
+            && align(l, gt, &mut self.gt_rel, &mut self.gt_al)
+            && align(l, pred, &mut self.pr_rel, &mut self.pr_al);
+        let scored_joints = j - usize::from(l.origin.is_some());
         if !frame_ok {
-            excluded += scored_joints as u64;
+            self.excluded += scored_joints as u64;
             errors.extend(std::iter::repeat_n(f64::NAN, j));
             for k in 0..j {
-                hist_gt[k][slot] = [f64::NAN; 3];
-                hist_pr[k][slot] = [f64::NAN; 3];
+                self.hist_gt[k][slot] = [f64::NAN; 3];
+                self.hist_pr[k][slot] = [f64::NAN; 3];
             }
-            continue;
+            return;
         }
-        frames += 1;
-        pa_x.clear();
-        pa_y.clear();
+        self.frames += 1;
+        self.pa_x.clear();
+        self.pa_y.clear();
         for k in 0..j {
-            let valid = Some(k) != l.origin && gt_ok(f, k) && is_finite(pred[k]);
+            let valid = Some(k) != l.origin && gt_ok(k) && is_finite(pred[k]);
             if !valid {
                 if Some(k) != l.origin {
-                    excluded += 1;
+                    self.excluded += 1;
                 }
                 errors.push(f64::NAN);
-                hist_gt[k][slot] = [f64::NAN; 3];
-                hist_pr[k][slot] = [f64::NAN; 3];
+                self.hist_gt[k][slot] = [f64::NAN; 3];
+                self.hist_pr[k][slot] = [f64::NAN; 3];
                 continue;
             }
-            let e = dist(gt_al[k], pr_al[k]) * k_scale;
+            let e = dist(self.gt_al[k], self.pr_al[k]) * k_scale;
             errors.push(e);
-            per_joint[k].add(e);
+            self.per_joint[k].add(e);
             if l.is_upper[k] {
-                upper.add(e)
+                self.upper.add(e)
             } else {
-                lower.add(e)
+                self.lower.add(e)
             }
-            mpjpe.add(dist(gt_rel[k], pr_rel[k]) * k_scale);
-            pa_x.push(pr_rel[k]);
-            pa_y.push(gt_rel[k]);
-            hist_gt[k][slot] = gt_rel[k];
-            hist_pr[k][slot] = pr_rel[k];
+            self.mpjpe.add(dist(self.gt_rel[k], self.pr_rel[k]) * k_scale);
+            self.pa_x.push(self.pr_rel[k]);
+            self.pa_y.push(self.gt_rel[k]);
+            self.hist_gt[k][slot] = self.gt_rel[k];
+            self.hist_pr[k][slot] = self.pr_rel[k];
         }
-        if let Some(e) = procrustes_mean_error(&pa_x, &pa_y) {
-            pa.add(e * k_scale);
+        if let Some(e) = procrustes_mean_error(&self.pa_x, &self.pa_y) {
+            self.pa.add(e * k_scale);
         }
         if f >= 2 {
             let (a, b, c) = ((f - 2) % 3, (f - 1) % 3, slot);
             for k in 0..j {
-                let (g, p) = (&hist_gt[k], &hist_pr[k]);
+                let (g, p) = (&self.hist_gt[k], &self.hist_pr[k]);
                 let mut d = [0.0; 3];
                 for (x, dx) in d.iter_mut().enumerate() {
                     let ag = g[c][x] - 2.0 * g[b][x] + g[a][x];
@@ -205,26 +262,29 @@ pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
                 // NaN anywhere in the three frames (invalid joint or frame) skips it.
                 let e = norm(d);
                 if e.is_finite() {
-                    accel.add(e * k_scale);
+                    self.accel.add(e * k_scale);
                 }
             }
         }
     }
-    let all = Acc {
-        sum: upper.sum + lower.sum,
-        n: upper.n + lower.n,
-    };
-    Ok(SequenceScore {
-        frames,
-        excluded,
-        upper: upper.mean(),
-        lower: lower.mean(),
-        all: all.mean(),
-        mpjpe: mpjpe.mean(),
-        pa_mpjpe: pa.mean(),
-        accel: accel.mean(),
-        per_joint: per_joint.iter().map(|a| a.mean()).collect(),
-        per_joint_weight: per_joint.iter().map(|a| a.n as f64).collect(),
-        errors_cm: errors,
-    })
+
+    /// The sequence's numbers (errors were handed out frame by frame, so none here).
+    pub(crate) fn finish(self) -> SequenceScore {
+        let all = Acc {
+            sum: self.upper.sum + self.lower.sum,
+            n: self.upper.n + self.lower.n,
+        };
+        SequenceScore {
+            frames: self.frames,
+            excluded: self.excluded,
+            upper: self.upper.mean(),
+            lower: self.lower.mean(),
+            all: all.mean(),
+            mpjpe: self.mpjpe.mean(),
+            pa_mpjpe: self.pa.mean(),
+            accel: self.accel.mean(),
+            per_joint: self.per_joint.iter().map(|a| a.mean()).collect(),
+            per_joint_weight: self.per_joint.iter().map(|a| a.n as f64).collect(),
+        }
+    }
 }

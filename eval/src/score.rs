@@ -1,12 +1,10 @@
 //! What a protocol computes for one sequence, before grouping.
 
-use you2me_core::{Capture, Pose};
+use you2me_core::Pose;
 
 /// One validated (ground truth, prediction) pair: same frame count (>= 1), every pose with the
 /// capture's joint count, confidence (if any) with one value per joint and frame.
 pub(crate) struct PairInput<'a> {
-    pub capture: Capture,
-    pub sequence: &'a str,
     pub gt: &'a [Pose],
     pub confidence: Option<&'a [Vec<f64>]>,
     pub pred: &'a [Pose],
@@ -29,8 +27,6 @@ pub(crate) struct SequenceScore {
     pub per_joint: Vec<f64>,
     /// Weight of each per-joint value when groups are formed (0 = no value).
     pub per_joint_weight: Vec<f64>,
-    /// Frame-major per-frame per-joint errors; NaN where the joint-frame is excluded.
-    pub errors_cm: Vec<f64>,
 }
 
 impl SequenceScore {
@@ -44,15 +40,5 @@ impl SequenceScore {
             self.pa_mpjpe,
             self.accel,
         ]
-    }
-}
-
-impl PairInput<'_> {
-    pub(crate) fn degenerate(&self, why: impl Into<String>) -> crate::EvalError {
-        crate::EvalError::Degenerate {
-            capture: self.capture.name().to_string(),
-            sequence: self.sequence.to_string(),
-            why: why.into(),
-        }
     }
 }

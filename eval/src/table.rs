@@ -5,6 +5,7 @@
 //! excluded: NaN in `you2me`, invalid or the origin joint in `clean`). One row per joint and
 //! frame of every scored sequence, so `rows = sum(frames * joints)`.
 
+use crate::spill::ErrorValues;
 use crate::{EvalError, Protocol};
 use polars::prelude::*;
 use std::path::Path;
@@ -17,8 +18,8 @@ pub struct SequenceErrors {
     pub sequence: String,
     pub activity: Activity,
     pub joints: usize,
-    /// cm; NaN where excluded.
-    pub errors_cm: Vec<f64>,
+    /// cm; NaN where excluded (in memory, or parked on disk by a streaming evaluation).
+    pub errors_cm: ErrorValues,
 }
 
 impl SequenceErrors {
@@ -30,7 +31,7 @@ impl SequenceErrors {
         if frame == 0 || joint >= self.joints {
             return None;
         }
-        let v = *self.errors_cm.get((frame - 1) * self.joints + joint)?;
+        let v = self.errors_cm.get((frame - 1) * self.joints + joint)?;
         v.is_finite().then_some(v)
     }
 }
@@ -67,6 +68,20 @@ impl FrameErrors {
             offset -= self.sequences[first].errors_cm.len();
             first += 1;
         }
+        // The error values of the range, read sequence by sequence (from memory or the spill).
+        let mut values = Vec::with_capacity(rows);
+        {
+            let (mut seq, mut from) = (first, offset);
+            while values.len() < rows && seq < self.sequences.len() {
+                let s = &self.sequences[seq];
+                let take = (s.errors_cm.len() - from).min(rows - values.len());
+                s.errors_cm
+                    .read_into(from, from + take, &mut values)
+                    .map_err(|e| PolarsError::ComputeError(format!("reading the per-frame errors of {}: {e}", s.sequence).into()))?;
+                seq += 1;
+                from = 0;
+            }
+        }
         // (sequence, index into its errors) of every row in the range
         let cells = || {
             self.sequences[first..]
@@ -89,10 +104,7 @@ impl FrameErrors {
         );
         let error = Float64Chunked::from_iter_options(
             "error_cm".into(),
-            cells().map(|(s, i)| {
-                let e = s.errors_cm[i];
-                e.is_finite().then_some(e)
-            }),
+            values.iter().map(|&e| e.is_finite().then_some(e)),
         );
         DataFrame::new(
             rows,

@@ -1046,7 +1046,8 @@ fn a_table_larger_than_a_row_group_is_written_in_blocks_and_reads_back_whole() {
             joints: if k == 1 { 19 } else { 25 },
             errors_cm: (0..(if k == 1 { 19 } else { 25 }) * (1000 + 7 * k))
                 .map(|i| if i % 97 == 5 { f64::NAN } else { (i * 31 % 1009) as f64 / 10.0 })
-                .collect(),
+                .collect::<Vec<f64>>()
+                .into(),
         })
         .collect();
     let table = FrameErrors { method: "ours".into(), protocol: Protocol::Clean, sequences };
@@ -1108,7 +1109,7 @@ fn pyarrow_reads_the_parquet_file() {
         .table
         .sequences
         .iter()
-        .flat_map(|s| &s.errors_cm)
+        .flat_map(|s| s.errors_cm.to_vec().unwrap())
         .filter(|v| !v.is_finite())
         .count();
     assert_eq!(got, vec![e.table.rows(), nulls]);
@@ -1132,9 +1133,36 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
         assert_eq!(one_by_one.metrics, batch.metrics, "{protocol}");
         // the tables hold NaN for excluded joint-frames: compare bit patterns
         let bits = |e: &Evaluation| -> Vec<(String, Vec<u64>)> {
-            e.table.sequences.iter().map(|s| (s.sequence.clone(), s.errors_cm.iter().map(|v| v.to_bits()).collect())).collect()
+            e.table.sequences.iter().map(|s| (s.sequence.clone(), s.errors_cm.to_vec().unwrap().iter().map(|v| v.to_bits()).collect())).collect()
         };
         assert_eq!(bits(&one_by_one), bits(&batch), "{protocol}");
+        // block by block, with the errors parked in a spill: the same numbers, the same bits,
+        // the same errors.parquet
+        for block in [1usize, 7, 1000] {
+            let spill = crate::ErrorSpill::new().unwrap();
+            let scored: Vec<ScoredSequence> = g
+                .iter()
+                .zip(&p)
+                .map(|(g, p)| {
+                    let mut widths = crate::ShoulderWidths::default();
+                    widths.push(g.capture, &g.released, g.confidence.as_deref());
+                    let mut s = crate::SequenceScorer::new(g.capture, &g.sequence, g.activity, protocol, &widths, Some(spill.clone())).unwrap();
+                    for start in (0..g.released.len()).step_by(block) {
+                        let end = (start + block).min(g.released.len());
+                        s.push(&g.released[start..end], g.confidence.as_ref().map(|c| &c[start..end]), &p.poses[start..end]).unwrap();
+                    }
+                    s.finish().unwrap()
+                })
+                .collect();
+            let streamed = summarise("ours", scored, &opts(protocol)).unwrap();
+            assert_eq!(streamed.metrics, batch.metrics, "{protocol}, block {block}");
+            assert_eq!(bits(&streamed), bits(&batch), "{protocol}, block {block}");
+            let dir = tempfile::tempdir().unwrap();
+            streamed.write(&dir.path().join("a")).unwrap();
+            batch.write(&dir.path().join("b")).unwrap();
+            let read = |d: &str| std::fs::read(dir.path().join(d).join("errors.parquet")).unwrap();
+            assert_eq!(read("a"), read("b"), "{protocol}, block {block}");
+        }
     }
     // the same sequence twice, a prediction of another sequence, a protocol mix: errors
     let twice = vec![

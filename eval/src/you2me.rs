@@ -7,8 +7,7 @@
 //! frames are skipped in `all`, and the divisors 25 / 15 / 9 (SpineMid, always 0, is counted).
 
 use crate::geometry::{dist, Centre};
-use crate::score::{PairInput, SequenceScore};
-use crate::EvalError;
+use crate::score::SequenceScore;
 use you2me_core::skeleton::{kinect, panoptic};
 use you2me_core::Capture;
 
@@ -115,59 +114,83 @@ pub(crate) fn trans_pose(l: &Layout, pose: &[[f64; 3]], out: &mut [[f64; 3]]) {
     }
 }
 
-/// `calc_error.m` for one sequence.
-pub(crate) fn score(input: &PairInput<'_>) -> Result<SequenceScore, EvalError> {
-    let l = layout(input.capture);
-    let n = input.gt.len();
-    let j = l.joints;
-    // r = 30 / |ShoulderRight - ShoulderLeft| of the last *predicted* frame, raw.
-    let last = &input.pred[n - 1];
-    let width = dist(last[l.shoulder_right], last[l.shoulder_left]);
-    let r = 30.0 / width;
-    if !r.is_finite() || r <= 0.0 {
-        return Err(input.degenerate(format!(
-            "frame {n}: the you2me protocol takes its scale from the shoulders of the last predicted \
-             frame, which are missing or coincide (width {width})"
-        )));
+/// `calc_error.m` over one sequence, fed frame by frame. The scale comes from the last
+/// predicted frame, so the per-frame distances are handed out unscaled and multiplied by
+/// [`Scorer::scale`] afterwards (`d * r`, the same product the script forms).
+pub(crate) struct Scorer {
+    l: Layout,
+    g: Vec<[f64; 3]>,
+    p: Vec<[f64; 3]>,
+    totals: Vec<f64>,
+    frame_sums: f64,
+    nan_frames: u64,
+    n: u64,
+    /// The raw shoulders of the latest predicted frame.
+    last_width: f64,
+}
+
+impl Scorer {
+    pub(crate) fn new(capture: Capture) -> Scorer {
+        let l = layout(capture);
+        let j = l.joints;
+        Scorer { l, g: vec![[0.0; 3]; j], p: vec![[0.0; 3]; j], totals: vec![0.0; j], frame_sums: 0.0, nan_frames: 0, n: 0, last_width: f64::NAN }
     }
-    let mut g = vec![[0.0; 3]; j];
-    let mut p = vec![[0.0; 3]; j];
-    let mut totals = vec![0.0; j];
-    let mut errors = Vec::with_capacity(n * j);
-    let mut frame_sums = 0.0;
-    let mut nan_frames = 0u64;
-    for (gt, pred) in input.gt.iter().zip(input.pred) {
-        trans_pose(&l, gt, &mut g);
-        trans_pose(&l, pred, &mut p);
+
+    /// Score the next frame; its per-joint distances (unscaled) go to `distances`.
+    pub(crate) fn push(&mut self, gt: &[[f64; 3]], pred: &[[f64; 3]], distances: &mut Vec<f64>) {
+        let l = &self.l;
+        trans_pose(l, gt, &mut self.g);
+        trans_pose(l, pred, &mut self.p);
+        self.last_width = dist(pred[l.shoulder_right], pred[l.shoulder_left]);
         let mut sum = 0.0;
-        for k in 0..j {
-            let d = dist(g[k], p[k]);
+        for k in 0..l.joints {
+            let d = dist(self.g[k], self.p[k]);
             // Per-joint totals are updated before the NaN test: a NaN poisons the total.
-            totals[k] += d;
+            self.totals[k] += d;
             sum += d;
-            errors.push(d * r);
+            distances.push(d);
         }
         if sum.is_nan() {
-            nan_frames += 1;
+            self.nan_frames += 1;
         } else {
-            frame_sums += sum;
+            self.frame_sums += sum;
         }
+        self.n += 1;
     }
-    let nf = n as f64;
-    let all = frame_sums / (nf - nan_frames as f64) * r / l.div_all;
-    let upper = l.upper.iter().map(|&k| totals[k]).sum::<f64>() * r / l.div_upper / nf;
-    let lower = l.lower.iter().map(|&k| totals[k]).sum::<f64>() * r / l.div_lower / nf;
-    Ok(SequenceScore {
-        frames: n as u64,
-        excluded: nan_frames,
-        upper,
-        lower,
-        all,
-        mpjpe: f64::NAN,
-        pa_mpjpe: f64::NAN,
-        accel: f64::NAN,
-        per_joint: totals.iter().map(|t| t * r / nf).collect(),
-        per_joint_weight: vec![nf; j],
-        errors_cm: errors,
-    })
+
+    /// r = 30 / |ShoulderRight - ShoulderLeft| of the last *predicted* frame, raw; `Err(why)`
+    /// when that frame has no usable shoulders.
+    pub(crate) fn scale(&self) -> Result<f64, String> {
+        let r = 30.0 / self.last_width;
+        if !r.is_finite() || r <= 0.0 {
+            return Err(format!(
+                "frame {}: the you2me protocol takes its scale from the shoulders of the last predicted \
+                 frame, which are missing or coincide (width {})",
+                self.n, self.last_width
+            ));
+        }
+        Ok(r)
+    }
+
+    /// The sequence's numbers, errors left out (see [`Scorer::scale`]).
+    pub(crate) fn finish(self) -> Result<SequenceScore, String> {
+        let r = self.scale()?;
+        let l = &self.l;
+        let nf = self.n as f64;
+        let all = self.frame_sums / (nf - self.nan_frames as f64) * r / l.div_all;
+        let upper = l.upper.iter().map(|&k| self.totals[k]).sum::<f64>() * r / l.div_upper / nf;
+        let lower = l.lower.iter().map(|&k| self.totals[k]).sum::<f64>() * r / l.div_lower / nf;
+        Ok(SequenceScore {
+            frames: self.n,
+            excluded: self.nan_frames,
+            upper,
+            lower,
+            all,
+            mpjpe: f64::NAN,
+            pa_mpjpe: f64::NAN,
+            accel: f64::NAN,
+            per_joint: self.totals.iter().map(|t| t * r / nf).collect(),
+            per_joint_weight: vec![nf; l.joints],
+        })
+    }
 }

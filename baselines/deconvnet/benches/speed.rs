@@ -56,6 +56,7 @@ fn sequence(frames: usize) -> (SequenceData, Vec<Vec<u8>>) {
     };
     let seq = SequenceData {
         meta,
+        first_frame: 0,
         wearer_released: poses.clone(),
         wearer_confidence: None,
         wearer_pc: poses,

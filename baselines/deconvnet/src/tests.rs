@@ -74,6 +74,7 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
     };
     let seq = SequenceData {
         meta,
+        first_frame: 0,
         wearer_released: poses.clone(),
         wearer_confidence: None,
         wearer_pc: poses,

@@ -392,6 +392,7 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
     };
     SequenceData {
         meta,
+        first_frame: 0,
         wearer_released,
         wearer_confidence: None,
         wearer_pc,
