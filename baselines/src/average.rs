@@ -64,6 +64,9 @@ impl CapturePart for AveragePart {
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
         Ok(vec![self.pose.clone(); seq.frames()])
     }
+    fn framewise(&self) -> bool {
+        true
+    }
 }
 
 /// Train on one capture's sequences; returns the part, its artifact and the card parameters.

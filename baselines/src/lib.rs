@@ -53,6 +53,29 @@ use you2me_core::{Capture, Pose};
 pub trait Method: Send + Sync {
     fn name(&self) -> &str;
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    /// A [`FrameStepper`] for one sequence of `capture`, when the method needs no look-ahead
+    /// (its pose for frame t depends on frames up to t only), so that a long sequence can be
+    /// predicted block by block; `None` (the default) when it needs the whole sequence.
+    fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn FrameStepper + '_>>, MethodError> {
+        let _ = capture;
+        Ok(None)
+    }
+}
+
+/// Predicts one sequence block by block, in frame order: each block is a [`SequenceData`] of
+/// consecutive frames (`first_frame` says where it starts) and gets one pose per frame. The
+/// poses of all blocks together equal [`Method::predict`] of the whole sequence, bit for bit.
+pub trait FrameStepper {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+}
+
+/// The stepper of a method whose poses depend on each frame alone.
+struct Framewise<'a, M: Method + ?Sized>(&'a M);
+
+impl<M: Method + ?Sized> FrameStepper for Framewise<'_, M> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        self.0.predict(block)
+    }
 }
 
 /// What is saved in every model folder as `model.json`.
@@ -79,6 +102,10 @@ pub const MODEL_CARD_FILE: &str = "model.json";
 /// One capture's part of a model.
 pub(crate) trait CapturePart: Send + Sync {
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    /// Whether each frame's pose depends on that frame alone (see [`Method::stepper`]).
+    fn framewise(&self) -> bool {
+        false
+    }
 }
 
 /// Whether a pose has `joints` joints, all finite.
@@ -127,6 +154,10 @@ impl Method for Baseline {
             ));
         }
         Ok(out)
+    }
+    fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn FrameStepper + '_>>, MethodError> {
+        let part = self.parts.get(&capture).ok_or_else(|| MethodError::MissingCapture { dir: self.dir.clone(), capture })?;
+        Ok(part.framewise().then(|| Box::new(Framewise(self)) as Box<dyn FrameStepper + '_>))
     }
 }
 

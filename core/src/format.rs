@@ -500,6 +500,25 @@ impl SequenceData {
     pub fn joint_set(&self) -> JointSet {
         self.meta.capture.joint_set()
     }
+
+    /// Frames `start..end` (clamped) of this value as a block of its own, `first_frame` set
+    /// accordingly: what [`stream_sequence`] would have given for that range.
+    pub fn frames_range(&self, start: usize, end: usize) -> SequenceData {
+        let end = end.min(self.frames());
+        let start = start.min(end);
+        SequenceData {
+            meta: self.meta.clone(),
+            wearer_released: self.wearer_released[start..end].to_vec(),
+            wearer_confidence: self.wearer_confidence.as_ref().map(|c| c[start..end].to_vec()),
+            wearer_pc: self.wearer_pc[start..end].to_vec(),
+            body_frames: self.body_frames.get(start..end).map(<[_]>::to_vec).unwrap_or_default(),
+            interactee_released: self.interactee_released.as_ref().map(|v| v[start..end].to_vec()),
+            keypoints: self.keypoints[start..end].to_vec(),
+            homography: self.homography[start..end].to_vec(),
+            scene: self.scene.as_ref().map(|v| v[start..end].to_vec()),
+            first_frame: self.first_frame + start,
+        }
+    }
 }
 
 /// Read the metadata record only.

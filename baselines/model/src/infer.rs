@@ -23,6 +23,18 @@ pub enum Init {
     Coords(Vec<f32>),
 }
 
+/// Where a decoding stands between two frames: both layers' hidden and cell states and the
+/// previous frame's output (fed back as the next frame's previous-pose input).
+#[derive(Debug, Clone)]
+pub struct DecodeState {
+    /// Layer-1 hidden state, then layer 2's.
+    hcat: Vec<f32>,
+    c0: Vec<f32>,
+    c1: Vec<f32>,
+    prev_cluster: usize,
+    prev_coords: Vec<f32>,
+}
+
 /// A decoded sequence.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decoded {
@@ -31,11 +43,31 @@ pub enum Decoded {
     Coords(Vec<f32>),
 }
 
+impl Decoded {
+    /// Consecutive decodings of one network joined (all of the same kind).
+    pub fn concat(parts: Vec<Decoded>) -> Decoded {
+        let mut it = parts.into_iter();
+        let Some(mut first) = it.next() else { return Decoded::Clusters(Vec::new()) };
+        for p in it {
+            match (&mut first, p) {
+                (Decoded::Clusters(a), Decoded::Clusters(b)) => a.extend(b),
+                (Decoded::Coords(a), Decoded::Coords(b)) => a.extend(b),
+                // one network decodes one kind; nothing else is ever joined
+                _ => {}
+            }
+        }
+        first
+    }
+}
+
 /// Networks whose per-frame weights (layer-1 recurrent, layer 2, output) exceed this many
 /// bytes in f32 decode with half-precision weights: they no longer fit a core's L2 cache, so
 /// the loop is bound by how fast they stream (the paper's size: 13 MB per network). Smaller
 /// networks keep f32 and decode exactly like the training graph.
 pub const HALF_ABOVE_BYTES: usize = 4 << 20;
+
+/// Frames per input projection when predicting (see [`InferNet::precompute_rows`]).
+pub const PRE_ROWS: usize = 64;
 
 /// A row-major matrix in f32 or in half precision.
 enum Weights {
@@ -163,11 +195,35 @@ impl InferNet {
     /// frames x 4D row-major. Plain matrix products and loops: candle's large elementwise ops
     /// would run on its spinning thread pool while the other network decodes.
     pub fn precompute(&self, inputs: &Inputs) -> Result<Vec<f32>, ModelError> {
+        self.project(inputs.frames, &inputs.stat, &inputs.scene, inputs.static_dim, inputs.scene_dim)
+    }
+
+    /// [`precompute`](Self::precompute) of frames `start..` as rows `lead..PRE_ROWS` of a
+    /// product of exactly [`PRE_ROWS`] rows (the other rows are zero input and come out as
+    /// garbage to skip). A product's kernel, and so the rounding of a row, can depend on the
+    /// row count and on where the row sits, so a caller that puts frame g of a sequence at
+    /// row `g % PRE_ROWS` gets the same projection for it whichever block it arrives in.
+    pub fn precompute_rows(&self, inputs: &Inputs, start: usize, lead: usize) -> Result<Vec<f32>, ModelError> {
+        let (sd, scd) = (inputs.static_dim, inputs.scene_dim);
+        let lead = lead.min(PRE_ROWS);
+        let end = (start + PRE_ROWS - lead).min(inputs.frames);
+        let mut stat = vec![0.0f32; PRE_ROWS * sd];
+        let mut scene = vec![0.0f32; PRE_ROWS * scd];
+        if start < end {
+            let rows = end - start;
+            stat[lead * sd..(lead + rows) * sd].copy_from_slice(&inputs.stat[start * sd..end * sd]);
+            if scd > 0 {
+                scene[lead * scd..(lead + rows) * scd].copy_from_slice(&inputs.scene[start * scd..end * scd]);
+            }
+        }
+        self.project(PRE_ROWS, &stat, &scene, sd, scd)
+    }
+
+    fn project(&self, n: usize, stat: &[f32], scene: &[f32], static_dim: usize, scene_dim: usize) -> Result<Vec<f32>, ModelError> {
         let ctx = "inference input projection";
-        let n = inputs.frames;
         let err = |m: String| ModelError::Tensor { context: ctx.into(), source: candle_core::Error::Msg(m) };
-        if inputs.static_dim != self.static_dim {
-            return Err(err(format!("{} input columns, the network has {}", inputs.static_dim, self.static_dim)));
+        if static_dim != self.static_dim {
+            return Err(err(format!("{static_dim} input columns, the network has {}", self.static_dim)));
         }
         let g4 = 4 * self.hidden;
         let mut pre = vec![0.0f32; n * g4];
@@ -178,17 +234,17 @@ impl InferNet {
             row.copy_from_slice(&self.b_pre);
         }
         let sd = self.static_dim;
-        matmul(n, g4, sd, &mut pre, true, &inputs.stat, sd, 1, &self.w_pre, 1, self.pre_cols).ctx(ctx)?;
+        matmul(n, g4, sd, &mut pre, true, stat, sd, 1, &self.w_pre, 1, self.pre_cols).ctx(ctx)?;
         if let Some(sc) = &self.scene {
-            let (e, s) = (self.embed, inputs.scene_dim);
-            if inputs.scene.len() != n * s || sc.w.len() != e * s {
+            let (e, s) = (self.embed, scene_dim);
+            if scene.len() != n * s || sc.w.len() != e * s {
                 return Err(err(format!("scene features have {s} columns, the network expects {}", sc.w.len() / e.max(1))));
             }
             let mut x = vec![0.0f32; n * e];
             for row in x.chunks_exact_mut(e) {
                 row.copy_from_slice(&sc.b);
             }
-            matmul(n, e, s, &mut x, true, &inputs.scene, s, 1, &sc.w, 1, s).ctx(ctx)?;
+            matmul(n, e, s, &mut x, true, scene, s, 1, &sc.w, 1, s).ctx(ctx)?;
             for row in x.chunks_exact_mut(e) {
                 for ((v, a), b) in row.iter_mut().zip(&sc.scale).zip(&sc.shift) {
                     *v = *v * a + b;
@@ -204,6 +260,11 @@ impl InferNet {
         self.half
     }
 
+    /// Columns of a projection row (4D).
+    pub fn gates(&self) -> usize {
+        4 * self.hidden
+    }
+
     pub fn out_dim(&self) -> usize {
         match self.head {
             Head::Classify { k } => k,
@@ -216,31 +277,47 @@ impl InferNet {
     /// is `forced[t]` instead (teacher forcing, used to check this path against the training
     /// forward), and every frame's raw outputs are returned as well.
     pub fn decode(&self, pre: &[f32], n: usize, init: &Init, forced: Option<&Decoded>) -> (Decoded, Vec<f32>) {
+        let mut state = self.start(init);
+        self.decode_more(&mut state, pre, n, forced)
+    }
+
+    /// The state before a sequence's first frame.
+    pub fn start(&self, init: &Init) -> DecodeState {
+        let d = self.hidden;
+        DecodeState {
+            hcat: vec![0.0; 2 * d],
+            c0: vec![0.0; d],
+            c1: vec![0.0; d],
+            prev_cluster: match init {
+                Init::Cluster(c) => *c,
+                Init::Coords(_) => 0,
+            },
+            prev_coords: match init {
+                Init::Coords(v) => v.clone(),
+                Init::Cluster(_) => Vec::new(),
+            },
+        }
+    }
+
+    /// [`decode`](Self::decode) of the next `n` frames of a sequence, from `state` (which it
+    /// advances): decoding a sequence in blocks gives the same outputs as decoding it whole.
+    /// `forced` and the raw outputs are as in `decode`, indexed within this call.
+    pub fn decode_more(&self, state: &mut DecodeState, pre: &[f32], n: usize, forced: Option<&Decoded>) -> (Decoded, Vec<f32>) {
         let d = self.hidden;
         let g4 = 4 * d;
         let od = self.out_dim();
-        let mut hcat = vec![0.0f32; 2 * d]; // h1 | h2
-        let mut c0 = vec![0.0f32; d];
-        let mut c1 = vec![0.0f32; d];
+        let DecodeState { hcat, c0, c1, prev_cluster, prev_coords } = state;
         let mut g = vec![0.0f32; g4];
         let mut out = vec![0.0f32; od];
         let keep_raw = forced.is_some();
         let mut raw = Vec::with_capacity(if keep_raw { n * od } else { 0 });
         let mut clusters = Vec::new();
         let mut coords = Vec::new();
-        let mut prev_cluster = match init {
-            Init::Cluster(c) => *c,
-            Init::Coords(_) => 0,
-        };
-        let mut prev_coords: Vec<f32> = match init {
-            Init::Coords(v) => v.clone(),
-            Init::Cluster(_) => Vec::new(),
-        };
         for t in 0..n {
             if let Some(f) = forced {
                 if t > 0 {
                     match f {
-                        Decoded::Clusters(ids) => prev_cluster = ids[t - 1] as usize,
+                        Decoded::Clusters(ids) => *prev_cluster = ids[t - 1] as usize,
                         Decoded::Coords(v) => prev_coords.copy_from_slice(&v[(t - 1) * od..t * od]),
                     }
                 }
@@ -248,18 +325,18 @@ impl InferNet {
             g.copy_from_slice(&pre[t * g4..(t + 1) * g4]);
             match self.head {
                 Head::Classify { .. } => {
-                    let row = &self.prev_w[prev_cluster * g4..(prev_cluster + 1) * g4];
+                    let row = &self.prev_w[*prev_cluster * g4..(*prev_cluster + 1) * g4];
                     for (a, b) in g.iter_mut().zip(row) {
                         *a += b;
                     }
                 }
-                Head::Regress { dim } => matvec_add(&self.prev_w, g4, dim, &prev_coords, &mut g),
+                Head::Regress { dim } => matvec_add(&self.prev_w, g4, dim, prev_coords, &mut g),
             }
             self.whh0.matvec_add(g4, d, &hcat[..d], &mut g);
-            crate::cell::forward(&mut g, &mut c0, &mut hcat[..d]);
+            crate::cell::forward(&mut g, c0, &mut hcat[..d]);
             g.copy_from_slice(&self.b1);
-            self.w1.matvec_add(g4, 2 * d, &hcat, &mut g);
-            crate::cell::forward(&mut g, &mut c1, &mut hcat[d..]);
+            self.w1.matvec_add(g4, 2 * d, hcat, &mut g);
+            crate::cell::forward(&mut g, c1, &mut hcat[d..]);
             out.copy_from_slice(&self.bout);
             self.wout.matvec_add(od, d, &hcat[d..], &mut out);
             if keep_raw {
@@ -274,7 +351,7 @@ impl InferNet {
                         }
                     }
                     clusters.push(best as u32);
-                    prev_cluster = best;
+                    *prev_cluster = best;
                 }
                 Head::Regress { .. } => {
                     coords.extend_from_slice(&out);

@@ -806,54 +806,26 @@ impl You2MeModel {
     /// Predict the wearer's person-centric pose of every frame, with o_t from `ot`. Models
     /// without o_t (`ours-no-ot`, `ours-no-both`) ignore `ot`.
     pub fn predict_with(&self, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Pose>, ModelError> {
-        let capture = seq.meta.capture;
+        self.stepper_with(seq.meta.capture, ot.clone())?.step(seq)
+    }
+
+    /// Predict a sequence of `capture` block by block ([`ModelStepper::step`]), with o_t from `ot`.
+    pub fn stepper_with(&self, capture: Capture, ot: OtSource) -> Result<ModelStepper<'_>, ModelError> {
         let part = self.parts.get(&capture).ok_or_else(|| ModelError::MissingCapture { dir: self.dir.clone(), capture })?;
-        let n = seq.frames();
-        if n == 0 {
-            return Ok(Vec::new());
-        }
-        let rows = if part.meta.inputs.use_ot { Some(self.ot_rows(part, seq, ot)?) } else { None };
-        let inputs = assemble(&part.meta.inputs, seq, rows.as_deref())?;
-        let decode = |i: usize| -> Result<Decoded, ModelError> {
-            let net = &part.nets[i];
-            let nm = &part.meta.nets[i];
-            let pre = net.precompute(&inputs)?;
-            let init = match (&nm.init_coords, nm.codebook, &part.vocab) {
-                (Some(c), _, _) => Init::Coords(c.clone()),
-                (None, Some(ci), Some(v)) => Init::Cluster(v.codebooks[ci].init),
-                _ => Init::Cluster(0),
-            };
-            Ok(net.decode(&pre, n, &init, None).0)
-        };
-        let decoded: Vec<Decoded> = if part.nets.len() == 2 {
-            let (a, b) = rayon::join(|| decode(0), || decode(1));
-            vec![a?, b?]
-        } else {
-            vec![decode(0)?]
-        };
-        let j = seq.joint_set().len();
-        let mut out: Vec<Pose> = vec![part.meta.mean_pose.clone(); n];
-        for (i, d) in decoded.iter().enumerate() {
-            match d {
-                Decoded::Clusters(ids) => {
-                    let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
-                        return Err(ModelError::artifact(&self.dir, "internal: classification network without codebook"));
-                    };
-                    let cb = &v.codebooks[ci];
-                    out.par_iter_mut().zip(ids.par_iter()).for_each(|(p, &c)| cb.fill(c as usize, p));
-                }
-                Decoded::Coords(c) => {
-                    for (t, p) in out.iter_mut().enumerate() {
-                        for (jj, q) in p.iter_mut().enumerate().take(j) {
-                            for k in 0..3 {
-                                q[k] = c[t * 3 * j + 3 * jj + k] as f64;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        Ok(out)
+        let states = part
+            .nets
+            .iter()
+            .zip(&part.meta.nets)
+            .map(|(net, nm)| {
+                let init = match (&nm.init_coords, nm.codebook, &part.vocab) {
+                    (Some(c), _, _) => Init::Coords(c.clone()),
+                    (None, Some(ci), Some(v)) => Init::Cluster(v.codebooks[ci].init),
+                    _ => Init::Cluster(0),
+                };
+                net.start(&init)
+            })
+            .collect();
+        Ok(ModelStepper { model: self, part, ot, states })
     }
 
     fn ot_rows(&self, part: &Part, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Vec<f64>>, ModelError> {
@@ -904,7 +876,9 @@ impl You2MeModel {
                         format!("row {i} has {} numbers; this model takes {} per frame", rows[i].len(), spec.ot_dim),
                     ));
                 }
-                Ok((0..n).map(|t| rows[t % rows.len()].clone()).collect())
+                // cycled over the whole sequence, so a block continues where the last one ended
+                let first = seq.first_frame;
+                Ok((0..n).map(|t| rows[(first + t) % rows.len()].clone()).collect())
             }
         }
     }
@@ -917,5 +891,83 @@ impl Method for You2MeModel {
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
         let source = self.default_source(seq.meta.capture);
         self.predict_with(seq, &source).map_err(|e| error::to_method_error(e, &seq.meta.sequence))
+    }
+    fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn you2me_baselines::FrameStepper + '_>>, MethodError> {
+        let stepper = self.stepper_with(capture, self.default_source(capture)).map_err(|e| error::to_method_error(e, capture.name()))?;
+        Ok(Some(Box::new(stepper)))
+    }
+}
+
+/// One sequence's decoding in progress: the o_t source and, per network, where its LSTMs
+/// stand. Frames must come in order; blocks of any size give the poses of the whole.
+pub struct ModelStepper<'a> {
+    model: &'a You2MeModel,
+    part: &'a Part,
+    ot: OtSource,
+    states: Vec<infer::DecodeState>,
+}
+
+impl ModelStepper<'_> {
+    /// The person-centric poses of the block's frames.
+    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, ModelError> {
+        let part = self.part;
+        let n = block.frames();
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let rows = if part.meta.inputs.use_ot { Some(self.model.ot_rows(part, block, &self.ot)?) } else { None };
+        let inputs = assemble(&part.meta.inputs, block, rows.as_deref())?;
+        // Projected PRE_ROWS frames at a time, counted from the sequence's first frame, so that
+        // every frame meets the same product whatever the block size (and memory holds one
+        // chunk of projections, not the sequence's).
+        let decode = |net: &InferNet, state: &mut infer::DecodeState| -> Result<Decoded, ModelError> {
+            let mut parts = Vec::new();
+            let mut t = 0;
+            while t < n {
+                let lead = (block.first_frame + t) % infer::PRE_ROWS;
+                let len = (infer::PRE_ROWS - lead).min(n - t);
+                let pre = net.precompute_rows(&inputs, t, lead)?;
+                parts.push(net.decode_more(state, &pre[lead * net.gates()..], len, None).0);
+                t += len;
+            }
+            Ok(Decoded::concat(parts))
+        };
+        let decoded: Vec<Decoded> = match self.states.as_mut_slice() {
+            [a, b] => {
+                let (x, y) = rayon::join(|| decode(&part.nets[0], a), || decode(&part.nets[1], b));
+                vec![x?, y?]
+            }
+            [a] => vec![decode(&part.nets[0], a)?],
+            _ => return Err(ModelError::artifact(&self.model.dir, "internal: a model part has neither one nor two networks")),
+        };
+        let j = block.joint_set().len();
+        let mut out: Vec<Pose> = vec![part.meta.mean_pose.clone(); n];
+        for (i, d) in decoded.iter().enumerate() {
+            match d {
+                Decoded::Clusters(ids) => {
+                    let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
+                        return Err(ModelError::artifact(&self.model.dir, "internal: classification network without codebook"));
+                    };
+                    let cb = &v.codebooks[ci];
+                    out.par_iter_mut().zip(ids.par_iter()).for_each(|(p, &c)| cb.fill(c as usize, p));
+                }
+                Decoded::Coords(c) => {
+                    for (t, p) in out.iter_mut().enumerate() {
+                        for (jj, q) in p.iter_mut().enumerate().take(j) {
+                            for k in 0..3 {
+                                q[k] = c[t * 3 * j + 3 * jj + k] as f64;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+impl you2me_baselines::FrameStepper for ModelStepper<'_> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        ModelStepper::step(self, block).map_err(|e| error::to_method_error(e, &block.meta.sequence))
     }
 }

@@ -176,6 +176,36 @@ fn reloaded_model_predicts_identically_and_the_card_is_complete() {
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
 
+/// Decoding block by block (the streaming evaluation) carries the LSTM state and the fed-back
+/// output across blocks: any block size gives the whole sequence's poses, bit for bit, for
+/// cluster and coordinate heads, and for random o_t, which is cycled over the whole sequence.
+#[test]
+fn block_by_block_prediction_is_the_whole_sequence_prediction() {
+    let d = data(true);
+    let s = &d.test[0];
+    let n = s.frames();
+    let rows: Vec<Vec<f64>> = d.test[1].keypoints.iter().take(77).map(|k| k.normalised()).collect();
+    for method in ["ours", "ours-regression"] {
+        let m = trained(method, true, small(EPOCHS));
+        for ot in [OtSource::OpenPose, OtSource::Random { rows: rows.clone() }] {
+            let whole = m.0.predict_with(s, &ot).unwrap();
+            for block in [1usize, 37, n - 1, n + 5] {
+                let mut stepper = m.0.stepper_with(s.meta.capture, ot.clone()).unwrap();
+                let mut got = Vec::new();
+                for start in (0..n).step_by(block) {
+                    got.extend(stepper.step(&s.frames_range(start, start + block)).unwrap());
+                }
+                assert!(got == whole, "{method}, {}, blocks of {block}: differs from the whole-sequence prediction", ot.name());
+            }
+        }
+        // the Method interface hands out the same stepper (default o_t source)
+        let mut st = m.0.stepper(s.meta.capture).unwrap().expect("the You2Me model streams");
+        let mut got = st.step(&s.frames_range(0, 100)).unwrap();
+        got.extend(st.step(&s.frames_range(100, n)).unwrap());
+        assert!(got == m.0.predict(s).unwrap(), "{method}: Method::stepper");
+    }
+}
+
 #[test]
 fn training_resumes_from_the_last_checkpoint() {
     let _guard = training();
