@@ -4,12 +4,12 @@ use crate::cli::*;
 use crate::commands::{ingest_tree, progress_bar, run_synth, CmdResult, Failure};
 use anyhow::{anyhow, bail, Context};
 use std::path::{Path, PathBuf};
-use you2me_core::format::{load_sequence, SequenceData};
+use you2me_core::format::{load_sequence, SequenceData, SequenceMeta};
 use you2me_core::frame::{median, person_centric_to_released};
 use you2me_core::manifest::Manifest;
 use you2me_core::skeleton::{dist, shoulder_width};
 use you2me_core::{Capture, Pose};
-use you2me_eval::{EvalOptions, GroundTruth, Protocol, SequencePrediction, Split};
+use you2me_eval::{EvalOptions, Protocol, Split};
 
 /// The baselines trained by `you2me-baselines`.
 pub const BASELINES: [&str; 4] = ["stand", "sit", "motiongraph", "motiongraph2"];
@@ -180,15 +180,15 @@ enum Loaded {
 
 /// The `--ot-source random` partner of `seq`: another sequence of another activity of the same
 /// capture among `pool` (the test sequences), first by name.
-fn random_partner<'m>(seq: &SequenceData, pool: &[&'m you2me_core::manifest::ManifestEntry]) -> anyhow::Result<&'m you2me_core::manifest::ManifestEntry> {
+fn random_partner<'m>(meta: &SequenceMeta, pool: &[&'m you2me_core::manifest::ManifestEntry]) -> anyhow::Result<&'m you2me_core::manifest::ManifestEntry> {
     pool.iter()
-        .filter(|e| e.capture == seq.meta.capture && e.activity != seq.meta.activity)
+        .filter(|e| e.capture == meta.capture && e.activity != meta.activity)
         .min_by(|a, b| a.sequence.cmp(&b.sequence))
         .copied()
-        .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", seq.meta.sequence))
+        .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", meta.sequence))
 }
 
-fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, partner: Option<&SequenceData>) -> anyhow::Result<you2me_model::OtSource> {
+fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta, partner: Option<&SequenceData>) -> anyhow::Result<you2me_model::OtSource> {
     use you2me_model::OtSource;
     Ok(match name {
         "openpose" => OtSource::OpenPose,
@@ -196,35 +196,146 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, seq: &SequenceData, 
         "still" => OtSource::Still,
         "zero" => OtSource::Zero,
         "random" => {
-            let other = partner.ok_or_else(|| anyhow!("--ot-source random: no partner sequence for {}", seq.meta.sequence))?;
-            let input = model.ot_input(seq.meta.capture).unwrap_or(you2me_model::OtInput::Openpose);
+            let other = partner.ok_or_else(|| anyhow!("--ot-source random: no partner sequence for {}", meta.sequence))?;
+            let input = model.ot_input(meta.capture).unwrap_or(you2me_model::OtInput::Openpose);
             OtSource::Random { rows: you2me_model::ot_rows_of(input, other)? }
         }
         other => bail!("unknown --ot-source {other:?}"),
     })
 }
 
-/// Predictions of one sequence in the released convention, plus the person-centric ones
-/// (for figures) when the method predicts person-centric poses.
-fn predict(loaded: &Loaded, seq: &SequenceData, ot: &str, partner: Option<&SequenceData>) -> anyhow::Result<(Vec<Pose>, Option<Vec<Pose>>)> {
-    let pc = match loaded {
-        Loaded::External(dir) => return Ok((you2me_baselines::read_external(dir, seq)?, None)),
+/// Person-centric predictions of a whole sequence, or (`external`) predictions already in the
+/// released convention: the path of the methods that need the whole sequence at once.
+enum WholePrediction {
+    PersonCentric(Vec<Pose>),
+    Released(Vec<Pose>),
+}
+
+fn predict_whole(loaded: &Loaded, seq: &SequenceData, ot: &str, partner: Option<&SequenceData>) -> anyhow::Result<WholePrediction> {
+    Ok(WholePrediction::PersonCentric(match loaded {
+        Loaded::External(dir) => return Ok(WholePrediction::Released(you2me_baselines::read_external(dir, seq)?)),
         Loaded::Baseline(m) => m.predict(seq)?,
-        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, seq, partner)?)?,
+        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, &seq.meta, partner)?)?,
         Loaded::Deconv(m, data, manifest) => {
             let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;
             m.predict_frames(seq, &you2me_core::format::load_images(&data.join(&e.file))?)?
         }
-    };
-    if pc.len() != seq.frames() {
-        bail!("{}: the method predicted {} frames for {}", seq.meta.sequence, pc.len(), seq.frames());
+    }))
+}
+
+/// Frames per block when `eval` streams a sequence; `YOU2ME_BENCH_BLOCK_FRAMES` overrides it
+/// (the tests check that the block size changes no output byte).
+fn block_frames() -> usize {
+    std::env::var("YOU2ME_BENCH_BLOCK_FRAMES").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(you2me_core::format::DEFAULT_BLOCK_FRAMES)
+}
+
+/// The sequence-wide numbers scoring needs before its first frame, from a pass over the
+/// released wearer poses: the clean protocol's shoulder widths, and the wearer's median
+/// shoulder width, which gives person-centric predictions (no absolute size) their size.
+struct FirstPass {
+    widths: you2me_eval::ShoulderWidths,
+    size: f64,
+}
+
+impl FirstPass {
+    /// From the poses of a sequence in memory.
+    fn of_sequence(seq: &SequenceData) -> FirstPass {
+        let mut pass = FirstPassBuilder::new(seq.meta.capture);
+        for (f, pose) in seq.wearer_released.iter().enumerate() {
+            pass.add(pose, seq.wearer_confidence.as_ref().map(|c| c[f].as_slice()));
+        }
+        pass.finish()
     }
-    // person-centric predictions carry no absolute size: use the wearer's median shoulder width
-    let set = seq.joint_set();
-    let s = median(seq.wearer_released.iter().map(|p| shoulder_width(set, p)));
-    let s = if s.is_finite() && s > 0.0 { s } else { 1.0 };
-    let released = pc.iter().map(|p| person_centric_to_released(seq.meta.capture, p, s)).collect();
-    Ok((released, Some(pc)))
+
+    /// From a pass over the file's released wearer poses alone.
+    fn of_file(path: &Path, capture: Capture) -> anyhow::Result<FirstPass> {
+        let mut pass = FirstPassBuilder::new(capture);
+        you2me_core::format::stream_wearer_released::<anyhow::Error>(path, |_, pose, conf| {
+            pass.add(pose, conf);
+            Ok(())
+        })?;
+        Ok(pass.finish())
+    }
+}
+
+struct FirstPassBuilder {
+    capture: Capture,
+    widths: you2me_eval::ShoulderWidths,
+    own: Vec<f64>,
+}
+
+impl FirstPassBuilder {
+    fn new(capture: Capture) -> Self {
+        FirstPassBuilder { capture, widths: you2me_eval::ShoulderWidths::default(), own: Vec::new() }
+    }
+
+    fn add(&mut self, pose: &Pose, conf: Option<&[f64]>) {
+        self.widths.push_frame(self.capture, pose, conf);
+        self.own.push(shoulder_width(self.capture.joint_set(), pose));
+    }
+
+    fn finish(self) -> FirstPass {
+        let s = median(self.own);
+        FirstPass { widths: self.widths, size: if s.is_finite() && s > 0.0 { s } else { 1.0 } }
+    }
+}
+
+/// Scores one sequence under every protocol as its predictions arrive, block by block, and
+/// gathers the report's figure data when asked to.
+struct SequenceEval {
+    capture: Capture,
+    size: f64,
+    scorers: Vec<you2me_eval::SequenceScorer>,
+    figures: Option<FigureData>,
+}
+
+impl SequenceEval {
+    fn new(meta: &SequenceMeta, protocols: &[Protocol], first: &FirstPass, spills: &[std::sync::Arc<you2me_eval::ErrorSpill>], figures: Option<&str>) -> anyhow::Result<Self> {
+        let scorers = protocols
+            .iter()
+            .zip(spills)
+            .map(|(p, spill)| you2me_eval::SequenceScorer::new(meta.capture, &meta.sequence, meta.activity, *p, &first.widths, Some(spill.clone())))
+            .collect::<Result<_, _>>()?;
+        Ok(SequenceEval {
+            capture: meta.capture,
+            size: first.size,
+            scorers,
+            figures: figures.map(|method| FigureData::new(meta, method)),
+        })
+    }
+
+    /// One block of the sequence with its predictions.
+    fn push(&mut self, block: &SequenceData, prediction: WholePrediction) -> anyhow::Result<()> {
+        let (released, pc) = match prediction {
+            WholePrediction::Released(r) => (r, None),
+            WholePrediction::PersonCentric(pc) => {
+                if pc.len() != block.frames() {
+                    bail!("{}: the method predicted {} frames for {} (frames {}..)", block.meta.sequence, pc.len(), block.frames(), block.first_frame + 1);
+                }
+                (pc.iter().map(|p| person_centric_to_released(self.capture, p, self.size)).collect(), Some(pc))
+            }
+        };
+        for s in &mut self.scorers {
+            s.push(&block.wearer_released, block.wearer_confidence.as_deref(), &released)?;
+        }
+        match (&mut self.figures, pc) {
+            (Some(f), Some(pc)) => f.push(block, &pc),
+            // predictions in the released convention have no person-centric view to draw
+            (figures, None) => *figures = None,
+            (None, Some(_)) => {}
+        }
+        Ok(())
+    }
+
+    fn finish(self, scored: &mut [Vec<you2me_eval::ScoredSequence>], extras: &mut you2me_reports::Extras) -> anyhow::Result<()> {
+        for (s, out) in self.scorers.into_iter().zip(scored.iter_mut()) {
+            out.push(s.finish()?);
+        }
+        if let Some(f) = self.figures {
+            f.finish(extras);
+        }
+        Ok(())
+    }
 }
 
 fn results_name(method: &str, ot: &str) -> String {
@@ -288,33 +399,51 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     if r.ot_source != "openpose" && !matches!(loaded, Loaded::Model(_)) {
         bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
     }
-    // One sequence at a time: load, predict, score under every protocol, then drop it, so
-    // memory holds one sequence plus the scores (per-frame errors), not the whole test set.
+    // One sequence at a time, and within it one block of frames at a time for the methods
+    // that need no look-ahead (stand, sit, the You2Me models): a pass over the wearer's poses
+    // for the sequence-wide scales, then blocks read, predicted and scored in order, the
+    // per-frame errors parked in a temporary file. Memory holds one block, not the sequence.
+    // MotionGraph, DeconvNet and external predictions take the whole sequence at once.
     let pb = progress_bar(test.len() as u64, "eval");
     let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
+    let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
     let mut extras = you2me_reports::Extras::default();
     let mut partner: Option<SequenceData> = None;
     for e in &test {
         pb.set_message(e.sequence.clone());
-        let seq = load_sequence(&r.data.join(&e.file))?;
+        let path = r.data.join(&e.file);
+        let meta = you2me_core::format::read_meta(&path)?;
         if r.ot_source == "random" {
-            let p = random_partner(&seq, &test)?;
+            let p = random_partner(&meta, &test)?;
             if partner.as_ref().is_none_or(|d| d.meta.capture != p.capture || d.meta.sequence != p.sequence) {
                 partner = Some(load_sequence(&r.data.join(&p.file))?);
             }
         }
-        let (released, pc) = predict(&loaded, &seq, r.ot_source, partner.as_ref())?;
-        let gt = GroundTruth::from_sequence(&seq);
-        let pred = SequencePrediction { sequence: seq.meta.sequence.clone(), capture: seq.meta.capture, poses: released };
-        for ((protocol, _), out) in r.protocols.iter().zip(&mut scored) {
-            out.push(you2me_eval::score_sequence(&gt, &pred, *protocol)?);
-        }
         // the report's figures show the first test sequence (by manifest order) of each capture
-        if let Some(pc) = &pc {
-            if !extras.series.iter().any(|x| x.capture == seq.meta.capture) {
-                add_figures_data(&mut extras, r.method, &seq, pc);
-            }
-        }
+        let figures = (!extras.series.iter().any(|x| x.capture == meta.capture)).then_some(r.method);
+        let protocols: Vec<Protocol> = r.protocols.iter().map(|(p, _)| *p).collect();
+        let mut stepper: Option<Box<dyn you2me_baselines::FrameStepper + '_>> = match &loaded {
+            Loaded::Baseline(m) => m.stepper(meta.capture)?,
+            Loaded::Model(m) => Some(Box::new(m.stepper_with(meta.capture, ot_source(m, r.ot_source, &meta, partner.as_ref())?)?)),
+            Loaded::Deconv(..) | Loaded::External(_) => None,
+        };
+        let seq_eval = if let Some(stepper) = stepper.as_mut() {
+            let first = FirstPass::of_file(&path, meta.capture)?;
+            let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
+            you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| {
+                let pc = stepper.step(&block)?;
+                seq_eval.push(&block, WholePrediction::PersonCentric(pc))
+            })?;
+            seq_eval
+        } else {
+            let seq = load_sequence(&path)?;
+            let first = FirstPass::of_sequence(&seq);
+            let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
+            let prediction = predict_whole(&loaded, &seq, r.ot_source, partner.as_ref())?;
+            seq_eval.push(&seq, prediction)?;
+            seq_eval
+        };
+        seq_eval.finish(&mut scored, &mut extras)?;
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -342,40 +471,62 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// Per-frame person-centric error (cm at 30 cm shoulders) and best/worst snapshots of one
-/// test sequence, for the report's figures.
-fn add_figures_data(extras: &mut you2me_reports::Extras, method: &str, seq: &SequenceData, pc: &[Pose]) {
-    let capture = seq.meta.capture;
-    let err: Vec<f64> = seq
-        .wearer_pc
-        .iter()
-        .zip(pc)
-        .map(|(t, p)| {
-            let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
-            if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 }
-        })
-        .collect();
-    let finite: Vec<(usize, f64)> = err.iter().copied().enumerate().filter(|(_, e)| e.is_finite()).collect();
-    let best = finite.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
-    let worst = finite.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0);
-    for (label, f) in [("best", best), ("worst", worst)] {
-        if let Some(f) = f {
-            extras.snapshots.push(you2me_reports::Snapshot {
-                capture,
-                sequence: seq.meta.sequence.clone(),
-                frame: f as u32 + 1,
-                joint_set: seq.joint_set(),
-                truth: seq.wearer_pc[f].clone(),
-                predictions: vec![(method.to_string(), pc[f].clone())],
-                label: format!("{label} frame of {method}"),
-            });
-        }
+/// test sequence, for the report's figures, gathered block by block.
+struct FigureData {
+    capture: Capture,
+    sequence: String,
+    method: String,
+    err: Vec<f64>,
+    visible: Vec<f64>,
+    /// (frame index, error, truth, prediction) of the first lowest and the last highest error.
+    best: Option<(usize, f64, Pose, Pose)>,
+    worst: Option<(usize, f64, Pose, Pose)>,
+}
+
+impl FigureData {
+    fn new(meta: &SequenceMeta, method: &str) -> Self {
+        FigureData { capture: meta.capture, sequence: meta.sequence.clone(), method: method.to_string(), err: Vec::new(), visible: Vec::new(), best: None, worst: None }
     }
-    extras.series.push(you2me_reports::SeriesData {
-        capture,
-        sequence: seq.meta.sequence.clone(),
-        per_method_error_cm: vec![(method.to_string(), err)],
-        interactee_visible: seq.keypoints.iter().map(|k| k.visible_fraction()).collect(),
-    });
+
+    fn push(&mut self, block: &SequenceData, pc: &[Pose]) {
+        for (i, (t, p)) in block.wearer_pc.iter().zip(pc).enumerate() {
+            let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
+            let e = if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 };
+            let f = block.first_frame + i;
+            if e.is_finite() {
+                if self.best.as_ref().is_none_or(|b| e < b.1) {
+                    self.best = Some((f, e, t.clone(), p.clone()));
+                }
+                if self.worst.as_ref().is_none_or(|w| e >= w.1) {
+                    self.worst = Some((f, e, t.clone(), p.clone()));
+                }
+            }
+            self.err.push(e);
+        }
+        self.visible.extend(block.keypoints.iter().map(|k| k.visible_fraction()));
+    }
+
+    fn finish(self, extras: &mut you2me_reports::Extras) {
+        for (label, pick) in [("best", self.best), ("worst", self.worst)] {
+            if let Some((f, _, truth, pred)) = pick {
+                extras.snapshots.push(you2me_reports::Snapshot {
+                    capture: self.capture,
+                    sequence: self.sequence.clone(),
+                    frame: f as u32 + 1,
+                    joint_set: self.capture.joint_set(),
+                    truth,
+                    predictions: vec![(self.method.clone(), pred)],
+                    label: format!("{label} frame of {}", self.method),
+                });
+            }
+        }
+        extras.series.push(you2me_reports::SeriesData {
+            capture: self.capture,
+            sequence: self.sequence,
+            per_method_error_cm: vec![(self.method, self.err)],
+            interactee_visible: self.visible,
+        });
+    }
 }
 
 pub fn eval(a: EvalArgs) -> CmdResult {

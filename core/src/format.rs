@@ -900,6 +900,50 @@ pub fn stream_sequence<E: From<CoreError>>(
     }
 }
 
+/// Call `f(frame index (0-based), released wearer pose, its confidence)` for every frame of a
+/// sequence, reading only the released wearer topic: the cheap first pass of a streaming
+/// evaluation, which needs sequence-wide statistics (median shoulder widths) before it
+/// scores the first frame. Frames must come in order, each once.
+pub fn stream_wearer_released<E: From<CoreError>>(
+    path: &Path,
+    mut f: impl FnMut(usize, &Pose, Option<&[f64]>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    let mut user_error: Option<E> = None;
+    guarded(path, || {
+        let meta = meta_of_file(path)?;
+        let n = frames_within_file(path, &meta)?;
+        let joints = meta.capture.joint_set().len();
+        let mut next = 0usize;
+        stream_messages(path, u64::MAX, &|t| t == topics::WEARER_RELEASED, &mut |_topic, _schema, _log_ns, data| {
+            let p: PoseMsg = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
+            let bad = |what: &str| CoreError::format(path, format!("frame {}: {what}", p.frame));
+            if p.frame as usize != next + 1 {
+                return Err(bad(&format!("released wearer pose where frame {} was due (the file is not in frame order)", next + 1)));
+            }
+            if p.positions.len() != 3 * joints {
+                return Err(bad("pose has the wrong number of values"));
+            }
+            let pose = unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad("bad pose"))?;
+            next += 1;
+            match f(next - 1, &pose, p.confidence.as_deref()) {
+                Ok(()) => Ok(true),
+                Err(e) => {
+                    user_error = Some(e);
+                    Ok(false)
+                }
+            }
+        })?;
+        if user_error.is_none() && next != n {
+            return Err(CoreError::format(path, format!("frame {}: no released wearer pose message", next + 1)));
+        }
+        Ok(())
+    })?;
+    match user_error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
 /// The per-frame slots of frames `start .. start + len` while their messages arrive.
 struct BlockSlots {
     start: usize,
@@ -1286,6 +1330,16 @@ mod block_tests {
             assert_eq!(&sc, whole.scene.as_ref().unwrap());
             assert_eq!(got.iter().flat_map(|b| b.body_frames.clone()).count(), 23);
         }
+        // the first pass over the released wearer poses sees the same poses, in order
+        let mut first: Vec<Pose> = Vec::new();
+        stream_wearer_released::<CoreError>(&path, |i, p, c| {
+            assert_eq!(i, first.len());
+            assert_eq!(c.map(<[f64]>::to_vec), Some(whole.wearer_confidence.as_ref().unwrap()[i].clone()));
+            first.push(p.clone());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(bits(&first), bits(&whole.wearer_released));
         // the callback's error ends the walk and comes back unchanged
         let mut seen = 0;
         let r = stream_sequence::<CoreError>(&path, 5, |_| {

@@ -105,13 +105,17 @@ pub struct ShoulderWidths {
 impl ShoulderWidths {
     /// Add frames of ground truth (with their confidence, where the capture has one).
     pub fn push(&mut self, capture: Capture, gt: &[you2me_core::Pose], confidence: Option<&[Vec<f64>]>) {
-        let l = layout(capture);
         for (f, pose) in gt.iter().enumerate() {
-            let conf = confidence.and_then(|c| c.get(f)).map(Vec::as_slice);
-            if let (Some(a), Some(b)) = (pose.get(l.left), pose.get(l.right)) {
-                if joint_ok(pose, conf, l.left) && joint_ok(pose, conf, l.right) {
-                    self.widths.push(dist(*a, *b));
-                }
+            self.push_frame(capture, pose, confidence.and_then(|c| c.get(f)).map(Vec::as_slice));
+        }
+    }
+
+    /// Add one frame of ground truth.
+    pub fn push_frame(&mut self, capture: Capture, pose: &[[f64; 3]], confidence: Option<&[f64]>) {
+        let (left, right) = capture.joint_set().shoulders();
+        if left < pose.len() && right < pose.len() && confidence.is_none_or(|c| left < c.len() && right < c.len()) {
+            if joint_ok(pose, confidence, left) && joint_ok(pose, confidence, right) {
+                self.widths.push(dist(pose[left], pose[right]));
             }
         }
     }
