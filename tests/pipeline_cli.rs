@@ -130,3 +130,39 @@ fn usage_errors_exit_2() {
         assert!(!stderr(&o).contains("panicked"));
     }
 }
+
+/// `eval` streams a sequence block by block (stand, sit and the You2Me models): the block size
+/// changes no byte of any output, under either protocol, with OpenPose or random o_t.
+#[test]
+fn eval_outputs_do_not_depend_on_the_block_size() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let d = data.to_str().unwrap();
+    let cfg = tmp.path().join("small.json");
+    std::fs::write(&cfg, r#"{"preset": "small", "epochs": 2}"#).unwrap();
+    run_ok(&["train", "--data", d, "--method", "stand", "--split", "alternating"]);
+    run_ok(&["train", "--data", d, "--method", "ours", "--split", "alternating", "--config", cfg.to_str().unwrap()]);
+    let eval = |block: &str, out: &Path, method: &str, protocol: &str, ot: &str| {
+        let o = std::process::Command::new(bin())
+            .env("YOU2ME_BENCH_BLOCK_FRAMES", block)
+            .args(["eval", "--data", d, "--method", method, "--split", "alternating", "--protocol", protocol, "--ot-source", ot, "--bootstrap", "100"])
+            .args(["--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    for (method, ot) in [("stand", "openpose"), ("ours", "openpose"), ("ours", "random")] {
+        for protocol in ["you2me", "clean"] {
+            let mut outputs = Vec::new();
+            for block in ["1", "7", "100000"] {
+                let out = tmp.path().join(format!("r-{block}"));
+                eval(block, &out, method, protocol, ot);
+                let dir = out.join(if ot == "openpose" { method.to_string() } else { format!("{method}@ot-{ot}") });
+                let files: Vec<Vec<u8>> = ["metrics.json", "errors.parquet", "extras.json"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+                outputs.push(files);
+                std::fs::remove_dir_all(&out).unwrap();
+            }
+            assert!(outputs.windows(2).all(|w| w[0] == w[1]), "{method} {protocol} {ot}: outputs differ between block sizes");
+        }
+    }
+}

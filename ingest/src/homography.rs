@@ -49,73 +49,108 @@ fn row_to_col_major(m: &[f64]) -> [f64; 9] {
     [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
 }
 
-/// Read `dir/h{K}.txt` for every K and build the per-frame stacks.
+/// Read `dir/h{K}.txt` for every K and build the per-frame stacks (the whole sequence in
+/// memory; [`StackStream`] gives them one frame at a time).
 pub fn read_stacks(dir: &Path, files: &BTreeMap<u32, PathBuf>, frames: u32) -> Result<Stacks> {
-    let mut parsed: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    let _ = dir;
+    let mut stream = StackStream::new(files)?;
+    let mut values = Vec::with_capacity(frames as usize);
+    let mut sources = Vec::with_capacity(frames as usize);
+    let mut missing = Vec::new();
+    for t in 1..=frames {
+        let (v, source) = stream.next_frame()?;
+        if source == "identity" && t > 1 {
+            missing.push(t);
+        }
+        values.push(v);
+        sources.push(source);
+    }
+    Ok(Stacks { layout: stream.layout, values, sources, missing })
+}
+
+/// The layout of a set of homography files, every file checked (counts and values): the first
+/// pass of a streaming ingest.
+pub fn check_files(files: &BTreeMap<u32, PathBuf>) -> Result<Option<Layout>> {
     let mut layout: Option<Layout> = None;
-    for (&k, path) in files {
-        let v = text::numbers(path)?;
-        let this = match v.len() {
-            135 => Layout::Stacked,
-            9 => Layout::Pairwise,
-            n => return Err(IngestError::parse(path, format!("expected 135 or 9 numbers, found {n}"))),
-        };
+    for path in files.values() {
+        let (_, this) = parse(path)?;
         if let Some(l) = layout {
             if l != this {
                 return Err(IngestError::parse(path, format!("mixes layouts: earlier files are {}", l.name())));
             }
         }
-        if v.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
-            return Err(IngestError::parse(path, "non-finite or absurd homography value"));
-        }
         layout = Some(this);
-        parsed.insert(k, v);
     }
-    let _ = dir;
-    let mut values = Vec::with_capacity(frames as usize);
-    let mut sources = Vec::with_capacity(frames as usize);
-    let mut missing = Vec::new();
-    for t in 1..=frames {
+    Ok(layout)
+}
+
+fn parse(path: &Path) -> Result<(Vec<f64>, Layout)> {
+    let v = text::numbers(path)?;
+    let layout = match v.len() {
+        135 => Layout::Stacked,
+        9 => Layout::Pairwise,
+        n => return Err(IngestError::parse(path, format!("expected 135 or 9 numbers, found {n}"))),
+    };
+    if v.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
+        return Err(IngestError::parse(path, "non-finite or absurd homography value"));
+    }
+    Ok((v, layout))
+}
+
+/// The stacks of frames 1, 2, ... one at a time, reading each file when its frame comes:
+/// memory holds one stack (and, for pairwise files, the last 15 matrices), not the sequence.
+pub struct StackStream<'a> {
+    files: &'a BTreeMap<u32, PathBuf>,
+    pub layout: Option<Layout>,
+    /// The next frame (1-based).
+    t: u32,
+    /// The stack of the previous frame (stacked layout: shifted when a file is missing).
+    prev: Vec<f64>,
+    /// Pairwise: the column-major matrices of files t-16 .. t-2 for the frame just built.
+    window: std::collections::VecDeque<[f64; 9]>,
+}
+
+impl<'a> StackStream<'a> {
+    /// The layout is every file's ([`check_files`]).
+    pub fn new(files: &'a BTreeMap<u32, PathBuf>) -> Result<Self> {
+        let layout = check_files(files)?;
+        Ok(StackStream { files, layout, t: 1, prev: identity_stack(), window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect() })
+    }
+
+    /// The next frame's stack and its source: `shipped`, or `identity` (frame 1, or no file).
+    pub fn next_frame(&mut self) -> Result<(Vec<f64>, &'static str)> {
+        let t = self.t;
+        self.t += 1;
         if t == 1 {
-            values.push(identity_stack());
-            sources.push("identity");
-            continue;
+            return Ok((identity_stack(), "identity"));
         }
-        match layout {
-            Some(Layout::Stacked) | None => match parsed.get(&(t - 2)) {
-                Some(v) => {
-                    values.push(v.clone());
-                    sources.push("shipped");
-                }
-                None => {
-                    // Shift the previous stack and append identity, as derivatives do.
-                    let prev = values.last().cloned().unwrap_or_else(identity_stack);
-                    let mut next = prev[9..].to_vec();
-                    next.extend_from_slice(&IDENTITY_COL_MAJOR);
-                    values.push(next);
-                    sources.push("identity");
-                    missing.push(t);
-                }
-            },
-            Some(Layout::Pairwise) => {
-                let mut stack = Vec::with_capacity(135);
-                for k in (t as i64 - 16)..=(t as i64 - 2) {
-                    match (k >= 0).then(|| parsed.get(&(k as u32))).flatten() {
-                        Some(m) => stack.extend_from_slice(&row_to_col_major(m)),
-                        None => stack.extend_from_slice(&IDENTITY_COL_MAJOR),
+        let file = match self.files.get(&(t - 2)) {
+            Some(p) => Some(parse(p)?.0),
+            None => None,
+        };
+        match self.layout {
+            Some(Layout::Stacked) | None => {
+                let (v, source) = match file {
+                    Some(v) => (v, "shipped"),
+                    None => {
+                        // Shift the previous stack and append identity, as derivatives do.
+                        let mut next = self.prev[9..].to_vec();
+                        next.extend_from_slice(&IDENTITY_COL_MAJOR);
+                        (next, "identity")
                     }
-                }
-                if parsed.contains_key(&(t - 2)) {
-                    sources.push("shipped");
-                } else {
-                    sources.push("identity");
-                    missing.push(t);
-                }
-                values.push(stack);
+                };
+                self.prev.clone_from(&v);
+                Ok((v, source))
+            }
+            Some(Layout::Pairwise) => {
+                let source = if file.is_some() { "shipped" } else { "identity" };
+                let m = file.as_deref().map(row_to_col_major).unwrap_or(IDENTITY_COL_MAJOR);
+                self.window.pop_front();
+                self.window.push_back(m);
+                Ok((self.window.iter().flatten().copied().collect(), source))
             }
         }
     }
-    Ok(Stacks { layout, values, sources, missing })
 }
 
 #[cfg(test)]

@@ -94,13 +94,29 @@ pub fn detect_scale<'a>(detections: impl IntoIterator<Item = &'a Detection>) -> 
     let mut max: f64 = 0.0;
     let mut any = false;
     for d in detections {
-        for k in d.keypoints.chunks_exact(3) {
-            if k[2] > 0.0 {
-                any = true;
-                max = max.max(k[0].abs()).max(k[1].abs());
-            }
+        let (m, a) = scale_evidence(d);
+        max = max.max(m);
+        any |= a;
+    }
+    scale_of(max, any)
+}
+
+/// One detection's part of [`detect_scale`]: the largest |coordinate| of its detected
+/// keypoints, and whether it has any.
+pub fn scale_evidence(d: &Detection) -> (f64, bool) {
+    let mut max: f64 = 0.0;
+    let mut any = false;
+    for k in d.keypoints.chunks_exact(3) {
+        if k[2] > 0.0 {
+            any = true;
+            max = max.max(k[0].abs()).max(k[1].abs());
         }
     }
+    (max, any)
+}
+
+/// The scale name from the evidence of every detection.
+pub fn scale_of(max: f64, any: bool) -> &'static str {
     if any && max <= 1.0 + 1e-9 { "unit" } else { "pixels" }
 }
 

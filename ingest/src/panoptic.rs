@@ -61,17 +61,31 @@ pub fn read_scene(path: &Path) -> Result<Vec<Body>> {
     Ok(out)
 }
 
-/// Two tracks over the sequence; `None` where the track had no body in that frame.
+/// What the wearer choice needs of one frame's two tracks, and which body of the frame's list
+/// each track took (`None` where the track had no body in that frame). A few words per frame:
+/// a streaming ingest keeps these while it tracks, and reads the bodies again to write them.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FrameTracks {
+    pub body: [Option<usize>; 2],
+    pub id: [Option<i64>; 2],
+    /// Torso yaw of each track's body.
+    pub yaw: [Option<f64>; 2],
+    /// For each track as the wearer: the other track's bearing from it.
+    pub bearing: [Option<f64>; 2],
+}
+
+/// Two tracks over the sequence, frame by frame.
+#[derive(Debug, Clone, Default)]
 pub struct Tracks {
-    pub tracks: [Vec<Option<Body>>; 2],
+    pub frames: Vec<FrameTracks>,
 }
 
 impl Tracks {
     /// The most frequent body id of a track.
     pub fn majority_id(&self, track: usize) -> Option<i64> {
         let mut counts: std::collections::BTreeMap<i64, usize> = Default::default();
-        for b in self.tracks[track].iter().flatten() {
-            *counts.entry(b.id).or_default() += 1;
+        for id in self.frames.iter().filter_map(|f| f.id[track]) {
+            *counts.entry(id).or_default() += 1;
         }
         counts.into_iter().max_by_key(|&(id, c)| (c, std::cmp::Reverse(id))).map(|(id, _)| id)
     }
@@ -85,25 +99,25 @@ fn d2(a: [f64; 3], b: [f64; 3]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
 }
 
-/// Assign each frame's bodies to two tracks by nearest previous position.
-pub fn track(frames: Vec<Vec<Body>>) -> Tracks {
-    let mut a: Vec<Option<Body>> = Vec::with_capacity(frames.len());
-    let mut b: Vec<Option<Body>> = Vec::with_capacity(frames.len());
-    let mut last: [Option<[f64; 3]>; 2] = [None, None];
-    for bodies in frames {
-        let mut slot: [Option<Body>; 2] = [None, None];
-        match (last[0], last[1]) {
-            (None, None) => {
-                let mut it = bodies.into_iter();
-                slot[0] = it.next();
-                slot[1] = it.next();
-            }
+/// Assigns each frame's bodies to two tracks by nearest previous position, one frame at a time.
+#[derive(Debug, Default)]
+pub struct Tracker {
+    last: [Option<[f64; 3]>; 2],
+    pub tracks: Tracks,
+}
+
+impl Tracker {
+    /// Track the next frame's bodies; returns which body each track took.
+    pub fn push(&mut self, bodies: &[Body]) -> [Option<usize>; 2] {
+        let last = self.last;
+        let choice: [Option<usize>; 2] = match (last[0], last[1]) {
+            (None, None) => [(!bodies.is_empty()).then_some(0), (bodies.len() > 1).then_some(1)],
             _ => {
                 // Best assignment of the frame's bodies to the two tracks.
                 let cost = |body: &Body, t: usize| last[t].map(|p| d2(center(body), p)).unwrap_or(f64::MAX / 4.0);
-                let mut choice: (Option<usize>, Option<usize>) = (None, None);
+                let mut choice = [None, None];
                 if bodies.len() == 1 {
-                    choice = if cost(&bodies[0], 0) <= cost(&bodies[0], 1) { (Some(0), None) } else { (None, Some(0)) };
+                    choice = if cost(&bodies[0], 0) <= cost(&bodies[0], 1) { [Some(0), None] } else { [None, Some(0)] };
                 } else if bodies.len() > 1 {
                     let mut best = f64::INFINITY;
                     for i in 0..bodies.len() {
@@ -111,26 +125,38 @@ pub fn track(frames: Vec<Vec<Body>>) -> Tracks {
                             let c = cost(&bodies[i], 0) + cost(&bodies[j], 1);
                             if c < best {
                                 best = c;
-                                choice = (Some(i), Some(j));
+                                choice = [Some(i), Some(j)];
                             }
                         }
                     }
                 }
-                let mut bodies: Vec<Option<Body>> = bodies.into_iter().map(Some).collect();
-                slot[0] = choice.0.and_then(|x| bodies[x].take());
-                slot[1] = choice.1.and_then(|x| bodies[x].take());
+                choice
             }
-        }
+        };
+        let of = |t: usize| choice[t].map(|i| &bodies[i]);
+        let mut frame = FrameTracks { body: choice, ..Default::default() };
         for t in 0..2 {
-            if let Some(body) = &slot[t] {
-                last[t] = Some(center(body));
+            if let Some(body) = of(t) {
+                self.last[t] = Some(center(body));
+                frame.id[t] = Some(body.id);
+                frame.yaw[t] = torso_yaw(body);
+                if let Some(other) = of(1 - t) {
+                    frame.bearing[t] = bearing(body, other);
+                }
             }
         }
-        let [s0, s1] = slot;
-        a.push(s0);
-        b.push(s1);
+        self.tracks.frames.push(frame);
+        choice
     }
-    Tracks { tracks: [a, b] }
+}
+
+/// [`Tracker`] over a whole sequence's frames.
+pub fn track(frames: &[Vec<Body>]) -> Tracks {
+    let mut tracker = Tracker::default();
+    for bodies in frames {
+        tracker.push(bodies);
+    }
+    tracker.tracks
 }
 
 /// Horizontal yaw of the shoulder line (Panoptic: up = -y, so the horizontal plane is x-z).
@@ -175,18 +201,19 @@ pub fn camera_yaw_rate(stack: &[f64]) -> f64 {
     stack[126 + 6]
 }
 
-/// Correlation of each track's torso yaw rate with the camera's yaw rate.
-pub fn yaw_rate_correlations(tracks: &Tracks, stacks: &[Vec<f64>]) -> [f64; 2] {
+/// Correlation of each track's torso yaw rate with the camera's yaw rate (`camera_yaw[f]`:
+/// [`camera_yaw_rate`] of frame f's stack, 0-based).
+pub fn yaw_rate_correlations(tracks: &Tracks, camera_yaw: &[f64]) -> [f64; 2] {
     let mut out = [0.0; 2];
-    for (t, track) in tracks.tracks.iter().enumerate() {
+    for (t, slot) in out.iter_mut().enumerate() {
         let (mut xs, mut ys) = (Vec::new(), Vec::new());
-        for f in 1..track.len().min(stacks.len()) {
-            if let (Some(a), Some(b)) = (track[f - 1].as_ref().and_then(torso_yaw), track[f].as_ref().and_then(torso_yaw)) {
+        for f in 1..tracks.frames.len().min(camera_yaw.len()) {
+            if let (Some(a), Some(b)) = (tracks.frames[f - 1].yaw[t], tracks.frames[f].yaw[t]) {
                 xs.push(wrap(b - a));
-                ys.push(camera_yaw_rate(&stacks[f]));
+                ys.push(camera_yaw[f]);
             }
         }
-        out[t] = pearson(&xs, &ys);
+        *slot = pearson(&xs, &ys);
     }
     out
 }
@@ -219,12 +246,10 @@ pub fn bearing_correlations(tracks: &Tracks, neck_x: &[Option<f64>]) -> [Option<
     let mut out = [None, None];
     for (w, slot) in out.iter_mut().enumerate() {
         let (mut xs, mut ys) = (Vec::new(), Vec::new());
-        for f in 0..neck_x.len().min(tracks.tracks[0].len()) {
-            if let (Some(x), Some(a), Some(b)) = (neck_x[f], tracks.tracks[w][f].as_ref(), tracks.tracks[1 - w][f].as_ref()) {
-                if let Some(angle) = bearing(a, b) {
-                    xs.push(angle);
-                    ys.push(x);
-                }
+        for f in 0..neck_x.len().min(tracks.frames.len()) {
+            if let (Some(x), Some(angle)) = (neck_x[f], tracks.frames[f].bearing[w]) {
+                xs.push(angle);
+                ys.push(x);
             }
         }
         if xs.len() >= MIN_BEARING_FRAMES {
@@ -235,8 +260,8 @@ pub fn bearing_correlations(tracks: &Tracks, neck_x: &[Option<f64>]) -> [Option<
 }
 
 /// Per-body evidence: (|r_yaw| + max(0, -r_bearing), r_yaw, r_bearing).
-pub fn wearer_scores(tracks: &Tracks, stacks: &[Vec<f64>], neck_x: &[Option<f64>]) -> [(f64, f64, Option<f64>); 2] {
-    let yaw = yaw_rate_correlations(tracks, stacks);
+pub fn wearer_scores(tracks: &Tracks, camera_yaw: &[f64], neck_x: &[Option<f64>]) -> [(f64, f64, Option<f64>); 2] {
+    let yaw = yaw_rate_correlations(tracks, camera_yaw);
     let bear = bearing_correlations(tracks, neck_x);
     [0, 1].map(|t| (yaw[t].abs() + bear[t].map(|b| (-b).max(0.0)).unwrap_or(0.0), yaw[t], bear[t]))
 }
@@ -251,8 +276,8 @@ fn describe(tracks: &Tracks, scores: &[(f64, f64, Option<f64>); 2]) -> String {
 }
 
 /// Choose the wearer track automatically, or refuse when the evidence is ambiguous.
-pub fn identify_wearer(sequence: &str, tracks: &Tracks, stacks: &[Vec<f64>], neck_x: &[Option<f64>]) -> Result<(usize, WearerChoice)> {
-    let scores = wearer_scores(tracks, stacks, neck_x);
+pub fn identify_wearer(sequence: &str, tracks: &Tracks, camera_yaw: &[f64], neck_x: &[Option<f64>]) -> Result<(usize, WearerChoice)> {
+    let scores = wearer_scores(tracks, camera_yaw, neck_x);
     let (w, o) = if scores[0].0 >= scores[1].0 { (0, 1) } else { (1, 0) };
     let margin = scores[w].0 - scores[o].0;
     let detail = describe(tracks, &scores);
@@ -303,11 +328,12 @@ mod tests {
             frames.push(if f % 2 == 0 { vec![other, wearer] } else { vec![wearer, other] });
             let mut s = crate::homography::IDENTITY_COL_MAJOR.repeat(15);
             s[132] = -60.0 * rate.tan();
-            stacks.push(s);
+            stacks.push(camera_yaw_rate(&s));
         }
-        let tracks = track(frames);
-        // track 0 started as the interactee (listed first in frame 0)
-        assert!(tracks.tracks[0].iter().all(|b| b.as_ref().unwrap().id == 1));
+        let tracks = track(&frames);
+        // track 0 started as the interactee (listed first in frame 0), whatever the list order
+        assert!(tracks.frames.iter().all(|f| f.id[0] == Some(1)));
+        assert!(tracks.frames.iter().enumerate().all(|(i, f)| f.body[0] == Some(if i % 2 == 0 { 0 } else { 1 })));
         let (w, choice) = identify_wearer("x", &tracks, &stacks, &[]).unwrap();
         assert_eq!(w, 1);
         assert!(choice.score.unwrap() > 0.5);
@@ -317,8 +343,8 @@ mod tests {
     #[test]
     fn no_camera_motion_is_ambiguous() {
         let frames: Vec<Vec<Body>> = (0..50).map(|f| vec![body(0, 0.0, f as f64 * 0.01), body(1, 200.0, 0.0)]).collect();
-        let stacks = vec![crate::homography::IDENTITY_COL_MAJOR.repeat(15); 50];
-        let e = identify_wearer("4-convo1", &track(frames), &stacks, &[]).unwrap_err().to_string();
+        let stacks = vec![camera_yaw_rate(&crate::homography::IDENTITY_COL_MAJOR.repeat(15)); 50];
+        let e = identify_wearer("4-convo1", &track(&frames), &stacks, &[]).unwrap_err().to_string();
         assert!(e.contains("4-convo1") && e.contains("--wearer-map"), "{e}");
     }
 }

@@ -156,51 +156,63 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         warnings.push(format!("ground truth has {n_gt} frames but only {n_frames} images; extra ground truth is dropped"));
     }
 
-    // Homographies.
+    // Two passes, so that memory holds one frame's inputs, not the sequence's: the first reads
+    // what needs the whole sequence (every homography file's layout, the OpenPose coordinate
+    // scale, the Panoptic tracks and the wearer choice) and keeps a few numbers per frame; the
+    // second reads each frame's files again and writes the frame.
+
+    // Homographies: every file checked now, the stacks built frame by frame below.
     let h_dir = seq.dir.join("features/homography");
-    let stacks = match list_numbered(&h_dir, "h", ".txt")? {
+    let h_files = match list_numbered(&h_dir, "h", ".txt")? {
         Some(files) => {
             for p in files.values() {
                 hasher.add_file("homography", p, text::MAX_TEXT_BYTES)?;
             }
-            let s = homography::read_stacks(&h_dir, &files, n)?;
-            if !s.missing.is_empty() {
-                warnings.push(format!(
-                    "{} frame(s) without a homography file (identity used), first: frame {}",
-                    s.missing.len(),
-                    s.missing[0]
-                ));
+            let missing: Vec<u32> = (2..=n).filter(|t| !files.contains_key(&(t - 2))).collect();
+            if let Some(first) = missing.first() {
+                warnings.push(format!("{} frame(s) without a homography file (identity used), first: frame {first}", missing.len()));
             }
-            s
+            files
         }
         None => {
             warnings.push("no features/homography folder: identity homographies".into());
-            homography::read_stacks(&h_dir, &BTreeMap::new(), n)?
+            BTreeMap::new()
         }
     };
-    let layout = stacks.layout.map(|l| l.name()).unwrap_or("none");
+    let shipped_layout = homography::check_files(&h_files)?;
+    let mut layout = shipped_layout.map(|l| l.name()).unwrap_or("none");
     let expected_layout = match seq.capture {
         Capture::Kinect => homography::Layout::Stacked,
         Capture::Panoptic => homography::Layout::Pairwise,
     };
-    if stacks.layout.is_some_and(|l| l != expected_layout) {
+    if shipped_layout.is_some_and(|l| l != expected_layout) {
         warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
     }
 
-    // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT).
-    let mut stacks = stacks;
-    let mut layout = layout;
-    if opts.recompute_homography {
+    // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT);
+    // this path holds the sequence's frames and stacks in memory.
+    let recomputed = if opts.recompute_homography {
         let mut jpegs = Vec::with_capacity(n as usize);
         for k in 1..=n {
             jpegs.push(text::read_limited(&frame_files[&k], 64 << 20)?);
         }
         let computed = you2me_features::stacks_from_jpegs(&jpegs, &you2me_features::HomographyOptions::default())
             .map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: {e}")))?;
-        stacks.sources = vec!["recomputed"; computed.len()];
-        stacks.values = computed;
         layout = "recomputed-dis-dlt";
-    }
+        Some(computed)
+    } else {
+        None
+    };
+    // The stack of each frame in order, from either source.
+    let stacks_in_order = || -> Result<Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_>> {
+        Ok(match &recomputed {
+            Some(v) => Box::new(move |i: usize| Ok((v[i].clone(), "recomputed"))),
+            None => {
+                let mut stream = homography::StackStream::new(&h_files)?;
+                Box::new(move |_| stream.next_frame())
+            }
+        })
+    };
 
     // The frame size, from the first JPEG header (checked on every frame below).
     let first_size = {
@@ -208,56 +220,50 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         jpeg::jpeg_size(p, &text::read_limited(p, 64 << 20)?)?
     };
 
-    // OpenPose.
+    // OpenPose: the coordinate scale looks at every detection; the neck's horizontal position
+    // is the Panoptic wearer's bearing cue. The detections are read again per frame.
     let op_dir = seq.dir.join("features/openpose/output_json");
     let op_files = list_numbered(&op_dir, "imxx", "_keypoints.json")?;
     if op_files.is_none() {
         warnings.push("no features/openpose/output_json: the interactee is never detected".into());
     }
-    let mut detections = Vec::with_capacity(n as usize);
+    let op_file = |k: u32| op_files.as_ref().and_then(|f| f.get(&k));
     let mut op_missing = 0;
+    let mut op_max: f64 = 0.0;
+    let mut op_any = false;
+    let mut neck_raw: Vec<Option<f64>> = Vec::with_capacity(n as usize);
     for k in 1..=n {
-        match op_files.as_ref().and_then(|f| f.get(&k)) {
+        match op_file(k) {
             Some(p) => {
                 hasher.add_file("openpose", p, text::MAX_JSON_BYTES)?;
-                detections.push(Some(openpose::read(p)?));
+                let d = openpose::read(p)?;
+                let (max, any) = openpose::scale_evidence(&d);
+                op_max = op_max.max(max);
+                op_any |= any;
+                let neck = &d.keypoints[3..6]; // BODY_25 #1 = Neck
+                neck_raw.push((neck[2] > 0.0).then_some(neck[0]));
             }
             None => {
                 op_missing += 1;
-                detections.push(None);
+                neck_raw.push(None);
             }
         }
     }
     if op_files.is_some() && op_missing > 0 {
         warnings.push(format!("{op_missing} frame(s) without an OpenPose file (no detection)"));
     }
-    let op_scale = openpose::detect_scale(detections.iter().flatten());
+    let op_scale = openpose::scale_of(op_max, op_any);
+    let neck_x: Vec<Option<f64>> =
+        neck_raw.iter().map(|x| x.map(|x| if op_scale == "unit" { x - 0.5 } else { x / first_size.0 as f64 - 0.5 })).collect();
+    drop(neck_raw);
 
-    // The detected neck's horizontal position, for the Panoptic wearer's bearing cue.
-    let neck_x: Vec<Option<f64>> = detections
-        .iter()
-        .map(|d| {
-            let d = d.as_ref()?;
-            let k = &d.keypoints[3..6]; // BODY_25 #1 = Neck
-            (k[2] > 0.0).then(|| if op_scale == "unit" { k[0] - 0.5 } else { k[0] / first_size.0 as f64 - 0.5 })
-        })
-        .collect();
-
-    // Wearer and interactee.
-    let mut wearer: Vec<Pose> = Vec::with_capacity(n as usize);
-    let mut wearer_conf: Option<Vec<Vec<f64>>> = None;
-    let mut wearer_ids: Vec<Option<i64>> = Vec::new();
-    let mut interactee: Option<Vec<Pose>> = None;
-    let mut interactee_conf: Option<Vec<Vec<f64>>> = None;
-    let mut interactee_ids: Vec<Option<i64>> = Vec::new();
+    // Wearer and interactee: Kinect files are read per frame below; Panoptic bodies are
+    // tracked now (a few numbers per frame kept) and the wearer's track chosen.
+    let mut interactee_files: Option<BTreeMap<u32, PathBuf>> = None;
+    let mut panoptic_choice: Option<(panoptic::Tracks, usize)> = None;
     let mut wearer_choice: Option<WearerChoice> = None;
     match seq.capture {
         Capture::Kinect => {
-            for k in 1..=n {
-                let p = &gt_files[&k];
-                let bytes = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
-                wearer.push(kinect_pose(p, &bytes)?);
-            }
             let i_dir = seq.dir.join("synchronized/gt-interactee");
             match list_numbered(&i_dir, "pose2_", ".txt")? {
                 Some(files) if !files.is_empty() => {
@@ -268,25 +274,25 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                             format!("interactee ground truth ends at frame {ni} of {n}"),
                         ));
                     }
-                    let mut poses = Vec::with_capacity(n as usize);
-                    for k in 1..=n {
-                        let p = &files[&k];
-                        let bytes = hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
-                        poses.push(kinect_pose(p, &bytes)?);
-                    }
-                    interactee = Some(poses);
+                    interactee_files = Some(files);
                 }
                 _ => warnings.push("no gt-interactee: the interactee's 3D pose is absent".into()),
             }
         }
         Capture::Panoptic => {
-            let mut scenes = Vec::with_capacity(n as usize);
+            let mut tracker = panoptic::Tracker::default();
             for k in 1..=n {
                 let p = &gt_files[&k];
                 hasher.add_file("gt-skeletons", p, text::MAX_JSON_BYTES)?;
-                scenes.push(panoptic::read_scene(p)?);
+                tracker.push(&panoptic::read_scene(p)?);
             }
-            let tracks = panoptic::track(scenes);
+            let tracks = tracker.tracks;
+            let mut camera_yaw = Vec::with_capacity(n as usize);
+            let mut next_stack = stacks_in_order()?;
+            for i in 0..n as usize {
+                camera_yaw.push(panoptic::camera_yaw_rate(&next_stack(i)?.0));
+            }
+            drop(next_stack);
             let (w, choice) = match opts.wearer_override {
                 Some(id) => {
                     let w = (0..2).find(|&t| tracks.majority_id(t) == Some(id)).ok_or_else(|| {
@@ -299,7 +305,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                             ),
                         )
                     })?;
-                    let scores = panoptic::wearer_scores(&tracks, &stacks.values, &neck_x);
+                    let scores = panoptic::wearer_scores(&tracks, &camera_yaw, &neck_x);
                     (
                         w,
                         WearerChoice {
@@ -311,50 +317,14 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                         },
                     )
                 }
-                None => panoptic::identify_wearer(name, &tracks, &stacks.values, &neck_x)?,
+                None => panoptic::identify_wearer(name, &tracks, &camera_yaw, &neck_x)?,
             };
             wearer_choice = Some(choice);
-            let [t0, t1] = tracks.tracks;
-            let (wt, it) = if w == 0 { (t0, t1) } else { (t1, t0) };
-            let mut missing_wearer = 0;
-            let mut wc = Vec::with_capacity(n as usize);
-            for b in &wt {
-                match b {
-                    Some(b) => {
-                        wearer.push(b.pose.clone());
-                        wc.push(b.confidence.clone());
-                        wearer_ids.push(Some(b.id));
-                    }
-                    None => {
-                        missing_wearer += 1;
-                        wearer.push(vec![[f64::NAN; 3]; 19]);
-                        wc.push(vec![-1.0; 19]);
-                        wearer_ids.push(None);
-                    }
-                }
-            }
+            let missing_wearer = tracks.frames.iter().filter(|f| f.body[w].is_none()).count();
             if missing_wearer > 0 {
                 warnings.push(format!("{missing_wearer} frame(s) without the wearer's body (scored as invalid)"));
             }
-            wearer_conf = Some(wc);
-            let mut ip = Vec::with_capacity(n as usize);
-            let mut ic = Vec::with_capacity(n as usize);
-            for b in &it {
-                match b {
-                    Some(b) => {
-                        ip.push(b.pose.clone());
-                        ic.push(b.confidence.clone());
-                        interactee_ids.push(Some(b.id));
-                    }
-                    None => {
-                        ip.push(vec![[f64::NAN; 3]; 19]);
-                        ic.push(vec![-1.0; 19]);
-                        interactee_ids.push(None);
-                    }
-                }
-            }
-            interactee = Some(ip);
-            interactee_conf = Some(ic);
+            panoptic_choice = Some((tracks, w));
         }
     }
 
@@ -362,6 +332,8 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     let seq_scene = opts.scene.for_sequence(name, n as usize)?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, RELEASE_FPS)?;
     let mut size: Option<(u32, u32)> = None;
+    let mut next_stack = stacks_in_order()?;
+    let mut undefined = 0;
     for k in 1..=n {
         let path = &frame_files[&k];
         let bytes = text::read_limited(path, 64 << 20)?;
@@ -375,23 +347,58 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             _ => {}
         }
         let scene = seq_scene.of_frame((k - 1) as usize, Some((path, &bytes)), None)?;
-        let (w, h) = (w, h);
         let i = (k - 1) as usize;
-        let det = detections[i].as_ref();
-        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
+        // This frame's people.
+        let (wearer, wearer_conf, wearer_id, interactee, interactee_conf, interactee_id) = match &panoptic_choice {
+            None => {
+                let p = &gt_files[&k];
+                let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
+                let wearer = kinect_pose(p, &gt)?;
+                let interactee = match &interactee_files {
+                    Some(files) => {
+                        let p = &files[&k];
+                        let bytes = hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
+                        Some(kinect_pose(p, &bytes)?)
+                    }
+                    None => None,
+                };
+                (wearer, None, None, interactee, None, None)
+            }
+            Some((tracks, wt)) => {
+                let bodies = panoptic::read_scene(&gt_files[&k])?;
+                let picked = tracks.frames[i].body;
+                let take = |t: usize| picked[t].and_then(|b| bodies.get(b));
+                let person = |t: usize| match take(t) {
+                    Some(b) => (b.pose.clone(), b.confidence.clone(), Some(b.id)),
+                    None => (vec![[f64::NAN; 3]; 19], vec![-1.0; 19], None),
+                };
+                let (wp, wc, wid) = person(*wt);
+                let (ip, ic, iid) = person(1 - *wt);
+                (wp, Some(wc), wid, Some(ip), Some(ic), iid)
+            }
+        };
+        if you2me_core::frame::BodyFrame::of_pose(seq.capture, &wearer).is_err() {
+            undefined += 1;
+        }
+        let det = match op_file(k) {
+            Some(p) => Some(openpose::read(p)?),
+            None => None,
+        };
+        let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         if let Some(bad) = keypoints.keypoints.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
-            let p = op_files.as_ref().and_then(|f| f.get(&k)).cloned().unwrap_or_default();
+            let p = op_file(k).cloned().unwrap_or_default();
             return Err(IngestError::parse(p, format!("keypoint ({}, {}) far outside the {w}x{h} frame", bad[0], bad[1])));
         }
-        let hmsg = HomographyMsg { frame: k, source: stacks.sources[i].to_string(), values: stacks.values[i].clone() };
+        let (values, source) = next_stack(i)?;
+        let hmsg = HomographyMsg { frame: k, source: source.to_string(), values };
         let rec = FrameRecord {
             frame: k,
-            wearer_released: &wearer[i],
-            wearer_confidence: wearer_conf.as_ref().map(|c| c[i].as_slice()),
-            wearer_body_id: wearer_ids.get(i).copied().flatten(),
-            interactee_released: interactee.as_ref().map(|p| p[i].as_slice()),
-            interactee_confidence: interactee_conf.as_ref().map(|c| c[i].as_slice()),
-            interactee_body_id: interactee_ids.get(i).copied().flatten(),
+            wearer_released: &wearer,
+            wearer_confidence: wearer_conf.as_deref(),
+            wearer_body_id: wearer_id,
+            interactee_released: interactee.as_deref(),
+            interactee_confidence: interactee_conf.as_deref(),
+            interactee_body_id: interactee_id,
             keypoints: &keypoints,
             homography: &hmsg,
             scene: Some((seq_scene.name(), &scene)),
@@ -400,10 +407,6 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         writer.write_frame(&rec)?;
     }
     let (image_width, image_height) = size.unwrap_or((0, 0));
-    let undefined = wearer
-        .iter()
-        .filter(|p| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
-        .count();
     if undefined > 0 {
         warnings.push(format!("{undefined} frame(s) where the wearer's shoulders give no person-centric frame"));
     }
@@ -415,7 +418,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         fps: RELEASE_FPS,
         image_width,
         image_height,
-        has_interactee_3d: interactee.is_some(),
+        has_interactee_3d: interactee_files.is_some() || panoptic_choice.is_some(),
         has_images: opts.images,
         homography_layout: layout.to_string(),
         scene_extractor: Some(seq_scene.name().to_string()),

@@ -12,6 +12,6 @@ fuzz_target!(|data: &[u8]| {
         }
         // feed the bodies through the tracker as a short sequence
         let frames = vec![bodies.clone(), bodies];
-        let _ = you2me_ingest::panoptic::track(frames);
+        let _ = you2me_ingest::panoptic::track(&frames);
     }
 });
