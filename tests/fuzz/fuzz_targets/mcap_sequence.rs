@@ -12,6 +12,16 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(d.homography.len(), n);
         assert_eq!(d.keypoints.len(), n);
     }
+    // blocks of 3 frames (the streaming evaluation): in order, each no longer than asked
+    let mut at = 0;
+    let _ = you2me_core::format::stream_sequence::<you2me_core::CoreError>(&p, 3, |b| {
+        assert_eq!(b.first_frame, at);
+        assert!(b.frames() <= 3);
+        assert_eq!(b.homography.len(), b.frames());
+        at += b.frames();
+        Ok(())
+    });
+    let _ = you2me_core::format::stream_wearer_released::<you2me_core::CoreError>(&p, |_, _, _| Ok(()));
     let _ = you2me_core::format::inspect(&p);
     let _ = you2me_core::format::load_images(&p);
     // the same streaming reader as it serves ROS 2 bags in MCAP storage
