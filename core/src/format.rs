@@ -976,28 +976,35 @@ impl BlockSlots {
         self.wearer_pc.len()
     }
 
-    /// The finished block, or an error naming the first frame (1-based) that lacks a message.
-    fn into_block(self, path: &Path, meta: &SequenceMeta) -> Result<SequenceData> {
+    /// The finished block, or an error naming the first frame (1-based) that lacks a message;
+    /// `later` is the frame whose message closed the block early, if one did.
+    fn into_block(self, path: &Path, meta: &SequenceMeta, later: Option<u32>) -> Result<SequenceData> {
         let start = self.start;
-        fn all<T>(path: &Path, start: usize, v: Vec<Option<T>>, what: &str) -> Result<Vec<T>> {
+        fn all<T>(path: &Path, start: usize, v: Vec<Option<T>>, what: &str, later: Option<u32>) -> Result<Vec<T>> {
             let mut out = Vec::with_capacity(v.len());
             for (i, x) in v.into_iter().enumerate() {
-                out.push(x.ok_or_else(|| CoreError::format(path, format!("frame {}: no {what} message", start + i + 1)))?);
+                out.push(x.ok_or_else(|| {
+                    let frame = start + i + 1;
+                    CoreError::format(path, match later {
+                        Some(l) => format!("frame {frame}: no {what} message before one of frame {l} (the file is not in frame order, or lacks it)"),
+                        None => format!("frame {frame}: no {what} message"),
+                    })
+                })?);
             }
             Ok(out)
         }
         let n = self.len();
         let has_conf = n > 0 && self.wearer_conf.iter().all(|c| c.is_some());
-        let interactee_released = if meta.has_interactee_3d { Some(all(path, start, self.interactee, "interactee pose")?) } else { None };
-        let scene = if meta.scene_extractor.is_some() { Some(all(path, start, self.scene, "scene feature")?) } else { None };
+        let interactee_released = if meta.has_interactee_3d { Some(all(path, start, self.interactee, "interactee pose", later)?) } else { None };
+        let scene = if meta.scene_extractor.is_some() { Some(all(path, start, self.scene, "scene feature", later)?) } else { None };
         Ok(SequenceData {
-            wearer_released: all(path, start, self.wearer_released, "released wearer pose")?,
+            wearer_released: all(path, start, self.wearer_released, "released wearer pose", later)?,
             wearer_confidence: if has_conf { Some(self.wearer_conf.into_iter().flatten().collect()) } else { None },
-            wearer_pc: all(path, start, self.wearer_pc, "person-centric wearer pose")?,
+            wearer_pc: all(path, start, self.wearer_pc, "person-centric wearer pose", later)?,
             body_frames: self.body_frames,
             interactee_released,
-            keypoints: all(path, start, self.keypoints, "keypoints")?,
-            homography: all(path, start, self.homography, "homography")?,
+            keypoints: all(path, start, self.keypoints, "keypoints", later)?,
+            homography: all(path, start, self.homography, "homography", later)?,
             scene,
             first_frame: start,
             meta: meta.clone(),
@@ -1042,7 +1049,7 @@ fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData)
             while i >= slots.start + slots.len() {
                 let next = slots.start + slots.len();
                 let done = std::mem::replace(&mut slots, BlockSlots::new(next, block_len(next)));
-                if !f(done.into_block(path, &meta)?)? {
+                if !f(done.into_block(path, &meta, Some(frame))?)? {
                     stopped = true;
                     return Ok(None);
                 }
@@ -1103,7 +1110,7 @@ fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData)
         let next = slots.start + slots.len();
         let last = next >= n;
         let done = std::mem::replace(&mut slots, BlockSlots::new(next, if last { 0 } else { block_len(next) }));
-        if !f(done.into_block(path, &meta)?)? || last {
+        if !f(done.into_block(path, &meta, None)?)? || last {
             return Ok(());
         }
     }
@@ -1239,10 +1246,15 @@ mod block_tests {
 
     /// A Panoptic sequence of `n` frames with interactee poses and scene features.
     fn write_sequence(path: &Path, n: u32) -> SequenceMeta {
+        write_frames(path, n, &(1..=n).collect::<Vec<u32>>())
+    }
+
+    /// The same, its frames written in the order given.
+    fn write_frames(path: &Path, n: u32, order: &[u32]) -> SequenceMeta {
         let capture = Capture::Panoptic;
         let j = capture.joint_set().len();
         let mut w = SequenceWriter::create(path, capture, 30.0).unwrap();
-        for f in 1..=n {
+        for &f in order {
             let pose: Vec<[f64; 3]> = (0..j).map(|k| [k as f64 + f as f64 * 0.01, -(k as f64), 0.5 * k as f64 + 1.0]).collect();
             let inter: Vec<[f64; 3]> = pose.iter().map(|p| [p[0] + 100.0, p[1], p[2]]).collect();
             let conf: Vec<f64> = (0..j).map(|k| if (k + f as usize) % 5 == 0 { -1.0 } else { 0.9 }).collect();
@@ -1348,6 +1360,20 @@ mod block_tests {
         });
         assert!(r.unwrap_err().to_string().contains("stop"));
         assert_eq!(seen, 2);
+    }
+
+    /// A file whose frames are not in order loads whole, but cannot be read in blocks: an
+    /// error naming the frames, not blocks with holes.
+    #[test]
+    fn frames_out_of_order_are_an_error_for_blocks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("o.mcap");
+        write_frames(&path, 4, &[1, 3, 2, 4]);
+        assert_eq!(load_sequence(&path).unwrap().frames(), 4);
+        let e = stream_sequence::<CoreError>(&path, 2, |_| Ok(())).unwrap_err().to_string();
+        assert!(e.contains("frame 2") && e.contains("frame 3") && e.contains("not in frame order"), "{e}");
+        let e = stream_wearer_released::<CoreError>(&path, |_, _, _| Ok(())).unwrap_err().to_string();
+        assert!(e.contains("not in frame order"), "{e}");
     }
 
     /// A sequence of no frames is one empty block.
