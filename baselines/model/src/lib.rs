@@ -1,4 +1,4 @@
-//! The You2Me model (Ng, Xiong, Grauman, Guo, Liu: "You2Me: Inferring Body Pose in Egocentric
+//! The You2Me model (Ng, Xiang, Joo, Grauman: "You2Me: Inferring Body Pose in Egocentric
 //! Video via First and Second Person Interactions", CVPR 2020) and every variant the paper
 //! reports, trained and run on CPU with candle.
 //!
@@ -13,10 +13,13 @@
 //!   linear layer to K logits; sequence cross-entropy. One network for the upper and one for
 //!   the lower body; a frame's pose is the upper centroid joined with the lower centroid.
 //! * **Training**: windows of W frames, 32 apart (the official windowing), batches of B,
-//!   Adam at `lr` for the first half of the epochs and `lr_late` after, teacher forcing;
-//!   checkpoints after every epoch, resumed on restart ([`mod@train`] module docs).
+//!   Adam at `lr` for the first half of the epochs and `lr_late` after, teacher forcing
+//!   (optionally with a fraction `prev_noise` of previous-frame inputs replaced by labels of
+//!   random frames; 0, the paper's setting, by default); checkpoints after every epoch,
+//!   resumed on restart ([`mod@train`] module docs).
 //! * **Test time**: greedy argmax fed back frame by frame with an incremental LSTM step
-//!   ([`infer`] module docs).
+//!   ([`infer`] module docs), whole sequences or block by block ([`ModelStepper`]: the LSTM
+//!   state carries over, and a block of any size gives the same bits).
 //! * **CPU training**: each LSTM layer (input projection, recurrence, hand-written BPTT) and
 //!   the output layer with its loss are single candle ops (`lstm`, `head` modules), Adam runs on
 //!   plain vectors, and at small sizes the upper and lower networks train side by side, one per
