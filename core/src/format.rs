@@ -868,9 +868,9 @@ pub fn load_sequence(path: &Path) -> Result<SequenceData> {
     whole.ok_or_else(|| CoreError::format(path, "no frames block (internal)"))
 }
 
-/// Frames per block of [`stream_sequence`] unless the caller asks otherwise: about 16 MB of
-/// values for a Kinect sequence.
-pub const DEFAULT_BLOCK_FRAMES: usize = 4096;
+/// Frames per block of [`stream_sequence`] unless the caller asks otherwise: about 4 MB of
+/// values for a Kinect sequence (the peak memory of `eval` grows with it, up to this length).
+pub const DEFAULT_BLOCK_FRAMES: usize = 1024;
 
 /// Read a sequence block by block: `f` gets frames `first_frame .. first_frame + frames()` as
 /// a [`SequenceData`] of at most `block_frames` frames, in order, so that memory holds one
