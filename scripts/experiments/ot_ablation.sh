@@ -8,6 +8,8 @@
 #   scripts/experiments/ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]
 #
 # The fourth session ran `ot_ablation.sh /tmp/exp8 12 600 60 1` (about 40 minutes on 2 cores).
+# PREV_NOISE=0.3 trains with that fraction of noised previous-frame inputs (default 0, the
+# paper's teacher forcing; see the model's `prev_noise`).
 set -euo pipefail
 out=${1:?usage: ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]}
 per=${2:-12}; frames=${3:-600}; epochs=${4:-60}; shift $(( $# < 4 ? $# : 4 ))
@@ -17,8 +19,9 @@ bin="$here/target/release/you2me-bench"
 [ -x "$bin" ] || (cd "$here" && cargo build --release --locked)
 mkdir -p "$out"
 cfg="$out/config.json"; cfg3d="$out/config-gt3d.json"
-echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64}" > "$cfg"
-echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"ot_input\":\"gt3d\"}" > "$cfg3d"
+noise=${PREV_NOISE:-0}
+echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"prev_noise\":$noise}" > "$cfg"
+echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"prev_noise\":$noise,\"ot_input\":\"gt3d\"}" > "$cfg3d"
 for c in 1 0; do
   if [ ! -f "$out/data-c$c/manifest.json" ]; then
     rm -rf "$out/release-c$c"
