@@ -838,19 +838,41 @@ pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
 /// panic guard as [`load_sequence`]. Chunks compressed with anything but zstd or nothing are
 /// refused by the reader with an error naming the file.
 pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
-    let mut user_error: Option<E> = None;
-    guarded(path, || {
-        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| true, &mut |topic, schema, log_ns, data| match f(topic, schema, log_ns, data) {
+    let mut caller = CallerError::new();
+    let walked = guarded(path, || {
+        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| true, &mut |topic, schema, log_ns, data| caller.keep(f(topic, schema, log_ns, data)))
+    });
+    caller.finish(walked)
+}
+
+/// The caller's own error from inside a reader's callback: kept while the reader stops
+/// cleanly (the callback returns "stop"), and returned after the reader's errors, unchanged.
+struct CallerError<E>(Option<E>);
+
+impl<E: From<CoreError>> CallerError<E> {
+    fn new() -> Self {
+        CallerError(None)
+    }
+
+    /// What a reader's callback returns: go on after `Ok`; keep the error and stop after `Err`.
+    fn keep(&mut self, r: std::result::Result<(), E>) -> Result<bool> {
+        match r {
             Ok(()) => Ok(true),
             Err(e) => {
-                user_error = Some(e);
+                self.0 = Some(e);
                 Ok(false)
             }
-        })
-    })?;
-    match user_error {
-        Some(e) => Err(e),
-        None => Ok(()),
+        }
+    }
+
+    fn failed(&self) -> bool {
+        self.0.is_some()
+    }
+
+    /// The reader's error if it failed, else the caller's, if any.
+    fn finish(self, walked: Result<()>) -> std::result::Result<(), E> {
+        walked?;
+        self.0.map_or(Ok(()), Err)
     }
 }
 
@@ -884,20 +906,9 @@ pub fn stream_sequence<E: From<CoreError>>(
     block_frames: usize,
     mut f: impl FnMut(SequenceData) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
-    let mut user_error: Option<E> = None;
-    guarded(path, || {
-        read_blocks(path, block_frames.max(1), &mut |block| match f(block) {
-            Ok(()) => Ok(true),
-            Err(e) => {
-                user_error = Some(e);
-                Ok(false)
-            }
-        })
-    })?;
-    match user_error {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
+    let mut caller = CallerError::new();
+    let walked = guarded(path, || read_blocks(path, block_frames.max(1), &mut |block| caller.keep(f(block))));
+    caller.finish(walked)
 }
 
 /// Call `f(frame index (0-based), released wearer pose, its confidence)` for every frame of a
@@ -908,40 +919,39 @@ pub fn stream_wearer_released<E: From<CoreError>>(
     path: &Path,
     mut f: impl FnMut(usize, &Pose, Option<&[f64]>) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
-    let mut user_error: Option<E> = None;
-    guarded(path, || {
+    let mut caller = CallerError::new();
+    let walked = guarded(path, || {
         let meta = meta_of_file(path)?;
         let n = frames_within_file(path, &meta)?;
-        let joints = meta.capture.joint_set().len();
+        let set = meta.capture.joint_set();
         let mut next = 0usize;
         stream_messages(path, u64::MAX, &|t| t == topics::WEARER_RELEASED, &mut |_topic, _schema, _log_ns, data| {
             let p: PoseMsg = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
-            let bad = |what: &str| CoreError::format(path, format!("frame {}: {what}", p.frame));
             if p.frame as usize != next + 1 {
-                return Err(bad(&format!("released wearer pose where frame {} was due (the file is not in frame order)", next + 1)));
+                return Err(CoreError::format(
+                    path,
+                    format!("frame {}: released wearer pose where frame {} was due (the file is not in frame order)", p.frame, next + 1),
+                ));
             }
-            if p.positions.len() != 3 * joints {
-                return Err(bad("pose has the wrong number of values"));
-            }
-            let pose = unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad("bad pose"))?;
+            let pose = pose_of(path, set, &p)?;
             next += 1;
-            match f(next - 1, &pose, p.confidence.as_deref()) {
-                Ok(()) => Ok(true),
-                Err(e) => {
-                    user_error = Some(e);
-                    Ok(false)
-                }
-            }
+            caller.keep(f(next - 1, &pose, p.confidence.as_deref()))
         })?;
-        if user_error.is_none() && next != n {
+        if !caller.failed() && next != n {
             return Err(CoreError::format(path, format!("frame {}: no released wearer pose message", next + 1)));
         }
         Ok(())
-    })?;
-    match user_error {
-        Some(e) => Err(e),
-        None => Ok(()),
+    });
+    caller.finish(walked)
+}
+
+/// The pose of a `you2me.Pose3D` message, its value count checked against the joint set.
+fn pose_of(path: &Path, set: JointSet, p: &PoseMsg) -> Result<Pose> {
+    let bad = |what: &str| CoreError::format(path, format!("frame {}: {what}", p.frame));
+    if p.positions.len() != 3 * set.len() {
+        return Err(bad("pose has the wrong number of values"));
     }
+    unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad("bad pose"))
 }
 
 /// The per-frame slots of frames `start .. start + len` while their messages arrive.
@@ -1060,10 +1070,7 @@ fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData)
             topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
                 let p: PoseMsg = serde_json::from_slice(data).map_err(json_err)?;
                 let Some(i) = slot(p.frame)? else { return Ok(false) };
-                if p.positions.len() != 3 * set.len() {
-                    return Err(bad(p.frame, "pose has the wrong number of values"));
-                }
-                let pose = unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad(p.frame, "bad pose"))?;
+                let pose = pose_of(path, set, &p)?;
                 match topic {
                     topics::WEARER_RELEASED => {
                         slots.wearer_released[i] = Some(pose);

@@ -113,8 +113,13 @@ pub struct StackStream<'a> {
 impl<'a> StackStream<'a> {
     /// The layout is every file's ([`check_files`]).
     pub fn new(files: &'a BTreeMap<u32, PathBuf>) -> Result<Self> {
-        let layout = check_files(files)?;
-        Ok(StackStream { files, layout, t: 1, prev: identity_stack(), window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect() })
+        Ok(Self::with_layout(files, check_files(files)?))
+    }
+
+    /// For files whose layout [`check_files`] has already given (each file is still parsed
+    /// again when its frame comes).
+    pub fn with_layout(files: &'a BTreeMap<u32, PathBuf>, layout: Option<Layout>) -> Self {
+        StackStream { files, layout, t: 1, prev: identity_stack(), window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect() }
     }
 
     /// The next frame's stack and its source: `shipped`, or `identity` (frame 1, or no file).

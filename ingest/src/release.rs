@@ -204,14 +204,14 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         None
     };
     // The stack of each frame in order, from either source.
-    let stacks_in_order = || -> Result<Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_>> {
-        Ok(match &recomputed {
+    let stacks_in_order = || -> Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_> {
+        match &recomputed {
             Some(v) => Box::new(move |i: usize| Ok((v[i].clone(), "recomputed"))),
             None => {
-                let mut stream = homography::StackStream::new(&h_files)?;
+                let mut stream = homography::StackStream::with_layout(&h_files, shipped_layout);
                 Box::new(move |_| stream.next_frame())
             }
-        })
+        }
     };
 
     // The frame size, from the first JPEG header (checked on every frame below).
@@ -288,7 +288,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             }
             let tracks = tracker.tracks;
             let mut camera_yaw = Vec::with_capacity(n as usize);
-            let mut next_stack = stacks_in_order()?;
+            let mut next_stack = stacks_in_order();
             for i in 0..n as usize {
                 camera_yaw.push(panoptic::camera_yaw_rate(&next_stack(i)?.0));
             }
@@ -332,7 +332,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     let seq_scene = opts.scene.for_sequence(name, n as usize)?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, RELEASE_FPS)?;
     let mut size: Option<(u32, u32)> = None;
-    let mut next_stack = stacks_in_order()?;
+    let mut next_stack = stacks_in_order();
     let mut undefined = 0;
     for k in 1..=n {
         let path = &frame_files[&k];
