@@ -34,6 +34,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Turn results folders into report.md and SVG figures.
     Report(ReportArgs),
+    /// Test two methods trained several times each (e.g. training seeds) on the same sequences.
+    Compare(CompareArgs),
     /// Run synth -> ingest -> train -> eval -> report on the embedded default.
     Demo(DemoArgs),
     /// Measure throughput of the pipeline's stages against floors measured in the same run.
@@ -209,6 +211,25 @@ pub struct ReportArgs {
     pub results: Vec<PathBuf>,
     #[arg(long, default_value = "you2me-report")]
     pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// Runs of the first method: `RESULTS_DIR/<method>` folders (or their metrics.json), one
+    /// per training.
+    #[arg(long, num_args = 1.., required = true)]
+    pub a: Vec<PathBuf>,
+    /// Runs of the second method, likewise.
+    #[arg(long, num_args = 1.., required = true)]
+    pub b: Vec<PathBuf>,
+    /// Bootstrap resamples.
+    #[arg(long, default_value_t = 2000)]
+    pub bootstrap: u32,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print JSON instead of the markdown table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]

@@ -29,6 +29,7 @@ pub fn run(cli: Cli) -> CmdResult {
         Command::Train(a) => crate::pipeline::train(a),
         Command::Eval(a) => crate::pipeline::eval(a),
         Command::Report(a) => crate::pipeline::report(a),
+        Command::Compare(a) => crate::pipeline::compare(a),
         Command::Demo(a) => crate::pipeline::demo(a),
         Command::Bench(a) => crate::bench::bench(a),
     }

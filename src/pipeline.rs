@@ -572,6 +572,19 @@ pub fn report(a: ReportArgs) -> CmdResult {
     Ok(())
 }
 
+pub fn compare(a: CompareArgs) -> CmdResult {
+    if a.bootstrap == 0 {
+        return Err(Failure::Usage("compare: --bootstrap must be at least 1".into()));
+    }
+    let c = you2me_reports::compare_runs(&a.a, &a.b, a.bootstrap, a.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&c).map_err(|e| Failure::Run(e.into()))?);
+    } else {
+        print!("{}", c.to_markdown());
+    }
+    Ok(())
+}
+
 pub fn demo(a: DemoArgs) -> CmdResult {
     let t0 = std::time::Instant::now();
     let release = a.out.join("release");

@@ -70,6 +70,24 @@ fn baselines_train_eval_and_report() {
     } else {
         eprintln!("SKIPPED the pyarrow check: {}", python_with("pyarrow").unwrap_err());
     }
+    // compare: two runs of motiongraph against stand, as a table and as JSON
+    let clean = results.join("clean");
+    let (mg, st) = (clean.join("motiongraph"), clean.join("stand"));
+    let (mg, st, mg2) = (mg.to_str().unwrap(), st.to_str().unwrap(), again.join("motiongraph"));
+    let table = run_ok(&["compare", "--a", mg, mg2.to_str().unwrap(), "--b", st, "--bootstrap", "300"]);
+    assert!(table.contains("| kinect | upper | 4 |") && table.contains("| panoptic | all | 4 |"), "{table}");
+    let json: serde_json::Value = serde_json::from_str(&run_ok(&["compare", "--a", mg, "--b", st, "--json", "--bootstrap", "300"])).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let m = read_json(&clean.join("motiongraph/metrics.json"));
+    let s = read_json(&clean.join("stand/metrics.json"));
+    let diff = m["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap() - s["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap();
+    let row = rows.iter().find(|r| r["capture"] == "kinect" && r["part"] == "upper").unwrap();
+    assert!((row["diff_cm"].as_f64().unwrap() - diff).abs() < 1e-9, "{row} vs {diff}");
+    // runs of two protocols do not mix
+    let mixed = run(&["compare", "--a", mg, "--b", results.join("you2me/stand").to_str().unwrap()]);
+    assert_eq!(mixed.status.code(), Some(1));
+    assert!(stderr(&mixed).contains("protocol"), "{}", stderr(&mixed));
     // report
     let report = tmp.path().join("report");
     run_ok(&["report", "--results", results.join("you2me").to_str().unwrap(), results.join("clean").to_str().unwrap(), "--out", report.to_str().unwrap()]);

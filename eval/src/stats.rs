@@ -259,3 +259,108 @@ pub fn paired_test(
         sequences: m,
     })
 }
+
+/// Result of [`runs_test`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunsTest {
+    /// Mean over `a`'s runs of the frame-weighted mean minus the same for `b`, in cm.
+    pub diff_cm: f64,
+    /// Percentile 95 % interval of the difference over resampled runs and sequences.
+    pub ci: Interval,
+    /// Two-sided bootstrap p-value for "no difference" (same rule as [`paired_test`]).
+    pub p_value: f64,
+    /// Sequences every run of both sides was scored on.
+    pub sequences: usize,
+    /// Each run's frame-weighted mean on those sequences: `a`'s, then `b`'s.
+    pub runs_a: Vec<f64>,
+    pub runs_b: Vec<f64>,
+}
+
+/// Two-level paired bootstrap of two methods that were each trained several times (different
+/// training seeds), scored on the same test sequences.
+///
+/// [`paired_test`] resamples test sequences only, so it answers "is this one trained model
+/// better than that one"; when the spread between trainings of one method is as large as the
+/// gap, that is not the question. Here a resample draws the test sequences (the same draw for
+/// every run, which keeps the comparison paired), then draws `a`'s runs and `b`'s runs with
+/// replacement, each side on its own (a training seed of one method has no partner in the
+/// other). The statistic is the mean over the drawn runs of each run's frame-weighted mean.
+/// With few runs the run level is resampled from a small set, which narrows the interval by
+/// about `sqrt((n - 1) / n)`; three or more runs per side are advisable.
+///
+/// Sequences are those scored (finite value, frames > 0) by every run of both sides. `None`
+/// when a side has no run, the protocols differ, the capture is missing from a run, no
+/// sequence is shared, or `resamples` is 0.
+pub fn runs_test(a: &[&Metrics], b: &[&Metrics], capture: &str, part: Part, resamples: u32, seed: u64) -> Option<RunsTest> {
+    let first = a.first().or(b.first())?;
+    if a.is_empty() || b.is_empty() || resamples == 0 || a.iter().chain(b).any(|m| m.protocol != first.protocol) {
+        return None;
+    }
+    let caps: Vec<&crate::metrics::CaptureMetrics> = a.iter().chain(b).map(|m| m.captures.get(capture)).collect::<Option<_>>()?;
+    // sequences scored by every run, in name order (per_sequence is a sorted map)
+    let names: Vec<&String> = caps[0]
+        .per_sequence
+        .iter()
+        .filter(|(name, _)| {
+            caps.iter().all(|c| {
+                c.per_sequence.get(*name).is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)
+            })
+        })
+        .map(|(name, _)| name)
+        .collect();
+    if names.is_empty() {
+        return None;
+    }
+    // terms[run][sequence] = (w v, w)
+    let terms: Vec<Vec<[f64; 2]>> = caps
+        .iter()
+        .map(|c| {
+            names
+                .iter()
+                .map(|n| {
+                    let g = &c.per_sequence[*n];
+                    let w = g.frames as f64;
+                    [w * part_value(g, part), w]
+                })
+                .collect()
+        })
+        .collect();
+    let (na, nb, m) = (a.len(), b.len(), names.len());
+    let run_mean = |run: &[[f64; 2]], counts: &[u32]| -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for (t, &c) in run.iter().zip(counts) {
+            num += f64::from(c) * t[0];
+            den += f64::from(c) * t[1];
+        }
+        num / den
+    };
+    let all_once = vec![1u32; m];
+    let per_run: Vec<f64> = terms.iter().map(|t| run_mean(t, &all_once)).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (runs_a, runs_b) = (per_run[..na].to_vec(), per_run[na..].to_vec());
+    let diff = mean(&runs_a) - mean(&runs_b);
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &format!("runs/{capture}/{part}")));
+    let mut est = Vec::with_capacity(resamples as usize);
+    let mut extreme = 0u64;
+    let mut counts = vec![0u32; m];
+    for _ in 0..resamples {
+        counts.iter_mut().for_each(|c| *c = 0);
+        for _ in 0..m {
+            counts[rng.random_range(0..m)] += 1;
+        }
+        let mut side = |lo: usize, n: usize| -> f64 {
+            let mut s = 0.0;
+            for _ in 0..n {
+                s += run_mean(&terms[lo + rng.random_range(0..n)], &counts);
+            }
+            s / n as f64
+        };
+        let d = side(0, na) - side(na, nb);
+        if (d - diff).abs() >= diff.abs() {
+            extreme += 1;
+        }
+        est.push(d);
+    }
+    let ci = percentile_interval(est)?;
+    Some(RunsTest { diff_cm: diff, ci, p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0), sequences: m, runs_a, runs_b })
+}

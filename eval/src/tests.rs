@@ -945,6 +945,50 @@ fn paired_test_detects_real_differences_only() {
     );
 }
 
+/// `base` with sequence `s`'s upper error set to `10 + s + offset` (frames unchanged).
+fn with_upper(base: &Metrics, offset: f64) -> Metrics {
+    let mut m = base.clone();
+    for (s, g) in m.captures.get_mut("kinect").unwrap().per_sequence.values_mut().enumerate() {
+        g.upper_cm = 10.0 + s as f64 + offset;
+    }
+    m
+}
+
+#[test]
+fn runs_test_counts_the_spread_between_trainings() {
+    let (g, p) = dataset(5, 1.0, 0.0);
+    let base = evaluate("m", &g, &p, &opts(Protocol::Clean)).unwrap().metrics;
+    let runs = |offsets: &[f64]| -> Vec<Metrics> { offsets.iter().map(|&o| with_upper(&base, o)).collect() };
+    // a gap of 3 cm with trainings that agree to 0.2 cm: found
+    let (a, b) = (runs(&[-0.2, 0.0, 0.2]), runs(&[3.0, 2.9, 3.1]));
+    let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (a.iter().collect(), b.iter().collect());
+    let t = runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1).unwrap();
+    assert_eq!(t.sequences, 5);
+    close(t.diff_cm, -3.0, "mean over runs");
+    assert!(t.ci.hi < 0.0 && t.p_value < 0.01, "{t:?}");
+    assert_eq!(t.runs_a.len(), 3);
+    close(t.runs_a[2] - t.runs_a[0], 0.4, "per-run means");
+    // trainings that differ by 4 cm and no gap between the methods: one seed against one
+    // looks significant to the sequence-only test, the runs test sees the spread
+    let (a, b) = (runs(&[-2.0, 0.0, 2.0]), runs(&[-1.5, 0.5, 1.0]));
+    let single = paired_test(&a[0], &b[0], "kinect", Part::Upper, 2000, 1).unwrap();
+    assert!(single.p_value < 0.01, "{single:?}");
+    let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (a.iter().collect(), b.iter().collect());
+    let t = runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1).unwrap();
+    close(t.diff_cm, 0.0, "no gap");
+    assert!(t.p_value > 0.5 && t.ci.lo < 0.0 && t.ci.hi > 0.0, "{t:?}");
+    // the same inputs and seed give the same numbers; no run or an unknown capture gives none
+    assert_eq!(runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1), Some(t));
+    assert!(runs_test(&[], &rb, "kinect", Part::Upper, 100, 1).is_none());
+    assert!(runs_test(&ra, &rb, "mars", Part::Upper, 100, 1).is_none());
+    // a sequence missing from one run is left out of every run
+    let mut short = a[1].clone();
+    let first = short.captures["kinect"].per_sequence.keys().next().unwrap().clone();
+    short.captures.get_mut("kinect").unwrap().per_sequence.remove(&first);
+    let t = runs_test(&[&a[0], &short], &rb, "kinect", Part::Upper, 100, 1).unwrap();
+    assert_eq!(t.sequences, 4);
+}
+
 // ---------------------------------------------------------------- outputs
 
 #[test]

@@ -13,11 +13,14 @@
 //! * figures: per-joint and per-activity grouped bars, error over time with the interactee's
 //!   visibility, and front / side stick figures of the wearer.
 //!
+//! [`compare_runs`] tests two methods trained several times each (`compare`).
+//!
 //! A number that is not in the input is printed as "–"; nothing is ever filled in. Output is
 //! deterministic (every collection is sorted, no time stamps), so the same input gives
 //! byte-identical files, and every file is written atomically, `report.md` last, so a report
 //! that exists links only to figures that exist.
 
+mod compare;
 mod figures;
 mod markdown;
 mod nan;
@@ -27,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use you2me_core::{Capture, JointSet, Pose};
+pub use compare::{compare_runs, load_method_metrics, Comparison, ComparisonRow};
 pub use you2me_eval::Metrics;
 
 /// The results folders a report is made of.
@@ -100,6 +104,8 @@ pub enum ReportError {
     Plot { path: PathBuf, message: String },
     #[error(transparent)]
     Write(#[from] you2me_core::CoreError),
+    #[error("compare: {0}")]
+    Compare(String),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {

@@ -15,6 +15,20 @@ pub enum OtInput {
     Openpose,
     /// The interactee's 3D ground truth, 3J numbers (paper Table 3, "GT 3D").
     Gt3d,
+    /// The same OpenPose keypoints re-expressed (not the paper's; an option for the o_t
+    /// experiments): each keypoint relative to the interactee's own neck and divided by its
+    /// neck-to-mid-hip length, then the neck's image position and that length
+    /// ([`crate::features::CENTRED_DIM`] numbers). Nothing is dropped, but the wearer's chest
+    /// camera turning or leaning, which moves every raw keypoint alike, now moves only the
+    /// last three numbers, so the interactee's own pose is read without that nuisance.
+    OpenposeCentred,
+}
+
+impl OtInput {
+    /// Whether the input is computed from the 2D keypoints (and so takes the OpenPose source).
+    pub fn is_keypoints(self) -> bool {
+        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -27,6 +27,14 @@ use you2me_core::{Capture, Pose};
 pub const M_DIM: usize = 135;
 /// Numbers per frame of the OpenPose o_t.
 pub const OPENPOSE_DIM: usize = 50;
+/// Numbers per frame of the centred OpenPose o_t: 25 centred keypoints, the neck, the length.
+pub const CENTRED_DIM: usize = OPENPOSE_DIM + 3;
+/// BODY_25 indices of the neck and the mid-hip, the two ends of the centred o_t's unit.
+const NECK: usize = 1;
+const MID_HIP: usize = 8;
+/// Shortest neck-to-mid-hip length (in image fractions) that still sets a scale: below it the
+/// torso is a point (or a detector glitch) and dividing by it would blow the keypoints up.
+const MIN_TORSO: f64 = 1e-3;
 /// Clamp of standardised inputs, so one degenerate homography cannot dominate a batch.
 const Z_CLAMP: f64 = 10.0;
 
@@ -132,6 +140,34 @@ pub fn openpose_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
         .collect()
 }
 
+/// One frame's OpenPose o_t (50 numbers, 0 for a missed joint) re-expressed relative to the
+/// interactee's neck ([`OtInput::OpenposeCentred`]): keypoint k becomes
+/// `(p_k - p_neck) / |p_neck - p_midhip|` (0 when k, the neck or the mid-hip is missed, or the
+/// torso is shorter than [`MIN_TORSO`]), followed by the neck's position and that length
+/// (0 when unknown), so a missed detection stays all zeros.
+pub fn centre_openpose(row: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; CENTRED_DIM];
+    let point = |k: usize| -> Option<[f64; 2]> {
+        let (x, y) = (*row.get(2 * k)?, *row.get(2 * k + 1)?);
+        (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
+    };
+    let (Some(neck), Some(hip)) = (point(NECK), point(MID_HIP)) else { return out };
+    let torso = ((neck[0] - hip[0]).powi(2) + (neck[1] - hip[1]).powi(2)).sqrt();
+    if torso < MIN_TORSO {
+        return out;
+    }
+    for k in 0..OPENPOSE_DIM / 2 {
+        if let Some(p) = point(k) {
+            out[2 * k] = (p[0] - neck[0]) / torso;
+            out[2 * k + 1] = (p[1] - neck[1]) / torso;
+        }
+    }
+    out[OPENPOSE_DIM] = neck[0];
+    out[OPENPOSE_DIM + 1] = neck[1];
+    out[OPENPOSE_DIM + 2] = torso;
+    out
+}
+
 /// The interactee's 3D pose of every frame in a person-centric frame (module docs), 3J
 /// numbers each; NaN where it is undefined.
 pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
@@ -171,6 +207,7 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
 pub fn native_rows(input: OtInput, seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
     match input {
         OtInput::Openpose => openpose_rows(seq),
+        OtInput::OpenposeCentred => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)).collect()),
         OtInput::Gt3d => gt3d_rows(seq),
     }
 }
@@ -199,7 +236,13 @@ fn interactee_standing(seq: &SequenceData) -> Vec<bool> {
 /// The `Still` o_t: per coordinate, the mean over the training frames in which the
 /// interactee stands and the value is present (OpenPose: the joint was detected, i.e. not
 /// (0, 0); GT 3D: finite), so missing joints do not pull the skeleton toward the origin.
-pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], dim: usize) -> Vec<f64> {
+/// The centred input's Still is the raw OpenPose Still, centred: a mean of centred rows would
+/// count a keypoint's legitimate 0 (the neck itself) as missing.
+pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], dim: usize) -> Result<Vec<f64>, ModelError> {
+    if input == OtInput::OpenposeCentred {
+        let raw: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| openpose_rows(s)).collect::<Result<_, _>>()?;
+        return Ok(centre_openpose(&still_ot(OtInput::Openpose, seqs, &raw, OPENPOSE_DIM)?));
+    }
     let mut s = vec![0.0f64; dim];
     let mut n = vec![0usize; dim];
     for (seq, rows) in seqs.iter().zip(rows) {
@@ -219,7 +262,7 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
                         }
                     }
                 }
-                OtInput::Gt3d => {
+                OtInput::Gt3d | OtInput::OpenposeCentred => {
                     for (d, &v) in row.iter().enumerate().take(dim) {
                         if v.is_finite() {
                             s[d] += v;
@@ -230,7 +273,7 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
             }
         }
     }
-    s.iter().zip(&n).map(|(&a, &c)| if c > 0 { a / c as f64 } else { 0.0 }).collect()
+    Ok(s.iter().zip(&n).map(|(&a, &c)| if c > 0 { a / c as f64 } else { 0.0 }).collect())
 }
 
 /// Build one sequence's inputs. `ot` holds one raw o_t row per frame (required when the model
@@ -350,6 +393,37 @@ pub fn windows(frames: usize, w: usize, step: usize) -> Vec<(usize, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn centring_removes_a_shift_of_the_whole_detection() {
+        let mut row = vec![0.0; OPENPOSE_DIM];
+        // neck (0.5, 0.3), mid-hip (0.5, 0.5), right wrist (0.6, 0.45); the rest missed
+        for (k, x, y) in [(NECK, 0.5, 0.3), (MID_HIP, 0.5, 0.5), (4, 0.6, 0.45)] {
+            row[2 * k] = x;
+            row[2 * k + 1] = y;
+        }
+        let c = centre_openpose(&row);
+        assert_eq!(c.len(), CENTRED_DIM);
+        assert!((c[8] - 0.5).abs() < 1e-12 && (c[9] - 0.75).abs() < 1e-12, "wrist {:?}", &c[8..10]);
+        assert_eq!(&c[2 * NECK..2 * NECK + 2], &[0.0, 0.0]);
+        assert!((c[2 * MID_HIP + 1] - 1.0).abs() < 1e-12);
+        assert_eq!(c[2 * 5], 0.0, "a missed joint stays 0");
+        assert_eq!(&c[OPENPOSE_DIM..OPENPOSE_DIM + 2], &[0.5, 0.3]);
+        assert!((c[OPENPOSE_DIM + 2] - 0.2).abs() < 1e-12, "torso {}", c[OPENPOSE_DIM + 2]);
+        // the camera turning shifts every keypoint alike: only the neck position changes
+        let shifted: Vec<f64> = row.iter().enumerate().map(|(i, &v)| if v == 0.0 { 0.0 } else { v + if i % 2 == 0 { 0.1 } else { -0.05 } }).collect();
+        let d = centre_openpose(&shifted);
+        for i in 0..OPENPOSE_DIM {
+            assert!((c[i] - d[i]).abs() < 1e-9, "coordinate {i}: {} vs {}", c[i], d[i]);
+        }
+        assert!((d[OPENPOSE_DIM] - 0.6).abs() < 1e-12);
+        // without a neck or a mid-hip there is no frame: all zeros, like a missed detection
+        let mut no_hip = row.clone();
+        no_hip[2 * MID_HIP] = 0.0;
+        no_hip[2 * MID_HIP + 1] = 0.0;
+        assert!(centre_openpose(&no_hip).iter().all(|&v| v == 0.0));
+        assert!(centre_openpose(&[0.0; OPENPOSE_DIM]).iter().all(|&v| v == 0.0));
+    }
 
     #[test]
     fn windows_follow_the_official_count() {

@@ -79,7 +79,7 @@ mod tests;
 pub use config::{Config, OtInput};
 pub use error::ModelError;
 
-use features::{assemble, gt3d_rows, native_rows, openpose_rows, InputSpec, Inputs, Standardiser, M_DIM, OPENPOSE_DIM};
+use features::{assemble, gt3d_rows, native_rows, InputSpec, Inputs, Standardiser, M_DIM, OPENPOSE_DIM};
 use infer::{Decoded, Init, InferNet};
 use net::{Head, Net, NetShape};
 use quant::{joined_error_cm, Codebook};
@@ -415,7 +415,7 @@ fn train_capture(
         for s in seqs {
             rows.push(native_rows(cfg.ot_input, s).map_err(|e| match cfg.ot_input {
                 OtInput::Gt3d => ModelError::training(method, capture, format!("{e}; `ot_input: gt3d` needs every training sequence to have it")),
-                OtInput::Openpose => e,
+                OtInput::Openpose | OtInput::OpenposeCentred => e,
             })?);
         }
         rows
@@ -427,6 +427,7 @@ fn train_capture(
     } else {
         match cfg.ot_input {
             OtInput::Openpose => OPENPOSE_DIM,
+            OtInput::OpenposeCentred => features::CENTRED_DIM,
             OtInput::Gt3d => 3 * j,
         }
     };
@@ -477,7 +478,7 @@ fn train_capture(
     } else {
         None
     };
-    let still_ot = if variant.use_ot { features::still_ot(cfg.ot_input, seqs, &ot_rows, ot_dim) } else { Vec::new() };
+    let still_ot = if variant.use_ot { features::still_ot(cfg.ot_input, seqs, &ot_rows, ot_dim)? } else { Vec::new() };
     let spec = InputSpec {
         use_ot: variant.use_ot,
         ot_input: cfg.ot_input,
@@ -846,7 +847,7 @@ impl You2MeModel {
                         ),
                     ));
                 }
-                openpose_rows(seq)
+                native_rows(spec.ot_input, seq)
             }
             OtSource::GroundTruth3d => {
                 if spec.ot_input != OtInput::Gt3d {
@@ -864,7 +865,7 @@ impl You2MeModel {
             OtSource::Still => Ok(vec![spec.still_ot.clone(); n]),
             OtSource::Zero => Ok(vec![
                 match spec.ot_input {
-                    OtInput::Openpose => vec![0.0; spec.ot_dim],
+                    OtInput::Openpose | OtInput::OpenposeCentred => vec![0.0; spec.ot_dim],
                     OtInput::Gt3d => vec![f64::NAN; spec.ot_dim],
                 };
                 n

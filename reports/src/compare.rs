@@ -1,0 +1,133 @@
+//! `compare`: two methods, each trained several times, on the same test sequences
+//! ([`you2me_eval::runs_test`]), as a pipe table and as JSON.
+//!
+//! The report's paired tests compare one trained model with another; when trainings of one
+//! method differ by as much as the gap between methods (measured on the synthetic o_t
+//! ablation: 1.3 cm between two training seeds of `ours`), only a test that resamples the
+//! trainings as well says whether the methods differ.
+
+use crate::{read_json, ReportError};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use you2me_eval::{runs_test, Metrics, Part};
+
+/// One capture and body part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ComparisonRow {
+    pub capture: String,
+    pub part: String,
+    pub sequences: usize,
+    /// Mean of `a`'s runs minus mean of `b`'s, cm (negative: `a` is better).
+    pub diff_cm: f64,
+    pub ci_lo: f64,
+    pub ci_hi: f64,
+    pub p_value: f64,
+    /// Each run's frame-weighted mean on the shared sequences.
+    pub runs_a: Vec<f64>,
+    pub runs_b: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Comparison {
+    pub a: Vec<String>,
+    pub b: Vec<String>,
+    pub protocol: String,
+    pub resamples: u32,
+    pub seed: u64,
+    pub rows: Vec<ComparisonRow>,
+}
+
+/// Read one method's `metrics.json`: the file itself or a folder holding it.
+pub fn load_method_metrics(path: &Path) -> Result<Metrics, ReportError> {
+    let file = if path.is_dir() { path.join("metrics.json") } else { path.to_path_buf() };
+    if !file.is_file() {
+        return Err(ReportError::NoResults { dir: path.to_path_buf() });
+    }
+    read_json(&file)
+}
+
+fn labels(paths: &[PathBuf], ms: &[Metrics]) -> Vec<String> {
+    paths.iter().zip(ms).map(|(p, m)| format!("{} ({})", m.method, p.display())).collect()
+}
+
+/// Compare the runs in `a` with those in `b` on every capture all of them scored.
+pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
+    let load = |ps: &[PathBuf]| ps.iter().map(|p| load_method_metrics(p)).collect::<Result<Vec<_>, _>>();
+    let (ma, mb) = (load(a)?, load(b)?);
+    let all: Vec<(&PathBuf, &Metrics)> = a.iter().zip(&ma).chain(b.iter().zip(&mb)).collect();
+    let Some((_, first)) = all.first() else {
+        return Err(ReportError::Compare("give at least one run on each side (--a, --b)".into()));
+    };
+    if let Some((p, m)) = all.iter().find(|(_, m)| m.protocol != first.protocol) {
+        return Err(ReportError::Compare(format!(
+            "{}: scored under protocol {:?}, the first run under {:?}; compare runs of one protocol",
+            p.display(),
+            m.protocol,
+            first.protocol
+        )));
+    }
+    let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (ma.iter().collect(), mb.iter().collect());
+    let mut rows = Vec::new();
+    for capture in first.captures.keys() {
+        for part in Part::ALL {
+            if let Some(t) = runs_test(&ra, &rb, capture, part, resamples, seed) {
+                rows.push(ComparisonRow {
+                    capture: capture.clone(),
+                    part: part.name().to_string(),
+                    sequences: t.sequences,
+                    diff_cm: t.diff_cm,
+                    ci_lo: t.ci.lo,
+                    ci_hi: t.ci.hi,
+                    p_value: t.p_value,
+                    runs_a: t.runs_a,
+                    runs_b: t.runs_b,
+                });
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(ReportError::Compare(format!(
+            "no capture with test sequences shared by all {} runs (or --bootstrap 0)",
+            all.len()
+        )));
+    }
+    Ok(Comparison { a: labels(a, &ma), b: labels(b, &mb), protocol: first.protocol.clone(), resamples, seed, rows })
+}
+
+fn runs_cell(v: &[f64]) -> String {
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let list: Vec<String> = v.iter().map(|x| format!("{x:.2}")).collect();
+    format!("{mean:.2} ({})", list.join(", "))
+}
+
+impl Comparison {
+    /// A pipe table, one row per capture and part, with the legend under it.
+    pub fn to_markdown(&self) -> String {
+        let mut s = format!(
+            "Protocol `{}`. A: {}. B: {}.\n\n| capture | part | sequences | A, cm: mean (runs) | B, cm: mean (runs) | A - B, cm [95 %] | p |\n|---|---|---:|---|---|---|---:|\n",
+            self.protocol,
+            self.a.join("; "),
+            self.b.join("; ")
+        );
+        for r in &self.rows {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
+                r.capture,
+                r.part,
+                r.sequences,
+                runs_cell(&r.runs_a),
+                runs_cell(&r.runs_b),
+                r.diff_cm,
+                r.ci_lo,
+                r.ci_hi,
+                r.p_value
+            ));
+        }
+        s.push_str(&format!(
+            "\nTwo-level paired bootstrap ({} resamples, seed {}): each resample draws the test sequences \
+             (the same for every run) and, on each side, the runs with replacement. Negative: A is better.\n",
+            self.resamples, self.seed
+        ));
+        s
+    }
+}
