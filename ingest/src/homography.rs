@@ -9,8 +9,8 @@
 
 use crate::error::{IngestError, Result};
 use crate::text;
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use crate::numbered::NumberedFiles;
+use std::path::Path;
 
 pub const IDENTITY_COL_MAJOR: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
@@ -51,8 +51,7 @@ fn row_to_col_major(m: &[f64]) -> [f64; 9] {
 
 /// Read `dir/h{K}.txt` for every K and build the per-frame stacks (the whole sequence in
 /// memory; [`StackStream`] gives them one frame at a time).
-pub fn read_stacks(dir: &Path, files: &BTreeMap<u32, PathBuf>, frames: u32) -> Result<Stacks> {
-    let _ = dir;
+pub fn read_stacks(files: &NumberedFiles, frames: u32) -> Result<Stacks> {
     let mut stream = StackStream::new(files)?;
     let mut values = Vec::with_capacity(frames as usize);
     let mut sources = Vec::with_capacity(frames as usize);
@@ -70,13 +69,13 @@ pub fn read_stacks(dir: &Path, files: &BTreeMap<u32, PathBuf>, frames: u32) -> R
 
 /// The layout of a set of homography files, every file checked (counts and values): the first
 /// pass of a streaming ingest.
-pub fn check_files(files: &BTreeMap<u32, PathBuf>) -> Result<Option<Layout>> {
+pub fn check_files(files: &NumberedFiles) -> Result<Option<Layout>> {
     let mut layout: Option<Layout> = None;
-    for path in files.values() {
-        let (_, this) = parse(path)?;
+    for (_, path) in files.iter() {
+        let (_, this) = parse(&path)?;
         if let Some(l) = layout {
             if l != this {
-                return Err(IngestError::parse(path, format!("mixes layouts: earlier files are {}", l.name())));
+                return Err(IngestError::parse(&path, format!("mixes layouts: earlier files are {}", l.name())));
             }
         }
         layout = Some(this);
@@ -100,7 +99,7 @@ fn parse(path: &Path) -> Result<(Vec<f64>, Layout)> {
 /// The stacks of frames 1, 2, ... one at a time, reading each file when its frame comes:
 /// memory holds one stack (and, for pairwise files, the last 15 matrices), not the sequence.
 pub struct StackStream<'a> {
-    files: &'a BTreeMap<u32, PathBuf>,
+    files: &'a NumberedFiles,
     pub layout: Option<Layout>,
     /// The next frame (1-based).
     t: u32,
@@ -112,13 +111,13 @@ pub struct StackStream<'a> {
 
 impl<'a> StackStream<'a> {
     /// The layout is every file's ([`check_files`]).
-    pub fn new(files: &'a BTreeMap<u32, PathBuf>) -> Result<Self> {
+    pub fn new(files: &'a NumberedFiles) -> Result<Self> {
         Ok(Self::with_layout(files, check_files(files)?))
     }
 
     /// For files whose layout [`check_files`] has already given (each file is still parsed
     /// again when its frame comes).
-    pub fn with_layout(files: &'a BTreeMap<u32, PathBuf>, layout: Option<Layout>) -> Self {
+    pub fn with_layout(files: &'a NumberedFiles, layout: Option<Layout>) -> Self {
         StackStream { files, layout, t: 1, prev: identity_stack(), window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect() }
     }
 
@@ -129,8 +128,8 @@ impl<'a> StackStream<'a> {
         if t == 1 {
             return Ok((identity_stack(), "identity"));
         }
-        let file = match self.files.get(&(t - 2)) {
-            Some(p) => Some(parse(p)?.0),
+        let file = match self.files.get(t - 2) {
+            Some(p) => Some(parse(&p)?.0),
             None => None,
         };
         match self.layout {
@@ -165,14 +164,13 @@ mod tests {
     #[test]
     fn pairwise_files_are_restacked_column_major_with_offset_two() {
         let dir = tempfile::tempdir().unwrap();
-        let mut files = BTreeMap::new();
         for k in 0..5u32 {
             let p = dir.path().join(format!("h{k}.txt"));
             // row-major text: H = [[1, k, 2], [3, 1, 4], [0, 0, 1]]
             std::fs::write(&p, format!("1 {k} 2\r\n3 1 4\r\n0 0 1")).unwrap();
-            files.insert(k, p);
         }
-        let s = read_stacks(dir.path(), &files, 6).unwrap();
+        let files = NumberedFiles::list(dir.path(), "h", ".txt").unwrap().unwrap();
+        let s = read_stacks(&files, 6).unwrap();
         assert_eq!(s.layout, Some(Layout::Pairwise));
         assert_eq!(s.values[0], identity_stack());
         // frame 4 ends with h2; column-major: H11 H21 H31 H12 ...
@@ -187,14 +185,13 @@ mod tests {
     #[test]
     fn stacked_files_and_a_missing_tail() {
         let dir = tempfile::tempdir().unwrap();
-        let mut files = BTreeMap::new();
         for k in 0..2u32 {
             let p = dir.path().join(format!("h{k}.txt"));
             let v: Vec<String> = (0..135).map(|i| format!("{}", if i % 9 == 0 { 1.0 } else { k as f64 + 0.5 })).collect();
             std::fs::write(&p, v.join(" ")).unwrap();
-            files.insert(k, p);
         }
-        let s = read_stacks(dir.path(), &files, 4).unwrap();
+        let files = NumberedFiles::new(dir.path(), "h", ".txt", vec![0, 1]);
+        let s = read_stacks(&files, 4).unwrap();
         assert_eq!(s.layout, Some(Layout::Stacked));
         assert_eq!(s.values[2][1], 1.5);
         assert_eq!(s.missing, vec![4]);
@@ -206,7 +203,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("h0.txt");
         std::fs::write(&p, "1 2 3").unwrap();
-        let files = BTreeMap::from([(0, p)]);
-        assert!(read_stacks(dir.path(), &files, 3).unwrap_err().to_string().contains("h0.txt"));
+        let files = NumberedFiles::new(dir.path(), "h", ".txt", vec![0]);
+        assert!(p.is_file());
+        assert!(read_stacks(&files, 3).unwrap_err().to_string().contains("h0.txt"));
     }
 }

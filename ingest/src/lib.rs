@@ -9,6 +9,7 @@
 pub mod error;
 pub mod homography;
 pub mod jpeg;
+pub mod numbered;
 pub mod openpose;
 pub mod panoptic;
 pub mod raw;

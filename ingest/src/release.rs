@@ -2,6 +2,7 @@
 
 use crate::error::{IngestError, Result};
 use crate::{homography, jpeg, openpose, panoptic, text};
+use crate::numbered::NumberedFiles;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -29,40 +30,6 @@ pub struct SequenceOptions {
     pub recompute_homography: bool,
     /// The s_t extractor.
     pub scene: crate::scene::Scene,
-}
-
-/// Numbered files `prefix{N}suffix` of a folder; `None` when the folder does not exist.
-pub fn list_numbered(dir: &Path, prefix: &str, suffix: &str) -> Result<Option<BTreeMap<u32, PathBuf>>> {
-    let meta = match std::fs::metadata(dir) {
-        Ok(m) => m,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(IngestError::io(dir, e)),
-    };
-    if !meta.is_dir() {
-        return Err(IngestError::parse(dir, "expected a folder"));
-    }
-    let mut out = BTreeMap::new();
-    for entry in std::fs::read_dir(dir).map_err(|e| IngestError::io(dir, e))? {
-        let entry = entry.map_err(|e| IngestError::io(dir, e))?;
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
-        if let Some(n) = text::frame_number(name, prefix, suffix) {
-            out.insert(n, entry.path());
-        }
-    }
-    Ok(Some(out))
-}
-
-/// Check that `files` holds exactly 1..=n, naming the first missing one.
-fn contiguous(files: &BTreeMap<u32, PathBuf>, dir: &Path, prefix: &str, suffix: &str) -> Result<u32> {
-    let n = files.keys().next_back().copied().unwrap_or(0);
-    if let Some(missing) = (1..=n).find(|k| !files.contains_key(k)) {
-        return Err(IngestError::parse(
-            dir.join(format!("{prefix}{missing}{suffix}")),
-            format!("frame gap: frame {missing} is missing but frame {n} exists"),
-        ));
-    }
-    Ok(n)
 }
 
 struct Hasher {
@@ -93,8 +60,8 @@ pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
     h.update(format!("{:?}|{}|{:?}|{}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography, opts.scene.fingerprint(&seq.name)).as_bytes());
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
-        if let Some(files) = list_numbered(&seq.dir.join(sub), prefix, suffix)? {
-            for (n, path) in files {
+        if let Some(files) = NumberedFiles::list(&seq.dir.join(sub), prefix, suffix)? {
+            for (n, path) in files.iter() {
                 let md = std::fs::metadata(&path).map_err(|e| IngestError::io(&path, e))?;
                 // name, size and mtime: a cheap, conservative change detector
                 let mtime = md.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
@@ -131,21 +98,21 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     let mut hasher = Hasher::new();
 
     let frames_dir = seq.dir.join("synchronized/frames");
-    let frame_files = list_numbered(&frames_dir, "imxx", ".jpg")?
+    let frame_files = NumberedFiles::list(&frames_dir, "imxx", ".jpg")?
         .ok_or_else(|| IngestError::parse(&frames_dir, "folder missing: no frames"))?;
     if frame_files.is_empty() {
         return Err(IngestError::parse(&frames_dir, "no imxx{N}.jpg frames"));
     }
-    let n_frames = contiguous(&frame_files, &frames_dir, "imxx", ".jpg")?;
+    let n_frames = frame_files.contiguous_from_one()?;
 
     // Ground truth.
     let (gt_dir, gt_prefix, gt_suffix) = match seq.capture {
         Capture::Kinect => (seq.dir.join("synchronized/gt-egopose"), "p", ".txt"),
         Capture::Panoptic => (seq.dir.join("synchronized/gt-skeletons"), "body3DScene_", ".json"),
     };
-    let gt_files = list_numbered(&gt_dir, gt_prefix, gt_suffix)?
+    let gt_files = NumberedFiles::list(&gt_dir, gt_prefix, gt_suffix)?
         .ok_or_else(|| IngestError::parse(&gt_dir, "folder missing: no ground truth"))?;
-    let n_gt = contiguous(&gt_files, &gt_dir, gt_prefix, gt_suffix)?;
+    let n_gt = gt_files.contiguous_from_one()?;
     if n_gt == 0 {
         return Err(IngestError::parse(&gt_dir, "no ground-truth files"));
     }
@@ -163,20 +130,21 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
 
     // Homographies: every file checked now, the stacks built frame by frame below.
     let h_dir = seq.dir.join("features/homography");
-    let h_files = match list_numbered(&h_dir, "h", ".txt")? {
+    let h_files = match NumberedFiles::list(&h_dir, "h", ".txt")? {
         Some(files) => {
-            for p in files.values() {
-                hasher.add_file("homography", p, text::MAX_TEXT_BYTES)?;
+            for (_, p) in files.iter() {
+                hasher.add_file("homography", &p, text::MAX_TEXT_BYTES)?;
             }
-            let missing: Vec<u32> = (2..=n).filter(|t| !files.contains_key(&(t - 2))).collect();
-            if let Some(first) = missing.first() {
-                warnings.push(format!("{} frame(s) without a homography file (identity used), first: frame {first}", missing.len()));
+            let missing = (2..=n).filter(|t| !files.contains(t - 2));
+            let (count, first) = missing.fold((0usize, None), |(c, f), t| (c + 1, f.or(Some(t))));
+            if let Some(first) = first {
+                warnings.push(format!("{count} frame(s) without a homography file (identity used), first: frame {first}"));
             }
             files
         }
         None => {
             warnings.push("no features/homography folder: identity homographies".into());
-            BTreeMap::new()
+            NumberedFiles::new(&h_dir, "h", ".txt", Vec::new())
         }
     };
     let shipped_layout = homography::check_files(&h_files)?;
@@ -194,7 +162,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     let recomputed = if opts.recompute_homography {
         let mut jpegs = Vec::with_capacity(n as usize);
         for k in 1..=n {
-            jpegs.push(text::read_limited(&frame_files[&k], 64 << 20)?);
+            jpegs.push(text::read_limited(&frame_files.path(k), 64 << 20)?);
         }
         let computed = you2me_features::stacks_from_jpegs(&jpegs, &you2me_features::HomographyOptions::default())
             .map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: {e}")))?;
@@ -216,18 +184,18 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
 
     // The frame size, from the first JPEG header (checked on every frame below).
     let first_size = {
-        let p = &frame_files[&1];
-        jpeg::jpeg_size(p, &text::read_limited(p, 64 << 20)?)?
+        let p = frame_files.path(1);
+        jpeg::jpeg_size(&p, &text::read_limited(&p, 64 << 20)?)?
     };
 
     // OpenPose: the coordinate scale looks at every detection; the neck's horizontal position
     // is the Panoptic wearer's bearing cue. The detections are read again per frame.
     let op_dir = seq.dir.join("features/openpose/output_json");
-    let op_files = list_numbered(&op_dir, "imxx", "_keypoints.json")?;
+    let op_files = NumberedFiles::list(&op_dir, "imxx", "_keypoints.json")?;
     if op_files.is_none() {
         warnings.push("no features/openpose/output_json: the interactee is never detected".into());
     }
-    let op_file = |k: u32| op_files.as_ref().and_then(|f| f.get(&k));
+    let op_file = |k: u32| op_files.as_ref().and_then(|f| f.get(k));
     let mut op_missing = 0;
     let mut op_max: f64 = 0.0;
     let mut op_any = false;
@@ -235,8 +203,8 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     for k in 1..=n {
         match op_file(k) {
             Some(p) => {
-                hasher.add_file("openpose", p, text::MAX_JSON_BYTES)?;
-                let d = openpose::read(p)?;
+                hasher.add_file("openpose", &p, text::MAX_JSON_BYTES)?;
+                let d = openpose::read(&p)?;
                 let (max, any) = openpose::scale_evidence(&d);
                 op_max = op_max.max(max);
                 op_any |= any;
@@ -259,15 +227,15 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
 
     // Wearer and interactee: Kinect files are read per frame below; Panoptic bodies are
     // tracked now (a few numbers per frame kept) and the wearer's track chosen.
-    let mut interactee_files: Option<BTreeMap<u32, PathBuf>> = None;
+    let mut interactee_files: Option<NumberedFiles> = None;
     let mut panoptic_choice: Option<(panoptic::Tracks, usize)> = None;
     let mut wearer_choice: Option<WearerChoice> = None;
     match seq.capture {
         Capture::Kinect => {
             let i_dir = seq.dir.join("synchronized/gt-interactee");
-            match list_numbered(&i_dir, "pose2_", ".txt")? {
+            match NumberedFiles::list(&i_dir, "pose2_", ".txt")? {
                 Some(files) if !files.is_empty() => {
-                    let ni = contiguous(&files, &i_dir, "pose2_", ".txt")?;
+                    let ni = files.contiguous_from_one()?;
                     if ni < n {
                         return Err(IngestError::parse(
                             i_dir.join(format!("pose2_{}.txt", ni + 1)),
@@ -282,9 +250,9 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         Capture::Panoptic => {
             let mut tracker = panoptic::Tracker::default();
             for k in 1..=n {
-                let p = &gt_files[&k];
-                hasher.add_file("gt-skeletons", p, text::MAX_JSON_BYTES)?;
-                tracker.push(&panoptic::read_scene(p)?);
+                let p = gt_files.path(k);
+                hasher.add_file("gt-skeletons", &p, text::MAX_JSON_BYTES)?;
+                tracker.push(&panoptic::read_scene(&p)?);
             }
             let tracks = tracker.tracks;
             let mut camera_yaw = Vec::with_capacity(n as usize);
@@ -335,7 +303,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     let mut next_stack = stacks_in_order();
     let mut undefined = 0;
     for k in 1..=n {
-        let path = &frame_files[&k];
+        let path = &frame_files.path(k);
         let bytes = text::read_limited(path, 64 << 20)?;
         hasher.add("frames", &format!("imxx{k}.jpg"), &bytes);
         let (w, h) = jpeg::jpeg_size(path, &bytes)?;
@@ -351,12 +319,12 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         // This frame's people.
         let (wearer, wearer_conf, wearer_id, interactee, interactee_conf, interactee_id) = match &panoptic_choice {
             None => {
-                let p = &gt_files[&k];
+                let p = &gt_files.path(k);
                 let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
                 let wearer = kinect_pose(p, &gt)?;
                 let interactee = match &interactee_files {
                     Some(files) => {
-                        let p = &files[&k];
+                        let p = &files.path(k);
                         let bytes = hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
                         Some(kinect_pose(p, &bytes)?)
                     }
@@ -365,7 +333,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                 (wearer, None, None, interactee, None, None)
             }
             Some((tracks, wt)) => {
-                let bodies = panoptic::read_scene(&gt_files[&k])?;
+                let bodies = panoptic::read_scene(&gt_files.path(k))?;
                 let picked = tracks.frames[i].body;
                 let take = |t: usize| picked[t].and_then(|b| bodies.get(b));
                 let person = |t: usize| match take(t) {
@@ -381,12 +349,12 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             undefined += 1;
         }
         let det = match op_file(k) {
-            Some(p) => Some(openpose::read(p)?),
+            Some(p) => Some(openpose::read(&p)?),
             None => None,
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         if let Some(bad) = keypoints.keypoints.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
-            let p = op_file(k).cloned().unwrap_or_default();
+            let p = op_file(k).unwrap_or_default();
             return Err(IngestError::parse(p, format!("keypoint ({}, {}) far outside the {w}x{h} frame", bad[0], bad[1])));
         }
         let (values, source) = next_stack(i)?;

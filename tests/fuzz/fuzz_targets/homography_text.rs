@@ -1,6 +1,5 @@
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use std::collections::BTreeMap;
 #[path = "common.rs"]
 mod common;
 
@@ -10,20 +9,21 @@ fuzz_target!(|data: &[u8]| {
     let Some((&head, rest)) = data.split_first() else { return };
     let frames = (head % 41) as u32;
     let offset = (head >> 6) as u32; // 0..=3
-    let mut files = BTreeMap::new();
+    let mut numbers = Vec::new();
     for (i, part) in rest.split(|&b| b == 0).take(4).enumerate() {
         let k = offset + 2 * i as u32;
-        files.insert(k, common::put(&format!("h{k}.txt"), part));
+        common::put(&format!("h{k}.txt"), part);
+        numbers.push(k);
     }
-    let dir = common::scratch();
-    if let Ok(s) = you2me_ingest::homography::read_stacks(dir, &files, frames) {
+    let files = you2me_ingest::numbered::NumberedFiles::new(common::scratch(), "h", ".txt", numbers);
+    if let Ok(s) = you2me_ingest::homography::read_stacks(&files, frames) {
         assert_eq!(s.values.len(), frames as usize);
         assert_eq!(s.sources.len(), frames as usize);
         for v in &s.values {
             assert_eq!(v.len(), 135, "every stack has 135 numbers");
         }
     }
-    for p in files.values() {
+    for (_, p) in files.iter() {
         let _ = std::fs::remove_file(p);
     }
 });
