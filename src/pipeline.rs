@@ -403,7 +403,8 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     // that need no look-ahead (stand, sit, the You2Me models): a pass over the wearer's poses
     // for the sequence-wide scales, then blocks read, predicted and scored in order, the
     // per-frame errors parked in a temporary file. Memory holds one block, not the sequence.
-    // MotionGraph, DeconvNet and external predictions take the whole sequence at once.
+    // External predictions are read block by block too (one file per frame). MotionGraph and
+    // DeconvNet take the whole sequence at once.
     let pb = progress_bar(test.len() as u64, "eval");
     let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
     let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
@@ -427,13 +428,24 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             Loaded::Model(m) => Some(Box::new(m.stepper_with(meta.capture, ot_source(m, r.ot_source, &meta, partner.as_ref())?)?)),
             Loaded::Deconv(..) | Loaded::External(_) => None,
         };
-        let seq_eval = if let Some(stepper) = stepper.as_mut() {
+        let external = match &loaded {
+            Loaded::External(dir) => Some(dir),
+            _ => None,
+        };
+        let seq_eval = if stepper.is_some() || external.is_some() {
             let first = FirstPass::of_file(&path, meta.capture)?;
             let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
             you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| {
-                let pc = stepper.step(&block)?;
-                seq_eval.push(&block, WholePrediction::PersonCentric(pc))
+                let prediction = match (stepper.as_mut(), external) {
+                    (Some(stepper), _) => WholePrediction::PersonCentric(stepper.step(&block)?),
+                    (None, Some(dir)) => WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?),
+                    (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
+                };
+                seq_eval.push(&block, prediction)
             })?;
+            if let Some(dir) = external {
+                you2me_baselines::check_no_extra_prediction(dir, meta.capture, &meta.sequence, meta.frames as usize)?;
+            }
             seq_eval
         } else {
             let seq = load_sequence(&path)?;

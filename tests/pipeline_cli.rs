@@ -127,6 +127,26 @@ fn external_predictions_equal_to_the_truth_score_zero() {
         let o = &m["captures"][cap]["overall"];
         assert!(o["all_cm"].as_f64().unwrap().abs() < 1e-9, "{cap}: {o}");
     }
+    // read block by block: blocks of 7 frames give the same bytes
+    let out7 = tmp.path().join("results7");
+    let o = std::process::Command::new(bin())
+        .args(["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names.join(","), "--out", out7.to_str().unwrap(), "--bootstrap", "100"])
+        .env("YOU2ME_BENCH_BLOCK_FRAMES", "7")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["metrics.json", "errors.parquet", "extras.json"] {
+        assert_eq!(std::fs::read(out7.join("external").join(f)).unwrap(), std::fs::read(out.join("external").join(f)).unwrap(), "{f}");
+    }
+    // a prediction beyond the last frame names the file
+    let seq_dir = preds.join("kinect").join(&names[0]);
+    let frames = std::fs::read_dir(&seq_dir).unwrap().count();
+    let extra = seq_dir.join(format!("r{}.txt", frames + 1));
+    std::fs::copy(seq_dir.join("r1.txt"), &extra).unwrap();
+    let o = run(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names[0], "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains(&format!("r{}.txt", frames + 1)), "{}", stderr(&o));
+    std::fs::remove_file(&extra).unwrap();
     // a wrong number count names the file
     let bad = preds.join("kinect").join(&names[0]).join("r3.txt");
     std::fs::write(&bad, "1,2,3").unwrap();

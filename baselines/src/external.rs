@@ -87,20 +87,30 @@ pub fn read_pose_file(path: &Path, joints: usize) -> Result<Pose, MethodError> {
 
 /// Every frame's external prediction for `seq`, in the released convention, unchanged.
 pub fn read_external(pred_dir: &Path, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
-    let capture = seq.meta.capture;
-    let dir = sequence_dir(pred_dir, capture, &seq.meta.sequence)?;
+    let out = read_external_block(pred_dir, seq)?;
+    check_no_extra_prediction(pred_dir, seq.meta.capture, &seq.meta.sequence, seq.frames())?;
+    Ok(out)
+}
+
+/// The external predictions of the frames of `block` (a block of a sequence from
+/// [`you2me_core::format::stream_sequence`], or a whole sequence): files
+/// `r{first_frame + 1}.txt` ... in order.
+pub fn read_external_block(pred_dir: &Path, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    let capture = block.meta.capture;
+    let dir = sequence_dir(pred_dir, capture, &block.meta.sequence)?;
     let joints = capture.joint_set().len();
-    let frames = seq.frames();
-    let mut out = Vec::with_capacity(frames);
-    for n in 1..=frames {
-        out.push(read_pose_file(&dir.join(format!("r{n}.txt")), joints)?);
-    }
-    let extra = dir.join(format!("r{}.txt", frames + 1));
+    (block.first_frame + 1..=block.first_frame + block.frames()).map(|n| read_pose_file(&dir.join(format!("r{n}.txt")), joints)).collect()
+}
+
+/// A prediction beyond the sequence's last frame means the files belong to another version
+/// of the sequence: an error naming that file.
+pub fn check_no_extra_prediction(pred_dir: &Path, capture: Capture, sequence: &str, frames: usize) -> Result<(), MethodError> {
+    let extra = sequence_dir(pred_dir, capture, sequence)?.join(format!("r{}.txt", frames + 1));
     if extra.exists() {
         return Err(MethodError::prediction(
             &extra,
-            format!("a prediction for frame {} exists but sequence {} has {frames} frames", frames + 1, seq.meta.sequence),
+            format!("a prediction for frame {} exists but sequence {sequence} has {frames} frames", frames + 1),
         ));
     }
-    Ok(out)
+    Ok(())
 }

@@ -37,7 +37,7 @@ mod synth;
 mod tests;
 
 pub use error::MethodError;
-pub use external::read_external;
+pub use external::{check_no_extra_prediction, read_external, read_external_block};
 
 use average::{AverageConfig, Posture};
 use motiongraph::{GraphConfig, Quantisation};
