@@ -227,6 +227,9 @@ pub struct CompareArgs {
     pub bootstrap: u32,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Also compare within each activity.
+    #[arg(long)]
+    pub by_activity: bool,
     /// Print JSON instead of the markdown table.
     #[arg(long)]
     pub json: bool,

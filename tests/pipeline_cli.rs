@@ -75,7 +75,9 @@ fn baselines_train_eval_and_report() {
     let (mg, st) = (clean.join("motiongraph"), clean.join("stand"));
     let (mg, st, mg2) = (mg.to_str().unwrap(), st.to_str().unwrap(), again.join("motiongraph"));
     let table = run_ok(&["compare", "--a", mg, mg2.to_str().unwrap(), "--b", st, "--bootstrap", "300"]);
-    assert!(table.contains("| kinect | upper | 4 |") && table.contains("| panoptic | all | 4 |"), "{table}");
+    assert!(table.contains("| kinect | all | upper | 4 |") && table.contains("| panoptic | all | all | 4 |"), "{table}");
+    let by = run_ok(&["compare", "--a", mg, "--b", st, "--bootstrap", "300", "--by-activity"]);
+    assert!(by.contains("| kinect | conversation | upper | 1 |") && by.contains("| panoptic | sports | lower | 1 |"), "{by}");
     let json: serde_json::Value = serde_json::from_str(&run_ok(&["compare", "--a", mg, "--b", st, "--json", "--bootstrap", "300"])).unwrap();
     let rows = json["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 6);

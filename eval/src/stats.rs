@@ -288,10 +288,18 @@ pub struct RunsTest {
 /// With few runs the run level is resampled from a small set, which narrows the interval by
 /// about `sqrt((n - 1) / n)`; three or more runs per side are advisable.
 ///
-/// Sequences are those scored (finite value, frames > 0) by every run of both sides. `None`
-/// when a side has no run, the protocols differ, the capture is missing from a run, no
-/// sequence is shared, or `resamples` is 0.
-pub fn runs_test(a: &[&Metrics], b: &[&Metrics], capture: &str, part: Part, resamples: u32, seed: u64) -> Option<RunsTest> {
+/// Sequences are those scored (finite value, frames > 0) by every run of both sides, and, with
+/// `activity`, of that activity only. `None` when a side has no run, the protocols differ, the
+/// capture is missing from a run, no sequence is shared, or `resamples` is 0.
+pub fn runs_test(
+    a: &[&Metrics],
+    b: &[&Metrics],
+    capture: &str,
+    activity: Option<&str>,
+    part: Part,
+    resamples: u32,
+    seed: u64,
+) -> Option<RunsTest> {
     let first = a.first().or(b.first())?;
     if a.is_empty() || b.is_empty() || resamples == 0 || a.iter().chain(b).any(|m| m.protocol != first.protocol) {
         return None;
@@ -301,6 +309,7 @@ pub fn runs_test(a: &[&Metrics], b: &[&Metrics], capture: &str, part: Part, resa
     let names: Vec<&String> = caps[0]
         .per_sequence
         .iter()
+        .filter(|(name, _)| activity.is_none_or(|want| caps[0].sequence_activity.get(*name).is_some_and(|a| a == want)))
         .filter(|(name, _)| {
             caps.iter().all(|c| {
                 c.per_sequence.get(*name).is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)
@@ -339,7 +348,11 @@ pub fn runs_test(a: &[&Metrics], b: &[&Metrics], capture: &str, part: Part, resa
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (runs_a, runs_b) = (per_run[..na].to_vec(), per_run[na..].to_vec());
     let diff = mean(&runs_a) - mean(&runs_b);
-    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &format!("runs/{capture}/{part}")));
+    let group = match activity {
+        Some(a) => format!("runs/{capture}/{a}/{part}"),
+        None => format!("runs/{capture}/{part}"),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &group));
     let mut est = Vec::with_capacity(resamples as usize);
     let mut extreme = 0u64;
     let mut counts = vec![0u32; m];

@@ -962,7 +962,7 @@ fn runs_test_counts_the_spread_between_trainings() {
     // a gap of 3 cm with trainings that agree to 0.2 cm: found
     let (a, b) = (runs(&[-0.2, 0.0, 0.2]), runs(&[3.0, 2.9, 3.1]));
     let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (a.iter().collect(), b.iter().collect());
-    let t = runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1).unwrap();
+    let t = runs_test(&ra, &rb, "kinect", None, Part::Upper, 2000, 1).unwrap();
     assert_eq!(t.sequences, 5);
     close(t.diff_cm, -3.0, "mean over runs");
     assert!(t.ci.hi < 0.0 && t.p_value < 0.01, "{t:?}");
@@ -974,19 +974,26 @@ fn runs_test_counts_the_spread_between_trainings() {
     let single = paired_test(&a[0], &b[0], "kinect", Part::Upper, 2000, 1).unwrap();
     assert!(single.p_value < 0.01, "{single:?}");
     let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (a.iter().collect(), b.iter().collect());
-    let t = runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1).unwrap();
+    let t = runs_test(&ra, &rb, "kinect", None, Part::Upper, 2000, 1).unwrap();
     close(t.diff_cm, 0.0, "no gap");
     assert!(t.p_value > 0.5 && t.ci.lo < 0.0 && t.ci.hi > 0.0, "{t:?}");
     // the same inputs and seed give the same numbers; no run or an unknown capture gives none
-    assert_eq!(runs_test(&ra, &rb, "kinect", Part::Upper, 2000, 1), Some(t));
-    assert!(runs_test(&[], &rb, "kinect", Part::Upper, 100, 1).is_none());
-    assert!(runs_test(&ra, &rb, "mars", Part::Upper, 100, 1).is_none());
+    assert_eq!(runs_test(&ra, &rb, "kinect", None, Part::Upper, 2000, 1), Some(t));
+    assert!(runs_test(&[], &rb, "kinect", None, Part::Upper, 100, 1).is_none());
+    assert!(runs_test(&ra, &rb, "mars", None, Part::Upper, 100, 1).is_none());
     // a sequence missing from one run is left out of every run
     let mut short = a[1].clone();
     let first = short.captures["kinect"].per_sequence.keys().next().unwrap().clone();
     short.captures.get_mut("kinect").unwrap().per_sequence.remove(&first);
-    let t = runs_test(&[&a[0], &short], &rb, "kinect", Part::Upper, 100, 1).unwrap();
+    let t = runs_test(&[&a[0], &short], &rb, "kinect", None, Part::Upper, 100, 1).unwrap();
     assert_eq!(t.sequences, 4);
+    // one activity: its sequences only
+    let cap = &a[0].captures["kinect"];
+    let (first_seq, act) = cap.sequence_activity.iter().next().unwrap();
+    let of_act = cap.sequence_activity.values().filter(|x| *x == act).count();
+    let t = runs_test(&ra, &rb, "kinect", Some(act), Part::Upper, 100, 1).unwrap();
+    assert_eq!(t.sequences, of_act, "{first_seq} is {act}");
+    assert!(runs_test(&ra, &rb, "kinect", Some("juggling"), Part::Upper, 100, 1).is_none());
 }
 
 // ---------------------------------------------------------------- outputs

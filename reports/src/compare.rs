@@ -15,6 +15,8 @@ use you2me_eval::{runs_test, Metrics, Part};
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ComparisonRow {
     pub capture: String,
+    /// `None`: every activity of the capture.
+    pub activity: Option<String>,
     pub part: String,
     pub sequences: usize,
     /// Mean of `a`'s runs minus mean of `b`'s, cm (negative: `a` is better).
@@ -50,8 +52,9 @@ fn labels(paths: &[PathBuf], ms: &[Metrics]) -> Vec<String> {
     paths.iter().zip(ms).map(|(p, m)| format!("{} ({})", m.method, p.display())).collect()
 }
 
-/// Compare the runs in `a` with those in `b` on every capture all of them scored.
-pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
+/// Compare the runs in `a` with those in `b` on every capture all of them scored, and with
+/// `by_activity` on each activity of it as well.
+pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
     let load = |ps: &[PathBuf]| ps.iter().map(|p| load_method_metrics(p)).collect::<Result<Vec<_>, _>>();
     let (ma, mb) = (load(a)?, load(b)?);
     let all: Vec<(&PathBuf, &Metrics)> = a.iter().zip(&ma).chain(b.iter().zip(&mb)).collect();
@@ -68,11 +71,17 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], resamples: u32, seed: u64) -> 
     }
     let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (ma.iter().collect(), mb.iter().collect());
     let mut rows = Vec::new();
-    for capture in first.captures.keys() {
-        for part in Part::ALL {
-            if let Some(t) = runs_test(&ra, &rb, capture, part, resamples, seed) {
+    for (capture, cm) in &first.captures {
+        let mut groups: Vec<Option<&str>> = vec![None];
+        if by_activity {
+            let acts: std::collections::BTreeSet<&str> = cm.sequence_activity.values().map(String::as_str).collect();
+            groups.extend(acts.into_iter().map(Some));
+        }
+        for (activity, part) in groups.iter().flat_map(|g| Part::ALL.map(|p| (*g, p))) {
+            if let Some(t) = runs_test(&ra, &rb, capture, activity, part, resamples, seed) {
                 rows.push(ComparisonRow {
                     capture: capture.clone(),
+                    activity: activity.map(str::to_string),
                     part: part.name().to_string(),
                     sequences: t.sequences,
                     diff_cm: t.diff_cm,
@@ -104,15 +113,16 @@ impl Comparison {
     /// A pipe table, one row per capture and part, with the legend under it.
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
-            "Protocol `{}`. A: {}. B: {}.\n\n| capture | part | sequences | A, cm: mean (runs) | B, cm: mean (runs) | A - B, cm [95 %] | p |\n|---|---|---:|---|---|---|---:|\n",
+            "Protocol `{}`. A: {}. B: {}.\n\n| capture | activity | part | sequences | A, cm: mean (runs) | B, cm: mean (runs) | A - B, cm [95 %] | p |\n|---|---|---|---:|---|---|---|---:|\n",
             self.protocol,
             self.a.join("; "),
             self.b.join("; ")
         );
         for r in &self.rows {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
+                "| {} | {} | {} | {} | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
                 r.capture,
+                r.activity.as_deref().unwrap_or("all"),
                 r.part,
                 r.sequences,
                 runs_cell(&r.runs_a),
