@@ -170,9 +170,12 @@ impl Stream {
     }
 }
 
-/// The camera rotation (yaw, pitch, roll) per frame from the video's homographies.
-fn camera_rotation_rates(video: &Path, stacks: &[Vec<f64>]) -> Result<Vec<[f64; 3]>> {
-    you2me_features::rotation_rates_from_stacks(stacks, NOMINAL_F100).map_err(|e| feature_err(video, e))
+/// The camera rotation (yaw, pitch, roll) per frame from the video's pairwise homographies,
+/// each frame's stack built and dropped in turn.
+fn camera_rotation_rates(video: &Path, pairs: &[[f64; 9]], frames: usize) -> Result<Vec<[f64; 3]>> {
+    (0..frames)
+        .map(|i| you2me_features::rotation_rate_of_stack(i, &you2me_features::stack_from_pairs(pairs, i + 1), NOMINAL_F100).map_err(|e| feature_err(video, e)))
+        .collect()
 }
 
 /// OpenPose detections by 0-based video frame.
@@ -204,14 +207,50 @@ pub(crate) fn read_openpose(dir: &Path, range: std::ops::RangeInclusive<u32>, ha
     Ok(Some(out))
 }
 
-/// Per video frame: the wearer's and interactee's released-convention poses (NaN where the
-/// stream has no sample), with confidences and body ids for Panoptic.
+/// The wearer's and interactee's skeleton streams with the alignment: each video frame's
+/// released-convention poses (with confidences and body ids for Panoptic) are interpolated
+/// when the frame is written, so memory holds the streams, not a second, resampled copy.
 struct Resampled {
-    wearer: Vec<Option<Pose>>,
-    wearer_conf: Option<Vec<Vec<f64>>>,
-    interactee: Option<Vec<Pose>>,
-    interactee_conf: Option<Vec<Vec<f64>>>,
+    sync: OffsetOverride,
+    fps: f64,
+    wearer: Stream,
+    interactee: Option<Stream>,
+    /// Panoptic rows are (x, y, z, confidence) per joint; Kinect rows (x, y, z).
+    panoptic: bool,
     ids: Option<(i64, Option<i64>)>,
+}
+
+/// One stream's sample at a video frame: the pose and, for Panoptic, the confidences.
+type Person = (Pose, Option<Vec<f64>>);
+
+impl Resampled {
+    fn person(&self, stream: &Stream, v: usize) -> Option<Person> {
+        let t = skeleton_time(&self.sync, v, self.fps);
+        if self.panoptic {
+            let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
+            stream.at(t, &conf_cols).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
+        } else {
+            stream.at(t, &[]).map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None))
+        }
+    }
+
+    /// The wearer at video frame `v` (0-based); `None` outside the stream or in a gap.
+    fn wearer(&self, v: usize) -> Option<Person> {
+        self.person(&self.wearer, v)
+    }
+
+    /// The interactee at video frame `v`: `None` without an interactee stream, NaN (and
+    /// confidence -1) where the stream has no sample.
+    fn interactee(&self, v: usize) -> Option<Person> {
+        let s = self.interactee.as_ref()?;
+        let j = if self.panoptic { 19 } else { 25 };
+        Some(self.person(s, v).unwrap_or_else(|| (vec![[f64::NAN; 3]; j], self.panoptic.then(|| vec![-1.0; j]))))
+    }
+
+    /// Video frames of `0..n` outside the interactee's stream.
+    fn interactee_missing(&self, n: usize) -> usize {
+        self.interactee.as_ref().map_or(0, |s| (0..n).filter(|&v| self.person(s, v).is_none()).count())
+    }
 }
 
 fn skeleton_time(sync: &OffsetOverride, frame: usize, fps: f64) -> f64 {
@@ -236,8 +275,9 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     let mut warnings = Vec::new();
     let mut hashes: BTreeMap<String, String> = BTreeMap::new();
 
-    // Pass 1: homographies (and the frame count) from the video.
-    let stacks = you2me_features::stacks_from_video(&video, &HomographyOptions::default()).map_err(|e| feature_err(&video, e))?;
+    // Pass 1: homographies (and the frame count) from the video, kept as the pairwise
+    // matrices (9 numbers per frame); each frame's 135-number stack is built when written.
+    let (pairs, n_video) = you2me_features::pairs_from_video(&video, &HomographyOptions::default()).map_err(|e| feature_err(&video, e))?;
     // opened now for its frame rate, read in pass 2
     let mut reader = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
     let fps = if reader.fps > 0.0 {
@@ -246,8 +286,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         warnings.push("the video declares no frame rate: 30 fps assumed".into());
         30.0
     };
-    let n_video = stacks.len();
-    let camera_rates = camera_rotation_rates(&video, &stacks)?;
+    let camera_rates = camera_rotation_rates(&video, &pairs, n_video)?;
     hashes.insert("video".into(), crate::file_sha256(&video)?);
 
     let (sync, estimate, resampled) = match seq.capture {
@@ -256,8 +295,8 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     };
 
     // The sequence: video frames whose wearer sample exists, from the first to the last.
-    let covered: Vec<usize> = (0..n_video).filter(|&i| resampled.wearer[i].is_some()).collect();
-    let (Some(&first), Some(&last)) = (covered.first(), covered.last()) else {
+    let has_wearer = |v: usize| resampled.wearer(v).is_some();
+    let (Some(first), Some(last)) = ((0..n_video).find(|&v| has_wearer(v)), (0..n_video).rev().find(|&v| has_wearer(v))) else {
         return Err(IngestError::seq(
             name,
             format!(
@@ -270,7 +309,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     if first > 0 || last + 1 < n_video {
         warnings.push(format!("video frames {}..{} of {n_video} lie outside the skeleton stream and are dropped", first, last));
     }
-    let gaps = (first..=last).filter(|&i| resampled.wearer[i].is_none()).count();
+    let gaps = (first..=last).filter(|&v| !has_wearer(v)).count();
     if gaps > 0 {
         warnings.push(format!("{gaps} frame(s) fall into gaps of the skeleton stream (scored as invalid)"));
     }
@@ -295,6 +334,8 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     let joints = seq.capture.joint_set().len();
     let nan_pose = vec![[f64::NAN; 3]; joints];
     let mut size = (0u32, 0u32);
+    // frames without a wearer or whose wearer's shoulders give no person-centric frame
+    let mut undefined = 0;
     for v in 0..=last {
         let frame_err = |m: String| IngestError::parse(&video, format!("frame {}: {m}", v + 1));
         let Some(bgr) = reader.next_frame().map_err(|e| feature_err(&video, e))? else {
@@ -314,15 +355,25 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         let jpeg_bytes = if opts.images { Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?) } else { None };
         let det = detections.as_ref().and_then(|d| d.get(&(v as u32)));
         let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
-        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[v].clone() };
-        let wearer = resampled.wearer[v].as_deref().unwrap_or(&nan_pose);
+        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, v + 1) };
+        let wearer_sample = resampled.wearer(v);
+        if wearer_sample.as_ref().is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()) {
+            undefined += 1;
+        }
+        // Panoptic frames without the wearer carry confidence -1 (invalid) for every joint
+        let no_conf = vec![-1.0; joints];
+        let wearer_conf = match &wearer_sample {
+            Some((_, c)) => c.as_deref(),
+            None => resampled.panoptic.then_some(no_conf.as_slice()),
+        };
+        let interactee = resampled.interactee(v);
         let rec = FrameRecord {
             frame: k,
-            wearer_released: wearer,
-            wearer_confidence: resampled.wearer_conf.as_ref().map(|c| c[v].as_slice()),
-            wearer_body_id: resampled.ids.map(|i| i.0).filter(|_| resampled.wearer[v].is_some()),
-            interactee_released: resampled.interactee.as_ref().map(|p| p[v].as_slice()),
-            interactee_confidence: resampled.interactee_conf.as_ref().map(|c| c[v].as_slice()),
+            wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
+            wearer_confidence: wearer_conf,
+            wearer_body_id: resampled.ids.map(|i| i.0).filter(|_| wearer_sample.is_some()),
+            interactee_released: interactee.as_ref().map(|(p, _)| p.as_slice()),
+            interactee_confidence: interactee.as_ref().and_then(|(_, c)| c.as_deref()),
             interactee_body_id: resampled.ids.and_then(|i| i.1),
             keypoints: &keypoints,
             homography: &hmsg,
@@ -331,9 +382,6 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         };
         writer.write_frame(&rec)?;
     }
-    let undefined = (first..=last)
-        .filter(|&i| resampled.wearer[i].as_ref().is_none_or(|p| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()))
-        .count();
     if undefined > gaps {
         warnings.push(format!("{} frame(s) where the wearer's shoulders give no person-centric frame", undefined - gaps));
     }
@@ -434,32 +482,22 @@ fn kinect(
         }
     };
     let rows = |s: &[you2me_features::KinectSample]| s.iter().map(|x| x.joints.iter().flatten().copied().collect()).collect();
-    let stream = Stream::new(times, rows(&samples));
-    let wearer: Vec<Option<Pose>> =
-        (0..n_video).map(|i| stream.at(skeleton_time(&sync, i, fps), &[]).map(|r| kinect_release_normalise(&rows_to_pose(&r, 3)))).collect();
+    let wearer = Stream::new(times, rows(&samples));
+    drop(samples);
     let inter_csv = raw_dir.join("kinect_skeleton_interactee.csv");
     let interactee = if inter_csv.is_file() {
         let s = read(&inter_csv, hashes, "skeleton-interactee")?;
-        let st = Stream::new(s.iter().map(|x| x.t_s).collect(), rows(&s));
-        let mut missing = 0;
-        let poses = (0..n_video)
-            .map(|i| match st.at(skeleton_time(&sync, i, fps), &[]) {
-                Some(r) => kinect_release_normalise(&rows_to_pose(&r, 3)),
-                None => {
-                    missing += 1;
-                    vec![[f64::NAN; 3]; 25]
-                }
-            })
-            .collect();
-        if missing > 0 {
-            warnings.push(format!("{missing} video frame(s) outside the interactee's stream (NaN)"));
-        }
-        Some(poses)
+        Some(Stream::new(s.iter().map(|x| x.t_s).collect(), rows(&s)))
     } else {
         warnings.push("no kinect_skeleton_interactee.csv: the interactee's 3D pose is absent".into());
         None
     };
-    Ok((sync, estimate, Resampled { wearer, wearer_conf: None, interactee, interactee_conf: None, ids: None }))
+    let people = Resampled { sync, fps, wearer, interactee, panoptic: false, ids: None };
+    let missing = people.interactee_missing(n_video);
+    if missing > 0 {
+        warnings.push(format!("{missing} video frame(s) outside the interactee's stream (NaN)"));
+    }
+    Ok((sync, estimate, people))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -576,29 +614,23 @@ fn panoptic(
         let (t, bodies) = &by_id[&id];
         Stream::new(t.clone(), bodies.iter().map(|b| b.joints.iter().flatten().copied().collect()).collect())
     };
-    let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
-    let resample = |s: &Stream| -> Vec<Option<Vec<f64>>> { (0..n_video).map(|i| s.at(skeleton_time(&sync, i, fps), &conf_cols)).collect() };
-    let w = resample(&stream_of(wearer_id));
-    let wearer: Vec<Option<Pose>> = w.iter().map(|r| r.as_ref().map(|r| rows_to_pose(r, 4))).collect();
-    let wearer_conf: Vec<Vec<f64>> = w.iter().map(|r| r.as_ref().map(|r| r.chunks_exact(4).map(|c| c[3]).collect()).unwrap_or_else(|| vec![-1.0; 19])).collect();
-    let (interactee, interactee_conf) = match interactee_id {
-        Some(id) => {
-            let r = resample(&stream_of(id));
-            let missing = r.iter().filter(|x| x.is_none()).count();
-            if missing > 0 {
-                warnings.push(format!("{missing} video frame(s) without the interactee's body (NaN)"));
-            }
-            (
-                Some(r.iter().map(|x| x.as_ref().map(|x| rows_to_pose(x, 4)).unwrap_or_else(|| vec![[f64::NAN; 3]; 19])).collect()),
-                Some(r.iter().map(|x| x.as_ref().map(|x| x.chunks_exact(4).map(|c| c[3]).collect()).unwrap_or_else(|| vec![-1.0; 19])).collect()),
-            )
-        }
-        None => {
-            warnings.push("only one body in hdPose3d: the interactee's 3D pose is absent".into());
-            (None, None)
-        }
+    let people = Resampled {
+        sync,
+        fps,
+        wearer: stream_of(wearer_id),
+        interactee: interactee_id.map(stream_of),
+        panoptic: true,
+        ids: Some((wearer_id, interactee_id)),
     };
-    Ok((sync, estimate, Resampled { wearer, wearer_conf: Some(wearer_conf), interactee, interactee_conf, ids: Some((wearer_id, interactee_id)) }))
+    if interactee_id.is_some() {
+        let missing = people.interactee_missing(n_video);
+        if missing > 0 {
+            warnings.push(format!("{missing} video frame(s) without the interactee's body (NaN)"));
+        }
+    } else {
+        warnings.push("only one body in hdPose3d: the interactee's 3D pose is absent".into());
+    }
+    Ok((sync, estimate, people))
 }
 
 #[cfg(test)]

@@ -287,16 +287,18 @@ const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 /// n -> n+1, row-major): frame t's stack holds motions (t-15 -> t-14) ... (t-1 -> t), oldest
 /// first, identity before frame 1, each block column-major.
 pub fn stacks_from_pairs(pairs: &[[f64; 9]], frames: usize) -> Vec<Vec<f64>> {
-    (1..=frames as i64)
-        .map(|t| {
-            let mut s = Vec::with_capacity(135);
-            for n in (t - 15)..=(t - 1) {
-                let h = if n >= 1 { pairs.get(n as usize - 1).unwrap_or(&IDENTITY) } else { &IDENTITY };
-                s.extend_from_slice(&[h[0], h[3], h[6], h[1], h[4], h[7], h[2], h[5], h[8]]);
-            }
-            s
-        })
-        .collect()
+    (1..=frames).map(|t| stack_from_pairs(pairs, t)).collect()
+}
+
+/// The stack of frame `t` (1-based) from the pairwise homographies (as [`stacks_from_pairs`]).
+pub fn stack_from_pairs(pairs: &[[f64; 9]], t: usize) -> Vec<f64> {
+    let t = t as i64;
+    let mut s = Vec::with_capacity(135);
+    for n in (t - 15)..=(t - 1) {
+        let h = if n >= 1 { pairs.get(n as usize - 1).unwrap_or(&IDENTITY) } else { &IDENTITY };
+        s.extend_from_slice(&[h[0], h[3], h[6], h[1], h[4], h[7], h[2], h[5], h[8]]);
+    }
+    s
 }
 
 fn with_frame<T>(r: Result<T, FeatureError>, frame: usize) -> Result<T, FeatureError> {
@@ -371,10 +373,18 @@ impl VideoReader {
 /// The per-frame stacks of a video file (OpenCV VideoCapture, FFmpeg backend). One thread
 /// decodes while the caller's thread converts and computes the flow.
 pub fn stacks_from_video(path: &Path, opts: &HomographyOptions) -> Result<Vec<Vec<f64>>, FeatureError> {
+    let (pairs, n) = pairs_from_video(path, opts)?;
+    Ok(stacks_from_pairs(&pairs, n))
+}
+
+/// The pairwise homographies of a video file (frame k -> k + 1, row-major, k = 1..n-1) and its
+/// frame count n: 9 numbers per frame instead of a stack's 135, from which
+/// [`stack_from_pairs`] builds any frame's stack when it is needed.
+pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f64; 9]>, usize), FeatureError> {
     let ctx = path.display().to_string();
     let mut reader = VideoReader::open(path)?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Mat, FeatureError>>(8);
-    std::thread::scope(|scope| -> Result<Vec<Vec<f64>>, FeatureError> {
+    std::thread::scope(|scope| -> Result<(Vec<[f64; 9]>, usize), FeatureError> {
         scope.spawn(move || loop {
             match reader.next_frame() {
                 Ok(Some(frame)) => {
@@ -428,7 +438,7 @@ pub fn stacks_from_video(path: &Path, opts: &HomographyOptions) -> Result<Vec<Ve
         if n == 0 {
             return Err(FeatureError::OpenCv { context: ctx.clone(), message: "no frame could be decoded".into() });
         }
-        Ok(stacks_from_pairs(&pairs, n))
+        Ok((pairs, n))
     })
 }
 

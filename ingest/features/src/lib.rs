@@ -37,11 +37,11 @@ pub fn use_frame_parallelism() {
 pub use error::FeatureError;
 pub use homography::{
     grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
-    stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
+    pairs_from_video, stack_from_pairs, stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
 };
 pub use npy::scene_from_npy;
 pub use raw::{
     read_kinect_csv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
     PanopticBody, PanopticFrame,
 };
-pub use sync::{estimate_offset, rotation_rates_from_stacks, SyncEstimate};
+pub use sync::{estimate_offset, rotation_rate_of_stack, rotation_rates_from_stacks, SyncEstimate};

@@ -52,34 +52,37 @@ pub fn rotation_rates_from_stacks(stacks: &[Vec<f64>], f100: f64) -> Result<Vec<
     if !(f100.is_finite() && f100 > 0.0) {
         return Err(FeatureError::Input(format!("focal length {f100} must be positive")));
     }
-    stacks
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            if s.len() != 135 {
-                return Err(FeatureError::Input(format!("frame {}: stack of {} numbers, expected 135", i + 1, s.len())));
-            }
-            if i == 0 {
-                return Ok([0.0; 3]);
-            }
-            // column-major block: h[c * 3 + r] = H(r, c)
-            let h = &s[126..135];
-            let map = |x: f64, y: f64| {
-                let w = h[2] * x + h[5] * y + h[8];
-                ((h[0] * x + h[3] * y + h[6]) / w, (h[1] * x + h[4] * y + h[7]) / w)
-            };
-            let c = 49.5;
-            let (u, v) = map(c, c);
-            let (ul, vl) = map(c - 20.0, c);
-            let (ur, vr) = map(c + 20.0, c);
-            let rates = [-(u - c) / f100, -(v - c) / f100, (vr - vl).atan2(ur - ul)];
-            if rates.iter().all(|r| r.is_finite()) {
-                Ok(rates)
-            } else {
-                Err(FeatureError::Input(format!("frame {}: the homography maps the image centre to infinity", i + 1)))
-            }
-        })
-        .collect()
+    stacks.iter().enumerate().map(|(i, s)| rotation_rate_of_stack(i, s, f100)).collect()
+}
+
+/// One frame's (yaw, pitch, roll) rate of [`rotation_rates_from_stacks`]: `i` is the 0-based
+/// frame (frame 0 has no motion), `stack` its 135 numbers.
+pub fn rotation_rate_of_stack(i: usize, s: &[f64], f100: f64) -> Result<[f64; 3], FeatureError> {
+    if !(f100.is_finite() && f100 > 0.0) {
+        return Err(FeatureError::Input(format!("focal length {f100} must be positive")));
+    }
+    if s.len() != 135 {
+        return Err(FeatureError::Input(format!("frame {}: stack of {} numbers, expected 135", i + 1, s.len())));
+    }
+    if i == 0 {
+        return Ok([0.0; 3]);
+    }
+    // column-major block: h[c * 3 + r] = H(r, c)
+    let h = &s[126..135];
+    let map = |x: f64, y: f64| {
+        let w = h[2] * x + h[5] * y + h[8];
+        ((h[0] * x + h[3] * y + h[6]) / w, (h[1] * x + h[4] * y + h[7]) / w)
+    };
+    let c = 49.5;
+    let (u, v) = map(c, c);
+    let (ul, vl) = map(c - 20.0, c);
+    let (ur, vr) = map(c + 20.0, c);
+    let rates = [-(u - c) / f100, -(v - c) / f100, (vr - vl).atan2(ur - ul)];
+    if rates.iter().all(|r| r.is_finite()) {
+        Ok(rates)
+    } else {
+        Err(FeatureError::Input(format!("frame {}: the homography maps the image centre to infinity", i + 1)))
+    }
 }
 
 fn unwrap(v: &[f64]) -> Vec<f64> {
