@@ -534,9 +534,11 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     }
     let mut warnings = Vec::new();
 
-    // Pass 1: skeletons, image times, the 100x100 grey frames for the homographies.
+    // Pass 1: skeletons, image times, and the homographies of the 100x100 grey frames, paired
+    // as they come (one batch of frames in memory, 9 numbers per frame kept).
     let mut image_times: Vec<f64> = Vec::new();
-    let mut greys: Vec<Mat> = Vec::new();
+    let homography_opts = HomographyOptions::default();
+    let mut pair_stream = you2me_features::PairStream::new(&homography_opts);
     let mut size: Option<(u32, u32)> = None;
     let mut samples: BTreeMap<String, Vec<(f64, Option<Pose>)>> = BTreeMap::new();
     let mut skeleton_messages = 0usize;
@@ -557,7 +559,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             if image_times.last().is_some_and(|&p| t <= p) {
                 return Err(IngestError::parse(&storage, format!("image {}: time {t:.6} s does not increase", image_times.len())));
             }
-            greys.push(grey);
+            pair_stream.push(grey).map_err(|e| feature_err(&storage, e))?;
             image_times.push(t);
         } else {
             skeleton_messages += 1;
@@ -602,27 +604,28 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         let v: Vec<&(f64, Option<Pose>)> = samples.get(key).map(|v| v.iter().filter(|s| s.1.is_some()).collect()).unwrap_or_default();
         Stream::new(v.iter().map(|s| s.0).collect(), v.iter().map(|s| s.1.iter().flatten().flatten().copied().collect()).collect())
     };
-    let resample = |s: &Stream| -> Vec<Option<Pose>> {
-        image_times.iter().map(|&t| s.at(t, &[]).map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>()))).collect()
+    // each image's poses are interpolated when the image is written, not kept for the sequence
+    let pose_at = |s: &Stream, i: usize| -> Option<Pose> {
+        s.at(image_times[i], &[]).map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>()))
     };
-    let wearer = resample(&stream_of(&wearer_key));
-    let interactee = interactee_key.as_ref().map(|k| resample(&stream_of(k)));
-    let covered: Vec<usize> = (0..n).filter(|&i| wearer[i].is_some()).collect();
-    let (Some(&first), Some(&last)) = (covered.first(), covered.last()) else {
+    let wearer = stream_of(&wearer_key);
+    let interactee = interactee_key.as_ref().map(|k| stream_of(k));
+    drop(samples);
+    let has_wearer = |i: usize| pose_at(&wearer, i).is_some();
+    let (Some(first), Some(last)) = ((0..n).find(|&i| has_wearer(i)), (0..n).rev().find(|&i| has_wearer(i))) else {
         return Err(IngestError::parse(bag, format!("no image time falls inside the wearer's skeleton stream ({wearer_key})")));
     };
     if first > 0 || last + 1 < n {
         warnings.push(format!("images {first}..{last} of {n} lie inside the skeleton stream; the others are dropped"));
     }
-    let gaps = (first..=last).filter(|&i| wearer[i].is_none()).count();
+    let gaps = (first..=last).filter(|&i| !has_wearer(i)).count();
     if gaps > 0 {
         warnings.push(format!("{gaps} frame(s) fall into gaps of the wearer's skeleton stream (scored as invalid)"));
     }
     if interactee.is_none() {
         warnings.push("no interactee skeleton: the interactee's 3D pose is absent".into());
     }
-    let stacks = you2me_features::stacks_from_frames(&greys, &HomographyOptions::default()).map_err(|e| feature_err(&storage, e))?;
-    drop(greys);
+    let (pairs, _) = pair_stream.finish().map_err(|e| feature_err(&storage, e))?;
     let mut dts: Vec<f64> = image_times.windows(2).map(|w| w[1] - w[0]).collect();
     dts.sort_by(f64::total_cmp);
     // to a millihertz: stamps in integer nanoseconds make 30 Hz come out as 30.00003
@@ -673,13 +676,15 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         };
         let det = detections.as_ref().and_then(|d| d.get(&(i as u32)));
         let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
-        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: stacks[i].clone() };
+        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, i + 1) };
+        let wearer_pose = pose_at(&wearer, i);
+        let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i));
         let rec = FrameRecord {
             frame: k,
-            wearer_released: wearer[i].as_deref().unwrap_or(&nan),
+            wearer_released: wearer_pose.as_deref().unwrap_or(&nan),
             wearer_confidence: None,
             wearer_body_id: None,
-            interactee_released: interactee.as_ref().map(|p| p[i].as_deref().unwrap_or(&nan)),
+            interactee_released: interactee_pose.as_ref().map(|p| p.as_deref().unwrap_or(&nan)),
             interactee_confidence: None,
             interactee_body_id: None,
             keypoints: &keypoints,

@@ -399,47 +399,90 @@ pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f
                 }
             }
         });
-        // frames arrive in order; batches of BATCH are converted and paired in parallel while
-        // the reader thread decodes on, so memory stays at one batch of decoded frames
-        const BATCH: usize = 16;
-        let mut pairs = Vec::new();
-        let mut prev: Option<Mat> = None;
-        let mut n = 0usize;
-        let mut batch: Vec<Mat> = Vec::with_capacity(BATCH);
-        let mut flush = |batch: &mut Vec<Mat>, prev: &mut Option<Mat>, first: usize| -> Result<(), FeatureError> {
+        // frames arrive in order; batches of PAIR_BATCH are converted and paired in parallel
+        // while the reader thread decodes on, so memory stays at one batch of decoded frames
+        let mut pairs = PairStream::new(opts);
+        let mut batch: Vec<Mat> = Vec::with_capacity(PAIR_BATCH);
+        let mut first = 1usize;
+        let convert = |batch: &mut Vec<Mat>, first: usize, pairs: &mut PairStream<'_>| -> Result<(), FeatureError> {
             let greys: Vec<Mat> = batch.par_iter().enumerate().map(|(i, m)| with_frame(grey100_from_bgr(m), first + i)).collect::<Result<_, _>>()?;
             batch.clear();
-            let mut chain: Vec<&Mat> = Vec::with_capacity(greys.len() + 1);
-            if let Some(p) = prev.as_ref() {
-                chain.push(p);
-            }
-            chain.extend(greys.iter());
-            let offset = if prev.is_some() { first - 1 } else { first };
-            let new: Vec<[f64; 9]> = (1..chain.len())
-                .into_par_iter()
-                .map(|k| with_frame(pairwise_homography(chain[k - 1], chain[k], opts), offset + k))
-                .collect::<Result<_, _>>()?;
-            pairs.extend(new);
-            *prev = greys.into_iter().last().or(prev.take());
-            Ok(())
+            greys.into_iter().try_for_each(|g| pairs.push(g))
         };
-        let mut first = 1usize;
         for item in rx {
-            n += 1;
             batch.push(item?);
-            if batch.len() == BATCH {
-                flush(&mut batch, &mut prev, first)?;
-                first = n + 1;
+            if batch.len() == PAIR_BATCH {
+                convert(&mut batch, first, &mut pairs)?;
+                first += PAIR_BATCH;
             }
         }
         if !batch.is_empty() {
-            flush(&mut batch, &mut prev, first)?;
+            convert(&mut batch, first, &mut pairs)?;
         }
+        let (pairs, n) = pairs.finish()?;
         if n == 0 {
             return Err(FeatureError::OpenCv { context: ctx.clone(), message: "no frame could be decoded".into() });
         }
         Ok((pairs, n))
     })
+}
+
+/// Frames per parallel batch of [`PairStream`] (and of the video's grey conversion).
+const PAIR_BATCH: usize = 16;
+
+/// Pairwise homographies of 100x100 grey frames handed over one at a time, in order: each
+/// batch of [`PAIR_BATCH`] frames is paired in parallel (with the last frame of the batch
+/// before), so memory holds one batch of frames and 9 numbers per frame, whatever the length.
+/// A pair's homography depends on its two frames only, so the result is that of
+/// [`stacks_from_frames`] on the whole sequence.
+pub struct PairStream<'o> {
+    opts: &'o HomographyOptions,
+    prev: Option<Mat>,
+    batch: Vec<Mat>,
+    pairs: Vec<[f64; 9]>,
+    frames: usize,
+}
+
+impl<'o> PairStream<'o> {
+    pub fn new(opts: &'o HomographyOptions) -> Self {
+        PairStream { opts, prev: None, batch: Vec::with_capacity(PAIR_BATCH), pairs: Vec::new(), frames: 0 }
+    }
+
+    /// The next frame.
+    pub fn push(&mut self, grey: Mat) -> Result<(), FeatureError> {
+        self.frames += 1;
+        self.batch.push(grey);
+        if self.batch.len() == PAIR_BATCH {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), FeatureError> {
+        // frame number (1-based) of chain[0]
+        let base = self.frames - self.batch.len() + usize::from(self.prev.is_none());
+        let mut chain: Vec<&Mat> = Vec::with_capacity(self.batch.len() + 1);
+        if let Some(p) = self.prev.as_ref() {
+            chain.push(p);
+        }
+        chain.extend(self.batch.iter());
+        let opts = self.opts;
+        // a pair is named by its later frame
+        let new: Vec<[f64; 9]> =
+            (1..chain.len()).into_par_iter().map(|k| with_frame(pairwise_homography(chain[k - 1], chain[k], opts), base + k)).collect::<Result<_, _>>()?;
+        self.pairs.extend(new);
+        self.prev = self.batch.pop();
+        self.batch.clear();
+        Ok(())
+    }
+
+    /// The pairs (frame k -> k + 1, k = 1..n-1) and the frame count n.
+    pub fn finish(mut self) -> Result<(Vec<[f64; 9]>, usize), FeatureError> {
+        if !self.batch.is_empty() {
+            self.flush()?;
+        }
+        Ok((self.pairs, self.frames))
+    }
 }
 
 #[cfg(test)]
@@ -500,5 +543,35 @@ mod tests {
             let h = pairwise_homography(&a, &b, &HomographyOptions { flow, fit }).unwrap();
             assert!((h[2] - 1.5).abs() < 0.25 && (h[5] + 0.75).abs() < 0.25, "{flow:?}: {h:?}");
         }
+    }
+
+    #[test]
+    fn frames_paired_as_they_come_equal_the_whole_sequence() {
+        // 37 frames of a texture drifting by a varying amount: batches of 16, 16 and 5
+        let tex = |x: f64, y: f64| 128.0 + 50.0 * (x * 0.31).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.13).sin();
+        let frames: Vec<Mat> = (0..37)
+            .map(|t| {
+                let (dx, dy) = (0.4 * t as f64 + (t as f64 * 0.7).sin(), 0.2 * (t as f64 * 0.3).cos());
+                let mut m = Mat::new_rows_cols_with_default(100, 100, core::CV_8UC1, core::Scalar::all(0.0)).unwrap();
+                for y in 0..100 {
+                    for x in 0..100 {
+                        *m.at_2d_mut::<u8>(y, x).unwrap() = tex(x as f64 - dx, y as f64 - dy) as u8;
+                    }
+                }
+                m
+            })
+            .collect();
+        let opts = HomographyOptions::default();
+        let whole = stacks_from_frames(&frames, &opts).unwrap();
+        let mut stream = PairStream::new(&opts);
+        for f in &frames {
+            stream.push(f.clone()).unwrap();
+        }
+        let (pairs, n) = stream.finish().unwrap();
+        assert_eq!((pairs.len(), n), (36, 37));
+        for t in 1..=n {
+            assert_eq!(stack_from_pairs(&pairs, t), whole[t - 1], "frame {t}");
+        }
+        assert_eq!(PairStream::new(&opts).finish().unwrap(), (Vec::new(), 0));
     }
 }
