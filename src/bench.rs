@@ -164,7 +164,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         let r = release.to_string_lossy().to_string();
         let log = base.join("child.log");
         // ingest, train `stand`, eval: (ingest peak, eval peak) in KiB and the MCAP MiB
-        let measure = |data: &std::path::Path, images: bool| -> anyhow::Result<(u64, u64, f64, u64)> {
+        let measure = |data: &std::path::Path, images: bool| -> anyhow::Result<(u64, u64, f64, u64, u64)> {
             let d = data.to_string_lossy().to_string();
             let mut ingest = vec!["ingest", r.as_str(), "--out", d.as_str(), "--jobs", "1"];
             if !images {
@@ -188,17 +188,26 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                 run_measured(&exe, &["train", "--data", &d, "--method", "ours", "--split", "all", "--config", &cfg, "--out", &model], &log)?;
                 run_measured(&exe, &["eval", "--data", &d, "--method", "ours", "--model", &model, "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
             };
-            Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0, ours_kib))
+            // MotionGraph decodes the whole sequence at once (a beam Viterbi): measured to show
+            // what a method with look-ahead still costs
+            let mg_kib = if images {
+                0
+            } else {
+                run_measured(&exe, &["train", "--data", &d, "--method", "motiongraph", "--split", "all"], &log)?;
+                run_measured(&exe, &["eval", "--data", &d, "--method", "motiongraph", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
+            };
+            Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0, ours_kib, mg_kib))
         };
-        let (ingest_kib, eval_kib, mcap_mib, ours_kib) = measure(&data, false)?;
+        let (ingest_kib, eval_kib, mcap_mib, ours_kib, mg_kib) = measure(&data, false)?;
         // The same sequences with the frames' JPEGs passed through: eval streams the file and
         // skips the images unread, so its peak should not follow the file size.
-        let (_, eval_img_kib, mcap_img_mib, _) = measure(&base.join("data-images"), true)?;
+        let (_, eval_img_kib, mcap_img_mib, _, _) = measure(&base.join("data-images"), true)?;
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph, whole sequence) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
             ours_kib as f64 / 1024.0,
+            mg_kib as f64 / 1024.0,
             mcap_mib,
             eval_img_kib as f64 / 1024.0,
             mcap_img_mib
