@@ -9,7 +9,11 @@
 #
 # The fourth session ran `ot_ablation.sh /tmp/exp8 12 600 60 1` (about 40 minutes on 2 cores).
 # PREV_NOISE=0.3 trains with that fraction of noised previous-frame inputs (default 0, the
-# paper's teacher forcing; see the model's `prev_noise`).
+# paper's teacher forcing; see the model's `prev_noise`). OT_INPUT=openpose_centred trains on
+# the keypoints relative to the interactee's neck (default openpose, the paper's o_t).
+# CAPTURES=kinect generates one capture only (default kinect,panoptic).
+# With several seeds, `compare-c1.md` and `compare-c0.md` test ours against ours-no-ot over
+# the trainings and the sequences (`you2me-bench compare`).
 set -euo pipefail
 out=${1:?usage: ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]}
 per=${2:-12}; frames=${3:-600}; epochs=${4:-60}; shift $(( $# < 4 ? $# : 4 ))
@@ -20,13 +24,15 @@ bin="$here/target/release/you2me-bench"
 mkdir -p "$out"
 cfg="$out/config.json"; cfg3d="$out/config-gt3d.json"
 noise=${PREV_NOISE:-0}
-echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"prev_noise\":$noise}" > "$cfg"
+ot_input=${OT_INPUT:-openpose}
+captures=${CAPTURES:-kinect,panoptic}
+echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"prev_noise\":$noise,\"ot_input\":\"$ot_input\"}" > "$cfg"
 echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"prev_noise\":$noise,\"ot_input\":\"gt3d\"}" > "$cfg3d"
 for c in 1 0; do
   if [ ! -f "$out/data-c$c/manifest.json" ]; then
     rm -rf "$out/release-c$c"
     "$bin" synth --out "$out/release-c$c" --frames "$frames" --sequences-per-activity "$per" --seed 31 \
-      --coupling "$c" --no-self-occlusion > /dev/null
+      --coupling "$c" --no-self-occlusion --captures "$captures" > /dev/null
     "$bin" ingest "$out/release-c$c" --out "$out/data-c$c" --no-images > /dev/null
   fi
 done
@@ -49,3 +55,11 @@ for seed in "${seeds[@]}"; do
     echo "coupling ${c#c}, seed $seed: $out/report-$c-seed$seed/report.md"
   done
 done
+if [ ${#seeds[@]} -gt 1 ]; then
+  for c in c1 c0; do
+    a=(); b=()
+    for seed in "${seeds[@]}"; do a+=("$out/results-$c-seed$seed/ours"); b+=("$out/results-$c-seed$seed/ours-no-ot"); done
+    "$bin" compare --a "${a[@]}" --b "${b[@]}" --by-activity > "$out/compare-$c.md"
+    echo "coupling ${c#c}, ours vs ours-no-ot over ${#seeds[@]} trainings: $out/compare-$c.md"
+  done
+fi
