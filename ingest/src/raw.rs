@@ -178,33 +178,64 @@ fn camera_rotation_rates(video: &Path, pairs: &[[f64; 9]], frames: usize) -> Res
         .collect()
 }
 
-/// OpenPose detections by 0-based video frame.
-pub(crate) fn read_openpose(dir: &Path, range: std::ops::RangeInclusive<u32>, hasher: &mut Sha256) -> Result<Option<BTreeMap<u32, openpose::Detection>>> {
-    if !dir.is_dir() {
-        return Ok(None);
+/// The OpenPose files of a recording by 0-based video frame, read in two passes: [`Self::read`]
+/// hashes every file in the frame range and takes the coordinate scale from all of them; the
+/// writing pass reads each frame's file again ([`Self::detection`]), so the detections are
+/// never all in memory.
+pub(crate) struct OpenPoseFiles {
+    dir: PathBuf,
+    /// (video frame, file name), sorted by frame, within the range read.
+    files: Vec<(u32, String)>,
+    /// `unit` or `pixels` ([`openpose::scale_of`]).
+    pub(crate) scale: &'static str,
+}
+
+impl OpenPoseFiles {
+    /// `None` when `dir` does not exist. Two files for one frame are an error naming the second.
+    pub(crate) fn read(dir: &Path, range: std::ops::RangeInclusive<u32>, hasher: &mut Sha256) -> Result<Option<OpenPoseFiles>> {
+        if !dir.is_dir() {
+            return Ok(None);
+        }
+        let mut files: BTreeMap<u32, String> = BTreeMap::new();
+        for p in list_dir(dir)? {
+            let Some(name) = p.file_name().map(|n| n.to_string_lossy().to_string()) else { continue };
+            let Some(stem) = name.strip_suffix("_keypoints.json") else { continue };
+            let frame = if let Some(n) = text::frame_number(&name, "imxx", "_keypoints.json") {
+                n.checked_sub(1)
+            } else {
+                stem.rsplit('_').next().filter(|d| !d.is_empty() && d.len() <= 12 && d.bytes().all(|b| b.is_ascii_digit())).and_then(|d| d.parse::<u32>().ok())
+            };
+            let Some(frame) = frame else { continue };
+            if files.insert(frame, name).is_some() {
+                return Err(IngestError::parse(&p, format!("a second OpenPose file for video frame {frame}")));
+            }
+        }
+        let files: Vec<(u32, String)> = files.into_iter().filter(|(f, _)| range.contains(f)).collect();
+        let (mut max, mut any) = (0.0f64, false);
+        for (_, name) in &files {
+            let path = dir.join(name);
+            let bytes = text::read_limited(&path, text::MAX_JSON_BYTES)?;
+            hasher.update(name.as_bytes());
+            hasher.update(&bytes);
+            let (m, a) = openpose::scale_evidence(&openpose::read(&path)?);
+            max = max.max(m);
+            any |= a;
+        }
+        Ok(Some(OpenPoseFiles { dir: dir.to_path_buf(), files, scale: openpose::scale_of(max, any) }))
     }
-    let mut files = BTreeMap::new();
-    for p in list_dir(dir)? {
-        let Some(name) = p.file_name().map(|n| n.to_string_lossy().to_string()) else { continue };
-        let Some(stem) = name.strip_suffix("_keypoints.json") else { continue };
-        let frame = if let Some(n) = text::frame_number(&name, "imxx", "_keypoints.json") {
-            n.checked_sub(1)
-        } else {
-            stem.rsplit('_').next().filter(|d| !d.is_empty() && d.len() <= 12 && d.bytes().all(|b| b.is_ascii_digit())).and_then(|d| d.parse::<u32>().ok())
-        };
-        let Some(frame) = frame else { continue };
-        if files.insert(frame, p.clone()).is_some() {
-            return Err(IngestError::parse(&p, format!("a second OpenPose file for video frame {frame}")));
+
+    /// Files in the range read.
+    pub(crate) fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    /// The detection of video frame `frame`, read again; `None` without a file.
+    pub(crate) fn detection(&self, frame: u32) -> Result<Option<openpose::Detection>> {
+        match self.files.binary_search_by_key(&frame, |(f, _)| *f) {
+            Ok(i) => Ok(Some(openpose::read(&self.dir.join(&self.files[i].1))?)),
+            Err(_) => Ok(None),
         }
     }
-    let mut out = BTreeMap::new();
-    for (frame, path) in files.range(range) {
-        let bytes = text::read_limited(path, text::MAX_JSON_BYTES)?;
-        hasher.update(path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default().as_bytes());
-        hasher.update(&bytes);
-        out.insert(*frame, openpose::read(path)?);
-    }
-    Ok(Some(out))
 }
 
 /// The wearer's and interactee's skeleton streams with the alignment: each video frame's
@@ -315,7 +346,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     }
 
     let mut op_hasher = Sha256::new();
-    let detections = read_openpose(&raw_dir.join("openpose"), first as u32..=last as u32, &mut op_hasher)?;
+    let detections = OpenPoseFiles::read(&raw_dir.join("openpose"), first as u32..=last as u32, &mut op_hasher)?;
     match &detections {
         None => warnings.push("no unprocessed/openpose folder: the interactee is never detected".into()),
         Some(d) => {
@@ -326,7 +357,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
             }
         }
     }
-    let op_scale = openpose::detect_scale(detections.iter().flat_map(|d| d.values()));
+    let op_scale = detections.as_ref().map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
     // Pass 2: stream the frames into the MCAP.
     let seq_scene = opts.scene.for_sequence(name, n_video)?;
@@ -353,8 +384,11 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         }
         let scene = seq_scene.of_frame(v, None, Some(&bgr))?;
         let jpeg_bytes = if opts.images { Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?) } else { None };
-        let det = detections.as_ref().and_then(|d| d.get(&(v as u32)));
-        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
+        let det = match &detections {
+            Some(d) => d.detection(v as u32)?,
+            None => None,
+        };
+        let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, v + 1) };
         let wearer_sample = resampled.wearer(v);
         if wearer_sample.as_ref().is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()) {

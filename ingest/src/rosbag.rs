@@ -14,7 +14,7 @@
 //! crate is not used: it allocates a string's length before checking it against the payload.
 
 use crate::error::{IngestError, Result};
-use crate::raw::{feature_err, read_openpose, Stream};
+use crate::raw::{feature_err, OpenPoseFiles, Stream};
 use crate::{jpeg, openpose};
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
@@ -637,14 +637,14 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             if !dir.is_dir() {
                 return Err(IngestError::parse(dir, "--openpose: not a folder"));
             }
-            read_openpose(dir, first as u32..=last as u32, &mut op_hasher)?
+            OpenPoseFiles::read(dir, first as u32..=last as u32, &mut op_hasher)?
         }
         None => {
             warnings.push("no --openpose folder: the interactee is never detected".into());
             None
         }
     };
-    let op_scale = openpose::detect_scale(detections.iter().flat_map(|d| d.values()));
+    let op_scale = detections.as_ref().map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
     // Pass 2: frames into the MCAP, decoding the images again for the scene feature and the
     // pass-through, so decoded pixels are never all in memory (the storage itself is: an
@@ -674,8 +674,11 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         } else {
             None
         };
-        let det = detections.as_ref().and_then(|d| d.get(&(i as u32)));
-        let keypoints = openpose::keypoints_msg(det, op_scale, k, w, h);
+        let det = match &detections {
+            Some(d) => d.detection(i as u32)?,
+            None => None,
+        };
+        let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, i + 1) };
         let wearer_pose = pose_at(&wearer, i);
         let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i));
