@@ -206,3 +206,30 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
         }
     }
 }
+
+/// The README's first command: `demo` runs the whole chain on the embedded default, and a
+/// rerun resumes (models kept) and gives the same report, byte for byte.
+#[test]
+fn demo_runs_the_whole_chain_and_reruns_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    let printed = run_ok(&["demo", "--out", out.to_str().unwrap()]);
+    let report = std::path::PathBuf::from(printed.trim());
+    assert_eq!(report, out.join("report/report.md"));
+    let md = std::fs::read_to_string(&report).unwrap();
+    for m in ["stand", "sit", "motiongraph", "deconvnet", "ours", "ours-no-ot", "ours-no-xt", "ours-no-both", "ours-single", "ours-regression"] {
+        assert!(md.contains(&format!("| {m} ")) || md.contains(&format!("`{m}`")), "report.md lacks {m}");
+    }
+    let svgs: Vec<_> = tree(&out.join("report")).into_iter().filter(|p| p.extension().is_some_and(|e| e == "svg")).collect();
+    assert!(svgs.len() >= 3, "{svgs:?}");
+    for svg in svgs {
+        let text = std::fs::read_to_string(out.join("report").join(&svg)).unwrap();
+        assert!(text.starts_with("<svg") || text.starts_with("<?xml"), "{}", svg.display());
+    }
+    let model = out.join("data/models/ours/model.json");
+    let trained = std::fs::metadata(&model).unwrap().modified().unwrap();
+    let again = run_ok(&["demo", "--out", out.to_str().unwrap()]);
+    assert_eq!(again, printed);
+    assert_eq!(std::fs::metadata(&model).unwrap().modified().unwrap(), trained, "the rerun retrained ours");
+    assert_eq!(std::fs::read_to_string(&report).unwrap(), md, "the rerun changed report.md");
+}
