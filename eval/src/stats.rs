@@ -261,7 +261,7 @@ pub fn paired_test(
 }
 
 /// Result of [`runs_test`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RunsTest {
     /// Mean over `a`'s runs of the frame-weighted mean minus the same for `b`, in cm.
     pub diff_cm: f64,

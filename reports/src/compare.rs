@@ -9,24 +9,18 @@
 use crate::{read_json, ReportError};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use you2me_eval::{runs_test, Metrics, Part};
+use you2me_eval::{runs_test, Metrics, Part, RunsTest};
 
-/// One capture and body part.
+/// One capture (and activity) and body part.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ComparisonRow {
     pub capture: String,
     /// `None`: every activity of the capture.
     pub activity: Option<String>,
     pub part: String,
-    pub sequences: usize,
-    /// Mean of `a`'s runs minus mean of `b`'s, cm (negative: `a` is better).
-    pub diff_cm: f64,
-    pub ci_lo: f64,
-    pub ci_hi: f64,
-    pub p_value: f64,
-    /// Each run's frame-weighted mean on the shared sequences.
-    pub runs_a: Vec<f64>,
-    pub runs_b: Vec<f64>,
+    /// Difference (a - b, cm), interval, p, sequences and each run's number.
+    #[serde(flatten)]
+    pub test: RunsTest,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -79,18 +73,7 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: 
         }
         for (activity, part) in groups.iter().flat_map(|g| Part::ALL.map(|p| (*g, p))) {
             if let Some(t) = runs_test(&ra, &rb, capture, activity, part, resamples, seed) {
-                rows.push(ComparisonRow {
-                    capture: capture.clone(),
-                    activity: activity.map(str::to_string),
-                    part: part.name().to_string(),
-                    sequences: t.sequences,
-                    diff_cm: t.diff_cm,
-                    ci_lo: t.ci.lo,
-                    ci_hi: t.ci.hi,
-                    p_value: t.p_value,
-                    runs_a: t.runs_a,
-                    runs_b: t.runs_b,
-                });
+                rows.push(ComparisonRow { capture: capture.clone(), activity: activity.map(str::to_string), part: part.name().to_string(), test: t });
             }
         }
     }
@@ -119,18 +102,19 @@ impl Comparison {
             self.b.join("; ")
         );
         for r in &self.rows {
+            let t = &r.test;
             s.push_str(&format!(
                 "| {} | {} | {} | {} | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
                 r.capture,
                 r.activity.as_deref().unwrap_or("all"),
                 r.part,
-                r.sequences,
-                runs_cell(&r.runs_a),
-                runs_cell(&r.runs_b),
-                r.diff_cm,
-                r.ci_lo,
-                r.ci_hi,
-                r.p_value
+                t.sequences,
+                runs_cell(&t.runs_a),
+                runs_cell(&t.runs_b),
+                t.diff_cm,
+                t.ci.lo,
+                t.ci.hi,
+                t.p_value
             ));
         }
         s.push_str(&format!(
