@@ -135,12 +135,32 @@ pub(crate) struct Stream {
     max_gap: f64,
 }
 
+/// The longest interval between two samples that is interpolated across: 2.5 times the
+/// median interval (upper median), so that a dropout is a gap, not a long straight line.
+fn max_gap_of(times: &[f64]) -> f64 {
+    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    d.sort_by(f64::total_cmp);
+    2.5 * d.get(d.len() / 2).copied().unwrap_or(1.0)
+}
+
+/// Linear interpolation between samples `(t0, a)` and `(t1, b)` at `q`, t0 < q < t1 (the rule
+/// of [`Stream::at`]).
+fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_gap: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
+    if t1 - t0 > max_gap {
+        return None;
+    }
+    let s = if t1 > t0 { (q - t0) / (t1 - t0) } else { 0.0 };
+    let mut out: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect();
+    for &c in min_cols {
+        out[c] = a[c].min(b[c]);
+    }
+    Some(out)
+}
+
 impl Stream {
     pub(crate) fn new(times: Vec<f64>, rows: Vec<Vec<f64>>) -> Stream {
-        let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-        d.sort_by(f64::total_cmp);
-        let median = d.get(d.len() / 2).copied().unwrap_or(1.0);
-        Stream { times, rows, max_gap: 2.5 * median }
+        let max_gap = max_gap_of(&times);
+        Stream { times, rows, max_gap }
     }
 
     /// Linear interpolation at `q`; `None` outside the stream or across a gap. Columns listed
@@ -155,18 +175,78 @@ impl Stream {
         if self.times[j] == q {
             return Some(self.rows[j].clone());
         }
-        let i = j - 1;
-        let (t0, t1) = (self.times[i], self.times[j]);
-        if t1 - t0 > self.max_gap {
-            return None;
+        interpolate(self.times[j - 1], &self.rows[j - 1], self.times[j], &self.rows[j], q, self.max_gap, min_cols)
+    }
+}
+
+/// A Kinect skeleton CSV interpolated like a [`Stream`] without holding it: the first pass
+/// keeps the first and last sample times and the gap rule; queries in increasing time walk a
+/// reader forward holding two samples, and a query earlier than the last one reopens the file.
+/// Every answer is the one [`Stream::at`] gives on the whole file.
+pub(crate) struct CsvStream {
+    path: PathBuf,
+    first: f64,
+    last: f64,
+    samples: usize,
+    max_gap: f64,
+    state: std::cell::RefCell<CsvCursor>,
+}
+
+#[derive(Default)]
+struct CsvCursor {
+    reader: Option<you2me_features::KinectCsv>,
+    /// The latest sample before the last query, and the first at or after it.
+    before: Option<(f64, Vec<f64>)>,
+    after: Option<(f64, Vec<f64>)>,
+    last_query: f64,
+}
+
+fn kinect_row(s: &you2me_features::KinectSample) -> Vec<f64> {
+    s.joints.iter().flatten().copied().collect()
+}
+
+impl CsvStream {
+    /// `times`: every sample's time, from a first pass over the file.
+    pub(crate) fn new(path: &Path, times: &[f64]) -> CsvStream {
+        CsvStream {
+            path: path.to_path_buf(),
+            first: times.first().copied().unwrap_or(f64::NAN),
+            last: times.last().copied().unwrap_or(f64::NAN),
+            samples: times.len(),
+            max_gap: max_gap_of(times),
+            state: std::cell::RefCell::new(CsvCursor { last_query: f64::INFINITY, ..Default::default() }),
         }
-        let s = if t1 > t0 { (q - t0) / (t1 - t0) } else { 0.0 };
-        let (a, b) = (&self.rows[i], &self.rows[j]);
-        let mut out: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect();
-        for &c in min_cols {
-            out[c] = a[c].min(b[c]);
+    }
+
+    /// As [`Stream::at`] (Kinect rows have no confidence columns).
+    pub(crate) fn at(&self, q: f64) -> Result<Option<Vec<f64>>> {
+        if self.samples < 2 || !(q >= self.first && q <= self.last) {
+            return Ok(None);
         }
-        Some(out)
+        let mut c = self.state.borrow_mut();
+        if q < c.last_query {
+            *c = CsvCursor { reader: Some(you2me_features::KinectCsv::open(&self.path).map_err(|e| feature_err(&self.path, e))?), ..Default::default() };
+        }
+        c.last_query = q;
+        // walk on until the first sample at or after q
+        while c.after.as_ref().is_none_or(|(t, _)| *t < q) {
+            let next = match c.reader.as_mut().and_then(|r| r.next()) {
+                Some(s) => s.map_err(|e| feature_err(&self.path, e))?,
+                None => return Err(IngestError::parse(&self.path, "the file changed while it was read: it ends before its last sample time")),
+            };
+            c.before = c.after.take();
+            c.after = Some((next.t_s, kinect_row(&next)));
+        }
+        let Some((t1, b)) = c.after.as_ref() else {
+            return Err(IngestError::parse(&self.path, "internal: the reader stopped before the query time"));
+        };
+        if *t1 == q {
+            return Ok(Some(b.clone()));
+        }
+        match &c.before {
+            Some((t0, a)) => Ok(interpolate(*t0, a, *t1, b, q, self.max_gap, &[])),
+            None => Err(IngestError::parse(&self.path, "the file changed while it was read: its first sample moved")),
+        }
     }
 }
 
@@ -240,47 +320,81 @@ impl OpenPoseFiles {
 
 /// The wearer's and interactee's skeleton streams with the alignment: each video frame's
 /// released-convention poses (with confidences and body ids for Panoptic) are interpolated
-/// when the frame is written, so memory holds the streams, not a second, resampled copy.
+/// when the frame is written, so memory holds no resampled copy of the sequence (and, for
+/// Kinect CSV files, not the stream either: [`CsvStream`]).
 struct Resampled {
     sync: OffsetOverride,
     fps: f64,
-    wearer: Stream,
-    interactee: Option<Stream>,
-    /// Panoptic rows are (x, y, z, confidence) per joint; Kinect rows (x, y, z).
-    panoptic: bool,
+    wearer: Source,
+    interactee: Option<Source>,
     ids: Option<(i64, Option<i64>)>,
+}
+
+/// Where a person's samples come from: Panoptic bodies held as a [`Stream`] of (x, y, z,
+/// confidence) rows, or a Kinect CSV read as it is queried.
+enum Source {
+    Panoptic(Stream),
+    KinectCsv(CsvStream),
 }
 
 /// One stream's sample at a video frame: the pose and, for Panoptic, the confidences.
 type Person = (Pose, Option<Vec<f64>>);
 
 impl Resampled {
-    fn person(&self, stream: &Stream, v: usize) -> Option<Person> {
+    fn panoptic(&self) -> bool {
+        matches!(self.wearer, Source::Panoptic(_))
+    }
+
+    fn person(&self, source: &Source, v: usize) -> Result<Option<Person>> {
         let t = skeleton_time(&self.sync, v, self.fps);
-        if self.panoptic {
-            let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
-            stream.at(t, &conf_cols).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
-        } else {
-            stream.at(t, &[]).map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None))
-        }
+        Ok(match source {
+            Source::Panoptic(stream) => {
+                let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
+                stream.at(t, &conf_cols).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
+            }
+            Source::KinectCsv(csv) => csv.at(t)?.map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None)),
+        })
     }
 
     /// The wearer at video frame `v` (0-based); `None` outside the stream or in a gap.
-    fn wearer(&self, v: usize) -> Option<Person> {
+    fn wearer(&self, v: usize) -> Result<Option<Person>> {
         self.person(&self.wearer, v)
     }
 
     /// The interactee at video frame `v`: `None` without an interactee stream, NaN (and
     /// confidence -1) where the stream has no sample.
-    fn interactee(&self, v: usize) -> Option<Person> {
-        let s = self.interactee.as_ref()?;
-        let j = if self.panoptic { 19 } else { 25 };
-        Some(self.person(s, v).unwrap_or_else(|| (vec![[f64::NAN; 3]; j], self.panoptic.then(|| vec![-1.0; j]))))
+    fn interactee(&self, v: usize) -> Result<Option<Person>> {
+        let Some(s) = self.interactee.as_ref() else { return Ok(None) };
+        let panoptic = self.panoptic();
+        let j = if panoptic { 19 } else { 25 };
+        Ok(Some(self.person(s, v)?.unwrap_or_else(|| (vec![[f64::NAN; 3]; j], panoptic.then(|| vec![-1.0; j])))))
     }
 
-    /// Video frames of `0..n` outside the interactee's stream.
-    fn interactee_missing(&self, n: usize) -> usize {
-        self.interactee.as_ref().map_or(0, |s| (0..n).filter(|&v| self.person(s, v).is_none()).count())
+    /// Video frames of `0..n` outside the interactee's stream (one forward pass).
+    fn interactee_missing(&self, n: usize) -> Result<usize> {
+        let Some(s) = self.interactee.as_ref() else { return Ok(0) };
+        let mut missing = 0;
+        for v in 0..n {
+            if self.person(s, v)?.is_none() {
+                missing += 1;
+            }
+        }
+        Ok(missing)
+    }
+
+    /// The first and last video frame of `0..n` with a wearer sample, and how many have one
+    /// (one forward pass).
+    fn wearer_coverage(&self, n: usize) -> Result<Option<(usize, usize, usize)>> {
+        let mut out: Option<(usize, usize, usize)> = None;
+        for v in 0..n {
+            if self.wearer(v)?.is_some() {
+                out = Some(match out {
+                    None => (v, v, 1),
+                    Some((first, _, count)) => (first, v, count + 1),
+                });
+            }
+        }
+        Ok(out)
     }
 }
 
@@ -326,8 +440,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     };
 
     // The sequence: video frames whose wearer sample exists, from the first to the last.
-    let has_wearer = |v: usize| resampled.wearer(v).is_some();
-    let (Some(first), Some(last)) = ((0..n_video).find(|&v| has_wearer(v)), (0..n_video).rev().find(|&v| has_wearer(v))) else {
+    let Some((first, last, covered)) = resampled.wearer_coverage(n_video)? else {
         return Err(IngestError::seq(
             name,
             format!(
@@ -340,7 +453,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     if first > 0 || last + 1 < n_video {
         warnings.push(format!("video frames {}..{} of {n_video} lie outside the skeleton stream and are dropped", first, last));
     }
-    let gaps = (first..=last).filter(|&v| !has_wearer(v)).count();
+    let gaps = last - first + 1 - covered;
     if gaps > 0 {
         warnings.push(format!("{gaps} frame(s) fall into gaps of the skeleton stream (scored as invalid)"));
     }
@@ -390,7 +503,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, v + 1) };
-        let wearer_sample = resampled.wearer(v);
+        let wearer_sample = resampled.wearer(v)?;
         if wearer_sample.as_ref().is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()) {
             undefined += 1;
         }
@@ -398,9 +511,9 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         let no_conf = vec![-1.0; joints];
         let wearer_conf = match &wearer_sample {
             Some((_, c)) => c.as_deref(),
-            None => resampled.panoptic.then_some(no_conf.as_slice()),
+            None => resampled.panoptic().then_some(no_conf.as_slice()),
         };
-        let interactee = resampled.interactee(v);
+        let interactee = resampled.interactee(v)?;
         let rec = FrameRecord {
             frame: k,
             wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
@@ -493,41 +606,46 @@ fn kinect(
     warnings: &mut Vec<String>,
 ) -> Result<(OffsetOverride, Estimate, Resampled)> {
     let wearer_csv = raw_dir.join("kinect_skeleton.csv");
-    let read = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<Vec<you2me_features::KinectSample>> {
+    // every sample checked and hashed; kept: its time and the trunk's integrated rotation
+    let first_pass = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<(Vec<f64>, Vec<[f64; 3]>)> {
         check_skeleton_size(p)?;
         hashes.insert(key.into(), crate::file_sha256(p)?);
-        you2me_features::read_kinect_csv(p).map_err(|e| feature_err(p, e))
+        let (mut times, mut frames) = (Vec::new(), Vec::new());
+        for sample in you2me_features::KinectCsv::open(p).map_err(|e| feature_err(p, e))? {
+            let sample = sample.map_err(|e| feature_err(p, e))?;
+            times.push(sample.t_s);
+            frames.push(you2me_features::kinect_trunk_frame(&sample));
+        }
+        Ok((times, you2me_features::integrated_trunk_rotation(&frames)))
     };
     if !wearer_csv.is_file() {
         return Err(IngestError::parse(&wearer_csv, "missing: a raw Kinect sequence needs the wearer's skeleton stream"));
     }
-    let samples = read(&wearer_csv, hashes, "skeleton")?;
-    if samples.len() < 2 {
-        return Err(IngestError::parse(&wearer_csv, format!("{} sample(s): too few to resample", samples.len())));
+    // first pass over the file: the sample times and the trunk's rotation (for the alignment)
+    let (times, trunk) = first_pass(&wearer_csv, hashes, "skeleton")?;
+    if times.len() < 2 {
+        return Err(IngestError::parse(&wearer_csv, format!("{} sample(s): too few to resample", times.len())));
     }
-    let times: Vec<f64> = samples.iter().map(|s| s.t_s).collect();
     let (sync, estimate) = match opts.offset {
         Some(o) => (o, None),
         None => {
-            let trunk = you2me_features::trunk_rotation_series_kinect(&samples);
             let e = you2me_features::estimate_offset(camera_rates, fps, &times, &trunk)
                 .map_err(|e| IngestError::seq(&seq.name, format!("{e} (give --offset {}=SECONDS to align by hand)", seq.name)))?;
             (sync_info(&e), Some((e, None, format!("camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}", e.confidence, e.peak_ratio))))
         }
     };
-    let rows = |s: &[you2me_features::KinectSample]| s.iter().map(|x| x.joints.iter().flatten().copied().collect()).collect();
-    let wearer = Stream::new(times, rows(&samples));
-    drop(samples);
+    let wearer = Source::KinectCsv(CsvStream::new(&wearer_csv, &times));
+    drop((times, trunk));
     let inter_csv = raw_dir.join("kinect_skeleton_interactee.csv");
     let interactee = if inter_csv.is_file() {
-        let s = read(&inter_csv, hashes, "skeleton-interactee")?;
-        Some(Stream::new(s.iter().map(|x| x.t_s).collect(), rows(&s)))
+        let (times, _) = first_pass(&inter_csv, hashes, "skeleton-interactee")?;
+        Some(Source::KinectCsv(CsvStream::new(&inter_csv, &times)))
     } else {
         warnings.push("no kinect_skeleton_interactee.csv: the interactee's 3D pose is absent".into());
         None
     };
-    let people = Resampled { sync, fps, wearer, interactee, panoptic: false, ids: None };
-    let missing = people.interactee_missing(n_video);
+    let people = Resampled { sync, fps, wearer, interactee, ids: None };
+    let missing = people.interactee_missing(n_video)?;
     if missing > 0 {
         warnings.push(format!("{missing} video frame(s) outside the interactee's stream (NaN)"));
     }
@@ -651,13 +769,12 @@ fn panoptic(
     let people = Resampled {
         sync,
         fps,
-        wearer: stream_of(wearer_id),
-        interactee: interactee_id.map(stream_of),
-        panoptic: true,
+        wearer: Source::Panoptic(stream_of(wearer_id)),
+        interactee: interactee_id.map(|id| Source::Panoptic(stream_of(id))),
         ids: Some((wearer_id, interactee_id)),
     };
     if interactee_id.is_some() {
-        let missing = people.interactee_missing(n_video);
+        let missing = people.interactee_missing(n_video)?;
         if missing > 0 {
             warnings.push(format!("{missing} video frame(s) without the interactee's body (NaN)"));
         }
@@ -680,6 +797,36 @@ mod tests {
         assert_eq!(s.at(-0.1, &[]), None);
         assert_eq!(s.at(5.0, &[]), None, "8 s gap > 2.5 x the median interval");
         assert_eq!(s.at(10.1, &[]), None);
+    }
+
+    #[test]
+    fn a_csv_read_as_queried_answers_as_the_whole_stream() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("k.csv");
+        let mut text = String::from("timestamp_s");
+        for j in 0..25 {
+            text.push_str(&format!(",joint{j}_x,joint{j}_y,joint{j}_z"));
+        }
+        text.push('\n');
+        // 30 Hz with a 1 s dropout after sample 20
+        let times: Vec<f64> = (0..60).map(|i| i as f64 / 30.0 + if i > 20 { 1.0 } else { 0.0 }).collect();
+        for (i, t) in times.iter().enumerate() {
+            text.push_str(&format!("{t}"));
+            for k in 0..75 {
+                text.push_str(&format!(",{}", (i * 7 + k) as f64 * 0.01));
+            }
+            text.push_str("\r\n");
+        }
+        std::fs::write(&p, text).unwrap();
+        let samples = you2me_features::read_kinect_csv(&p).unwrap();
+        let held = Stream::new(times.clone(), samples.iter().map(kinect_row).collect());
+        let csv = CsvStream::new(&p, &times);
+        // forward, on samples, inside the gap, outside, then backwards (the file is reopened)
+        let mut queries: Vec<f64> = (-3..120).map(|i| i as f64 / 45.0).collect();
+        queries.extend([times[5], times[40], 0.1, 2.5, 0.0]);
+        for q in queries {
+            assert_eq!(csv.at(q).unwrap(), held.at(q, &[]), "query {q}");
+        }
     }
 
     #[test]

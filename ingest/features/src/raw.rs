@@ -36,24 +36,45 @@ pub struct PanopticFrame {
 
 /// Read a Kinect skeleton CSV (header line first; 76 comma-separated numbers per line).
 pub fn read_kinect_csv(path: &Path) -> Result<Vec<KinectSample>, FeatureError> {
-    let text = std::fs::read_to_string(path).map_err(|source| FeatureError::Io { path: path.to_path_buf(), source })?;
-    let mut out = Vec::new();
-    let mut lines = text.lines().enumerate();
-    match lines.next() {
-        Some((_, h)) if h.trim_start_matches('\u{feff}').trim().starts_with("timestamp") => {
-            let cols = h.split(',').count();
-            if cols != 76 {
-                return Err(FeatureError::parse(path, 1, format!("header has {cols} columns, expected 76 (timestamp + 25 x 3)")));
+    KinectCsv::open(path)?.collect()
+}
+
+/// The samples of a Kinect skeleton CSV one line at a time, checked as [`read_kinect_csv`]
+/// checks them (the header, 76 finite numbers per line, increasing times; errors name the
+/// file and line), so a long recording can be read in passes without being held.
+pub struct KinectCsv {
+    path: std::path::PathBuf,
+    lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
+    /// Lines read so far (the header is line 1).
+    line: usize,
+    last_t: Option<f64>,
+    failed: bool,
+}
+
+impl KinectCsv {
+    /// Open the file and check its header.
+    pub fn open(path: &Path) -> Result<KinectCsv, FeatureError> {
+        use std::io::BufRead;
+        let io = |source| FeatureError::Io { path: path.to_path_buf(), source };
+        let mut lines = std::io::BufReader::new(std::fs::File::open(path).map_err(io)?).lines();
+        match lines.next().transpose().map_err(io)? {
+            Some(h) if h.trim_start_matches('\u{feff}').trim().starts_with("timestamp") => {
+                let cols = h.split(',').count();
+                if cols != 76 {
+                    return Err(FeatureError::parse(path, 1, format!("header has {cols} columns, expected 76 (timestamp + 25 x 3)")));
+                }
             }
+            Some(_) => return Err(FeatureError::parse(path, 1, "expected a header starting with `timestamp`")),
+            None => return Err(FeatureError::parse(path, 1, "empty file")),
         }
-        Some(_) => return Err(FeatureError::parse(path, 1, "expected a header starting with `timestamp`")),
-        None => return Err(FeatureError::parse(path, 1, "empty file")),
+        Ok(KinectCsv { path: path.to_path_buf(), lines, line: 1, last_t: None, failed: false })
     }
-    for (i, line) in lines {
-        let ln = i + 1;
+
+    fn parse(&mut self, line: &str) -> Result<Option<KinectSample>, FeatureError> {
+        let (path, ln) = (&self.path, self.line);
         let line = line.trim();
         if line.is_empty() {
-            continue;
+            return Ok(None);
         }
         let mut vals = [0.0f64; 76];
         let mut n = 0;
@@ -70,18 +91,46 @@ pub fn read_kinect_csv(path: &Path) -> Result<Vec<KinectSample>, FeatureError> {
         if n != 76 {
             return Err(FeatureError::parse(path, ln, format!("{n} columns, expected 76")));
         }
-        if let Some(last) = out.last().map(|s: &KinectSample| s.t_s) {
+        if let Some(last) = self.last_t {
             if vals[0] <= last {
                 return Err(FeatureError::parse(path, ln, format!("timestamp {} does not increase (previous {last})", vals[0])));
             }
         }
+        self.last_t = Some(vals[0]);
         let mut joints = [[0.0; 3]; 25];
         for (j, p) in joints.iter_mut().enumerate() {
             p.copy_from_slice(&vals[1 + 3 * j..4 + 3 * j]);
         }
-        out.push(KinectSample { t_s: vals[0], joints });
+        Ok(Some(KinectSample { t_s: vals[0], joints }))
     }
-    Ok(out)
+}
+
+impl Iterator for KinectCsv {
+    type Item = Result<KinectSample, FeatureError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        loop {
+            let line = match self.lines.next()? {
+                Ok(l) => l,
+                Err(source) => {
+                    self.failed = true;
+                    return Some(Err(FeatureError::Io { path: self.path.clone(), source }));
+                }
+            };
+            self.line += 1;
+            match self.parse(&line) {
+                Ok(Some(sample)) => return Some(Ok(sample)),
+                Ok(None) => continue,
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -176,7 +225,7 @@ fn trunk_frame(up_from: [f64; 3], up_to: [f64; 3], left: [f64; 3], right: [f64; 
 /// with the trunk, so these are what its image motion measures: when the trunk leans, rotation
 /// about the world vertical and about the trunk's up axis differ, and pitch or roll leak into a
 /// world-frame yaw. A sample whose trunk frame is degenerate repeats the previous value.
-fn integrated_trunk_rotation(frames: &[Option<Matrix3<f64>>]) -> Vec<[f64; 3]> {
+pub fn integrated_trunk_rotation(frames: &[Option<Matrix3<f64>>]) -> Vec<[f64; 3]> {
     let mut out = Vec::with_capacity(frames.len());
     let mut acc = [0.0; 3];
     let mut last: Option<Matrix3<f64>> = None;
@@ -199,8 +248,14 @@ fn integrated_trunk_rotation(frames: &[Option<Matrix3<f64>>]) -> Vec<[f64; 3]> {
 /// Integrated trunk rotation (see [`integrated_trunk_rotation`]; up SpineMid 1 -> SpineShoulder
 /// 20, left from the shoulders 4 and 8) of Kinect samples.
 pub fn trunk_rotation_series_kinect(samples: &[KinectSample]) -> Vec<[f64; 3]> {
-    let frames: Vec<Option<Matrix3<f64>>> = samples.iter().map(|s| trunk_frame(s.joints[1], s.joints[20], s.joints[4], s.joints[8])).collect();
+    let frames: Vec<Option<Matrix3<f64>>> = samples.iter().map(kinect_trunk_frame).collect();
     integrated_trunk_rotation(&frames)
+}
+
+/// One sample's part of [`trunk_rotation_series_kinect`] (for readers that do not hold the
+/// samples): feed these, in order, to [`integrated_trunk_rotation`].
+pub fn kinect_trunk_frame(s: &KinectSample) -> Option<Matrix3<f64>> {
+    trunk_frame(s.joints[1], s.joints[20], s.joints[4], s.joints[8])
 }
 
 /// Integrated trunk rotation (up BodyCenter 2 -> mid-shoulders; left from the shoulders 3 and 9)
