@@ -22,12 +22,18 @@ pub enum OtInput {
     /// camera turning or leaning, which moves every raw keypoint alike, now moves only the
     /// last three numbers, so the interactee's own pose is read without that nuisance.
     OpenposeCentred,
+    /// The centred keypoints alone (the first [`crate::features::OPENPOSE_DIM`] numbers of
+    /// `openpose_centred`): the interactee's articulation, without where it stands in the
+    /// image. Where the interactee appears tells how the wearer's chest is turned and leaned,
+    /// which is the wearer's own pose whatever the interaction; without it, o_t carries the
+    /// interaction only (the control of the o_t ablation on coupling-0 data).
+    OpenposeArticulation,
 }
 
 impl OtInput {
     /// Whether the input is computed from the 2D keypoints (and so takes the OpenPose source).
     pub fn is_keypoints(self) -> bool {
-        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred)
+        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation)
     }
 }
 
@@ -244,6 +250,11 @@ mod tests {
         assert_eq!(s.hidden, 64);
         assert_eq!(s.epochs, 3);
         assert_eq!(s.ot_input, OtInput::Gt3d);
+        for (name, input) in [("openpose_centred", OtInput::OpenposeCentred), ("openpose_articulation", OtInput::OpenposeArticulation)] {
+            let c = Config::from_json("ours", Some(&serde_json::json!({"ot_input": name}))).unwrap();
+            assert_eq!(c.ot_input, input);
+            assert!(input.is_keypoints());
+        }
         let bad = Config::from_json("ours", Some(&serde_json::json!({"hiden": 3}))).unwrap_err().to_string();
         assert!(bad.contains("hiden"), "{bad}");
         assert!(Config::from_json("ours", Some(&serde_json::json!({"preset": "huge"}))).is_err());

@@ -208,6 +208,7 @@ pub fn native_rows(input: OtInput, seq: &SequenceData) -> Result<Vec<Vec<f64>>, 
     match input {
         OtInput::Openpose => openpose_rows(seq),
         OtInput::OpenposeCentred => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)).collect()),
+        OtInput::OpenposeArticulation => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)[..OPENPOSE_DIM].to_vec()).collect()),
         OtInput::Gt3d => gt3d_rows(seq),
     }
 }
@@ -239,9 +240,11 @@ fn interactee_standing(seq: &SequenceData) -> Vec<bool> {
 /// The centred input's Still is the raw OpenPose Still, centred: a mean of centred rows would
 /// count a keypoint's legitimate 0 (the neck itself) as missing.
 pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], dim: usize) -> Result<Vec<f64>, ModelError> {
-    if input == OtInput::OpenposeCentred {
+    if matches!(input, OtInput::OpenposeCentred | OtInput::OpenposeArticulation) {
         let raw: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| openpose_rows(s)).collect::<Result<_, _>>()?;
-        return Ok(centre_openpose(&still_ot(OtInput::Openpose, seqs, &raw, OPENPOSE_DIM)?));
+        let mut centred = centre_openpose(&still_ot(OtInput::Openpose, seqs, &raw, OPENPOSE_DIM)?);
+        centred.truncate(dim);
+        return Ok(centred);
     }
     let mut s = vec![0.0f64; dim];
     let mut n = vec![0usize; dim];
@@ -262,7 +265,7 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
                         }
                     }
                 }
-                OtInput::Gt3d | OtInput::OpenposeCentred => {
+                OtInput::Gt3d | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => {
                     for (d, &v) in row.iter().enumerate().take(dim) {
                         if v.is_finite() {
                             s[d] += v;
@@ -423,6 +426,11 @@ mod tests {
         no_hip[2 * MID_HIP + 1] = 0.0;
         assert!(centre_openpose(&no_hip).iter().all(|&v| v == 0.0));
         assert!(centre_openpose(&[0.0; OPENPOSE_DIM]).iter().all(|&v| v == 0.0));
+        // the articulation input is the centred keypoints without the neck and the length
+        let seq = crate::synthetic::sequence(&crate::synthetic::SynthOptions::new("c", 40, 3));
+        let centred = native_rows(OtInput::OpenposeCentred, &seq).unwrap();
+        let art = native_rows(OtInput::OpenposeArticulation, &seq).unwrap();
+        assert!(centred.iter().zip(&art).all(|(c, a)| c.len() == CENTRED_DIM && a.len() == OPENPOSE_DIM && c[..OPENPOSE_DIM] == a[..]));
     }
 
     #[test]

@@ -415,7 +415,7 @@ fn train_capture(
         for s in seqs {
             rows.push(native_rows(cfg.ot_input, s).map_err(|e| match cfg.ot_input {
                 OtInput::Gt3d => ModelError::training(method, capture, format!("{e}; `ot_input: gt3d` needs every training sequence to have it")),
-                OtInput::Openpose | OtInput::OpenposeCentred => e,
+                OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => e,
             })?);
         }
         rows
@@ -428,6 +428,7 @@ fn train_capture(
         match cfg.ot_input {
             OtInput::Openpose => OPENPOSE_DIM,
             OtInput::OpenposeCentred => features::CENTRED_DIM,
+            OtInput::OpenposeArticulation => OPENPOSE_DIM,
             OtInput::Gt3d => 3 * j,
         }
     };
@@ -865,7 +866,7 @@ impl You2MeModel {
             OtSource::Still => Ok(vec![spec.still_ot.clone(); n]),
             OtSource::Zero => Ok(vec![
                 match spec.ot_input {
-                    OtInput::Openpose | OtInput::OpenposeCentred => vec![0.0; spec.ot_dim],
+                    OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => vec![0.0; spec.ot_dim],
                     OtInput::Gt3d => vec![f64::NAN; spec.ot_dim],
                 };
                 n
