@@ -227,6 +227,13 @@ pub struct CompareArgs {
     pub bootstrap: u32,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Runs of the first method on a control data set (e.g. coupling 0): adds the test of
+    /// whether the gap is larger than on the control.
+    #[arg(long, num_args = 1..)]
+    pub control_a: Vec<PathBuf>,
+    /// Runs of the second method on the control data set.
+    #[arg(long, num_args = 1..)]
+    pub control_b: Vec<PathBuf>,
     /// Also compare within each activity.
     #[arg(long)]
     pub by_activity: bool,

@@ -588,7 +588,7 @@ pub fn compare(a: CompareArgs) -> CmdResult {
     if a.bootstrap == 0 {
         return Err(Failure::Usage("compare: --bootstrap must be at least 1".into()));
     }
-    let c = you2me_reports::compare_runs(&a.a, &a.b, a.by_activity, a.bootstrap, a.seed)?;
+    let c = you2me_reports::compare_runs(&a.a, &a.b, &you2me_reports::Control { a: a.control_a.clone(), b: a.control_b.clone() }, a.by_activity, a.bootstrap, a.seed)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&c).map_err(|e| Failure::Run(e.into()))?);
     } else {

@@ -86,6 +86,13 @@ fn baselines_train_eval_and_report() {
     let diff = m["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap() - s["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap();
     let row = rows.iter().find(|r| r["capture"] == "kinect" && r["part"] == "upper").unwrap();
     assert!((row["diff_cm"].as_f64().unwrap() - diff).abs() < 1e-9, "{row} vs {diff}");
+    // with control runs (here the same runs again) the interaction is exactly 0
+    let inter: serde_json::Value = serde_json::from_str(&run_ok(&["compare", "--a", mg, "--b", st, "--control-a", mg, "--control-b", st, "--json", "--bootstrap", "300"])).unwrap();
+    let rows = inter["interaction"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    assert!(rows.iter().all(|r| r["diff_cm"].as_f64() == Some(0.0)), "{rows:?}");
+    let half = run(&["compare", "--a", mg, "--b", st, "--control-a", mg]);
+    assert_eq!(half.status.code(), Some(1), "control runs on one side only");
     // runs of two protocols do not mix
     let mixed = run(&["compare", "--a", mg, "--b", results.join("you2me/stand").to_str().unwrap()]);
     assert_eq!(mixed.status.code(), Some(1));

@@ -34,7 +34,7 @@ pub mod you2me;
 pub use error::EvalError;
 pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
 pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
-pub use stats::{paired_test, runs_test, PairedTest, Part, RunsTest};
+pub use stats::{interaction_test, paired_test, runs_test, InteractionTest, PairedTest, Part, RunsTest};
 pub use clean::ShoulderWidths;
 pub use spill::{ErrorSpill, ErrorValues};
 pub use table::{FrameErrors, SequenceErrors};

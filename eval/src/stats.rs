@@ -300,80 +300,165 @@ pub fn runs_test(
     resamples: u32,
     seed: u64,
 ) -> Option<RunsTest> {
-    let first = a.first().or(b.first())?;
-    if a.is_empty() || b.is_empty() || resamples == 0 || a.iter().chain(b).any(|m| m.protocol != first.protocol) {
+    let data = RunsData::new(a, b, capture, activity, part)?;
+    if resamples == 0 {
         return None;
     }
-    let caps: Vec<&crate::metrics::CaptureMetrics> = a.iter().chain(b).map(|m| m.captures.get(capture)).collect::<Option<_>>()?;
-    // sequences scored by every run, in name order (per_sequence is a sorted map)
-    let names: Vec<&String> = caps[0]
-        .per_sequence
-        .iter()
-        .filter(|(name, _)| activity.is_none_or(|want| caps[0].sequence_activity.get(*name).is_some_and(|a| a == want)))
-        .filter(|(name, _)| {
-            caps.iter().all(|c| {
-                c.per_sequence.get(*name).is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)
-            })
-        })
-        .map(|(name, _)| name)
-        .collect();
-    if names.is_empty() {
-        return None;
-    }
-    // terms[run][sequence] = (w v, w)
-    let terms: Vec<Vec<[f64; 2]>> = caps
-        .iter()
-        .map(|c| {
-            names
-                .iter()
-                .map(|n| {
-                    let g = &c.per_sequence[*n];
-                    let w = g.frames as f64;
-                    [w * part_value(g, part), w]
-                })
-                .collect()
-        })
-        .collect();
-    let (na, nb, m) = (a.len(), b.len(), names.len());
-    let run_mean = |run: &[[f64; 2]], counts: &[u32]| -> f64 {
-        let (mut num, mut den) = (0.0, 0.0);
-        for (t, &c) in run.iter().zip(counts) {
-            num += f64::from(c) * t[0];
-            den += f64::from(c) * t[1];
-        }
-        num / den
-    };
-    let all_once = vec![1u32; m];
-    let per_run: Vec<f64> = terms.iter().map(|t| run_mean(t, &all_once)).collect();
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (runs_a, runs_b) = (per_run[..na].to_vec(), per_run[na..].to_vec());
-    let diff = mean(&runs_a) - mean(&runs_b);
-    let group = match activity {
-        Some(a) => format!("runs/{capture}/{a}/{part}"),
-        None => format!("runs/{capture}/{part}"),
-    };
-    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &group));
+    let (diff, runs_a, runs_b) = data.point();
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &runs_group("runs", capture, activity, part)));
     let mut est = Vec::with_capacity(resamples as usize);
     let mut extreme = 0u64;
-    let mut counts = vec![0u32; m];
     for _ in 0..resamples {
-        counts.iter_mut().for_each(|c| *c = 0);
-        for _ in 0..m {
-            counts[rng.random_range(0..m)] += 1;
-        }
-        let mut side = |lo: usize, n: usize| -> f64 {
-            let mut s = 0.0;
-            for _ in 0..n {
-                s += run_mean(&terms[lo + rng.random_range(0..n)], &counts);
-            }
-            s / n as f64
-        };
-        let d = side(0, na) - side(na, nb);
+        let d = data.resample(&mut rng);
         if (d - diff).abs() >= diff.abs() {
             extreme += 1;
         }
         est.push(d);
     }
     let ci = percentile_interval(est)?;
-    Some(RunsTest { diff_cm: diff, ci, p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0), sequences: m, runs_a, runs_b })
+    Some(RunsTest { diff_cm: diff, ci, p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0), sequences: data.m, runs_a, runs_b })
+}
+
+fn runs_group(kind: &str, capture: &str, activity: Option<&str>, part: Part) -> String {
+    match activity {
+        Some(a) => format!("{kind}/{capture}/{a}/{part}"),
+        None => format!("{kind}/{capture}/{part}"),
+    }
+}
+
+/// The per-run, per-sequence terms of a [`runs_test`].
+struct RunsData {
+    /// terms[run][sequence] = (w v, w): `a`'s runs, then `b`'s.
+    terms: Vec<Vec<[f64; 2]>>,
+    na: usize,
+    nb: usize,
+    /// Shared sequences.
+    m: usize,
+}
+
+impl RunsData {
+    fn new(a: &[&Metrics], b: &[&Metrics], capture: &str, activity: Option<&str>, part: Part) -> Option<RunsData> {
+        let first = a.first().or(b.first())?;
+        if a.is_empty() || b.is_empty() || a.iter().chain(b).any(|m| m.protocol != first.protocol) {
+            return None;
+        }
+        let caps: Vec<&crate::metrics::CaptureMetrics> = a.iter().chain(b).map(|m| m.captures.get(capture)).collect::<Option<_>>()?;
+        // sequences scored by every run, in name order (per_sequence is a sorted map)
+        let names: Vec<&String> = caps[0]
+            .per_sequence
+            .iter()
+            .filter(|(name, _)| activity.is_none_or(|want| caps[0].sequence_activity.get(*name).is_some_and(|a| a == want)))
+            .filter(|(name, _)| caps.iter().all(|c| c.per_sequence.get(*name).is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)))
+            .map(|(name, _)| name)
+            .collect();
+        if names.is_empty() {
+            return None;
+        }
+        let terms = caps
+            .iter()
+            .map(|c| {
+                names
+                    .iter()
+                    .map(|n| {
+                        let g = &c.per_sequence[*n];
+                        let w = g.frames as f64;
+                        [w * part_value(g, part), w]
+                    })
+                    .collect()
+            })
+            .collect();
+        Some(RunsData { terms, na: a.len(), nb: b.len(), m: names.len() })
+    }
+
+    fn run_mean(run: &[[f64; 2]], counts: &[u32]) -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for (t, &c) in run.iter().zip(counts) {
+            num += f64::from(c) * t[0];
+            den += f64::from(c) * t[1];
+        }
+        num / den
+    }
+
+    /// The difference of the mean runs, and each run's number.
+    fn point(&self) -> (f64, Vec<f64>, Vec<f64>) {
+        let all_once = vec![1u32; self.m];
+        let per_run: Vec<f64> = self.terms.iter().map(|t| Self::run_mean(t, &all_once)).collect();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let (runs_a, runs_b) = (per_run[..self.na].to_vec(), per_run[self.na..].to_vec());
+        (mean(&runs_a) - mean(&runs_b), runs_a, runs_b)
+    }
+
+    /// One resample's difference: the sequences drawn, then `a`'s runs, then `b`'s.
+    fn resample(&self, rng: &mut ChaCha8Rng) -> f64 {
+        let mut counts = vec![0u32; self.m];
+        for _ in 0..self.m {
+            counts[rng.random_range(0..self.m)] += 1;
+        }
+        let mut side = |lo: usize, n: usize| -> f64 {
+            let mut s = 0.0;
+            for _ in 0..n {
+                s += Self::run_mean(&self.terms[lo + rng.random_range(0..n)], &counts);
+            }
+            s / n as f64
+        };
+        side(0, self.na) - side(self.na, self.nb)
+    }
+}
+
+/// Result of [`interaction_test`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct InteractionTest {
+    /// The gap on the main data minus the gap on the control data, cm.
+    pub diff_cm: f64,
+    pub ci: Interval,
+    pub p_value: f64,
+    /// a - b on the main data and on the control data (means over runs).
+    pub gap_main_cm: f64,
+    pub gap_control_cm: f64,
+    pub sequences_main: usize,
+    pub sequences_control: usize,
+}
+
+/// Whether a gap between two methods is larger on one data set than on a control data set:
+/// `(a - b) on main` minus `(a - b) on control`, each side's runs and each data set's
+/// sequences resampled independently (the data sets share no sequence). The o_t ablation
+/// needs it: an input can help at coupling 0 too (when it also shows the wearer's own pose),
+/// and only the part of the gap that the coupling adds is the interaction.
+#[allow(clippy::too_many_arguments)]
+pub fn interaction_test(
+    main: (&[&Metrics], &[&Metrics]),
+    control: (&[&Metrics], &[&Metrics]),
+    capture: &str,
+    activity: Option<&str>,
+    part: Part,
+    resamples: u32,
+    seed: u64,
+) -> Option<InteractionTest> {
+    let dm = RunsData::new(main.0, main.1, capture, activity, part)?;
+    let dc = RunsData::new(control.0, control.1, capture, activity, part)?;
+    if resamples == 0 || main.0[0].protocol != control.0[0].protocol {
+        return None;
+    }
+    let (gm, gc) = (dm.point().0, dc.point().0);
+    let diff = gm - gc;
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &runs_group("interaction", capture, activity, part)));
+    let mut est = Vec::with_capacity(resamples as usize);
+    let mut extreme = 0u64;
+    for _ in 0..resamples {
+        let d = dm.resample(&mut rng) - dc.resample(&mut rng);
+        if (d - diff).abs() >= diff.abs() {
+            extreme += 1;
+        }
+        est.push(d);
+    }
+    let ci = percentile_interval(est)?;
+    Some(InteractionTest {
+        diff_cm: diff,
+        ci,
+        p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0),
+        gap_main_cm: gm,
+        gap_control_cm: gc,
+        sequences_main: dm.m,
+        sequences_control: dc.m,
+    })
 }

@@ -996,6 +996,30 @@ fn runs_test_counts_the_spread_between_trainings() {
     assert!(runs_test(&ra, &rb, "kinect", Some("juggling"), Part::Upper, 100, 1).is_none());
 }
 
+#[test]
+fn interaction_test_takes_the_control_gap_away() {
+    let (g, p) = dataset(5, 1.0, 0.0);
+    let base = evaluate("m", &g, &p, &opts(Protocol::Clean)).unwrap().metrics;
+    let runs = |offsets: &[f64]| -> Vec<Metrics> { offsets.iter().map(|&o| with_upper(&base, o)).collect() };
+    fn refs(v: &[Metrics]) -> Vec<&Metrics> {
+        v.iter().collect()
+    }
+    let (a, b) = (runs(&[-0.2, 0.0, 0.2]), runs(&[3.0, 2.9, 3.1]));
+    // the same 3 cm gap on the control data: no interaction
+    let (ca, cb) = (runs(&[0.1, -0.1, 0.0]), runs(&[3.1, 2.9, 3.0]));
+    let t = interaction_test((&refs(&a), &refs(&b)), (&refs(&ca), &refs(&cb)), "kinect", None, Part::Upper, 2000, 1).unwrap();
+    close(t.gap_main_cm, -3.0, "main gap");
+    close(t.gap_control_cm, -3.0, "control gap");
+    assert!(t.diff_cm.abs() < 1e-9 && t.p_value > 0.5, "{t:?}");
+    // no gap on the control data: the whole 3 cm is the interaction
+    let (ca, cb) = (runs(&[0.1, -0.1, 0.0]), runs(&[0.0, 0.2, -0.2]));
+    let t = interaction_test((&refs(&a), &refs(&b)), (&refs(&ca), &refs(&cb)), "kinect", None, Part::Upper, 2000, 1).unwrap();
+    close(t.diff_cm, -3.0, "interaction");
+    assert!(t.ci.hi < 0.0 && t.p_value < 0.01, "{t:?}");
+    assert_eq!((t.sequences_main, t.sequences_control), (5, 5));
+    assert!(interaction_test((&refs(&a), &refs(&b)), (&[], &refs(&cb)), "kinect", None, Part::Upper, 100, 1).is_none());
+}
+
 // ---------------------------------------------------------------- outputs
 
 #[test]

@@ -9,7 +9,7 @@
 use crate::{read_json, ReportError};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use you2me_eval::{runs_test, Metrics, Part, RunsTest};
+use you2me_eval::{interaction_test, runs_test, InteractionTest, Metrics, Part, RunsTest};
 
 /// One capture (and activity) and body part.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -23,6 +23,16 @@ pub struct ComparisonRow {
     pub test: RunsTest,
 }
 
+/// One capture (and activity) and body part of the interaction test.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InteractionRow {
+    pub capture: String,
+    pub activity: Option<String>,
+    pub part: String,
+    #[serde(flatten)]
+    pub test: InteractionTest,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Comparison {
     pub a: Vec<String>,
@@ -31,6 +41,16 @@ pub struct Comparison {
     pub resamples: u32,
     pub seed: u64,
     pub rows: Vec<ComparisonRow>,
+    /// With control runs: `(a - b)` minus `(control a - control b)`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub interaction: Vec<InteractionRow>,
+}
+
+/// The control runs of [`compare_runs`]: the same two methods on a control data set.
+#[derive(Debug, Clone, Default)]
+pub struct Control {
+    pub a: Vec<PathBuf>,
+    pub b: Vec<PathBuf>,
 }
 
 /// Read one method's `metrics.json`: the file itself or a folder holding it.
@@ -47,11 +67,17 @@ fn labels(paths: &[PathBuf], ms: &[Metrics]) -> Vec<String> {
 }
 
 /// Compare the runs in `a` with those in `b` on every capture all of them scored, and with
-/// `by_activity` on each activity of it as well.
-pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
+/// `by_activity` on each activity of it as well; with `control` runs, also test whether the
+/// gap is larger than on the control data ([`interaction_test`]).
+pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], control: &Control, by_activity: bool, resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
     let load = |ps: &[PathBuf]| ps.iter().map(|p| load_method_metrics(p)).collect::<Result<Vec<_>, _>>();
     let (ma, mb) = (load(a)?, load(b)?);
-    let all: Vec<(&PathBuf, &Metrics)> = a.iter().zip(&ma).chain(b.iter().zip(&mb)).collect();
+    let (ca, cb) = (load(&control.a)?, load(&control.b)?);
+    if ca.is_empty() != cb.is_empty() {
+        return Err(ReportError::Compare("give control runs on both sides (--control-a and --control-b) or none".into()));
+    }
+    let all: Vec<(&PathBuf, &Metrics)> =
+        a.iter().zip(&ma).chain(b.iter().zip(&mb)).chain(control.a.iter().zip(&ca)).chain(control.b.iter().zip(&cb)).collect();
     let Some((_, first)) = all.first() else {
         return Err(ReportError::Compare("give at least one run on each side (--a, --b)".into()));
     };
@@ -64,7 +90,9 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: 
         )));
     }
     let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (ma.iter().collect(), mb.iter().collect());
+    let (rca, rcb): (Vec<&Metrics>, Vec<&Metrics>) = (ca.iter().collect(), cb.iter().collect());
     let mut rows = Vec::new();
+    let mut interaction = Vec::new();
     for (capture, cm) in &first.captures {
         let mut groups: Vec<Option<&str>> = vec![None];
         if by_activity {
@@ -75,6 +103,12 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: 
             if let Some(t) = runs_test(&ra, &rb, capture, activity, part, resamples, seed) {
                 rows.push(ComparisonRow { capture: capture.clone(), activity: activity.map(str::to_string), part: part.name().to_string(), test: t });
             }
+            if rca.is_empty() {
+                continue;
+            }
+            if let Some(t) = interaction_test((&ra, &rb), (&rca, &rcb), capture, activity, part, resamples, seed) {
+                interaction.push(InteractionRow { capture: capture.clone(), activity: activity.map(str::to_string), part: part.name().to_string(), test: t });
+            }
         }
     }
     if rows.is_empty() {
@@ -83,7 +117,10 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], by_activity: bool, resamples: 
             all.len()
         )));
     }
-    Ok(Comparison { a: labels(a, &ma), b: labels(b, &mb), protocol: first.protocol.clone(), resamples, seed, rows })
+    if !rca.is_empty() && interaction.is_empty() {
+        return Err(ReportError::Compare("no capture with test sequences shared by all control runs".into()));
+    }
+    Ok(Comparison { a: labels(a, &ma), b: labels(b, &mb), protocol: first.protocol.clone(), resamples, seed, rows, interaction })
 }
 
 fn runs_cell(v: &[f64]) -> String {
@@ -122,6 +159,27 @@ impl Comparison {
              (the same for every run) and, on each side, the runs with replacement. Negative: A is better.\n",
             self.resamples, self.seed
         ));
+        if !self.interaction.is_empty() {
+            s.push_str("\nInteraction: the gap A - B on this data minus the same gap on the control data.\n\n| capture | activity | part | sequences (control) | A - B, cm | control A - B, cm | difference, cm [95 %] | p |\n|---|---|---|---:|---:|---:|---|---:|\n");
+            for r in &self.interaction {
+                let t = &r.test;
+                s.push_str(&format!(
+                    "| {} | {} | {} | {} ({}) | {:+.2} | {:+.2} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
+                    r.capture,
+                    r.activity.as_deref().unwrap_or("all"),
+                    r.part,
+                    t.sequences_main,
+                    t.sequences_control,
+                    t.gap_main_cm,
+                    t.gap_control_cm,
+                    t.diff_cm,
+                    t.ci.lo,
+                    t.ci.hi,
+                    t.p_value
+                ));
+            }
+            s.push_str("\nEach resample draws both data sets' sequences and every side's runs independently.\n");
+        }
         s
     }
 }

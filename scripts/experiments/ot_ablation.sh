@@ -13,7 +13,8 @@
 # the keypoints relative to the interactee's neck (default openpose, the paper's o_t).
 # CAPTURES=kinect generates one capture only (default kinect,panoptic).
 # With several seeds, `compare-c1.md` and `compare-c0.md` test ours against ours-no-ot over
-# the trainings and the sequences (`you2me-bench compare`).
+# the trainings and the sequences (`you2me-bench compare`), and `compare-interaction.md` the
+# coupling-1 gap minus the coupling-0 gap.
 set -euo pipefail
 out=${1:?usage: ot_ablation.sh OUT [SEQUENCES_PER_ACTIVITY] [FRAMES] [EPOCHS] [SEEDS...]}
 per=${2:-12}; frames=${3:-600}; epochs=${4:-60}; shift $(( $# < 4 ? $# : 4 ))
@@ -62,4 +63,12 @@ if [ ${#seeds[@]} -gt 1 ]; then
     "$bin" compare --a "${a[@]}" --b "${b[@]}" --by-activity > "$out/compare-$c.md"
     echo "coupling ${c#c}, ours vs ours-no-ot over ${#seeds[@]} trainings: $out/compare-$c.md"
   done
+  # the interaction: the coupling-1 gap minus the coupling-0 gap
+  ia=(); ib=(); ca=(); cb=()
+  for seed in "${seeds[@]}"; do
+    ia+=("$out/results-c1-seed$seed/ours"); ib+=("$out/results-c1-seed$seed/ours-no-ot")
+    ca+=("$out/results-c0-seed$seed/ours"); cb+=("$out/results-c0-seed$seed/ours-no-ot")
+  done
+  "$bin" compare --a "${ia[@]}" --b "${ib[@]}" --control-a "${ca[@]}" --control-b "${cb[@]}" --by-activity > "$out/compare-interaction.md"
+  echo "the o_t gap at coupling 1 minus the gap at coupling 0: $out/compare-interaction.md"
 fi
