@@ -213,7 +213,8 @@ enum WholePrediction {
 
 fn predict_whole(loaded: &Loaded, seq: &SequenceData, ot: &str, partner: Option<&SequenceData>) -> anyhow::Result<WholePrediction> {
     Ok(WholePrediction::PersonCentric(match loaded {
-        Loaded::External(dir) => return Ok(WholePrediction::Released(you2me_baselines::read_external(dir, seq)?)),
+        // read block by block in `eval_method`, never whole
+        Loaded::External(_) => bail!("internal: external predictions of {} asked for whole", seq.meta.sequence),
         Loaded::Baseline(m) => m.predict(seq)?,
         Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, &seq.meta, partner)?)?,
         Loaded::Deconv(m, data, manifest) => {

@@ -337,6 +337,17 @@ enum Source {
     KinectCsv(CsvStream),
 }
 
+/// The confidence column of each joint in a Panoptic row (x, y, z, confidence per joint).
+const PANOPTIC_CONF_COLS: [usize; 19] = {
+    let mut c = [0; 19];
+    let mut j = 0;
+    while j < 19 {
+        c[j] = 4 * j + 3;
+        j += 1;
+    }
+    c
+};
+
 /// One stream's sample at a video frame: the pose and, for Panoptic, the confidences.
 type Person = (Pose, Option<Vec<f64>>);
 
@@ -349,8 +360,7 @@ impl Resampled {
         let t = skeleton_time(&self.sync, v, self.fps);
         Ok(match source {
             Source::Panoptic(stream) => {
-                let conf_cols: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
-                stream.at(t, &conf_cols).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
+                stream.at(t, &PANOPTIC_CONF_COLS).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
             }
             Source::KinectCsv(csv) => csv.at(t)?.map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None)),
         })

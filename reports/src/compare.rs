@@ -11,24 +11,45 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use you2me_eval::{interaction_test, runs_test, InteractionTest, Metrics, Part, RunsTest};
 
-/// One capture (and activity) and body part.
+/// Which numbers a row compares: a capture, an activity (`None`: all of them), a body part.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ComparisonRow {
+pub struct Group {
     pub capture: String,
-    /// `None`: every activity of the capture.
     pub activity: Option<String>,
     pub part: String,
+}
+
+impl Group {
+    fn new(capture: &str, activity: Option<&str>, part: Part) -> Group {
+        Group { capture: capture.to_string(), activity: activity.map(str::to_string), part: part.name().to_string() }
+    }
+
+    /// The row's first three table cells.
+    fn cells(&self) -> String {
+        format!("| {} | {} | {} |", self.capture, self.activity.as_deref().unwrap_or("all"), self.part)
+    }
+}
+
+/// The last two table cells: the difference with its interval, and p.
+fn estimate_cells(diff: f64, ci: &you2me_eval::Interval, p: f64) -> String {
+    format!(" {diff:+.2} [{:+.2}, {:+.2}] | {p:.3} |\n", ci.lo, ci.hi)
+}
+
+/// One group of the runs test.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ComparisonRow {
+    #[serde(flatten)]
+    pub group: Group,
     /// Difference (a - b, cm), interval, p, sequences and each run's number.
     #[serde(flatten)]
     pub test: RunsTest,
 }
 
-/// One capture (and activity) and body part of the interaction test.
+/// One group of the interaction test.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InteractionRow {
-    pub capture: String,
-    pub activity: Option<String>,
-    pub part: String,
+    #[serde(flatten)]
+    pub group: Group,
     #[serde(flatten)]
     pub test: InteractionTest,
 }
@@ -101,13 +122,13 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], control: &Control, by_activity
         }
         for (activity, part) in groups.iter().flat_map(|g| Part::ALL.map(|p| (*g, p))) {
             if let Some(t) = runs_test(&ra, &rb, capture, activity, part, resamples, seed) {
-                rows.push(ComparisonRow { capture: capture.clone(), activity: activity.map(str::to_string), part: part.name().to_string(), test: t });
+                rows.push(ComparisonRow { group: Group::new(capture, activity, part), test: t });
             }
             if rca.is_empty() {
                 continue;
             }
             if let Some(t) = interaction_test((&ra, &rb), (&rca, &rcb), capture, activity, part, resamples, seed) {
-                interaction.push(InteractionRow { capture: capture.clone(), activity: activity.map(str::to_string), part: part.name().to_string(), test: t });
+                interaction.push(InteractionRow { group: Group::new(capture, activity, part), test: t });
             }
         }
     }
@@ -141,17 +162,12 @@ impl Comparison {
         for r in &self.rows {
             let t = &r.test;
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
-                r.capture,
-                r.activity.as_deref().unwrap_or("all"),
-                r.part,
+                "{} {} | {} | {} |{}",
+                r.group.cells(),
                 t.sequences,
                 runs_cell(&t.runs_a),
                 runs_cell(&t.runs_b),
-                t.diff_cm,
-                t.ci.lo,
-                t.ci.hi,
-                t.p_value
+                estimate_cells(t.diff_cm, &t.ci, t.p_value)
             ));
         }
         s.push_str(&format!(
@@ -164,18 +180,13 @@ impl Comparison {
             for r in &self.interaction {
                 let t = &r.test;
                 s.push_str(&format!(
-                    "| {} | {} | {} | {} ({}) | {:+.2} | {:+.2} | {:+.2} [{:+.2}, {:+.2}] | {:.3} |\n",
-                    r.capture,
-                    r.activity.as_deref().unwrap_or("all"),
-                    r.part,
+                    "{} {} ({}) | {:+.2} | {:+.2} |{}",
+                    r.group.cells(),
                     t.sequences_main,
                     t.sequences_control,
                     t.gap_main_cm,
                     t.gap_control_cm,
-                    t.diff_cm,
-                    t.ci.lo,
-                    t.ci.hi,
-                    t.p_value
+                    estimate_cells(t.diff_cm, &t.ci, t.p_value)
                 ));
             }
             s.push_str("\nEach resample draws both data sets' sequences and every side's runs independently.\n");

@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use you2me_core::{Capture, JointSet, Pose};
-pub use compare::{compare_runs, load_method_metrics, Comparison, ComparisonRow, Control, InteractionRow};
+pub use compare::{compare_runs, load_method_metrics, Comparison, ComparisonRow, Control, Group, InteractionRow};
 pub use you2me_eval::Metrics;
 
 /// The results folders a report is made of.
