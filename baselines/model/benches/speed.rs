@@ -7,11 +7,13 @@
 //!   not depend on what else the machine runs.
 //! * Training: frames per second through both networks, from the progress callbacks, so
 //!   k-means and data preparation are not counted (checkpoint writing after each epoch is).
-//!   `paper` runs two epochs of one batch (B x W = 32 x 512 frames) per network: two Adam
-//!   steps each, the second timed. `small` runs three epochs over ~3000 frames.
+//!   `paper` runs four epochs of one batch (B x W = 32 x 512 frames) per network: four Adam
+//!   steps each, the median of steps 2-4 timed (as the PyTorch script times its median step
+//!   after a warm-up). `small` runs three epochs over ~3000 frames.
 //!
 //! The floor for training is the same step in PyTorch on the same CPU:
-//! `python3 baselines/model/benches/pytorch_reference.py` (needs `pip install torch`).
+//! `python3 baselines/model/benches/pytorch_reference.py` (needs `pip install torch`). When
+//! `python3` can import torch, the bench runs it after its own runs and prints the ratio.
 
 use std::sync::Mutex;
 use std::time::Instant;
@@ -41,7 +43,7 @@ fn run(preset: &'static str) -> Result {
     let out = dir.path().join(preset);
     let (train_seqs, epochs, window, batch) = match preset {
         // one sequence giving exactly B windows of W frames: one batch per epoch
-        "paper" => (vec![sequence(&SynthOptions::new("bench", 512 + 31 * 32, 1))], 2usize, 512usize, 32usize),
+        "paper" => (vec![sequence(&SynthOptions::new("bench", 512 + 31 * 32, 1))], 4usize, 512usize, 32usize),
         _ => (sequences("bench", 6, 500, 1, true), 3, 64, 8),
     };
     let cfg = serde_json::json!({"preset": preset, "epochs": epochs});
@@ -58,9 +60,14 @@ fn run(preset: &'static str) -> Result {
     let frames_per_epoch = windows * window;
     let (train_fps, note) = match preset {
         "paper" => {
-            // networks train one after the other: (upper 1, upper 2, lower 1, lower 2)
-            let t = (stamps[1].0 - stamps[0].0) + (stamps[3].0 - stamps[2].0);
-            (frames_per_epoch as f64 / t.as_secs_f64(), format!("1 step of B={batch} x W={window} per network, timed"))
+            // networks train one after the other: upper epochs 1-4, then lower epochs 1-4
+            let median_step = |net: usize| {
+                let mut d: Vec<f64> = (1..epochs).map(|e| (stamps[net * epochs + e].0 - stamps[net * epochs + e - 1].0).as_secs_f64()).collect();
+                d.sort_by(f64::total_cmp);
+                d[d.len() / 2]
+            };
+            let t = median_step(0) + median_step(1);
+            (frames_per_epoch as f64 / t, format!("median step of B={batch} x W={window} per network"))
         }
         _ => {
             // networks train side by side: epochs 2 and 3 of both end at stamps 2..6
@@ -102,6 +109,27 @@ fn main() {
             r.preset, r.infer_fps, r.infer_frames, r.infer_cpu_per_frame_ms, r.train_fps, r.train_note, r.train_total_s
         );
     }
+    if let Some(paper) = results.iter().find(|r| r.preset == "paper") {
+        match pytorch_training_fps() {
+            Some(torch) => println!(
+                "\npaper training, PyTorch on this CPU (same run): {torch:.0} frames/s; ours / PyTorch = {:.2}",
+                paper.train_fps / torch
+            ),
+            None => println!("\n(no PyTorch floor: python3 cannot import torch)"),
+        }
+    }
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("\nload average at the end: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+}
+
+/// Training frames/s of the PyTorch reference script, if python3 has torch.
+fn pytorch_training_fps() -> Option<f64> {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/pytorch_reference.py");
+    let threads = rayon::current_num_threads().to_string();
+    let out = std::process::Command::new("python3").args([script, "--threads", &threads]).output().ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    eprint!("{text}");
+    let line = text.lines().find(|l| l.starts_with("training:"))?;
+    let before = line.split(" frames/s").next()?;
+    before.rsplit(' ').next()?.parse().ok()
 }

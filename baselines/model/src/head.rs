@@ -30,6 +30,9 @@ pub struct HeadLoss {
     pub targets: Targets,
     /// 1 for frames that count.
     pub mask: Vec<f32>,
+    /// d loss / d outputs from the forward pass, taken by the backward pass (which would
+    /// otherwise repeat the output product and the softmax).
+    pub cache: std::sync::Mutex<Option<Vec<f32>>>,
 }
 
 impl HeadLoss {
@@ -60,42 +63,67 @@ impl HeadLoss {
         Ok(y)
     }
 
-    /// The loss and d loss / d outputs.
+    /// The loss and d loss / d outputs. Rows in parallel, each row's loss kept apart and the
+    /// total summed in row order, so the thread count does not change a bit of it.
     fn loss_and_grad(&self, y: &[f32]) -> (f64, Vec<f32>) {
+        use rayon::prelude::*;
+        const ROWS_PER_TASK: usize = 256;
         let o = self.out;
         let inv = 1.0 / self.count();
         let mut grad = vec![0.0f32; y.len()];
-        let mut total = 0.0f64;
-        for (r, (row, g)) in y.chunks_exact(o).zip(grad.chunks_exact_mut(o)).enumerate() {
-            let m = self.mask[r] as f64;
-            if m == 0.0 {
-                continue;
+        let mut row_loss = vec![0.0f64; self.n];
+        y.par_chunks(o * ROWS_PER_TASK)
+            .zip(grad.par_chunks_mut(o * ROWS_PER_TASK))
+            .zip(row_loss.par_chunks_mut(ROWS_PER_TASK))
+            .enumerate()
+            .for_each(|(task, ((rows, grads), losses))| {
+                for (i, ((row, g), loss)) in rows.chunks_exact(o).zip(grads.chunks_exact_mut(o)).zip(losses.iter_mut()).enumerate() {
+                    let r = task * ROWS_PER_TASK + i;
+                    *loss = self.row_loss_and_grad(r, row, g, inv);
+                }
+            });
+        (row_loss.iter().sum::<f64>() * inv, grad)
+    }
+
+    /// One row's (mask-weighted) loss; its gradient, already divided by the frame count, into `g`.
+    fn row_loss_and_grad(&self, r: usize, row: &[f32], g: &mut [f32], inv: f64) -> f64 {
+        let o = self.out;
+        let m = self.mask[r] as f64;
+        if m == 0.0 {
+            return 0.0;
+        }
+        match &self.targets {
+            Targets::Clusters(t) => {
+                let target = t[r] as usize;
+                let max = row.iter().fold(f32::NEG_INFINITY, |a, &v| a.max(v)) as f64;
+                // e^(v - max) once per logit: kept in g, then scaled into the softmax
+                let mut sum = 0.0f64;
+                for (gk, &v) in g.iter_mut().zip(row) {
+                    let e = (v as f64 - max).exp();
+                    sum += e;
+                    *gk = e as f32;
+                }
+                let lse = max + sum.ln();
+                let scale = m * inv / sum;
+                for gk in g.iter_mut() {
+                    *gk = (*gk as f64 * scale) as f32;
+                }
+                // the target's (p - 1) in f64 from its exact exponential: p can be close to 1
+                let p_target = (row[target] as f64 - max).exp() / sum;
+                g[target] = (m * inv * (p_target - 1.0)) as f32;
+                m * (lse - row[target] as f64)
             }
-            match &self.targets {
-                Targets::Clusters(t) => {
-                    let target = t[r] as usize;
-                    let max = row.iter().fold(f32::NEG_INFINITY, |a, &v| a.max(v)) as f64;
-                    let sum: f64 = row.iter().map(|&v| (v as f64 - max).exp()).sum();
-                    let lse = max + sum.ln();
-                    total += m * (lse - row[target] as f64);
-                    for (k, gk) in g.iter_mut().enumerate() {
-                        let p = (row[k] as f64 - lse).exp();
-                        *gk = (m * inv * (p - if k == target { 1.0 } else { 0.0 })) as f32;
-                    }
+            Targets::Coords(t) => {
+                let tr = &t[r * o..(r + 1) * o];
+                let mut se = 0.0f64;
+                for k in 0..o {
+                    let e = row[k] as f64 - tr[k] as f64;
+                    se += e * e;
+                    g[k] = (m * inv * 2.0 * e / o as f64) as f32;
                 }
-                Targets::Coords(t) => {
-                    let tr = &t[r * o..(r + 1) * o];
-                    let mut se = 0.0f64;
-                    for k in 0..o {
-                        let e = row[k] as f64 - tr[k] as f64;
-                        se += e * e;
-                        g[k] = (m * inv * 2.0 * e / o as f64) as f32;
-                    }
-                    total += m * se / o as f64;
-                }
+                m * se / o as f64
             }
         }
-        (total * inv, grad)
     }
 }
 
@@ -130,7 +158,10 @@ impl CustomOp3 for HeadLoss {
         let w = slice(s2, l2, self.out * self.d, "w")?;
         let b = slice(s3, l3, self.out, "b")?;
         let y = self.outputs(h, w, b)?;
-        let (loss, _) = self.loss_and_grad(&y);
+        let (loss, dy) = self.loss_and_grad(&y);
+        if let Ok(mut c) = self.cache.lock() {
+            *c = Some(dy);
+        }
         Ok((CpuStorage::F32(vec![loss as f32]), Shape::from(())))
     }
 
@@ -145,10 +176,12 @@ impl CustomOp3 for HeadLoss {
         let (n, d, o) = (self.n, self.d, self.out);
         let hv = h.flatten_all()?.to_vec1::<f32>()?;
         let wv = w.flatten_all()?.to_vec1::<f32>()?;
-        let bv = b.flatten_all()?.to_vec1::<f32>()?;
         let g = grad.flatten_all()?.to_vec1::<f32>()?.first().copied().unwrap_or(0.0);
-        let y = self.outputs(&hv, &wv, &bv)?;
-        let (_, mut dy) = self.loss_and_grad(&y);
+        let cached = self.cache.lock().ok().and_then(|mut c| c.take());
+        let mut dy = match cached {
+            Some(dy) => dy,
+            None => self.loss_and_grad(&self.outputs(&hv, &wv, &b.flatten_all()?.to_vec1::<f32>()?)?).1,
+        };
         if g != 1.0 {
             dy.iter_mut().for_each(|v| *v *= g);
         }
@@ -205,7 +238,7 @@ mod tests {
                 (Targets::Clusters(t), lp.gather(&idx, 1).unwrap().squeeze(1).unwrap().neg().unwrap())
             };
             let reference = (reference * &mt).unwrap().sum_all().unwrap().affine(1.0 / count, 0.0).unwrap();
-            let op = HeadLoss { n, d, out: o, targets, mask: mask.clone() };
+            let op = HeadLoss { n, d, out: o, targets, mask: mask.clone(), cache: Default::default() };
             let ours = h.as_tensor().apply_op3(w.as_tensor(), b.as_tensor(), op).unwrap();
             let (a, r) = (ours.to_scalar::<f32>().unwrap(), reference.to_scalar::<f32>().unwrap());
             assert!((a - r).abs() < 1e-5, "loss {a} vs {r}");

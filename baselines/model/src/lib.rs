@@ -64,6 +64,7 @@ pub mod error;
 pub mod features;
 pub mod infer;
 mod head;
+mod heap;
 mod kernels;
 mod lstm;
 pub mod net;
@@ -279,6 +280,7 @@ pub fn train_model(
     progress: &(dyn Fn(usize, usize, f64) + Sync),
 ) -> Result<(You2MeModel, ModelCard), ModelError> {
     let start = Instant::now();
+    let _keep = heap::KeepLargeBuffers::new();
     let variant = Variant::of(method).ok_or_else(|| ModelError::UnknownMethod(method.to_string()))?;
     let cfg = Config::from_json(method, config)?;
     if train.is_empty() {

@@ -297,21 +297,38 @@ impl Net {
             let x = xn.broadcast_mul(&p("bn.weight")?).ctx(ctx)?.broadcast_add(&p("bn.bias")?).ctx(ctx)?;
             parts.push(x);
         }
-        let z = match s.head {
-            Head::Classify { .. } => p("z.w")?.index_select(&batch.prev, 0).ctx(ctx)?,
-            Head::Regress { .. } => linear(&batch.prev, &p("z.w")?, &p("z.b")?).ctx(ctx)?,
-        };
-        parts.push(z);
-        let xz = Tensor::cat(&parts, 1).ctx(ctx)?;
         let (t, b, d) = (batch.t, batch.b, s.hidden);
-        let layer = |x: &Tensor, stat: std::sync::Arc<Vec<f32>>, cols: usize, l: usize| -> Result<Tensor, ModelError> {
-            crate::lstm::layer(x, stat, cols, &p(&format!("lstm{l}.w_ih"))?, &p(&format!("lstm{l}.w_hh"))?, &p(&format!("lstm{l}.b"))?, t, b, d)
+        let w_ih0 = p("lstm0.w_ih")?;
+        // Classification: z_t is a row of the embedding E, so its part of the gates is taken
+        // from the table W_z E^T [4D, K] inside the layer (see the `lstm` module) rather than
+        // fed as K-independent input columns. Regression: z_t is dense, an input like x_t.
+        let (w_in, table) = match s.head {
+            Head::Classify { .. } => {
+                let zcol = s.lstm_in() - s.embed;
+                let w_z = w_ih0.narrow(1, zcol, s.embed).ctx(ctx)?;
+                let table = w_z.matmul(&p("z.w")?.t().ctx(ctx)?).ctx(ctx)?;
+                let ids = std::sync::Arc::new(batch.prev.to_vec1::<u32>().ctx(ctx)?);
+                (w_ih0.narrow(1, 0, zcol).ctx(ctx)?, Some((table, ids)))
+            }
+            Head::Regress { .. } => {
+                parts.push(linear(&batch.prev, &p("z.w")?, &p("z.b")?).ctx(ctx)?);
+                (w_ih0, None)
+            }
+        };
+        let x = match parts.len() {
+            0 => Tensor::zeros((rows, 0), DType::F32, &Device::Cpu).ctx(ctx)?,
+            1 => parts.remove(0),
+            _ => Tensor::cat(&parts, 1).ctx(ctx)?,
+        };
+        let layer = |x: &Tensor, stat: std::sync::Arc<Vec<f32>>, cols: usize, w_ih: &Tensor, table: Option<(&Tensor, std::sync::Arc<Vec<u32>>)>, l: usize| -> Result<Tensor, ModelError> {
+            crate::lstm::layer(x, stat, cols, w_ih, &p(&format!("lstm{l}.w_hh"))?, &p(&format!("lstm{l}.b"))?, table, t, b, d)
                 .ctx(ctx)?
                 .reshape((rows, d))
                 .ctx(ctx)
         };
-        let h0 = layer(&xz, batch.stat.clone(), s.static_dim, 0)?;
-        let h1 = layer(&h0, std::sync::Arc::new(Vec::new()), 0, 1)?;
+        let table = table.as_ref().map(|(tab, ids)| (tab, ids.clone()));
+        let h0 = layer(&x, batch.stat.clone(), s.static_dim, &w_in, table, 0)?;
+        let h1 = layer(&h0, std::sync::Arc::new(Vec::new()), 0, &p("lstm1.w_ih")?, None, 1)?;
         Ok((h1, bn))
     }
 
@@ -325,7 +342,7 @@ impl Net {
     pub fn loss(&self, h: &Tensor, batch: Batch) -> Result<Tensor, ModelError> {
         let ctx = "loss";
         let n = batch.t * batch.b;
-        let op = HeadLoss { n, d: self.shape.hidden, out: self.shape.out_dim(), targets: batch.target, mask: batch.mask };
+        let op = HeadLoss { n, d: self.shape.hidden, out: self.shape.out_dim(), targets: batch.target, mask: batch.mask, cache: Default::default() };
         h.apply_op3(self.var("out.w")?.as_tensor(), self.var("out.b")?.as_tensor(), op).ctx(ctx)
     }
 
