@@ -197,8 +197,7 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta,
         "zero" => OtSource::Zero,
         "random" => {
             let other = partner.ok_or_else(|| anyhow!("--ot-source random: no partner sequence for {}", meta.sequence))?;
-            let input = model.ot_input(meta.capture).unwrap_or(you2me_model::OtInput::Openpose);
-            OtSource::Random { rows: you2me_model::ot_rows_of(input, other)? }
+            OtSource::Random { rows: model.random_ot_rows(meta.capture, other)? }
         }
         other => bail!("unknown --ot-source {other:?}"),
     })

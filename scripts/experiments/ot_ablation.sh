@@ -10,7 +10,8 @@
 # The fourth session ran `ot_ablation.sh /tmp/exp8 12 600 60 1` (about 40 minutes on 2 cores).
 # PREV_NOISE=0.3 trains with that fraction of noised previous-frame inputs (default 0, the
 # paper's teacher forcing; see the model's `prev_noise`). OT_INPUT=openpose_centred trains on
-# the keypoints relative to the interactee's neck (default openpose, the paper's o_t).
+# the keypoints relative to the interactee's neck, OT_INPUT=openpose_lifted on the interactee's
+# 3D pose estimated from them (default openpose, the paper's o_t).
 # CAPTURES=kinect generates one capture only (default kinect,panoptic).
 # With several seeds, `compare-c1.md` and `compare-c0.md` test ours against ours-no-ot over
 # the trainings and the sequences (`you2me-bench compare`), and `compare-interaction.md` the

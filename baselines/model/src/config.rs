@@ -28,12 +28,18 @@ pub enum OtInput {
     /// which is the wearer's own pose whatever the interaction; without it, o_t carries the
     /// interaction only (the control of the o_t ablation on coupling-0 data).
     OpenposeArticulation,
+    /// The interactee's 3D pose estimated from the keypoints (3J numbers, the frame of
+    /// `gt3d`): a ridge regression from the centred keypoints and their visibility, fitted on
+    /// the training split's interactee ground truth ([`crate::lift`]). Free of the viewing
+    /// angle by construction, so the interaction is what it can add; test frames need only
+    /// their keypoints.
+    OpenposeLifted,
 }
 
 impl OtInput {
     /// Whether the input is computed from the 2D keypoints (and so takes the OpenPose source).
     pub fn is_keypoints(self) -> bool {
-        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation)
+        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted)
     }
 }
 
@@ -250,7 +256,7 @@ mod tests {
         assert_eq!(s.hidden, 64);
         assert_eq!(s.epochs, 3);
         assert_eq!(s.ot_input, OtInput::Gt3d);
-        for (name, input) in [("openpose_centred", OtInput::OpenposeCentred), ("openpose_articulation", OtInput::OpenposeArticulation)] {
+        for (name, input) in [("openpose_centred", OtInput::OpenposeCentred), ("openpose_articulation", OtInput::OpenposeArticulation), ("openpose_lifted", OtInput::OpenposeLifted)] {
             let c = Config::from_json("ours", Some(&serde_json::json!({"ot_input": name}))).unwrap();
             assert_eq!(c.ot_input, input);
             assert!(input.is_keypoints());

@@ -101,6 +101,9 @@ pub struct InputSpec {
     pub s_norm: Option<Standardiser>,
     /// The average standing o_t of the training set, raw (the `Still` source).
     pub still_ot: Vec<f64>,
+    /// The keypoints-to-3D lifter of `ot_input: openpose_lifted`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lifter: Option<crate::lift::Lifter>,
 }
 
 impl InputSpec {
@@ -203,9 +206,16 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
     Ok(out)
 }
 
-/// The o_t rows a model trained with `input` consumes, from the sequence itself.
-pub fn native_rows(input: OtInput, seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
+/// The o_t rows a model trained with `input` consumes, from the sequence itself (`lifter`:
+/// the model's, for `openpose_lifted`).
+pub fn native_rows(input: OtInput, lifter: Option<&crate::lift::Lifter>, seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
     match input {
+        OtInput::OpenposeLifted => {
+            let lifter = lifter.ok_or_else(|| {
+                ModelError::sequence(&seq.meta.sequence, "internal: openpose_lifted o_t without the model's lifter")
+            })?;
+            Ok(openpose_rows(seq)?.iter().map(|r| lifter.apply(r)).collect())
+        }
         OtInput::Openpose => openpose_rows(seq),
         OtInput::OpenposeCentred => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)).collect()),
         OtInput::OpenposeArticulation => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)[..OPENPOSE_DIM].to_vec()).collect()),
@@ -265,7 +275,7 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
                         }
                     }
                 }
-                OtInput::Gt3d | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => {
+                OtInput::Gt3d | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted => {
                     for (d, &v) in row.iter().enumerate().take(dim) {
                         if v.is_finite() {
                             s[d] += v;
@@ -428,8 +438,8 @@ mod tests {
         assert!(centre_openpose(&[0.0; OPENPOSE_DIM]).iter().all(|&v| v == 0.0));
         // the articulation input is the centred keypoints without the neck and the length
         let seq = crate::synthetic::sequence(&crate::synthetic::SynthOptions::new("c", 40, 3));
-        let centred = native_rows(OtInput::OpenposeCentred, &seq).unwrap();
-        let art = native_rows(OtInput::OpenposeArticulation, &seq).unwrap();
+        let centred = native_rows(OtInput::OpenposeCentred, None, &seq).unwrap();
+        let art = native_rows(OtInput::OpenposeArticulation, None, &seq).unwrap();
         assert!(centred.iter().zip(&art).all(|(c, a)| c.len() == CENTRED_DIM && a.len() == OPENPOSE_DIM && c[..OPENPOSE_DIM] == a[..]));
     }
 

@@ -66,6 +66,7 @@ pub mod infer;
 mod head;
 mod heap;
 mod kernels;
+pub mod lift;
 mod lstm;
 pub mod net;
 pub mod optim;
@@ -179,8 +180,9 @@ impl OtSource {
 
 /// The o_t rows a `Random` source should take from `other`, for a model folder trained with
 /// `input` (OpenPose keypoints, or the interactee's 3D ground truth).
+/// `openpose_lifted` needs the model's lifter: use [`You2MeModel::random_ot_rows`].
 pub fn ot_rows_of(input: OtInput, other: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
-    native_rows(input, other)
+    native_rows(input, None, other)
 }
 
 /// One network of a part, as saved in `part.json`.
@@ -412,12 +414,31 @@ fn train_capture(
     }
 
     // o_t
+    let lifter = if variant.use_ot && cfg.ot_input == OtInput::OpenposeLifted {
+        let needs = "`ot_input: openpose_lifted` fits its lifter on every training sequence's interactee 3D ground truth";
+        let mut pairs = Vec::new();
+        for s in seqs {
+            let gt = gt3d_rows(s).map_err(|e| ModelError::training(method, capture, format!("{e}; {needs}")))?;
+            pairs.push((features::openpose_rows(s)?, gt));
+        }
+        let lifter = lift::Lifter::fit(pairs.iter().flat_map(|(r, g)| r.iter().zip(g).map(|(a, b)| (a.as_slice(), b.as_slice()))), 3 * j)
+            .map_err(|e| ModelError::training(method, capture, format!("openpose_lifted: {e}")))?;
+        notes.push(format!(
+            "o_t lifter fitted on {} training frames: RMS error {:.4} per coordinate (person-centric units), {:.1} % of the variance explained",
+            lifter.frames,
+            lifter.train_mse.sqrt(),
+            100.0 * (1.0 - lifter.train_mse / lifter.target_var.max(f64::MIN_POSITIVE))
+        ));
+        Some(lifter)
+    } else {
+        None
+    };
     let ot_rows: Vec<Vec<Vec<f64>>> = if variant.use_ot {
         let mut rows = Vec::new();
         for s in seqs {
-            rows.push(native_rows(cfg.ot_input, s).map_err(|e| match cfg.ot_input {
+            rows.push(native_rows(cfg.ot_input, lifter.as_ref(), s).map_err(|e| match cfg.ot_input {
                 OtInput::Gt3d => ModelError::training(method, capture, format!("{e}; `ot_input: gt3d` needs every training sequence to have it")),
-                OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => e,
+                OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted => e,
             })?);
         }
         rows
@@ -431,7 +452,7 @@ fn train_capture(
             OtInput::Openpose => OPENPOSE_DIM,
             OtInput::OpenposeCentred => features::CENTRED_DIM,
             OtInput::OpenposeArticulation => OPENPOSE_DIM,
-            OtInput::Gt3d => 3 * j,
+            OtInput::Gt3d | OtInput::OpenposeLifted => 3 * j,
         }
     };
 
@@ -492,6 +513,7 @@ fn train_capture(
         o_norm,
         s_norm,
         still_ot,
+        lifter,
     };
     let inputs: Vec<Inputs> = seqs
         .iter()
@@ -796,6 +818,15 @@ impl You2MeModel {
         self.parts.get(&capture).filter(|p| p.meta.inputs.use_ot).map(|p| p.meta.inputs.ot_input)
     }
 
+    /// The o_t rows of `other` in this model's representation, for a `Random` source (the
+    /// lifted input goes through the model's own lifter).
+    pub fn random_ot_rows(&self, capture: Capture, other: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
+        match self.parts.get(&capture).filter(|p| p.meta.inputs.use_ot) {
+            Some(p) => native_rows(p.meta.inputs.ot_input, p.meta.inputs.lifter.as_ref(), other),
+            None => native_rows(OtInput::Openpose, None, other),
+        }
+    }
+
     /// The vocabulary of a capture's part (classification variants).
     pub fn vocabulary(&self, capture: Capture) -> Option<&Vocabulary> {
         self.parts.get(&capture).and_then(|p| p.vocab.as_ref())
@@ -850,7 +881,10 @@ impl You2MeModel {
                         ),
                     ));
                 }
-                native_rows(spec.ot_input, seq)
+                if spec.ot_input == OtInput::OpenposeLifted && !spec.lifter.as_ref().is_some_and(|l| l.is_consistent() && l.outputs == spec.ot_dim) {
+                    return Err(ModelError::artifact(&self.dir, "the model uses openpose_lifted o_t but its lifter is missing or does not fit its sizes"));
+                }
+                native_rows(spec.ot_input, spec.lifter.as_ref(), seq)
             }
             OtSource::GroundTruth3d => {
                 if spec.ot_input != OtInput::Gt3d {
@@ -869,7 +903,8 @@ impl You2MeModel {
             OtSource::Zero => Ok(vec![
                 match spec.ot_input {
                     OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => vec![0.0; spec.ot_dim],
-                    OtInput::Gt3d => vec![f64::NAN; spec.ot_dim],
+                    // unknown, as a frame without a detection lifts to
+                    OtInput::Gt3d | OtInput::OpenposeLifted => vec![f64::NAN; spec.ot_dim],
                 };
                 n
             ]),

@@ -28,6 +28,7 @@ fn spec_for(seq: &you2me_core::format::SequenceData, scene_dim: usize) -> InputS
         o_norm,
         s_norm,
         still_ot: vec![0.0; OPENPOSE_DIM],
+        lifter: None,
     }
 }
 

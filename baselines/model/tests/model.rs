@@ -343,3 +343,32 @@ fn bad_inputs_are_errors_not_panics() {
     assert!(e.contains("upper.safetensors"), "{e}");
     assert!(load(&dir.path().join("nothing")).is_err());
 }
+
+#[test]
+fn lifted_keypoints_take_every_source_and_need_the_interactee_3d_to_train() {
+    let d = data(true);
+    let cfg = serde_json::json!({"preset": "small", "epochs": 2, "ot_input": "openpose_lifted"});
+    let lifted = trained("ours", true, cfg.clone());
+    assert_eq!(lifted.0.ot_input(Capture::Kinect), Some(OtInput::OpenposeLifted));
+    let test = &d.test[0];
+    // the default source is the keypoints, lifted by the model's own lifter
+    assert!(lifted.0.predict(test).unwrap() == lifted.0.predict_with(test, &OtSource::OpenPose).unwrap());
+    for source in [OtSource::Still, OtSource::Zero] {
+        let p = lifted.0.predict_with(test, &source).unwrap();
+        assert!(p.len() == test.frames() && p.iter().all(|q| q.iter().all(|v| v.iter().all(|x| x.is_finite()))), "{}", source.name());
+    }
+    let rows = lifted.0.random_ot_rows(Capture::Kinect, &d.test[1]).unwrap();
+    assert_eq!(rows[0].len(), 75, "the lifted o_t is the 3J numbers of gt3d");
+    lifted.0.predict_with(test, &OtSource::Random { rows }).unwrap();
+    // the lifter is saved with the model: the folder predicts what the trained model does
+    assert!(load(&lifted.1).unwrap().predict(test).unwrap() == lifted.0.predict(test).unwrap());
+    let spec = std::fs::read_to_string(lifted.1.join("kinect").join("part.json")).unwrap();
+    assert!(spec.contains("\"lifter\""), "part.json holds the lifter");
+    // without the interactee's ground truth there is nothing to fit the lifter on
+    let mut bare = d.train.clone();
+    bare[0].interactee_released = None;
+    let _guard = training();
+    let dir = tempfile::tempdir().unwrap();
+    let err = train("ours", &bare, Some(&cfg), 1, dir.path(), &quiet).unwrap_err().to_string();
+    assert!(err.contains("openpose_lifted") && err.contains("interactee 3D"), "{err}");
+}
