@@ -223,6 +223,16 @@ fn scene_features_can_be_imported_or_computed_by_an_onnx_model() {
     let r = run(&["ingest", release.to_str().unwrap(), "--no-images", "--scene", &format!("npy:{}", npy.display()), "--out", dir.path().join("bad").to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(1));
     assert!(stderr(&r).contains("patty31.npy") && stderr(&r).contains("1 rows"), "{}", stderr(&r));
+    // rows are read as the frames are written: a non-finite value names its file and frame,
+    // and the sequence's MCAP is not left behind
+    let mut rows: Vec<Vec<f32>> = (0..40).map(|k| vec![k as f32, 0.5, -1.0]).collect();
+    rows[22][1] = f32::INFINITY;
+    write_npy(&npy.join("patty31.npy"), &rows);
+    let bad = dir.path().join("bad2");
+    let r = run(&["ingest", release.to_str().unwrap(), "--no-images", "--scene", &format!("npy:{}", npy.display()), "--out", bad.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    assert!(stderr(&r).contains("patty31.npy") && stderr(&r).contains("frame 23: value 2 is not finite"), "{}", stderr(&r));
+    assert!(!bad.join("kinect/patty31.mcap").exists());
 
     // computed: the tiny ONNX model of tests/fixtures/onnx (4 outputs)
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/onnx/tiny_scene.onnx");

@@ -124,6 +124,7 @@ pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
     match e {
         FeatureError::Io { path, source } => IngestError::io(path, source),
         FeatureError::Parse { path, line, message } => IngestError::parse_line(path, line, message),
+        FeatureError::Frame { path, frame, message } => IngestError::parse(path, format!("frame {frame}: {message}")),
         other => IngestError::parse(path, other.to_string()),
     }
 }

@@ -166,23 +166,17 @@ impl Scene {
         }
     }
 
-    /// The per-sequence extractor: imported rows are read here, once.
+    /// The per-sequence extractor: an imported file is opened and checked here, and its rows
+    /// are read one by one as the frames are written.
     pub fn for_sequence(&self, sequence: &str, frames: usize) -> Result<SequenceScene> {
         Ok(match self {
             Scene::Thumbnail => SequenceScene::Thumbnail,
             Scene::Onnx(m) => SequenceScene::Onnx(m.clone()),
             Scene::Npy(dir) => {
                 let path = dir.join(format!("{sequence}.npy"));
-                let rows = you2me_features::scene_from_npy(&path).map_err(|e| crate::raw::feature_err(&path, e))?;
-                if rows.len() != frames {
-                    return Err(IngestError::parse(&path, format!("{} rows, but the sequence has {frames} frames", rows.len())));
-                }
-                let dim = rows.first().map(Vec::len).unwrap_or(0);
-                if dim == 0 {
-                    return Err(IngestError::parse(&path, "zero-width features"));
-                }
-                if let Some((i, _)) = rows.iter().enumerate().find(|(_, r)| r.iter().any(|x| !x.is_finite())) {
-                    return Err(IngestError::parse(&path, format!("row {i} (frame {}) holds a non-finite value", i + 1)));
+                let rows = you2me_features::NpyRows::open(&path).map_err(|e| crate::raw::feature_err(&path, e))?;
+                if rows.rows() != frames {
+                    return Err(IngestError::parse(&path, format!("{} rows, but the sequence has {frames} frames", rows.rows())));
                 }
                 let file = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
                 SequenceScene::Rows { rows, name: format!("npy:{file}") }
@@ -195,7 +189,7 @@ impl Scene {
 pub enum SequenceScene {
     Thumbnail,
     Onnx(Arc<OnnxScene>),
-    Rows { rows: Vec<Vec<f32>>, name: String },
+    Rows { rows: you2me_features::NpyRows, name: String },
 }
 
 impl SequenceScene {
@@ -212,7 +206,7 @@ impl SequenceScene {
         match self {
             SequenceScene::Thumbnail => 64,
             SequenceScene::Onnx(m) => m.dim,
-            SequenceScene::Rows { rows, .. } => rows[0].len(),
+            SequenceScene::Rows { rows, .. } => rows.cols(),
         }
     }
 
@@ -226,7 +220,7 @@ impl SequenceScene {
     pub fn of_frame(&self, index: usize, jpeg: Option<(&Path, &[u8])>, bgr: Option<&Mat>) -> Result<Vec<f32>> {
         let frame_err = |m: String| IngestError::Usage(format!("frame {}: scene feature: {m}", index + 1));
         match self {
-            SequenceScene::Rows { rows, .. } => Ok(rows[index].clone()),
+            SequenceScene::Rows { rows, .. } => rows.row(index).map_err(|e| crate::raw::feature_err(rows.path(), e)),
             SequenceScene::Thumbnail => match (jpeg, bgr) {
                 (Some((path, bytes)), _) => jpeg::thumbnail_feature(path, bytes),
                 (None, Some(m)) => jpeg::thumbnail_from_bgr(m).map_err(frame_err),

@@ -15,6 +15,9 @@ pub enum FeatureError {
     Parse { path: PathBuf, line: usize, message: String },
     #[error("invalid input: {0}")]
     Input(String),
+    /// A bad value in one frame of a per-frame file (e.g. an imported `.npy` row).
+    #[error("{path}: frame {frame}: {message}")]
+    Frame { path: PathBuf, frame: usize, message: String },
     #[error("degenerate homography fit: {0}")]
     Degenerate(String),
     /// `best`: the correlation of the best alignment found, when there was one (a caller that

@@ -39,7 +39,7 @@ pub use homography::{
     grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
     pairs_from_video, stack_from_pairs, PairStream, stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
 };
-pub use npy::scene_from_npy;
+pub use npy::{scene_from_npy, NpyRows};
 pub use raw::{
     integrated_trunk_rotation, kinect_trunk_frame, read_kinect_csv, KinectCsv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
     PanopticBody, PanopticFrame,

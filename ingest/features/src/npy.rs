@@ -20,82 +20,184 @@ fn field<'a>(header: &'a str, key: &str) -> Option<&'a str> {
     Some(rest)
 }
 
-/// Read a `frames x D` (or 1-D: `D`, one frame) float32 or float64 `.npy`, little or big
-/// endian, C or Fortran order.
-pub fn scene_from_npy(path: &Path) -> Result<Vec<Vec<f32>>, FeatureError> {
-    let bytes = std::fs::read(path).map_err(|source| FeatureError::Io { path: path.to_path_buf(), source })?;
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err(bad(path, "not a .npy file (no \\x93NUMPY magic)"));
-    }
-    let major = bytes[6];
-    let (hlen, start): (usize, usize) = match major {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 => {
-            if bytes.len() < 12 {
-                return Err(bad(path, "truncated header"));
-            }
-            (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
+/// Bytes of the fixed part before the header dict (version 2.0 and later; 1.0 has 10).
+const PREFIX_MAX: usize = 12;
+/// Longest header dict accepted (numpy writes under 100 bytes padded to 64 or 4096): a
+/// corrupt length must not size an allocation.
+const HEADER_MAX: usize = 1 << 20;
+
+/// An opened `.npy` of `frames x D` (or 1-D: `D`, one frame) float32 or float64 values,
+/// little or big endian, C or Fortran order, read one row at a time: a C-order file (what
+/// `np.save` writes) is never held in memory, each row is read where it lies when asked for.
+/// A Fortran-order file is read whole when opened, since each of its rows is spread over the
+/// whole file.
+#[derive(Debug)]
+pub struct NpyRows {
+    path: std::path::PathBuf,
+    rows: usize,
+    cols: usize,
+    size: usize,
+    big: bool,
+    /// Byte offset of the data.
+    start: u64,
+    file: std::sync::Mutex<std::fs::File>,
+    /// Fortran order: every row, read when opened.
+    whole: Option<Vec<Vec<f32>>>,
+}
+
+impl NpyRows {
+    /// Parse the header and check that the file holds exactly the data the shape needs.
+    pub fn open(path: &Path) -> Result<NpyRows, FeatureError> {
+        use std::io::Read;
+        let io = |source| FeatureError::Io { path: path.to_path_buf(), source };
+        let mut file = std::fs::File::open(path).map_err(io)?;
+        let file_len = file.metadata().map_err(io)?.len();
+        let mut prefix = Vec::with_capacity(PREFIX_MAX);
+        (&mut file).take(PREFIX_MAX as u64).read_to_end(&mut prefix).map_err(io)?;
+        if prefix.len() < 10 || &prefix[..6] != b"\x93NUMPY" {
+            return Err(bad(path, "not a .npy file (no \\x93NUMPY magic)"));
         }
-        v => return Err(bad(path, format!("unsupported .npy version {v}"))),
-    };
-    let end = start.checked_add(hlen).filter(|&e| e <= bytes.len()).ok_or_else(|| bad(path, "header longer than the file"))?;
-    let header = std::str::from_utf8(&bytes[start..end]).map_err(|_| bad(path, "header is not text"))?;
-    let descr = field(header, "descr").ok_or_else(|| bad(path, "header has no 'descr'"))?;
-    let descr = descr.trim_start_matches(['\'', '"']);
-    let descr: String = descr.chars().take_while(|c| *c != '\'' && *c != '"').collect();
-    let (big, size) = match descr.as_str() {
-        "<f4" | "=f4" | "|f4" => (false, 4),
-        ">f4" => (true, 4),
-        "<f8" | "=f8" | "|f8" => (false, 8),
-        ">f8" => (true, 8),
-        d => return Err(bad(path, format!("dtype {d} is not float32 or float64"))),
-    };
-    let fortran = match field(header, "fortran_order") {
-        Some(v) if v.starts_with("True") => true,
-        Some(v) if v.starts_with("False") => false,
-        _ => return Err(bad(path, "header has no boolean 'fortran_order'")),
-    };
-    let shape_txt = field(header, "shape").and_then(|v| v.strip_prefix('(')).and_then(|v| v.split(')').next()).ok_or_else(|| bad(path, "header has no 'shape' tuple"))?;
-    let dims: Vec<usize> = shape_txt
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.trim_end_matches('L').parse::<usize>().map_err(|_| bad(path, format!("shape entry `{s}` is not a size"))))
-        .collect::<Result<_, _>>()?;
-    let (rows, cols) = match dims.as_slice() {
-        [d] => (1, *d),
-        [r, c] => (*r, *c),
-        _ => return Err(bad(path, format!("shape {dims:?}: expected frames x D"))),
-    };
-    if rows == 0 || cols == 0 {
-        return Err(bad(path, format!("shape {rows}x{cols} holds no feature")));
+        let (hlen, start): (usize, usize) = match prefix[6] {
+            1 => (u16::from_le_bytes([prefix[8], prefix[9]]) as usize, 10),
+            2 | 3 => {
+                if prefix.len() < 12 {
+                    return Err(bad(path, "truncated header"));
+                }
+                (u32::from_le_bytes([prefix[8], prefix[9], prefix[10], prefix[11]]) as usize, 12)
+            }
+            v => return Err(bad(path, format!("unsupported .npy version {v}"))),
+        };
+        let end = start + hlen;
+        if hlen > HEADER_MAX || end as u64 > file_len {
+            return Err(bad(path, "header longer than the file"));
+        }
+        let mut header = prefix.get(start..).unwrap_or(&[]).to_vec();
+        header.truncate(hlen);
+        (&mut file).take((hlen - header.len()) as u64).read_to_end(&mut header).map_err(io)?;
+        if header.len() != hlen {
+            return Err(bad(path, "header longer than the file"));
+        }
+        let header = std::str::from_utf8(&header).map_err(|_| bad(path, "header is not text"))?;
+        let descr = field(header, "descr").ok_or_else(|| bad(path, "header has no 'descr'"))?;
+        let descr = descr.trim_start_matches(['\'', '"']);
+        let descr: String = descr.chars().take_while(|c| *c != '\'' && *c != '"').collect();
+        let (big, size) = match descr.as_str() {
+            "<f4" | "=f4" | "|f4" => (false, 4),
+            ">f4" => (true, 4),
+            "<f8" | "=f8" | "|f8" => (false, 8),
+            ">f8" => (true, 8),
+            d => return Err(bad(path, format!("dtype {d} is not float32 or float64"))),
+        };
+        let fortran = match field(header, "fortran_order") {
+            Some(v) if v.starts_with("True") => true,
+            Some(v) if v.starts_with("False") => false,
+            _ => return Err(bad(path, "header has no boolean 'fortran_order'")),
+        };
+        let shape_txt = field(header, "shape")
+            .and_then(|v| v.strip_prefix('('))
+            .and_then(|v| v.split(')').next())
+            .ok_or_else(|| bad(path, "header has no 'shape' tuple"))?;
+        let dims: Vec<usize> = shape_txt
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(|s| s.trim_end_matches('L').parse::<usize>().map_err(|_| bad(path, format!("shape entry `{s}` is not a size"))))
+            .collect::<Result<_, _>>()?;
+        let (rows, cols) = match dims.as_slice() {
+            [d] => (1, *d),
+            [r, c] => (*r, *c),
+            _ => return Err(bad(path, format!("shape {dims:?}: expected frames x D"))),
+        };
+        if rows == 0 || cols == 0 {
+            return Err(bad(path, format!("shape {rows}x{cols} holds no feature")));
+        }
+        // checked: a shape from a corrupt header must not overflow or size an allocation
+        // (found by fuzzing npy_scene)
+        let need = rows.checked_mul(cols).and_then(|n| n.checked_mul(size)).ok_or_else(|| bad(path, "shape overflows"))?;
+        let have = file_len - end as u64;
+        if have != need as u64 {
+            return Err(bad(path, format!("shape {rows}x{cols} of {size}-byte floats needs {need} data bytes, file has {have}")));
+        }
+        let mut npy = NpyRows { path: path.to_path_buf(), rows, cols, size, big, start: end as u64, file: std::sync::Mutex::new(file), whole: None };
+        if fortran {
+            let mut data = Vec::with_capacity(need);
+            npy.with_file(|f| {
+                use std::io::{Seek, SeekFrom};
+                f.seek(SeekFrom::Start(end as u64))?;
+                f.take(need as u64).read_to_end(&mut data).map(|_| ())
+            })?;
+            let mut whole = Vec::with_capacity(rows);
+            for r in 0..rows {
+                let row: Vec<f32> = (0..cols).map(|c| npy.value(&data, c * rows + r)).collect();
+                whole.push(npy.checked(r, row)?);
+            }
+            npy.whole = Some(whole);
+        }
+        Ok(npy)
     }
-    // checked: a shape from a corrupt header must not overflow or size an allocation
-    // (found by fuzzing npy_scene)
-    let need = rows.checked_mul(cols).and_then(|n| n.checked_mul(size)).ok_or_else(|| bad(path, "shape overflows"))?;
-    let data = &bytes[end..];
-    if data.len() != need {
-        return Err(bad(path, format!("shape {rows}x{cols} of {size}-byte floats needs {need} data bytes, file has {}", data.len())));
+
+    pub fn path(&self) -> &Path {
+        &self.path
     }
-    let value = |i: usize| -> f32 {
-        let b = &data[i * size..(i + 1) * size];
-        if size == 4 {
+
+    /// Frames (rows) in the file.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Numbers per frame.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Row `index` (0-based); an error names the file and the frame of a non-finite value.
+    pub fn row(&self, index: usize) -> Result<Vec<f32>, FeatureError> {
+        if index >= self.rows {
+            return Err(FeatureError::Frame { path: self.path.clone(), frame: index + 1, message: format!("past the file's {} rows", self.rows) });
+        }
+        if let Some(whole) = &self.whole {
+            return Ok(whole[index].clone());
+        }
+        let width = self.cols * self.size;
+        let mut bytes = vec![0u8; width];
+        self.with_file(|f| {
+            use std::io::{Read, Seek, SeekFrom};
+            f.seek(SeekFrom::Start(self.start + (index * width) as u64))?;
+            f.read_exact(&mut bytes)
+        })?;
+        let row = (0..self.cols).map(|c| self.value(&bytes, c)).collect();
+        self.checked(index, row)
+    }
+
+    fn with_file<T>(&self, read: impl FnOnce(&mut std::fs::File) -> std::io::Result<T>) -> Result<T, FeatureError> {
+        let mut f = self.file.lock().unwrap_or_else(|e| e.into_inner());
+        read(&mut f).map_err(|source| FeatureError::Io { path: self.path.clone(), source })
+    }
+
+    /// Value `i` of `data` (values of this file's type).
+    fn value(&self, data: &[u8], i: usize) -> f32 {
+        let b = &data[i * self.size..(i + 1) * self.size];
+        if self.size == 4 {
             let a = [b[0], b[1], b[2], b[3]];
-            if big { f32::from_be_bytes(a) } else { f32::from_le_bytes(a) }
+            if self.big { f32::from_be_bytes(a) } else { f32::from_le_bytes(a) }
         } else {
             let a = [b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]];
-            (if big { f64::from_be_bytes(a) } else { f64::from_le_bytes(a) }) as f32
+            (if self.big { f64::from_be_bytes(a) } else { f64::from_le_bytes(a) }) as f32
         }
-    };
-    let mut out = Vec::with_capacity(rows);
-    for r in 0..rows {
-        let row: Vec<f32> = (0..cols).map(|c| value(if fortran { c * rows + r } else { r * cols + c })).collect();
-        if let Some(c) = row.iter().position(|x| !x.is_finite()) {
-            return Err(FeatureError::Input(format!("{}: frame {} value {} is not finite", path.display(), r + 1, c + 1)));
-        }
-        out.push(row);
     }
-    Ok(out)
+
+    fn checked(&self, r: usize, row: Vec<f32>) -> Result<Vec<f32>, FeatureError> {
+        match row.iter().position(|x| !x.is_finite()) {
+            Some(c) => Err(FeatureError::Frame { path: self.path.clone(), frame: r + 1, message: format!("value {} is not finite", c + 1) }),
+            None => Ok(row),
+        }
+    }
+}
+
+/// Every row of a `.npy` (see [`NpyRows`]).
+pub fn scene_from_npy(path: &Path) -> Result<Vec<Vec<f32>>, FeatureError> {
+    let npy = NpyRows::open(path)?;
+    (0..npy.rows()).map(|r| npy.row(r)).collect()
 }
 
 #[cfg(test)]
@@ -137,6 +239,32 @@ mod tests {
         assert!(scene_from_npy(&p).unwrap_err().to_string().contains("overflows"));
         write_npy(&p, "<f4", false, "(6666666666666666666, 0)", &[]);
         assert!(scene_from_npy(&p).unwrap_err().to_string().contains("no feature"));
+    }
+
+    #[test]
+    fn rows_are_read_where_they_lie_and_a_bad_one_names_its_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.npy");
+        let mut v: Vec<f32> = (0..40).map(|i| i as f32).collect();
+        v[27] = f32::NAN;
+        write_npy(&p, "<f4", false, "(10, 4)", &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
+        let npy = NpyRows::open(&p).unwrap();
+        assert_eq!((npy.rows(), npy.cols()), (10, 4));
+        // in any order, without reading the rest
+        assert_eq!(npy.row(9).unwrap(), vec![36.0, 37.0, 38.0, 39.0]);
+        assert_eq!(npy.row(0).unwrap(), vec![0.0, 1.0, 2.0, 3.0]);
+        let err = npy.row(6).unwrap_err().to_string();
+        assert!(err.contains("s.npy") && err.contains("frame 7: value 4 is not finite"), "{err}");
+        assert!(npy.row(10).unwrap_err().to_string().contains("past the file's 10 rows"));
+        assert!(scene_from_npy(&p).unwrap_err().to_string().contains("frame 7"));
+        // version 2.0 headers too
+        let mut b = std::fs::read(&p).unwrap();
+        let hlen = u16::from_le_bytes([b[8], b[9]]) as u32;
+        b[6] = 2;
+        b.splice(8..10, (hlen + 2).to_le_bytes());
+        b.splice(12 + hlen as usize - 1..12 + hlen as usize - 1, [b' ', b' ']);
+        std::fs::write(&p, &b).unwrap();
+        assert_eq!(NpyRows::open(&p).unwrap().row(1).unwrap(), vec![4.0, 5.0, 6.0, 7.0]);
     }
 
     #[test]
