@@ -10,20 +10,15 @@
 //! the training split's frames (whose interactee ground truth the dataset has), to the 3J
 //! coordinates that `ot_input: gt3d` uses. Test frames need only their keypoints. It is fitted
 //! to predict a quantity the view does not change, so what of the view it passes on is only its
-//! error; hence the features include the view (the neck's image position and the torso's image
-//! length) and its products with the centred keypoints: perspective scales and shears the
-//! centred keypoints with the view, and those products let a linear fit undo that. (Without
-//! them, a first lifter left a third of its coupling-1 gain in place at coupling 0.)
+//! error, and its input is made free of the view first: the keypoints in the interactee's own
+//! torso frame ([`torso_frame_keypoints`]).
 
-use crate::features::{centre_openpose, OPENPOSE_DIM};
+use crate::features::OPENPOSE_DIM;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-/// View numbers per frame: the neck's image position and the torso's image length.
-const VIEW: usize = 3;
-/// Features per frame: 50 centred coordinates, 25 visibility flags, the 3 view numbers and
-/// the 150 products of each centred coordinate with each view number.
-pub const FEATURES: usize = OPENPOSE_DIM + OPENPOSE_DIM / 2 + VIEW + OPENPOSE_DIM * VIEW;
+/// Features per frame: 50 torso-frame coordinates and 25 visibility flags.
+pub const FEATURES: usize = OPENPOSE_DIM + OPENPOSE_DIM / 2;
 
 /// Ridge penalty per training frame on the standardised features (each of whose squares sums
 /// to the frame count): small enough to leave well-determined directions alone, large enough
@@ -52,24 +47,56 @@ pub struct Lifter {
     pub target_var: f64,
 }
 
-/// The lifter's raw features of one OpenPose o_t row (50 numbers, 0 for a missed joint):
-/// `None` without a usable detection (no neck or mid-hip, see [`centre_openpose`]).
-pub fn features(raw: &[f64]) -> Option<Vec<f64>> {
-    let centred = centre_openpose(raw);
-    if centred[OPENPOSE_DIM + 2] == 0.0 {
+/// BODY_25 indices of the torso frame's points.
+const NECK: usize = 1;
+const R_SHOULDER: usize = 2;
+const L_SHOULDER: usize = 5;
+const MID_HIP: usize = 8;
+/// Smallest |det| of the torso frame (image fractions squared): below it the shoulders and
+/// the spine are (nearly) parallel or a point, and the frame sets no shape.
+const MIN_TORSO_DET: f64 = 1e-6;
+
+/// Keypoint `k` of a raw row, if detected.
+fn point(raw: &[f64], k: usize) -> Option<[f64; 2]> {
+    let (x, y) = (*raw.get(2 * k)?, *raw.get(2 * k + 1)?);
+    (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
+}
+
+/// The keypoints in the interactee's torso frame: relative to the neck, in the basis of the
+/// shoulder axis (right to left shoulder) and the spine (neck to mid-hip), so that the torso
+/// always maps to the same unit square. That frame absorbs everything an affine map of the
+/// image does to the person: where it appears, its size, the camera's roll, and to first
+/// order the foreshortening as the camera pitches and turns. Those are how the chest camera
+/// is turned and leaned, i.e. the wearer's own pose, which o_t must not carry (issue 7: with
+/// the keypoints merely centred and scaled, a first lifter kept a third of its coupling-1
+/// gain at coupling 0). What is left is the arms', legs' and head's articulation against the
+/// torso. `None` without the neck, both shoulders and the mid-hip, or with a degenerate torso.
+pub fn torso_frame_keypoints(raw: &[f64]) -> Option<Vec<f64>> {
+    let neck = point(raw, NECK)?;
+    let (r, l, hip) = (point(raw, R_SHOULDER)?, point(raw, L_SHOULDER)?, point(raw, MID_HIP)?);
+    let u = [l[0] - r[0], l[1] - r[1]];
+    let v = [hip[0] - neck[0], hip[1] - neck[1]];
+    let det = u[0] * v[1] - u[1] * v[0];
+    if det.abs() < MIN_TORSO_DET {
         return None;
     }
-    let mut f = Vec::with_capacity(FEATURES);
-    f.extend_from_slice(&centred[..OPENPOSE_DIM]);
+    // p = neck + a u + b v  =>  (a, b) = [u v]^-1 (p - neck)
+    let mut out = vec![0.0; OPENPOSE_DIM];
     for k in 0..OPENPOSE_DIM / 2 {
-        let (x, y) = (raw.get(2 * k).copied().unwrap_or(0.0), raw.get(2 * k + 1).copied().unwrap_or(0.0));
-        f.push(if x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0) { 1.0 } else { 0.0 });
+        if let Some(p) = point(raw, k) {
+            let d = [p[0] - neck[0], p[1] - neck[1]];
+            out[2 * k] = (v[1] * d[0] - v[0] * d[1]) / det;
+            out[2 * k + 1] = (u[0] * d[1] - u[1] * d[0]) / det;
+        }
     }
-    let view = &centred[OPENPOSE_DIM..OPENPOSE_DIM + VIEW];
-    f.extend_from_slice(view);
-    for &v in view {
-        f.extend(centred[..OPENPOSE_DIM].iter().map(|c| c * v));
-    }
+    Some(out)
+}
+
+/// The lifter's features of one raw OpenPose o_t row (50 numbers, 0 for a missed joint): the
+/// torso-frame keypoints and a visibility flag per keypoint; `None` without a usable torso.
+pub fn features(raw: &[f64]) -> Option<Vec<f64>> {
+    let mut f = torso_frame_keypoints(raw)?;
+    f.extend((0..OPENPOSE_DIM / 2).map(|k| if point(raw, k).is_some() { 1.0 } else { 0.0 }));
     Some(f)
 }
 
@@ -210,6 +237,8 @@ mod tests {
             let (cx, cy, s) = (0.3 + 0.4 * ((i * 7 % 11) as f64 / 11.0), 0.4 + 0.2 * ((i * 3 % 5) as f64 / 5.0), 0.1 + 0.1 * ((i % 4) as f64 / 4.0));
             let mut pts = vec![None; 25];
             pts[1] = Some([cx, cy]);
+            pts[2] = Some([cx - 0.3 * s, cy]);
+            pts[5] = Some([cx + 0.3 * s, cy]);
             pts[8] = Some([cx, cy + s]);
             pts[4] = Some([cx + a * s, cy + b * s]);
             // a keypoint missed now and then
@@ -229,6 +258,30 @@ mod tests {
         }
         // no neck: no detection to lift
         assert!(lifter.apply(&vec![0.0; OPENPOSE_DIM]).iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn the_torso_frame_undoes_any_affine_map_of_the_image() {
+        let pts: Vec<Option<[f64; 2]>> = (0..25)
+            .map(|k| (k % 7 != 3).then(|| [0.4 + 0.013 * k as f64 + 0.002 * (k * k % 5) as f64, 0.3 + 0.021 * (k * 3 % 11) as f64]))
+            .collect();
+        let base = torso_frame_keypoints(&row(&pts)).unwrap();
+        // the torso maps to the unit square's corners
+        assert!(base[2 * NECK].abs() < 1e-12 && base[2 * NECK + 1].abs() < 1e-12);
+        assert!((base[2 * MID_HIP + 1] - 1.0).abs() < 1e-12 && base[2 * MID_HIP].abs() < 1e-12);
+        assert!((base[2 * L_SHOULDER] - base[2 * R_SHOULDER] - 1.0).abs() < 1e-12);
+        // rotated, sheared, scaled unevenly and moved: the same numbers
+        let (a, b, c, d, tx, ty) = (0.8 * 0.3f64.cos(), -0.5 * 0.3f64.sin() + 0.1, 0.8 * 0.3f64.sin(), 0.5 * 0.3f64.cos(), 0.07, -0.04);
+        let moved: Vec<Option<[f64; 2]>> = pts.iter().map(|p| p.map(|[x, y]| [a * x + b * y + tx, c * x + d * y + ty])).collect();
+        let again = torso_frame_keypoints(&row(&moved)).unwrap();
+        for (k, (x, y)) in base.iter().zip(&again).enumerate() {
+            assert!((x - y).abs() < 1e-9, "value {k}: {x} vs {y}");
+        }
+        // a missed keypoint stays 0; no shoulder, no frame
+        assert_eq!(&base[6..8], &[0.0, 0.0]);
+        let mut no_shoulder = pts.clone();
+        no_shoulder[L_SHOULDER] = None;
+        assert!(torso_frame_keypoints(&row(&no_shoulder)).is_none());
     }
 
     #[test]
