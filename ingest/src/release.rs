@@ -157,24 +157,38 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
     }
 
-    // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT);
-    // this path holds the sequence's frames and stacks in memory.
+    // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT). The
+    // frames are decoded a batch at a time and paired as they come (`PairStream`), so only the
+    // pairwise homographies (9 numbers per frame) are kept; each frame's stack is built when
+    // the frame is written.
     let recomputed = if opts.recompute_homography {
-        let mut jpegs = Vec::with_capacity(n as usize);
-        for k in 1..=n {
-            jpegs.push(text::read_limited(&frame_files.path(k), 64 << 20)?);
+        use rayon::prelude::*;
+        let hopts = you2me_features::HomographyOptions::default();
+        let mut pairs = you2me_features::PairStream::new(&hopts);
+        let from_frames = |e: you2me_features::FeatureError| IngestError::parse(&frames_dir, format!("homography from frames: {e}"));
+        let numbers: Vec<u32> = (1..=n).collect();
+        for batch in numbers.chunks(you2me_features::PAIR_BATCH) {
+            let greys: Vec<_> = batch
+                .par_iter()
+                .map(|&k| -> Result<_> {
+                    let bytes = text::read_limited(&frame_files.path(k), 64 << 20)?;
+                    you2me_features::grey100_from_jpeg(&bytes).map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: frame {k}: {e}")))
+                })
+                .collect::<Result<_>>()?;
+            for grey in greys {
+                pairs.push(grey).map_err(from_frames)?;
+            }
         }
-        let computed = you2me_features::stacks_from_jpegs(&jpegs, &you2me_features::HomographyOptions::default())
-            .map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: {e}")))?;
+        let (pairs, _) = pairs.finish().map_err(from_frames)?;
         layout = "recomputed-dis-dlt";
-        Some(computed)
+        Some(pairs)
     } else {
         None
     };
     // The stack of each frame in order, from either source.
     let stacks_in_order = || -> Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_> {
         match &recomputed {
-            Some(v) => Box::new(move |i: usize| Ok((v[i].clone(), "recomputed"))),
+            Some(pairs) => Box::new(move |i: usize| Ok((you2me_features::stack_from_pairs(pairs, i + 1), "recomputed"))),
             None => {
                 let mut stream = homography::StackStream::with_layout(&h_files, shipped_layout);
                 Box::new(move |_| stream.next_frame())

@@ -428,7 +428,7 @@ pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f
 }
 
 /// Frames per parallel batch of [`PairStream`] (and of the video's grey conversion).
-const PAIR_BATCH: usize = 16;
+pub const PAIR_BATCH: usize = 16;
 
 /// Pairwise homographies of 100x100 grey frames handed over one at a time, in order: each
 /// batch of [`PAIR_BATCH`] frames is paired in parallel (with the last frame of the batch

@@ -37,7 +37,7 @@ pub fn use_frame_parallelism() {
 pub use error::FeatureError;
 pub use homography::{
     grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
-    pairs_from_video, stack_from_pairs, PairStream, stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
+    pairs_from_video, stack_from_pairs, PairStream, PAIR_BATCH, stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
 };
 pub use npy::{scene_from_npy, NpyRows};
 pub use raw::{
