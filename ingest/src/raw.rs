@@ -445,9 +445,11 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     let camera_rates = camera_rotation_rates(&video, &pairs, n_video)?;
     hashes.insert("video".into(), crate::file_sha256(&video)?);
 
+    let timing = VideoTiming { fps, frames: n_video, rotation_rates: &camera_rates };
+    let mut record = Record { hashes: &mut hashes, warnings: &mut warnings };
     let (sync, estimate, resampled) = match seq.capture {
-        Capture::Kinect => kinect(seq, &raw_dir, fps, n_video, &camera_rates, opts, &mut hashes, &mut warnings)?,
-        Capture::Panoptic => panoptic(seq, &raw_dir, fps, n_video, &camera_rates, opts, &mut hashes, &mut warnings)?,
+        Capture::Kinect => kinect(seq, &raw_dir, &timing, opts, &mut record)?,
+        Capture::Panoptic => panoptic(seq, &raw_dir, &timing, opts, &mut record)?,
     };
 
     // The sequence: video frames whose wearer sample exists, from the first to the last.
@@ -605,17 +607,26 @@ fn check_skeleton_size(path: &Path) -> Result<()> {
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn kinect(
-    seq: &SequenceDir,
-    raw_dir: &Path,
+/// The video's side of the alignment, as the skeleton readers need it.
+struct VideoTiming<'a> {
     fps: f64,
-    n_video: usize,
-    camera_rates: &[[f64; 3]],
-    opts: &RawOptions,
-    hashes: &mut BTreeMap<String, String>,
-    warnings: &mut Vec<String>,
-) -> Result<(OffsetOverride, Estimate, Resampled)> {
+    /// Frames in the video.
+    frames: usize,
+    /// The camera's rotation rate at each frame (from the homographies), which a wearer's
+    /// trunk rotation is matched against.
+    rotation_rates: &'a [[f64; 3]],
+}
+
+/// What a skeleton reader records besides its streams: the inputs' hashes (for resuming) and
+/// the warnings for the manifest.
+struct Record<'a> {
+    hashes: &'a mut BTreeMap<String, String>,
+    warnings: &'a mut Vec<String>,
+}
+
+fn kinect(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOptions, record: &mut Record) -> Result<(OffsetOverride, Estimate, Resampled)> {
+    let (fps, n_video, camera_rates) = (video.fps, video.frames, video.rotation_rates);
+    let (hashes, warnings) = (&mut *record.hashes, &mut *record.warnings);
     let wearer_csv = raw_dir.join("kinect_skeleton.csv");
     // every sample checked and hashed; kept: its time and the trunk's integrated rotation
     let first_pass = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<(Vec<f64>, Vec<[f64; 3]>)> {
@@ -663,17 +674,9 @@ fn kinect(
     Ok((sync, estimate, people))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn panoptic(
-    seq: &SequenceDir,
-    raw_dir: &Path,
-    fps: f64,
-    n_video: usize,
-    camera_rates: &[[f64; 3]],
-    opts: &RawOptions,
-    hashes: &mut BTreeMap<String, String>,
-    warnings: &mut Vec<String>,
-) -> Result<(OffsetOverride, Estimate, Resampled)> {
+fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOptions, record: &mut Record) -> Result<(OffsetOverride, Estimate, Resampled)> {
+    let (fps, n_video, camera_rates) = (video.fps, video.frames, video.rotation_rates);
+    let (hashes, warnings) = (&mut *record.hashes, &mut *record.warnings);
     let hd = raw_dir.join("hdPose3d");
     if !hd.is_dir() {
         return Err(IngestError::parse(&hd, "missing: a raw Panoptic sequence needs hdPose3d/body3DScene_{K}.json"));
