@@ -143,6 +143,12 @@ pub fn openpose_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
         .collect()
 }
 
+/// Keypoint `k` of one frame's OpenPose o_t row, if detected ((0, 0) marks a missed joint).
+pub(crate) fn keypoint(row: &[f64], k: usize) -> Option<[f64; 2]> {
+    let (x, y) = (*row.get(2 * k)?, *row.get(2 * k + 1)?);
+    (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
+}
+
 /// One frame's OpenPose o_t (50 numbers, 0 for a missed joint) re-expressed relative to the
 /// interactee's neck ([`OtInput::OpenposeCentred`]): keypoint k becomes
 /// `(p_k - p_neck) / |p_neck - p_midhip|` (0 when k, the neck or the mid-hip is missed, or the
@@ -150,10 +156,7 @@ pub fn openpose_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
 /// (0 when unknown), so a missed detection stays all zeros.
 pub fn centre_openpose(row: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; CENTRED_DIM];
-    let point = |k: usize| -> Option<[f64; 2]> {
-        let (x, y) = (*row.get(2 * k)?, *row.get(2 * k + 1)?);
-        (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
-    };
+    let point = |k: usize| keypoint(row, k);
     let (Some(neck), Some(hip)) = (point(NECK), point(MID_HIP)) else { return out };
     let torso = ((neck[0] - hip[0]).powi(2) + (neck[1] - hip[1]).powi(2)).sqrt();
     if torso < MIN_TORSO {

@@ -178,13 +178,6 @@ impl OtSource {
     }
 }
 
-/// The o_t rows a `Random` source should take from `other`, for a model folder trained with
-/// `input` (OpenPose keypoints, or the interactee's 3D ground truth).
-/// `openpose_lifted` needs the model's lifter: use [`You2MeModel::random_ot_rows`].
-pub fn ot_rows_of(input: OtInput, other: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
-    native_rows(input, None, other)
-}
-
 /// One network of a part, as saved in `part.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct NetMeta {
@@ -413,8 +406,8 @@ fn train_capture(
         }
     }
 
-    // o_t
-    let lifter = if variant.use_ot && cfg.ot_input == OtInput::OpenposeLifted {
+    // o_t (the lifted input from the keypoints its lifter was fitted on, read once)
+    let (lifter, lifted_rows) = if variant.use_ot && cfg.ot_input == OtInput::OpenposeLifted {
         let needs = "`ot_input: openpose_lifted` fits its lifter on every training sequence's interactee 3D ground truth";
         let mut pairs = Vec::new();
         for s in seqs {
@@ -429,11 +422,14 @@ fn train_capture(
             lifter.train_mse.sqrt(),
             100.0 * (1.0 - lifter.train_mse / lifter.target_var.max(f64::MIN_POSITIVE))
         ));
-        Some(lifter)
+        let rows: Vec<Vec<Vec<f64>>> = pairs.iter().map(|(raw, _)| raw.iter().map(|r| lifter.apply(r)).collect()).collect();
+        (Some(lifter), Some(rows))
     } else {
-        None
+        (None, None)
     };
-    let ot_rows: Vec<Vec<Vec<f64>>> = if variant.use_ot {
+    let ot_rows: Vec<Vec<Vec<f64>>> = if let Some(rows) = lifted_rows {
+        rows
+    } else if variant.use_ot {
         let mut rows = Vec::new();
         for s in seqs {
             rows.push(native_rows(cfg.ot_input, lifter.as_ref(), s).map_err(|e| match cfg.ot_input {

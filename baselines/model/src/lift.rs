@@ -13,7 +13,7 @@
 //! error, and its input is made free of the view first: the keypoints in the interactee's own
 //! torso frame ([`torso_frame_keypoints`]).
 
-use crate::features::OPENPOSE_DIM;
+use crate::features::{keypoint as point, OPENPOSE_DIM};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -55,12 +55,6 @@ const MID_HIP: usize = 8;
 /// Smallest |det| of the torso frame (image fractions squared): below it the shoulders and
 /// the spine are (nearly) parallel or a point, and the frame sets no shape.
 const MIN_TORSO_DET: f64 = 1e-6;
-
-/// Keypoint `k` of a raw row, if detected.
-fn point(raw: &[f64], k: usize) -> Option<[f64; 2]> {
-    let (x, y) = (*raw.get(2 * k)?, *raw.get(2 * k + 1)?);
-    (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
-}
 
 /// The keypoints in the interactee's torso frame: relative to the neck, in the basis of the
 /// shoulder axis (right to left shoulder) and the spine (neck to mid-hip), so that the torso

@@ -63,24 +63,7 @@ pub fn matmul(
     matmul_with(par, m, n, k, c, accumulate, a, a_rs, a_cs, b, b_rs, b_cs)
 }
 
-/// [`matmul`] on the calling thread only.
-#[allow(clippy::too_many_arguments)]
-pub fn matmul_serial(
-    m: usize,
-    n: usize,
-    k: usize,
-    c: &mut [f32],
-    accumulate: bool,
-    a: &[f32],
-    a_rs: usize,
-    a_cs: usize,
-    b: &[f32],
-    b_rs: usize,
-    b_cs: usize,
-) -> CResult<()> {
-    matmul_with(gemm::Parallelism::None, m, n, k, c, accumulate, a, a_rs, a_cs, b, b_rs, b_cs)
-}
-
+/// [`matmul`] with the given parallelism (`None`: on the calling thread only).
 #[allow(clippy::too_many_arguments)]
 fn matmul_with(
     par: gemm::Parallelism,
@@ -296,7 +279,7 @@ pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize
             let prev: Option<&[f32]> = done.last().map(|p| &**p);
             if let Some(prev) = prev {
                 // g += h_{t-1} W^T: h rows of the previous frame sit at stride 6D.
-                matmul_serial(len, g4, d, &mut g, true, prev, w6, 1, &wt, g4, 1)?;
+                matmul_with(gemm::Parallelism::None, len, g4, d, &mut g, true, prev, w6, 1, &wt, g4, 1)?;
             }
             for (k, (row, gr)) in rest[0].chunks_exact_mut(w6).zip(g.chunks_exact_mut(g4)).enumerate() {
                 let c_prev = prev.map_or(&zeros[..], |p| &p[k * w6 + d..k * w6 + 2 * d]);
@@ -344,7 +327,7 @@ pub fn backward(y: &[f32], dh_out: &[f32], w: &[f32], t: usize, b: usize, d: usi
             }
             if step > 0 {
                 // dh_{t-1} = dG_t W
-                matmul_serial(len, d, g4, &mut dh_next, false, dg_step, g4, 1, w, d, 1)?;
+                matmul_with(gemm::Parallelism::None, len, d, g4, &mut dh_next, false, dg_step, g4, 1, w, d, 1)?;
             }
         }
         Ok(())

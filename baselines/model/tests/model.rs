@@ -119,7 +119,7 @@ fn wrong_second_person_inputs_score_worse() {
     let zero = score(&ours.0, &d.test, &OtSource::Zero);
     let still = score(&ours.0, &d.test, &OtSource::Still);
     // o_t of another sequence (the independent data's, another activity's stand-in)
-    let other = you2me_model::ot_rows_of(OtInput::Openpose, &data(false).test[0]).unwrap();
+    let other = ours.0.random_ot_rows(Capture::Kinect, &data(false).test[0]).unwrap();
     let random = score(&ours.0, &d.test, &OtSource::Random { rows: other });
     eprintln!("openpose {right:.2?} zero {zero:.2?} still {still:.2?} random {random:.2?}");
     assert!(zero.0 > 1.3 * right.0, "Zero o_t should be clearly worse: {:.2} vs {:.2}", zero.0, right.0);
