@@ -130,7 +130,9 @@ pub fn joined_error_cm(codebooks: &[Codebook], poses: &[&Pose], labels: &[Vec<u3
     if poses.is_empty() {
         return 0.0;
     }
-    let total: f64 = (0..poses.len())
+    // per frame in parallel, summed in frame order: a parallel sum's order (and so its last
+    // bits) would change from run to run
+    let per_frame: Vec<f64> = (0..poses.len())
         .into_par_iter()
         .map(|i| {
             let mut q = poses[i].clone();
@@ -141,8 +143,8 @@ pub fn joined_error_cm(codebooks: &[Codebook], poses: &[&Pose], labels: &[Vec<u3
             let b: Vec<f64> = q.iter().flat_map(|p| p.iter().copied()).collect();
             joint_errors(&a, &b).0
         })
-        .sum();
-    total / poses.len() as f64 * CM_PER_UNIT
+        .collect();
+    per_frame.iter().sum::<f64>() / poses.len() as f64 * CM_PER_UNIT
 }
 
 #[cfg(test)]

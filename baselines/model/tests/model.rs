@@ -372,3 +372,32 @@ fn lifted_keypoints_take_every_source_and_need_the_interactee_3d_to_train() {
     let err = train("ours", &bare, Some(&cfg), 1, dir.path(), &quiet).unwrap_err().to_string();
     assert!(err.contains("openpose_lifted") && err.contains("interactee 3D"), "{err}");
 }
+
+#[test]
+fn a_seed_gives_byte_identical_model_folders() {
+    let d = data(true);
+    let _guard = training();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = serde_json::json!({"preset": "small", "epochs": 2, "ot_input": "openpose_lifted"});
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    train("ours", &d.train, Some(&cfg), 7, &a, &quiet).unwrap();
+    train("ours", &d.train, Some(&cfg), 7, &b, &quiet).unwrap();
+    let mut files = Vec::new();
+    let mut stack = vec![a.clone()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                files.push(path.strip_prefix(&a).unwrap().to_path_buf());
+            }
+        }
+    }
+    files.sort();
+    // the checkpoints (several metadata keys) and the vocabulary's quantisation error too
+    assert!(files.iter().any(|f| f.to_string_lossy().ends_with(".ckpt.safetensors")), "{files:?}");
+    for f in &files {
+        assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{} differs", f.display());
+    }
+}
