@@ -155,6 +155,9 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
     let mut lengths = lengths.to_vec();
     lengths.sort_unstable();
     println!("memory (peak resident set of the child process; 4 Kinect sequences each):");
+    let graph_model = dir.join("mem-graph-model");
+    let _ = std::fs::remove_dir_all(&graph_model);
+    let graph = graph_model.to_string_lossy().to_string();
     for n in lengths {
         let base = dir.join(format!("mem{n}"));
         let release = base.join("release");
@@ -188,13 +191,16 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                 run_measured(&exe, &["train", "--data", &d, "--method", "ours", "--split", "all", "--config", &cfg, "--out", &model], &log)?;
                 run_measured(&exe, &["eval", "--data", &d, "--method", "ours", "--model", &model, "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
             };
-            // MotionGraph decodes the whole sequence at once (a beam Viterbi): measured to show
-            // what a method with look-ahead still costs
+            // MotionGraph looks ahead and answers late. Its graph holds every training frame,
+            // so one graph, trained on the shortest sequences, is scored on every length:
+            // what grows with the length is the decoding's, not the model's.
             let mg_kib = if images {
                 0
             } else {
-                run_measured(&exe, &["train", "--data", &d, "--method", "motiongraph", "--split", "all"], &log)?;
-                run_measured(&exe, &["eval", "--data", &d, "--method", "motiongraph", "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
+                if !graph_model.join("model.json").exists() {
+                    run_measured(&exe, &["train", "--data", &d, "--method", "motiongraph", "--split", "all", "--out", &graph], &log)?;
+                }
+                run_measured(&exe, &["eval", "--data", &d, "--method", "motiongraph", "--model", &graph, "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
             };
             Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0, ours_kib, mg_kib))
         };
@@ -203,7 +209,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         // skips the images unread, so its peak should not follow the file size.
         let (_, eval_img_kib, mcap_img_mib, _, _) = measure(&base.join("data-images"), true)?;
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph, whole sequence) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
             ours_kib as f64 / 1024.0,
@@ -214,5 +220,6 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         );
         let _ = std::fs::remove_dir_all(&base);
     }
+    let _ = std::fs::remove_dir_all(&graph_model);
     Ok(())
 }

@@ -284,6 +284,7 @@ impl FirstPassBuilder {
 /// gathers the report's figure data when asked to.
 struct SequenceEval {
     capture: Capture,
+    sequence: String,
     size: f64,
     scorers: Vec<you2me_eval::SequenceScorer>,
     figures: Option<FigureData>,
@@ -298,6 +299,7 @@ impl SequenceEval {
             .collect::<Result<_, _>>()?;
         Ok(SequenceEval {
             capture: meta.capture,
+            sequence: meta.sequence.clone(),
             size: first.size,
             scorers,
             figures: figures.map(|method| FigureData::new(meta, method)),
@@ -325,6 +327,32 @@ impl SequenceEval {
             (None, Some(_)) => {}
         }
         Ok(())
+    }
+
+    /// Poses of the oldest frames not scored yet, as a stepper hands them out, scored against
+    /// the blocks `waiting` for them (a block answered in part keeps its other frames).
+    fn push_answers(&mut self, waiting: &mut std::collections::VecDeque<SequenceData>, mut poses: Vec<Pose>) -> anyhow::Result<()> {
+        loop {
+            let Some(front) = waiting.front_mut() else {
+                if poses.is_empty() {
+                    return Ok(());
+                }
+                bail!("{}: the method predicted {} poses more than the sequence has frames", self.sequence, poses.len());
+            };
+            let n = poses.len().min(front.frames());
+            if n == 0 && front.frames() > 0 {
+                return Ok(());
+            }
+            let now: Vec<Pose> = poses.drain(..n).collect();
+            if n == front.frames() {
+                let Some(block) = waiting.pop_front() else { return Ok(()) };
+                self.push(&block, WholePrediction::PersonCentric(now))?;
+            } else {
+                let answered = front.frames_range(0, n);
+                *front = front.frames_range(n, front.frames());
+                self.push(&answered, WholePrediction::PersonCentric(now))?;
+            }
+        }
     }
 
     fn finish(self, scored: &mut [Vec<you2me_eval::ScoredSequence>], extras: &mut you2me_reports::Extras) -> anyhow::Result<()> {
@@ -400,11 +428,12 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
     }
     // One sequence at a time, and within it one block of frames at a time for the methods
-    // that need no look-ahead (stand, sit, the You2Me models): a pass over the wearer's poses
-    // for the sequence-wide scales, then blocks read, predicted and scored in order, the
-    // per-frame errors parked in a temporary file. Memory holds one block, not the sequence.
-    // External predictions are read block by block too (one file per frame). MotionGraph and
-    // DeconvNet take the whole sequence at once.
+    // with a stepper (stand, sit, MotionGraph, the You2Me models): a pass over the wearer's
+    // poses for the sequence-wide scales, then blocks read, predicted and scored in order, the
+    // per-frame errors parked in a temporary file. A stepper may answer late (MotionGraph
+    // looks ahead), so the blocks it has not answered wait. Memory holds a block or two, not
+    // the sequence. External predictions are read block by block too (one file per frame).
+    // DeconvNet takes the whole sequence at once.
     let pb = progress_bar(test.len() as u64, "eval");
     let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
     let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
@@ -435,14 +464,27 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         let seq_eval = if stepper.is_some() || external.is_some() {
             let first = FirstPass::of_file(&path, meta.capture)?;
             let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
-            you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| {
-                let prediction = match (stepper.as_mut(), external) {
-                    (Some(stepper), _) => WholePrediction::PersonCentric(stepper.step(&block)?),
-                    (None, Some(dir)) => WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?),
-                    (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
-                };
-                seq_eval.push(&block, prediction)
+            // The blocks read whose frames a stepper that looks ahead has not answered yet.
+            let mut waiting = std::collections::VecDeque::new();
+            you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| match (stepper.as_mut(), external) {
+                (Some(stepper), _) => {
+                    let poses = stepper.step(&block)?;
+                    waiting.push_back(block);
+                    seq_eval.push_answers(&mut waiting, poses)
+                }
+                (None, Some(dir)) => {
+                    let prediction = WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?);
+                    seq_eval.push(&block, prediction)
+                }
+                (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
             })?;
+            if let Some(stepper) = stepper.as_mut() {
+                let rest = stepper.finish()?;
+                seq_eval.push_answers(&mut waiting, rest)?;
+                if let Some(b) = waiting.front() {
+                    bail!("{}: {} predicted no pose for frames {}..{}", meta.sequence, r.method, b.first_frame + 1, meta.frames);
+                }
+            }
             if let Some(dir) = external {
                 you2me_baselines::check_no_extra_prediction(dir, meta.capture, &meta.sequence, meta.frames as usize)?;
             }

@@ -178,8 +178,9 @@ fn usage_errors_exit_2() {
     }
 }
 
-/// `eval` streams a sequence block by block (stand, sit and the You2Me models): the block size
-/// changes no byte of any output, under either protocol, with OpenPose or random o_t.
+/// `eval` streams a sequence block by block (stand, sit, MotionGraph, which answers late, and
+/// the You2Me models): the block size changes no byte of any output, under either protocol,
+/// with OpenPose or random o_t.
 #[test]
 fn eval_outputs_do_not_depend_on_the_block_size() {
     let tmp = tempfile::tempdir().unwrap();
@@ -189,6 +190,9 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
     std::fs::write(&cfg, r#"{"preset": "small", "epochs": 2}"#).unwrap();
     run_ok(&["train", "--data", d, "--method", "stand", "--split", "alternating"]);
     run_ok(&["train", "--data", d, "--method", "ours", "--split", "alternating", "--config", cfg.to_str().unwrap()]);
+    let graph_cfg = tmp.path().join("graph.json");
+    std::fs::write(&graph_cfg, r#"{"k_upper": 80, "k_lower": 20}"#).unwrap();
+    run_ok(&["train", "--data", d, "--method", "motiongraph2", "--split", "alternating", "--config", graph_cfg.to_str().unwrap()]);
     let eval = |block: &str, out: &Path, method: &str, protocol: &str, ot: &str| {
         let o = std::process::Command::new(bin())
             .env("YOU2ME_BENCH_BLOCK_FRAMES", block)
@@ -198,7 +202,7 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
-    for (method, ot) in [("stand", "openpose"), ("ours", "openpose"), ("ours", "random")] {
+    for (method, ot) in [("stand", "openpose"), ("motiongraph2", "openpose"), ("ours", "openpose"), ("ours", "random")] {
         for protocol in ["you2me", "clean"] {
             let mut outputs = Vec::new();
             for block in ["1", "7", "100000"] {

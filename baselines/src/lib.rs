@@ -53,9 +53,9 @@ use you2me_core::{Capture, Pose};
 pub trait Method: Send + Sync {
     fn name(&self) -> &str;
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError>;
-    /// A [`FrameStepper`] for one sequence of `capture`, when the method needs no look-ahead
-    /// (its pose for frame t depends on frames up to t only), so that a long sequence can be
-    /// predicted block by block; `None` (the default) when it needs the whole sequence.
+    /// A [`FrameStepper`] for one sequence of `capture`, so that a long sequence can be
+    /// predicted block by block in bounded memory; `None` (the default) when the method needs
+    /// the whole sequence at once.
     fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn FrameStepper + '_>>, MethodError> {
         let _ = capture;
         Ok(None)
@@ -63,10 +63,17 @@ pub trait Method: Send + Sync {
 }
 
 /// Predicts one sequence block by block, in frame order: each block is a [`SequenceData`] of
-/// consecutive frames (`first_frame` says where it starts) and gets one pose per frame. The
-/// poses of all blocks together equal [`Method::predict`] of the whole sequence, bit for bit.
+/// consecutive frames (`first_frame` says where it starts). A method that looks ahead may
+/// answer late: each call returns the poses of the next frames not answered yet (from none
+/// up to every frame received), and [`FrameStepper::finish`] those left after the last
+/// block. The poses of all calls together equal [`Method::predict`] of the whole sequence,
+/// bit for bit, however the sequence is cut into blocks.
 pub trait FrameStepper {
     fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    /// After the last block: the poses of the frames not answered yet.
+    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+        Ok(Vec::new())
+    }
 }
 
 /// The stepper of a method whose poses depend on each frame alone.
@@ -105,6 +112,10 @@ pub(crate) trait CapturePart: Send + Sync {
     /// Whether each frame's pose depends on that frame alone (see [`Method::stepper`]).
     fn framewise(&self) -> bool {
         false
+    }
+    /// A stepper of its own, for a part that is not framewise but can stream.
+    fn stepper(&self) -> Option<Box<dyn FrameStepper + '_>> {
+        None
     }
 }
 
@@ -157,7 +168,7 @@ impl Method for Baseline {
     }
     fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn FrameStepper + '_>>, MethodError> {
         let part = self.parts.get(&capture).ok_or_else(|| MethodError::MissingCapture { dir: self.dir.clone(), capture })?;
-        Ok(part.framewise().then(|| Box::new(Framewise(self)) as Box<dyn FrameStepper + '_>))
+        Ok(if part.framewise() { Some(Box::new(Framewise(self))) } else { part.stepper() })
     }
 }
 

@@ -28,21 +28,27 @@
 //!   plus `sit_weight * -log p_t(sit state of node)` plus `lambda * transition cost`; the
 //!   output is the chosen training frame's pose.
 //!
+//! Decoding streams (`decode.rs`): memory holds the features' look-ahead and the stretch of
+//! frames on which the beam's paths still disagree, not the sequence.
+//!
 //! Nearest poses for the graph are exact when there are at most `jump_exact_max` nodes;
 //! beyond that they are searched among the members of the clusters nearest to the pose
 //! (until `jump_candidates` frames are examined), which keeps training near-linear.
 
 use crate::error::MethodError;
 use crate::kmeans::kmeans_flat;
-use crate::linalg::{mean_joint_dist, sigmoid, sq_dist, Logistic, Pca, TopK};
+use crate::linalg::{mean_joint_dist, sq_dist, Logistic, Pca, TopK};
 use crate::posture::{classify_sequence, describe, DEFAULT_SIT_RATIO};
 use crate::store::Arrays;
-use crate::{finite_pose, CapturePart};
+use crate::{finite_pose, CapturePart, FrameStepper};
+use decode::GraphDecoder;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use you2me_core::format::SequenceData;
 use you2me_core::{Capture, JointSet, Pose};
+
+mod decode;
 
 /// Numbers per frame in the homography stack (15 homographies x 9).
 pub const M_DIM: usize = 135;
@@ -251,13 +257,16 @@ fn window_bounds(i: usize, t: usize, w: usize) -> (usize, usize) {
 
 impl FeatureSpace {
     fn standardise(&self, seq: &SequenceData) -> Vec<f64> {
-        let mut z = Vec::with_capacity(seq.frames() * M_DIM);
-        for h in &seq.homography {
-            for ((&v, &m), &inv) in h.iter().zip(&self.m_mean).zip(&self.m_inv) {
-                z.push(if v.is_finite() { ((v - m) * inv).clamp(-Z_CLAMP, Z_CLAMP) } else { 0.0 });
-            }
-        }
-        z
+        seq.homography.iter().flat_map(|h| self.standardise_row(h)).collect()
+    }
+
+    /// One frame's standardised homography numbers (0 for a non-finite one).
+    fn standardise_row(&self, h: &[f64]) -> Vec<f64> {
+        h.iter()
+            .zip(&self.m_mean)
+            .zip(&self.m_inv)
+            .map(|((&v, &m), &inv)| if v.is_finite() { ((v - m) * inv).clamp(-Z_CLAMP, Z_CLAMP) } else { 0.0 })
+            .collect()
     }
 
     /// The 270-number row of frame `i`: z_i and its window mean.
@@ -317,34 +326,6 @@ struct SitModel {
     from_scene: Option<(usize, Logistic)>,
     scene_smooth: usize,
     sit_window: usize,
-}
-
-impl SitModel {
-    /// p(sit) per frame and the cue used.
-    fn predict(&self, seq: &SequenceData, y: &[f64], t: usize, d: usize) -> (Vec<f64>, &'static str) {
-        let clamp = |p: f64| p.clamp(P_SIT_FLOOR, 1.0 - P_SIT_FLOOR);
-        if let Some(c) = self.constant {
-            return (vec![clamp(c); t], "constant");
-        }
-        if let Some((dim, model)) = &self.from_scene {
-            if let Some(rows) = scene_rows(seq, *dim) {
-                let logits: Vec<f64> = rows.chunks_exact(*dim).map(|r| model.logit(r)).collect();
-                let pre = prefix(&logits, t, 1, false);
-                let p = (0..t)
-                    .map(|i| {
-                        let (a, b) = window_bounds(i, t, self.scene_smooth);
-                        clamp(sigmoid((pre[b] - pre[a]) / (b - a) as f64))
-                    })
-                    .collect();
-                return (p, "scene");
-            }
-        }
-        if let Some(model) = &self.from_motion {
-            let s = motion_stats(y, t, d, self.sit_window);
-            return (s.chunks_exact(2 * d).map(|r| clamp(sigmoid(model.logit(r)))).collect(), "motion");
-        }
-        (vec![0.5; t], "none")
-    }
 }
 
 /// One capture's trained motion graph.
@@ -984,155 +965,41 @@ impl GraphPart {
         if self.has_next[f] { f + 1 } else { f }
     }
 
-    /// The decoded node of every frame.
+    /// The decoded node of every frame: the streaming decoder (`decode.rs`) given the whole
+    /// sequence as one block.
     pub fn decode(&self, seq: &SequenceData) -> Result<Vec<u32>, MethodError> {
-        check_homography(seq)?;
-        let t = seq.frames();
-        if t == 0 {
-            return Ok(vec![]);
-        }
-        let cfg = &self.cfg;
-        let d = self.fs.d;
-        let z = self.fs.standardise(seq);
-        let y = self.fs.project(&z, t);
-        drop(z);
-        let knn = cfg.knn.min(self.n);
-        // Feature neighbours of every frame (parallel over frames; each result depends on its
-        // frame only).
-        let neigh: Vec<Vec<(f64, u32)>> = y
-            .par_chunks(d)
-            .map(|q| {
-                let mut top = TopK::new(knn);
-                for (i, f) in self.node_feat.chunks_exact(d).enumerate() {
-                    let dd = sq_dist(q, f);
-                    if dd <= top.worst() {
-                        top.push(dd, i as u32);
-                    }
-                }
-                top.into_sorted()
-            })
-            .collect();
-        let (p_sit, _) = self.sitm.predict(seq, &y, t, d);
-        let eps = cfg.smoothing;
-        let unary: Vec<(Unary, Option<Unary>, f64, f64)> = neigh
-            .iter()
-            .zip(&p_sit)
-            .map(|(nb, &ps)| {
-                let h2 = nb.last().map(|x| x.0).unwrap_or(0.0).max(1e-12);
-                let w: Vec<f64> = nb.iter().map(|x| (-x.0 / h2).exp()).collect();
-                let votes = |lab: &[u32]| -> Vec<(u32, f64)> { nb.iter().zip(&w).map(|(x, &w)| (lab[x.1 as usize], w)).collect() };
-                let main = Unary::from_votes(&votes(&self.labels), self.k, eps);
-                let lower = match self.quant {
-                    Quantisation::Full => None,
-                    Quantisation::Split => Some(Unary::from_votes(&votes(&self.labels_lower), self.k_lower, eps)),
-                };
-                (main, lower, -cfg.sit_weight * ps.ln(), -cfg.sit_weight * (1.0 - ps).ln())
-            })
-            .collect();
-        let node_cost = |t: usize, f: usize| -> f64 {
-            let (m, l, sit_c, stand_c) = &unary[t];
-            let mut c = m.cost(self.labels[f]);
-            if let Some(l) = l {
-                c += l.cost(self.labels_lower[f]);
-            }
-            c + if self.sit[f] { *sit_c } else { *stand_c }
-        };
-        let jump = |dist: f64| cfg.lambda * (cfg.alpha + cfg.beta * dist);
+        let mut decoder = GraphDecoder::new(self);
+        let mut nodes = decoder.push(seq)?;
+        nodes.extend(decoder.finish()?);
+        Ok(nodes)
+    }
 
-        // Beam Viterbi. `slot[node]` is the node's place among this frame's candidates.
-        let mut slot = vec![u32::MAX; self.n];
-        let mut back: Vec<Vec<(u32, u32)>> = Vec::with_capacity(t);
-        let mut cand: Vec<(f64, u32, u32)> = Vec::new();
-        let finish = |cand: &mut Vec<(f64, u32, u32)>, slot: &mut Vec<u32>| {
-            for e in cand.iter() {
-                slot[e.1 as usize] = u32::MAX;
-            }
-            cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            cand.truncate(cfg.beam);
-        };
-        for &(_, g) in &neigh[0] {
-            cand.push((node_cost(0, g as usize), g, u32::MAX));
-        }
-        finish(&mut cand, &mut slot);
-        let mut cur: Vec<(f64, u32)> = cand.iter().map(|e| (e.0, e.1)).collect();
-        back.push(cand.iter().map(|e| (e.1, e.2)).collect());
-        for (step, frame_neigh) in neigh.iter().enumerate().skip(1) {
-            cand.clear();
-            let relax = |cand: &mut Vec<(f64, u32, u32)>, slot: &mut Vec<u32>, node: usize, cost: f64, from: u32| {
-                let s = slot[node];
-                if s == u32::MAX {
-                    slot[node] = cand.len() as u32;
-                    cand.push((cost, node as u32, from));
-                } else {
-                    let e = &mut cand[s as usize];
-                    if cost < e.0 || (cost == e.0 && from < e.2) {
-                        e.0 = cost;
-                        e.2 = from;
-                    }
-                }
-            };
-            for (i, &(c, f)) in cur.iter().enumerate() {
-                let f = f as usize;
-                if self.has_next[f] {
-                    relax(&mut cand, &mut slot, f + 1, c, i as u32);
-                }
-                let a = self.anchor(f);
-                let (lo, hi) = (self.jump_off[a] as usize, self.jump_off[a + 1] as usize);
-                for (&g, &dist) in self.jump_idx[lo..hi].iter().zip(&self.jump_dist[lo..hi]) {
-                    relax(&mut cand, &mut slot, g as usize, c + jump(dist), i as u32);
-                }
-            }
-            let sources = cfg.feature_jump_sources.min(cur.len());
-            for &(_, g) in frame_neigh {
-                let g = g as usize;
-                let mut best = (f64::INFINITY, u32::MAX);
-                for (i, &(c, f)) in cur[..sources].iter().enumerate() {
-                    let a = self.anchor(f as usize);
-                    let cost = if a == g && self.has_next[f as usize] { c } else { c + jump(mean_joint_dist(self.pose(a), self.pose(g))) };
-                    if cost < best.0 {
-                        best = (cost, i as u32);
-                    }
-                }
-                if best.1 != u32::MAX {
-                    relax(&mut cand, &mut slot, g, best.0, best.1);
-                }
-            }
-            for e in cand.iter_mut() {
-                e.0 += node_cost(step, e.1 as usize);
-            }
-            finish(&mut cand, &mut slot);
-            if cand.is_empty() {
-                // Cannot happen (every beam entry has at least its feature neighbours), but a
-                // defensive restart beats an index panic.
-                for &(_, g) in frame_neigh {
-                    cand.push((node_cost(step, g as usize), g, 0));
-                }
-                finish(&mut cand, &mut slot);
-            }
-            cur.clear();
-            cur.extend(cand.iter().map(|e| (e.0, e.1)));
-            back.push(cand.iter().map(|e| (e.1, e.2)).collect());
-        }
-        let mut out = vec![0u32; t];
-        let mut idx = 0usize;
-        for step in (0..t).rev() {
-            let Some(&(node, from)) = back[step].get(idx) else {
-                return Err(MethodError::sequence(&seq.meta.sequence, "internal error: broken Viterbi back-pointer"));
-            };
-            out[step] = node;
-            idx = from as usize;
-        }
-        Ok(out)
+    fn poses_of(&self, nodes: &[u32]) -> Vec<Pose> {
+        nodes.iter().map(|&f| self.pose(f as usize).chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()).collect()
+    }
+}
+
+/// A sequence decoded block by block: the poses of the frames settled so far.
+struct GraphStepper<'a> {
+    part: &'a GraphPart,
+    decoder: GraphDecoder<'a>,
+}
+
+impl FrameStepper for GraphStepper<'_> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        Ok(self.part.poses_of(&self.decoder.push(block)?))
+    }
+    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+        Ok(self.part.poses_of(&self.decoder.finish()?))
     }
 }
 
 impl CapturePart for GraphPart {
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
-        let nodes = self.decode(seq)?;
-        Ok(nodes
-            .iter()
-            .map(|&f| self.pose(f as usize).chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
-            .collect())
+        Ok(self.poses_of(&self.decode(seq)?))
+    }
+    fn stepper(&self) -> Option<Box<dyn FrameStepper + '_>> {
+        Some(Box::new(GraphStepper { part: self, decoder: GraphDecoder::new(self) }))
     }
 }
 
