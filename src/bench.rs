@@ -158,6 +158,9 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
     let graph_model = dir.join("mem-graph-model");
     let _ = std::fs::remove_dir_all(&graph_model);
     let graph = graph_model.to_string_lossy().to_string();
+    let deconv_model = dir.join("mem-deconv-model");
+    let _ = std::fs::remove_dir_all(&deconv_model);
+    let deconv = deconv_model.to_string_lossy().to_string();
     for n in lengths {
         let base = dir.join(format!("mem{n}"));
         let release = base.join("release");
@@ -202,24 +205,39 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                 }
                 run_measured(&exe, &["eval", "--data", &d, "--method", "motiongraph", "--model", &graph, "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
             };
-            Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0, ours_kib, mg_kib))
+            // DeconvNet reads the frames as it predicts (on the files with images), one network
+            // (small preset, one epoch) trained on the shortest sequences
+            let deconv_kib = if images {
+                if !deconv_model.join("model.json").exists() {
+                    let cfg = data.with_extension("deconv.json");
+                    std::fs::write(&cfg, r#"{"preset": "small", "epochs": 1}"#)?;
+                    let cfg = cfg.to_string_lossy().to_string();
+                    run_measured(&exe, &["train", "--data", &d, "--method", "deconvnet", "--split", "all", "--config", &cfg, "--out", &deconv], &log)?;
+                }
+                run_measured(&exe, &["eval", "--data", &d, "--method", "deconvnet", "--model", &deconv, "--split", "all", "--protocol", "clean", "--bootstrap", "200", "--out", &results], &log)?
+            } else {
+                0
+            };
+            Ok((ingest_kib, eval_kib, bytes as f64 / 1048576.0, ours_kib, mg_kib.max(deconv_kib)))
         };
         let (ingest_kib, eval_kib, mcap_mib, ours_kib, mg_kib) = measure(&data, false)?;
         // The same sequences with the frames' JPEGs passed through: eval streams the file and
         // skips the images unread, so its peak should not follow the file size.
-        let (_, eval_img_kib, mcap_img_mib, _, _) = measure(&base.join("data-images"), true)?;
+        let (_, eval_img_kib, mcap_img_mib, _, deconv_kib) = measure(&base.join("data-images"), true)?;
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (MCAP files {:.1} MiB)",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (stand), {:>7.1} MiB (deconvnet) (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
             ours_kib as f64 / 1024.0,
             mg_kib as f64 / 1024.0,
             mcap_mib,
             eval_img_kib as f64 / 1024.0,
+            deconv_kib as f64 / 1024.0,
             mcap_img_mib
         );
         let _ = std::fs::remove_dir_all(&base);
     }
     let _ = std::fs::remove_dir_all(&graph_model);
+    let _ = std::fs::remove_dir_all(&deconv_model);
     Ok(())
 }

@@ -173,8 +173,8 @@ pub fn train(a: TrainArgs) -> CmdResult {
 enum Loaded {
     Baseline(Box<dyn you2me_baselines::Method>),
     Model(you2me_model::You2MeModel),
-    /// The network, and the data folder with its manifest (the frames are read per sequence).
-    Deconv(you2me_deconvnet::DeconvNet, PathBuf, Manifest),
+    /// The network; its stepper reads each sequence's frames as it predicts.
+    Deconv(you2me_deconvnet::DeconvNet),
     External(PathBuf),
 }
 
@@ -204,22 +204,17 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta,
 }
 
 /// Person-centric predictions of a whole sequence, or (`external`) predictions already in the
-/// released convention: the path of the methods that need the whole sequence at once.
+/// released convention. Whole sequences are predicted only by a method without a stepper.
 enum WholePrediction {
     PersonCentric(Vec<Pose>),
     Released(Vec<Pose>),
 }
 
-fn predict_whole(loaded: &Loaded, seq: &SequenceData, ot: &str, partner: Option<&SequenceData>) -> anyhow::Result<WholePrediction> {
+fn predict_whole(loaded: &Loaded, seq: &SequenceData) -> anyhow::Result<WholePrediction> {
     Ok(WholePrediction::PersonCentric(match loaded {
-        // read block by block in `eval_method`, never whole
-        Loaded::External(_) => bail!("internal: external predictions of {} asked for whole", seq.meta.sequence),
         Loaded::Baseline(m) => m.predict(seq)?,
-        Loaded::Model(m) => m.predict_with(seq, &ot_source(m, ot, &seq.meta, partner)?)?,
-        Loaded::Deconv(m, data, manifest) => {
-            let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} is not in the manifest", seq.meta.sequence))?;
-            m.predict_frames(seq, &you2me_core::format::load_images(&data.join(&e.file))?)?
-        }
+        // these stream block by block in `eval_method`, never whole
+        Loaded::External(_) | Loaded::Model(_) | Loaded::Deconv(_) => bail!("internal: {} asked for whole", seq.meta.sequence),
     }))
 }
 
@@ -280,6 +275,47 @@ impl FirstPassBuilder {
     }
 }
 
+/// What scoring and the figures need of a block of frames: the wearer's poses and how much of
+/// the interactee OpenPose saw. A block waits in this form while a stepper that looks ahead
+/// has not answered it, without the method's inputs (homographies, keypoints, scene).
+struct Truth {
+    first_frame: usize,
+    wearer_released: Vec<Pose>,
+    wearer_confidence: Option<Vec<Vec<f64>>>,
+    wearer_pc: Vec<Pose>,
+    /// The share of the interactee's keypoints detected, per frame.
+    visible: Vec<f64>,
+}
+
+impl Truth {
+    fn of(block: SequenceData) -> Truth {
+        Truth {
+            first_frame: block.first_frame,
+            visible: block.keypoints.iter().map(|k| k.visible_fraction()).collect(),
+            wearer_released: block.wearer_released,
+            wearer_confidence: block.wearer_confidence,
+            wearer_pc: block.wearer_pc,
+        }
+    }
+
+    fn frames(&self) -> usize {
+        self.wearer_released.len()
+    }
+
+    /// The first `n` frames as a block of their own; `self` keeps the rest.
+    fn split_front(&mut self, n: usize) -> Truth {
+        let n = n.min(self.frames());
+        let rest = Truth {
+            first_frame: self.first_frame + n,
+            wearer_released: self.wearer_released.split_off(n),
+            wearer_confidence: self.wearer_confidence.as_mut().map(|c| c.split_off(n.min(c.len()))),
+            wearer_pc: self.wearer_pc.split_off(n.min(self.wearer_pc.len())),
+            visible: self.visible.split_off(n.min(self.visible.len())),
+        };
+        std::mem::replace(self, rest)
+    }
+}
+
 /// Scores one sequence under every protocol as its predictions arrive, block by block, and
 /// gathers the report's figure data when asked to.
 struct SequenceEval {
@@ -307,12 +343,12 @@ impl SequenceEval {
     }
 
     /// One block of the sequence with its predictions.
-    fn push(&mut self, block: &SequenceData, prediction: WholePrediction) -> anyhow::Result<()> {
+    fn push(&mut self, block: &Truth, prediction: WholePrediction) -> anyhow::Result<()> {
         let (released, pc) = match prediction {
             WholePrediction::Released(r) => (r, None),
             WholePrediction::PersonCentric(pc) => {
                 if pc.len() != block.frames() {
-                    bail!("{}: the method predicted {} frames for {} (frames {}..)", block.meta.sequence, pc.len(), block.frames(), block.first_frame + 1);
+                    bail!("{}: the method predicted {} frames for {} (frames {}..)", self.sequence, pc.len(), block.frames(), block.first_frame + 1);
                 }
                 (pc.iter().map(|p| person_centric_to_released(self.capture, p, self.size)).collect(), Some(pc))
             }
@@ -331,7 +367,7 @@ impl SequenceEval {
 
     /// Poses of the oldest frames not scored yet, as a stepper hands them out, scored against
     /// the blocks `waiting` for them (a block answered in part keeps its other frames).
-    fn push_answers(&mut self, waiting: &mut std::collections::VecDeque<SequenceData>, mut poses: Vec<Pose>) -> anyhow::Result<()> {
+    fn push_answers(&mut self, waiting: &mut std::collections::VecDeque<Truth>, mut poses: Vec<Pose>) -> anyhow::Result<()> {
         loop {
             let Some(front) = waiting.front_mut() else {
                 if poses.is_empty() {
@@ -348,8 +384,7 @@ impl SequenceEval {
                 let Some(block) = waiting.pop_front() else { return Ok(()) };
                 self.push(&block, WholePrediction::PersonCentric(now))?;
             } else {
-                let answered = front.frames_range(0, n);
-                *front = front.frames_range(n, front.frames());
+                let answered = front.split_front(n);
                 self.push(&answered, WholePrediction::PersonCentric(now))?;
             }
         }
@@ -419,7 +454,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         if you2me_model::METHODS.contains(&r.method) {
             Loaded::Model(you2me_model::load(&model_dir)?)
         } else if r.method == "deconvnet" {
-            Loaded::Deconv(you2me_deconvnet::load(&model_dir)?, r.data.to_path_buf(), manifest.clone())
+            Loaded::Deconv(you2me_deconvnet::load(&model_dir)?)
         } else {
             Loaded::Baseline(you2me_baselines::load_baseline(&model_dir)?)
         }
@@ -428,12 +463,13 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
     }
     // One sequence at a time, and within it one block of frames at a time for the methods
-    // with a stepper (stand, sit, MotionGraph, the You2Me models): a pass over the wearer's
-    // poses for the sequence-wide scales, then blocks read, predicted and scored in order, the
-    // per-frame errors parked in a temporary file. A stepper may answer late (MotionGraph
-    // looks ahead), so the blocks it has not answered wait. Memory holds a block or two, not
-    // the sequence. External predictions are read block by block too (one file per frame).
-    // DeconvNet takes the whole sequence at once.
+    // with a stepper (every method here): a pass over the wearer's poses for the
+    // sequence-wide scales, then blocks read, predicted and scored in order, the per-frame
+    // errors parked in a temporary file. A stepper may answer late (MotionGraph looks ahead,
+    // DeconvNet predicts chunks of frames), so the blocks it has not answered wait. Memory
+    // holds a block or two, not the sequence. DeconvNet's frames come from a second reader
+    // of the file, a few frames ahead. External predictions are read block by block too (one
+    // file per frame).
     let pb = progress_bar(test.len() as u64, "eval");
     let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
     let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
@@ -455,7 +491,8 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         let mut stepper: Option<Box<dyn you2me_baselines::FrameStepper + '_>> = match &loaded {
             Loaded::Baseline(m) => m.stepper(meta.capture)?,
             Loaded::Model(m) => Some(Box::new(m.stepper_with(meta.capture, ot_source(m, r.ot_source, &meta, partner.as_ref())?)?)),
-            Loaded::Deconv(..) | Loaded::External(_) => None,
+            Loaded::Deconv(m) => Some(Box::new(m.stepper(meta.capture, you2me_core::format::ImageStream::open(&path)?)?)),
+            Loaded::External(_) => None,
         };
         let external = match &loaded {
             Loaded::External(dir) => Some(dir),
@@ -469,12 +506,12 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| match (stepper.as_mut(), external) {
                 (Some(stepper), _) => {
                     let poses = stepper.step(&block)?;
-                    waiting.push_back(block);
+                    waiting.push_back(Truth::of(block));
                     seq_eval.push_answers(&mut waiting, poses)
                 }
                 (None, Some(dir)) => {
                     let prediction = WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?);
-                    seq_eval.push(&block, prediction)
+                    seq_eval.push(&Truth::of(block), prediction)
                 }
                 (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
             })?;
@@ -493,8 +530,8 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             let seq = load_sequence(&path)?;
             let first = FirstPass::of_sequence(&seq);
             let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
-            let prediction = predict_whole(&loaded, &seq, r.ot_source, partner.as_ref())?;
-            seq_eval.push(&seq, prediction)?;
+            let prediction = predict_whole(&loaded, &seq)?;
+            seq_eval.push(&Truth::of(seq), prediction)?;
             seq_eval
         };
         seq_eval.finish(&mut scored, &mut extras)?;
@@ -542,7 +579,7 @@ impl FigureData {
         FigureData { capture: meta.capture, sequence: meta.sequence.clone(), method: method.to_string(), err: Vec::new(), visible: Vec::new(), best: None, worst: None }
     }
 
-    fn push(&mut self, block: &SequenceData, pc: &[Pose]) {
+    fn push(&mut self, block: &Truth, pc: &[Pose]) {
         for (i, (t, p)) in block.wearer_pc.iter().zip(pc).enumerate() {
             let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
             let e = if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 };
@@ -557,7 +594,7 @@ impl FigureData {
             }
             self.err.push(e);
         }
-        self.visible.extend(block.keypoints.iter().map(|k| k.visible_fraction()));
+        self.visible.extend(&block.visible);
     }
 
     fn finish(self, extras: &mut you2me_reports::Extras) {

@@ -218,6 +218,44 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
     }
 }
 
+/// DeconvNet reads each sequence's frames from a second reader of the file as it predicts,
+/// in fixed chunks of frames: the block size changes no byte of its outputs, and a dataset
+/// ingested without images is refused naming the file.
+#[test]
+fn deconvnet_streams_its_frames_whatever_the_block_size() {
+    let tmp = tempfile::tempdir().unwrap();
+    let release = tmp.path().join("release");
+    run_ok(&["synth", "--out", release.to_str().unwrap(), "--frames", "150", "--captures", "kinect", "--sequences-per-activity", "2", "--seed", "3"]);
+    let data = tmp.path().join("data");
+    run_ok(&["ingest", release.to_str().unwrap(), "--out", data.to_str().unwrap()]);
+    let d = data.to_str().unwrap();
+    let cfg = tmp.path().join("deconv.json");
+    std::fs::write(&cfg, r#"{"preset": "small", "epochs": 1}"#).unwrap();
+    run_ok(&["train", "--data", d, "--method", "deconvnet", "--split", "alternating", "--config", cfg.to_str().unwrap()]);
+    let mut outputs = Vec::new();
+    // 150 frames: chunks of 64, 64 and 22, cut across blocks of 1, 7 and 100 frames
+    for block in ["1", "7", "100", "100000"] {
+        let out = tmp.path().join(format!("r-{block}"));
+        let o = std::process::Command::new(bin())
+            .env("YOU2ME_BENCH_BLOCK_FRAMES", block)
+            .args(["eval", "--data", d, "--method", "deconvnet", "--split", "alternating", "--bootstrap", "100", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let dir = out.join("deconvnet");
+        outputs.push(["metrics.json", "errors.parquet", "extras.json"].map(|f| std::fs::read(dir.join(f)).unwrap()));
+    }
+    assert!(outputs.windows(2).all(|w| w[0] == w[1]), "deconvnet outputs differ between block sizes");
+    let bare = tmp.path().join("bare");
+    run_ok(&["ingest", release.to_str().unwrap(), "--out", bare.to_str().unwrap(), "--no-images"]);
+    let model = data.join("models/deconvnet");
+    let o = run(&["eval", "--data", bare.to_str().unwrap(), "--method", "deconvnet", "--model", model.to_str().unwrap(), "--split", "alternating", "--out", tmp.path().join("r-bare").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains(".mcap") && e.contains("--no-images") && !e.contains("panicked"), "{e}");
+    assert!(!tmp.path().join("r-bare/deconvnet").exists(), "a failed eval left results");
+}
+
 /// The README's first command: `demo` runs the whole chain on the embedded default, and a
 /// rerun resumes (models kept) and gives the same report, byte for byte.
 #[test]

@@ -7,6 +7,7 @@
 //! tolerant readers of [`text`]; every output is written under a temporary name and renamed.
 
 pub mod error;
+mod hdpose;
 pub mod homography;
 pub mod jpeg;
 pub mod numbered;

@@ -138,7 +138,7 @@ pub(crate) struct Stream {
 
 /// The longest interval between two samples that is interpolated across: 2.5 times the
 /// median interval (upper median), so that a dropout is a gap, not a long straight line.
-fn max_gap_of(times: &[f64]) -> f64 {
+pub(crate) fn max_gap_of(times: &[f64]) -> f64 {
     let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     d.sort_by(f64::total_cmp);
     2.5 * d.get(d.len() / 2).copied().unwrap_or(1.0)
@@ -146,7 +146,7 @@ fn max_gap_of(times: &[f64]) -> f64 {
 
 /// Linear interpolation between samples `(t0, a)` and `(t1, b)` at `q`, t0 < q < t1 (the rule
 /// of [`Stream::at`]).
-fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_gap: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
+pub(crate) fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_gap: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
     if t1 - t0 > max_gap {
         return None;
     }
@@ -331,10 +331,10 @@ struct Resampled {
     ids: Option<(i64, Option<i64>)>,
 }
 
-/// Where a person's samples come from: Panoptic bodies held as a [`Stream`] of (x, y, z,
-/// confidence) rows, or a Kinect CSV read as it is queried.
+/// Where a person's samples come from: a Panoptic body's files or a Kinect CSV, each read as
+/// it is queried.
 enum Source {
-    Panoptic(Stream),
+    Panoptic(crate::hdpose::BodyStream),
     KinectCsv(CsvStream),
 }
 
@@ -361,7 +361,7 @@ impl Resampled {
         let t = skeleton_time(&self.sync, v, self.fps);
         Ok(match source {
             Source::Panoptic(stream) => {
-                stream.at(t, &PANOPTIC_CONF_COLS).map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
+                stream.at(t, &PANOPTIC_CONF_COLS)?.map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
             }
             Source::KinectCsv(csv) => csv.at(t)?.map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None)),
         })
@@ -681,35 +681,11 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
     if !hd.is_dir() {
         return Err(IngestError::parse(&hd, "missing: a raw Panoptic sequence needs hdPose3d/body3DScene_{K}.json"));
     }
-    let frames = you2me_features::read_panoptic_hdpose(&hd).map_err(|e| feature_err(&hd, e))?;
-    {
-        let mut h = Sha256::new();
-        for f in &frames {
-            h.update(format!("{}|{}|", f.index, f.univ_time_ms).as_bytes());
-            for b in &f.bodies {
-                h.update(b.id.to_le_bytes());
-                for j in &b.joints {
-                    for v in j {
-                        h.update(v.to_le_bytes());
-                    }
-                }
-            }
-        }
-        hashes.insert("skeleton".into(), hex(&h.finalize()));
-    }
-    let t0 = frames[0].univ_time_ms;
-    // one stream per body id
-    let mut by_id: BTreeMap<i64, (Vec<f64>, Vec<&you2me_features::PanopticBody>)> = BTreeMap::new();
-    for f in &frames {
-        for b in &f.bodies {
-            let e = by_id.entry(b.id).or_default();
-            e.0.push((f.univ_time_ms - t0) / 1000.0);
-            e.1.push(b);
-        }
-    }
-    if by_id.is_empty() {
-        return Err(IngestError::parse(&hd, "no body in any frame"));
-    }
+    // first pass: every file checked and hashed; kept per body: sample times, files and the
+    // trunk's rotation (for the alignment)
+    let mut tracks = crate::hdpose::HdPoseTracks::read(&hd)?;
+    hashes.insert("skeleton".into(), tracks.hash.clone());
+    let by_id = &tracks.by_id;
     let unknown_id = |id: i64| IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>()));
     let (wearer_id, sync, estimate) = match (opts.wearer_override, opts.offset) {
         (Some(id), Some(o)) => {
@@ -721,12 +697,11 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
         _ => {
             // estimate the alignment for every candidate (or the given one)
             let mut results: Vec<(i64, std::result::Result<SyncEstimate, FeatureError>)> = Vec::new();
-            for (id, (t, bodies)) in &by_id {
+            for (id, track) in by_id {
                 if opts.wearer_override.is_some_and(|w| w != *id) {
                     continue;
                 }
-                let trunk = you2me_features::trunk_rotation_series_panoptic(bodies);
-                results.push((*id, you2me_features::estimate_offset(camera_rates, fps, t, &trunk)));
+                results.push((*id, you2me_features::estimate_offset(camera_rates, fps, &track.times, &track.trunk)));
             }
             if let (Some(id), true) = (opts.wearer_override, results.is_empty()) {
                 return Err(unknown_id(id));
@@ -775,18 +750,11 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
         }
     };
     // the interactee: the other body present in most frames
-    let interactee_id = by_id.iter().filter(|(id, _)| **id != wearer_id).max_by_key(|(id, (t, _))| (t.len(), std::cmp::Reverse(**id))).map(|(id, _)| *id);
-    let stream_of = |id: i64| -> Stream {
-        let (t, bodies) = &by_id[&id];
-        Stream::new(t.clone(), bodies.iter().map(|b| b.joints.iter().flatten().copied().collect()).collect())
-    };
-    let people = Resampled {
-        sync,
-        fps,
-        wearer: Source::Panoptic(stream_of(wearer_id)),
-        interactee: interactee_id.map(|id| Source::Panoptic(stream_of(id))),
-        ids: Some((wearer_id, interactee_id)),
-    };
+    let interactee_id = by_id.iter().filter(|(id, _)| **id != wearer_id).max_by_key(|(id, t)| (t.times.len(), std::cmp::Reverse(**id))).map(|(id, _)| *id);
+    let mut stream_of = |id: i64| tracks.stream(id).ok_or_else(|| IngestError::seq(&seq.name, format!("internal: body {id} has no track")));
+    let wearer = Source::Panoptic(stream_of(wearer_id)?);
+    let interactee = interactee_id.map(&mut stream_of).transpose()?.map(Source::Panoptic);
+    let people = Resampled { sync, fps, wearer, interactee, ids: Some((wearer_id, interactee_id)) };
     if interactee_id.is_some() {
         let missing = people.interactee_missing(n_video)?;
         if missing > 0 {

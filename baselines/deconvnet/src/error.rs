@@ -63,6 +63,22 @@ impl DeconvError {
     pub(crate) fn artifact(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         DeconvError::Artifact { path: path.into(), message: message.into() }
     }
+
+    /// As the [`you2me_baselines::FrameStepper`] trait speaks it: the structured variants
+    /// where both types have them, the full message otherwise.
+    pub(crate) fn into_method_error(self, sequence: &str) -> MethodError {
+        match self {
+            DeconvError::Method(m) => m,
+            DeconvError::Core(c) => MethodError::Core(c),
+            DeconvError::Io { path, source } => MethodError::Io { path, source },
+            DeconvError::Json { path, source } => MethodError::Json { path, source },
+            DeconvError::Artifact { path, message } => MethodError::Artifact { path, message },
+            DeconvError::MissingCapture { dir, capture } => MethodError::MissingCapture { dir, capture },
+            DeconvError::Sequence { sequence, message } => MethodError::Sequence { sequence, message },
+            DeconvError::Frame { sequence, frame, message } => MethodError::Frame { sequence, frame, message },
+            other => MethodError::Sequence { sequence: sequence.to_string(), message: other.to_string() },
+        }
+    }
 }
 
 /// Attach a context to a candle error (`.ctx("forward")?`).

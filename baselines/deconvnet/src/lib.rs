@@ -58,8 +58,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use store::{mix, read_tensors, write_tensors, Fnv};
-use you2me_baselines::ModelCard;
-use you2me_core::format::SequenceData;
+use you2me_baselines::{MethodError, ModelCard};
+use you2me_core::format::{ImageStream, SequenceData};
 use you2me_core::{Capture, Pose};
 
 /// The method name in model cards.
@@ -108,36 +108,112 @@ impl DeconvNet {
     /// i + 1), in the joint set of the sequence's capture.
     pub fn predict_frames(&self, seq: &SequenceData, jpegs: &[Vec<u8>]) -> Result<Vec<Pose>, DeconvError> {
         let name = &seq.meta.sequence;
-        let capture = seq.meta.capture;
-        let part = self.parts.get(&capture).ok_or_else(|| DeconvError::MissingCapture { dir: self.dir.clone(), capture })?;
+        let part = self.part(seq.meta.capture)?;
         if jpegs.len() != seq.frames() {
             return Err(DeconvError::sequence(name, format!("{} frames but {} images", seq.frames(), jpegs.len())));
         }
-        let size = part.net.cfg.input_size;
         let hint = (seq.meta.image_width, seq.meta.image_height);
-        let chunk = if size >= 128 { 8 } else { 64 };
-        let j = part.net.dim / 3;
+        let chunk = part.chunk_frames();
         let mut out = Vec::with_capacity(jpegs.len());
         for (c, block) in jpegs.chunks(chunk).enumerate() {
-            let frames = image::decode_all(name, block, hint, size).map_err(|e| match e {
-                DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: frame + c * chunk, message },
-                other => other,
-            })?;
-            let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
-            let x = image::batch(&refs, size)?;
-            let (y, _) = part.net.forward(&x, false)?;
-            let rows = y.to_vec2::<f32>().ctx("prediction")?;
-            for row in rows {
-                let pose: Pose = (0..j)
+            out.extend(part.predict_chunk(name, hint, block, c * chunk)?);
+        }
+        Ok(out)
+    }
+
+    /// A stepper for one sequence of `capture` whose frames come from `images`: it predicts
+    /// the same chunks of frames as [`DeconvNet::predict_frames`] (so the same poses, bit for
+    /// bit) and holds at most one chunk of frames.
+    pub fn stepper(&self, capture: Capture, images: ImageStream) -> Result<DeconvStepper<'_>, DeconvError> {
+        Ok(DeconvStepper { part: self.part(capture)?, images, waiting: Vec::new(), first: 0, sequence: None })
+    }
+
+    fn part(&self, capture: Capture) -> Result<&Part, DeconvError> {
+        self.parts.get(&capture).ok_or_else(|| DeconvError::MissingCapture { dir: self.dir.clone(), capture })
+    }
+}
+
+impl Part {
+    /// Frames per forward pass. Fixed per input size, not per block: a batch's rows can round
+    /// differently with the batch's size, so every path cuts a sequence into the same chunks.
+    fn chunk_frames(&self) -> usize {
+        if self.net.cfg.input_size >= 128 { 8 } else { 64 }
+    }
+
+    /// The poses of consecutive frames from `first` (0-based, for error messages) on.
+    fn predict_chunk(&self, name: &str, hint: (u32, u32), jpegs: &[Vec<u8>], first: usize) -> Result<Vec<Pose>, DeconvError> {
+        let size = self.net.cfg.input_size;
+        let frames = image::decode_all(name, jpegs, hint, size).map_err(|e| match e {
+            DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: frame + first, message },
+            other => other,
+        })?;
+        let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
+        let x = image::batch(&refs, size)?;
+        let (y, _) = self.net.forward(&x, false)?;
+        let rows = y.to_vec2::<f32>().ctx("prediction")?;
+        let j = self.net.dim / 3;
+        Ok(rows
+            .iter()
+            .map(|row| {
+                (0..j)
                     .map(|k| {
-                        let v = |d: usize| (row[3 * k + d] * part.std[3 * k + d] + part.mean[3 * k + d]) as f64;
+                        let v = |d: usize| (row[3 * k + d] * self.std[3 * k + d] + self.mean[3 * k + d]) as f64;
                         [v(0), v(1), v(2)]
                     })
-                    .collect();
-                out.push(pose);
+                    .collect()
+            })
+            .collect())
+    }
+}
+
+/// Predicts a sequence block by block from its [`ImageStream`] (see [`DeconvNet::stepper`]):
+/// it answers a chunk's frames once the chunk is complete, the last chunk at the end.
+pub struct DeconvStepper<'a> {
+    part: &'a Part,
+    images: ImageStream,
+    /// The frames of the chunk being filled, from frame `first` (0-based) on.
+    waiting: Vec<Vec<u8>>,
+    first: usize,
+    /// The sequence's name and image size, from its first block.
+    sequence: Option<(String, (u32, u32))>,
+}
+
+impl DeconvStepper<'_> {
+    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, DeconvError> {
+        let meta = &block.meta;
+        let (name, hint) = self.sequence.get_or_insert_with(|| (meta.sequence.clone(), (meta.image_width, meta.image_height))).clone();
+        let chunk = self.part.chunk_frames();
+        let mut out = Vec::new();
+        for _ in 0..block.frames() {
+            self.waiting.push(self.images.next_frame()?);
+            if self.waiting.len() == chunk {
+                out.extend(self.part.predict_chunk(&name, hint, &self.waiting, self.first)?);
+                self.first += chunk;
+                self.waiting.clear();
             }
         }
         Ok(out)
+    }
+
+    pub fn finish(&mut self) -> Result<Vec<Pose>, DeconvError> {
+        let Some((name, hint)) = self.sequence.clone() else { return Ok(Vec::new()) };
+        if self.waiting.is_empty() {
+            return Ok(Vec::new());
+        }
+        let out = self.part.predict_chunk(&name, hint, &self.waiting, self.first)?;
+        self.first += self.waiting.len();
+        self.waiting.clear();
+        Ok(out)
+    }
+}
+
+impl you2me_baselines::FrameStepper for DeconvStepper<'_> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        DeconvStepper::step(self, block).map_err(|e| e.into_method_error(&block.meta.sequence))
+    }
+    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+        let sequence = self.sequence.as_ref().map(|s| s.0.clone()).unwrap_or_default();
+        DeconvStepper::finish(self).map_err(|e| e.into_method_error(&sequence))
     }
 }
 

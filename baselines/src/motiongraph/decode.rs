@@ -22,6 +22,9 @@ use rayon::prelude::*;
 use std::collections::VecDeque;
 use you2me_core::format::SequenceData;
 
+/// Frames taken in before the stages move on, so that a large block's temporaries (270
+/// numbers a frame before projection) stay small.
+const ADVANCE_EVERY: usize = 64;
 /// The beam's paths are checked for a common ancestor every this many frames.
 const SETTLE_EVERY: usize = 32;
 /// At most this many frames wait for the beam's paths to meet (about 6.5 MB of back-pointers
@@ -151,8 +154,12 @@ impl<'a> GraphDecoder<'a> {
         if block.frames() > 0 && self.cue.is_none() {
             self.cue = Some(self.choose_cue(block));
         }
+        let mut out = Vec::new();
         for (i, h) in block.homography.iter().enumerate() {
             let frame = block.first_frame + i;
+            if i > 0 && i % ADVANCE_EVERY == 0 {
+                out.extend(self.advance(false)?);
+            }
             if h.len() != M_DIM {
                 return Err(MethodError::frame(&self.sequence, frame, format!("homography stack has {} values, expected {M_DIM}", h.len())));
             }
@@ -173,7 +180,8 @@ impl<'a> GraphDecoder<'a> {
             }
             self.received += 1;
         }
-        self.advance(false)
+        out.extend(self.advance(false)?);
+        Ok(out)
     }
 
     /// After the last block: the nodes of the frames not handed out yet.

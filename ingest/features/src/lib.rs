@@ -41,7 +41,7 @@ pub use homography::{
 };
 pub use npy::{scene_from_npy, NpyRows};
 pub use raw::{
-    integrated_trunk_rotation, kinect_trunk_frame, read_kinect_csv, KinectCsv, read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
+    integrated_trunk_rotation, kinect_trunk_frame, panoptic_trunk_frame, read_kinect_csv, KinectCsv, read_panoptic_hdpose, PanopticFiles, TrunkIntegrator, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
     PanopticBody, PanopticFrame,
 };
 pub use sync::{estimate_offset, rotation_rate_of_stack, rotation_rates_from_stacks, SyncEstimate};

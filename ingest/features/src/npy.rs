@@ -29,8 +29,8 @@ const HEADER_MAX: usize = 1 << 20;
 /// An opened `.npy` of `frames x D` (or 1-D: `D`, one frame) float32 or float64 values,
 /// little or big endian, C or Fortran order, read one row at a time: a C-order file (what
 /// `np.save` writes) is never held in memory, each row is read where it lies when asked for.
-/// A Fortran-order file is read whole when opened, since each of its rows is spread over the
-/// whole file.
+/// A Fortran-order file spreads each row over the whole file (one value per column), so its
+/// rows are read [`FORTRAN_BLOCK_ROWS`] at a time: one read per column, one block in memory.
 #[derive(Debug)]
 pub struct NpyRows {
     path: std::path::PathBuf,
@@ -41,8 +41,18 @@ pub struct NpyRows {
     /// Byte offset of the data.
     start: u64,
     file: std::sync::Mutex<std::fs::File>,
-    /// Fortran order: every row, read when opened.
-    whole: Option<Vec<Vec<f32>>>,
+    /// Fortran order: the block of rows read last.
+    fortran: Option<std::sync::Mutex<RowBlock>>,
+}
+
+/// Rows of a Fortran-order file read together.
+pub const FORTRAN_BLOCK_ROWS: usize = 1024;
+
+/// Rows `first .. first + rows.len()` of a Fortran-order file.
+#[derive(Debug, Default)]
+struct RowBlock {
+    first: usize,
+    rows: Vec<Vec<f32>>,
 }
 
 impl NpyRows {
@@ -118,22 +128,8 @@ impl NpyRows {
         if have != need as u64 {
             return Err(bad(path, format!("shape {rows}x{cols} of {size}-byte floats needs {need} data bytes, file has {have}")));
         }
-        let mut npy = NpyRows { path: path.to_path_buf(), rows, cols, size, big, start: end as u64, file: std::sync::Mutex::new(file), whole: None };
-        if fortran {
-            let mut data = Vec::with_capacity(need);
-            npy.with_file(|f| {
-                use std::io::{Seek, SeekFrom};
-                f.seek(SeekFrom::Start(end as u64))?;
-                f.take(need as u64).read_to_end(&mut data).map(|_| ())
-            })?;
-            let mut whole = Vec::with_capacity(rows);
-            for r in 0..rows {
-                let row: Vec<f32> = (0..cols).map(|c| npy.value(&data, c * rows + r)).collect();
-                whole.push(npy.checked(r, row)?);
-            }
-            npy.whole = Some(whole);
-        }
-        Ok(npy)
+        let fortran = fortran.then(|| std::sync::Mutex::new(RowBlock::default()));
+        Ok(NpyRows { path: path.to_path_buf(), rows, cols, size, big, start: end as u64, file: std::sync::Mutex::new(file), fortran })
     }
 
     pub fn path(&self) -> &Path {
@@ -155,8 +151,13 @@ impl NpyRows {
         if index >= self.rows {
             return Err(FeatureError::Frame { path: self.path.clone(), frame: index + 1, message: format!("past the file's {} rows", self.rows) });
         }
-        if let Some(whole) = &self.whole {
-            return Ok(whole[index].clone());
+        if let Some(block) = &self.fortran {
+            let mut block = block.lock().unwrap_or_else(|e| e.into_inner());
+            if !(block.first..block.first + block.rows.len()).contains(&index) {
+                *block = self.fortran_block(index / FORTRAN_BLOCK_ROWS * FORTRAN_BLOCK_ROWS)?;
+            }
+            let row = block.rows[index - block.first].clone();
+            return self.checked(index, row);
         }
         let width = self.cols * self.size;
         let mut bytes = vec![0u8; width];
@@ -167,6 +168,25 @@ impl NpyRows {
         })?;
         let row = (0..self.cols).map(|c| self.value(&bytes, c)).collect();
         self.checked(index, row)
+    }
+
+    /// Rows `first ..` (up to [`FORTRAN_BLOCK_ROWS`]) of a Fortran-order file: the stretch of
+    /// each column that holds them.
+    fn fortran_block(&self, first: usize) -> Result<RowBlock, FeatureError> {
+        let n = FORTRAN_BLOCK_ROWS.min(self.rows - first);
+        let mut rows = vec![Vec::with_capacity(self.cols); n];
+        let mut bytes = vec![0u8; n * self.size];
+        for c in 0..self.cols {
+            self.with_file(|f| {
+                use std::io::{Read, Seek, SeekFrom};
+                f.seek(SeekFrom::Start(self.start + ((c * self.rows + first) * self.size) as u64))?;
+                f.read_exact(&mut bytes)
+            })?;
+            for (r, row) in rows.iter_mut().enumerate() {
+                row.push(self.value(&bytes, r));
+            }
+        }
+        Ok(RowBlock { first, rows })
     }
 
     fn with_file<T>(&self, read: impl FnOnce(&mut std::fs::File) -> std::io::Result<T>) -> Result<T, FeatureError> {
@@ -265,6 +285,32 @@ mod tests {
         b.splice(12 + hlen as usize - 1..12 + hlen as usize - 1, [b' ', b' ']);
         std::fs::write(&p, &b).unwrap();
         assert_eq!(NpyRows::open(&p).unwrap().row(1).unwrap(), vec![4.0, 5.0, 6.0, 7.0]);
+    }
+
+    #[test]
+    fn fortran_rows_come_in_blocks_across_block_boundaries() {
+        let dir = tempfile::tempdir().unwrap();
+        let (rows, cols) = (2 * FORTRAN_BLOCK_ROWS + 452, 3);
+        let value = |r: usize, c: usize| (r * 10 + c) as f32 * 0.5;
+        let c_path = dir.path().join("c.npy");
+        let f_path = dir.path().join("f.npy");
+        let shape = format!("({rows}, {cols})");
+        let c_data: Vec<u8> = (0..rows).flat_map(|r| (0..cols).map(move |c| value(r, c))).flat_map(f32::to_le_bytes).collect();
+        let mut f_values: Vec<f32> = (0..cols).flat_map(|c| (0..rows).map(move |r| value(r, c))).collect();
+        write_npy(&c_path, "<f4", false, &shape, &c_data);
+        write_npy(&f_path, "<f4", true, &shape, &f_values.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
+        let (c, f) = (NpyRows::open(&c_path).unwrap(), NpyRows::open(&f_path).unwrap());
+        for r in [0, 1023, 1024, 2047, 2048, rows - 1, 5, 2100, 3, 1500] {
+            assert_eq!(f.row(r).unwrap(), c.row(r).unwrap(), "row {r}");
+        }
+        assert_eq!(scene_from_npy(&f_path).unwrap(), scene_from_npy(&c_path).unwrap());
+        // a NaN in column 2 of row 2100 names frame 2101, and only when that row is read
+        f_values[2 * rows + 2100] = f32::NAN;
+        write_npy(&f_path, "<f4", true, &shape, &f_values.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
+        let f = NpyRows::open(&f_path).unwrap();
+        assert_eq!(f.row(2099).unwrap(), c.row(2099).unwrap());
+        let err = f.row(2100).unwrap_err().to_string();
+        assert!(err.contains("f.npy") && err.contains("frame 2101: value 3 is not finite"), "{err}");
     }
 
     #[test]

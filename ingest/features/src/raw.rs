@@ -9,7 +9,7 @@
 use crate::FeatureError;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One Kinect body sample.
 #[derive(Debug, Clone)]
@@ -147,23 +147,54 @@ struct RawBody {
     joints19: Vec<f64>,
 }
 
-/// Read every `body3DScene_{K}.json` in `dir`, sorted by K.
-pub fn read_panoptic_hdpose(dir: &Path) -> Result<Vec<PanopticFrame>, FeatureError> {
-    let io = |source| FeatureError::Io { path: dir.to_path_buf(), source };
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(io)? {
-        let entry = entry.map_err(io)?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if let Some(k) = name.strip_prefix("body3DScene_").and_then(|s| s.strip_suffix(".json")).and_then(|s| s.parse::<u64>().ok()) {
-            files.push((k, entry.path()));
+/// The `body3DScene_{K}.json` files of an `hdPose3d` folder, sorted by K, kept as numbers
+/// (K and its digits), so that a long recording's listing costs 16 bytes a frame.
+#[derive(Debug, Clone)]
+pub struct PanopticFiles {
+    dir: PathBuf,
+    files: Vec<(u64, usize)>,
+}
+
+impl PanopticFiles {
+    pub fn list(dir: &Path) -> Result<PanopticFiles, FeatureError> {
+        let io = |source| FeatureError::Io { path: dir.to_path_buf(), source };
+        let mut files = Vec::new();
+        for entry in std::fs::read_dir(dir).map_err(io)? {
+            let entry = entry.map_err(io)?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some(digits) = name.strip_prefix("body3DScene_").and_then(|s| s.strip_suffix(".json")) else { continue };
+            // plain digits only, so that the name can be rebuilt from the number
+            if digits.is_empty() || !digits.bytes().all(|c| c.is_ascii_digit()) {
+                continue;
+            }
+            if let Ok(k) = digits.parse::<u64>() {
+                files.push((k, digits.len()));
+            }
         }
+        files.sort();
+        if files.is_empty() {
+            return Err(FeatureError::parse(dir, 0, "no body3DScene_{K}.json files"));
+        }
+        Ok(PanopticFiles { dir: dir.to_path_buf(), files })
     }
-    files.sort();
-    if files.is_empty() {
-        return Err(FeatureError::parse(dir, 0, "no body3DScene_{K}.json files"));
+
+    pub fn len(&self) -> usize {
+        self.files.len()
     }
-    let mut out = Vec::with_capacity(files.len());
-    for (k, path) in files {
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+
+    /// The path of file `i` (in K order).
+    pub fn path(&self, i: usize) -> PathBuf {
+        let (k, width) = self.files[i.min(self.files.len() - 1)];
+        self.dir.join(format!("body3DScene_{k:0width$}.json"))
+    }
+
+    /// File `i`, parsed and checked.
+    pub fn read(&self, i: usize) -> Result<PanopticFrame, FeatureError> {
+        let path = self.path(i);
         let text = std::fs::read_to_string(&path).map_err(|source| FeatureError::Io { path: path.clone(), source })?;
         let raw: RawScene = serde_json::from_str(&text).map_err(|e| FeatureError::parse(&path, e.line(), e.to_string()))?;
         if !raw.univ_time.is_finite() {
@@ -180,13 +211,35 @@ pub fn read_panoptic_hdpose(dir: &Path) -> Result<Vec<PanopticFrame>, FeatureErr
             }
             bodies.push(PanopticBody { id: b.id, joints });
         }
-        if let Some(prev) = out.last().map(|f: &PanopticFrame| f.univ_time_ms) {
-            if raw.univ_time <= prev {
-                return Err(FeatureError::parse(&path, 1, format!("univTime {} does not increase (previous {prev})", raw.univ_time)));
-            }
-        }
-        out.push(PanopticFrame { index: k, univ_time_ms: raw.univ_time, bodies });
+        Ok(PanopticFrame { index: self.files[i].0, univ_time_ms: raw.univ_time, bodies })
     }
+
+    /// Every file in order, each checked to come after the previous one in time.
+    pub fn walk(&self, mut f: impl FnMut(usize, PanopticFrame) -> Result<(), FeatureError>) -> Result<(), FeatureError> {
+        let mut prev: Option<f64> = None;
+        for i in 0..self.files.len() {
+            let frame = self.read(i)?;
+            if let Some(prev) = prev {
+                if frame.univ_time_ms <= prev {
+                    return Err(FeatureError::parse(&self.path(i), 1, format!("univTime {} does not increase (previous {prev})", frame.univ_time_ms)));
+                }
+            }
+            prev = Some(frame.univ_time_ms);
+            f(i, frame)?;
+        }
+        Ok(())
+    }
+}
+
+/// Read every `body3DScene_{K}.json` in `dir`, sorted by K (see [`PanopticFiles`] to read
+/// them one at a time).
+pub fn read_panoptic_hdpose(dir: &Path) -> Result<Vec<PanopticFrame>, FeatureError> {
+    let files = PanopticFiles::list(dir)?;
+    let mut out = Vec::with_capacity(files.len());
+    files.walk(|_, frame| {
+        out.push(frame);
+        Ok(())
+    })?;
     Ok(out)
 }
 
@@ -226,23 +279,33 @@ fn trunk_frame(up_from: [f64; 3], up_to: [f64; 3], left: [f64; 3], right: [f64; 
 /// about the world vertical and about the trunk's up axis differ, and pitch or roll leak into a
 /// world-frame yaw. A sample whose trunk frame is degenerate repeats the previous value.
 pub fn integrated_trunk_rotation(frames: &[Option<Matrix3<f64>>]) -> Vec<[f64; 3]> {
-    let mut out = Vec::with_capacity(frames.len());
-    let mut acc = [0.0; 3];
-    let mut last: Option<Matrix3<f64>> = None;
-    for f in frames {
-        if let (Some(a), Some(b)) = (last, f) {
+    let mut integrator = TrunkIntegrator::default();
+    frames.iter().map(|f| integrator.push(*f)).collect()
+}
+
+/// [`integrated_trunk_rotation`] one sample at a time, for readers that do not hold the
+/// samples.
+#[derive(Debug, Clone, Default)]
+pub struct TrunkIntegrator {
+    acc: [f64; 3],
+    last: Option<Matrix3<f64>>,
+}
+
+impl TrunkIntegrator {
+    /// The next sample's trunk frame in; its integrated rotation out.
+    pub fn push(&mut self, frame: Option<Matrix3<f64>>) -> [f64; 3] {
+        if let (Some(a), Some(b)) = (self.last, frame) {
             // b's axes in a's frame (columns left, up, forward); small-angle rotation vector
             let r = a.transpose() * b;
-            acc[0] += (r[(0, 2)] - r[(2, 0)]).atan2(r[(0, 0)] + r[(2, 2)]);
-            acc[1] += (r[(2, 1)] - r[(1, 2)]).atan2(r[(1, 1)] + r[(2, 2)]);
-            acc[2] += (r[(1, 0)] - r[(0, 1)]).atan2(r[(0, 0)] + r[(1, 1)]);
+            self.acc[0] += (r[(0, 2)] - r[(2, 0)]).atan2(r[(0, 0)] + r[(2, 2)]);
+            self.acc[1] += (r[(2, 1)] - r[(1, 2)]).atan2(r[(1, 1)] + r[(2, 2)]);
+            self.acc[2] += (r[(1, 0)] - r[(0, 1)]).atan2(r[(0, 0)] + r[(1, 1)]);
         }
-        if f.is_some() {
-            last = *f;
+        if frame.is_some() {
+            self.last = frame;
         }
-        out.push(acc);
+        self.acc
     }
-    out
 }
 
 /// Integrated trunk rotation (see [`integrated_trunk_rotation`]; up SpineMid 1 -> SpineShoulder
@@ -253,7 +316,7 @@ pub fn trunk_rotation_series_kinect(samples: &[KinectSample]) -> Vec<[f64; 3]> {
 }
 
 /// One sample's part of [`trunk_rotation_series_kinect`] (for readers that do not hold the
-/// samples): feed these, in order, to [`integrated_trunk_rotation`].
+/// samples): feed these, in order, to a [`TrunkIntegrator`].
 pub fn kinect_trunk_frame(s: &KinectSample) -> Option<Matrix3<f64>> {
     trunk_frame(s.joints[1], s.joints[20], s.joints[4], s.joints[8])
 }
@@ -261,16 +324,16 @@ pub fn kinect_trunk_frame(s: &KinectSample) -> Option<Matrix3<f64>> {
 /// Integrated trunk rotation (up BodyCenter 2 -> mid-shoulders; left from the shoulders 3 and 9)
 /// of Panoptic bodies (y down, converted to y up).
 pub fn trunk_rotation_series_panoptic(bodies: &[&PanopticBody]) -> Vec<[f64; 3]> {
-    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
-    let frames: Vec<Option<Matrix3<f64>>> = bodies
-        .iter()
-        .map(|b| {
-            let (l, r) = (up(b.joints[3]), up(b.joints[9]));
-            let mid = [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0, (l[2] + r[2]) / 2.0];
-            trunk_frame(up(b.joints[2]), mid, l, r)
-        })
-        .collect();
+    let frames: Vec<Option<Matrix3<f64>>> = bodies.iter().map(|b| panoptic_trunk_frame(b)).collect();
     integrated_trunk_rotation(&frames)
+}
+
+/// One body's part of [`trunk_rotation_series_panoptic`] (see [`TrunkIntegrator`]).
+pub fn panoptic_trunk_frame(b: &PanopticBody) -> Option<Matrix3<f64>> {
+    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
+    let (l, r) = (up(b.joints[3]), up(b.joints[9]));
+    let mid = [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0, (l[2] + r[2]) / 2.0];
+    trunk_frame(up(b.joints[2]), mid, l, r)
 }
 
 #[cfg(test)]
