@@ -4,7 +4,7 @@
 //! The first pass ([`HdPoseTracks::read`]) checks and hashes every file and keeps, per body
 //! id, each sample's time, its file and the trunk's integrated rotation (what the alignment
 //! matches against the camera): 36 bytes a sample. After the alignment, a [`BodyStream`]
-//! answers a body's pose at any time as [`crate::raw::Stream`] would on the whole recording,
+//! answers a body's pose at any time as `raw::Stream` would on the whole recording,
 //! reading the two files around the time; the last few files parsed are kept, so that the
 //! wearer's and the interactee's queries at one video frame share them.
 
@@ -113,7 +113,7 @@ impl SceneFiles {
     }
 }
 
-/// One body's poses at any time, as [`crate::raw::Stream::at`] gives them on the whole
+/// One body's poses at any time, as `raw::Stream::at` gives them on the whole
 /// recording (see the module doc).
 pub(crate) struct BodyStream {
     id: i64,

@@ -17,6 +17,7 @@ pub mod raw;
 pub mod release;
 pub mod rosbag;
 pub mod scene;
+mod spilled;
 pub mod text;
 
 pub use error::{IngestError, Result};

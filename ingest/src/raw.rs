@@ -129,7 +129,10 @@ pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
     }
 }
 
-/// A skeleton stream on its own clock: sample times (s) and rows of numbers per sample.
+/// A skeleton stream on its own clock, held: sample times (s) and rows of numbers per sample.
+/// The readers that do not hold their samples ([`CsvStream`], `hdpose::BodyStream`,
+/// `spilled::SpilledStream`) are tested against its answers.
+#[cfg(test)]
 pub(crate) struct Stream {
     times: Vec<f64>,
     rows: Vec<Vec<f64>>,
@@ -145,7 +148,7 @@ pub(crate) fn max_gap_of(times: &[f64]) -> f64 {
 }
 
 /// Linear interpolation between samples `(t0, a)` and `(t1, b)` at `q`, t0 < q < t1 (the rule
-/// of [`Stream::at`]).
+/// of `Stream::at`).
 pub(crate) fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_gap: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
     if t1 - t0 > max_gap {
         return None;
@@ -158,6 +161,7 @@ pub(crate) fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_ga
     Some(out)
 }
 
+#[cfg(test)]
 impl Stream {
     pub(crate) fn new(times: Vec<f64>, rows: Vec<Vec<f64>>) -> Stream {
         let max_gap = max_gap_of(&times);
@@ -180,10 +184,10 @@ impl Stream {
     }
 }
 
-/// A Kinect skeleton CSV interpolated like a [`Stream`] without holding it: the first pass
+/// A Kinect skeleton CSV interpolated like a `Stream` without holding it: the first pass
 /// keeps the first and last sample times and the gap rule; queries in increasing time walk a
 /// reader forward holding two samples, and a query earlier than the last one reopens the file.
-/// Every answer is the one [`Stream::at`] gives on the whole file.
+/// Every answer is the one `Stream::at` gives on the whole file.
 pub(crate) struct CsvStream {
     path: PathBuf,
     first: f64,
@@ -219,7 +223,7 @@ impl CsvStream {
         }
     }
 
-    /// As [`Stream::at`] (Kinect rows have no confidence columns).
+    /// As `Stream::at` (Kinect rows have no confidence columns).
     pub(crate) fn at(&self, q: f64) -> Result<Option<Vec<f64>>> {
         if self.samples < 2 || !(q >= self.first && q <= self.last) {
             return Ok(None);

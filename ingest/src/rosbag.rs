@@ -14,7 +14,8 @@
 //! crate is not used: it allocates a string's length before checking it against the payload.
 
 use crate::error::{IngestError, Result};
-use crate::raw::{feature_err, OpenPoseFiles, Stream};
+use crate::raw::{feature_err, OpenPoseFiles};
+use crate::spilled::{SpillBuilder, SpilledStream};
 use crate::{jpeg, openpose};
 use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
@@ -540,7 +541,9 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     let homography_opts = HomographyOptions::default();
     let mut pair_stream = you2me_features::PairStream::new(&homography_opts);
     let mut size: Option<(u32, u32)> = None;
-    let mut samples: BTreeMap<String, Vec<(f64, Option<Pose>)>> = BTreeMap::new();
+    // every key (MarkerArray namespace or topic) seen, with its valid samples' rows spilled
+    // to a temporary file: memory keeps their times
+    let mut samples: BTreeMap<String, SpillBuilder> = BTreeMap::new();
     let mut skeleton_messages = 0usize;
     let mut hasher = Sha256::new();
     for_each_message(bag, &topics, |m| {
@@ -564,7 +567,14 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         } else {
             skeleton_messages += 1;
             for (key, t, pose) in decode_skeletons(m.kind, m.topic, m.data, m.log_ns, opts.frame, skeleton_messages, &storage)? {
-                samples.entry(key).or_default().push((t, pose));
+                let stream = match samples.entry(key) {
+                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(e) => e.insert(SpillBuilder::new(3 * JOINTS)?),
+                };
+                if let Some(pose) = pose {
+                    let row: Vec<f64> = pose.iter().flatten().copied().collect();
+                    stream.push(t, &row)?;
+                }
             }
         }
         Ok(())
@@ -600,25 +610,36 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             (w, i)
         }
     };
-    let stream_of = |key: &str| -> Stream {
-        let v: Vec<&(f64, Option<Pose>)> = samples.get(key).map(|v| v.iter().filter(|s| s.1.is_some()).collect()).unwrap_or_default();
-        Stream::new(v.iter().map(|s| s.0).collect(), v.iter().map(|s| s.1.iter().flatten().flatten().copied().collect()).collect())
+    let mut stream_of = |key: &str| -> Result<SpilledStream> {
+        match samples.remove(key) {
+            Some(b) => b.finish(),
+            None => SpilledStream::empty(),
+        }
     };
     // each image's poses are interpolated when the image is written, not kept for the sequence
-    let pose_at = |s: &Stream, i: usize| -> Option<Pose> {
-        s.at(image_times[i], &[]).map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>()))
+    let pose_at = |s: &SpilledStream, i: usize| -> Result<Option<Pose>> {
+        Ok(s.at(image_times[i], &[])?.map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>())))
     };
-    let wearer = stream_of(&wearer_key);
-    let interactee = interactee_key.as_ref().map(|k| stream_of(k));
+    let wearer = stream_of(&wearer_key)?;
+    let interactee = interactee_key.as_ref().map(|k| stream_of(k)).transpose()?;
     drop(samples);
-    let has_wearer = |i: usize| pose_at(&wearer, i).is_some();
-    let (Some(first), Some(last)) = ((0..n).find(|&i| has_wearer(i)), (0..n).rev().find(|&i| has_wearer(i))) else {
+    // one pass over the image times: the first and last inside the wearer's stream, and the
+    // gaps between them
+    let mut inside: Option<(usize, usize)> = None;
+    let mut covered = 0usize;
+    for i in 0..n {
+        if pose_at(&wearer, i)?.is_some() {
+            inside = Some((inside.map_or(i, |x| x.0), i));
+            covered += 1;
+        }
+    }
+    let Some((first, last)) = inside else {
         return Err(IngestError::parse(bag, format!("no image time falls inside the wearer's skeleton stream ({wearer_key})")));
     };
     if first > 0 || last + 1 < n {
         warnings.push(format!("images {first}..{last} of {n} lie inside the skeleton stream; the others are dropped"));
     }
-    let gaps = (first..=last).filter(|&i| !has_wearer(i)).count();
+    let gaps = (last + 1 - first) - covered;
     if gaps > 0 {
         warnings.push(format!("{gaps} frame(s) fall into gaps of the wearer's skeleton stream (scored as invalid)"));
     }
@@ -680,8 +701,8 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
         let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, i + 1) };
-        let wearer_pose = pose_at(&wearer, i);
-        let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i));
+        let wearer_pose = pose_at(&wearer, i)?;
+        let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i)).transpose()?;
         let rec = FrameRecord {
             frame: k,
             wearer_released: wearer_pose.as_deref().unwrap_or(&nan),
