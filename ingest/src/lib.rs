@@ -168,6 +168,19 @@ pub fn read_wearer_map(path: &Path) -> Result<BTreeMap<String, i64>> {
 
 /// Ingest every sequence under `root` into `out`. `progress(done, total)` is called after
 /// each sequence. Unchanged sequences (same inputs, MCAP still present) are skipped.
+/// Hands the memory a finished sequence freed back to the system. glibc keeps freed memory in
+/// the arena of the thread that allocated it (the frame decoders run on rayon's threads), so
+/// the resident size climbed from sequence to sequence although the heap did not: 4 raw
+/// recordings of 8000 frames, one after the other, peaked at 132.5 MB resident (124.0 with
+/// this) with a heap peak of 65.9 MB, the same as for one of them (heaptrack).
+fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages of glibc's arenas to the system.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(u64, u64, &str) + Sync)) -> Result<IngestReport> {
     let inner = if opts.raw { "unprocessed" } else { "synchronized" };
     let mut all = discover_with(root, inner)?;
@@ -227,6 +240,7 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
             entry.input_hash = ih;
             Ok((entry, false))
         })();
+        release_freed_memory();
         let d = done.fetch_add(1, Ordering::SeqCst) + 1;
         progress(d, total, &seq.name);
         (seq.clone(), result)
