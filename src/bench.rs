@@ -148,8 +148,8 @@ fn run_measured(exe: &std::path::Path, args: &[&str], log: &std::path::Path) -> 
     Ok(kib)
 }
 
-/// Peak memory of `ingest` and `eval`, each measured as its own child process, on ever
-/// longer sequences.
+/// Peak memory of `ingest` (release layout and raw recordings) and `eval`, each measured as
+/// its own child process, on ever longer sequences.
 fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
     let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot find the running binary: {e}"))?;
     let mut lengths = lengths.to_vec();
@@ -165,10 +165,13 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         let base = dir.join(format!("mem{n}"));
         let release = base.join("release");
         let data = base.join("data");
-        let cfg = you2me_synth::SynthConfig { frames: n, captures: vec![you2me_core::Capture::Kinect], ..Default::default() };
+        // with the raw recordings (video and skeleton stream) beside the release layout
+        let cfg = you2me_synth::SynthConfig { frames: n, captures: vec![you2me_core::Capture::Kinect], unprocessed: true, ..Default::default() };
         run_synth(&release, &cfg)?;
         let r = release.to_string_lossy().to_string();
         let log = base.join("child.log");
+        let raw_out = base.join("data-raw").to_string_lossy().to_string();
+        let raw_kib = run_measured(&exe, &["ingest", &r, "--raw", "--no-images", "--keep-going", "--jobs", "1", "--out", &raw_out], &log)?;
         // ingest, train `stand`, eval: (ingest peak, eval peak) in KiB and the MCAP MiB
         let measure = |data: &std::path::Path, images: bool| -> anyhow::Result<(u64, u64, f64, u64, u64)> {
             let d = data.to_string_lossy().to_string();
@@ -225,8 +228,9 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
         // skips the images unread, so its peak should not follow the file size.
         let (_, eval_img_kib, mcap_img_mib, _, deconv_kib) = measure(&base.join("data-images"), true)?;
         println!(
-            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB, eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (stand), {:>7.1} MiB (deconvnet) (MCAP files {:.1} MiB)",
+            "  {n:>7} frames/sequence: ingest peak {:>7.1} MiB (raw recordings {:>7.1} MiB), eval peak {:>7.1} MiB (stand), {:>7.1} MiB (ours), {:>7.1} MiB (motiongraph) (MCAP files {:.1} MiB); with images: eval peak {:>7.1} MiB (stand), {:>7.1} MiB (deconvnet) (MCAP files {:.1} MiB)",
             ingest_kib as f64 / 1024.0,
+            raw_kib as f64 / 1024.0,
             eval_kib as f64 / 1024.0,
             ours_kib as f64 / 1024.0,
             mg_kib as f64 / 1024.0,
