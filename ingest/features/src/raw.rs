@@ -186,14 +186,19 @@ impl PanopticFiles {
         self.files.is_empty()
     }
 
-    /// The path of file `i` (in K order).
+    /// The path of file `i` (in K order; the folder itself past the last file).
     pub fn path(&self, i: usize) -> PathBuf {
-        let (k, width) = self.files[i.min(self.files.len() - 1)];
-        self.dir.join(format!("body3DScene_{k:0width$}.json"))
+        match self.files.get(i) {
+            Some(&(k, width)) => self.dir.join(format!("body3DScene_{k:0width$}.json")),
+            None => self.dir.clone(),
+        }
     }
 
     /// File `i`, parsed and checked.
     pub fn read(&self, i: usize) -> Result<PanopticFrame, FeatureError> {
+        let Some(&(index, _)) = self.files.get(i) else {
+            return Err(FeatureError::parse(&self.dir, 0, format!("file {} of {}: past the listing", i + 1, self.files.len())));
+        };
         let path = self.path(i);
         let text = std::fs::read_to_string(&path).map_err(|source| FeatureError::Io { path: path.clone(), source })?;
         let raw: RawScene = serde_json::from_str(&text).map_err(|e| FeatureError::parse(&path, e.line(), e.to_string()))?;
@@ -211,7 +216,7 @@ impl PanopticFiles {
             }
             bodies.push(PanopticBody { id: b.id, joints });
         }
-        Ok(PanopticFrame { index: self.files[i].0, univ_time_ms: raw.univ_time, bodies })
+        Ok(PanopticFrame { index, univ_time_ms: raw.univ_time, bodies })
     }
 
     /// Every file in order, each checked to come after the previous one in time.
