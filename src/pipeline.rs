@@ -288,13 +288,15 @@ struct Truth {
 }
 
 impl Truth {
-    fn of(block: SequenceData) -> Truth {
+    /// The block's truth; the figures' inputs (person-centric poses, visibility) only when
+    /// `figures` are drawn for this sequence.
+    fn of(block: SequenceData, figures: bool) -> Truth {
         Truth {
             first_frame: block.first_frame,
-            visible: block.keypoints.iter().map(|k| k.visible_fraction()).collect(),
+            visible: if figures { block.keypoints.iter().map(|k| k.visible_fraction()).collect() } else { Vec::new() },
             wearer_released: block.wearer_released,
             wearer_confidence: block.wearer_confidence,
-            wearer_pc: block.wearer_pc,
+            wearer_pc: if figures { block.wearer_pc } else { Vec::new() },
         }
     }
 
@@ -506,12 +508,12 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| match (stepper.as_mut(), external) {
                 (Some(stepper), _) => {
                     let poses = stepper.step(&block)?;
-                    waiting.push_back(Truth::of(block));
+                    waiting.push_back(Truth::of(block, seq_eval.figures.is_some()));
                     seq_eval.push_answers(&mut waiting, poses)
                 }
                 (None, Some(dir)) => {
                     let prediction = WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?);
-                    seq_eval.push(&Truth::of(block), prediction)
+                    seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
                 }
                 (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
             })?;
@@ -531,7 +533,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             let first = FirstPass::of_sequence(&seq);
             let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
             let prediction = predict_whole(&loaded, &seq)?;
-            seq_eval.push(&Truth::of(seq), prediction)?;
+            seq_eval.push(&Truth::of(seq, seq_eval.figures.is_some()), prediction)?;
             seq_eval
         };
         seq_eval.finish(&mut scored, &mut extras)?;

@@ -9,7 +9,7 @@
 //! wearer's and the interactee's queries at one video frame share them.
 
 use crate::error::{IngestError, Result};
-use crate::raw::{feature_err, interpolate, max_gap_of};
+use crate::raw::{feature_err, interpolate_fetched, max_gap_of};
 use sha2::{Digest, Sha256};
 use std::cell::RefCell;
 use std::collections::{BTreeMap, VecDeque};
@@ -127,21 +127,7 @@ impl BodyStream {
     /// Linear interpolation at `q`; `None` outside the stream or across a gap. Columns listed
     /// in `min_cols` take the smaller neighbour instead (confidences: -1 marks invalid).
     pub(crate) fn at(&self, q: f64, min_cols: &[usize]) -> Result<Option<Vec<f64>>> {
-        let n = self.times.len();
-        if n < 2 || !(q >= self.times[0] && q <= self.times[n - 1]) {
-            return Ok(None);
-        }
-        let j = self.times.partition_point(|&t| t < q);
-        if self.times[j] == q {
-            return self.scenes.body_row(self.files[j], self.id).map(Some);
-        }
-        let (t0, t1) = (self.times[j - 1], self.times[j]);
-        if t1 - t0 > self.max_gap {
-            return Ok(None);
-        }
-        let a = self.scenes.body_row(self.files[j - 1], self.id)?;
-        let b = self.scenes.body_row(self.files[j], self.id)?;
-        Ok(interpolate(t0, &a, t1, &b, q, self.max_gap, min_cols))
+        interpolate_fetched(&self.times, self.max_gap, q, min_cols, |i| self.scenes.body_row(self.files[i], self.id))
     }
 }
 

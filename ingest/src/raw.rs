@@ -129,6 +129,33 @@ pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
     }
 }
 
+/// `Stream::at`'s rule on samples fetched by index, for the readers that do not hold their
+/// rows: linear interpolation at `q` between the samples around it, `row(i)` read only when
+/// it is needed; `None` outside the stream or across a gap. Columns in `min_cols` take the
+/// smaller neighbour.
+pub(crate) fn interpolate_fetched(
+    times: &[f64],
+    max_gap: f64,
+    q: f64,
+    min_cols: &[usize],
+    mut row: impl FnMut(usize) -> Result<Vec<f64>>,
+) -> Result<Option<Vec<f64>>> {
+    let n = times.len();
+    if n < 2 || !(q >= times[0] && q <= times[n - 1]) {
+        return Ok(None);
+    }
+    let j = times.partition_point(|&t| t < q);
+    if times[j] == q {
+        return row(j).map(Some);
+    }
+    let (t0, t1) = (times[j - 1], times[j]);
+    if t1 - t0 > max_gap {
+        return Ok(None);
+    }
+    let (a, b) = (row(j - 1)?, row(j)?);
+    Ok(interpolate(t0, &a, t1, &b, q, max_gap, min_cols))
+}
+
 /// A skeleton stream on its own clock, held: sample times (s) and rows of numbers per sample.
 /// The readers that do not hold their samples ([`CsvStream`], `hdpose::BodyStream`,
 /// `spilled::SpilledStream`) are tested against its answers.
@@ -636,13 +663,14 @@ fn kinect(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOpti
     let first_pass = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<(Vec<f64>, Vec<[f64; 3]>)> {
         check_skeleton_size(p)?;
         hashes.insert(key.into(), crate::file_sha256(p)?);
-        let (mut times, mut frames) = (Vec::new(), Vec::new());
+        let (mut times, mut trunk) = (Vec::new(), Vec::new());
+        let mut integrator = you2me_features::TrunkIntegrator::default();
         for sample in you2me_features::KinectCsv::open(p).map_err(|e| feature_err(p, e))? {
             let sample = sample.map_err(|e| feature_err(p, e))?;
             times.push(sample.t_s);
-            frames.push(you2me_features::kinect_trunk_frame(&sample));
+            trunk.push(integrator.push(you2me_features::kinect_trunk_frame(&sample)));
         }
-        Ok((times, you2me_features::integrated_trunk_rotation(&frames)))
+        Ok((times, trunk))
     };
     if !wearer_csv.is_file() {
         return Err(IngestError::parse(&wearer_csv, "missing: a raw Kinect sequence needs the wearer's skeleton stream"));

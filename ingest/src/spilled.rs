@@ -4,7 +4,7 @@
 //! index, 8 bytes a sample) and the poses lie on disk, 8 bytes a number.
 
 use crate::error::{IngestError, Result};
-use crate::raw::{interpolate, max_gap_of};
+use crate::raw::{interpolate_fetched, max_gap_of};
 use std::cell::RefCell;
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -89,20 +89,7 @@ impl SpilledStream {
 
     /// Linear interpolation at `q`; `None` outside the stream or across a gap.
     pub(crate) fn at(&self, q: f64, min_cols: &[usize]) -> Result<Option<Vec<f64>>> {
-        let n = self.times.len();
-        if n < 2 || !(q >= self.times[0] && q <= self.times[n - 1]) {
-            return Ok(None);
-        }
-        let j = self.times.partition_point(|&t| t < q);
-        if self.times[j] == q {
-            return self.row(j).map(Some);
-        }
-        let (t0, t1) = (self.times[j - 1], self.times[j]);
-        if t1 - t0 > self.max_gap {
-            return Ok(None);
-        }
-        let (a, b) = (self.row(j - 1)?, self.row(j)?);
-        Ok(interpolate(t0, &a, t1, &b, q, self.max_gap, min_cols))
+        interpolate_fetched(&self.times, self.max_gap, q, min_cols, |i| self.row(i))
     }
 }
 
