@@ -5,4 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
 cargo build --release --locked
-cargo test --release --locked --workspace
+# the outside checks (Python mcap, pyarrow, numpy) must run here, not be skipped
+YOU2ME_BENCH_REQUIRE_PYTHON=1 cargo test --release --locked --workspace

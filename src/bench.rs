@@ -70,7 +70,7 @@ pub fn bench(a: BenchArgs) -> CmdResult {
         .map(|d| {
             let mut poses = d.wearer_released.clone();
             poses.rotate_left(1);
-            you2me_eval::SequencePrediction { sequence: d.meta.sequence.clone(), capture: d.meta.capture, poses }
+            you2me_eval::SequencePrediction { sequence: d.meta.sequence.clone(), capture: d.meta.capture, frame: you2me_eval::PredictionFrame::Capture, poses }
         })
         .collect();
     let joint_frames: f64 = seqs.iter().map(|d| (d.frames() * d.joint_set().len()) as f64).sum();

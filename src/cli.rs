@@ -184,6 +184,11 @@ pub struct EvalArgs {
     /// For --method external: PRED_DIR/<capture>/<sequence>/r{N}.txt.
     #[arg(long)]
     pub predictions: Option<PathBuf>,
+    /// For --method external: the coordinates of the predictions. capture: the capture's
+    /// released convention (what the original sample.py writes); person-centric: the frame and
+    /// units of the /wearer/pose_person_centric topic (the ground truth's own per frame).
+    #[arg(long, default_value = "capture")]
+    pub prediction_frame: String,
     #[arg(long, default_value = "you2me")]
     pub protocol: String,
     /// auto, alternating, unofficial-age, all, or a TOML file (as for train).
@@ -263,3 +268,4 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',')]
     pub memory: Vec<usize>,
 }
+

@@ -159,7 +159,8 @@ fn ingest(a: IngestArgs) -> CmdResult {
         a.out.join("manifest.json").display()
     );
     for f in &m.failed {
-        eprintln!("failed: {} ({}): {}", f.sequence, f.capture, f.error);
+        // escaped: a rejected folder name may hold control characters
+        eprintln!("failed: {} ({}): {}", f.sequence.escape_debug(), f.capture, f.error.escape_debug());
     }
     if !m.failed.is_empty() && a.keep_going {
         // keep-going finished the good ones; the run as a whole still failed

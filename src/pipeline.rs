@@ -5,11 +5,11 @@ use crate::commands::{ingest_tree, progress_bar, run_synth, CmdResult, Failure};
 use anyhow::{anyhow, bail, Context};
 use std::path::{Path, PathBuf};
 use you2me_core::format::{load_sequence, SequenceData, SequenceMeta};
-use you2me_core::frame::{median, person_centric_to_released};
+
 use you2me_core::manifest::Manifest;
-use you2me_core::skeleton::{dist, shoulder_width};
+use you2me_core::skeleton::dist;
 use you2me_core::{Capture, Pose};
-use you2me_eval::{EvalOptions, Protocol, Split};
+use you2me_eval::{EvalOptions, PredictionFrame, Protocol, Split};
 
 /// The baselines trained by `you2me-baselines`.
 pub const BASELINES: [&str; 4] = ["stand", "sit", "motiongraph", "motiongraph2"];
@@ -203,15 +203,22 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta,
     })
 }
 
-/// Person-centric predictions of a whole sequence, or (`external`) predictions already in the
-/// released convention. Whole sequences are predicted only by a method without a stepper.
-enum WholePrediction {
-    PersonCentric(Vec<Pose>),
-    Released(Vec<Pose>),
+/// Predictions of a block of frames, in person-centric coordinates (every method here) or, for
+/// `external`, in the coordinates the user declared. Whole sequences are predicted only by a
+/// method without a stepper.
+struct BlockPrediction {
+    frame: PredictionFrame,
+    poses: Vec<Pose>,
 }
 
-fn predict_whole(loaded: &Loaded, seq: &SequenceData) -> anyhow::Result<WholePrediction> {
-    Ok(WholePrediction::PersonCentric(match loaded {
+impl BlockPrediction {
+    fn person_centric(poses: Vec<Pose>) -> Self {
+        BlockPrediction { frame: PredictionFrame::PersonCentric, poses }
+    }
+}
+
+fn predict_whole(loaded: &Loaded, seq: &SequenceData) -> anyhow::Result<BlockPrediction> {
+    Ok(BlockPrediction::person_centric(match loaded {
         Loaded::Baseline(m) => m.predict(seq)?,
         // these stream block by block in `eval_method`, never whole
         Loaded::External(_) | Loaded::Model(_) | Loaded::Deconv(_) => bail!("internal: {} asked for whole", seq.meta.sequence),
@@ -224,55 +231,35 @@ fn block_frames() -> usize {
     std::env::var("YOU2ME_BENCH_BLOCK_FRAMES").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(you2me_core::format::DEFAULT_BLOCK_FRAMES)
 }
 
-/// The sequence-wide numbers scoring needs before its first frame, from a pass over the
-/// released wearer poses: the clean protocol's shoulder widths, and the wearer's median
-/// shoulder width, which gives person-centric predictions (no absolute size) their size.
-struct FirstPass {
-    widths: you2me_eval::ShoulderWidths,
-    size: f64,
+/// The ground-truth shoulder widths of a sequence, from a pass over the file's released
+/// wearer poses alone: the sequence-wide numbers scoring needs before its first frame.
+fn shoulder_widths_of_file(path: &Path, capture: Capture) -> anyhow::Result<you2me_eval::ShoulderWidths> {
+    let mut widths = you2me_eval::ShoulderWidths::default();
+    you2me_core::format::stream_wearer_released::<anyhow::Error>(path, |_, pose, conf| {
+        widths.push_frame(capture, pose, conf);
+        Ok(())
+    })?;
+    Ok(widths)
 }
 
-impl FirstPass {
-    /// From the poses of a sequence in memory.
-    fn of_sequence(seq: &SequenceData) -> FirstPass {
-        let mut pass = FirstPassBuilder::new(seq.meta.capture);
-        for (f, pose) in seq.wearer_released.iter().enumerate() {
-            pass.add(pose, seq.wearer_confidence.as_ref().map(|c| c[f].as_slice()));
+/// The clean protocol's fallback pose of each capture among `captures`: the mean
+/// person-centric wearer pose of the split's training sequences in the data (a capture with
+/// none has no fallback; a missing prediction there is then an error).
+fn fallback_poses(data: &Path, manifest: &Manifest, split: &Split, captures: &[Capture]) -> anyhow::Result<std::collections::BTreeMap<Capture, Pose>> {
+    let mut out = std::collections::BTreeMap::new();
+    for &capture in captures {
+        let mut mean = you2me_eval::FallbackPose::new(capture);
+        for e in manifest.sequences.iter().filter(|e| e.capture == capture && split.in_train(capture, &e.sequence)) {
+            you2me_core::format::stream_wearer_released::<anyhow::Error>(&data.join(&e.file), |_, pose, conf| {
+                mean.push_released(pose, conf);
+                Ok(())
+            })?;
         }
-        pass.finish()
+        if let Some(pose) = mean.finish() {
+            out.insert(capture, pose);
+        }
     }
-
-    /// From a pass over the file's released wearer poses alone.
-    fn of_file(path: &Path, capture: Capture) -> anyhow::Result<FirstPass> {
-        let mut pass = FirstPassBuilder::new(capture);
-        you2me_core::format::stream_wearer_released::<anyhow::Error>(path, |_, pose, conf| {
-            pass.add(pose, conf);
-            Ok(())
-        })?;
-        Ok(pass.finish())
-    }
-}
-
-struct FirstPassBuilder {
-    capture: Capture,
-    widths: you2me_eval::ShoulderWidths,
-    own: Vec<f64>,
-}
-
-impl FirstPassBuilder {
-    fn new(capture: Capture) -> Self {
-        FirstPassBuilder { capture, widths: you2me_eval::ShoulderWidths::default(), own: Vec::new() }
-    }
-
-    fn add(&mut self, pose: &Pose, conf: Option<&[f64]>) {
-        self.widths.push_frame(self.capture, pose, conf);
-        self.own.push(shoulder_width(self.capture.joint_set(), pose));
-    }
-
-    fn finish(self) -> FirstPass {
-        let s = median(self.own);
-        FirstPass { widths: self.widths, size: if s.is_finite() && s > 0.0 { s } else { 1.0 } }
-    }
+    Ok(out)
 }
 
 /// What scoring and the figures need of a block of frames: the wearer's poses and how much of
@@ -321,48 +308,48 @@ impl Truth {
 /// Scores one sequence under every protocol as its predictions arrive, block by block, and
 /// gathers the report's figure data when asked to.
 struct SequenceEval {
-    capture: Capture,
     sequence: String,
-    size: f64,
     scorers: Vec<you2me_eval::SequenceScorer>,
     figures: Option<FigureData>,
 }
 
 impl SequenceEval {
-    fn new(meta: &SequenceMeta, protocols: &[Protocol], first: &FirstPass, spills: &[std::sync::Arc<you2me_eval::ErrorSpill>], figures: Option<&str>) -> anyhow::Result<Self> {
+    fn new(
+        meta: &SequenceMeta,
+        protocols: &[Protocol],
+        widths: &you2me_eval::ShoulderWidths,
+        fallback: Option<&Pose>,
+        spills: &[std::sync::Arc<you2me_eval::ErrorSpill>],
+        figures: Option<&str>,
+    ) -> anyhow::Result<Self> {
         let scorers = protocols
             .iter()
             .zip(spills)
-            .map(|(p, spill)| you2me_eval::SequenceScorer::new(meta.capture, &meta.sequence, meta.activity, *p, &first.widths, Some(spill.clone())))
+            .map(|(p, spill)| {
+                you2me_eval::SequenceScorer::new(meta.capture, &meta.sequence, meta.activity, *p, widths, fallback.map(Vec::as_slice), Some(spill.clone()))
+            })
             .collect::<Result<_, _>>()?;
         Ok(SequenceEval {
-            capture: meta.capture,
             sequence: meta.sequence.clone(),
-            size: first.size,
             scorers,
             figures: figures.map(|method| FigureData::new(meta, method)),
         })
     }
 
     /// One block of the sequence with its predictions.
-    fn push(&mut self, block: &Truth, prediction: WholePrediction) -> anyhow::Result<()> {
-        let (released, pc) = match prediction {
-            WholePrediction::Released(r) => (r, None),
-            WholePrediction::PersonCentric(pc) => {
-                if pc.len() != block.frames() {
-                    bail!("{}: the method predicted {} frames for {} (frames {}..)", self.sequence, pc.len(), block.frames(), block.first_frame + 1);
-                }
-                (pc.iter().map(|p| person_centric_to_released(self.capture, p, self.size)).collect(), Some(pc))
-            }
-        };
-        for s in &mut self.scorers {
-            s.push(&block.wearer_released, block.wearer_confidence.as_deref(), &released)?;
+    fn push(&mut self, block: &Truth, prediction: BlockPrediction) -> anyhow::Result<()> {
+        let BlockPrediction { frame, poses } = prediction;
+        if poses.len() != block.frames() {
+            bail!("{}: the method predicted {} frames for {} (frames {}..)", self.sequence, poses.len(), block.frames(), block.first_frame + 1);
         }
-        match (&mut self.figures, pc) {
-            (Some(f), Some(pc)) => f.push(block, &pc),
-            // predictions in the released convention have no person-centric view to draw
-            (figures, None) => *figures = None,
-            (None, Some(_)) => {}
+        for s in &mut self.scorers {
+            s.push(&block.wearer_released, block.wearer_confidence.as_deref(), &poses, frame)?;
+        }
+        match (&mut self.figures, frame) {
+            (Some(f), PredictionFrame::PersonCentric) => f.push(block, &poses),
+            // predictions in capture coordinates have no person-centric view to draw
+            (figures, PredictionFrame::Capture) => *figures = None,
+            (None, PredictionFrame::PersonCentric) => {}
         }
         Ok(())
     }
@@ -384,10 +371,10 @@ impl SequenceEval {
             let now: Vec<Pose> = poses.drain(..n).collect();
             if n == front.frames() {
                 let Some(block) = waiting.pop_front() else { return Ok(()) };
-                self.push(&block, WholePrediction::PersonCentric(now))?;
+                self.push(&block, BlockPrediction::person_centric(now))?;
             } else {
                 let answered = front.split_front(n);
-                self.push(&answered, WholePrediction::PersonCentric(now))?;
+                self.push(&answered, BlockPrediction::person_centric(now))?;
             }
         }
     }
@@ -417,6 +404,8 @@ pub struct EvalRequest<'a> {
     pub split: &'a str,
     pub sequences: Option<Vec<String>>,
     pub ot_source: &'a str,
+    /// The coordinates of `external` predictions.
+    pub prediction_frame: PredictionFrame,
     pub bootstrap: u32,
     pub seed: u64,
 }
@@ -477,6 +466,14 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
     let mut extras = you2me_reports::Extras::default();
     let mut partner: Option<SequenceData> = None;
+    let fallback = if r.protocols.iter().any(|(p, _)| *p == Protocol::Clean) {
+        let mut captures: Vec<Capture> = test.iter().map(|e| e.capture).collect();
+        captures.sort();
+        captures.dedup();
+        fallback_poses(r.data, &manifest, &split, &captures)?
+    } else {
+        Default::default()
+    };
     for e in &test {
         pb.set_message(e.sequence.clone());
         let path = r.data.join(&e.file);
@@ -500,9 +497,10 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             Loaded::External(dir) => Some(dir),
             _ => None,
         };
+        let fallback = fallback.get(&meta.capture);
         let seq_eval = if stepper.is_some() || external.is_some() {
-            let first = FirstPass::of_file(&path, meta.capture)?;
-            let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
+            let widths = shoulder_widths_of_file(&path, meta.capture)?;
+            let mut seq_eval = SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
             // The blocks read whose frames a stepper that looks ahead has not answered yet.
             let mut waiting = std::collections::VecDeque::new();
             you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| match (stepper.as_mut(), external) {
@@ -512,7 +510,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
                     seq_eval.push_answers(&mut waiting, poses)
                 }
                 (None, Some(dir)) => {
-                    let prediction = WholePrediction::Released(you2me_baselines::read_external_block(dir, &block)?);
+                    let prediction = BlockPrediction { frame: r.prediction_frame, poses: you2me_baselines::read_external_block(dir, &block)? };
                     seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
                 }
                 (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
@@ -530,8 +528,9 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
             seq_eval
         } else {
             let seq = load_sequence(&path)?;
-            let first = FirstPass::of_sequence(&seq);
-            let mut seq_eval = SequenceEval::new(&meta, &protocols, &first, &spills, figures)?;
+            let mut widths = you2me_eval::ShoulderWidths::default();
+            widths.push(seq.meta.capture, &seq.wearer_released, seq.wearer_confidence.as_deref());
+            let mut seq_eval = SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
             let prediction = predict_whole(&loaded, &seq)?;
             seq_eval.push(&Truth::of(seq, seq_eval.figures.is_some()), prediction)?;
             seq_eval
@@ -547,7 +546,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     };
     let mut dirs = Vec::new();
     for ((protocol, out), scored) in r.protocols.iter().zip(scored) {
-        let opts = EvalOptions { protocol: *protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label() };
+        let opts = EvalOptions { protocol: *protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label(), ..Default::default() };
         let mut evaluation = you2me_eval::summarise(r.method, scored, &opts)?;
         let prov = &mut evaluation.metrics.provenance;
         prov.data_hash = manifest.data_hash();
@@ -628,6 +627,11 @@ pub fn eval(a: EvalArgs) -> CmdResult {
     if !["openpose", "gt3d", "still", "zero", "random"].contains(&a.ot_source.as_str()) {
         return Err(Failure::Usage(format!("--ot-source {:?}: openpose, gt3d, still, zero or random", a.ot_source)));
     }
+    let prediction_frame = PredictionFrame::parse(&a.prediction_frame)
+        .ok_or_else(|| Failure::Usage(format!("--prediction-frame {:?}: capture or person-centric", a.prediction_frame)))?;
+    if a.method != "external" && a.prediction_frame != PredictionFrame::Capture.name() {
+        return Err(Failure::Usage("--prediction-frame applies to --method external (every other method predicts person-centric poses)".into()));
+    }
     let sequences = a.sequences.as_ref().map(|s| s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect());
     let dir = eval_method(&EvalRequest {
         data: &a.data,
@@ -638,6 +642,7 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         split: &a.split,
         sequences,
         ot_source: &a.ot_source,
+        prediction_frame,
         bootstrap: a.bootstrap,
         seed: a.seed,
     })?;
@@ -722,6 +727,7 @@ pub fn demo(a: DemoArgs) -> CmdResult {
             split: "alternating",
             sequences: None,
             ot_source: ot,
+            prediction_frame: PredictionFrame::Capture,
             bootstrap: 1000,
             seed: a.seed,
         })?;

@@ -165,10 +165,10 @@ fn every_kind_of_bad_input_names_the_file() {
     bad_input("absurd value", |s| std::fs::write(gt(s, 2), "0.5 ".repeat(74) + "1e9").unwrap(), "p2.txt");
     bad_input("huge line", |s| std::fs::write(gt(s, 8), "0.5 ".repeat(400_000)).unwrap(), "p8.txt");
     bad_input("bad homography", |s| std::fs::write(s.join("features/homography/h3.txt"), "1 0 0").unwrap(), "h3.txt");
-    bad_input("not a plain name", |s| {
-        let bad = s.with_file_name("convo 43");
+    bad_input("not a file name here", |s| {
+        let bad = s.with_file_name(".convo43");
         std::fs::rename(s, &bad).unwrap();
-    }, "convo 43");
+    }, ".convo43");
     bad_input("symlink loop", |s| {
         let frames = s.join("synchronized/frames");
         std::fs::remove_dir_all(&frames).unwrap();
@@ -189,6 +189,48 @@ fn keep_going_ingests_the_good_sequences_and_lists_the_bad() {
     assert_eq!(m["sequences"].as_array().unwrap().len(), 3);
     assert_eq!(m["failed"].as_array().unwrap().len(), 1);
     assert!(m["failed"][0]["error"].as_str().unwrap().contains("p2.txt"));
+}
+
+#[test]
+fn keep_going_fails_bad_folder_names_alone_and_ingests_odd_but_valid_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let release = synth(tmp.path(), "kinect", 30, 13);
+    let convo = seq_dir(&release, "kinect", "convo");
+    let kinect = convo.parent().unwrap().to_path_buf();
+    let bad = ["..\\..\\convo43", ".convo44", "convo\u{1}45"];
+    let odd = "convo43 (copie é)";
+    for name in bad.iter().chain([&odd]) {
+        let st = std::process::Command::new("cp").arg("-r").arg(&convo).arg(kinect.join(name)).status().unwrap();
+        assert!(st.success());
+    }
+    let before = tree(tmp.path());
+    let data = tmp.path().join("data");
+    let out = run(&["ingest", release.to_str().unwrap(), "--out", data.to_str().unwrap(), "--keep-going"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(!err.contains('\u{1}') && !err.contains("panicked"), "raw control character or panic: {err:?}");
+    for shown in ["..\\\\..\\\\convo43", ".convo44", "convo\\u{1}45"] {
+        assert!(err.contains(shown), "stderr does not name {shown}: {err}");
+    }
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap()).unwrap();
+    let seqs = m["sequences"].as_array().unwrap();
+    assert_eq!(seqs.len(), 5, "the four good sequences and the copy: {seqs:?}");
+    let copy = seqs.iter().find(|e| e["sequence"].as_str().unwrap().starts_with("convo43_copie_")).expect("the copy is ingested");
+    assert_eq!(copy["release_name"], odd);
+    assert_eq!(copy["activity"], "conversation");
+    let d = you2me_core::format::load_sequence(&data.join(copy["file"].as_str().unwrap())).unwrap();
+    assert_eq!(d.meta.sequence, copy["sequence"].as_str().unwrap());
+    let mut failed: Vec<&str> = m["failed"].as_array().unwrap().iter().map(|f| f["sequence"].as_str().unwrap()).collect();
+    failed.sort();
+    let mut expected = bad.to_vec();
+    expected.sort();
+    assert_eq!(failed, expected);
+    for f in m["failed"].as_array().unwrap() {
+        assert!(f["error"].as_str().unwrap().contains("invalid sequence name"), "{f}");
+    }
+    // nothing was written outside --out
+    let after: Vec<_> = tree(tmp.path()).into_iter().filter(|p| !p.starts_with("data")).collect();
+    assert_eq!(before, after);
 }
 
 #[test]

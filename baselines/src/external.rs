@@ -1,7 +1,8 @@
 //! `external`: predictions made elsewhere (e.g. by the original You2Me PyTorch code), read from
 //! `PRED_DIR/<capture>/<sequence>/r{N}.txt`, N = 1..frames (INTERFACE.md). Each file is one
 //! pose of 3J numbers separated by commas and/or white space, in the capture's released
-//! convention, which is returned unchanged. The Panoptic folder may be called `panoptic` or,
+//! convention or the person-centric frame (`eval --prediction-frame`), returned unchanged.
+//! `NaN` marks a frame the method did not predict. The Panoptic folder may be called `panoptic` or,
 //! as in the release, `cmu`.
 
 use crate::error::MethodError;
@@ -73,8 +74,10 @@ pub fn read_pose_file(path: &Path, joints: usize) -> Result<Pose, MethodError> {
             let v: f64 = tok.parse().map_err(|_| {
                 err(format!("line {}, value {}: {tok:?} is not a number", line_no + 1, values.len() + 1))
             })?;
-            if !v.is_finite() {
-                return Err(err(format!("line {}, value {}: {tok:?} is not a finite number", line_no + 1, values.len() + 1)));
+            // NaN is how a method says it did not predict (the protocols charge it); an
+            // infinity is no pose at all.
+            if v.is_infinite() {
+                return Err(err(format!("line {}, value {}: {tok:?} is infinite", line_no + 1, values.len() + 1)));
             }
             values.push(v);
         }

@@ -382,8 +382,11 @@ mod external_files {
         let line: Vec<String> = (0..75).map(|i| i.to_string()).collect();
         check(&|| fs::write(dir.join("r4.txt"), line.join(",") + ",1").unwrap(), "r4.txt", "76 numbers");
         check(&|| fs::write(dir.join("r1.txt"), line.join(",").replace("7,", "x7,")).unwrap(), "r1.txt", "not a number");
-        check(&|| fs::write(dir.join("r5.txt"), line.join(",").replace("9,", "NaN,")).unwrap(), "r5.txt", "not a finite");
-        check(&|| fs::write(dir.join("r5.txt"), line.join(",").replace("9,", "inf,")).unwrap(), "r5.txt", "not a finite");
+        check(&|| fs::write(dir.join("r5.txt"), line.join(",").replace("9,", "inf,")).unwrap(), "r5.txt", "infinite");
+        // NaN marks a frame the method did not predict: read, to be charged by the protocol
+        write_all(&dir, &k, ",");
+        fs::write(dir.join("r5.txt"), vec!["NaN"; 75].join(",")).unwrap();
+        assert!(read_external(root.path(), &k).unwrap()[4].iter().all(|p| p.iter().all(|v| v.is_nan())));
         check(&|| fs::write(dir.join("r6.txt"), line.join(",")).unwrap(), "r6.txt", "has 5 frames");
         check(&|| fs::write(dir.join("r2.txt"), vec![b' '; 2 << 20]).unwrap(), "r2.txt", "bytes");
         check(&|| fs::write(dir.join("r2.txt"), [0xff, 0xfe, 0x00]).unwrap(), "r2.txt", "UTF-8");

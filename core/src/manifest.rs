@@ -20,6 +20,10 @@ pub struct ManifestEntry {
     pub input_hash: String,
     pub wearer: Option<WearerChoice>,
     pub warnings: Vec<String>,
+    /// The release folder's own name, when it is not a plain name and the sequence was
+    /// ingested under a safe one (`sequence::output_sequence_name`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub release_name: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -121,6 +121,53 @@ pub fn validate_sequence_name(name: &str) -> Result<()> {
     Ok(())
 }
 
+/// The name a release folder is ingested under. A plain name (see
+/// [`validate_sequence_name`]) is kept as it is. A name with other printable characters
+/// (spaces, non-ASCII letters, brackets: `convo43 (copie é)`) is a valid sequence whose output
+/// name replaces each run of such characters with `_`, trims `_` at the ends, keeps at most
+/// 100 characters and appends `_` and the first 8 hex digits of the sha256 of the folder name,
+/// so two folders never share an output name (`convo43_copie_<8 hex>`; the activity token is
+/// kept, and `_` is not the `-` the activity parser splits on). A name that cannot be a file
+/// name here is an error: empty, a leading dot (`.hidden`, `..\..\convo43`), a path
+/// separator, a control character, or longer than 128 characters.
+pub fn output_sequence_name(folder: &str) -> Result<std::borrow::Cow<'_, str>> {
+    let bad = |why| Err(CoreError::SequenceName { name: folder.to_string(), why });
+    if folder.is_empty() {
+        return bad("empty");
+    }
+    if folder.chars().count() > 128 {
+        return bad("longer than 128 characters");
+    }
+    if folder.starts_with('.') {
+        return bad("starts with a dot");
+    }
+    if folder.contains(['/', '\\']) {
+        return bad("contains a path separator");
+    }
+    if folder.chars().any(char::is_control) {
+        return bad("contains a control character");
+    }
+    if validate_sequence_name(folder).is_ok() {
+        return Ok(std::borrow::Cow::Borrowed(folder));
+    }
+    let plain = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.';
+    let mut stem = String::with_capacity(folder.len());
+    for c in folder.chars() {
+        if plain(c) {
+            stem.push(c);
+        } else if !stem.ends_with('_') {
+            stem.push('_');
+        }
+    }
+    let stem: String = stem.trim_matches('_').chars().take(100).collect();
+    use sha2::Digest;
+    let digest = sha2::Sha256::digest(folder.as_bytes());
+    let hash: String = digest.iter().take(4).map(|b| format!("{b:02x}")).collect();
+    let name = if stem.is_empty() || stem.starts_with('.') { format!("seq_{hash}") } else { format!("{stem}_{hash}") };
+    validate_sequence_name(&name)?;
+    Ok(std::borrow::Cow::Owned(name))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,6 +196,25 @@ mod tests {
         assert!(validate_sequence_name("14-sports2").is_ok());
         for bad in ["", "..", "../x", "a/b", ".hidden", "a b", "x\u{0}"] {
             assert!(validate_sequence_name(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn folder_names_map_to_safe_output_names() {
+        assert_eq!(output_sequence_name("convo43").unwrap(), "convo43");
+        assert_eq!(output_sequence_name("2-catch2").unwrap(), "2-catch2");
+        let copy = output_sequence_name("convo43 (copie é)").unwrap();
+        assert!(copy.starts_with("convo43_copie_") && copy.len() == "convo43_copie_".len() + 8, "{copy}");
+        assert!(validate_sequence_name(&copy).is_ok());
+        assert_eq!(Activity::from_sequence_name(&copy), Some(Activity::Conversation));
+        assert_eq!(output_sequence_name("3-catch3 bis").unwrap().split_once('-').unwrap().0, "3");
+        assert_eq!(Activity::from_sequence_name(&output_sequence_name("3-catch3 bis").unwrap()), Some(Activity::ThrowCatch));
+        // distinct folders, distinct names; the same folder, the same name
+        assert_ne!(output_sequence_name("convo43 (1)").unwrap(), output_sequence_name("convo43 (2)").unwrap());
+        assert_eq!(output_sequence_name("convo43 é").unwrap(), output_sequence_name("convo43 é").unwrap());
+        assert!(output_sequence_name("é").unwrap().starts_with("seq_"));
+        for bad in ["", ".hidden", "..\\..\\convo43", "../convo43", "a/b", "convo\u{1}43", "convo43\n", &"x".repeat(129)] {
+            assert!(output_sequence_name(bad).is_err(), "{bad:?}");
         }
     }
 }

@@ -80,6 +80,7 @@ fn predictions(gt: &[GroundTruth], seed: u64) -> Vec<SequencePrediction> {
         .map(|g| SequencePrediction {
             sequence: g.sequence.clone(),
             capture: g.capture,
+            frame: you2me_eval::PredictionFrame::Capture,
             poses: g
                 .released
                 .iter()

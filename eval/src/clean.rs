@@ -5,21 +5,35 @@
 //!   its horizontal shoulder line), so its shoulders lie along +z, and centred on its body
 //!   centre (Kinect SpineMid, Panoptic the midpoint of Neck and BodyCenter).
 //! * One scale per sequence, 30 / median ground-truth shoulder width, for both skeletons.
-//! * A joint-frame counts only if it is valid in both skeletons (finite, and ground-truth
-//!   confidence >= 0 where there is one) and its frame could be aligned; everything else is
-//!   left out of numerator and denominator alike and counted in `excluded`.
+//! * Only invalid ground truth is left out: a joint-frame counts if the ground-truth joint is
+//!   finite (and its confidence >= 0 where there is one) and the ground-truth frame can be
+//!   aligned; the rest is left out of numerator and denominator alike and counted in
+//!   `excluded`.
+//! * A frame the method did not predict (any joint not a finite number, or shoulders that
+//!   cannot be aligned) is charged, not dropped: it is scored as the fallback pose, the mean
+//!   person-centric wearer pose of the training split, and `coverage` counts the frames that
+//!   were predicted.
 //! * The Kinect origin joint (SpineMid, zero by construction) is in no average.
-//! * Extras: MPJPE (root-relative, no rotation), PA-MPJPE (per-frame similarity Procrustes)
-//!   and the acceleration error (second differences of the root-relative joints, cm/frame^2).
+//! * Extras: MPJPE and the acceleration error (second differences, cm/frame^2) in the
+//!   ground-truth wearer's own body frame, both skeletons root-relative (each centred on its
+//!   own body centre) and turned by the ground truth's yaw, so that a wrong torso turn costs;
+//!   PA-MPJPE (per-frame similarity Procrustes), which forgives it.
+//! * A person-centric prediction (what the paper's methods output, in the units and frame of
+//!   the `/wearer/pose_person_centric` topic) is put into capture coordinates through the
+//!   ground truth's own body frame of the same frame ([`BodyFrame::invert`]): origin, axes and
+//!   that frame's shoulder width. A perfect person-centric prediction then scores 0 whichever
+//!   way the wearer faces.
 //!
 //! The vertical axis is y for both captures. Panoptic's being y-down does not matter here:
-//! negating y commutes with a rotation about y and leaves every distance unchanged.
+//! every number is a distance between two skeletons turned about y alike, and the body frame
+//! differs from the aligned axes by a fixed proper rotation.
 
 use crate::geometry::{dist, is_finite, norm, procrustes_mean_error, sub, Centre};
 use crate::score::SequenceScore;
-use you2me_core::frame::median;
-use you2me_core::skeleton::{kinect, panoptic};
-use you2me_core::Capture;
+use crate::PredictionFrame;
+use you2me_core::frame::{median, BodyFrame};
+use you2me_core::skeleton::{kinect, panoptic, shoulder_width};
+use you2me_core::{Capture, Pose};
 
 /// Joint roles for one capture.
 pub(crate) struct Layout {
@@ -53,25 +67,40 @@ pub(crate) fn layout(capture: Capture) -> Layout {
     }
 }
 
+/// The turn about y that brings a skeleton's horizontal shoulder line to +z, as the cosine
+/// and sine of its yaw.
+#[derive(Debug, Clone, Copy)]
+struct Yaw {
+    cos: f64,
+    sin: f64,
+}
+
+impl Yaw {
+    #[inline]
+    fn turn(self, d: [f64; 3]) -> [f64; 3] {
+        [self.cos * d[0] - self.sin * d[2], d[1], self.sin * d[0] + self.cos * d[2]]
+    }
+}
+
 /// Align one skeleton: `rel` = joints minus the body centre (capture axes), `aligned` = `rel`
-/// turned about y so that the horizontal shoulder line points to +z. `false` when the frame
+/// turned about y so that the horizontal shoulder line points to +z. `None` when the frame
 /// cannot be aligned (missing centre or shoulders, or a vertical shoulder line).
 #[inline]
-fn align(l: &Layout, pose: &[[f64; 3]], rel: &mut [[f64; 3]], aligned: &mut [[f64; 3]]) -> bool {
+fn align(l: &Layout, pose: &[[f64; 3]], rel: &mut [[f64; 3]], aligned: &mut [[f64; 3]]) -> Option<Yaw> {
     let s = sub(pose[l.left], pose[l.right]);
     let c = l.centre.of(pose);
     let h = (s[0] * s[0] + s[2] * s[2]).sqrt();
     if !(is_finite(c) && h.is_finite() && h > 1e-9 * norm(s)) {
-        return false;
+        return None;
     }
     // theta = atan2(s_x, s_z); rotating by -theta needs only its cosine and sine.
-    let (cos, sin) = (s[2] / h, s[0] / h);
+    let yaw = Yaw { cos: s[2] / h, sin: s[0] / h };
     for ((r, a), p) in rel.iter_mut().zip(aligned.iter_mut()).zip(pose) {
         let d = sub(*p, c);
         *r = d;
-        *a = [cos * d[0] - sin * d[2], d[1], sin * d[0] + cos * d[2]];
+        *a = yaw.turn(d);
     }
-    true
+    Some(yaw)
 }
 
 #[derive(Default, Clone, Copy)]
@@ -96,10 +125,13 @@ impl Acc {
 }
 
 /// The ground-truth shoulder widths of a sequence, collected before scoring: the clean
-/// protocol's one scale per sequence is 30 / their median.
+/// protocol's one scale per sequence is 30 / the median of the valid ones, and the `you2me`
+/// protocol gives a person-centric prediction the median width of every frame as its size.
 #[derive(Debug, Clone, Default)]
 pub struct ShoulderWidths {
     widths: Vec<f64>,
+    /// Every frame's width, confidence or not (NaN where a shoulder is missing).
+    every_frame: Vec<f64>,
 }
 
 impl ShoulderWidths {
@@ -113,6 +145,9 @@ impl ShoulderWidths {
     /// Add one frame of ground truth.
     pub fn push_frame(&mut self, capture: Capture, pose: &[[f64; 3]], confidence: Option<&[f64]>) {
         let (left, right) = capture.joint_set().shoulders();
+        if left < pose.len() && right < pose.len() {
+            self.every_frame.push(shoulder_width(capture.joint_set(), pose));
+        }
         if left < pose.len() && right < pose.len() && confidence.is_none_or(|c| left < c.len() && right < c.len()) {
             if joint_ok(pose, confidence, left) && joint_ok(pose, confidence, right) {
                 self.widths.push(dist(pose[left], pose[right]));
@@ -123,6 +158,18 @@ impl ShoulderWidths {
     /// 30 / the median width.
     pub(crate) fn scale(&self) -> f64 {
         30.0 / median(self.widths.iter().copied())
+    }
+
+    /// The released size of a person-centric pose under the `you2me` protocol: the wearer's
+    /// median shoulder width over every frame (1 when no frame has shoulders). The protocol's
+    /// scale comes from the prediction's own shoulders, so this size cancels out of its numbers.
+    pub fn person_centric_size(&self) -> f64 {
+        let s = median(self.every_frame.iter().copied());
+        if s.is_finite() && s > 0.0 {
+            s
+        } else {
+            1.0
+        }
     }
 }
 
@@ -136,14 +183,22 @@ fn joint_ok(pose: &[[f64; 3]], conf: Option<&[f64]>, k: usize) -> bool {
 /// The clean protocol over one sequence, fed frame by frame.
 pub(crate) struct Scorer {
     l: Layout,
+    capture: Capture,
     k_scale: f64,
+    /// The mean person-centric training pose a missing prediction is scored as.
+    fallback: Option<Pose>,
     /// Frames pushed so far (the 0-based index of the next one).
     f: usize,
     gt_rel: Vec<[f64; 3]>,
     gt_al: Vec<[f64; 3]>,
+    /// The prediction in capture coordinates (person-centric ones mapped through the GT).
+    pr_cap: Vec<[f64; 3]>,
     pr_rel: Vec<[f64; 3]>,
     pr_al: Vec<[f64; 3]>,
-    // Root-relative joints of the last three frames (NaN where invalid) for the acceleration.
+    /// `pr_rel` turned by the ground truth's yaw: the prediction in the GT's body frame.
+    pr_gt: Vec<[f64; 3]>,
+    // Joints in the GT body frame of the last three frames (NaN where invalid), for the
+    // acceleration.
     hist_gt: Vec<[[f64; 3]; 3]>,
     hist_pr: Vec<[[f64; 3]; 3]>,
     pa_x: Vec<[f64; 3]>,
@@ -155,12 +210,13 @@ pub(crate) struct Scorer {
     accel: Acc,
     per_joint: Vec<Acc>,
     frames: u64,
+    predicted: u64,
     excluded: u64,
 }
 
 impl Scorer {
     /// `Err(why)` when the widths give no usable scale.
-    pub(crate) fn new(capture: Capture, widths: &ShoulderWidths) -> Result<Scorer, String> {
+    pub(crate) fn new(capture: Capture, widths: &ShoulderWidths, fallback: Option<&[[f64; 3]]>) -> Result<Scorer, String> {
         let l = layout(capture);
         let j = l.joints;
         let k_scale = widths.scale();
@@ -171,14 +227,24 @@ impl Scorer {
                 30.0 / k_scale
             ));
         }
+        if let Some(f) = fallback {
+            if f.len() != j {
+                return Err(format!("the fallback pose has {} joints, {capture} expects {j}", f.len()));
+            }
+        }
+        let zeros = vec![[0.0; 3]; j];
         Ok(Scorer {
             l,
+            capture,
             k_scale,
+            fallback: fallback.map(<[[f64; 3]]>::to_vec),
             f: 0,
-            gt_rel: vec![[0.0; 3]; j],
-            gt_al: vec![[0.0; 3]; j],
-            pr_rel: vec![[0.0; 3]; j],
-            pr_al: vec![[0.0; 3]; j],
+            gt_rel: zeros.clone(),
+            gt_al: zeros.clone(),
+            pr_cap: zeros.clone(),
+            pr_rel: zeros.clone(),
+            pr_al: zeros.clone(),
+            pr_gt: zeros,
             hist_gt: vec![[[f64::NAN; 3]; 3]; j],
             hist_pr: vec![[[f64::NAN; 3]; 3]; j],
             pa_x: Vec::with_capacity(j),
@@ -190,43 +256,100 @@ impl Scorer {
             accel: Acc::default(),
             per_joint: vec![Acc::default(); j],
             frames: 0,
+            predicted: 0,
             excluded: 0,
         })
     }
 
+    /// Put `pose` (in `frame`) into `pr_cap` in capture coordinates and align it; `false` when
+    /// it is not usable: shoulders that cannot be aligned or, when `whole`, a joint that is not
+    /// a finite number (a prediction is whole or missing; the fallback's never-seen joints are
+    /// left out like invalid ones).
+    fn place(&mut self, pose: &[[f64; 3]], frame: PredictionFrame, gt_frame: &BodyFrame, whole: bool) -> bool {
+        if whole && !pose.iter().all(|p| is_finite(*p)) {
+            return false;
+        }
+        for (c, p) in self.pr_cap.iter_mut().zip(pose) {
+            *c = match frame {
+                PredictionFrame::Capture => *p,
+                PredictionFrame::PersonCentric => gt_frame.invert(*p),
+            };
+        }
+        align(&self.l, &self.pr_cap, &mut self.pr_rel, &mut self.pr_al).is_some()
+    }
+
     /// Score the next frame; its per-joint errors (cm, NaN where excluded) go to `errors`.
-    pub(crate) fn push(&mut self, gt: &[[f64; 3]], conf: Option<&[f64]>, pred: &[[f64; 3]], errors: &mut Vec<f64>) {
-        let l = &self.l;
-        let j = l.joints;
-        let k_scale = self.k_scale;
+    /// `Err(why)` when the prediction is missing and there is no fallback pose to charge.
+    pub(crate) fn push(
+        &mut self,
+        gt: &[[f64; 3]],
+        conf: Option<&[f64]>,
+        pred: &[[f64; 3]],
+        frame: PredictionFrame,
+        errors: &mut Vec<f64>,
+    ) -> Result<(), String> {
+        let j = self.l.joints;
         let f = self.f;
         self.f += 1;
         let slot = f % 3;
         let gt_ok = |k: usize| joint_ok(gt, conf, k);
-        let centre_ok = match l.centre {
+        let centre_ok = match self.l.centre {
             Centre::Joint(a) => gt_ok(a),
             Centre::Midpoint(a, b) => gt_ok(a) && gt_ok(b),
         };
-        let frame_ok = gt_ok(l.left)
-            && gt_ok(l.right)
-            && centre_ok
-            && align(l, gt, &mut self.gt_rel, &mut self.gt_al)
-            && align(l, pred, &mut self.pr_rel, &mut self.pr_al);
-        let scored_joints = j - usize::from(l.origin.is_some());
-        if !frame_ok {
+        let truth = if gt_ok(self.l.left) && gt_ok(self.l.right) && centre_ok {
+            align(&self.l, gt, &mut self.gt_rel, &mut self.gt_al)
+                .and_then(|yaw| BodyFrame::of_pose(self.capture, gt).ok().map(|b| (yaw, b)))
+        } else {
+            None
+        };
+        let scored_joints = j - usize::from(self.l.origin.is_some());
+        let Some((gt_yaw, gt_frame)) = truth else {
             self.excluded += scored_joints as u64;
             errors.extend(std::iter::repeat_n(f64::NAN, j));
             for k in 0..j {
                 self.hist_gt[k][slot] = [f64::NAN; 3];
                 self.hist_pr[k][slot] = [f64::NAN; 3];
             }
-            return;
+            return Ok(());
+        };
+        if self.place(pred, frame, &gt_frame, true) {
+            self.predicted += 1;
+        } else {
+            let Some(fallback) = self.fallback.take() else {
+                return Err(format!(
+                    "frame {}: no usable prediction (a joint is not a finite number, or the shoulders \
+                     cannot be aligned), and no fallback pose to score it as (the training split has \
+                     no {} sequence here)",
+                    f + 1,
+                    self.capture
+                ));
+            };
+            let placed = self.place(&fallback, PredictionFrame::PersonCentric, &gt_frame, false);
+            self.fallback = Some(fallback);
+            if !placed {
+                return Err(format!("frame {}: the fallback pose cannot be aligned", f + 1));
+            }
         }
+        for (g, p) in self.pr_gt.iter_mut().zip(&self.pr_rel) {
+            *g = gt_yaw.turn(*p);
+        }
+        self.score_joints(gt, conf, errors, slot);
         self.frames += 1;
+        if f >= 2 {
+            self.add_acceleration(f);
+        }
+        Ok(())
+    }
+
+    /// The per-joint errors of a frame whose ground truth and prediction are aligned.
+    fn score_joints(&mut self, gt: &[[f64; 3]], conf: Option<&[f64]>, errors: &mut Vec<f64>, slot: usize) {
+        let l = &self.l;
+        let k_scale = self.k_scale;
         self.pa_x.clear();
         self.pa_y.clear();
-        for k in 0..j {
-            let valid = Some(k) != l.origin && gt_ok(k) && is_finite(pred[k]);
+        for k in 0..l.joints {
+            let valid = Some(k) != l.origin && joint_ok(gt, conf, k) && is_finite(self.pr_cap[k]);
             if !valid {
                 if Some(k) != l.origin {
                     self.excluded += 1;
@@ -244,30 +367,33 @@ impl Scorer {
             } else {
                 self.lower.add(e)
             }
-            self.mpjpe.add(dist(self.gt_rel[k], self.pr_rel[k]) * k_scale);
+            // gt_al is the ground truth in its own body frame (up to a fixed proper rotation).
+            self.mpjpe.add(dist(self.gt_al[k], self.pr_gt[k]) * k_scale);
             self.pa_x.push(self.pr_rel[k]);
             self.pa_y.push(self.gt_rel[k]);
-            self.hist_gt[k][slot] = self.gt_rel[k];
-            self.hist_pr[k][slot] = self.pr_rel[k];
+            self.hist_gt[k][slot] = self.gt_al[k];
+            self.hist_pr[k][slot] = self.pr_gt[k];
         }
         if let Some(e) = procrustes_mean_error(&self.pa_x, &self.pa_y) {
             self.pa.add(e * k_scale);
         }
-        if f >= 2 {
-            let (a, b, c) = ((f - 2) % 3, (f - 1) % 3, slot);
-            for k in 0..j {
-                let (g, p) = (&self.hist_gt[k], &self.hist_pr[k]);
-                let mut d = [0.0; 3];
-                for (x, dx) in d.iter_mut().enumerate() {
-                    let ag = g[c][x] - 2.0 * g[b][x] + g[a][x];
-                    let ap = p[c][x] - 2.0 * p[b][x] + p[a][x];
-                    *dx = ag - ap;
-                }
-                // NaN anywhere in the three frames (invalid joint or frame) skips it.
-                let e = norm(d);
-                if e.is_finite() {
-                    self.accel.add(e * k_scale);
-                }
+    }
+
+    /// The acceleration error of the frame before `f` (second differences over f-2, f-1, f).
+    fn add_acceleration(&mut self, f: usize) {
+        let (a, b, c) = ((f - 2) % 3, (f - 1) % 3, f % 3);
+        for k in 0..self.l.joints {
+            let (g, p) = (&self.hist_gt[k], &self.hist_pr[k]);
+            let mut d = [0.0; 3];
+            for (x, dx) in d.iter_mut().enumerate() {
+                let ag = g[c][x] - 2.0 * g[b][x] + g[a][x];
+                let ap = p[c][x] - 2.0 * p[b][x] + p[a][x];
+                *dx = ag - ap;
+            }
+            // NaN anywhere in the three frames (invalid joint or frame) skips it.
+            let e = norm(d);
+            if e.is_finite() {
+                self.accel.add(e * self.k_scale);
             }
         }
     }
@@ -280,6 +406,7 @@ impl Scorer {
         };
         SequenceScore {
             frames: self.frames,
+            predicted: self.predicted,
             excluded: self.excluded,
             upper: self.upper.mean(),
             lower: self.lower.mean(),

@@ -22,6 +22,7 @@
 
 pub mod clean;
 pub mod error;
+mod fallback;
 mod geometry;
 pub mod metrics;
 mod score;
@@ -36,6 +37,7 @@ pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
 pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
 pub use stats::{interaction_test, paired_test, runs_test, InteractionTest, PairedTest, Part, RunsTest};
 pub use clean::ShoulderWidths;
+pub use fallback::FallbackPose;
 pub use spill::{ErrorSpill, ErrorValues};
 pub use table::{FrameErrors, SequenceErrors};
 
@@ -44,6 +46,7 @@ use score::{PairInput, SequenceScore};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use you2me_core::format::SequenceData;
+use you2me_core::frame::person_centric_to_released;
 use you2me_core::{Activity, Capture, Pose};
 
 /// A scoring protocol.
@@ -109,13 +112,44 @@ impl GroundTruth {
     }
 }
 
-/// Predictions of one sequence in the capture's released convention (Kinect units and axes
-/// as released; Panoptic cm, y down), one pose per ground-truth frame. Person-centric
-/// predictions are converted by the caller with `you2me_core::frame::person_centric_to_released`.
+/// The coordinates a prediction is given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+pub enum PredictionFrame {
+    /// The capture's released convention: Kinect units and axes as released; Panoptic cm,
+    /// y down (what the original `sample.py` writes).
+    #[default]
+    #[serde(rename = "capture")]
+    Capture,
+    /// The paper's person-centric frame, in the frame and units of the
+    /// `/wearer/pose_person_centric` topic: origin at the chest stand-in, axes (forward, left,
+    /// up), unit the ground-truth wearer's shoulder width of that frame (what every method of
+    /// this project predicts). See `you2me_core::frame`.
+    #[serde(rename = "person-centric")]
+    PersonCentric,
+}
+
+impl PredictionFrame {
+    pub const ALL: [PredictionFrame; 2] = [PredictionFrame::Capture, PredictionFrame::PersonCentric];
+    pub fn name(self) -> &'static str {
+        match self {
+            PredictionFrame::Capture => "capture",
+            PredictionFrame::PersonCentric => "person-centric",
+        }
+    }
+    pub fn parse(s: &str) -> Option<PredictionFrame> {
+        PredictionFrame::ALL.into_iter().find(|p| p.name() == s)
+    }
+}
+
+/// Predictions of one sequence, one pose per ground-truth frame, in `frame`'s coordinates.
+/// NaN marks a frame the method did not predict: the `clean` protocol charges it as the
+/// fallback pose ([`EvalOptions::fallback`]), the `you2me` protocol lets it poison the totals
+/// as the original script does.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SequencePrediction {
     pub sequence: String,
     pub capture: Capture,
+    pub frame: PredictionFrame,
     pub poses: Vec<Pose>,
 }
 
@@ -127,6 +161,10 @@ pub struct EvalOptions {
     pub seed: u64,
     /// Recorded in the provenance.
     pub split_name: String,
+    /// Per capture, the person-centric pose a missing prediction is scored as by the `clean`
+    /// protocol: the mean wearer pose of the training split ([`FallbackPose`]). Without one, a
+    /// missing prediction is an error under `clean`.
+    pub fallback: BTreeMap<Capture, Pose>,
 }
 
 impl Default for EvalOptions {
@@ -136,6 +174,7 @@ impl Default for EvalOptions {
             bootstrap_resamples: 2000,
             seed: 0,
             split_name: DEFAULT_SPLIT.to_string(),
+            fallback: BTreeMap::new(),
         }
     }
 }
@@ -227,6 +266,7 @@ fn check_pair<'a>(
         gt: &gt.released,
         confidence: gt.confidence.as_deref(),
         pred: &pred.poses,
+        frame: pred.frame,
     })
 }
 
@@ -257,11 +297,14 @@ enum ErrorSink {
 }
 
 /// Scores one sequence block by block, in frame order, so that a caller streaming a long
-/// sequence holds one block of poses, not the sequence. The clean protocol's scale needs the
-/// ground-truth shoulder widths of the whole sequence first ([`ShoulderWidths`], one pass
-/// over the ground truth); the `you2me` protocol needs nothing ahead.
+/// sequence holds one block of poses, not the sequence. Both protocols need the ground-truth
+/// shoulder widths of the whole sequence first ([`ShoulderWidths`], one pass over the ground
+/// truth): the clean protocol for its scale, the `you2me` protocol for the size of a
+/// person-centric prediction.
 pub struct SequenceScorer {
     capture: Capture,
+    /// The released size of a person-centric prediction under `you2me`.
+    size: f64,
     sequence: String,
     activity: Activity,
     protocol: Protocol,
@@ -273,6 +316,7 @@ pub struct SequenceScorer {
 }
 
 impl SequenceScorer {
+    /// `fallback`: the person-centric pose a missing prediction is scored as (`clean`);
     /// `spill`: park the per-frame errors there instead of in memory.
     pub fn new(
         capture: Capture,
@@ -280,11 +324,12 @@ impl SequenceScorer {
         activity: Activity,
         protocol: Protocol,
         widths: &ShoulderWidths,
+        fallback: Option<&[[f64; 3]]>,
         spill: Option<std::sync::Arc<ErrorSpill>>,
     ) -> Result<SequenceScorer, EvalError> {
         let inner = match protocol {
             Protocol::You2Me => ProtocolScorer::You2Me(you2me::Scorer::new(capture)),
-            Protocol::Clean => ProtocolScorer::Clean(clean::Scorer::new(capture, widths).map_err(|why| EvalError::Degenerate {
+            Protocol::Clean => ProtocolScorer::Clean(clean::Scorer::new(capture, widths, fallback).map_err(|why| EvalError::Degenerate {
                 capture: capture.name().into(),
                 sequence: sequence.into(),
                 why,
@@ -292,6 +337,7 @@ impl SequenceScorer {
         };
         Ok(SequenceScorer {
             capture,
+            size: widths.person_centric_size(),
             sequence: sequence.to_string(),
             activity,
             protocol,
@@ -310,8 +356,8 @@ impl SequenceScorer {
     }
 
     /// Score the next frames: ground truth, its confidence (where the capture has one) and
-    /// the prediction, one of each per frame.
-    pub fn push(&mut self, gt: &[Pose], confidence: Option<&[Vec<f64>]>, pred: &[Pose]) -> Result<(), EvalError> {
+    /// the prediction in `frame`'s coordinates, one of each per frame.
+    pub fn push(&mut self, gt: &[Pose], confidence: Option<&[Vec<f64>]>, pred: &[Pose], frame: PredictionFrame) -> Result<(), EvalError> {
         let first = self.frames;
         if pred.len() != gt.len() {
             return Err(EvalError::FrameCount {
@@ -354,8 +400,22 @@ impl SequenceScorer {
         };
         for f in 0..gt.len() {
             match &mut self.inner {
-                ProtocolScorer::You2Me(s) => s.push(&gt[f], &pred[f], out),
-                ProtocolScorer::Clean(s) => s.push(&gt[f], confidence.map(|c| c[f].as_slice()), &pred[f], out),
+                ProtocolScorer::You2Me(s) => match frame {
+                    PredictionFrame::Capture => s.push(&gt[f], &pred[f], out),
+                    PredictionFrame::PersonCentric => {
+                        // The original script scores predictions in its canonical frame
+                        // (SpineMid at the origin, shoulders along z, hands at -x), which is
+                        // where this puts a person-centric pose.
+                        s.push(&gt[f], &person_centric_to_released(self.capture, &pred[f], self.size), out)
+                    }
+                },
+                ProtocolScorer::Clean(s) => s
+                    .push(&gt[f], confidence.map(|c| c[f].as_slice()), &pred[f], frame, out)
+                    .map_err(|why| EvalError::Degenerate {
+                        capture: self.capture.name().into(),
+                        sequence: self.sequence.clone(),
+                        why,
+                    })?,
             }
         }
         let joints = self.joints;
@@ -415,11 +475,11 @@ impl SequenceScorer {
 }
 
 /// Score one sequence's prediction against its ground truth (the same capture, name and frame
-/// count, or an error naming the sequence).
+/// count, or an error naming the sequence) under `opts.protocol`.
 pub fn score_sequence(
     gt: &GroundTruth,
     pred: &SequencePrediction,
-    protocol: Protocol,
+    opts: &EvalOptions,
 ) -> Result<ScoredSequence, EvalError> {
     if (gt.capture, gt.sequence.as_str()) != (pred.capture, pred.sequence.as_str()) {
         return Err(EvalError::UnknownSequence {
@@ -427,21 +487,21 @@ pub fn score_sequence(
             sequence: pred.sequence.clone(),
         });
     }
-    score_checked(gt, &check_pair(gt, pred)?, protocol)
+    score_checked(gt, &check_pair(gt, pred)?, opts)
 }
 
 /// [`score_sequence`] of a pair [`check_pair`] has accepted: the whole sequence as one block.
 fn score_checked(
     gt: &GroundTruth,
     pair: &PairInput<'_>,
-    protocol: Protocol,
+    opts: &EvalOptions,
 ) -> Result<ScoredSequence, EvalError> {
+    let protocol = opts.protocol;
     let mut widths = ShoulderWidths::default();
-    if protocol == Protocol::Clean {
-        widths.push(gt.capture, pair.gt, pair.confidence);
-    }
-    let mut scorer = SequenceScorer::new(gt.capture, &gt.sequence, gt.activity, protocol, &widths, None)?;
-    scorer.push(pair.gt, pair.confidence, pair.pred)?;
+    widths.push(gt.capture, pair.gt, pair.confidence);
+    let fallback = opts.fallback.get(&gt.capture).map(Vec::as_slice);
+    let mut scorer = SequenceScorer::new(gt.capture, &gt.sequence, gt.activity, protocol, &widths, fallback, None)?;
+    scorer.push(pair.gt, pair.confidence, pair.pred, pair.frame)?;
     scorer.finish()
 }
 
@@ -497,7 +557,7 @@ pub fn evaluate(
     }
     let scored: Vec<ScoredSequence> = pairs
         .par_iter()
-        .map(|(g, pair)| score_checked(g, pair, opts.protocol))
+        .map(|(g, pair)| score_checked(g, pair, opts))
         .collect::<Result<_, _>>()?;
     summarise(method, scored, opts)
 }
@@ -571,12 +631,18 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// Predicted frames / scored frames (`None` when nothing was scored).
+fn coverage(predicted: u64, frames: u64) -> Option<f64> {
+    (frames > 0).then(|| predicted as f64 / frames as f64)
+}
+
 fn sequence_metrics(s: &SequenceScore) -> GroupMetrics {
     GroupMetrics {
         upper_cm: s.upper,
         lower_cm: s.lower,
         all_cm: s.all,
         frames: s.frames,
+        coverage: coverage(s.predicted, s.frames),
         upper_ci: None,
         lower_ci: None,
         all_ci: None,
@@ -614,6 +680,7 @@ fn group_metrics(
         lower_cm: mean(1),
         all_cm: mean(2),
         frames: members.iter().map(|s| s.frames).sum(),
+        coverage: coverage(members.iter().map(|s| s.predicted).sum(), members.iter().map(|s| s.frames).sum()),
         upper_ci: ci[0],
         lower_ci: ci[1],
         all_ci: ci[2],
@@ -681,3 +748,5 @@ fn capture_metrics(
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_frames;

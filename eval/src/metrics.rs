@@ -40,6 +40,11 @@ pub struct GroupMetrics {
     pub all_cm: f64,
     /// Frames scored (frame-weighting of groups uses this).
     pub frames: u64,
+    /// Predicted frames / scored frames: the share of `frames` the method predicted (every
+    /// joint a finite number). Under `clean` the rest were scored as the fallback pose; under
+    /// `you2me` they poison the totals, as in the original script. Absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<f64>,
     /// Bootstrap 95 % intervals (absent for single sequences).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub upper_ci: Option<Interval>,

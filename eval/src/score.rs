@@ -8,6 +8,7 @@ pub(crate) struct PairInput<'a> {
     pub gt: &'a [Pose],
     pub confidence: Option<&'a [Vec<f64>]>,
     pub pred: &'a [Pose],
+    pub frame: crate::PredictionFrame,
 }
 
 /// A protocol's numbers for one sequence, in cm. NaN means "no value" (`clean`) or a value
@@ -16,6 +17,9 @@ pub(crate) struct PairInput<'a> {
 pub(crate) struct SequenceScore {
     /// Frames scored: the group weight.
     pub frames: u64,
+    /// Frames of `frames` the method predicted (every joint a finite number); the rest were
+    /// scored as the fallback pose (`clean`) or poisoned the totals (`you2me`).
+    pub predicted: u64,
     pub excluded: u64,
     pub upper: f64,
     pub lower: f64,

@@ -11,9 +11,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use you2me_core::skeleton::{kinect as k, panoptic as pj};
 
-const TOL: f64 = 1e-9;
+pub(crate) const TOL: f64 = 1e-9;
 
-fn close(a: f64, b: f64, what: &str) {
+pub(crate) fn close(a: f64, b: f64, what: &str) {
     assert!(
         (a - b).abs() <= TOL,
         "{what}: got {a}, expected {b} (diff {})",
@@ -23,7 +23,7 @@ fn close(a: f64, b: f64, what: &str) {
 
 /// A Kinect pose already in `trans_pose`'s output frame: SpineMid at the origin, y up,
 /// ShoulderLeft - ShoulderRight = +0.1 z, hand tips in front at -x. Shoulder width 0.1.
-fn canonical_kinect() -> Pose {
+pub(crate) fn canonical_kinect() -> Pose {
     let mut p = vec![[0.0; 3]; 25];
     p[k::SPINE_BASE] = [0.005, -0.1, 0.002];
     p[k::SPINE_MID] = [0.0, 0.0, 0.0];
@@ -62,7 +62,7 @@ fn facing_wrong_kinect() -> Pose {
 }
 
 /// Rotation about +y with the rows of trans_pose.m, then a translation.
-fn yaw(pose: &[[f64; 3]], a: f64, t: [f64; 3]) -> Pose {
+pub(crate) fn yaw(pose: &[[f64; 3]], a: f64, t: [f64; 3]) -> Pose {
     pose.iter()
         .map(|p| {
             [
@@ -80,7 +80,7 @@ fn scaled(pose: &[[f64; 3]], s: f64) -> Pose {
         .collect()
 }
 
-fn moved(mut pose: Pose, joint: usize, d: [f64; 3]) -> Pose {
+pub(crate) fn moved(mut pose: Pose, joint: usize, d: [f64; 3]) -> Pose {
     for c in 0..3 {
         pose[joint][c] += d[c];
     }
@@ -96,7 +96,7 @@ fn rho(p: [f64; 3]) -> f64 {
     (p[0] * p[0] + p[2] * p[2]).sqrt()
 }
 
-fn gt(capture: Capture, name: &str, released: Vec<Pose>) -> GroundTruth {
+pub(crate) fn gt(capture: Capture, name: &str, released: Vec<Pose>) -> GroundTruth {
     GroundTruth {
         sequence: name.to_string(),
         capture,
@@ -106,20 +106,22 @@ fn gt(capture: Capture, name: &str, released: Vec<Pose>) -> GroundTruth {
     }
 }
 
-fn pred(capture: Capture, name: &str, poses: Vec<Pose>) -> SequencePrediction {
+pub(crate) fn pred(capture: Capture, name: &str, poses: Vec<Pose>) -> SequencePrediction {
     SequencePrediction {
         sequence: name.to_string(),
         capture,
+        frame: PredictionFrame::Capture,
         poses,
     }
 }
 
-fn opts(protocol: Protocol) -> EvalOptions {
+pub(crate) fn opts(protocol: Protocol) -> EvalOptions {
     EvalOptions {
         protocol,
         bootstrap_resamples: 200,
         seed: 7,
         split_name: "test".into(),
+        fallback: Default::default(),
     }
 }
 
@@ -127,7 +129,7 @@ fn run(protocol: Protocol, g: GroundTruth, p: SequencePrediction) -> Evaluation 
     evaluate("m", &[g], &[p], &opts(protocol)).unwrap()
 }
 
-fn seq<'a>(e: &'a Evaluation, capture: &str, name: &str) -> &'a GroupMetrics {
+pub(crate) fn seq<'a>(e: &'a Evaluation, capture: &str, name: &str) -> &'a GroupMetrics {
     &e.metrics.captures[capture].per_sequence[name]
 }
 
@@ -394,7 +396,7 @@ fn you2me_scale_comes_from_the_last_predicted_frame_raw() {
 
 /// A Panoptic pose in the analogue's output frame (cm, y up): mid Neck/BodyCenter at the
 /// origin, lShoulder - rShoulder = +34 z, wrists in front at -x.
-fn canonical_panoptic() -> Pose {
+pub(crate) fn canonical_panoptic() -> Pose {
     let mut p = vec![[0.0; 3]; 19];
     p[pj::NECK] = [1.0, 25.0, 0.0];
     p[pj::BODY_CENTER] = [-1.0, -25.0, 0.0];
@@ -418,13 +420,14 @@ fn canonical_panoptic() -> Pose {
     p
 }
 
-/// y up -> the release's y down.
-fn y_down(pose: &[[f64; 3]]) -> Pose {
-    pose.iter().map(|p| [p[0], -p[1], p[2]]).collect()
+/// y up -> the release's y down, by half a turn about x (Panoptic is right-handed: negating
+/// y alone would mirror the body).
+pub(crate) fn y_down(pose: &[[f64; 3]]) -> Pose {
+    pose.iter().map(|p| [p[0], -p[1], -p[2]]).collect()
 }
 
 #[test]
-fn you2me_panoptic_analogue_negates_y_and_divides_by_joint_counts() {
+fn you2me_panoptic_analogue_turns_upright_and_divides_by_joint_counts() {
     let c = canonical_panoptic();
     let d = [3.0, -4.0, 0.0];
     let gts = vec![
@@ -473,7 +476,7 @@ fn you2me_panoptic_analogue_negates_y_and_divides_by_joint_counts() {
 // ---------------------------------------------------------------- clean
 
 /// A few different Kinect bodies: the canonical one with per-frame joint offsets.
-fn kinect_motion(n: usize) -> Vec<Pose> {
+pub(crate) fn kinect_motion(n: usize) -> Vec<Pose> {
     (0..n)
         .map(|f| {
             let t = f as f64;
@@ -628,7 +631,7 @@ fn clean_hand_computed_errors() {
 }
 
 #[test]
-fn clean_excludes_invalid_joints_and_frames_consistently() {
+fn clean_excludes_invalid_ground_truth_and_charges_missing_predictions() {
     let c = canonical_panoptic();
     let d = [0.0, 2.0, 0.0];
     let gts: Vec<Pose> = (0..4)
@@ -643,31 +646,57 @@ fn clean_excludes_invalid_joints_and_frames_consistently() {
             ))
         })
         .collect();
-    preds[2][pj::R_SHOULDER] = [f64::NAN; 3]; // frame 3 cannot be aligned
+    preds[2][pj::R_SHOULDER] = [f64::NAN; 3]; // frame 3 is not predicted
     let mut conf = vec![vec![0.9; 19]; 4];
     conf[1][pj::L_KNEE] = -1.0; // frame 2: lKnee invalid in the GT
     let mut g = gt(Capture::Panoptic, "9-convo6", gts);
     g.confidence = Some(conf);
-    let e = run(
-        Protocol::Clean,
-        g,
-        pred(Capture::Panoptic, "9-convo6", preds),
-    );
+    // The fallback is the GT body's own person-centric pose, so frame 3 costs nothing here:
+    // what is checked is that it is scored, not left out.
+    let (fallback, _) =
+        you2me_core::frame::to_person_centric(Capture::Panoptic, &y_down(&c)).unwrap();
+    let score = |o: &EvalOptions| evaluate("m", std::slice::from_ref(&g), &[pred(Capture::Panoptic, "9-convo6", preds.clone())], o);
+    let mut o = opts(Protocol::Clean);
+    o.fallback.insert(Capture::Panoptic, fallback.clone());
+    let e = score(&o).unwrap();
     let s = seq(&e, "panoptic", "9-convo6");
     let err = 2.0 * 30.0 / 34.0;
-    assert_eq!(s.frames, 3);
-    assert_eq!(s.excluded, 1 + 19);
-    close(s.lower_cm, 2.0 * err / (7.0 + 6.0 + 7.0), "lower");
+    assert_eq!(s.frames, 4, "a frame without a prediction is still scored");
+    assert_eq!(s.excluded, 1, "only the invalid GT joint is left out");
+    close(s.coverage.unwrap(), 0.75, "coverage");
+    close(s.lower_cm, 2.0 * err / (7.0 + 6.0 + 7.0 + 7.0), "lower");
     close(s.upper_cm, 0.0, "upper");
-    close(s.all_cm, 2.0 * err / (3.0 * 19.0 - 1.0), "all");
+    close(s.all_cm, 2.0 * err / (4.0 * 19.0 - 1.0), "all");
     close(
         e.metrics.captures["panoptic"].per_joint["lKnee"],
-        err,
-        "lKnee over its 2 valid frames",
+        2.0 * err / 3.0,
+        "lKnee over its 3 valid frames",
+    );
+    close(
+        e.metrics.captures["panoptic"].overall.as_ref().unwrap().coverage.unwrap(),
+        0.75,
+        "overall coverage",
     );
     let t = &e.table.sequences[0];
-    assert!(t.get(2, pj::L_KNEE).is_none() && t.get(3, pj::NECK).is_none());
+    assert!(t.get(2, pj::L_KNEE).is_none());
+    close(t.get(3, pj::NECK).unwrap(), 0.0, "frame 3 scored as the fallback");
     close(t.get(4, pj::L_KNEE).unwrap(), err, "table");
+    // A worse fallback costs: abstaining cannot beat predicting.
+    let mut far = fallback.clone();
+    far[pj::L_ANKLE][2] += 0.5;
+    o.fallback.insert(Capture::Panoptic, far);
+    let worse = score(&o).unwrap();
+    // 0.5 shoulder widths (15 cm) on one of the 27 lower joint-frames
+    assert!(seq(&worse, "panoptic", "9-convo6").lower_cm > s.lower_cm + 0.5);
+    // Without a fallback a missing prediction is an error naming the frame.
+    let err = score(&opts(Protocol::Clean)).unwrap_err().to_string();
+    assert!(err.contains("9-convo6") && err.contains("frame 3"), "{err}");
+    // The you2me protocol keeps the script's NaN behaviour, and reports the coverage too.
+    let e = score(&opts(Protocol::You2Me)).unwrap();
+    let s = seq(&e, "panoptic", "9-convo6");
+    assert_eq!(s.excluded, 1, "the NaN frame is skipped in all");
+    assert!(s.upper_cm.is_nan(), "a NaN joint poisons its total");
+    close(s.coverage.unwrap(), 0.75, "you2me coverage");
     // No valid GT shoulder at all: an error naming the sequence.
     let mut g = gt(Capture::Panoptic, "9-convo6", vec![c.clone()]);
     g.confidence = Some(vec![vec![-1.0; 19]]);
@@ -1202,7 +1231,7 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
             .iter()
             .zip(&p)
             .rev()
-            .map(|(g, p)| score_sequence(g, p, protocol).unwrap())
+            .map(|(g, p)| score_sequence(g, p, &opts(protocol)).unwrap())
             .collect();
         let one_by_one = summarise("ours", scored, &opts(protocol)).unwrap();
         assert_eq!(one_by_one.metrics, batch.metrics, "{protocol}");
@@ -1221,10 +1250,10 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
                 .map(|(g, p)| {
                     let mut widths = crate::ShoulderWidths::default();
                     widths.push(g.capture, &g.released, g.confidence.as_deref());
-                    let mut s = crate::SequenceScorer::new(g.capture, &g.sequence, g.activity, protocol, &widths, Some(spill.clone())).unwrap();
+                    let mut s = crate::SequenceScorer::new(g.capture, &g.sequence, g.activity, protocol, &widths, None, Some(spill.clone())).unwrap();
                     for start in (0..g.released.len()).step_by(block) {
                         let end = (start + block).min(g.released.len());
-                        s.push(&g.released[start..end], g.confidence.as_ref().map(|c| &c[start..end]), &p.poses[start..end]).unwrap();
+                        s.push(&g.released[start..end], g.confidence.as_ref().map(|c| &c[start..end]), &p.poses[start..end], p.frame).unwrap();
                     }
                     s.finish().unwrap()
                 })
@@ -1241,16 +1270,16 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
     }
     // the same sequence twice, a prediction of another sequence, a protocol mix: errors
     let twice = vec![
-        score_sequence(&g[0], &p[0], Protocol::Clean).unwrap(),
-        score_sequence(&g[0], &p[0], Protocol::Clean).unwrap(),
+        score_sequence(&g[0], &p[0], &opts(Protocol::Clean)).unwrap(),
+        score_sequence(&g[0], &p[0], &opts(Protocol::Clean)).unwrap(),
     ];
     let e = summarise("ours", twice, &opts(Protocol::Clean)).unwrap_err();
     assert!(e.to_string().contains(&g[0].sequence), "{e}");
     let other = p.iter().find(|x| x.sequence != g[0].sequence).unwrap();
-    assert!(score_sequence(&g[0], other, Protocol::Clean).is_err());
+    assert!(score_sequence(&g[0], other, &opts(Protocol::Clean)).is_err());
     let mixed = vec![
-        score_sequence(&g[0], &p[0], Protocol::You2Me).unwrap(),
-        score_sequence(&g[1], &p[1], Protocol::Clean).unwrap(),
+        score_sequence(&g[0], &p[0], &opts(Protocol::You2Me)).unwrap(),
+        score_sequence(&g[1], &p[1], &opts(Protocol::Clean)).unwrap(),
     ];
     assert!(summarise("ours", mixed, &opts(Protocol::Clean)).is_err());
     assert!(matches!(

@@ -23,8 +23,11 @@ pub(crate) struct Layout {
     pub centre: Centre,
     pub tip_left: usize,
     pub tip_right: usize,
-    /// Panoptic is y-down; the analogue negates y first so that +y is up as for Kinect.
-    pub negate_y: bool,
+    /// Panoptic is right-handed with y down; the analogue first turns it upright by half a
+    /// turn about x, (x, y, z) -> (x, -y, -z), so that +y is up as for Kinect. Negating y
+    /// alone would mirror the body (its left and right swap relative to its front), and step
+    /// 4's hand test would then turn every correctly facing person around.
+    pub turn_upright: bool,
     pub upper: &'static [usize],
     pub lower: &'static [usize],
     pub div_all: f64,
@@ -41,7 +44,7 @@ pub(crate) fn layout(capture: Capture) -> Layout {
             centre: Centre::Joint(kinect::SPINE_MID),
             tip_left: kinect::HAND_TIP_LEFT,
             tip_right: kinect::HAND_TIP_RIGHT,
-            negate_y: false,
+            turn_upright: false,
             upper: &kinect::UPPER,
             lower: &kinect::LOWER,
             // calc_error.m: 25 for all, 15 for the 16 upper joints (one is SpineMid), 9.
@@ -56,7 +59,7 @@ pub(crate) fn layout(capture: Capture) -> Layout {
             centre: Centre::Midpoint(panoptic::NECK, panoptic::BODY_CENTER),
             tip_left: panoptic::L_WRIST,
             tip_right: panoptic::R_WRIST,
-            negate_y: true,
+            turn_upright: true,
             upper: &panoptic::UPPER,
             lower: &panoptic::LOWER,
             // The origin is not a joint, so every divisor is the joint count.
@@ -90,7 +93,7 @@ fn translate(pose: &mut [[f64; 3]], o: [f64; 3]) {
 /// `trans_pose.m`, step by step, into `out` (same length as `pose`).
 pub(crate) fn trans_pose(l: &Layout, pose: &[[f64; 3]], out: &mut [[f64; 3]]) {
     for (o, p) in out.iter_mut().zip(pose) {
-        *o = if l.negate_y { [p[0], -p[1], p[2]] } else { *p };
+        *o = if l.turn_upright { [p[0], -p[1], -p[2]] } else { *p };
     }
     // 1. ShoulderRight to the origin.
     let sr = out[l.shoulder_right];
@@ -125,6 +128,8 @@ pub(crate) struct Scorer {
     frame_sums: f64,
     nan_frames: u64,
     n: u64,
+    /// Frames whose prediction is a finite number for every joint.
+    predicted: u64,
     /// The raw shoulders of the latest predicted frame.
     last_width: f64,
 }
@@ -133,7 +138,7 @@ impl Scorer {
     pub(crate) fn new(capture: Capture) -> Scorer {
         let l = layout(capture);
         let j = l.joints;
-        Scorer { l, g: vec![[0.0; 3]; j], p: vec![[0.0; 3]; j], totals: vec![0.0; j], frame_sums: 0.0, nan_frames: 0, n: 0, last_width: f64::NAN }
+        Scorer { l, g: vec![[0.0; 3]; j], p: vec![[0.0; 3]; j], totals: vec![0.0; j], frame_sums: 0.0, nan_frames: 0, n: 0, predicted: 0, last_width: f64::NAN }
     }
 
     /// Score the next frame; its per-joint distances (unscaled) go to `distances`.
@@ -142,6 +147,9 @@ impl Scorer {
         trans_pose(l, gt, &mut self.g);
         trans_pose(l, pred, &mut self.p);
         self.last_width = dist(pred[l.shoulder_right], pred[l.shoulder_left]);
+        if pred.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+            self.predicted += 1;
+        }
         let mut sum = 0.0;
         for k in 0..l.joints {
             let d = dist(self.g[k], self.p[k]);
@@ -182,6 +190,7 @@ impl Scorer {
         let lower = l.lower.iter().map(|&k| self.totals[k]).sum::<f64>() * r / l.div_lower / nf;
         Ok(SequenceScore {
             frames: self.n,
+            predicted: self.predicted,
             excluded: self.nan_frames,
             upper,
             lower,

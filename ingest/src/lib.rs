@@ -27,7 +27,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use you2me_core::manifest::{hex, Failure, Manifest, ManifestEntry};
-use you2me_core::sequence::validate_sequence_name;
+use you2me_core::sequence::{output_sequence_name, validate_sequence_name};
 use you2me_core::Capture;
 
 /// Options of `you2me-bench ingest`.
@@ -106,13 +106,32 @@ pub struct IngestReport {
 }
 
 /// Find `<root>/{kinect,cmu}/<seq>/synchronized` (also one level further down, for roots
-/// that hold the tarballs' outer folders). Sorted, deterministic.
+/// that hold the tarballs' outer folders). Sorted, deterministic. Folders whose name cannot
+/// be a sequence name are left out (see [`discover_with`]).
 pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
-    discover_with(root, "synchronized")
+    Ok(discover_with(root, "synchronized")?.sequences)
 }
 
-/// Sequence folders `<root>/{kinect,cmu}/<seq>` that hold the folder `inner`.
-pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Vec<SequenceDir>> {
+/// A sequence folder whose name cannot be a file name here (see
+/// `you2me_core::sequence::output_sequence_name`): it fails alone.
+#[derive(Debug)]
+pub struct RejectedFolder {
+    pub capture: Capture,
+    /// The folder's name as found (lossily decoded when it is not UTF-8).
+    pub folder: String,
+    pub error: IngestError,
+}
+
+/// What [`discover_with`] finds.
+#[derive(Debug, Default)]
+pub struct Discovered {
+    pub sequences: Vec<SequenceDir>,
+    pub rejected: Vec<RejectedFolder>,
+}
+
+/// Sequence folders `<root>/{kinect,cmu}/<seq>` that hold the folder `inner`, each under its
+/// output name; folders whose name cannot be one are in `rejected`.
+pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Discovered> {
     let meta = std::fs::metadata(root).map_err(|e| IngestError::io(root, e))?;
     if !meta.is_dir() {
         return Err(IngestError::parse(root, "release root is not a folder"));
@@ -126,6 +145,7 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Vec<SequenceDir>
         }
     }
     let mut out = Vec::new();
+    let mut rejected = Vec::new();
     for base in bases {
         for capture in Capture::ALL {
             let cap_dir = base.join(capture.release_dir());
@@ -136,17 +156,27 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Vec<SequenceDir>
                 if !path.join(inner).is_dir() {
                     continue;
                 }
-                let name = e.file_name().to_string_lossy().to_string();
-                validate_sequence_name(&name).map_err(|err| IngestError::parse(&path, err.to_string()))?;
+                let folder = e.file_name().to_string_lossy().to_string();
+                let name = match output_sequence_name(&folder) {
+                    Ok(name) => name.into_owned(),
+                    Err(err) => {
+                        // Named in the error by its escaped form, never printed raw.
+                        let error = IngestError::parse(cap_dir.join(folder.escape_debug().to_string()), err.to_string());
+                        rejected.push(RejectedFolder { capture, folder, error });
+                        continue;
+                    }
+                };
                 if out.iter().any(|s: &SequenceDir| s.capture == capture && s.name == name) {
                     return Err(IngestError::parse(&path, "sequence found twice under the release root"));
                 }
-                out.push(SequenceDir { capture, name, dir: path });
+                let release_name = (name != folder).then_some(folder);
+                out.push(SequenceDir { capture, name, dir: path, release_name });
             }
         }
     }
     out.sort();
-    Ok(out)
+    rejected.sort_by(|a, b| (a.capture, &a.folder).cmp(&(b.capture, &b.folder)));
+    Ok(Discovered { sequences: out, rejected })
 }
 
 pub(crate) fn file_sha256(path: &Path) -> Result<String> {
@@ -183,8 +213,8 @@ fn release_freed_memory() {
 
 pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(u64, u64, &str) + Sync)) -> Result<IngestReport> {
     let inner = if opts.raw { "unprocessed" } else { "synchronized" };
-    let mut all = discover_with(root, inner)?;
-    if all.is_empty() {
+    let Discovered { sequences: mut all, rejected } = discover_with(root, inner)?;
+    if all.is_empty() && rejected.is_empty() {
         return Err(IngestError::parse(root, format!("no sequences: expected <root>/kinect/<seq>/{inner} or <root>/cmu/<seq>/{inner}")));
     }
     for name in opts.offsets.per_sequence.keys() {
@@ -236,6 +266,7 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
             }
             let mut entry = if opts.raw { raw::ingest_raw_sequence(seq, &target, &ropts)? } else { release::ingest_sequence(seq, &target, &sopts)? };
             entry.file = rel.clone();
+            entry.release_name = seq.release_name.clone();
             entry.sha256 = file_sha256(&target)?;
             entry.input_hash = ih;
             Ok((entry, false))
@@ -277,9 +308,16 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
             }
         }
     }
+    for r in rejected {
+        manifest.failed.retain(|f| !(f.capture == r.capture && f.sequence == r.folder));
+        failures.push(Failure { sequence: r.folder, capture: r.capture, error: r.error.to_string() });
+        if first_error.is_none() {
+            first_error = Some(r.error);
+        }
+    }
     // Sequences that vanished from the release root leave the manifest (unless sharded).
     if opts.shard.is_none() {
-        let present = discover_with(root, inner)?;
+        let present = discover_with(root, inner)?.sequences;
         manifest.sequences.retain(|e| present.iter().any(|s| s.capture == e.capture && s.name == e.sequence));
     }
     manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));

@@ -64,7 +64,7 @@ pub struct RawOptions {
 
 /// Find `<root>/{kinect,cmu}/<seq>/unprocessed` (also one level further down). Sorted.
 pub fn discover(root: &Path) -> Result<Vec<SequenceDir>> {
-    crate::discover_with(root, "unprocessed")
+    Ok(crate::discover_with(root, "unprocessed")?.sequences)
 }
 
 fn list_dir(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -624,6 +624,7 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         input_hash: String::new(),
         wearer: wearer_choice,
         warnings,
+        release_name: None,
     })
 }
 

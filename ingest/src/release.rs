@@ -15,8 +15,11 @@ use you2me_core::{Activity, Capture, RELEASE_FPS};
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 pub struct SequenceDir {
     pub capture: Capture,
+    /// The output name (`you2me_core::sequence::output_sequence_name` of the folder's).
     pub name: String,
     pub dir: PathBuf,
+    /// The folder's own name, when it differs from `name`.
+    pub release_name: Option<String>,
 }
 
 /// Options of one sequence's ingest.
@@ -423,6 +426,7 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         input_hash: String::new(),
         wearer: wearer_choice,
         warnings,
+        release_name: None,
     })
 }
 

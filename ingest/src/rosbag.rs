@@ -758,6 +758,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         input_hash: String::new(),
         wearer: None,
         warnings,
+        release_name: None,
     };
     let manifest_path = out.join("manifest.json");
     let mut manifest = if manifest_path.exists() { Manifest::read(&manifest_path)? } else { Manifest::default() };

@@ -614,7 +614,7 @@ fn coverage(main: &[&Entry], text: &mut String) {
     text.push_str("### Coverage\n\n");
     let mut h = vec!["method".to_string()];
     for c in CAPTURES {
-        for what in ["sequences", "frames", "excluded"] {
+        for what in ["sequences", "frames", "predicted", "excluded"] {
             h.push(format!("{} {what}", capture_title(c)));
         }
     }
@@ -627,16 +627,20 @@ fn coverage(main: &[&Entry], text: &mut String) {
                     let seqs = g.sequences.unwrap_or(cm.per_sequence.len() as u64);
                     row.push(seqs.to_string());
                     row.push(g.frames.to_string());
+                    row.push(g.coverage.map_or(MISSING.to_string(), |v| format!("{:.1} %", 100.0 * v)));
                     row.push(g.excluded.to_string());
                 }
-                _ => row.extend(std::iter::repeat_n(MISSING.to_string(), 3)),
+                _ => row.extend(std::iter::repeat_n(MISSING.to_string(), 4)),
             }
         }
         t.push(row);
     }
     t.render(text);
     text.push_str(
-        "Excluded: joint-frames left out as invalid (`clean`) or frames whose sum was NaN (`you2me`).\n\n",
+        "Predicted: the share of the scored frames the method predicted (every joint a number); \
+         `clean` scores the others as the training split's mean pose, `you2me` lets them poison \
+         its totals as the original script does. Excluded: joint-frames left out as invalid \
+         ground truth (`clean`) or frames whose sum was NaN (`you2me`).\n\n",
     );
 }
 

@@ -17,6 +17,7 @@ fn group(u: f64, l: f64, a: f64, frames: u64) -> GroupMetrics {
         lower_cm: l,
         all_cm: a,
         frames,
+        coverage: Some(1.0),
         upper_ci: None,
         lower_ci: None,
         all_ci: None,
@@ -64,7 +65,7 @@ fn capture(set: JointSet, base: f64, prefix: &str) -> CaptureMetrics {
 
 fn provenance(ot: Option<&str>) -> Provenance {
     Provenance {
-        tool_version: "0.1.0".into(),
+        tool_version: "0.2.0".into(),
         data_hash: "abc123".into(),
         split: "unofficial-age".into(),
         bootstrap_seed: 7,

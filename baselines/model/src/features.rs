@@ -8,10 +8,14 @@
 //!   every coordinate sits near 0.5 and moves by about 0.1, which the first layer learned from
 //!   far too slowly (on synthetic data the raw input was ignored entirely in a small budget);
 //!   a missing joint still maps to its own distinct value, so the zeros keep their signal.
-//! * o_t (GT 3D): the interactee's 3D joints in a person-centric frame (Panoptic: the
-//!   wearer's frame of that frame, from `body_frames`; Kinect: the interactee's own frame,
-//!   since Kinect interactees are normalised separately), standardised; missing values -> 0
-//!   (the training mean).
+//! * o_t (GT 3D): the interactee's 3D joints in the interactee's own person-centric frame
+//!   (its chest at the origin, its shoulders giving the yaw, the capture's up, unit its
+//!   shoulder width), standardised; missing values -> 0 (the training mean). Never in the
+//!   wearer's frame: that frame comes from the wearer's ground-truth shoulders, so the input
+//!   would carry the heading the model is to predict. A test-time system could know a chest
+//!   camera's frame instead, but the release stores no camera pose (only frame-to-frame
+//!   homographies), so the camera-relative root is left out; where the interactee stands in
+//!   the image is what the OpenPose o_t carries.
 //! * s_t: the scene feature, standardised per dimension; the network's W_x and batch norm
 //!   act on that.
 
@@ -21,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use you2me_baselines::posture::{classify_sequence, DEFAULT_SIT_RATIO};
 use you2me_core::format::SequenceData;
 use you2me_core::frame::to_person_centric;
-use you2me_core::{Capture, Pose};
+use you2me_core::Pose;
 
 /// Numbers per frame in the homography stack.
 pub const M_DIM: usize = 135;
@@ -104,6 +108,20 @@ pub struct InputSpec {
     /// The keypoints-to-3D lifter of `ot_input: openpose_lifted`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lifter: Option<crate::lift::Lifter>,
+    /// The frame of a 3D o_t (`gt3d`, and the lifter's target): [`OT_FRAME_INTERACTEE`].
+    /// Models saved without it expressed Panoptic's in the wearer's frame and are refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ot_frame: Option<String>,
+}
+
+/// [`InputSpec::ot_frame`] of a 3D o_t in the interactee's own person-centric frame.
+pub const OT_FRAME_INTERACTEE: &str = "interactee";
+
+impl OtInput {
+    /// Whether this o_t is a 3D pose of the interactee (and so has a frame).
+    pub fn is_3d(self) -> bool {
+        matches!(self, OtInput::Gt3d | OtInput::OpenposeLifted)
+    }
 }
 
 impl InputSpec {
@@ -174,8 +192,8 @@ pub fn centre_openpose(row: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The interactee's 3D pose of every frame in a person-centric frame (module docs), 3J
-/// numbers each; NaN where it is undefined.
+/// The interactee's 3D pose of every frame in its own person-centric frame (module docs), 3J
+/// numbers each; NaN where it is undefined. Nothing of the wearer enters it.
 pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
     let capture = seq.meta.capture;
     let j = seq.joint_set().len();
@@ -197,10 +215,7 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
                 format!("frame {}: interactee pose has {} joints, expected {j}", t + 1, pose.len()),
             ));
         }
-        let pc: Option<Pose> = match capture {
-            Capture::Panoptic => seq.body_frames.get(t).copied().flatten().map(|bf| bf.apply_pose(pose)),
-            Capture::Kinect => to_person_centric(Capture::Kinect, pose).ok().map(|(p, _)| p),
-        };
+        let pc: Option<Pose> = to_person_centric(capture, pose).ok().map(|(p, _)| p);
         out.push(match pc {
             Some(p) => p.iter().flat_map(|q| q.iter().copied()).collect(),
             None => nan.clone(),

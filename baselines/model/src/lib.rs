@@ -510,6 +510,7 @@ fn train_capture(
         s_norm,
         still_ot,
         lifter,
+        ot_frame: cfg.ot_input.is_3d().then(|| features::OT_FRAME_INTERACTEE.to_string()),
     };
     let inputs: Vec<Inputs> = seqs
         .iter()
@@ -756,6 +757,13 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
         let j = capture.joint_set().len();
         if meta.mean_pose.len() != j || meta.inputs.m_norm.dim() != M_DIM {
             return Err(ModelError::artifact(&part_path, "inconsistent sizes"));
+        }
+        if meta.inputs.use_ot && meta.inputs.ot_input.is_3d() && meta.inputs.ot_frame.as_deref() != Some(features::OT_FRAME_INTERACTEE) {
+            return Err(ModelError::artifact(
+                &part_path,
+                "its 3D o_t was expressed in the wearer's ground-truth frame by an older version (a leak of the \
+                 wearer's heading); retrain it",
+            ));
         }
         let vocab: Option<Vocabulary> = match variant.output {
             Output::Regression => None,

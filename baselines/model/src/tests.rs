@@ -29,6 +29,7 @@ fn spec_for(seq: &you2me_core::format::SequenceData, scene_dim: usize) -> InputS
         s_norm,
         still_ot: vec![0.0; OPENPOSE_DIM],
         lifter: None,
+        ot_frame: None,
     }
 }
 
@@ -185,5 +186,45 @@ fn decode_profile() {
         }
         let (c, w) = (cpu_seconds() - c0, w0.elapsed().as_secs_f64());
         eprintln!("half={half} parallel={parallel}: {n} frames in {w:.3}s wall, {c:.2}s cpu -> {:.0} frames/s per network wall", n as f64 / w);
+    }
+}
+
+/// Two wearers who differ only in torso yaw but share a camera path (the same frames,
+/// homographies, keypoints and interactee) get identical o_t of every kind: nothing of the
+/// wearer's ground truth reaches the input.
+#[test]
+fn ot_does_not_depend_on_the_wearers_torso_yaw() {
+    use you2me_core::frame::to_person_centric;
+    use you2me_core::Capture;
+    for capture in [Capture::Kinect, Capture::Panoptic] {
+        let mut o = SynthOptions::new("5-convo2", 60, 11);
+        o.capture = capture;
+        let seq = sequence(&o);
+        let mut turned = seq.clone();
+        for (t, pose) in turned.wearer_released.iter_mut().enumerate() {
+            // a yaw about the capture's vertical through the chest, different every frame
+            let a = 0.7 + 0.05 * t as f64;
+            let (s, c) = a.sin_cos();
+            let o = you2me_core::frame::chest_origin(capture, pose);
+            for p in pose.iter_mut() {
+                let (x, z) = (p[0] - o[0], p[2] - o[2]);
+                p[0] = o[0] + c * x + s * z;
+                p[2] = o[2] - s * x + c * z;
+            }
+        }
+        let mut changed = 0;
+        for (t, pose) in turned.wearer_released.iter().enumerate() {
+            let (pc, bf) = to_person_centric(capture, pose).unwrap();
+            changed += usize::from(seq.body_frames[t].is_some_and(|b| (b.axes[0][0] - bf.axes[0][0]).abs() > 1e-3));
+            turned.wearer_pc[t] = pc;
+            turned.body_frames[t] = Some(bf);
+        }
+        assert!(changed > 50, "{capture}: the wearers' frames must differ for the test to mean anything");
+        let bits = |rows: Vec<Vec<f64>>| -> Vec<Vec<u64>> { rows.iter().map(|r| r.iter().map(|v| v.to_bits()).collect()).collect() };
+        for input in [OtInput::Gt3d, OtInput::Openpose, OtInput::OpenposeCentred, OtInput::OpenposeArticulation] {
+            let a = crate::features::native_rows(input, None, &seq).unwrap();
+            let b = crate::features::native_rows(input, None, &turned).unwrap();
+            assert_eq!(bits(a), bits(b), "{capture} {input:?}: o_t depends on the wearer's yaw");
+        }
     }
 }

@@ -296,12 +296,20 @@ fn every_variant_trains_and_captures_get_their_own_part() {
             assert_eq!(model.vocabulary(Capture::Panoptic).unwrap().codebooks[0].centroids.len(), 32);
         }
     }
-    // Panoptic GT 3D lives in the wearer's frame: 19 joints x 3
+    // Panoptic GT 3D lives in the interactee's own frame: 19 joints x 3
     let gt = dir.path().join("gt3d-panoptic");
     train("ours", &seqs[2..], Some(&serde_json::json!({"preset": "small", "epochs": 1, "ot_input": "gt3d"})), 1, &gt, &quiet).unwrap();
     let card = load(&gt).unwrap();
     assert_eq!(card.card().parameters["captures"]["panoptic"]["inputs"]["o_t"], 57);
     assert_eq!(card.predict(&seqs[2]).unwrap().len(), 160);
+    // a part saved without the o_t frame (an older version's, in the wearer's frame) is refused
+    let part = gt.join("panoptic/part.json");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&part).unwrap()).unwrap();
+    assert_eq!(v["inputs"]["ot_frame"], "interactee");
+    v["inputs"].as_object_mut().unwrap().remove("ot_frame");
+    std::fs::write(&part, serde_json::to_string(&v).unwrap()).unwrap();
+    let err = load(&gt).err().expect("a part without its o_t frame is refused").to_string();
+    assert!(err.contains("retrain") && err.contains("part.json"), "{err}");
     // a model without a Kinect part says so
     let err = card.predict_with(&seqs[0], &OtSource::GroundTruth3d).unwrap_err();
     assert!(matches!(err, ModelError::MissingCapture { capture: Capture::Kinect, .. }), "{err}");

@@ -8,7 +8,8 @@ fuzz_target!(|data: &[u8]| {
     for joints in [25usize, 19] {
         if let Ok(pose) = you2me_baselines::external::read_pose_file(&p, joints) {
             assert_eq!(pose.len(), joints);
-            assert!(pose.iter().flatten().all(|v| v.is_finite()));
+            // NaN marks a frame not predicted; an infinity is refused
+            assert!(pose.iter().flatten().all(|v| !v.is_infinite()));
         }
     }
 });
