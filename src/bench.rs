@@ -22,6 +22,9 @@ fn read_all(dir: &std::path::Path) -> u64 {
 }
 
 pub fn bench(a: BenchArgs) -> CmdResult {
+    if let Some(crate::cli::BenchCommand::Kmeans(k)) = a.what {
+        return crate::bench_kmeans::bench_kmeans(k);
+    }
     let tmp;
     let dir = match &a.dir {
         Some(d) => d.clone(),

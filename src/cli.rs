@@ -256,7 +256,11 @@ pub struct DemoArgs {
 }
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct BenchArgs {
+    /// A single benchmark instead of the pipeline's.
+    #[command(subcommand)]
+    pub what: Option<BenchCommand>,
     /// Scratch folder (default: a temporary folder).
     #[arg(long)]
     pub dir: Option<PathBuf>,
@@ -269,3 +273,31 @@ pub struct BenchArgs {
     pub memory: Vec<usize>,
 }
 
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// K-means (k-means++ seeds, Lloyd's iterations) on a float32/float64 .npy matrix, timed
+    /// apart, against scikit-learn's KMeans(n_init=1, algorithm="lloyd") from the same seeds
+    /// where Python has it, interleaved.
+    Kmeans(KmeansBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct KmeansBenchArgs {
+    /// A rows x dim .npy matrix (float32 or float64).
+    #[arg(long)]
+    pub data: PathBuf,
+    #[arg(long)]
+    pub k: usize,
+    #[arg(long, default_value_t = 300)]
+    pub max_iter: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Interleaved runs of each side.
+    #[arg(long, default_value_t = 5)]
+    pub pairs: usize,
+    /// Skip the scikit-learn side.
+    #[arg(long)]
+    pub no_sklearn: bool,
+    #[arg(long)]
+    pub json: bool,
+}

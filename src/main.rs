@@ -5,6 +5,7 @@
 //! exits with 2 (clap's convention).
 
 mod bench;
+mod bench_kmeans;
 mod cli;
 mod commands;
 mod pipeline;

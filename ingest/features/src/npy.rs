@@ -146,6 +146,36 @@ impl NpyRows {
         self.cols
     }
 
+    /// The whole matrix as float64, row-major (a Fortran-order file transposed), at full
+    /// precision; an error names the file and the row of a non-finite value.
+    pub fn matrix_f64(&self) -> Result<Vec<f64>, FeatureError> {
+        let mut bytes = vec![0u8; self.rows * self.cols * self.size];
+        self.with_file(|f| {
+            use std::io::{Read, Seek, SeekFrom};
+            f.seek(SeekFrom::Start(self.start))?;
+            f.read_exact(&mut bytes)
+        })?;
+        let stored: Vec<f64> = bytes
+            .chunks_exact(self.size)
+            .map(|b| match (self.size, self.big) {
+                (4, false) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                (4, true) => f32::from_be_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                (_, false) => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+                (_, true) => f64::from_be_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
+            })
+            .collect();
+        let (rows, cols) = (self.rows, self.cols);
+        let out = if self.fortran.is_some() {
+            (0..rows * cols).map(|i| stored[(i % cols) * rows + i / cols]).collect()
+        } else {
+            stored
+        };
+        match out.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(FeatureError::Frame { path: self.path.clone(), frame: i / cols + 1, message: format!("value {} is not finite", i % cols + 1) }),
+            None => Ok(out),
+        }
+    }
+
     /// Row `index` (0-based); an error names the file and the frame of a non-finite value.
     pub fn row(&self, index: usize) -> Result<Vec<f32>, FeatureError> {
         if index >= self.rows {
