@@ -1,6 +1,8 @@
 //! `you2me-bench bench`: throughput of the pipeline's stages, each as a ratio to a floor
-//! measured in the same run on the same data (never a timed assertion).
+//! measured in the same run on the same data (never a timed assertion), the stage and its
+//! floor interleaved over `--pairs` runs (`bench_pairs`).
 
+use you2me_core::bench::{interleaved, median_spread, Steal};
 use crate::cli::BenchArgs;
 use crate::commands::{run_synth, CmdResult};
 use std::time::Instant;
@@ -42,19 +44,30 @@ pub fn bench(a: BenchArgs) -> CmdResult {
     let frames = s.frames_written as f64;
     println!("synth:   {:>8.0} frames/s ({} frames, {:.2} s)", frames / synth_s, s.frames_written, synth_s);
 
-    let t = Instant::now();
-    let bytes = read_all(&release);
-    let floor_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let _ = std::fs::remove_dir_all(&data);
-    crate::commands::ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default())?;
-    let ingest_s = t.elapsed().as_secs_f64();
+    // ingest against reading every input byte, interleaved
+    let pairs = a.pairs.max(1);
+    let steal = Steal::start();
+    let mut bytes = 0;
+    let mut ingest_s = Vec::new();
+    let (ratio, lo, hi) = interleaved::<anyhow::Error>(
+        pairs,
+        || {
+            let t = Instant::now();
+            bytes = read_all(&release);
+            Ok(t.elapsed().as_secs_f64())
+        },
+        || {
+            let t = Instant::now();
+            let _ = std::fs::remove_dir_all(&data);
+            crate::commands::ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default()).map_err(|f| anyhow::anyhow!("{f}"))?;
+            ingest_s.push(t.elapsed().as_secs_f64());
+            Ok(ingest_s[ingest_s.len() - 1])
+        },
+    )?;
     println!(
-        "ingest:  {:>8.0} frames/s; floor (read every input byte, {} MB): {:.0} frames/s; ratio {:.2}",
-        frames / ingest_s,
+        "ingest:  {:>8.0} frames/s (median of {pairs}); floor: read every input byte ({} MB); ratio {ratio:.2} median, {lo:.2}-{hi:.2} over {pairs} interleaved pairs",
+        frames / median_spread(ingest_s).0,
         bytes / 1_000_000,
-        frames / floor_s,
-        floor_s / ingest_s
     );
 
     let manifest = you2me_core::manifest::Manifest::read(&data.join("manifest.json"))?;
@@ -77,29 +90,37 @@ pub fn bench(a: BenchArgs) -> CmdResult {
         })
         .collect();
     let joint_frames: f64 = seqs.iter().map(|d| (d.frames() * d.joint_set().len()) as f64).sum();
-    let t = Instant::now();
-    let mut floor = 0.0;
-    for d in &seqs {
-        for p in &d.wearer_released {
-            for j in p {
-                floor += j[0] + j[1] + j[2];
+    let floor_pass = || {
+        let t = Instant::now();
+        let mut sum = 0.0;
+        for d in &seqs {
+            for p in &d.wearer_released {
+                for j in p {
+                    sum += j[0] + j[1] + j[2];
+                }
             }
         }
-    }
-    let floor_s = t.elapsed().as_secs_f64().max(1e-9);
-    std::hint::black_box(floor);
+        std::hint::black_box(sum);
+        Ok(t.elapsed().as_secs_f64())
+    };
     for protocol in [you2me_eval::Protocol::You2Me, you2me_eval::Protocol::Clean] {
         let opts = you2me_eval::EvalOptions { protocol, bootstrap_resamples: 0, ..Default::default() };
-        let t = Instant::now();
-        let _ = you2me_eval::evaluate("bench", &gts, &preds, &opts)?;
-        let s = t.elapsed().as_secs_f64();
+        let mut eval_s = Vec::new();
+        let (ratio, lo, hi) = interleaved::<anyhow::Error>(pairs, floor_pass, || {
+            let t = Instant::now();
+            let _ = you2me_eval::evaluate("bench", &gts, &preds, &opts)?;
+            eval_s.push(t.elapsed().as_secs_f64());
+            Ok(eval_s[eval_s.len() - 1])
+        })?;
         println!(
-            "eval {:<6} {:>10.0} joint-frames/s; floor (sum the coordinates): {:.0}; ratio {:.4}",
+            "eval {:<6} {:>10.0} joint-frames/s (median of {pairs}); floor: sum the coordinates; ratio {ratio:.4} median, {lo:.4}-{hi:.4} over {pairs} interleaved pairs",
             protocol.name(),
-            joint_frames / s,
-            joint_frames / floor_s,
-            floor_s / s
+            joint_frames / median_spread(eval_s).0,
         );
+    }
+    match steal.share() {
+        Some(v) => println!("steal during the interleaved runs: {:.1} %", 100.0 * v),
+        None => println!("steal during the interleaved runs: unknown (no /proc/stat)"),
     }
     if !a.memory.is_empty() {
         memory(&dir, &a.memory)?;

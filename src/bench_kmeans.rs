@@ -6,6 +6,7 @@
 //! steal seen during the run.
 
 use crate::cli::KmeansBenchArgs;
+use you2me_core::bench::{median_spread, Steal};
 use crate::commands::{CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use std::path::Path;
@@ -13,51 +14,6 @@ use std::time::Instant;
 
 /// The scikit-learn side, run by `python3` from a temporary file.
 const SKLEARN_SCRIPT: &str = include_str!("../scripts/bench/kmeans_sklearn.py");
-
-/// The CPU time the hypervisor took from this machine between two readings of /proc/stat.
-pub struct Steal {
-    start: Option<(u64, u64)>,
-}
-
-/// (steal, total) jiffies of the `cpu` line of /proc/stat.
-fn cpu_jiffies() -> Option<(u64, u64)> {
-    let text = std::fs::read_to_string("/proc/stat").ok()?;
-    let line = text.lines().find(|l| l.starts_with("cpu "))?;
-    let v: Vec<u64> = line
-        .split_whitespace()
-        .skip(1)
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    // user nice system idle iowait irq softirq steal guest guest_nice (guest is in user)
-    let total: u64 = v.iter().take(8).sum();
-    Some((*v.get(7)?, total))
-}
-
-impl Steal {
-    pub fn start() -> Steal {
-        Steal {
-            start: cpu_jiffies(),
-        }
-    }
-
-    /// The share of CPU time stolen since [`Steal::start`] (`None` where /proc/stat is not).
-    pub fn share(&self) -> Option<f64> {
-        let ((s0, t0), (s1, t1)) = (self.start?, cpu_jiffies()?);
-        (t1 > t0).then(|| (s1 - s0) as f64 / (t1 - t0) as f64)
-    }
-}
-
-/// Median and (min, max) of some ratios.
-pub fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    };
-    (median, v[0], v[n - 1])
-}
 
 /// A float64 C-order `.npy` of a rows x cols matrix.
 fn write_npy(path: &Path, data: &[f64], rows: usize, cols: usize) -> std::io::Result<()> {
@@ -282,11 +238,5 @@ mod tests {
         assert_eq!((npy.rows(), npy.cols()), (7, 5));
         assert_eq!(npy.matrix_f64().unwrap(), data);
         assert_eq!(std::fs::read(&p).unwrap().len() % 64, (35 * 8) % 64);
-    }
-
-    #[test]
-    fn median_and_spread() {
-        assert_eq!(median_spread(vec![3.0, 1.0, 2.0]), (2.0, 1.0, 3.0));
-        assert_eq!(median_spread(vec![4.0, 1.0, 2.0, 3.0]), (2.5, 1.0, 4.0));
     }
 }

@@ -271,6 +271,9 @@ pub struct BenchArgs {
     /// of these lengths, e.g. 1000,8000.
     #[arg(long, value_delimiter = ',')]
     pub memory: Vec<usize>,
+    /// Interleaved runs of each stage and its floor (the median ratio is printed).
+    #[arg(long, default_value_t = 5)]
+    pub pairs: usize,
 }
 
 #[derive(Subcommand, Debug)]

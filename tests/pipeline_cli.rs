@@ -399,3 +399,25 @@ fn perfect_person_centric_predictions_score_zero_mpjpe_and_abstentions_are_charg
     let o = run(&["eval", "--data", d, "--method", "stand", "--prediction-frame", "person-centric"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn bench_kmeans_clusters_any_npy_matrix() {
+    let Some(_) = restated() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    for dtype in ["float64", "float32"] {
+        let p = tmp.path().join(format!("{dtype}.npy"));
+        let code = format!("import numpy as np; np.save({:?}, np.random.default_rng(1).normal(size=(500, 6)).astype(np.{dtype}))", p.to_str().unwrap());
+        python(&["-c", &code]);
+        let out = run_ok(&["bench", "kmeans", "--data", p.to_str().unwrap(), "--k", "7", "--pairs", "2", "--no-sklearn", "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!((v["rows"].as_u64(), v["dim"].as_u64(), v["k"].as_u64()), (Some(500), Some(6), Some(7)), "{v}");
+        assert_eq!(v["lloyd_seconds"].as_array().unwrap().len(), 2);
+        assert!(v["iterations"].as_u64().unwrap() >= 1 && v["inertia"].as_f64().unwrap() > 0.0, "{v}");
+        assert!(v["sklearn"].is_null());
+    }
+    let o = run(&["bench", "kmeans", "--data", tmp.path().join("float64.npy").to_str().unwrap(), "--k", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["bench", "kmeans", "--data", tmp.path().join("missing.npy").to_str().unwrap(), "--k", "3"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("missing.npy"), "{}", stderr(&o));
+}

@@ -7,6 +7,7 @@
 //! crash-safe file writes ([`atomic`]). The crate has no knowledge of any method or metric.
 
 pub mod atomic;
+pub mod bench;
 pub mod error;
 pub mod fingerprint;
 pub mod format;

@@ -13,10 +13,13 @@
 //!
 //! The floor for training is the same step in PyTorch on the same CPU:
 //! `python3 baselines/model/benches/pytorch_reference.py` (needs `pip install torch`). When
-//! `python3` can import torch, the bench runs it after its own runs and prints the ratio.
+//! `python3` can import torch, the paper preset and the script run interleaved,
+//! `YOU2ME_BENCH_PAIRS` (default 5) pairs, and the bench prints the median ratio, its range
+//! and the hypervisor's steal during those runs.
 
 use std::sync::Mutex;
 use std::time::Instant;
+use you2me_core::bench::{median_spread, Steal};
 use you2me_model::synthetic::{sequence, sequences, SynthOptions};
 use you2me_model::{load, train, OtSource};
 
@@ -91,32 +94,62 @@ fn run(preset: &'static str) -> Result {
 }
 
 fn main() {
-    // `cargo bench` passes `--bench`; nothing to parse.
+    // `cargo bench` passes `--bench`; nothing to parse. YOU2ME_BENCH_PAIRS sets how many
+    // interleaved Rust / PyTorch pairs the paper preset runs (default 5).
     // As the CLI runs: candle's own ops on one thread (its pool spin-waits); this crate's
     // products and gate loops on rayon's threads.
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         std::env::set_var("CANDLE_NUM_THREADS", "1");
     }
+    let pairs: usize = std::env::var("YOU2ME_BENCH_PAIRS").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(5);
     let threads = rayon::current_num_threads();
     eprintln!("you2me-model speed, {threads} threads");
-    let results: Vec<Result> = ["small", "paper"].into_iter().map(run).collect();
+    let small = run("small");
+    // The paper preset's training against the same step in PyTorch, interleaved A B A B so
+    // that a minute of hypervisor steal hits both sides alike.
+    let has_torch = std::process::Command::new("python3").args(["-c", "import torch"]).output().is_ok_and(|o| o.status.success());
+    let steal = Steal::start();
+    let mut paper = Vec::new();
+    let mut ratios = Vec::new();
+    let mut torch = Vec::new();
+    for pair in 0..if has_torch { pairs } else { 1 } {
+        let r = run("paper");
+        if has_torch {
+            match pytorch_training_fps() {
+                Some(t) => {
+                    ratios.push(r.train_fps / t);
+                    torch.push(t);
+                }
+                None => eprintln!("pair {}: the PyTorch script gave no number", pair + 1),
+            }
+        }
+        paper.push(r);
+    }
+    let steal = steal.share();
+    paper.sort_by(|a, b| a.train_fps.total_cmp(&b.train_fps));
+    let median_paper = paper.swap_remove(paper.len() / 2);
     println!();
     println!("| preset | inference frames/s (both LSTMs, wall) | inference CPU ms/frame (both LSTMs) | training frames/s (both LSTMs) | training run incl. k-means, s |");
     println!("|---|---|---|---|---|");
-    for r in &results {
+    for r in [&small, &median_paper] {
         println!(
             "| {} | {:.0} ({}-frame sequence) | {:.3} | {:.0} ({}) | {:.1} |",
             r.preset, r.infer_fps, r.infer_frames, r.infer_cpu_per_frame_ms, r.train_fps, r.train_note, r.train_total_s
         );
     }
-    if let Some(paper) = results.iter().find(|r| r.preset == "paper") {
-        match pytorch_training_fps() {
-            Some(torch) => println!(
-                "\npaper training, PyTorch on this CPU (same run): {torch:.0} frames/s; ours / PyTorch = {:.2}",
-                paper.train_fps / torch
-            ),
-            None => println!("\n(no PyTorch floor: python3 cannot import torch)"),
-        }
+    if ratios.is_empty() {
+        println!("\n(no PyTorch floor: python3 cannot import torch)");
+    } else {
+        let (m, lo, hi) = median_spread(ratios.clone());
+        println!(
+            "\npaper training, ours / PyTorch on this CPU: {m:.2} median, {lo:.2}-{hi:.2} over {} interleaved pairs (PyTorch {:.0} frames/s median; the paper row is the median run)",
+            ratios.len(),
+            median_spread(torch).0
+        );
+    }
+    match steal {
+        Some(v) => println!("steal during the paper runs: {:.1} %", 100.0 * v),
+        None => println!("steal during the paper runs: unknown (no /proc/stat)"),
     }
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("\nload average at the end: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
