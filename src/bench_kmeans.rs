@@ -6,11 +6,11 @@
 //! steal seen during the run.
 
 use crate::cli::KmeansBenchArgs;
-use you2me_core::bench::{median_spread, Steal};
 use crate::commands::{CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use std::path::Path;
 use std::time::Instant;
+use you2me_core::bench::{median_spread, Steal};
 
 /// The scikit-learn side, run by `python3` from a temporary file.
 const SKLEARN_SCRIPT: &str = include_str!("../scripts/bench/kmeans_sklearn.py");

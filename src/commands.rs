@@ -35,7 +35,6 @@ pub fn run(cli: Cli) -> CmdResult {
     }
 }
 
-
 pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(total);
     pb.set_style(
@@ -50,23 +49,35 @@ pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
 pub fn parse_captures(s: &str) -> Result<Vec<you2me_core::Capture>, Failure> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let c = you2me_core::Capture::parse(part)
-            .ok_or_else(|| Failure::Usage(format!("--captures: unknown capture {part:?} (kinect, panoptic)")))?;
+        let c = you2me_core::Capture::parse(part).ok_or_else(|| {
+            Failure::Usage(format!(
+                "--captures: unknown capture {part:?} (kinect, panoptic)"
+            ))
+        })?;
         if !out.contains(&c) {
             out.push(c);
         }
     }
     if out.is_empty() {
-        return Err(Failure::Usage("--captures: name at least one of kinect, panoptic".into()));
+        return Err(Failure::Usage(
+            "--captures: name at least one of kinect, panoptic".into(),
+        ));
     }
     Ok(out)
 }
 
-pub fn run_synth(out: &Path, cfg: &you2me_synth::SynthConfig) -> anyhow::Result<you2me_synth::SynthSummary> {
+pub fn run_synth(
+    out: &Path,
+    cfg: &you2me_synth::SynthConfig,
+) -> anyhow::Result<you2me_synth::SynthSummary> {
     run_synth_with_noise(out, cfg, &you2me_synth::DetectorNoise::default())
 }
 
-pub fn run_synth_with_noise(out: &Path, cfg: &you2me_synth::SynthConfig, noise: &you2me_synth::DetectorNoise) -> anyhow::Result<you2me_synth::SynthSummary> {
+pub fn run_synth_with_noise(
+    out: &Path,
+    cfg: &you2me_synth::SynthConfig,
+    noise: &you2me_synth::DetectorNoise,
+) -> anyhow::Result<you2me_synth::SynthSummary> {
     let pb = progress_bar(0, "synth");
     let summary = you2me_synth::generate_with_noise(out, cfg, noise, &|done, total| {
         pb.set_length(total);
@@ -78,10 +89,15 @@ pub fn run_synth_with_noise(out: &Path, cfg: &you2me_synth::SynthConfig, noise: 
 
 fn synth(a: SynthArgs) -> CmdResult {
     if !(0.0..=1.0).contains(&a.coupling) {
-        return Err(Failure::Usage(format!("--coupling {}: must be between 0 and 1", a.coupling)));
+        return Err(Failure::Usage(format!(
+            "--coupling {}: must be between 0 and 1",
+            a.coupling
+        )));
     }
     if a.frames < 20 || a.sequences_per_activity == 0 {
-        return Err(Failure::Usage("--frames must be at least 20 and --sequences-per-activity at least 1".into()));
+        return Err(Failure::Usage(
+            "--frames must be at least 20 and --sequences-per-activity at least 1".into(),
+        ));
     }
     let cfg = you2me_synth::SynthConfig {
         seed: a.seed,
@@ -92,23 +108,42 @@ fn synth(a: SynthArgs) -> CmdResult {
         unprocessed: a.unprocessed,
         ..Default::default()
     };
-    let noise = you2me_synth::DetectorNoise { self_occlusion: !a.no_self_occlusion, ..Default::default() };
+    let noise = you2me_synth::DetectorNoise {
+        self_occlusion: !a.no_self_occlusion,
+        ..Default::default()
+    };
     let s = run_synth_with_noise(&a.out, &cfg, &noise)?;
-    println!("wrote {} sequence(s), {} frames -> {}", s.sequences.len(), s.frames_written, a.out.display());
+    println!(
+        "wrote {} sequence(s), {} frames -> {}",
+        s.sequences.len(),
+        s.frames_written,
+        a.out.display()
+    );
     Ok(())
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {
-    let bad = || Failure::Usage(format!("--shard {s:?}: expected K/N with 1 <= K <= N, e.g. 2/4"));
+    let bad = || {
+        Failure::Usage(format!(
+            "--shard {s:?}: expected K/N with 1 <= K <= N, e.g. 2/4"
+        ))
+    };
     let (k, n) = s.split_once('/').ok_or_else(bad)?;
-    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
     if n == 0 || k == 0 || k > n {
         return Err(bad());
     }
     Ok((k - 1, n))
 }
 
-pub fn ingest_tree(root: &Path, out: &Path, opts: &you2me_ingest::IngestOptions) -> anyhow::Result<you2me_ingest::IngestReport> {
+pub fn ingest_tree(
+    root: &Path,
+    out: &Path,
+    opts: &you2me_ingest::IngestOptions,
+) -> anyhow::Result<you2me_ingest::IngestReport> {
     let pb = progress_bar(0, "ingest");
     let report = you2me_ingest::ingest(root, out, opts, &|done, total, name| {
         pb.set_length(total);
@@ -128,7 +163,8 @@ fn ingest(a: IngestArgs) -> CmdResult {
         raw: a.raw,
         ..Default::default()
     };
-    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene).map_err(|e| Failure::Usage(e.to_string()))?;
+    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     opts.scene = you2me_ingest::scene::Scene::load(&spec)?;
     for spec in &a.offset {
         if let Err(e) = opts.offsets.add(spec) {
@@ -144,7 +180,9 @@ fn ingest(a: IngestArgs) -> CmdResult {
     let report = match ingest_tree(&a.release_root, &a.out, &opts) {
         Ok(r) => r,
         Err(e) => {
-            if let Some(you2me_ingest::IngestError::Usage(m)) = e.downcast_ref::<you2me_ingest::IngestError>() {
+            if let Some(you2me_ingest::IngestError::Usage(m)) =
+                e.downcast_ref::<you2me_ingest::IngestError>()
+            {
                 return Err(Failure::Usage(m.clone()));
             }
             return Err(Failure::Run(e));
@@ -160,11 +198,19 @@ fn ingest(a: IngestArgs) -> CmdResult {
     );
     for f in &m.failed {
         // escaped: a rejected folder name may hold control characters
-        eprintln!("failed: {} ({}): {}", f.sequence.escape_debug(), f.capture, f.error.escape_debug());
+        eprintln!(
+            "failed: {} ({}): {}",
+            f.sequence.escape_debug(),
+            f.capture,
+            f.error.escape_debug()
+        );
     }
     if !m.failed.is_empty() && a.keep_going {
         // keep-going finished the good ones; the run as a whole still failed
-        return Err(Failure::Run(anyhow!("{} sequence(s) failed; see manifest.json", m.failed.len())));
+        return Err(Failure::Run(anyhow!(
+            "{} sequence(s) failed; see manifest.json",
+            m.failed.len()
+        )));
     }
     Ok(())
 }
@@ -174,9 +220,14 @@ fn ingest_bag(a: IngestBagArgs) -> CmdResult {
     let frame = match a.skeleton_frame.as_str() {
         "kinect" => SkeletonFrame::Kinect,
         "optical" => SkeletonFrame::Optical,
-        other => return Err(Failure::Usage(format!("--skeleton-frame {other}: expected kinect or optical"))),
+        other => {
+            return Err(Failure::Usage(format!(
+                "--skeleton-frame {other}: expected kinect or optical"
+            )))
+        }
     };
-    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene).map_err(|e| Failure::Usage(e.to_string()))?;
+    let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     let scene = you2me_ingest::scene::Scene::load(&spec)?;
     let opts = BagOptions {
         scene,
@@ -192,7 +243,12 @@ fn ingest_bag(a: IngestBagArgs) -> CmdResult {
     };
     match you2me_ingest::rosbag::ingest_bag(&a.bag, &a.out, &opts) {
         Ok(e) => {
-            println!("ingested {} ({} frames) -> {}", e.sequence, e.frames, a.out.join(&e.file).display());
+            println!(
+                "ingested {} ({} frames) -> {}",
+                e.sequence,
+                e.frames,
+                a.out.join(&e.file).display()
+            );
             for w in &e.warnings {
                 eprintln!("warning: {w}");
             }
@@ -204,19 +260,42 @@ fn ingest_bag(a: IngestBagArgs) -> CmdResult {
 }
 
 fn inspect(a: InspectArgs) -> CmdResult {
-    let info = you2me_core::format::inspect(&a.file).with_context(|| format!("inspect {}", a.file.display()))?;
+    let info = you2me_core::format::inspect(&a.file)
+        .with_context(|| format!("inspect {}", a.file.display()))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
         return Ok(());
     }
     let m = &info.meta;
-    println!("{}: {} ({}, {}), {} frames at {} fps, {}x{}", info.file, m.sequence, m.capture, m.activity, m.frames, m.fps, m.image_width, m.image_height);
-    println!("  {} bytes, {} messages in {} chunk(s) ({})", info.bytes, info.messages, info.chunks, info.compression.join(","));
+    println!(
+        "{}: {} ({}, {}), {} frames at {} fps, {}x{}",
+        info.file,
+        m.sequence,
+        m.capture,
+        m.activity,
+        m.frames,
+        m.fps,
+        m.image_width,
+        m.image_height
+    );
+    println!(
+        "  {} bytes, {} messages in {} chunk(s) ({})",
+        info.bytes,
+        info.messages,
+        info.chunks,
+        info.compression.join(",")
+    );
     if let Some(w) = &m.wearer {
-        println!("  wearer: body {} by {} (score {:?})", w.body_id, w.rule, w.score);
+        println!(
+            "  wearer: body {} by {} (score {:?})",
+            w.body_id, w.rule, w.score
+        );
     }
     for c in &info.channels {
-        println!("  {:<32} {:<26} {:>7} msgs ({})", c.topic, c.schema, c.messages, c.message_encoding);
+        println!(
+            "  {:<32} {:<26} {:>7} msgs ({})",
+            c.topic, c.schema, c.messages, c.message_encoding
+        );
     }
     for w in &m.warnings {
         println!("  warning: {w}");

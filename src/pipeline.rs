@@ -26,7 +26,10 @@ fn check_method(name: &str) -> Result<(), Failure> {
     if all_methods().contains(&name) {
         Ok(())
     } else {
-        Err(Failure::Usage(format!("unknown method {name:?}; one of: {}", all_methods().join(", "))))
+        Err(Failure::Usage(format!(
+            "unknown method {name:?}; one of: {}",
+            all_methods().join(", ")
+        )))
     }
 }
 
@@ -38,7 +41,9 @@ pub fn resolve_split(name: &str, manifest: &Manifest) -> anyhow::Result<Split> {
     if name == "auto" || name == "alternating" {
         if name == "auto" {
             if let Some(s) = you2me_eval::builtin_split(you2me_eval::DEFAULT_SPLIT) {
-                if manifest.sequences.iter().all(|e| s.in_train(e.capture, &e.sequence) || s.in_test(e.capture, &e.sequence)) {
+                if manifest.sequences.iter().all(|e| {
+                    s.in_train(e.capture, &e.sequence) || s.in_test(e.capture, &e.sequence)
+                }) {
                     return Ok(s);
                 }
             }
@@ -55,11 +60,21 @@ pub fn resolve_split(name: &str, manifest: &Manifest) -> anyhow::Result<Split> {
                     .collect();
                 names.sort();
                 for (i, n) in names.into_iter().enumerate() {
-                    if i % 2 == 0 { train.push(n.to_string()) } else { test.push(n.to_string()) }
+                    if i % 2 == 0 {
+                        train.push(n.to_string())
+                    } else {
+                        test.push(n.to_string())
+                    }
                 }
             }
         }
-        return Ok(Split { name: "alternating".into(), train, test, official: false, everything: false });
+        return Ok(Split {
+            name: "alternating".into(),
+            train,
+            test,
+            official: false,
+            everything: false,
+        });
     }
     if let Some(s) = you2me_eval::builtin_split(name) {
         return Ok(s);
@@ -68,19 +83,34 @@ pub fn resolve_split(name: &str, manifest: &Manifest) -> anyhow::Result<Split> {
     if p.exists() {
         return Ok(you2me_eval::load_split(p)?);
     }
-    bail!("unknown split {name:?}: use auto, alternating, {}, or a TOML file", you2me_eval::BUILTIN_SPLITS.join(", "))
+    bail!(
+        "unknown split {name:?}: use auto, alternating, {}, or a TOML file",
+        you2me_eval::BUILTIN_SPLITS.join(", ")
+    )
 }
 
 fn read_manifest(data: &Path) -> anyhow::Result<Manifest> {
     let p = data.join("manifest.json");
     if !p.exists() {
-        bail!("{}: no manifest; run `you2me-bench ingest RELEASE_ROOT --out {}` first", p.display(), data.display());
+        bail!(
+            "{}: no manifest; run `you2me-bench ingest RELEASE_ROOT --out {}` first",
+            p.display(),
+            data.display()
+        );
     }
     Ok(Manifest::read(&p)?)
 }
 
-fn load_selected(data: &Path, manifest: &Manifest, pick: impl Fn(Capture, &str) -> bool) -> anyhow::Result<Vec<SequenceData>> {
-    let chosen: Vec<_> = manifest.sequences.iter().filter(|e| pick(e.capture, &e.sequence)).collect();
+fn load_selected(
+    data: &Path,
+    manifest: &Manifest,
+    pick: impl Fn(Capture, &str) -> bool,
+) -> anyhow::Result<Vec<SequenceData>> {
+    let chosen: Vec<_> = manifest
+        .sequences
+        .iter()
+        .filter(|e| pick(e.capture, &e.sequence))
+        .collect();
     let pb = progress_bar(chosen.len() as u64, "load");
     let mut out = Vec::with_capacity(chosen.len());
     for e in chosen {
@@ -97,62 +127,105 @@ fn read_config(path: &Option<PathBuf>) -> anyhow::Result<Option<serde_json::Valu
         None => Ok(None),
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
-            Ok(Some(serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", p.display()))?))
+            Ok(Some(serde_json::from_str(&text).with_context(|| {
+                format!("{}: invalid JSON", p.display())
+            })?))
         }
     }
 }
 
-pub fn train_method(data: &Path, method: &str, split: &str, config: Option<serde_json::Value>, out: &Path, seed: u64) -> anyhow::Result<()> {
+pub fn train_method(
+    data: &Path,
+    method: &str,
+    split: &str,
+    config: Option<serde_json::Value>,
+    out: &Path,
+    seed: u64,
+) -> anyhow::Result<()> {
     let manifest = read_manifest(data)?;
     let split = resolve_split(split, &manifest)?;
     let train = load_selected(data, &manifest, |c, s| split.in_train(c, s))?;
     if train.is_empty() {
-        bail!("split {} has no training sequence in {}", split.name, data.display());
+        bail!(
+            "split {} has no training sequence in {}",
+            split.name,
+            data.display()
+        );
     }
     let t0 = std::time::Instant::now();
     // wall-clock time lives in timing.json, outside the byte-identical model card
     let write_timing = |seconds: f64| -> anyhow::Result<()> {
-        Ok(you2me_core::atomic::write_json(&out.join("timing.json"), &serde_json::json!({"training_seconds": seconds}))?)
+        Ok(you2me_core::atomic::write_json(
+            &out.join("timing.json"),
+            &serde_json::json!({"training_seconds": seconds}),
+        )?)
     };
     if BASELINES.contains(&method) {
         let card = you2me_baselines::train_baseline(method, &train, config.as_ref(), seed, out)?;
         write_timing(card.training_seconds)?;
     } else if you2me_model::METHODS.contains(&method) {
         let pb = progress_bar(0, method);
-        let card = you2me_model::train(method, &train, config.as_ref(), seed, out, &|epoch, total, loss| {
-            pb.set_length(total as u64);
-            pb.set_position(epoch as u64);
-            pb.set_message(format!("loss {loss:.3}"));
-        });
+        let card = you2me_model::train(
+            method,
+            &train,
+            config.as_ref(),
+            seed,
+            out,
+            &|epoch, total, loss| {
+                pb.set_length(total as u64);
+                pb.set_position(epoch as u64);
+                pb.set_message(format!("loss {loss:.3}"));
+            },
+        );
         pb.finish_and_clear();
         card?;
     } else if method == "deconvnet" {
         let mut with_frames = Vec::with_capacity(train.len());
         for seq in train {
-            let e = manifest.find(seq.meta.capture, &seq.meta.sequence).ok_or_else(|| anyhow!("{} vanished from the manifest", seq.meta.sequence))?;
+            let e = manifest
+                .find(seq.meta.capture, &seq.meta.sequence)
+                .ok_or_else(|| anyhow!("{} vanished from the manifest", seq.meta.sequence))?;
             let jpegs = you2me_core::format::load_images(&data.join(&e.file))?;
             with_frames.push((seq, jpegs));
         }
         let pb = progress_bar(0, method);
-        let card = you2me_deconvnet::train(&with_frames, config.as_ref(), seed, out, &|epoch, total, loss| {
-            pb.set_length(total as u64);
-            pb.set_position(epoch as u64);
-            pb.set_message(format!("loss {loss:.3}"));
-        });
+        let card = you2me_deconvnet::train(
+            &with_frames,
+            config.as_ref(),
+            seed,
+            out,
+            &|epoch, total, loss| {
+                pb.set_length(total as u64);
+                pb.set_position(epoch as u64);
+                pb.set_message(format!("loss {loss:.3}"));
+            },
+        );
         pb.finish_and_clear();
         write_timing(card?.training_seconds)?;
-        eprintln!("trained {method} on {} sequence(s) of split {} in {:.1} s", with_frames.len(), split.name, t0.elapsed().as_secs_f64());
+        eprintln!(
+            "trained {method} on {} sequence(s) of split {} in {:.1} s",
+            with_frames.len(),
+            split.name,
+            t0.elapsed().as_secs_f64()
+        );
         return Ok(());
     } else {
         unreachable_method(method)?;
     }
-    eprintln!("trained {method} on {} sequence(s) of split {} in {:.1} s", train.len(), split.name, t0.elapsed().as_secs_f64());
+    eprintln!(
+        "trained {method} on {} sequence(s) of split {} in {:.1} s",
+        train.len(),
+        split.name,
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
 fn unreachable_method(method: &str) -> anyhow::Result<()> {
     match method {
-        "external" => bail!("`external` is not trained: give its predictions to eval with --predictions"),
+        "external" => {
+            bail!("`external` is not trained: give its predictions to eval with --predictions")
+        }
         _ => bail!("unknown method {method}"),
     }
 }
@@ -160,9 +233,14 @@ fn unreachable_method(method: &str) -> anyhow::Result<()> {
 pub fn train(a: TrainArgs) -> CmdResult {
     check_method(&a.method)?;
     if a.method == "external" {
-        return Err(Failure::Usage("`external` is not trained: give its predictions to eval with --predictions".into()));
+        return Err(Failure::Usage(
+            "`external` is not trained: give its predictions to eval with --predictions".into(),
+        ));
     }
-    let out = a.out.clone().unwrap_or_else(|| a.data.join("models").join(&a.method));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| a.data.join("models").join(&a.method));
     let config = read_config(&a.config)?;
     train_method(&a.data, &a.method, &a.split, config, &out, a.seed)?;
     println!("model -> {}", out.display());
@@ -180,15 +258,28 @@ enum Loaded {
 
 /// The `--ot-source random` partner of `seq`: another sequence of another activity of the same
 /// capture among `pool` (the test sequences), first by name.
-fn random_partner<'m>(meta: &SequenceMeta, pool: &[&'m you2me_core::manifest::ManifestEntry]) -> anyhow::Result<&'m you2me_core::manifest::ManifestEntry> {
+fn random_partner<'m>(
+    meta: &SequenceMeta,
+    pool: &[&'m you2me_core::manifest::ManifestEntry],
+) -> anyhow::Result<&'m you2me_core::manifest::ManifestEntry> {
     pool.iter()
         .filter(|e| e.capture == meta.capture && e.activity != meta.activity)
         .min_by(|a, b| a.sequence.cmp(&b.sequence))
         .copied()
-        .ok_or_else(|| anyhow!("--ot-source random: no sequence of another activity for {}", meta.sequence))
+        .ok_or_else(|| {
+            anyhow!(
+                "--ot-source random: no sequence of another activity for {}",
+                meta.sequence
+            )
+        })
 }
 
-fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta, partner: Option<&SequenceData>) -> anyhow::Result<you2me_model::OtSource> {
+fn ot_source(
+    model: &you2me_model::You2MeModel,
+    name: &str,
+    meta: &SequenceMeta,
+    partner: Option<&SequenceData>,
+) -> anyhow::Result<you2me_model::OtSource> {
     use you2me_model::OtSource;
     Ok(match name {
         "openpose" => OtSource::OpenPose,
@@ -196,8 +287,15 @@ fn ot_source(model: &you2me_model::You2MeModel, name: &str, meta: &SequenceMeta,
         "still" => OtSource::Still,
         "zero" => OtSource::Zero,
         "random" => {
-            let other = partner.ok_or_else(|| anyhow!("--ot-source random: no partner sequence for {}", meta.sequence))?;
-            OtSource::Random { rows: model.random_ot_rows(meta.capture, other)? }
+            let other = partner.ok_or_else(|| {
+                anyhow!(
+                    "--ot-source random: no partner sequence for {}",
+                    meta.sequence
+                )
+            })?;
+            OtSource::Random {
+                rows: model.random_ot_rows(meta.capture, other)?,
+            }
         }
         other => bail!("unknown --ot-source {other:?}"),
     })
@@ -213,7 +311,10 @@ struct BlockPrediction {
 
 impl BlockPrediction {
     fn person_centric(poses: Vec<Pose>) -> Self {
-        BlockPrediction { frame: PredictionFrame::PersonCentric, poses }
+        BlockPrediction {
+            frame: PredictionFrame::PersonCentric,
+            poses,
+        }
     }
 }
 
@@ -221,19 +322,28 @@ fn predict_whole(loaded: &Loaded, seq: &SequenceData) -> anyhow::Result<BlockPre
     Ok(BlockPrediction::person_centric(match loaded {
         Loaded::Baseline(m) => m.predict(seq)?,
         // these stream block by block in `eval_method`, never whole
-        Loaded::External(_) | Loaded::Model(_) | Loaded::Deconv(_) => bail!("internal: {} asked for whole", seq.meta.sequence),
+        Loaded::External(_) | Loaded::Model(_) | Loaded::Deconv(_) => {
+            bail!("internal: {} asked for whole", seq.meta.sequence)
+        }
     }))
 }
 
 /// Frames per block when `eval` streams a sequence; `YOU2ME_BENCH_BLOCK_FRAMES` overrides it
 /// (the tests check that the block size changes no output byte).
 fn block_frames() -> usize {
-    std::env::var("YOU2ME_BENCH_BLOCK_FRAMES").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(you2me_core::format::DEFAULT_BLOCK_FRAMES)
+    std::env::var("YOU2ME_BENCH_BLOCK_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(you2me_core::format::DEFAULT_BLOCK_FRAMES)
 }
 
 /// The ground-truth shoulder widths of a sequence, from a pass over the file's released
 /// wearer poses alone: the sequence-wide numbers scoring needs before its first frame.
-fn shoulder_widths_of_file(path: &Path, capture: Capture) -> anyhow::Result<you2me_eval::ShoulderWidths> {
+fn shoulder_widths_of_file(
+    path: &Path,
+    capture: Capture,
+) -> anyhow::Result<you2me_eval::ShoulderWidths> {
     let mut widths = you2me_eval::ShoulderWidths::default();
     you2me_core::format::stream_wearer_released::<anyhow::Error>(path, |_, pose, conf| {
         widths.push_frame(capture, pose, conf);
@@ -245,15 +355,27 @@ fn shoulder_widths_of_file(path: &Path, capture: Capture) -> anyhow::Result<you2
 /// The clean protocol's fallback pose of each capture among `captures`: the mean
 /// person-centric wearer pose of the split's training sequences in the data (a capture with
 /// none has no fallback; a missing prediction there is then an error).
-fn fallback_poses(data: &Path, manifest: &Manifest, split: &Split, captures: &[Capture]) -> anyhow::Result<std::collections::BTreeMap<Capture, Pose>> {
+fn fallback_poses(
+    data: &Path,
+    manifest: &Manifest,
+    split: &Split,
+    captures: &[Capture],
+) -> anyhow::Result<std::collections::BTreeMap<Capture, Pose>> {
     let mut out = std::collections::BTreeMap::new();
     for &capture in captures {
         let mut mean = you2me_eval::FallbackPose::new(capture);
-        for e in manifest.sequences.iter().filter(|e| e.capture == capture && split.in_train(capture, &e.sequence)) {
-            you2me_core::format::stream_wearer_released::<anyhow::Error>(&data.join(&e.file), |_, pose, conf| {
-                mean.push_released(pose, conf);
-                Ok(())
-            })?;
+        for e in manifest
+            .sequences
+            .iter()
+            .filter(|e| e.capture == capture && split.in_train(capture, &e.sequence))
+        {
+            you2me_core::format::stream_wearer_released::<anyhow::Error>(
+                &data.join(&e.file),
+                |_, pose, conf| {
+                    mean.push_released(pose, conf);
+                    Ok(())
+                },
+            )?;
         }
         if let Some(pose) = mean.finish() {
             out.insert(capture, pose);
@@ -280,7 +402,15 @@ impl Truth {
     fn of(block: SequenceData, figures: bool) -> Truth {
         Truth {
             first_frame: block.first_frame,
-            visible: if figures { block.keypoints.iter().map(|k| k.visible_fraction()).collect() } else { Vec::new() },
+            visible: if figures {
+                block
+                    .keypoints
+                    .iter()
+                    .map(|k| k.visible_fraction())
+                    .collect()
+            } else {
+                Vec::new()
+            },
             wearer_released: block.wearer_released,
             wearer_confidence: block.wearer_confidence,
             wearer_pc: if figures { block.wearer_pc } else { Vec::new() },
@@ -297,7 +427,10 @@ impl Truth {
         let rest = Truth {
             first_frame: self.first_frame + n,
             wearer_released: self.wearer_released.split_off(n),
-            wearer_confidence: self.wearer_confidence.as_mut().map(|c| c.split_off(n.min(c.len()))),
+            wearer_confidence: self
+                .wearer_confidence
+                .as_mut()
+                .map(|c| c.split_off(n.min(c.len()))),
             wearer_pc: self.wearer_pc.split_off(n.min(self.wearer_pc.len())),
             visible: self.visible.split_off(n.min(self.visible.len())),
         };
@@ -326,7 +459,15 @@ impl SequenceEval {
             .iter()
             .zip(spills)
             .map(|(p, spill)| {
-                you2me_eval::SequenceScorer::new(meta.capture, &meta.sequence, meta.activity, *p, widths, fallback.map(Vec::as_slice), Some(spill.clone()))
+                you2me_eval::SequenceScorer::new(
+                    meta.capture,
+                    &meta.sequence,
+                    meta.activity,
+                    *p,
+                    widths,
+                    fallback.map(Vec::as_slice),
+                    Some(spill.clone()),
+                )
             })
             .collect::<Result<_, _>>()?;
         Ok(SequenceEval {
@@ -340,10 +481,21 @@ impl SequenceEval {
     fn push(&mut self, block: &Truth, prediction: BlockPrediction) -> anyhow::Result<()> {
         let BlockPrediction { frame, poses } = prediction;
         if poses.len() != block.frames() {
-            bail!("{}: the method predicted {} frames for {} (frames {}..)", self.sequence, poses.len(), block.frames(), block.first_frame + 1);
+            bail!(
+                "{}: the method predicted {} frames for {} (frames {}..)",
+                self.sequence,
+                poses.len(),
+                block.frames(),
+                block.first_frame + 1
+            );
         }
         for s in &mut self.scorers {
-            s.push(&block.wearer_released, block.wearer_confidence.as_deref(), &poses, frame)?;
+            s.push(
+                &block.wearer_released,
+                block.wearer_confidence.as_deref(),
+                &poses,
+                frame,
+            )?;
         }
         match (&mut self.figures, frame) {
             (Some(f), PredictionFrame::PersonCentric) => f.push(block, &poses),
@@ -356,13 +508,21 @@ impl SequenceEval {
 
     /// Poses of the oldest frames not scored yet, as a stepper hands them out, scored against
     /// the blocks `waiting` for them (a block answered in part keeps its other frames).
-    fn push_answers(&mut self, waiting: &mut std::collections::VecDeque<Truth>, mut poses: Vec<Pose>) -> anyhow::Result<()> {
+    fn push_answers(
+        &mut self,
+        waiting: &mut std::collections::VecDeque<Truth>,
+        mut poses: Vec<Pose>,
+    ) -> anyhow::Result<()> {
         loop {
             let Some(front) = waiting.front_mut() else {
                 if poses.is_empty() {
                     return Ok(());
                 }
-                bail!("{}: the method predicted {} poses more than the sequence has frames", self.sequence, poses.len());
+                bail!(
+                    "{}: the method predicted {} poses more than the sequence has frames",
+                    self.sequence,
+                    poses.len()
+                );
             };
             let n = poses.len().min(front.frames());
             if n == 0 && front.frames() > 0 {
@@ -370,7 +530,9 @@ impl SequenceEval {
             }
             let now: Vec<Pose> = poses.drain(..n).collect();
             if n == front.frames() {
-                let Some(block) = waiting.pop_front() else { return Ok(()) };
+                let Some(block) = waiting.pop_front() else {
+                    return Ok(());
+                };
                 self.push(&block, BlockPrediction::person_centric(now))?;
             } else {
                 let answered = front.split_front(n);
@@ -379,7 +541,11 @@ impl SequenceEval {
         }
     }
 
-    fn finish(self, scored: &mut [Vec<you2me_eval::ScoredSequence>], extras: &mut you2me_reports::Extras) -> anyhow::Result<()> {
+    fn finish(
+        self,
+        scored: &mut [Vec<you2me_eval::ScoredSequence>],
+        extras: &mut you2me_reports::Extras,
+    ) -> anyhow::Result<()> {
         for (s, out) in self.scorers.into_iter().zip(scored.iter_mut()) {
             out.push(s.finish()?);
         }
@@ -391,7 +557,11 @@ impl SequenceEval {
 }
 
 fn results_name(method: &str, ot: &str) -> String {
-    if ot == "openpose" { method.to_string() } else { format!("{method}@ot-{ot}") }
+    if ot == "openpose" {
+        method.to_string()
+    } else {
+        format!("{method}@ot-{ot}")
+    }
 }
 
 pub struct EvalRequest<'a> {
@@ -420,17 +590,34 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     if let Some(list) = &r.sequences {
         for s in list {
             if !manifest.sequences.iter().any(|e| &e.sequence == s) {
-                bail!("--sequences: {s} is not in {}", r.data.join("manifest.json").display());
+                bail!(
+                    "--sequences: {s} is not in {}",
+                    r.data.join("manifest.json").display()
+                );
             }
         }
     }
-    let test: Vec<&you2me_core::manifest::ManifestEntry> = manifest.sequences.iter().filter(|e| pick(e.capture, &e.sequence)).collect();
+    let test: Vec<&you2me_core::manifest::ManifestEntry> = manifest
+        .sequences
+        .iter()
+        .filter(|e| pick(e.capture, &e.sequence))
+        .collect();
     if test.is_empty() {
-        bail!("no test sequence of split {} in {}", split.name, r.data.display());
+        bail!(
+            "no test sequence of split {} in {}",
+            split.name,
+            r.data.display()
+        );
     }
-    let model_dir = r.model.clone().unwrap_or_else(|| r.data.join("models").join(r.method));
+    let model_dir = r
+        .model
+        .clone()
+        .unwrap_or_else(|| r.data.join("models").join(r.method));
     let loaded = if r.method == "external" {
-        let dir = r.predictions.clone().ok_or_else(|| anyhow!("--method external needs --predictions PRED_DIR"))?;
+        let dir = r
+            .predictions
+            .clone()
+            .ok_or_else(|| anyhow!("--method external needs --predictions PRED_DIR"))?;
         Loaded::External(dir)
     } else {
         if !model_dir.join("model.json").exists() {
@@ -439,7 +626,11 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
                 model_dir.display(),
                 r.data.display(),
                 r.method,
-                if r.model.is_some() { format!(" --out {}", model_dir.display()) } else { String::new() }
+                if r.model.is_some() {
+                    format!(" --out {}", model_dir.display())
+                } else {
+                    String::new()
+                }
             );
         }
         if you2me_model::METHODS.contains(&r.method) {
@@ -451,7 +642,10 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         }
     };
     if r.ot_source != "openpose" && !matches!(loaded, Loaded::Model(_)) {
-        bail!("--ot-source applies to the You2Me methods (ours*), not to {}", r.method);
+        bail!(
+            "--ot-source applies to the You2Me methods (ours*), not to {}",
+            r.method
+        );
     }
     // One sequence at a time, and within it one block of frames at a time for the methods
     // with a stepper (every method here): a pass over the wearer's poses for the
@@ -462,8 +656,14 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     // of the file, a few frames ahead. External predictions are read block by block too (one
     // file per frame).
     let pb = progress_bar(test.len() as u64, "eval");
-    let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> = r.protocols.iter().map(|_| Vec::new()).collect();
-    let spills = r.protocols.iter().map(|_| you2me_eval::ErrorSpill::new()).collect::<Result<Vec<_>, _>>().context("cannot create a temporary file for the per-frame errors")?;
+    let mut scored: Vec<Vec<you2me_eval::ScoredSequence>> =
+        r.protocols.iter().map(|_| Vec::new()).collect();
+    let spills = r
+        .protocols
+        .iter()
+        .map(|_| you2me_eval::ErrorSpill::new())
+        .collect::<Result<Vec<_>, _>>()
+        .context("cannot create a temporary file for the per-frame errors")?;
     let mut extras = you2me_reports::Extras::default();
     let mut partner: Option<SequenceData> = None;
     let fallback = if r.protocols.iter().any(|(p, _)| *p == Protocol::Clean) {
@@ -480,17 +680,26 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         let meta = you2me_core::format::read_meta(&path)?;
         if r.ot_source == "random" {
             let p = random_partner(&meta, &test)?;
-            if partner.as_ref().is_none_or(|d| d.meta.capture != p.capture || d.meta.sequence != p.sequence) {
+            if partner
+                .as_ref()
+                .is_none_or(|d| d.meta.capture != p.capture || d.meta.sequence != p.sequence)
+            {
                 partner = Some(load_sequence(&r.data.join(&p.file))?);
             }
         }
         // the report's figures show the first test sequence (by manifest order) of each capture
-        let figures = (!extras.series.iter().any(|x| x.capture == meta.capture)).then_some(r.method);
+        let figures =
+            (!extras.series.iter().any(|x| x.capture == meta.capture)).then_some(r.method);
         let protocols: Vec<Protocol> = r.protocols.iter().map(|(p, _)| *p).collect();
         let mut stepper: Option<Box<dyn you2me_baselines::FrameStepper + '_>> = match &loaded {
             Loaded::Baseline(m) => m.stepper(meta.capture)?,
-            Loaded::Model(m) => Some(Box::new(m.stepper_with(meta.capture, ot_source(m, r.ot_source, &meta, partner.as_ref())?)?)),
-            Loaded::Deconv(m) => Some(Box::new(m.stepper(meta.capture, you2me_core::format::ImageStream::open(&path)?)?)),
+            Loaded::Model(m) => Some(Box::new(m.stepper_with(
+                meta.capture,
+                ot_source(m, r.ot_source, &meta, partner.as_ref())?,
+            )?)),
+            Loaded::Deconv(m) => Some(Box::new(
+                m.stepper(meta.capture, you2me_core::format::ImageStream::open(&path)?)?,
+            )),
             Loaded::External(_) => None,
         };
         let external = match &loaded {
@@ -500,37 +709,64 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
         let fallback = fallback.get(&meta.capture);
         let seq_eval = if stepper.is_some() || external.is_some() {
             let widths = shoulder_widths_of_file(&path, meta.capture)?;
-            let mut seq_eval = SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
+            let mut seq_eval =
+                SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
             // The blocks read whose frames a stepper that looks ahead has not answered yet.
             let mut waiting = std::collections::VecDeque::new();
-            you2me_core::format::stream_sequence::<anyhow::Error>(&path, block_frames(), |block| match (stepper.as_mut(), external) {
-                (Some(stepper), _) => {
-                    let poses = stepper.step(&block)?;
-                    waiting.push_back(Truth::of(block, seq_eval.figures.is_some()));
-                    seq_eval.push_answers(&mut waiting, poses)
-                }
-                (None, Some(dir)) => {
-                    let prediction = BlockPrediction { frame: r.prediction_frame, poses: you2me_baselines::read_external_block(dir, &block)? };
-                    seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
-                }
-                (None, None) => bail!("internal: {} has neither a stepper nor external predictions", r.method),
-            })?;
+            you2me_core::format::stream_sequence::<anyhow::Error>(
+                &path,
+                block_frames(),
+                |block| match (stepper.as_mut(), external) {
+                    (Some(stepper), _) => {
+                        let poses = stepper.step(&block)?;
+                        waiting.push_back(Truth::of(block, seq_eval.figures.is_some()));
+                        seq_eval.push_answers(&mut waiting, poses)
+                    }
+                    (None, Some(dir)) => {
+                        let prediction = BlockPrediction {
+                            frame: r.prediction_frame,
+                            poses: you2me_baselines::read_external_block(dir, &block)?,
+                        };
+                        seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
+                    }
+                    (None, None) => bail!(
+                        "internal: {} has neither a stepper nor external predictions",
+                        r.method
+                    ),
+                },
+            )?;
             if let Some(stepper) = stepper.as_mut() {
                 let rest = stepper.finish()?;
                 seq_eval.push_answers(&mut waiting, rest)?;
                 if let Some(b) = waiting.front() {
-                    bail!("{}: {} predicted no pose for frames {}..{}", meta.sequence, r.method, b.first_frame + 1, meta.frames);
+                    bail!(
+                        "{}: {} predicted no pose for frames {}..{}",
+                        meta.sequence,
+                        r.method,
+                        b.first_frame + 1,
+                        meta.frames
+                    );
                 }
             }
             if let Some(dir) = external {
-                you2me_baselines::check_no_extra_prediction(dir, meta.capture, &meta.sequence, meta.frames as usize)?;
+                you2me_baselines::check_no_extra_prediction(
+                    dir,
+                    meta.capture,
+                    &meta.sequence,
+                    meta.frames as usize,
+                )?;
             }
             seq_eval
         } else {
             let seq = load_sequence(&path)?;
             let mut widths = you2me_eval::ShoulderWidths::default();
-            widths.push(seq.meta.capture, &seq.wearer_released, seq.wearer_confidence.as_deref());
-            let mut seq_eval = SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
+            widths.push(
+                seq.meta.capture,
+                &seq.wearer_released,
+                seq.wearer_confidence.as_deref(),
+            );
+            let mut seq_eval =
+                SequenceEval::new(&meta, &protocols, &widths, fallback, &spills, figures)?;
             let prediction = predict_whole(&loaded, &seq)?;
             seq_eval.push(&Truth::of(seq, seq_eval.figures.is_some()), prediction)?;
             seq_eval
@@ -542,11 +778,19 @@ pub fn eval_method(r: &EvalRequest<'_>) -> anyhow::Result<Vec<PathBuf>> {
     let card: Option<serde_json::Value> = if r.method == "external" {
         None
     } else {
-        Some(serde_json::from_str(&std::fs::read_to_string(model_dir.join("model.json"))?)?)
+        Some(serde_json::from_str(&std::fs::read_to_string(
+            model_dir.join("model.json"),
+        )?)?)
     };
     let mut dirs = Vec::new();
     for ((protocol, out), scored) in r.protocols.iter().zip(scored) {
-        let opts = EvalOptions { protocol: *protocol, bootstrap_resamples: r.bootstrap, seed: r.seed, split_name: split.label(), ..Default::default() };
+        let opts = EvalOptions {
+            protocol: *protocol,
+            bootstrap_resamples: r.bootstrap,
+            seed: r.seed,
+            split_name: split.label(),
+            ..Default::default()
+        };
         let mut evaluation = you2me_eval::summarise(r.method, scored, &opts)?;
         let prov = &mut evaluation.metrics.provenance;
         prov.data_hash = manifest.data_hash();
@@ -577,13 +821,30 @@ struct FigureData {
 
 impl FigureData {
     fn new(meta: &SequenceMeta, method: &str) -> Self {
-        FigureData { capture: meta.capture, sequence: meta.sequence.clone(), method: method.to_string(), err: Vec::new(), visible: Vec::new(), best: None, worst: None }
+        FigureData {
+            capture: meta.capture,
+            sequence: meta.sequence.clone(),
+            method: method.to_string(),
+            err: Vec::new(),
+            visible: Vec::new(),
+            best: None,
+            worst: None,
+        }
     }
 
     fn push(&mut self, block: &Truth, pc: &[Pose]) {
         for (i, (t, p)) in block.wearer_pc.iter().zip(pc).enumerate() {
-            let d: Vec<f64> = t.iter().zip(p).map(|(a, b)| dist(*a, *b) * 30.0).filter(|v| v.is_finite()).collect();
-            let e = if d.is_empty() { f64::NAN } else { d.iter().sum::<f64>() / d.len() as f64 };
+            let d: Vec<f64> = t
+                .iter()
+                .zip(p)
+                .map(|(a, b)| dist(*a, *b) * 30.0)
+                .filter(|v| v.is_finite())
+                .collect();
+            let e = if d.is_empty() {
+                f64::NAN
+            } else {
+                d.iter().sum::<f64>() / d.len() as f64
+            };
             let f = block.first_frame + i;
             if e.is_finite() {
                 if self.best.as_ref().is_none_or(|b| e < b.1) {
@@ -623,16 +884,29 @@ impl FigureData {
 
 pub fn eval(a: EvalArgs) -> CmdResult {
     check_method(&a.method)?;
-    let protocol = Protocol::parse(&a.protocol).ok_or_else(|| Failure::Usage(format!("--protocol {:?}: you2me or clean", a.protocol)))?;
+    let protocol = Protocol::parse(&a.protocol)
+        .ok_or_else(|| Failure::Usage(format!("--protocol {:?}: you2me or clean", a.protocol)))?;
     if !["openpose", "gt3d", "still", "zero", "random"].contains(&a.ot_source.as_str()) {
-        return Err(Failure::Usage(format!("--ot-source {:?}: openpose, gt3d, still, zero or random", a.ot_source)));
+        return Err(Failure::Usage(format!(
+            "--ot-source {:?}: openpose, gt3d, still, zero or random",
+            a.ot_source
+        )));
     }
-    let prediction_frame = PredictionFrame::parse(&a.prediction_frame)
-        .ok_or_else(|| Failure::Usage(format!("--prediction-frame {:?}: capture or person-centric", a.prediction_frame)))?;
+    let prediction_frame = PredictionFrame::parse(&a.prediction_frame).ok_or_else(|| {
+        Failure::Usage(format!(
+            "--prediction-frame {:?}: capture or person-centric",
+            a.prediction_frame
+        ))
+    })?;
     if a.method != "external" && a.prediction_frame != PredictionFrame::Capture.name() {
         return Err(Failure::Usage("--prediction-frame applies to --method external (every other method predicts person-centric poses)".into()));
     }
-    let sequences = a.sequences.as_ref().map(|s| s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect());
+    let sequences = a.sequences.as_ref().map(|s| {
+        s.split(',')
+            .map(|x| x.trim().to_string())
+            .filter(|x| !x.is_empty())
+            .collect()
+    });
     let dir = eval_method(&EvalRequest {
         data: &a.data,
         method: &a.method,
@@ -650,7 +924,10 @@ pub fn eval(a: EvalArgs) -> CmdResult {
     let m = you2me_eval::load_metrics(dir.join("metrics.json"))?;
     for (cap, cm) in &m.captures {
         if let Some(o) = &cm.overall {
-            println!("{} {} [{}]: upper {:.1} cm, lower {:.1} cm, all {:.1} cm ({} frames)", m.method, cap, m.protocol, o.upper_cm, o.lower_cm, o.all_cm, o.frames);
+            println!(
+                "{} {} [{}]: upper {:.1} cm, lower {:.1} cm, all {:.1} cm ({} frames)",
+                m.method, cap, m.protocol, o.upper_cm, o.lower_cm, o.all_cm, o.frames
+            );
         }
     }
     println!("results -> {}", dir.display());
@@ -660,7 +937,10 @@ pub fn eval(a: EvalArgs) -> CmdResult {
 pub fn report(a: ReportArgs) -> CmdResult {
     for d in &a.results {
         if !d.is_dir() {
-            return Err(Failure::Run(anyhow!("{}: no results folder; run `you2me-bench eval` first", d.display())));
+            return Err(Failure::Run(anyhow!(
+                "{}: no results folder; run `you2me-bench eval` first",
+                d.display()
+            )));
         }
     }
     let metrics = you2me_reports::load_results(&a.results)?;
@@ -672,11 +952,26 @@ pub fn report(a: ReportArgs) -> CmdResult {
 
 pub fn compare(a: CompareArgs) -> CmdResult {
     if a.bootstrap == 0 {
-        return Err(Failure::Usage("compare: --bootstrap must be at least 1".into()));
+        return Err(Failure::Usage(
+            "compare: --bootstrap must be at least 1".into(),
+        ));
     }
-    let c = you2me_reports::compare_runs(&a.a, &a.b, &you2me_reports::Control { a: a.control_a.clone(), b: a.control_b.clone() }, a.by_activity, a.bootstrap, a.seed)?;
+    let c = you2me_reports::compare_runs(
+        &a.a,
+        &a.b,
+        &you2me_reports::Control {
+            a: a.control_a.clone(),
+            b: a.control_b.clone(),
+        },
+        a.by_activity,
+        a.bootstrap,
+        a.seed,
+    )?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&c).map_err(|e| Failure::Run(e.into()))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&c).map_err(|e| Failure::Run(e.into()))?
+        );
     } else {
         print!("{}", c.to_markdown());
     }
@@ -690,12 +985,21 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     let results = a.out.join("results");
     let report_dir = a.out.join("report");
     eprintln!("[1/5] synth -> {}", release.display());
-    let cfg = you2me_synth::SynthConfig { seed: a.seed, sequences_per_activity: 2, frames: 300, ..Default::default() };
+    let cfg = you2me_synth::SynthConfig {
+        seed: a.seed,
+        sequences_per_activity: 2,
+        frames: 300,
+        ..Default::default()
+    };
     run_synth(&release, &cfg)?;
     eprintln!("[2/5] ingest -> {}", data.display());
     ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default())?;
-    let methods: Vec<&str> =
-        BASELINES.iter().copied().chain(["deconvnet"]).chain(you2me_model::METHODS.iter().copied()).collect();
+    let methods: Vec<&str> = BASELINES
+        .iter()
+        .copied()
+        .chain(["deconvnet"])
+        .chain(you2me_model::METHODS.iter().copied())
+        .collect();
     eprintln!("[3/5] train {} methods (small configs)", methods.len());
     for m in &methods {
         let out = data.join("models").join(m);
@@ -715,8 +1019,10 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     eprintln!("[4/5] eval");
     let mut runs: Vec<(&str, &str)> = methods.iter().map(|m| (*m, "openpose")).collect();
     runs.extend(["still", "zero", "random"].map(|o| ("ours", o)));
-    let protocols: Vec<(Protocol, PathBuf)> =
-        [Protocol::You2Me, Protocol::Clean].into_iter().map(|p| (p, results.join(p.name()))).collect();
+    let protocols: Vec<(Protocol, PathBuf)> = [Protocol::You2Me, Protocol::Clean]
+        .into_iter()
+        .map(|p| (p, results.join(p.name())))
+        .collect();
     for (m, ot) in &runs {
         eval_method(&EvalRequest {
             data: &data,

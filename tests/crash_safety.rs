@@ -52,7 +52,11 @@ fn run_and_kill(cwd: &Path, args: &[&str], delay: Duration) -> bool {
 }
 
 fn run_ok_in(cwd: &Path, args: &[&str]) -> String {
-    let out = Command::new(bin()).args(args).current_dir(cwd).output().expect("the binary runs");
+    let out = Command::new(bin())
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the binary runs");
     assert!(
         out.status.success(),
         "you2me-bench {:?} failed ({:?}):\n{}\n{}",
@@ -66,8 +70,12 @@ fn run_ok_in(cwd: &Path, args: &[&str]) -> String {
 
 fn is_documented_temporary(name: &str) -> bool {
     // `<name>.<pid>.tmp` (core::atomic::temp_path) with a non-empty final name before it
-    let Some(stem) = name.strip_suffix(".tmp") else { return false };
-    let Some((base, pid)) = stem.rsplit_once('.') else { return false };
+    let Some(stem) = name.strip_suffix(".tmp") else {
+        return false;
+    };
+    let Some((base, pid)) = stem.rsplit_once('.') else {
+        return false;
+    };
     !base.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
 }
 
@@ -78,7 +86,11 @@ fn temporaries(dir: &Path) -> Vec<PathBuf> {
         .filter(|p| p.to_string_lossy().contains(".tmp"))
         .inspect(|p| {
             let name = p.file_name().unwrap().to_string_lossy().to_string();
-            assert!(is_documented_temporary(&name), "{}: a temporary named like neither <name>.<pid>.tmp nor a final output", p.display());
+            assert!(
+                is_documented_temporary(&name),
+                "{}: a temporary named like neither <name>.<pid>.tmp nor a final output",
+                p.display()
+            );
         })
         .collect()
 }
@@ -87,9 +99,18 @@ fn temporaries(dir: &Path) -> Vec<PathBuf> {
 /// the largest offset.
 fn check_safetensors(path: &Path) {
     let b = std::fs::read(path).unwrap();
-    assert!(b.len() >= 8, "{}: truncated safetensors ({} bytes)", path.display(), b.len());
+    assert!(
+        b.len() >= 8,
+        "{}: truncated safetensors ({} bytes)",
+        path.display(),
+        b.len()
+    );
     let n = u64::from_le_bytes(b[..8].try_into().unwrap()) as usize;
-    assert!(8 + n <= b.len(), "{}: header runs past the end", path.display());
+    assert!(
+        8 + n <= b.len(),
+        "{}: header runs past the end",
+        path.display()
+    );
     let header: serde_json::Value = serde_json::from_slice(&b[8..8 + n])
         .unwrap_or_else(|e| panic!("{}: header is not JSON: {e}", path.display()));
     let mut end = 0u64;
@@ -99,7 +120,12 @@ fn check_safetensors(path: &Path) {
         }
         end = end.max(v["data_offsets"][1].as_u64().unwrap());
     }
-    assert_eq!((b.len() - 8 - n) as u64, end, "{}: data section is incomplete", path.display());
+    assert_eq!(
+        (b.len() - 8 - n) as u64,
+        end,
+        "{}: data section is incomplete",
+        path.display()
+    );
 }
 
 /// Every final-named file under `dir` is complete.
@@ -117,7 +143,11 @@ fn check_outputs(dir: &Path, what: &str) {
         } else if name.ends_with(".json") {
             let text = std::fs::read(&p).unwrap();
             if let Err(e) = serde_json::from_slice::<serde_json::Value>(&text) {
-                panic!("{what}: {} exists but is not valid JSON ({} bytes): {e}", rel.display(), text.len());
+                panic!(
+                    "{what}: {} exists but is not valid JSON ({} bytes): {e}",
+                    rel.display(),
+                    text.len()
+                );
             }
         } else if name.ends_with(".safetensors") {
             check_safetensors(&p);
@@ -127,13 +157,27 @@ fn check_outputs(dir: &Path, what: &str) {
 }
 
 fn manifest_files(data: &Path) -> Vec<String> {
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap()).unwrap();
-    m["sequences"].as_array().unwrap().iter().map(|s| s["file"].as_str().unwrap().to_string()).collect()
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap())
+            .unwrap();
+    m["sequences"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["file"].as_str().unwrap().to_string())
+        .collect()
 }
 
 fn manifest_names(data: &Path) -> Vec<String> {
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap()).unwrap();
-    m["sequences"].as_array().unwrap().iter().map(|s| s["sequence"].as_str().unwrap().to_string()).collect()
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap())
+            .unwrap();
+    m["sequences"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["sequence"].as_str().unwrap().to_string())
+        .collect()
 }
 
 /// After a kill: every manifest entry (when there is a manifest) names a complete file.
@@ -142,7 +186,10 @@ fn check_data(data: &Path, what: &str) {
     if data.join("manifest.json").exists() {
         for f in manifest_files(data) {
             let p = data.join(&f);
-            assert!(p.exists(), "{what}: manifest lists {f}, which does not exist");
+            assert!(
+                p.exists(),
+                "{what}: manifest lists {f}, which does not exist"
+            );
         }
     }
 }
@@ -153,7 +200,21 @@ fn check_model(cwd: &Path, method: &str, eval_seqs: &str, config_out: &str, what
     check_outputs(&model, what);
     if model.join("model.json").exists() {
         let out = Command::new(bin())
-            .args(["eval", "--data", "data", "--method", method, "--split", "alternating", "--sequences", eval_seqs, "--out", config_out, "--bootstrap", "20"])
+            .args([
+                "eval",
+                "--data",
+                "data",
+                "--method",
+                method,
+                "--split",
+                "alternating",
+                "--sequences",
+                eval_seqs,
+                "--out",
+                config_out,
+                "--bootstrap",
+                "20",
+            ])
             .current_dir(cwd)
             .output()
             .unwrap();
@@ -172,19 +233,38 @@ fn killed_ingest_and_train_leave_only_complete_outputs_and_resume() {
     let cwd = tmp.path();
     let mut rng = Rng(0x5EED_2026);
     // 8 sequences (one per activity and capture) x 150 frames, with images
-    run_ok_in(cwd, &["synth", "--out", "release", "--captures", "kinect,panoptic", "--frames", "150", "--seed", "3"]);
+    run_ok_in(
+        cwd,
+        &[
+            "synth",
+            "--out",
+            "release",
+            "--captures",
+            "kinect,panoptic",
+            "--frames",
+            "150",
+            "--seed",
+            "3",
+        ],
+    );
     let data = cwd.join("data");
     let ingest = ["ingest", "release", "--out", "data", "--jobs", "2"];
     // calibrate the kill window on the duration of an uninterrupted run in a scratch folder
     let t = Instant::now();
-    run_ok_in(cwd, &["ingest", "release", "--out", "scratch-data", "--jobs", "2"]);
+    run_ok_in(
+        cwd,
+        &["ingest", "release", "--out", "scratch-data", "--jobs", "2"],
+    );
     let ingest_ms = (t.elapsed().as_millis() as u64).max(200);
     std::fs::remove_dir_all(cwd.join("scratch-data")).unwrap();
     let mut killed = 0;
     for round in 0..5 {
         let delay = rng.below(ingest_ms);
         killed += run_and_kill(cwd, &ingest, Duration::from_millis(delay)) as usize;
-        check_data(&data, &format!("ingest killed after {delay} ms (round {round})"));
+        check_data(
+            &data,
+            &format!("ingest killed after {delay} ms (round {round})"),
+        );
     }
     eprintln!("ingest: {killed} of 5 runs killed mid-way (window {ingest_ms} ms)");
     let out = run_ok_in(cwd, &ingest);
@@ -203,9 +283,30 @@ fn killed_ingest_and_train_leave_only_complete_outputs_and_resume() {
     let eval_seqs = format!("{},{}", names[0], names[names.len() - 1]);
 
     // train motiongraph
-    let mg = ["train", "--data", "data", "--method", "motiongraph", "--split", "alternating"];
+    let mg = [
+        "train",
+        "--data",
+        "data",
+        "--method",
+        "motiongraph",
+        "--split",
+        "alternating",
+    ];
     let t = Instant::now();
-    run_ok_in(cwd, &["train", "--data", "data", "--method", "motiongraph", "--split", "alternating", "--out", "scratch-mg"]);
+    run_ok_in(
+        cwd,
+        &[
+            "train",
+            "--data",
+            "data",
+            "--method",
+            "motiongraph",
+            "--split",
+            "alternating",
+            "--out",
+            "scratch-mg",
+        ],
+    );
     let mg_ms = (t.elapsed().as_millis() as u64).max(200);
     std::fs::remove_dir_all(cwd.join("scratch-mg")).unwrap();
     let mut killed = 0;
@@ -216,18 +317,66 @@ fn killed_ingest_and_train_leave_only_complete_outputs_and_resume() {
         }
         let delay = rng.below(mg_ms);
         killed += run_and_kill(cwd, &mg, Duration::from_millis(delay)) as usize;
-        check_model(cwd, "motiongraph", &eval_seqs, "results-check", &format!("train motiongraph killed after {delay} ms (round {round})"));
+        check_model(
+            cwd,
+            "motiongraph",
+            &eval_seqs,
+            "results-check",
+            &format!("train motiongraph killed after {delay} ms (round {round})"),
+        );
     }
     eprintln!("train motiongraph: {killed} of 4 runs killed mid-way (window {mg_ms} ms)");
     run_ok_in(cwd, &mg);
-    run_ok_in(cwd, &["eval", "--data", "data", "--method", "motiongraph", "--split", "alternating", "--sequences", &eval_seqs, "--out", "results", "--bootstrap", "50"]);
+    run_ok_in(
+        cwd,
+        &[
+            "eval",
+            "--data",
+            "data",
+            "--method",
+            "motiongraph",
+            "--split",
+            "alternating",
+            "--sequences",
+            &eval_seqs,
+            "--out",
+            "results",
+            "--bootstrap",
+            "50",
+        ],
+    );
     assert!(cwd.join("results/motiongraph/metrics.json").exists());
 
     // train ours (small preset, 3 epochs), killed mid-training, resumed from checkpoints
     std::fs::write(cwd.join("ours.json"), r#"{"preset":"small","epochs":3}"#).unwrap();
-    let ours = ["train", "--data", "data", "--method", "ours", "--split", "alternating", "--config", "ours.json"];
+    let ours = [
+        "train",
+        "--data",
+        "data",
+        "--method",
+        "ours",
+        "--split",
+        "alternating",
+        "--config",
+        "ours.json",
+    ];
     let t = Instant::now();
-    run_ok_in(cwd, &["train", "--data", "data", "--method", "ours", "--split", "alternating", "--config", "ours.json", "--out", "scratch-ours"]);
+    run_ok_in(
+        cwd,
+        &[
+            "train",
+            "--data",
+            "data",
+            "--method",
+            "ours",
+            "--split",
+            "alternating",
+            "--config",
+            "ours.json",
+            "--out",
+            "scratch-ours",
+        ],
+    );
     let ours_ms = (t.elapsed().as_millis() as u64).max(200);
     std::fs::remove_dir_all(cwd.join("scratch-ours")).unwrap();
     let mut killed = 0;
@@ -240,7 +389,13 @@ fn killed_ingest_and_train_leave_only_complete_outputs_and_resume() {
         // after the start-up (loading the data), inside the training
         let delay = ours_ms / 5 + rng.below(ours_ms * 3 / 5);
         killed += run_and_kill(cwd, &ours, Duration::from_millis(delay)) as usize;
-        check_model(cwd, "ours", &eval_seqs, "results-check", &format!("train ours killed after {delay} ms (round {round})"));
+        check_model(
+            cwd,
+            "ours",
+            &eval_seqs,
+            "results-check",
+            &format!("train ours killed after {delay} ms (round {round})"),
+        );
     }
     eprintln!("train ours: {killed} of 4 runs killed mid-way (window {ours_ms} ms)");
     run_ok_in(cwd, &ours);
@@ -249,21 +404,89 @@ fn killed_ingest_and_train_leave_only_complete_outputs_and_resume() {
         .into_iter()
         .filter(|p| p.parent().is_some_and(|d| d.as_os_str().is_empty()))
         .collect();
-    assert!(left.is_empty(), "the rerun sweeps the model folder: {left:?}");
-    run_ok_in(cwd, &["eval", "--data", "data", "--method", "ours", "--split", "alternating", "--sequences", &eval_seqs, "--out", "results", "--bootstrap", "50"]);
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(cwd.join("results/ours/metrics.json")).unwrap()).unwrap();
+    assert!(
+        left.is_empty(),
+        "the rerun sweeps the model folder: {left:?}"
+    );
+    run_ok_in(
+        cwd,
+        &[
+            "eval",
+            "--data",
+            "data",
+            "--method",
+            "ours",
+            "--split",
+            "alternating",
+            "--sequences",
+            &eval_seqs,
+            "--out",
+            "results",
+            "--bootstrap",
+            "50",
+        ],
+    );
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(cwd.join("results/ours/metrics.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(m["method"], "ours", "{m}");
 }
 
 /// One full run in `cwd` with relative paths (so that no absolute path can enter an output).
 fn full_run(cwd: &Path, seed: u64) {
     let s = seed.to_string();
-    run_ok_in(cwd, &["synth", "--out", "release", "--captures", "kinect,panoptic", "--frames", "60", "--seed", &s]);
+    run_ok_in(
+        cwd,
+        &[
+            "synth",
+            "--out",
+            "release",
+            "--captures",
+            "kinect,panoptic",
+            "--frames",
+            "60",
+            "--seed",
+            &s,
+        ],
+    );
     run_ok_in(cwd, &["ingest", "release", "--out", "data", "--jobs", "2"]);
-    run_ok_in(cwd, &["train", "--data", "data", "--method", "motiongraph", "--split", "alternating", "--seed", &s]);
+    run_ok_in(
+        cwd,
+        &[
+            "train",
+            "--data",
+            "data",
+            "--method",
+            "motiongraph",
+            "--split",
+            "alternating",
+            "--seed",
+            &s,
+        ],
+    );
     let names = manifest_names(&cwd.join("data"));
     let seqs = format!("{},{}", names[0], names[names.len() - 1]);
-    run_ok_in(cwd, &["eval", "--data", "data", "--method", "motiongraph", "--split", "alternating", "--sequences", &seqs, "--out", "results", "--bootstrap", "100", "--seed", &s]);
+    run_ok_in(
+        cwd,
+        &[
+            "eval",
+            "--data",
+            "data",
+            "--method",
+            "motiongraph",
+            "--split",
+            "alternating",
+            "--sequences",
+            &seqs,
+            "--out",
+            "results",
+            "--bootstrap",
+            "100",
+            "--seed",
+            &s,
+        ],
+    );
 }
 
 #[test]
@@ -284,21 +507,43 @@ fn same_seed_gives_byte_identical_outputs() {
     let fa = pick(a.path());
     let fb = pick(b.path());
     assert_eq!(fa, fb, "the same files");
-    assert_eq!(fa.iter().filter(|p| p.to_string_lossy().ends_with(".mcap")).count(), 8, "{fa:?}");
-    assert!(fa.iter().any(|p| p.ends_with("data/models/motiongraph/model.json")), "{fa:?}");
-    assert!(fa.iter().any(|p| p.ends_with("results/motiongraph/metrics.json")), "{fa:?}");
+    assert_eq!(
+        fa.iter()
+            .filter(|p| p.to_string_lossy().ends_with(".mcap"))
+            .count(),
+        8,
+        "{fa:?}"
+    );
+    assert!(
+        fa.iter()
+            .any(|p| p.ends_with("data/models/motiongraph/model.json")),
+        "{fa:?}"
+    );
+    assert!(
+        fa.iter()
+            .any(|p| p.ends_with("results/motiongraph/metrics.json")),
+        "{fa:?}"
+    );
     let mut differ = Vec::new();
     for rel in &fa {
-        let (x, y) = (std::fs::read(a.path().join(rel)).unwrap(), std::fs::read(b.path().join(rel)).unwrap());
+        let (x, y) = (
+            std::fs::read(a.path().join(rel)).unwrap(),
+            std::fs::read(b.path().join(rel)).unwrap(),
+        );
         if x != y {
             // name the first differing line of text files (JSON), the size otherwise
             let (tx, ty) = (String::from_utf8_lossy(&x), String::from_utf8_lossy(&y));
             let first = tx.lines().zip(ty.lines()).find(|(l, r)| l != r);
             differ.push(match first {
-                Some((l, r)) if !rel.to_string_lossy().ends_with(".mcap") => format!("{}: {:?} vs {:?}", rel.display(), l.trim(), r.trim()),
+                Some((l, r)) if !rel.to_string_lossy().ends_with(".mcap") => {
+                    format!("{}: {:?} vs {:?}", rel.display(), l.trim(), r.trim())
+                }
                 _ => format!("{} ({} vs {} bytes)", rel.display(), x.len(), y.len()),
             });
         }
     }
-    assert!(differ.is_empty(), "differ between two runs with seed 9: {differ:?}");
+    assert!(
+        differ.is_empty(),
+        "differ between two runs with seed 9: {differ:?}"
+    );
 }

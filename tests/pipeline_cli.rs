@@ -6,15 +6,34 @@ use common::*;
 use std::path::Path;
 
 fn read_json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap()
 }
 
 /// A small ingested dataset with two sequences per activity and capture.
 fn dataset(dir: &Path) -> std::path::PathBuf {
     let release = dir.join("release");
-    run_ok(&["synth", "--out", release.to_str().unwrap(), "--frames", "150", "--sequences-per-activity", "2", "--seed", "7"]);
+    run_ok(&[
+        "synth",
+        "--out",
+        release.to_str().unwrap(),
+        "--frames",
+        "150",
+        "--sequences-per-activity",
+        "2",
+        "--seed",
+        "7",
+    ]);
     let data = dir.join("data");
-    run_ok(&["ingest", release.to_str().unwrap(), "--out", data.to_str().unwrap(), "--no-images"]);
+    run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--out",
+        data.to_str().unwrap(),
+        "--no-images",
+    ]);
     data
 }
 
@@ -26,31 +45,87 @@ fn baselines_train_eval_and_report() {
     let results = tmp.path().join("results");
     let r = results.to_str().unwrap();
     // eval before train names the train command
-    let out = run(&["eval", "--data", d, "--method", "stand", "--split", "alternating", "--out", r]);
+    let out = run(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "stand",
+        "--split",
+        "alternating",
+        "--out",
+        r,
+    ]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(stderr(&out).contains("you2me-bench train --data"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("you2me-bench train --data"),
+        "{}",
+        stderr(&out)
+    );
     for m in ["stand", "sit", "motiongraph"] {
-        run_ok(&["train", "--data", d, "--method", m, "--split", "alternating"]);
+        run_ok(&[
+            "train",
+            "--data",
+            d,
+            "--method",
+            m,
+            "--split",
+            "alternating",
+        ]);
         let card = read_json(&data.join("models").join(m).join("model.json"));
         assert_eq!(card["method"], m);
         assert!(!card["train_sequences"].as_array().unwrap().is_empty());
         for protocol in ["you2me", "clean"] {
             let rp = results.join(protocol);
-            run_ok(&["eval", "--data", d, "--method", m, "--split", "alternating", "--protocol", protocol, "--out", rp.to_str().unwrap(), "--bootstrap", "200"]);
+            run_ok(&[
+                "eval",
+                "--data",
+                d,
+                "--method",
+                m,
+                "--split",
+                "alternating",
+                "--protocol",
+                protocol,
+                "--out",
+                rp.to_str().unwrap(),
+                "--bootstrap",
+                "200",
+            ]);
             let metrics = read_json(&rp.join(m).join("metrics.json"));
             assert_eq!(metrics["protocol"], protocol);
             for cap in ["kinect", "panoptic"] {
                 let o = &metrics["captures"][cap]["overall"];
                 let all = o["all_cm"].as_f64().unwrap();
                 assert!(all > 0.5 && all < 60.0, "{m} {cap} {protocol}: {all}");
-                assert_eq!(metrics["captures"][cap]["per_activity"].as_object().unwrap().len(), 4);
+                assert_eq!(
+                    metrics["captures"][cap]["per_activity"]
+                        .as_object()
+                        .unwrap()
+                        .len(),
+                    4
+                );
             }
             assert!(rp.join(m).join("errors.parquet").exists());
         }
     }
     // a seed gives byte-identical metrics
     let again = tmp.path().join("again");
-    run_ok(&["eval", "--data", d, "--method", "motiongraph", "--split", "alternating", "--protocol", "clean", "--out", again.to_str().unwrap(), "--bootstrap", "200"]);
+    run_ok(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "motiongraph",
+        "--split",
+        "alternating",
+        "--protocol",
+        "clean",
+        "--out",
+        again.to_str().unwrap(),
+        "--bootstrap",
+        "200",
+    ]);
     assert_eq!(
         std::fs::read(again.join("motiongraph/metrics.json")).unwrap(),
         std::fs::read(results.join("clean/motiongraph/metrics.json")).unwrap()
@@ -68,44 +143,134 @@ fn baselines_train_eval_and_report() {
         assert_eq!(rows, 4 * 150 * 25 + 4 * 150 * 19, "{text}");
         assert!(text.contains("error_cm"));
     } else {
-        eprintln!("SKIPPED the pyarrow check: {}", python_with("pyarrow").unwrap_err());
+        eprintln!(
+            "SKIPPED the pyarrow check: {}",
+            python_with("pyarrow").unwrap_err()
+        );
     }
     // compare: two runs of motiongraph against stand, as a table and as JSON
     let clean = results.join("clean");
     let (mg, st) = (clean.join("motiongraph"), clean.join("stand"));
-    let (mg, st, mg2) = (mg.to_str().unwrap(), st.to_str().unwrap(), again.join("motiongraph"));
-    let table = run_ok(&["compare", "--a", mg, mg2.to_str().unwrap(), "--b", st, "--bootstrap", "300"]);
-    assert!(table.contains("| kinect | all | upper | 4 |") && table.contains("| panoptic | all | all | 4 |"), "{table}");
-    let by = run_ok(&["compare", "--a", mg, "--b", st, "--bootstrap", "300", "--by-activity"]);
-    assert!(by.contains("| kinect | conversation | upper | 1 |") && by.contains("| panoptic | sports | lower | 1 |"), "{by}");
-    let json: serde_json::Value = serde_json::from_str(&run_ok(&["compare", "--a", mg, "--b", st, "--json", "--bootstrap", "300"])).unwrap();
+    let (mg, st, mg2) = (
+        mg.to_str().unwrap(),
+        st.to_str().unwrap(),
+        again.join("motiongraph"),
+    );
+    let table = run_ok(&[
+        "compare",
+        "--a",
+        mg,
+        mg2.to_str().unwrap(),
+        "--b",
+        st,
+        "--bootstrap",
+        "300",
+    ]);
+    assert!(
+        table.contains("| kinect | all | upper | 4 |")
+            && table.contains("| panoptic | all | all | 4 |"),
+        "{table}"
+    );
+    let by = run_ok(&[
+        "compare",
+        "--a",
+        mg,
+        "--b",
+        st,
+        "--bootstrap",
+        "300",
+        "--by-activity",
+    ]);
+    assert!(
+        by.contains("| kinect | conversation | upper | 1 |")
+            && by.contains("| panoptic | sports | lower | 1 |"),
+        "{by}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&run_ok(&[
+        "compare",
+        "--a",
+        mg,
+        "--b",
+        st,
+        "--json",
+        "--bootstrap",
+        "300",
+    ]))
+    .unwrap();
     let rows = json["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 6);
     let m = read_json(&clean.join("motiongraph/metrics.json"));
     let s = read_json(&clean.join("stand/metrics.json"));
-    let diff = m["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap() - s["captures"]["kinect"]["overall"]["upper_cm"].as_f64().unwrap();
-    let row = rows.iter().find(|r| r["capture"] == "kinect" && r["part"] == "upper").unwrap();
-    assert!((row["diff_cm"].as_f64().unwrap() - diff).abs() < 1e-9, "{row} vs {diff}");
+    let diff = m["captures"]["kinect"]["overall"]["upper_cm"]
+        .as_f64()
+        .unwrap()
+        - s["captures"]["kinect"]["overall"]["upper_cm"]
+            .as_f64()
+            .unwrap();
+    let row = rows
+        .iter()
+        .find(|r| r["capture"] == "kinect" && r["part"] == "upper")
+        .unwrap();
+    assert!(
+        (row["diff_cm"].as_f64().unwrap() - diff).abs() < 1e-9,
+        "{row} vs {diff}"
+    );
     // with control runs (here the same runs again) the interaction is exactly 0
-    let inter: serde_json::Value = serde_json::from_str(&run_ok(&["compare", "--a", mg, "--b", st, "--control-a", mg, "--control-b", st, "--json", "--bootstrap", "300"])).unwrap();
+    let inter: serde_json::Value = serde_json::from_str(&run_ok(&[
+        "compare",
+        "--a",
+        mg,
+        "--b",
+        st,
+        "--control-a",
+        mg,
+        "--control-b",
+        st,
+        "--json",
+        "--bootstrap",
+        "300",
+    ]))
+    .unwrap();
     let rows = inter["interaction"].as_array().unwrap();
     assert_eq!(rows.len(), 6);
-    assert!(rows.iter().all(|r| r["diff_cm"].as_f64() == Some(0.0)), "{rows:?}");
+    assert!(
+        rows.iter().all(|r| r["diff_cm"].as_f64() == Some(0.0)),
+        "{rows:?}"
+    );
     let half = run(&["compare", "--a", mg, "--b", st, "--control-a", mg]);
     assert_eq!(half.status.code(), Some(1), "control runs on one side only");
     // runs of two protocols do not mix
-    let mixed = run(&["compare", "--a", mg, "--b", results.join("you2me/stand").to_str().unwrap()]);
+    let mixed = run(&[
+        "compare",
+        "--a",
+        mg,
+        "--b",
+        results.join("you2me/stand").to_str().unwrap(),
+    ]);
     assert_eq!(mixed.status.code(), Some(1));
     assert!(stderr(&mixed).contains("protocol"), "{}", stderr(&mixed));
     // report
     let report = tmp.path().join("report");
-    run_ok(&["report", "--results", results.join("you2me").to_str().unwrap(), results.join("clean").to_str().unwrap(), "--out", report.to_str().unwrap()]);
+    run_ok(&[
+        "report",
+        "--results",
+        results.join("you2me").to_str().unwrap(),
+        results.join("clean").to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+    ]);
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(md.contains("motiongraph") && md.contains("stand"), "{md}");
-    let svgs: Vec<_> = tree(&report).into_iter().filter(|p| p.extension().is_some_and(|e| e == "svg")).collect();
+    let svgs: Vec<_> = tree(&report)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .collect();
     assert!(svgs.len() >= 3, "{svgs:?}");
     for s in &svgs {
-        assert!(md.contains(&s.display().to_string()), "report.md links {s:?}");
+        assert!(
+            md.contains(&s.display().to_string()),
+            "report.md links {s:?}"
+        );
     }
 }
 
@@ -117,20 +282,43 @@ fn external_predictions_equal_to_the_truth_score_zero() {
     let manifest = read_json(&data.join("manifest.json"));
     let mut names = Vec::new();
     for e in manifest["sequences"].as_array().unwrap() {
-        let seq = you2me_core::format::load_sequence(&data.join(e["file"].as_str().unwrap())).unwrap();
+        let seq =
+            you2me_core::format::load_sequence(&data.join(e["file"].as_str().unwrap())).unwrap();
         let dir = preds.join(seq.meta.capture.name()).join(&seq.meta.sequence);
         std::fs::create_dir_all(&dir).unwrap();
         for (i, pose) in seq.wearer_released.iter().enumerate() {
-            let line: Vec<String> = pose.iter().flat_map(|p| p.iter()).map(|v| format!("{v}")).collect();
+            let line: Vec<String> = pose
+                .iter()
+                .flat_map(|p| p.iter())
+                .map(|v| format!("{v}"))
+                .collect();
             // commas for Kinect (as sample.py writes), spaces for Panoptic
-            let sep = if seq.meta.capture == you2me_core::Capture::Kinect { "," } else { " " };
+            let sep = if seq.meta.capture == you2me_core::Capture::Kinect {
+                ","
+            } else {
+                " "
+            };
             std::fs::write(dir.join(format!("r{}.txt", i + 1)), line.join(sep) + "\r\n").unwrap();
         }
         names.push(seq.meta.sequence.clone());
     }
     let d = data.to_str().unwrap();
     let out = tmp.path().join("results");
-    run_ok(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names.join(","), "--out", out.to_str().unwrap(), "--bootstrap", "100"]);
+    run_ok(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "external",
+        "--predictions",
+        preds.to_str().unwrap(),
+        "--sequences",
+        &names.join(","),
+        "--out",
+        out.to_str().unwrap(),
+        "--bootstrap",
+        "100",
+    ]);
     let m = read_json(&out.join("external/metrics.json"));
     for cap in ["kinect", "panoptic"] {
         let o = &m["captures"][cap]["overall"];
@@ -139,27 +327,73 @@ fn external_predictions_equal_to_the_truth_score_zero() {
     // read block by block: blocks of 7 frames give the same bytes
     let out7 = tmp.path().join("results7");
     let o = std::process::Command::new(bin())
-        .args(["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names.join(","), "--out", out7.to_str().unwrap(), "--bootstrap", "100"])
+        .args([
+            "eval",
+            "--data",
+            d,
+            "--method",
+            "external",
+            "--predictions",
+            preds.to_str().unwrap(),
+            "--sequences",
+            &names.join(","),
+            "--out",
+            out7.to_str().unwrap(),
+            "--bootstrap",
+            "100",
+        ])
         .env("YOU2ME_BENCH_BLOCK_FRAMES", "7")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     for f in ["metrics.json", "errors.parquet", "extras.json"] {
-        assert_eq!(std::fs::read(out7.join("external").join(f)).unwrap(), std::fs::read(out.join("external").join(f)).unwrap(), "{f}");
+        assert_eq!(
+            std::fs::read(out7.join("external").join(f)).unwrap(),
+            std::fs::read(out.join("external").join(f)).unwrap(),
+            "{f}"
+        );
     }
     // a prediction beyond the last frame names the file
     let seq_dir = preds.join("kinect").join(&names[0]);
     let frames = std::fs::read_dir(&seq_dir).unwrap().count();
     let extra = seq_dir.join(format!("r{}.txt", frames + 1));
     std::fs::copy(seq_dir.join("r1.txt"), &extra).unwrap();
-    let o = run(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names[0], "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "external",
+        "--predictions",
+        preds.to_str().unwrap(),
+        "--sequences",
+        &names[0],
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains(&format!("r{}.txt", frames + 1)), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("r{}.txt", frames + 1)),
+        "{}",
+        stderr(&o)
+    );
     std::fs::remove_file(&extra).unwrap();
     // a wrong number count names the file
     let bad = preds.join("kinect").join(&names[0]).join("r3.txt");
     std::fs::write(&bad, "1,2,3").unwrap();
-    let o = run(&["eval", "--data", d, "--method", "external", "--predictions", preds.to_str().unwrap(), "--sequences", &names[0], "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "external",
+        "--predictions",
+        preds.to_str().unwrap(),
+        "--sequences",
+        &names[0],
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("r3.txt"), "{}", stderr(&o));
 }
@@ -188,32 +422,89 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
     let d = data.to_str().unwrap();
     let cfg = tmp.path().join("small.json");
     std::fs::write(&cfg, r#"{"preset": "small", "epochs": 2}"#).unwrap();
-    run_ok(&["train", "--data", d, "--method", "stand", "--split", "alternating"]);
-    run_ok(&["train", "--data", d, "--method", "ours", "--split", "alternating", "--config", cfg.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--data",
+        d,
+        "--method",
+        "stand",
+        "--split",
+        "alternating",
+    ]);
+    run_ok(&[
+        "train",
+        "--data",
+        d,
+        "--method",
+        "ours",
+        "--split",
+        "alternating",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
     let graph_cfg = tmp.path().join("graph.json");
     std::fs::write(&graph_cfg, r#"{"k_upper": 80, "k_lower": 20}"#).unwrap();
-    run_ok(&["train", "--data", d, "--method", "motiongraph2", "--split", "alternating", "--config", graph_cfg.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--data",
+        d,
+        "--method",
+        "motiongraph2",
+        "--split",
+        "alternating",
+        "--config",
+        graph_cfg.to_str().unwrap(),
+    ]);
     let eval = |block: &str, out: &Path, method: &str, protocol: &str, ot: &str| {
         let o = std::process::Command::new(bin())
             .env("YOU2ME_BENCH_BLOCK_FRAMES", block)
-            .args(["eval", "--data", d, "--method", method, "--split", "alternating", "--protocol", protocol, "--ot-source", ot, "--bootstrap", "100"])
+            .args([
+                "eval",
+                "--data",
+                d,
+                "--method",
+                method,
+                "--split",
+                "alternating",
+                "--protocol",
+                protocol,
+                "--ot-source",
+                ot,
+                "--bootstrap",
+                "100",
+            ])
             .args(["--out", out.to_str().unwrap()])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
-    for (method, ot) in [("stand", "openpose"), ("motiongraph2", "openpose"), ("ours", "openpose"), ("ours", "random")] {
+    for (method, ot) in [
+        ("stand", "openpose"),
+        ("motiongraph2", "openpose"),
+        ("ours", "openpose"),
+        ("ours", "random"),
+    ] {
         for protocol in ["you2me", "clean"] {
             let mut outputs = Vec::new();
             for block in ["1", "7", "100000"] {
                 let out = tmp.path().join(format!("r-{block}"));
                 eval(block, &out, method, protocol, ot);
-                let dir = out.join(if ot == "openpose" { method.to_string() } else { format!("{method}@ot-{ot}") });
-                let files: Vec<Vec<u8>> = ["metrics.json", "errors.parquet", "extras.json"].iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+                let dir = out.join(if ot == "openpose" {
+                    method.to_string()
+                } else {
+                    format!("{method}@ot-{ot}")
+                });
+                let files: Vec<Vec<u8>> = ["metrics.json", "errors.parquet", "extras.json"]
+                    .iter()
+                    .map(|f| std::fs::read(dir.join(f)).unwrap())
+                    .collect();
                 outputs.push(files);
                 std::fs::remove_dir_all(&out).unwrap();
             }
-            assert!(outputs.windows(2).all(|w| w[0] == w[1]), "{method} {protocol} {ot}: outputs differ between block sizes");
+            assert!(
+                outputs.windows(2).all(|w| w[0] == w[1]),
+                "{method} {protocol} {ot}: outputs differ between block sizes"
+            );
         }
     }
 }
@@ -225,35 +516,104 @@ fn eval_outputs_do_not_depend_on_the_block_size() {
 fn deconvnet_streams_its_frames_whatever_the_block_size() {
     let tmp = tempfile::tempdir().unwrap();
     let release = tmp.path().join("release");
-    run_ok(&["synth", "--out", release.to_str().unwrap(), "--frames", "150", "--captures", "kinect", "--sequences-per-activity", "2", "--seed", "3"]);
+    run_ok(&[
+        "synth",
+        "--out",
+        release.to_str().unwrap(),
+        "--frames",
+        "150",
+        "--captures",
+        "kinect",
+        "--sequences-per-activity",
+        "2",
+        "--seed",
+        "3",
+    ]);
     let data = tmp.path().join("data");
-    run_ok(&["ingest", release.to_str().unwrap(), "--out", data.to_str().unwrap()]);
+    run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--out",
+        data.to_str().unwrap(),
+    ]);
     let d = data.to_str().unwrap();
     let cfg = tmp.path().join("deconv.json");
     std::fs::write(&cfg, r#"{"preset": "small", "epochs": 1}"#).unwrap();
-    run_ok(&["train", "--data", d, "--method", "deconvnet", "--split", "alternating", "--config", cfg.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--data",
+        d,
+        "--method",
+        "deconvnet",
+        "--split",
+        "alternating",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
     let mut outputs = Vec::new();
     // 150 frames: chunks of 64, 64 and 22, cut across blocks of 1, 7 and 100 frames
     for block in ["1", "7", "100", "100000"] {
         let out = tmp.path().join(format!("r-{block}"));
         let o = std::process::Command::new(bin())
             .env("YOU2ME_BENCH_BLOCK_FRAMES", block)
-            .args(["eval", "--data", d, "--method", "deconvnet", "--split", "alternating", "--bootstrap", "100", "--out", out.to_str().unwrap()])
+            .args([
+                "eval",
+                "--data",
+                d,
+                "--method",
+                "deconvnet",
+                "--split",
+                "alternating",
+                "--bootstrap",
+                "100",
+                "--out",
+                out.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let dir = out.join("deconvnet");
-        outputs.push(["metrics.json", "errors.parquet", "extras.json"].map(|f| std::fs::read(dir.join(f)).unwrap()));
+        outputs.push(
+            ["metrics.json", "errors.parquet", "extras.json"]
+                .map(|f| std::fs::read(dir.join(f)).unwrap()),
+        );
     }
-    assert!(outputs.windows(2).all(|w| w[0] == w[1]), "deconvnet outputs differ between block sizes");
+    assert!(
+        outputs.windows(2).all(|w| w[0] == w[1]),
+        "deconvnet outputs differ between block sizes"
+    );
     let bare = tmp.path().join("bare");
-    run_ok(&["ingest", release.to_str().unwrap(), "--out", bare.to_str().unwrap(), "--no-images"]);
+    run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--out",
+        bare.to_str().unwrap(),
+        "--no-images",
+    ]);
     let model = data.join("models/deconvnet");
-    let o = run(&["eval", "--data", bare.to_str().unwrap(), "--method", "deconvnet", "--model", model.to_str().unwrap(), "--split", "alternating", "--out", tmp.path().join("r-bare").to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--data",
+        bare.to_str().unwrap(),
+        "--method",
+        "deconvnet",
+        "--model",
+        model.to_str().unwrap(),
+        "--split",
+        "alternating",
+        "--out",
+        tmp.path().join("r-bare").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
-    assert!(e.contains(".mcap") && e.contains("--no-images") && !e.contains("panicked"), "{e}");
-    assert!(!tmp.path().join("r-bare/deconvnet").exists(), "a failed eval left results");
+    assert!(
+        e.contains(".mcap") && e.contains("--no-images") && !e.contains("panicked"),
+        "{e}"
+    );
+    assert!(
+        !tmp.path().join("r-bare/deconvnet").exists(),
+        "a failed eval left results"
+    );
 }
 
 /// The README's first command: `demo` runs the whole chain on the embedded default, and a
@@ -266,21 +626,50 @@ fn demo_runs_the_whole_chain_and_reruns_identically() {
     let report = std::path::PathBuf::from(printed.trim());
     assert_eq!(report, out.join("report/report.md"));
     let md = std::fs::read_to_string(&report).unwrap();
-    for m in ["stand", "sit", "motiongraph", "deconvnet", "ours", "ours-no-ot", "ours-no-xt", "ours-no-both", "ours-single", "ours-regression"] {
-        assert!(md.contains(&format!("| {m} ")) || md.contains(&format!("`{m}`")), "report.md lacks {m}");
+    for m in [
+        "stand",
+        "sit",
+        "motiongraph",
+        "deconvnet",
+        "ours",
+        "ours-no-ot",
+        "ours-no-xt",
+        "ours-no-both",
+        "ours-single",
+        "ours-regression",
+    ] {
+        assert!(
+            md.contains(&format!("| {m} ")) || md.contains(&format!("`{m}`")),
+            "report.md lacks {m}"
+        );
     }
-    let svgs: Vec<_> = tree(&out.join("report")).into_iter().filter(|p| p.extension().is_some_and(|e| e == "svg")).collect();
+    let svgs: Vec<_> = tree(&out.join("report"))
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .collect();
     assert!(svgs.len() >= 3, "{svgs:?}");
     for svg in svgs {
         let text = std::fs::read_to_string(out.join("report").join(&svg)).unwrap();
-        assert!(text.starts_with("<svg") || text.starts_with("<?xml"), "{}", svg.display());
+        assert!(
+            text.starts_with("<svg") || text.starts_with("<?xml"),
+            "{}",
+            svg.display()
+        );
     }
     let model = out.join("data/models/ours/model.json");
     let trained = std::fs::metadata(&model).unwrap().modified().unwrap();
     let again = run_ok(&["demo", "--out", out.to_str().unwrap()]);
     assert_eq!(again, printed);
-    assert_eq!(std::fs::metadata(&model).unwrap().modified().unwrap(), trained, "the rerun retrained ours");
-    assert_eq!(std::fs::read_to_string(&report).unwrap(), md, "the rerun changed report.md");
+    assert_eq!(
+        std::fs::metadata(&model).unwrap().modified().unwrap(),
+        trained,
+        "the rerun retrained ours"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&report).unwrap(),
+        md,
+        "the rerun changed report.md"
+    );
 }
 
 /// The Python restatement of the `you2me` protocol (tests/restated), or why it cannot run.
@@ -288,8 +677,12 @@ fn demo_runs_the_whole_chain_and_reruns_identically() {
 /// into a failure instead of a skip.
 fn restated() -> Option<std::path::PathBuf> {
     match python_with("numpy") {
-        Ok(()) => Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/restated/you2me_protocol.py")),
-        Err(why) if std::env::var("YOU2ME_BENCH_REQUIRE_PYTHON").is_ok_and(|v| v == "1") => panic!("{why}"),
+        Ok(()) => {
+            Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/restated/you2me_protocol.py"))
+        }
+        Err(why) if std::env::var("YOU2ME_BENCH_REQUIRE_PYTHON").is_ok_and(|v| v == "1") => {
+            panic!("{why}")
+        }
         Err(why) => {
             eprintln!("SKIPPED the restated protocol check: {why}");
             None
@@ -298,8 +691,15 @@ fn restated() -> Option<std::path::PathBuf> {
 }
 
 fn python(args: &[&str]) -> String {
-    let o = std::process::Command::new("python3").args(args).output().unwrap();
-    assert!(o.status.success(), "python3 {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let o = std::process::Command::new("python3")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "python3 {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8_lossy(&o.stdout).to_string()
 }
 
@@ -309,29 +709,66 @@ fn you2me_numbers_equal_an_independent_restatement_on_both_captures() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
     let (release, manifest) = (tmp.path().join("release"), data.join("manifest.json"));
-    let names: Vec<String> = read_json(&manifest)["sequences"].as_array().unwrap().iter().map(|e| e["sequence"].as_str().unwrap().to_string()).collect();
+    let names: Vec<String> = read_json(&manifest)["sequences"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["sequence"].as_str().unwrap().to_string())
+        .collect();
     for (kind, seed) in [("noisy", "3"), ("wrong", "4")] {
         let preds = tmp.path().join(kind);
-        let (s, r, m, p) = (script.to_str().unwrap(), release.to_str().unwrap(), manifest.to_str().unwrap(), preds.to_str().unwrap());
+        let (s, r, m, p) = (
+            script.to_str().unwrap(),
+            release.to_str().unwrap(),
+            manifest.to_str().unwrap(),
+            preds.to_str().unwrap(),
+        );
         python(&[s, "predict", r, m, p, "--kind", kind, "--seed", seed]);
-        let expected: serde_json::Value = serde_json::from_str(&python(&[s, "score", r, m, p])).unwrap();
+        let expected: serde_json::Value =
+            serde_json::from_str(&python(&[s, "score", r, m, p])).unwrap();
         let out = tmp.path().join(format!("results-{kind}"));
-        run_ok(&["eval", "--data", data.to_str().unwrap(), "--method", "external", "--predictions", p, "--sequences", &names.join(","), "--out", out.to_str().unwrap(), "--bootstrap", "0"]);
+        run_ok(&[
+            "eval",
+            "--data",
+            data.to_str().unwrap(),
+            "--method",
+            "external",
+            "--predictions",
+            p,
+            "--sequences",
+            &names.join(","),
+            "--out",
+            out.to_str().unwrap(),
+            "--bootstrap",
+            "0",
+        ]);
         let got = read_json(&out.join("external/metrics.json"));
         let mut compared = 0;
         for (capture, tol) in [("kinect", 1e-3), ("panoptic", 1e-2)] {
             for (seq, want) in expected[capture].as_object().unwrap() {
                 let have = &got["captures"][capture]["per_sequence"][seq];
                 for part in ["upper", "lower", "all"] {
-                    let (a, b) = (have[format!("{part}_cm")].as_f64().unwrap(), want[part].as_f64().unwrap());
-                    assert!((a - b).abs() < tol, "{kind} {capture}/{seq} {part}: eval {a}, restated {b}");
+                    let (a, b) = (
+                        have[format!("{part}_cm")].as_f64().unwrap(),
+                        want[part].as_f64().unwrap(),
+                    );
+                    assert!(
+                        (a - b).abs() < tol,
+                        "{kind} {capture}/{seq} {part}: eval {a}, restated {b}"
+                    );
                     compared += 1;
                 }
             }
         }
-        assert_eq!(compared, 3 * names.len(), "{kind}: every sequence of both captures compared");
+        assert_eq!(
+            compared,
+            3 * names.len(),
+            "{kind}: every sequence of both captures compared"
+        );
         if kind == "wrong" {
-            let all = got["captures"]["panoptic"]["overall"]["all_cm"].as_f64().unwrap();
+            let all = got["captures"]["panoptic"]["overall"]["all_cm"]
+                .as_f64()
+                .unwrap();
             assert!(all > 5.0, "wrong predictions score badly: {all}");
         }
     }
@@ -346,7 +783,8 @@ fn perfect_person_centric_predictions_score_zero_mpjpe_and_abstentions_are_charg
     let (perfect, abstaining) = (tmp.path().join("pc"), tmp.path().join("pc-abstaining"));
     let mut names = Vec::new();
     for e in manifest["sequences"].as_array().unwrap() {
-        let seq = you2me_core::format::load_sequence(&data.join(e["file"].as_str().unwrap())).unwrap();
+        let seq =
+            you2me_core::format::load_sequence(&data.join(e["file"].as_str().unwrap())).unwrap();
         for (root, abstain) in [(&perfect, false), (&abstaining, true)] {
             let dir = root.join(seq.meta.capture.name()).join(&seq.meta.sequence);
             std::fs::create_dir_all(&dir).unwrap();
@@ -354,7 +792,17 @@ fn perfect_person_centric_predictions_score_zero_mpjpe_and_abstentions_are_charg
             for (i, pose) in seq.wearer_pc.iter().enumerate() {
                 // every other frame, but the last (whose shoulders give the you2me scale)
                 let skip = abstain && i % 2 == 1 && i + 1 < frames;
-                let line: Vec<String> = pose.iter().flat_map(|p| p.iter()).map(|v| if skip { "NaN".to_string() } else { format!("{v}") }).collect();
+                let line: Vec<String> = pose
+                    .iter()
+                    .flat_map(|p| p.iter())
+                    .map(|v| {
+                        if skip {
+                            "NaN".to_string()
+                        } else {
+                            format!("{v}")
+                        }
+                    })
+                    .collect();
                 std::fs::write(dir.join(format!("r{}.txt", i + 1)), line.join(" ")).unwrap();
             }
         }
@@ -364,7 +812,25 @@ fn perfect_person_centric_predictions_score_zero_mpjpe_and_abstentions_are_charg
         let out = tmp.path().join(out);
         let p = preds.to_str().unwrap();
         let o = out.to_str().unwrap();
-        run_ok(&["eval", "--data", d, "--method", "external", "--predictions", p, "--prediction-frame", frame, "--protocol", protocol, "--sequences", &names.join(","), "--out", o, "--bootstrap", "50"]);
+        run_ok(&[
+            "eval",
+            "--data",
+            d,
+            "--method",
+            "external",
+            "--predictions",
+            p,
+            "--prediction-frame",
+            frame,
+            "--protocol",
+            protocol,
+            "--sequences",
+            &names.join(","),
+            "--out",
+            o,
+            "--bootstrap",
+            "50",
+        ]);
         read_json(&out.join("external/metrics.json"))
     };
     let m = eval(&perfect, "person-centric", "clean", "perfect");
@@ -382,21 +848,43 @@ fn perfect_person_centric_predictions_score_zero_mpjpe_and_abstentions_are_charg
     assert_eq!(seen, names.len());
     // The same numbers declared as capture coordinates are a wrong heading: MPJPE sees it.
     let m = eval(&perfect, "capture", "clean", "misdeclared");
-    assert!(m["captures"]["kinect"]["overall"]["mpjpe_cm"].as_f64().unwrap() > 1.0);
+    assert!(
+        m["captures"]["kinect"]["overall"]["mpjpe_cm"]
+            .as_f64()
+            .unwrap()
+            > 1.0
+    );
     // Every other frame abstained: clean scores it as the fallback (worse, never dropped) and
     // reports the coverage; you2me keeps the script's NaN behaviour.
     let m = eval(&abstaining, "person-centric", "clean", "abstaining");
     for cap in ["kinect", "panoptic"] {
         let o = &m["captures"][cap]["overall"];
-        assert!((o["coverage"].as_f64().unwrap() - 0.5).abs() < 0.01, "{cap}: {o}");
-        assert!(o["all_cm"].as_f64().unwrap() > 1.0, "{cap}: abstaining must cost: {o}");
+        assert!(
+            (o["coverage"].as_f64().unwrap() - 0.5).abs() < 0.01,
+            "{cap}: {o}"
+        );
+        assert!(
+            o["all_cm"].as_f64().unwrap() > 1.0,
+            "{cap}: abstaining must cost: {o}"
+        );
     }
     let m = eval(&abstaining, "person-centric", "you2me", "abstaining-you2me");
     let o = &m["captures"]["kinect"]["overall"];
     assert!((o["coverage"].as_f64().unwrap() - 0.5).abs() < 0.01, "{o}");
-    assert!(o["upper_cm"].is_null(), "a NaN joint poisons its total: {o}");
+    assert!(
+        o["upper_cm"].is_null(),
+        "a NaN joint poisons its total: {o}"
+    );
     // --prediction-frame is for external predictions only
-    let o = run(&["eval", "--data", d, "--method", "stand", "--prediction-frame", "person-centric"]);
+    let o = run(&[
+        "eval",
+        "--data",
+        d,
+        "--method",
+        "stand",
+        "--prediction-frame",
+        "person-centric",
+    ]);
     assert_eq!(o.status.code(), Some(2));
 }
 
@@ -408,16 +896,48 @@ fn bench_kmeans_clusters_any_npy_matrix() {
         let p = tmp.path().join(format!("{dtype}.npy"));
         let code = format!("import numpy as np; np.save({:?}, np.random.default_rng(1).normal(size=(500, 6)).astype(np.{dtype}))", p.to_str().unwrap());
         python(&["-c", &code]);
-        let out = run_ok(&["bench", "kmeans", "--data", p.to_str().unwrap(), "--k", "7", "--pairs", "2", "--no-sklearn", "--json"]);
+        let out = run_ok(&[
+            "bench",
+            "kmeans",
+            "--data",
+            p.to_str().unwrap(),
+            "--k",
+            "7",
+            "--pairs",
+            "2",
+            "--no-sklearn",
+            "--json",
+        ]);
         let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-        assert_eq!((v["rows"].as_u64(), v["dim"].as_u64(), v["k"].as_u64()), (Some(500), Some(6), Some(7)), "{v}");
+        assert_eq!(
+            (v["rows"].as_u64(), v["dim"].as_u64(), v["k"].as_u64()),
+            (Some(500), Some(6), Some(7)),
+            "{v}"
+        );
         assert_eq!(v["lloyd_seconds"].as_array().unwrap().len(), 2);
-        assert!(v["iterations"].as_u64().unwrap() >= 1 && v["inertia"].as_f64().unwrap() > 0.0, "{v}");
+        assert!(
+            v["iterations"].as_u64().unwrap() >= 1 && v["inertia"].as_f64().unwrap() > 0.0,
+            "{v}"
+        );
         assert!(v["sklearn"].is_null());
     }
-    let o = run(&["bench", "kmeans", "--data", tmp.path().join("float64.npy").to_str().unwrap(), "--k", "0"]);
+    let o = run(&[
+        "bench",
+        "kmeans",
+        "--data",
+        tmp.path().join("float64.npy").to_str().unwrap(),
+        "--k",
+        "0",
+    ]);
     assert_eq!(o.status.code(), Some(2));
-    let o = run(&["bench", "kmeans", "--data", tmp.path().join("missing.npy").to_str().unwrap(), "--k", "3"]);
+    let o = run(&[
+        "bench",
+        "kmeans",
+        "--data",
+        tmp.path().join("missing.npy").to_str().unwrap(),
+        "--k",
+        "3",
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("missing.npy"), "{}", stderr(&o));
 }

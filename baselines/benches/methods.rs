@@ -13,11 +13,37 @@ use you2me_core::Capture;
 
 fn main() {
     let mix = [0.45, 0.35, 0.2];
-    let scale: u64 = std::env::var("BENCH_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1).max(1);
-    let train: Vec<_> =
-        (0..8 * scale).map(|i| synth::sequence(Capture::Kinect, &format!("convo{i}"), 500, mix, true, 100 + i).seq).collect();
-    let test: Vec<_> =
-        (0..4 * scale).map(|i| synth::sequence(Capture::Kinect, &format!("catch{i}"), 500, mix, true, 100_000 + i).seq).collect();
+    let scale: u64 = std::env::var("BENCH_SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1)
+        .max(1);
+    let train: Vec<_> = (0..8 * scale)
+        .map(|i| {
+            synth::sequence(
+                Capture::Kinect,
+                &format!("convo{i}"),
+                500,
+                mix,
+                true,
+                100 + i,
+            )
+            .seq
+        })
+        .collect();
+    let test: Vec<_> = (0..4 * scale)
+        .map(|i| {
+            synth::sequence(
+                Capture::Kinect,
+                &format!("catch{i}"),
+                500,
+                mix,
+                true,
+                100_000 + i,
+            )
+            .seq
+        })
+        .collect();
     let train_frames: usize = train.iter().map(|s| s.frames()).sum();
     let test_frames: usize = test.iter().map(|s| s.frames()).sum();
     println!(
@@ -26,7 +52,10 @@ fn main() {
         train.len(),
         test.len()
     );
-    println!("{:<14} {:>10} {:>10} {:>14} {:>12} {:>12}", "method", "train s", "load s", "predict fps", "lower err", "all err");
+    println!(
+        "{:<14} {:>10} {:>10} {:>14} {:>12} {:>12}",
+        "method", "train s", "load s", "predict fps", "lower err", "all err"
+    );
     let set = Capture::Kinect.joint_set();
     let all: Vec<usize> = (0..set.len()).collect();
     for method in BASELINES {

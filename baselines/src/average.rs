@@ -33,14 +33,22 @@ pub struct AverageConfig {
 
 impl Default for AverageConfig {
     fn default() -> Self {
-        AverageConfig { sit_ratio: DEFAULT_SIT_RATIO }
+        AverageConfig {
+            sit_ratio: DEFAULT_SIT_RATIO,
+        }
     }
 }
 
 impl AverageConfig {
     pub fn validate(&self, method: &str) -> Result<(), MethodError> {
         if !(self.sit_ratio.is_finite() && self.sit_ratio > 0.0) {
-            return Err(MethodError::config(method, format!("sit_ratio must be a positive number, got {}", self.sit_ratio)));
+            return Err(MethodError::config(
+                method,
+                format!(
+                    "sit_ratio must be a positive number, got {}",
+                    self.sit_ratio
+                ),
+            ));
         }
         Ok(())
     }
@@ -120,7 +128,10 @@ pub fn train(
             ),
         ));
     }
-    let pose: Pose = sum.iter().map(|s| [s[0] / used as f64, s[1] / used as f64, s[2] / used as f64]).collect();
+    let pose: Pose = sum
+        .iter()
+        .map(|s| [s[0] / used as f64, s[1] / used as f64, s[2] / used as f64])
+        .collect();
     let (sitting, standing) = match posture {
         Posture::Sit => (used, other),
         Posture::Stand => (other, used),
@@ -133,7 +144,13 @@ pub fn train(
         "skipped_frames": skipped,
         "posture_rule": describe(set, cfg.sit_ratio),
     });
-    let artifact = AverageArtifact { format: 1, method: method.to_string(), capture, joint_set: set, pose: pose.clone() };
+    let artifact = AverageArtifact {
+        format: 1,
+        method: method.to_string(),
+        capture,
+        joint_set: set,
+        pose: pose.clone(),
+    };
     Ok((AveragePart { pose }, artifact, params))
 }
 
@@ -143,11 +160,20 @@ pub fn load(path: &Path, posture: Posture, capture: Capture) -> Result<AveragePa
     if a.format != 1 || a.method != posture.method() || a.capture != capture || a.joint_set != set {
         return Err(MethodError::artifact(
             path,
-            format!("holds a {} {} model (format {}), expected {} {capture}", a.method, a.capture, a.format, posture.method()),
+            format!(
+                "holds a {} {} model (format {}), expected {} {capture}",
+                a.method,
+                a.capture,
+                a.format,
+                posture.method()
+            ),
         ));
     }
     if !finite_pose(&a.pose, set.len()) {
-        return Err(MethodError::artifact(path, format!("the pose must have {} finite joints", set.len())));
+        return Err(MethodError::artifact(
+            path,
+            format!("the pose must have {} finite joints", set.len()),
+        ));
     }
     Ok(AveragePart { pose: a.pose })
 }

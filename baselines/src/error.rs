@@ -29,12 +29,20 @@ pub enum MethodError {
     NoTrainingData { method: String },
     /// The training data cannot produce this model (no frames, no sitting frames, ...).
     #[error("cannot train {method} on {capture}: {message}")]
-    Training { method: String, capture: Capture, message: String },
+    Training {
+        method: String,
+        capture: Capture,
+        message: String,
+    },
     #[error("sequence {sequence}: {message}")]
     Sequence { sequence: String, message: String },
     /// Frames are 1-based, as in the release (`imxx{N}.jpg`).
     #[error("sequence {sequence}, frame {frame}: {message}")]
-    Frame { sequence: String, frame: usize, message: String },
+    Frame {
+        sequence: String,
+        frame: usize,
+        message: String,
+    },
     #[error("model in {dir} has no {capture} part (it was trained without {capture} sequences); train it on data that includes {capture} sequences")]
     MissingCapture { dir: PathBuf, capture: Capture },
     /// An external prediction file is missing or malformed.
@@ -49,24 +57,47 @@ pub enum MethodError {
 
 impl MethodError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        MethodError::Io { path: path.into(), source }
+        MethodError::Io {
+            path: path.into(),
+            source,
+        }
     }
     pub(crate) fn artifact(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        MethodError::Artifact { path: path.into(), message: message.into() }
+        MethodError::Artifact {
+            path: path.into(),
+            message: message.into(),
+        }
     }
     pub(crate) fn config(method: &str, message: impl Into<String>) -> Self {
-        MethodError::Config { method: method.to_string(), message: message.into() }
+        MethodError::Config {
+            method: method.to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn training(method: &str, capture: Capture, message: impl Into<String>) -> Self {
-        MethodError::Training { method: method.to_string(), capture, message: message.into() }
+        MethodError::Training {
+            method: method.to_string(),
+            capture,
+            message: message.into(),
+        }
     }
     pub(crate) fn frame(sequence: &str, frame_index0: usize, message: impl Into<String>) -> Self {
-        MethodError::Frame { sequence: sequence.to_string(), frame: frame_index0 + 1, message: message.into() }
+        MethodError::Frame {
+            sequence: sequence.to_string(),
+            frame: frame_index0 + 1,
+            message: message.into(),
+        }
     }
     pub(crate) fn sequence(sequence: &str, message: impl Into<String>) -> Self {
-        MethodError::Sequence { sequence: sequence.to_string(), message: message.into() }
+        MethodError::Sequence {
+            sequence: sequence.to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn prediction(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        MethodError::Prediction { path: path.into(), message: message.into() }
+        MethodError::Prediction {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }

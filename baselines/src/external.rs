@@ -23,23 +23,36 @@ fn capture_dirs(capture: Capture) -> &'static [&'static str] {
 }
 
 /// The folder holding a sequence's prediction files.
-pub fn sequence_dir(pred_dir: &Path, capture: Capture, sequence: &str) -> Result<PathBuf, MethodError> {
+pub fn sequence_dir(
+    pred_dir: &Path,
+    capture: Capture,
+    sequence: &str,
+) -> Result<PathBuf, MethodError> {
     // A sequence name from data on disk becomes part of a path: it must not escape PRED_DIR.
     validate_sequence_name(sequence)?;
-    let candidates: Vec<PathBuf> = capture_dirs(capture).iter().map(|c| pred_dir.join(c).join(sequence)).collect();
+    let candidates: Vec<PathBuf> = capture_dirs(capture)
+        .iter()
+        .map(|c| pred_dir.join(c).join(sequence))
+        .collect();
     let found: Vec<&PathBuf> = candidates.iter().filter(|p| p.is_dir()).collect();
     match found.as_slice() {
         [one] => Ok((*one).clone()),
-        [] => Err(MethodError::prediction(
-            &candidates[0],
-            format!(
+        [] => {
+            Err(MethodError::prediction(
+                &candidates[0],
+                format!(
                 "no predictions for {capture} sequence {sequence}: folder missing (looked for {})",
                 candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" and ")
             ),
-        )),
+            ))
+        }
         _ => Err(MethodError::prediction(
             found[0],
-            format!("predictions for {sequence} exist under both {} and {}; keep one", found[0].display(), found[1].display()),
+            format!(
+                "predictions for {sequence} exist under both {} and {}; keep one",
+                found[0].display(),
+                found[1].display()
+            ),
         )),
     }
 }
@@ -49,7 +62,9 @@ pub fn read_pose_file(path: &Path, joints: usize) -> Result<Pose, MethodError> {
     let err = |m: String| MethodError::prediction(path, m);
     let file = match std::fs::File::open(path) {
         Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(err("prediction file is missing".into())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(err("prediction file is missing".into()))
+        }
         Err(e) => return Err(MethodError::io(path, e)),
     };
     let meta = file.metadata().map_err(|e| MethodError::io(path, e))?;
@@ -61,29 +76,47 @@ pub fn read_pose_file(path: &Path, joints: usize) -> Result<Pose, MethodError> {
     }
     // Read through a limit as well, in case the file grows while being read.
     let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(MAX_PREDICTION_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| MethodError::io(path, e))?;
+    file.take(MAX_PREDICTION_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| MethodError::io(path, e))?;
     if bytes.len() as u64 > MAX_PREDICTION_FILE_BYTES {
-        return Err(err(format!("is larger than the limit of {MAX_PREDICTION_FILE_BYTES} bytes")));
+        return Err(err(format!(
+            "is larger than the limit of {MAX_PREDICTION_FILE_BYTES} bytes"
+        )));
     }
     let text = std::str::from_utf8(&bytes).map_err(|e| err(format!("is not UTF-8 text ({e})")))?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let expected = 3 * joints;
     let mut values = Vec::with_capacity(expected);
     for (line_no, line) in text.lines().enumerate() {
-        for tok in line.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()) {
+        for tok in line
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|t| !t.is_empty())
+        {
             let v: f64 = tok.parse().map_err(|_| {
-                err(format!("line {}, value {}: {tok:?} is not a number", line_no + 1, values.len() + 1))
+                err(format!(
+                    "line {}, value {}: {tok:?} is not a number",
+                    line_no + 1,
+                    values.len() + 1
+                ))
             })?;
             // NaN is how a method says it did not predict (the protocols charge it); an
             // infinity is no pose at all.
             if v.is_infinite() {
-                return Err(err(format!("line {}, value {}: {tok:?} is infinite", line_no + 1, values.len() + 1)));
+                return Err(err(format!(
+                    "line {}, value {}: {tok:?} is infinite",
+                    line_no + 1,
+                    values.len() + 1
+                )));
             }
             values.push(v);
         }
     }
     if values.len() != expected {
-        return Err(err(format!("has {} numbers, expected {expected} (3 x {joints} joints)", values.len())));
+        return Err(err(format!(
+            "has {} numbers, expected {expected} (3 x {joints} joints)",
+            values.len()
+        )));
     }
     Ok(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
@@ -98,21 +131,34 @@ pub fn read_external(pred_dir: &Path, seq: &SequenceData) -> Result<Vec<Pose>, M
 /// The external predictions of the frames of `block` (a block of a sequence from
 /// [`you2me_core::format::stream_sequence`], or a whole sequence): files
 /// `r{first_frame + 1}.txt` ... in order.
-pub fn read_external_block(pred_dir: &Path, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+pub fn read_external_block(
+    pred_dir: &Path,
+    block: &SequenceData,
+) -> Result<Vec<Pose>, MethodError> {
     let capture = block.meta.capture;
     let dir = sequence_dir(pred_dir, capture, &block.meta.sequence)?;
     let joints = capture.joint_set().len();
-    (block.first_frame + 1..=block.first_frame + block.frames()).map(|n| read_pose_file(&dir.join(format!("r{n}.txt")), joints)).collect()
+    (block.first_frame + 1..=block.first_frame + block.frames())
+        .map(|n| read_pose_file(&dir.join(format!("r{n}.txt")), joints))
+        .collect()
 }
 
 /// A prediction beyond the sequence's last frame means the files belong to another version
 /// of the sequence: an error naming that file.
-pub fn check_no_extra_prediction(pred_dir: &Path, capture: Capture, sequence: &str, frames: usize) -> Result<(), MethodError> {
+pub fn check_no_extra_prediction(
+    pred_dir: &Path,
+    capture: Capture,
+    sequence: &str,
+    frames: usize,
+) -> Result<(), MethodError> {
     let extra = sequence_dir(pred_dir, capture, sequence)?.join(format!("r{}.txt", frames + 1));
     if extra.exists() {
         return Err(MethodError::prediction(
             &extra,
-            format!("a prediction for frame {} exists but sequence {sequence} has {frames} frames", frames + 1),
+            format!(
+                "a prediction for frame {} exists but sequence {sequence} has {frames} frames",
+                frames + 1
+            ),
         ));
     }
     Ok(())

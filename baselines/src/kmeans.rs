@@ -63,14 +63,23 @@ impl KMeans {
 pub fn kmeans(data: &[Vec<f64>], k: usize, iters: usize, seed: u64) -> Result<KMeans, MethodError> {
     let dim = data.first().map(|r| r.len()).unwrap_or(0);
     if let Some((i, r)) = data.iter().enumerate().find(|(_, r)| r.len() != dim) {
-        return Err(MethodError::KMeans(format!("row {i} has {} values, row 0 has {dim}", r.len())));
+        return Err(MethodError::KMeans(format!(
+            "row {i} has {} values, row 0 has {dim}",
+            r.len()
+        )));
     }
     let flat: Vec<f64> = data.iter().flat_map(|r| r.iter().copied()).collect();
     kmeans_flat(&flat, dim, k, iters, seed)
 }
 
 /// [`kmeans`] on a row-major matrix of `data.len() / dim` rows.
-pub fn kmeans_flat(data: &[f64], dim: usize, k: usize, iters: usize, seed: u64) -> Result<KMeans, MethodError> {
+pub fn kmeans_flat(
+    data: &[f64],
+    dim: usize,
+    k: usize,
+    iters: usize,
+    seed: u64,
+) -> Result<KMeans, MethodError> {
     check_input(data, dim, k)?;
     let centroids = kmeans_pp(data, dim, k, seed);
     Ok(lloyd(data, dim, centroids, iters))
@@ -86,13 +95,19 @@ pub fn check_input(data: &[f64], dim: usize, k: usize) -> Result<(), MethodError
         return Err(MethodError::KMeans("no rows to cluster".into()));
     }
     if !data.len().is_multiple_of(dim) {
-        return Err(MethodError::KMeans(format!("{} values are not a whole number of rows of {dim}", data.len())));
+        return Err(MethodError::KMeans(format!(
+            "{} values are not a whole number of rows of {dim}",
+            data.len()
+        )));
     }
     if k == 0 {
         return Err(MethodError::KMeans("k must be at least 1".into()));
     }
     if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-        return Err(MethodError::KMeans(format!("row {} has a non-finite value", i / dim)));
+        return Err(MethodError::KMeans(format!(
+            "row {} has a non-finite value",
+            i / dim
+        )));
     }
     Ok(())
 }
@@ -106,7 +121,10 @@ pub fn kmeans_pp(data: &[f64], dim: usize, k: usize, seed: u64) -> Vec<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let first = rng.random_range(0..n);
     let mut seeds = vec![first];
-    let mut d2: Vec<f64> = (0..n).into_par_iter().map(|i| sq_dist(row(i), row(first))).collect();
+    let mut d2: Vec<f64> = (0..n)
+        .into_par_iter()
+        .map(|i| sq_dist(row(i), row(first)))
+        .collect();
     while seeds.len() < k.min(n) {
         let total: f64 = d2.iter().sum();
         if total.is_nan() || total <= 0.0 {
@@ -219,10 +237,15 @@ mod tests {
     fn blobs(seed: u64) -> Vec<Vec<f64>> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let centres = [[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0]];
-        (0..400).map(|i| {
-            let c = centres[i % 4];
-            vec![c[0] + rng.random::<f64>() - 0.5, c[1] + rng.random::<f64>() - 0.5]
-        }).collect()
+        (0..400)
+            .map(|i| {
+                let c = centres[i % 4];
+                vec![
+                    c[0] + rng.random::<f64>() - 0.5,
+                    c[1] + rng.random::<f64>() - 0.5,
+                ]
+            })
+            .collect()
     }
 
     #[test]
@@ -283,15 +306,25 @@ mod tests {
     #[test]
     fn screened_assignment_is_the_exact_scan_even_at_near_ties() {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for (n, dim, k, offset) in [(1000usize, 48usize, 70usize, 0.0), (700, 75, 33, 0.5), (300, 3, 300, 1e3)] {
+        for (n, dim, k, offset) in [
+            (1000usize, 48usize, 70usize, 0.0),
+            (700, 75, 33, 0.5),
+            (300, 3, 300, 1e3),
+        ] {
             // pose-like rows far from the origin (cancellation), and centroids that are
             // copies of rows nudged by less than the screening error (near-ties), some exact
             // duplicates (ties: the lowest index wins)
-            let data: Vec<f64> = (0..n * dim).map(|_| offset + rng.random::<f64>() * 0.1).collect();
+            let data: Vec<f64> = (0..n * dim)
+                .map(|_| offset + rng.random::<f64>() * 0.1)
+                .collect();
             let mut centroids: Vec<f64> = Vec::with_capacity(k * dim);
             for c in 0..k {
                 let src = (c * 7) % n;
-                centroids.extend(data[src * dim..(src + 1) * dim].iter().map(|v| v + if c % 3 == 0 { 0.0 } else { 1e-13 * c as f64 }));
+                centroids.extend(
+                    data[src * dim..(src + 1) * dim]
+                        .iter()
+                        .map(|v| v + if c % 3 == 0 { 0.0 } else { 1e-13 * c as f64 }),
+                );
             }
             let dup = centroids[..dim].to_vec();
             centroids[dim..2 * dim].copy_from_slice(&dup);
@@ -302,9 +335,18 @@ mod tests {
             for (i, (a, b)) in fast.iter().zip(&scan).enumerate() {
                 assert_eq!(a.label, b.0, "row {i} ({n} x {dim}, k {k})");
                 assert_eq!(a.d2.to_bits(), b.1.to_bits(), "row {i}");
-                let others = centroids.chunks_exact(dim).enumerate().filter(|(c, _)| *c != a.label);
-                let nearest_other = others.map(|(_, c)| sq_dist(&data[i * dim..(i + 1) * dim], c).sqrt()).fold(f64::INFINITY, f64::min);
-                assert!(a.second <= nearest_other, "row {i}: {} is no lower bound of {nearest_other}", a.second);
+                let others = centroids
+                    .chunks_exact(dim)
+                    .enumerate()
+                    .filter(|(c, _)| *c != a.label);
+                let nearest_other = others
+                    .map(|(_, c)| sq_dist(&data[i * dim..(i + 1) * dim], c).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    a.second <= nearest_other,
+                    "row {i}: {} is no lower bound of {nearest_other}",
+                    a.second
+                );
             }
         }
     }
@@ -365,20 +407,41 @@ mod tests {
     #[test]
     fn bounded_lloyd_is_the_plain_scan_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        for (n, dim, k, offset) in [(2000usize, 48usize, 60usize, 0.0), (1500, 75, 120, 0.5), (400, 2, 30, 100.0)] {
+        for (n, dim, k, offset) in [
+            (2000usize, 48usize, 60usize, 0.0),
+            (1500, 75, 120, 0.5),
+            (400, 2, 30, 100.0),
+        ] {
             // clustered rows (pose-like: structure plus noise), far from the origin in one case
-            let centres: Vec<f64> = (0..20 * dim).map(|_| offset + rng.random::<f64>()).collect();
-            let data: Vec<f64> = (0..n).flat_map(|i| {
-                let c = (i * 7) % 20;
-                centres[c * dim..(c + 1) * dim].iter().map(|v| v + 0.05 * rng.random::<f64>()).collect::<Vec<_>>()
-            }).collect();
+            let centres: Vec<f64> = (0..20 * dim)
+                .map(|_| offset + rng.random::<f64>())
+                .collect();
+            let data: Vec<f64> = (0..n)
+                .flat_map(|i| {
+                    let c = (i * 7) % 20;
+                    centres[c * dim..(c + 1) * dim]
+                        .iter()
+                        .map(|v| v + 0.05 * rng.random::<f64>())
+                        .collect::<Vec<_>>()
+                })
+                .collect();
             let seeds = kmeans_pp(&data, dim, k, 3);
             let fast = lloyd(&data, dim, seeds.clone(), 100);
             let slow = lloyd_by_scan(&data, dim, seeds, 100);
-            assert!(fast.iterations > 1, "{n} x {dim}: the bounds must be exercised");
+            assert!(
+                fast.iterations > 1,
+                "{n} x {dim}: the bounds must be exercised"
+            );
             assert_eq!(fast.assignment, slow.assignment, "{n} x {dim}, k {k}");
             assert_eq!(fast.iterations, slow.iterations);
-            let bits = |m: &KMeans| -> Vec<u64> { m.centroids.iter().flatten().map(|v| v.to_bits()).chain([m.inertia.to_bits()]).collect() };
+            let bits = |m: &KMeans| -> Vec<u64> {
+                m.centroids
+                    .iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .chain([m.inertia.to_bits()])
+                    .collect()
+            };
             assert_eq!(bits(&fast), bits(&slow), "{n} x {dim}, k {k}");
         }
     }
@@ -388,7 +451,10 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let data: Vec<f64> = (0..3000 * 12).map(|_| rng.random::<f64>()).collect();
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| kmeans_flat(&data, 12, 40, 30, 5).unwrap())
         };
         let one = run(1);
@@ -401,7 +467,10 @@ mod tests {
     fn different_seeds_can_differ_but_each_is_reproducible() {
         let data = blobs(5);
         for seed in 0..4 {
-            assert_eq!(kmeans(&data, 7, 20, seed).unwrap(), kmeans(&data, 7, 20, seed).unwrap());
+            assert_eq!(
+                kmeans(&data, 7, 20, seed).unwrap(),
+                kmeans(&data, 7, 20, seed).unwrap()
+            );
         }
     }
 }

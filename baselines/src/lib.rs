@@ -156,32 +156,57 @@ impl Method for Baseline {
         let part = self
             .parts
             .get(&capture)
-            .ok_or_else(|| MethodError::MissingCapture { dir: self.dir.clone(), capture })?;
+            .ok_or_else(|| MethodError::MissingCapture {
+                dir: self.dir.clone(),
+                capture,
+            })?;
         let out = part.predict(seq)?;
         if out.len() != seq.frames() {
             return Err(MethodError::sequence(
                 &seq.meta.sequence,
-                format!("{} predicted {} poses for {} frames", self.name, out.len(), seq.frames()),
+                format!(
+                    "{} predicted {} poses for {} frames",
+                    self.name,
+                    out.len(),
+                    seq.frames()
+                ),
             ));
         }
         Ok(out)
     }
     fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn FrameStepper + '_>>, MethodError> {
-        let part = self.parts.get(&capture).ok_or_else(|| MethodError::MissingCapture { dir: self.dir.clone(), capture })?;
-        Ok(if part.framewise() { Some(Box::new(Framewise(self))) } else { part.stepper() })
+        let part = self
+            .parts
+            .get(&capture)
+            .ok_or_else(|| MethodError::MissingCapture {
+                dir: self.dir.clone(),
+                capture,
+            })?;
+        Ok(if part.framewise() {
+            Some(Box::new(Framewise(self)))
+        } else {
+            part.stepper()
+        })
     }
 }
 
 fn artifact_paths(dir: &Path, capture: Capture) -> (PathBuf, PathBuf) {
-    (dir.join(format!("{}.json", capture.name())), dir.join(format!("{}.bin", capture.name())))
+    (
+        dir.join(format!("{}.json", capture.name())),
+        dir.join(format!("{}.bin", capture.name())),
+    )
 }
 
 /// The config object for `method`: `None` or `null` means all defaults; unknown keys are
 /// errors (a misspelt key would otherwise be silently ignored).
-fn parse_config<T: serde::de::DeserializeOwned + Default>(method: &str, config: Option<&serde_json::Value>) -> Result<T, MethodError> {
+fn parse_config<T: serde::de::DeserializeOwned + Default>(
+    method: &str,
+    config: Option<&serde_json::Value>,
+) -> Result<T, MethodError> {
     match config {
         None | Some(serde_json::Value::Null) => Ok(T::default()),
-        Some(v) => serde_json::from_value(v.clone()).map_err(|e| MethodError::config(method, e.to_string())),
+        Some(v) => serde_json::from_value(v.clone())
+            .map_err(|e| MethodError::config(method, e.to_string())),
     }
 }
 
@@ -191,7 +216,11 @@ fn check_training_sequence(method: &str, seq: &SequenceData) -> Result<(), Metho
         return Err(MethodError::frame(
             &seq.meta.sequence,
             i,
-            format!("{method}: person-centric pose has {} joints, {} has {j}", seq.wearer_pc[i].len(), seq.meta.capture),
+            format!(
+                "{method}: person-centric pose has {} joints, {} has {j}",
+                seq.wearer_pc[i].len(),
+                seq.meta.capture
+            ),
         ));
     }
     Ok(())
@@ -220,7 +249,9 @@ pub(crate) fn train_and_save(
     let start = Instant::now();
     let kind = kind(method).ok_or_else(|| MethodError::UnknownMethod(method.to_string()))?;
     if train.is_empty() {
-        return Err(MethodError::NoTrainingData { method: method.to_string() });
+        return Err(MethodError::NoTrainingData {
+            method: method.to_string(),
+        });
     }
     let mut by_capture: BTreeMap<Capture, Vec<&SequenceData>> = BTreeMap::new();
     for seq in train {
@@ -285,12 +316,22 @@ pub(crate) fn train_and_save(
         method: method.to_string(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         config: effective_config,
-        train_sequences: train.iter().map(|s| (s.meta.capture, s.meta.sequence.clone())).collect(),
+        train_sequences: train
+            .iter()
+            .map(|s| (s.meta.capture, s.meta.sequence.clone()))
+            .collect(),
         parameters: serde_json::json!({ "seed": seed, "captures": params }),
         training_seconds,
     };
     store::write_json(&out.join(MODEL_CARD_FILE), &card)?;
-    Ok((Baseline { name: method.to_string(), dir: out.to_path_buf(), parts }, card))
+    Ok((
+        Baseline {
+            name: method.to_string(),
+            dir: out.to_path_buf(),
+            parts,
+        },
+        card,
+    ))
 }
 
 /// Lets a trained motion graph be saved from a closure and kept as the in-memory model.
@@ -307,24 +348,40 @@ pub fn load_baseline(dir: &Path) -> Result<Box<dyn Method>, MethodError> {
     let card_path = dir.join(MODEL_CARD_FILE);
     let card = read_card(dir)?;
     let kind = kind(&card.method).ok_or_else(|| {
-        MethodError::artifact(&card_path, format!("method {:?} is not one of the baselines ({})", card.method, BASELINES.join(", ")))
+        MethodError::artifact(
+            &card_path,
+            format!(
+                "method {:?} is not one of the baselines ({})",
+                card.method,
+                BASELINES.join(", ")
+            ),
+        )
     })?;
     let mut captures: Vec<Capture> = card.train_sequences.iter().map(|(c, _)| *c).collect();
     captures.sort();
     captures.dedup();
     if captures.is_empty() {
-        return Err(MethodError::artifact(&card_path, "the card lists no training sequences"));
+        return Err(MethodError::artifact(
+            &card_path,
+            "the card lists no training sequences",
+        ));
     }
     let mut parts: BTreeMap<Capture, Box<dyn CapturePart>> = BTreeMap::new();
     for capture in captures {
         let (json, bin) = artifact_paths(dir, capture);
         let part: Box<dyn CapturePart> = match kind {
             Kind::Average(posture) => Box::new(average::load(&json, posture, capture)?),
-            Kind::Graph(quant) => Box::new(motiongraph::GraphPart::load(&json, &bin, quant, capture)?),
+            Kind::Graph(quant) => {
+                Box::new(motiongraph::GraphPart::load(&json, &bin, quant, capture)?)
+            }
         };
         parts.insert(capture, part);
     }
-    Ok(Box::new(Baseline { name: card.method, dir: dir.to_path_buf(), parts }))
+    Ok(Box::new(Baseline {
+        name: card.method,
+        dir: dir.to_path_buf(),
+        parts,
+    }))
 }
 
 /// Read a model folder's card alone (for reports and `eval` provenance).

@@ -50,7 +50,10 @@ pub struct TopK {
 
 impl TopK {
     pub fn new(k: usize) -> Self {
-        TopK { k, items: Vec::with_capacity(k + 1) }
+        TopK {
+            k,
+            items: Vec::with_capacity(k + 1),
+        }
     }
     #[inline]
     fn less(a: (f64, u32), b: (f64, u32)) -> bool {
@@ -79,7 +82,11 @@ impl TopK {
                 _ => return,
             }
         }
-        let pos = self.items.iter().position(|&x| Self::less(item, x)).unwrap_or(self.items.len());
+        let pos = self
+            .items
+            .iter()
+            .position(|&x| Self::less(item, x))
+            .unwrap_or(self.items.len());
         self.items.insert(pos, item);
     }
     /// Sorted ascending.
@@ -143,10 +150,17 @@ impl Pca {
         let m = nalgebra::DMatrix::from_row_slice(dim, dim, &cov);
         let eig = nalgebra::SymmetricEigen::try_new(m, 1e-13, 100_000)?;
         let mut order: Vec<usize> = (0..dim).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            eig.eigenvalues[b]
+                .total_cmp(&eig.eigenvalues[a])
+                .then(a.cmp(&b))
+        });
         let out_dim = out_dim.min(dim);
         let total: f64 = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum();
-        let kept: f64 = order[..out_dim].iter().map(|&i| eig.eigenvalues[i].max(0.0)).sum();
+        let kept: f64 = order[..out_dim]
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0))
+            .sum();
         let mut axes = Vec::with_capacity(out_dim * dim);
         for &i in &order[..out_dim] {
             let col = eig.eigenvectors.column(i);
@@ -161,7 +175,12 @@ impl Pca {
             let s = if col[big] < 0.0 { -1.0 } else { 1.0 };
             axes.extend(col.iter().map(|v| v * s));
         }
-        Some(Pca { mean, axes, out_dim, explained: if total > 0.0 { kept / total } else { 1.0 } })
+        Some(Pca {
+            mean,
+            axes,
+            out_dim,
+            explained: if total > 0.0 { kept / total } else { 1.0 },
+        })
     }
 
     pub fn project_into(mean: &[f64], axes: &[f64], out_dim: usize, x: &[f64], out: &mut [f64]) {
@@ -205,7 +224,12 @@ impl Logistic {
         let (mean, inv_scale) = standardiser(x, dim);
         let z: Vec<f64> = x
             .chunks_exact(dim)
-            .flat_map(|r| r.iter().zip(&mean).zip(&inv_scale).map(|((v, m), s)| ((v - m) * s).clamp(-8.0, 8.0)))
+            .flat_map(|r| {
+                r.iter()
+                    .zip(&mean)
+                    .zip(&inv_scale)
+                    .map(|((v, m), s)| ((v - m) * s).clamp(-8.0, 8.0))
+            })
             .collect();
         let pos = y.iter().filter(|v| **v).count().max(1) as f64;
         let neg = (rows as f64 - pos).max(1.0);
@@ -236,14 +260,28 @@ impl Logistic {
             }
             b -= lr * gb;
         }
-        Logistic { mean, inv_scale, weights: w, bias: b }
+        Logistic {
+            mean,
+            inv_scale,
+            weights: w,
+            bias: b,
+        }
     }
 
     pub fn logit(&self, x: &[f64]) -> f64 {
         let mut s = self.bias;
-        for (((&v, &w), &m), &inv) in x.iter().zip(&self.weights).zip(&self.mean).zip(&self.inv_scale) {
+        for (((&v, &w), &m), &inv) in x
+            .iter()
+            .zip(&self.weights)
+            .zip(&self.mean)
+            .zip(&self.inv_scale)
+        {
             // A missing value counts as the training mean.
-            let z = if v.is_finite() { ((v - m) * inv).clamp(-8.0, 8.0) } else { 0.0 };
+            let z = if v.is_finite() {
+                ((v - m) * inv).clamp(-8.0, 8.0)
+            } else {
+                0.0
+            };
             s += w * z;
         }
         s
@@ -274,7 +312,11 @@ pub fn standardiser(x: &[f64], dim: usize) -> (Vec<f64>, Vec<f64>) {
         .iter()
         .map(|v| {
             let sd = (v / rows as f64).sqrt();
-            if sd > 1e-9 { 1.0 / sd } else { 0.0 }
+            if sd > 1e-9 {
+                1.0 / sd
+            } else {
+                0.0
+            }
         })
         .collect();
     (mean, inv)
@@ -287,7 +329,15 @@ mod tests {
     #[test]
     fn topk_keeps_smallest_with_index_ties() {
         let mut t = TopK::new(3);
-        for (d, i) in [(5.0, 0), (1.0, 1), (3.0, 2), (1.0, 0), (2.0, 9), (f64::NAN, 4), (0.5, 7)] {
+        for (d, i) in [
+            (5.0, 0),
+            (1.0, 1),
+            (3.0, 2),
+            (1.0, 0),
+            (2.0, 9),
+            (f64::NAN, 4),
+            (0.5, 7),
+        ] {
             t.push(d, i);
         }
         assert_eq!(t.into_sorted(), vec![(0.5, 7), (1.0, 0), (1.0, 1)]);

@@ -202,10 +202,16 @@ impl GraphConfig {
             }
         }
         if !(self.smoothing > 0.0 && self.smoothing <= 1.0) {
-            return err(format!("smoothing must be in (0, 1], got {}", self.smoothing));
+            return err(format!(
+                "smoothing must be in (0, 1], got {}",
+                self.smoothing
+            ));
         }
         if !(self.sit_ratio.is_finite() && self.sit_ratio > 0.0) {
-            return err(format!("sit_ratio must be a positive number, got {}", self.sit_ratio));
+            return err(format!(
+                "sit_ratio must be a positive number, got {}",
+                self.sit_ratio
+            ));
         }
         Ok(())
     }
@@ -229,11 +235,22 @@ fn check_homography(seq: &SequenceData) -> Result<(), MethodError> {
     if seq.homography.len() != seq.frames() {
         return Err(MethodError::sequence(
             name,
-            format!("{} homography stacks for {} frames", seq.homography.len(), seq.frames()),
+            format!(
+                "{} homography stacks for {} frames",
+                seq.homography.len(),
+                seq.frames()
+            ),
         ));
     }
     if let Some(i) = seq.homography.iter().position(|h| h.len() != M_DIM) {
-        return Err(MethodError::frame(name, i, format!("homography stack has {} values, expected {M_DIM}", seq.homography[i].len())));
+        return Err(MethodError::frame(
+            name,
+            i,
+            format!(
+                "homography stack has {} values, expected {M_DIM}",
+                seq.homography[i].len()
+            ),
+        ));
     }
     Ok(())
 }
@@ -257,7 +274,10 @@ fn window_bounds(i: usize, t: usize, w: usize) -> (usize, usize) {
 
 impl FeatureSpace {
     fn standardise(&self, seq: &SequenceData) -> Vec<f64> {
-        seq.homography.iter().flat_map(|h| self.standardise_row(h)).collect()
+        seq.homography
+            .iter()
+            .flat_map(|h| self.standardise_row(h))
+            .collect()
     }
 
     /// One frame's standardised homography numbers (0 for a non-finite one).
@@ -265,7 +285,13 @@ impl FeatureSpace {
         h.iter()
             .zip(&self.m_mean)
             .zip(&self.m_inv)
-            .map(|((&v, &m), &inv)| if v.is_finite() { ((v - m) * inv).clamp(-Z_CLAMP, Z_CLAMP) } else { 0.0 })
+            .map(|((&v, &m), &inv)| {
+                if v.is_finite() {
+                    ((v - m) * inv).clamp(-Z_CLAMP, Z_CLAMP)
+                } else {
+                    0.0
+                }
+            })
             .collect()
     }
 
@@ -315,7 +341,12 @@ fn scene_rows(seq: &SequenceData, dim: usize) -> Option<Vec<f64>> {
     if scene.len() != seq.frames() || scene.iter().any(|s| s.len() != dim) {
         return None;
     }
-    Some(scene.iter().flat_map(|s| s.iter().map(|&v| v as f64)).collect())
+    Some(
+        scene
+            .iter()
+            .flat_map(|s| s.iter().map(|&v| v as f64))
+            .collect(),
+    )
 }
 
 #[derive(Debug, Clone)]
@@ -375,9 +406,17 @@ impl Unary {
         let floor = eps / k.max(1) as f64;
         let voted = merged
             .into_iter()
-            .map(|(c, w)| (c, -(((1.0 - eps) * w / total.max(f64::MIN_POSITIVE)) + floor).ln()))
+            .map(|(c, w)| {
+                (
+                    c,
+                    -(((1.0 - eps) * w / total.max(f64::MIN_POSITIVE)) + floor).ln(),
+                )
+            })
             .collect();
-        Unary { voted, default: -floor.ln() }
+        Unary {
+            voted,
+            default: -floor.ln(),
+        }
     }
     #[inline]
     fn cost(&self, c: u32) -> f64 {
@@ -399,11 +438,17 @@ fn seed_stream(seed: u64, stream: u64) -> u64 {
 }
 
 fn part_dims(joints: &[usize]) -> Vec<usize> {
-    joints.iter().flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2]).collect()
+    joints
+        .iter()
+        .flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2])
+        .collect()
 }
 
 fn gather(poses: &[f64], pdim: usize, dims: &[usize]) -> Vec<f64> {
-    poses.chunks_exact(pdim).flat_map(|p| dims.iter().map(move |&d| p[d])).collect()
+    poses
+        .chunks_exact(pdim)
+        .flat_map(|p| dims.iter().map(move |&d| p[d]))
+        .collect()
 }
 
 /// Members of each cluster as CSR (offsets, indices in node order).
@@ -438,8 +483,12 @@ impl Index {
     fn candidates(&self, pose: &[f64], out: &mut Vec<u32>) {
         let dim = self.dims.len();
         let x: Vec<f64> = self.dims.iter().map(|&d| pose[d]).collect();
-        let mut order: Vec<(f64, usize)> =
-            self.centroids.chunks_exact(dim).enumerate().map(|(c, cent)| (sq_dist(&x, cent), c)).collect();
+        let mut order: Vec<(f64, usize)> = self
+            .centroids
+            .chunks_exact(dim)
+            .enumerate()
+            .map(|(c, cent)| (sq_dist(&x, cent), c))
+            .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut got = 0;
         for (_, c) in order {
@@ -472,7 +521,11 @@ pub fn train(
     }
     let total_frames: usize = seqs.iter().map(|s| s.frames()).sum();
     if total_frames == 0 {
-        return Err(MethodError::training(method, capture, "the training sequences have no frames"));
+        return Err(MethodError::training(
+            method,
+            capture,
+            "the training sequences have no frames",
+        ));
     }
 
     // 1. Standardisation of m_t over every training frame (finite values only).
@@ -489,7 +542,15 @@ pub fn train(
             }
         }
     }
-    let m_mean: Vec<f64> = (0..M_DIM).map(|d| if cnt[d] > 0 { sum[d] / cnt[d] as f64 } else { 0.0 }).collect();
+    let m_mean: Vec<f64> = (0..M_DIM)
+        .map(|d| {
+            if cnt[d] > 0 {
+                sum[d] / cnt[d] as f64
+            } else {
+                0.0
+            }
+        })
+        .collect();
     for s in seqs {
         for h in &s.homography {
             for d in 0..M_DIM {
@@ -502,11 +563,26 @@ pub fn train(
     }
     let m_inv: Vec<f64> = (0..M_DIM)
         .map(|d| {
-            let sd = if cnt[d] > 0 { (sum2[d] / cnt[d] as f64).sqrt() } else { 0.0 };
-            if sd > 1e-9 { 1.0 / sd } else { 0.0 }
+            let sd = if cnt[d] > 0 {
+                (sum2[d] / cnt[d] as f64).sqrt()
+            } else {
+                0.0
+            };
+            if sd > 1e-9 {
+                1.0 / sd
+            } else {
+                0.0
+            }
         })
         .collect();
-    let mut fs = FeatureSpace { m_mean, m_inv, window: cfg.window, pca_mean: vec![], pca_axes: vec![], d: 0 };
+    let mut fs = FeatureSpace {
+        m_mean,
+        m_inv,
+        window: cfg.window,
+        pca_mean: vec![],
+        pca_axes: vec![],
+        d: 0,
+    };
     let zs: Vec<Vec<f64>> = seqs.iter().map(|s| fs.standardise(s)).collect();
 
     // 2. Principal axes of (z_t, window mean), fitted on evenly spaced frames.
@@ -525,8 +601,13 @@ pub fn train(
             g += 1;
         }
     }
-    let pca = Pca::fit(&rows, 2 * M_DIM, cfg.pca_dims)
-        .ok_or_else(|| MethodError::training(method, capture, "principal axes of the motion features did not converge"))?;
+    let pca = Pca::fit(&rows, 2 * M_DIM, cfg.pca_dims).ok_or_else(|| {
+        MethodError::training(
+            method,
+            capture,
+            "principal axes of the motion features did not converge",
+        )
+    })?;
     drop(rows);
     fs.pca_mean = pca.mean;
     fs.pca_axes = pca.axes;
@@ -580,7 +661,11 @@ pub fn train(
     }
     let n = sit.len();
     if n == 0 {
-        return Err(MethodError::training(method, capture, format!("none of the {total_frames} training frames has a finite pose")));
+        return Err(MethodError::training(
+            method,
+            capture,
+            format!("none of the {total_frames} training frames has a finite pose"),
+        ));
     }
 
     // 4. Quantisation.
@@ -595,13 +680,32 @@ pub fn train(
             });
             let flat: Vec<f64> = km.centroids.concat();
             let k = km.k();
-            (labels, k, vec![], 0, p, vec![(flat, (0..pdim).collect::<Vec<_>>(), k)])
+            (
+                labels,
+                k,
+                vec![],
+                0,
+                p,
+                vec![(flat, (0..pdim).collect::<Vec<_>>(), k)],
+            )
         }
         Quantisation::Split => {
             let ud = part_dims(set.upper());
             let ld = part_dims(set.lower());
-            let ku = kmeans_flat(&gather(&poses, pdim, &ud), ud.len(), cfg.k_upper, cfg.kmeans_iters, seed_stream(seed, 2))?;
-            let kl = kmeans_flat(&gather(&poses, pdim, &ld), ld.len(), cfg.k_lower, cfg.kmeans_iters, seed_stream(seed, 3))?;
+            let ku = kmeans_flat(
+                &gather(&poses, pdim, &ud),
+                ud.len(),
+                cfg.k_upper,
+                cfg.kmeans_iters,
+                seed_stream(seed, 2),
+            )?;
+            let kl = kmeans_flat(
+                &gather(&poses, pdim, &ld),
+                ld.len(),
+                cfg.k_lower,
+                cfg.kmeans_iters,
+                seed_stream(seed, 3),
+            )?;
             let p = serde_json::json!({
                 "k_upper_requested": cfg.k_upper, "k_upper": ku.k(), "k_lower_requested": cfg.k_lower, "k_lower": kl.k(),
                 "kmeans_iterations": [ku.iterations, kl.iterations],
@@ -614,7 +718,17 @@ pub fn train(
             let lu: Vec<u32> = ku.assignment.iter().map(|&a| a as u32).collect();
             let ll: Vec<u32> = kl.assignment.iter().map(|&a| a as u32).collect();
             let (kuk, klk) = (ku.k(), kl.k());
-            (lu, kuk, ll, klk, p, vec![(ku.centroids.concat(), ud, kuk), (kl.centroids.concat(), ld, klk)])
+            (
+                lu,
+                kuk,
+                ll,
+                klk,
+                p,
+                vec![
+                    (ku.centroids.concat(), ud, kuk),
+                    (kl.centroids.concat(), ld, klk),
+                ],
+            )
         }
     };
 
@@ -689,15 +803,23 @@ pub fn train(
     };
     let fit = |x: &[f64], dim: usize, keep: &dyn Fn(usize) -> bool| -> (Logistic, f64) {
         let idx: Vec<usize> = pick(n).into_iter().filter(|&i| keep(i)).collect();
-        let xs: Vec<f64> = idx.iter().flat_map(|&i| x[i * dim..(i + 1) * dim].iter().copied()).collect();
+        let xs: Vec<f64> = idx
+            .iter()
+            .flat_map(|&i| x[i * dim..(i + 1) * dim].iter().copied())
+            .collect();
         let ys: Vec<bool> = idx.iter().map(|&i| sit[i]).collect();
         let model = Logistic::fit(&xs, dim, &ys, cfg.logistic_iters, cfg.logistic_l2);
-        let correct = (0..n).filter(|&i| (model.logit(&x[i * dim..(i + 1) * dim]) > 0.0) == sit[i]).count();
+        let correct = (0..n)
+            .filter(|&i| (model.logit(&x[i * dim..(i + 1) * dim]) > 0.0) == sit[i])
+            .count();
         (model, correct as f64 / n as f64)
     };
     let mut sit_params = serde_json::Map::new();
     let sitm = if sitting == 0 || sitting == n {
-        sit_params.insert("cue".into(), "constant (training frames are all one posture)".into());
+        sit_params.insert(
+            "cue".into(),
+            "constant (training frames are all one posture)".into(),
+        );
         SitModel {
             constant: Some(sitting as f64 / n as f64),
             from_motion: None,
@@ -709,7 +831,11 @@ pub fn train(
         let (motion, acc_m) = fit(&node_stats, 2 * d, &|_| true);
         sit_params.insert("motion_classifier_train_accuracy".into(), acc_m.into());
         let scene = scene_dim.map(|dim| {
-            let finite = |i: usize| node_scene[i * dim..(i + 1) * dim].iter().all(|v| v.is_finite());
+            let finite = |i: usize| {
+                node_scene[i * dim..(i + 1) * dim]
+                    .iter()
+                    .all(|v| v.is_finite())
+            };
             let (model, acc) = fit(&node_scene, dim, &finite);
             sit_params.insert("scene_classifier_train_accuracy".into(), acc.into());
             sit_params.insert("scene_dim".into(), dim.into());
@@ -724,12 +850,22 @@ pub fn train(
             }
             .into(),
         );
-        SitModel { constant: None, from_motion: Some(motion), from_scene: scene, scene_smooth: cfg.scene_smooth, sit_window: cfg.sit_window }
+        SitModel {
+            constant: None,
+            from_motion: Some(motion),
+            from_scene: scene,
+            scene_smooth: cfg.scene_smooth,
+            sit_window: cfg.sit_window,
+        }
     };
     drop(node_stats);
     drop(node_scene);
 
-    let jump_mean = if jump_dist.is_empty() { 0.0 } else { jump_dist.iter().sum::<f64>() / jump_dist.len() as f64 };
+    let jump_mean = if jump_dist.is_empty() {
+        0.0
+    } else {
+        jump_dist.iter().sum::<f64>() / jump_dist.len() as f64
+    };
     let params = serde_json::json!({
         "sequences": seqs.len(),
         "frames": total_frames,
@@ -813,7 +949,12 @@ fn put_logistic(a: &mut Arrays, prefix: &str, l: &Logistic) {
     a.put(&format!("{prefix}.bias"), vec![l.bias]);
 }
 
-fn take_logistic(a: &mut Arrays, path: &Path, prefix: &str, dim: usize) -> Result<Logistic, MethodError> {
+fn take_logistic(
+    a: &mut Arrays,
+    path: &Path,
+    prefix: &str,
+    dim: usize,
+) -> Result<Logistic, MethodError> {
     Ok(Logistic {
         mean: a.take_finite(path, &format!("{prefix}.mean"), Some(dim))?,
         inv_scale: a.take_finite(path, &format!("{prefix}.inv_scale"), Some(dim))?,
@@ -842,7 +983,10 @@ impl GraphPart {
         };
         let mut a = Arrays::default();
         a.put("poses", self.poses.clone());
-        a.put("has_next", self.has_next.iter().map(|&b| b as u8 as f64).collect());
+        a.put(
+            "has_next",
+            self.has_next.iter().map(|&b| b as u8 as f64).collect(),
+        );
         a.put_u32("labels", &self.labels);
         a.put_u32("labels_lower", &self.labels_lower);
         a.put("sit", self.sit.iter().map(|&b| b as u8 as f64).collect());
@@ -864,19 +1008,44 @@ impl GraphPart {
         crate::store::write_json(json, &meta)
     }
 
-    pub fn load(json: &Path, bin: &Path, quant: Quantisation, capture: Capture) -> Result<GraphPart, MethodError> {
+    pub fn load(
+        json: &Path,
+        bin: &Path,
+        quant: Quantisation,
+        capture: Capture,
+    ) -> Result<GraphPart, MethodError> {
         let meta: GraphMeta = crate::store::read_json(json)?;
         let set = capture.joint_set();
-        if meta.format != 1 || meta.quantisation != quant || meta.capture != capture || meta.joint_set != set {
+        if meta.format != 1
+            || meta.quantisation != quant
+            || meta.capture != capture
+            || meta.joint_set != set
+        {
             return Err(MethodError::artifact(
                 json,
-                format!("holds a {} {} model (format {}), expected {} {capture}", meta.method, meta.capture, meta.format, quant.method()),
+                format!(
+                    "holds a {} {} model (format {}), expected {} {capture}",
+                    meta.method,
+                    meta.capture,
+                    meta.format,
+                    quant.method()
+                ),
             ));
         }
-        meta.config.validate(quant.method()).map_err(|e| MethodError::artifact(json, e.to_string()))?;
+        meta.config
+            .validate(quant.method())
+            .map_err(|e| MethodError::artifact(json, e.to_string()))?;
         let (n, d, pdim) = (meta.nodes, meta.feature_dims, 3 * set.len());
-        if n == 0 || meta.k == 0 || d == 0 || d > 2 * M_DIM || (quant == Quantisation::Split && meta.k_lower == 0) {
-            return Err(MethodError::artifact(json, "empty model (no nodes, clusters or features)"));
+        if n == 0
+            || meta.k == 0
+            || d == 0
+            || d > 2 * M_DIM
+            || (quant == Quantisation::Split && meta.k_lower == 0)
+        {
+            return Err(MethodError::artifact(
+                json,
+                "empty model (no nodes, clusters or features)",
+            ));
         }
         let mut a = Arrays::read(bin)?;
         let p = bin;
@@ -885,14 +1054,20 @@ impl GraphPart {
                 .map(|&x| match x {
                     0.0 => Ok(false),
                     1.0 => Ok(true),
-                    _ => Err(MethodError::artifact(p, format!("array `{name}` must hold 0 or 1"))),
+                    _ => Err(MethodError::artifact(
+                        p,
+                        format!("array `{name}` must hold 0 or 1"),
+                    )),
                 })
                 .collect()
         };
         let poses = a.take_finite(p, "poses", Some(n * pdim))?;
         let has_next = flag(a.take(p, "has_next", Some(n))?, "has_next")?;
         if has_next[n - 1] {
-            return Err(MethodError::artifact(p, "the last node cannot have a successor"));
+            return Err(MethodError::artifact(
+                p,
+                "the last node cannot have a successor",
+            ));
         }
         let labels = a.take_u32(p, "labels", Some(n), meta.k as u64)?;
         let labels_lower = match quant {
@@ -904,8 +1079,14 @@ impl GraphPart {
         let jump_off = a.take_u32(p, "jump_off", Some(n + 1), u32::MAX as u64 + 1)?;
         let jump_idx = a.take_u32(p, "jump_idx", None, n as u64)?;
         let jump_dist = a.take_finite(p, "jump_dist", Some(jump_idx.len()))?;
-        if jump_off[0] != 0 || jump_off.windows(2).any(|w| w[0] > w[1]) || jump_off[n] as usize != jump_idx.len() {
-            return Err(MethodError::artifact(p, "array `jump_off` is not a valid offset table"));
+        if jump_off[0] != 0
+            || jump_off.windows(2).any(|w| w[0] > w[1])
+            || jump_off[n] as usize != jump_idx.len()
+        {
+            return Err(MethodError::artifact(
+                p,
+                "array `jump_off` is not a valid offset table",
+            ));
         }
         let fs = FeatureSpace {
             m_mean: a.take_finite(p, "m_mean", Some(M_DIM))?,
@@ -915,17 +1096,27 @@ impl GraphPart {
             pca_axes: a.take_finite(p, "pca_axes", Some(d * 2 * M_DIM))?,
             d,
         };
-        let from_motion = if meta.sit_motion { Some(take_logistic(&mut a, p, "sit_motion", 2 * d)?) } else { None };
+        let from_motion = if meta.sit_motion {
+            Some(take_logistic(&mut a, p, "sit_motion", 2 * d)?)
+        } else {
+            None
+        };
         let from_scene = match meta.sit_scene_dim {
             Some(dim) => Some((dim, take_logistic(&mut a, p, "sit_scene", dim)?)),
             None => None,
         };
         if let Some(c) = meta.sit_constant {
             if !(0.0..=1.0).contains(&c) {
-                return Err(MethodError::artifact(json, "sit_constant must be a probability"));
+                return Err(MethodError::artifact(
+                    json,
+                    "sit_constant must be a probability",
+                ));
             }
         } else if from_motion.is_none() {
-            return Err(MethodError::artifact(json, "the model has no sit/stand cue"));
+            return Err(MethodError::artifact(
+                json,
+                "the model has no sit/stand cue",
+            ));
         }
         Ok(GraphPart {
             quant,
@@ -962,7 +1153,11 @@ impl GraphPart {
     /// Node that a path at `f` moves on from: its successor, or itself at a sequence's end.
     #[inline]
     fn anchor(&self, f: usize) -> usize {
-        if self.has_next[f] { f + 1 } else { f }
+        if self.has_next[f] {
+            f + 1
+        } else {
+            f
+        }
     }
 
     /// The decoded node of every frame: the streaming decoder (`decode.rs`) given the whole
@@ -975,7 +1170,15 @@ impl GraphPart {
     }
 
     fn poses_of(&self, nodes: &[u32]) -> Vec<Pose> {
-        nodes.iter().map(|&f| self.pose(f as usize).chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()).collect()
+        nodes
+            .iter()
+            .map(|&f| {
+                self.pose(f as usize)
+                    .chunks_exact(3)
+                    .map(|c| [c[0], c[1], c[2]])
+                    .collect()
+            })
+            .collect()
     }
 }
 
@@ -999,7 +1202,9 @@ impl CapturePart for GraphPart {
         Ok(self.poses_of(&self.decode(seq)?))
     }
     fn stepper(&self) -> Option<Box<dyn FrameStepper + '_>> {
-        Some(Box::new(GraphStepper { part: self, decoder: GraphDecoder::new(self) }))
+        Some(Box::new(GraphStepper {
+            part: self,
+            decoder: GraphDecoder::new(self),
+        }))
     }
 }
-

@@ -63,13 +63,18 @@ pub fn leg_length(set: JointSet, pose: &[[f64; 3]]) -> f64 {
     if pose.len() != set.len() {
         return f64::NAN;
     }
-    let side = |s: usize| d(pose[l.hips[s]], pose[l.knees[s]]) + d(pose[l.knees[s]], pose[l.ankles[s]]);
+    let side =
+        |s: usize| d(pose[l.hips[s]], pose[l.knees[s]]) + d(pose[l.knees[s]], pose[l.ankles[s]]);
     (side(0) + side(1)) / 2.0
 }
 
 /// One sequence's labels: `Some(true)` sitting, `Some(false)` standing, `None` unknown; and
 /// the leg-length reference used (NaN when no frame had finite legs).
-pub fn classify_sequence(set: JointSet, poses: &[Vec<[f64; 3]>], ratio: f64) -> (Vec<Option<bool>>, f64) {
+pub fn classify_sequence(
+    set: JointSet,
+    poses: &[Vec<[f64; 3]>],
+    ratio: f64,
+) -> (Vec<Option<bool>>, f64) {
     let reference = you2me_core::frame::median(poses.iter().map(|p| leg_length(set, p)));
     let labels = poses
         .iter()

@@ -35,7 +35,10 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), MethodErro
 
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, MethodError> {
     let text = std::fs::read_to_string(path).map_err(|e| MethodError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|e| MethodError::Json { path: path.to_path_buf(), source: e })
+    serde_json::from_str(&text).map_err(|e| MethodError::Json {
+        path: path.to_path_buf(),
+        source: e,
+    })
 }
 
 /// Named f64 arrays, written and read as one file.
@@ -54,7 +57,11 @@ impl Arrays {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), MethodError> {
-        let total: usize = self.map.iter().map(|(k, v)| 12 + k.len() + 8 * v.len()).sum();
+        let total: usize = self
+            .map
+            .iter()
+            .map(|(k, v)| 12 + k.len() + 8 * v.len())
+            .sum();
         let mut buf = Vec::with_capacity(total + 20);
         buf.extend_from_slice(MAGIC);
         buf.extend_from_slice(&(self.map.len() as u32).to_le_bytes());
@@ -85,7 +92,10 @@ impl Arrays {
         }
         let mut pos = 8usize;
         let mut take = |n: usize| -> Result<&[u8], MethodError> {
-            let end = pos.checked_add(n).filter(|&e| e <= body.len()).ok_or_else(|| bad("record runs past the end"))?;
+            let end = pos
+                .checked_add(n)
+                .filter(|&e| e <= body.len())
+                .ok_or_else(|| bad("record runs past the end"))?;
             let s = &body[pos..end];
             pos = end;
             Ok(s)
@@ -99,11 +109,16 @@ impl Arrays {
         let mut map = BTreeMap::new();
         for _ in 0..count {
             let name_len = u32_of(take(4)?) as usize;
-            let name = std::str::from_utf8(take(name_len)?).map_err(|_| bad("array name is not UTF-8"))?.to_string();
+            let name = std::str::from_utf8(take(name_len)?)
+                .map_err(|_| bad("array name is not UTF-8"))?
+                .to_string();
             let mut a = [0u8; 8];
             a.copy_from_slice(take(8)?);
             let n = u64::from_le_bytes(a);
-            let bytes = usize::try_from(n).ok().and_then(|n| n.checked_mul(8)).ok_or_else(|| bad("array too long"))?;
+            let bytes = usize::try_from(n)
+                .ok()
+                .and_then(|n| n.checked_mul(8))
+                .ok_or_else(|| bad("array too long"))?;
             let raw = take(bytes)?;
             let values = raw
                 .chunks_exact(8)
@@ -122,35 +137,63 @@ impl Arrays {
     }
 
     /// Remove and return an array, checking its length when `len` is given.
-    pub fn take(&mut self, path: &Path, name: &str, len: Option<usize>) -> Result<Vec<f64>, MethodError> {
-        let v = self.map.remove(name).ok_or_else(|| MethodError::artifact(path, format!("array `{name}` is missing")))?;
+    pub fn take(
+        &mut self,
+        path: &Path,
+        name: &str,
+        len: Option<usize>,
+    ) -> Result<Vec<f64>, MethodError> {
+        let v = self
+            .map
+            .remove(name)
+            .ok_or_else(|| MethodError::artifact(path, format!("array `{name}` is missing")))?;
         if let Some(len) = len {
             if v.len() != len {
-                return Err(MethodError::artifact(path, format!("array `{name}` has {} values, expected {len}", v.len())));
+                return Err(MethodError::artifact(
+                    path,
+                    format!("array `{name}` has {} values, expected {len}", v.len()),
+                ));
             }
         }
         Ok(v)
     }
 
     /// An index array: every value must be an integer below `bound`.
-    pub fn take_u32(&mut self, path: &Path, name: &str, len: Option<usize>, bound: u64) -> Result<Vec<u32>, MethodError> {
+    pub fn take_u32(
+        &mut self,
+        path: &Path,
+        name: &str,
+        len: Option<usize>,
+        bound: u64,
+    ) -> Result<Vec<u32>, MethodError> {
         let v = self.take(path, name, len)?;
         v.iter()
             .map(|&x| {
                 if x >= 0.0 && x.fract() == 0.0 && (x as u64) < bound && x <= u32::MAX as f64 {
                     Ok(x as u32)
                 } else {
-                    Err(MethodError::artifact(path, format!("array `{name}` holds {x}, not an index below {bound}")))
+                    Err(MethodError::artifact(
+                        path,
+                        format!("array `{name}` holds {x}, not an index below {bound}"),
+                    ))
                 }
             })
             .collect()
     }
 
     /// A float array whose values must all be finite.
-    pub fn take_finite(&mut self, path: &Path, name: &str, len: Option<usize>) -> Result<Vec<f64>, MethodError> {
+    pub fn take_finite(
+        &mut self,
+        path: &Path,
+        name: &str,
+        len: Option<usize>,
+    ) -> Result<Vec<f64>, MethodError> {
         let v = self.take(path, name, len)?;
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(MethodError::artifact(path, format!("array `{name}` has a non-finite value at {i}")));
+            return Err(MethodError::artifact(
+                path,
+                format!("array `{name}` has a non-finite value at {i}"),
+            ));
         }
         Ok(v)
     }
@@ -165,7 +208,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.bin");
         let mut a = Arrays::default();
-        a.put("x", vec![0.1, -0.0, f64::MIN_POSITIVE, 1e300, std::f64::consts::PI]);
+        a.put(
+            "x",
+            vec![0.1, -0.0, f64::MIN_POSITIVE, 1e300, std::f64::consts::PI],
+        );
         a.put_u32("i", &[0, 7, u32::MAX]);
         a.put("empty", vec![]);
         a.write(&p).unwrap();
@@ -173,17 +219,26 @@ mod tests {
         assert_eq!(a.map.len(), b.map.len());
         for (k, v) in &a.map {
             let w = &b.map[k];
-            assert!(v.iter().zip(w).all(|(x, y)| x.to_bits() == y.to_bits()), "{k}");
+            assert!(
+                v.iter().zip(w).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{k}"
+            );
         }
         let mut b = b;
-        assert_eq!(b.take_u32(&p, "i", Some(3), u32::MAX as u64 + 1).unwrap(), vec![0, 7, u32::MAX]);
+        assert_eq!(
+            b.take_u32(&p, "i", Some(3), u32::MAX as u64 + 1).unwrap(),
+            vec![0, 7, u32::MAX]
+        );
         assert!(b.take(&p, "x", Some(4)).is_err());
         assert!(b.take(&p, "missing", None).is_err());
 
         let mut bytes = std::fs::read(&p).unwrap();
         bytes[20] ^= 1;
         std::fs::write(&p, &bytes).unwrap();
-        assert!(Arrays::read(&p).unwrap_err().to_string().contains("checksum"));
+        assert!(Arrays::read(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("checksum"));
         std::fs::write(&p, &bytes[..10]).unwrap();
         assert!(Arrays::read(&p).is_err());
     }

@@ -46,7 +46,15 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 /// A Kinect-order person-centric pose: SpineMid at the origin, shoulders 1 apart.
-fn kinect_pose(hip: f64, knee: f64, lean: f64, arm_raise: f64, elbow: f64, legs: f64, spread: f64) -> Pose {
+fn kinect_pose(
+    hip: f64,
+    knee: f64,
+    lean: f64,
+    arm_raise: f64,
+    elbow: f64,
+    legs: f64,
+    spread: f64,
+) -> Pose {
     let mut p = vec![[0.0; 3]; 25];
     let (sl, cl) = lean.sin_cos();
     p[kinect::SPINE_MID] = [0.0, 0.0, 0.0];
@@ -58,14 +66,30 @@ fn kinect_pose(hip: f64, knee: f64, lean: f64, arm_raise: f64, elbow: f64, legs:
     p[kinect::SPINE_BASE] = pelvis;
     for (side, s) in [(0usize, 1.0), (1, -1.0)] {
         let (sh, el, wr, ha, tip, th) = if side == 0 {
-            (kinect::SHOULDER_LEFT, kinect::ELBOW_LEFT, kinect::WRIST_LEFT, kinect::HAND_LEFT, kinect::HAND_TIP_LEFT, kinect::THUMB_LEFT)
+            (
+                kinect::SHOULDER_LEFT,
+                kinect::ELBOW_LEFT,
+                kinect::WRIST_LEFT,
+                kinect::HAND_LEFT,
+                kinect::HAND_TIP_LEFT,
+                kinect::THUMB_LEFT,
+            )
         } else {
-            (kinect::SHOULDER_RIGHT, kinect::ELBOW_RIGHT, kinect::WRIST_RIGHT, kinect::HAND_RIGHT, kinect::HAND_TIP_RIGHT, kinect::THUMB_RIGHT)
+            (
+                kinect::SHOULDER_RIGHT,
+                kinect::ELBOW_RIGHT,
+                kinect::WRIST_RIGHT,
+                kinect::HAND_RIGHT,
+                kinect::HAND_TIP_RIGHT,
+                kinect::THUMB_RIGHT,
+            )
         };
         let shoulder = [0.0, 0.5 * s, 0.45];
         let ua = [arm_raise.sin(), 0.0, -arm_raise.cos()];
         let fa = [(arm_raise + elbow).sin(), 0.0, -(arm_raise + elbow).cos()];
-        let add = |a: [f64; 3], d: [f64; 3], l: f64| [a[0] + d[0] * l, a[1] + d[1] * l + 0.02 * s, a[2] + d[2] * l];
+        let add = |a: [f64; 3], d: [f64; 3], l: f64| {
+            [a[0] + d[0] * l, a[1] + d[1] * l + 0.02 * s, a[2] + d[2] * l]
+        };
         p[sh] = shoulder;
         p[el] = add(shoulder, ua, 0.55);
         p[wr] = add(p[el], fa, 0.5);
@@ -74,15 +98,33 @@ fn kinect_pose(hip: f64, knee: f64, lean: f64, arm_raise: f64, elbow: f64, legs:
         p[th] = [p[ha][0] + 0.05, p[ha][1] - 0.05 * s, p[ha][2]];
 
         let (hi, kn, an, ft) = if side == 0 {
-            (kinect::HIP_LEFT, kinect::KNEE_LEFT, kinect::ANKLE_LEFT, kinect::FOOT_LEFT)
+            (
+                kinect::HIP_LEFT,
+                kinect::KNEE_LEFT,
+                kinect::ANKLE_LEFT,
+                kinect::FOOT_LEFT,
+            )
         } else {
-            (kinect::HIP_RIGHT, kinect::KNEE_RIGHT, kinect::ANKLE_RIGHT, kinect::FOOT_RIGHT)
+            (
+                kinect::HIP_RIGHT,
+                kinect::KNEE_RIGHT,
+                kinect::ANKLE_RIGHT,
+                kinect::FOOT_RIGHT,
+            )
         };
         let hip_p = [pelvis[0], (0.28 + spread) * s, pelvis[2] - 0.1];
         let thigh = [hip.sin(), 0.0, -hip.cos()];
         let shin = [(hip - knee).sin(), 0.0, -(hip - knee).cos()];
-        let knee_p = [hip_p[0] + thigh[0] * 1.25 * legs, hip_p[1], hip_p[2] + thigh[2] * 1.25 * legs];
-        let ankle_p = [knee_p[0] + shin[0] * 1.25 * legs, knee_p[1], knee_p[2] + shin[2] * 1.25 * legs];
+        let knee_p = [
+            hip_p[0] + thigh[0] * 1.25 * legs,
+            hip_p[1],
+            hip_p[2] + thigh[2] * 1.25 * legs,
+        ];
+        let ankle_p = [
+            knee_p[0] + shin[0] * 1.25 * legs,
+            knee_p[1],
+            knee_p[2] + shin[2] * 1.25 * legs,
+        ];
         p[hi] = hip_p;
         p[kn] = knee_p;
         p[an] = ankle_p;
@@ -121,8 +163,14 @@ fn panoptic_pose(k: &Pose) -> Pose {
     p[panoptic::R_EAR] = off(head, [0.0, -0.2, 0.0]);
     let n = p[panoptic::NECK];
     let b = p[panoptic::BODY_CENTER];
-    let o = [(n[0] + b[0]) / 2.0, (n[1] + b[1]) / 2.0, (n[2] + b[2]) / 2.0];
-    p.iter().map(|q| [q[0] - o[0], q[1] - o[1], q[2] - o[2]]).collect()
+    let o = [
+        (n[0] + b[0]) / 2.0,
+        (n[1] + b[1]) / 2.0,
+        (n[2] + b[2]) / 2.0,
+    ];
+    p.iter()
+        .map(|q| [q[0] - o[0], q[1] - o[1], q[2] - o[2]])
+        .collect()
 }
 
 /// Posture mix: relative weights of the next segment's posture (stand, sit, squat).
@@ -131,7 +179,14 @@ pub type Mix = [f64; 3];
 pub const SCENE_DIM: usize = 8;
 
 /// One synthetic sequence.
-pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bool, seed: u64) -> Synth {
+pub fn sequence(
+    capture: Capture,
+    name: &str,
+    frames: usize,
+    mix: Mix,
+    scene: bool,
+    seed: u64,
+) -> Synth {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Posture timeline: segments of 80..220 frames, 30-frame cosine transitions.
     let pick = |rng: &mut ChaCha8Rng| {
@@ -160,7 +215,11 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
             let (a, b) = (angles(cur), angles(next));
             for i in 0..trans {
                 let w = 0.5 - 0.5 * (PI * (i as f64 + 1.0) / (trans as f64 + 1.0)).cos();
-                target.push([a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]);
+                target.push([
+                    a[0] + w * (b[0] - a[0]),
+                    a[1] + w * (b[1] - a[1]),
+                    a[2] + w * (b[2] - a[2]),
+                ]);
                 label.push(None);
             }
         }
@@ -186,8 +245,19 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         }
         let sit_amount = (a[1] / 1.55).clamp(0.0, 1.0);
         let g = 0.5 + 0.5 * (gesture_rate * t as f64 + phase).sin();
-        let (raise, elbow) = (0.1 + 0.4 * sit_amount + 0.3 * g, 0.2 + 0.8 * sit_amount + 0.6 * g);
-        let mut k = kinect_pose(a[0] + jitter[0], a[1] + jitter[1], a[2] + jitter[2], raise, elbow, legs, spread);
+        let (raise, elbow) = (
+            0.1 + 0.4 * sit_amount + 0.3 * g,
+            0.2 + 0.8 * sit_amount + 0.6 * g,
+        );
+        let mut k = kinect_pose(
+            a[0] + jitter[0],
+            a[1] + jitter[1],
+            a[2] + jitter[2],
+            raise,
+            elbow,
+            legs,
+            spread,
+        );
         for q in k.iter_mut().skip(1) {
             for c in q.iter_mut() {
                 *c += 0.01 * gauss(&mut rng);
@@ -233,7 +303,10 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         (0..frames)
             .map(|t| {
                 let squat = matches!(label[t], Some(Posture::Squat)) as u8 as f64;
-                let mut v = vec![(seated[t] + 0.15 * gauss(&mut rng)) as f32, (squat + 0.15 * gauss(&mut rng)) as f32];
+                let mut v = vec![
+                    (seated[t] + 0.15 * gauss(&mut rng)) as f32,
+                    (squat + 0.15 * gauss(&mut rng)) as f32,
+                ];
                 v.extend((2..SCENE_DIM).map(|_| gauss(&mut rng) as f32));
                 v
             })
@@ -243,7 +316,10 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         Capture::Kinect => 0.1,
         Capture::Panoptic => 35.0,
     };
-    let released = poses.iter().map(|p| person_centric_to_released(capture, p, scale)).collect();
+    let released = poses
+        .iter()
+        .map(|p| person_centric_to_released(capture, p, scale))
+        .collect();
     let keypoints = (0..frames)
         .map(|t| KeypointsMsg {
             frame: t as u32 + 1,
@@ -286,7 +362,10 @@ pub fn sequence(capture: Capture, name: &str, frames: usize, mix: Mix, scene: bo
         scene: scene_feats,
         first_frame: 0,
     };
-    Synth { seq, posture: label }
+    Synth {
+        seq,
+        posture: label,
+    }
 }
 
 /// Mean joint distance over `joints`, averaged over frames.

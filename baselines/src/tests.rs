@@ -5,11 +5,32 @@ use crate::*;
 use you2me_core::skeleton::JointSet;
 
 fn bits(p: &[Pose]) -> Vec<u64> {
-    p.iter().flat_map(|q| q.iter().flat_map(|c| c.iter().map(|v| v.to_bits()))).collect()
+    p.iter()
+        .flat_map(|q| q.iter().flat_map(|c| c.iter().map(|v| v.to_bits())))
+        .collect()
 }
 
-fn seqs(capture: Capture, prefix: &str, n: usize, frames: usize, mix: [f64; 3], scene: bool, seed: u64) -> Vec<Synth> {
-    (0..n).map(|i| sequence(capture, &format!("{prefix}{i}"), frames, mix, scene, seed * 1000 + i as u64)).collect()
+fn seqs(
+    capture: Capture,
+    prefix: &str,
+    n: usize,
+    frames: usize,
+    mix: [f64; 3],
+    scene: bool,
+    seed: u64,
+) -> Vec<Synth> {
+    (0..n)
+        .map(|i| {
+            sequence(
+                capture,
+                &format!("{prefix}{i}"),
+                frames,
+                mix,
+                scene,
+                seed * 1000 + i as u64,
+            )
+        })
+        .collect()
 }
 
 fn data(s: &[Synth]) -> Vec<SequenceData> {
@@ -29,7 +50,15 @@ fn config_for(method: &str) -> Option<serde_json::Value> {
 fn every_method_trains_predicts_and_reloads_bit_identically() {
     let mix = [0.5, 0.3, 0.2];
     let mut train = data(&seqs(Capture::Kinect, "convo", 3, 300, mix, true, 1));
-    train.extend(data(&seqs(Capture::Panoptic, "patty", 2, 300, mix, false, 2)));
+    train.extend(data(&seqs(
+        Capture::Panoptic,
+        "patty",
+        2,
+        300,
+        mix,
+        false,
+        2,
+    )));
     let test = vec![
         sequence(Capture::Kinect, "convo90", 250, mix, true, 90).seq,
         sequence(Capture::Kinect, "convo91", 250, mix, false, 91).seq,
@@ -41,26 +70,46 @@ fn every_method_trains_predicts_and_reloads_bit_identically() {
         let (model, card) = train_and_save(method, &train, cfg.as_ref(), 7, dir.path()).unwrap();
         assert_eq!(card.method, method);
         assert_eq!(card.train_sequences.len(), 5);
-        assert!(card.parameters["captures"]["kinect"].is_object(), "{method}: {}", card.parameters);
+        assert!(
+            card.parameters["captures"]["kinect"].is_object(),
+            "{method}: {}",
+            card.parameters
+        );
         assert!(card.parameters["captures"]["panoptic"].is_object());
         // the wall-clock time is not written (byte-identical model folders)
-        assert_eq!(read_card(dir.path()).unwrap(), ModelCard { training_seconds: 0.0, ..card.clone() });
+        assert_eq!(
+            read_card(dir.path()).unwrap(),
+            ModelCard {
+                training_seconds: 0.0,
+                ..card.clone()
+            }
+        );
         let loaded = load_baseline(dir.path()).unwrap();
         let again = load_baseline(dir.path()).unwrap();
         assert_eq!(loaded.name(), method);
         for seq in &test {
             let a = model.predict(seq).unwrap();
             assert_eq!(a.len(), seq.frames());
-            assert!(a.iter().all(|p| p.len() == seq.joint_set().len() && finite_pose(p, p.len())));
+            assert!(a
+                .iter()
+                .all(|p| p.len() == seq.joint_set().len() && finite_pose(p, p.len())));
             let b = loaded.predict(seq).unwrap();
-            assert_eq!(bits(&a), bits(&b), "{method} {}: reload changed predictions", seq.meta.sequence);
+            assert_eq!(
+                bits(&a),
+                bits(&b),
+                "{method} {}: reload changed predictions",
+                seq.meta.sequence
+            );
             assert_eq!(bits(&b), bits(&again.predict(seq).unwrap()));
         }
         // Training is deterministic for a seed.
         let dir2 = tempfile::tempdir().unwrap();
         let (model2, card2) = train_and_save(method, &train, cfg.as_ref(), 7, dir2.path()).unwrap();
         assert_eq!(card2.parameters, card.parameters, "{method}");
-        assert_eq!(bits(&model2.predict(&test[0]).unwrap()), bits(&model.predict(&test[0]).unwrap()));
+        assert_eq!(
+            bits(&model2.predict(&test[0]).unwrap()),
+            bits(&model.predict(&test[0]).unwrap())
+        );
         // no temporary files left behind
         for e in std::fs::read_dir(dir.path()).unwrap().flatten() {
             assert!(!e.file_name().to_string_lossy().ends_with(".tmp"));
@@ -75,17 +124,24 @@ fn results_do_not_depend_on_the_thread_count() {
     let test = sequence(Capture::Kinect, "convo80", 300, mix, false, 80).seq;
     for method in ["motiongraph", "motiongraph2"] {
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| {
                 let dir = tempfile::tempdir().unwrap();
-                let (model, card) = train_and_save(method, &train, Some(&small()), 9, dir.path()).unwrap();
+                let (model, card) =
+                    train_and_save(method, &train, Some(&small()), 9, dir.path()).unwrap();
                 (bits(&model.predict(&test).unwrap()), card.parameters)
             })
         };
         let (one, p1) = run(1);
         let (three, p3) = run(3);
         assert_eq!(p1, p3, "{method}");
-        assert!(one == three, "{method}: predictions differ between 1 and 3 threads");
+        assert!(
+            one == three,
+            "{method}: predictions differ between 1 and 3 threads"
+        );
     }
 }
 
@@ -119,7 +175,12 @@ fn all_joints(set: JointSet) -> Vec<usize> {
     (0..set.len()).collect()
 }
 
-fn errors(method: &str, train: &[SequenceData], test: &[SequenceData], cfg: Option<&serde_json::Value>) -> (f64, f64) {
+fn errors(
+    method: &str,
+    train: &[SequenceData],
+    test: &[SequenceData],
+    cfg: Option<&serde_json::Value>,
+) -> (f64, f64) {
     let dir = tempfile::tempdir().unwrap();
     let (model, _) = train_and_save(method, train, cfg, 5, dir.path()).unwrap();
     let (mut lo, mut all, mut n) = (0.0, 0.0, 0.0);
@@ -144,7 +205,10 @@ fn motiongraph_beats_stand_on_the_lower_body_with_sitting_and_squatting() {
         for method in ["motiongraph", "motiongraph2"] {
             let (mg_lo, mg_all) = errors(method, &train, &test, Some(&small()));
             eprintln!("scene={scene} {method}: lower {mg_lo:.3} all {mg_all:.3}; stand: lower {stand_lo:.3} all {stand_all:.3}");
-            assert!(mg_lo < 0.8 * stand_lo, "scene={scene}: {method} lower {mg_lo} vs stand {stand_lo}");
+            assert!(
+                mg_lo < 0.8 * stand_lo,
+                "scene={scene}: {method} lower {mg_lo} vs stand {stand_lo}"
+            );
         }
     }
 }
@@ -167,7 +231,11 @@ fn stand_beats_sit_on_mostly_standing_data() {
 fn the_posture_rule_agrees_with_the_generator() {
     for capture in Capture::ALL {
         let s = sequence(capture, "convo1", 2000, [0.4, 0.3, 0.3], false, 5);
-        let (labels, leg) = posture::classify_sequence(capture.joint_set(), &s.seq.wearer_pc, posture::DEFAULT_SIT_RATIO);
+        let (labels, leg) = posture::classify_sequence(
+            capture.joint_set(),
+            &s.seq.wearer_pc,
+            posture::DEFAULT_SIT_RATIO,
+        );
         assert!(leg > 2.0 && leg < 3.0, "{leg}");
         let mut checked = [0usize; 3];
         for (l, p) in labels.iter().zip(&s.posture) {
@@ -186,30 +254,74 @@ fn the_posture_rule_agrees_with_the_generator() {
 
 #[test]
 fn sit_needs_sitting_frames_and_stand_standing_frames() {
-    let train = data(&seqs(Capture::Kinect, "convo", 2, 200, [1.0, 0.0, 0.0], false, 31));
+    let train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        2,
+        200,
+        [1.0, 0.0, 0.0],
+        false,
+        31,
+    ));
     let dir = tempfile::tempdir().unwrap();
     let e = train_baseline("sit", &train, None, 0, dir.path()).unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("sit") && msg.contains("no sitting frames") && msg.contains("kinect"), "{msg}");
-    assert!(!dir.path().join(MODEL_CARD_FILE).exists(), "no card for a failed training");
-    let train = data(&seqs(Capture::Kinect, "convo", 1, 200, [0.0, 1.0, 0.0], false, 32));
-    let msg = train_baseline("stand", &train, None, 0, dir.path()).unwrap_err().to_string();
+    assert!(
+        msg.contains("sit") && msg.contains("no sitting frames") && msg.contains("kinect"),
+        "{msg}"
+    );
+    assert!(
+        !dir.path().join(MODEL_CARD_FILE).exists(),
+        "no card for a failed training"
+    );
+    let train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        1,
+        200,
+        [0.0, 1.0, 0.0],
+        false,
+        32,
+    ));
+    let msg = train_baseline("stand", &train, None, 0, dir.path())
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("no standing frames"), "{msg}");
     // motion graphs cope with a single posture (constant sit cue)
     let (_, card) = train_and_save("motiongraph", &train, Some(&small()), 0, dir.path()).unwrap();
-    assert!(card.parameters["captures"]["kinect"]["sit_cue"]["cue"].as_str().unwrap().starts_with("constant"));
+    assert!(card.parameters["captures"]["kinect"]["sit_cue"]["cue"]
+        .as_str()
+        .unwrap()
+        .starts_with("constant"));
 }
 
 #[test]
 fn a_capture_without_training_data_is_a_clear_error() {
-    let train = data(&seqs(Capture::Kinect, "convo", 2, 200, [0.6, 0.4, 0.0], false, 41));
+    let train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        2,
+        200,
+        [0.6, 0.4, 0.0],
+        false,
+        41,
+    ));
     let panoptic = sequence(Capture::Panoptic, "patty1", 50, [1.0, 0.0, 0.0], false, 42).seq;
     for method in BASELINES {
         let dir = tempfile::tempdir().unwrap();
         train_baseline(method, &train, config_for(method).as_ref(), 0, dir.path()).unwrap();
         let model = load_baseline(dir.path()).unwrap();
         let e = model.predict(&panoptic).unwrap_err();
-        assert!(matches!(e, MethodError::MissingCapture { capture: Capture::Panoptic, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MethodError::MissingCapture {
+                    capture: Capture::Panoptic,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("panoptic"));
         assert!(!dir.path().join("panoptic.json").exists());
     }
@@ -230,24 +342,67 @@ fn stale_artifacts_of_other_captures_are_removed() {
 
 #[test]
 fn bad_method_config_and_training_input_are_errors() {
-    let train = data(&seqs(Capture::Kinect, "convo", 1, 100, [0.6, 0.4, 0.0], false, 51));
+    let train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        1,
+        100,
+        [0.6, 0.4, 0.0],
+        false,
+        51,
+    ));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path();
-    assert!(matches!(train_baseline("ours", &train, None, 0, p), Err(MethodError::UnknownMethod(_))));
-    assert!(matches!(train_baseline("stand", &[], None, 0, p), Err(MethodError::NoTrainingData { .. })));
-    let e = train_baseline("motiongraph", &train, Some(&serde_json::json!({"kk": 3})), 0, p).unwrap_err();
+    assert!(matches!(
+        train_baseline("ours", &train, None, 0, p),
+        Err(MethodError::UnknownMethod(_))
+    ));
+    assert!(matches!(
+        train_baseline("stand", &[], None, 0, p),
+        Err(MethodError::NoTrainingData { .. })
+    ));
+    let e = train_baseline(
+        "motiongraph",
+        &train,
+        Some(&serde_json::json!({"kk": 3})),
+        0,
+        p,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("kk"), "{e}");
-    for bad in [serde_json::json!({"k": 0}), serde_json::json!({"beam": 0}), serde_json::json!({"smoothing": 0.0}), serde_json::json!({"alpha": -1.0}), serde_json::json!("x")] {
-        assert!(matches!(train_baseline("motiongraph2", &train, Some(&bad), 0, p), Err(MethodError::Config { .. })), "{bad}");
+    for bad in [
+        serde_json::json!({"k": 0}),
+        serde_json::json!({"beam": 0}),
+        serde_json::json!({"smoothing": 0.0}),
+        serde_json::json!({"alpha": -1.0}),
+        serde_json::json!("x"),
+    ] {
+        assert!(
+            matches!(
+                train_baseline("motiongraph2", &train, Some(&bad), 0, p),
+                Err(MethodError::Config { .. })
+            ),
+            "{bad}"
+        );
     }
-    assert!(train_baseline("stand", &train, Some(&serde_json::json!({"sit_ratio": -1})), 0, p).is_err());
+    assert!(train_baseline(
+        "stand",
+        &train,
+        Some(&serde_json::json!({"sit_ratio": -1})),
+        0,
+        p
+    )
+    .is_err());
     assert!(train_baseline("stand", &train, Some(&serde_json::Value::Null), 0, p).is_ok());
 
     // a wrong homography length names the sequence and the (1-based) frame
     let mut bad = train.clone();
     bad[0].homography[9].pop();
     let e = train_baseline("motiongraph", &bad, Some(&small()), 0, p).unwrap_err();
-    assert!(matches!(&e, MethodError::Frame { frame: 10, sequence, .. } if sequence == "convo0"), "{e}");
+    assert!(
+        matches!(&e, MethodError::Frame { frame: 10, sequence, .. } if sequence == "convo0"),
+        "{e}"
+    );
     // a pose with the wrong joint count
     let mut bad = train.clone();
     bad[0].wearer_pc[3].pop();
@@ -257,7 +412,15 @@ fn bad_method_config_and_training_input_are_errors() {
 
 #[test]
 fn non_finite_inputs_do_not_panic() {
-    let mut train = data(&seqs(Capture::Kinect, "convo", 2, 300, [0.5, 0.5, 0.0], true, 61));
+    let mut train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        2,
+        300,
+        [0.5, 0.5, 0.0],
+        true,
+        61,
+    ));
     for t in (0..300).step_by(7) {
         train[0].wearer_pc[t][3] = [f64::NAN; 3];
         train[1].homography[t][20] = f64::INFINITY;
@@ -276,8 +439,11 @@ fn non_finite_inputs_do_not_panic() {
     short.homography.truncate(50);
     for method in BASELINES {
         let dir = tempfile::tempdir().unwrap();
-        let (model, card) = train_and_save(method, &train, config_for(method).as_ref(), 3, dir.path()).unwrap();
-        let skipped = card.parameters["captures"]["kinect"]["skipped_frames"].as_u64().unwrap();
+        let (model, card) =
+            train_and_save(method, &train, config_for(method).as_ref(), 3, dir.path()).unwrap();
+        let skipped = card.parameters["captures"]["kinect"]["skipped_frames"]
+            .as_u64()
+            .unwrap();
         assert_eq!(skipped, 300usize.div_ceil(7) as u64, "{method}");
         let p = model.predict(&test).unwrap();
         assert!(p.iter().all(|q| finite_pose(q, 25)));
@@ -291,7 +457,15 @@ fn non_finite_inputs_do_not_panic() {
 
 #[test]
 fn damaged_model_folders_are_errors_naming_the_file() {
-    let train = data(&seqs(Capture::Kinect, "convo", 2, 200, [0.6, 0.4, 0.0], false, 71));
+    let train = data(&seqs(
+        Capture::Kinect,
+        "convo",
+        2,
+        200,
+        [0.6, 0.4, 0.0],
+        false,
+        71,
+    ));
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path();
     let e = load_baseline(p).err().unwrap();
@@ -307,13 +481,25 @@ fn damaged_model_folders_are_errors_naming_the_file() {
     std::fs::write(&bin, &bytes[..bytes.len() / 2]).unwrap();
     assert!(load_baseline(p).is_err());
     std::fs::remove_file(&bin).unwrap();
-    assert!(load_baseline(p).err().unwrap().to_string().contains("kinect.bin"));
+    assert!(load_baseline(p)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("kinect.bin"));
 
     train_baseline("sit", &train, None, 0, p).unwrap();
     std::fs::write(p.join("kinect.json"), "{\"format\": 1}").unwrap();
-    assert!(load_baseline(p).err().unwrap().to_string().contains("kinect.json"));
+    assert!(load_baseline(p)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("kinect.json"));
     std::fs::write(p.join("model.json"), "not json").unwrap();
-    assert!(load_baseline(p).err().unwrap().to_string().contains("model.json"));
+    assert!(load_baseline(p)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("model.json"));
     // a card of another method's model over these artifacts
     train_baseline("stand", &train, None, 0, p).unwrap();
     let mut card = read_card(p).unwrap();
@@ -322,7 +508,11 @@ fn damaged_model_folders_are_errors_naming_the_file() {
     assert!(load_baseline(p).is_err());
     card.method = "deconvnet".into();
     std::fs::write(p.join("model.json"), serde_json::to_string(&card).unwrap()).unwrap();
-    assert!(load_baseline(p).err().unwrap().to_string().contains("deconvnet"));
+    assert!(load_baseline(p)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("deconvnet"));
 }
 
 mod external_files {
@@ -333,7 +523,10 @@ mod external_files {
     fn write_all(dir: &Path, seq: &SequenceData, sep: &str) {
         fs::create_dir_all(dir).unwrap();
         for (i, p) in seq.wearer_released.iter().enumerate() {
-            let nums: Vec<String> = p.iter().flat_map(|c| c.iter().map(|v| format!("{v:?}"))).collect();
+            let nums: Vec<String> = p
+                .iter()
+                .flat_map(|c| c.iter().map(|v| format!("{v:?}")))
+                .collect();
             fs::write(dir.join(format!("r{}.txt", i + 1)), nums.join(sep) + "\r\n").unwrap();
         }
     }
@@ -360,7 +553,10 @@ mod external_files {
         let e = read_external(root.path(), &c).unwrap_err();
         assert!(e.to_string().contains("both"), "{e}");
         fs::remove_dir_all(root.path().join("cmu")).unwrap();
-        assert_eq!(bits(&read_external(root.path(), &c).unwrap()), bits(&c.wearer_released));
+        assert_eq!(
+            bits(&read_external(root.path(), &c).unwrap()),
+            bits(&c.wearer_released)
+        );
     }
 
     #[test]
@@ -369,7 +565,10 @@ mod external_files {
         let k = small_seq(Capture::Kinect, "convo1");
         let dir = root.path().join("kinect/convo1");
         let e = read_external(root.path(), &k).unwrap_err();
-        assert!(e.to_string().contains("convo1") && e.to_string().contains("missing"), "{e}");
+        assert!(
+            e.to_string().contains("convo1") && e.to_string().contains("missing"),
+            "{e}"
+        );
         let check = |setup: &dyn Fn(), file: &str, words: &str| {
             write_all(&dir, &k, ",");
             setup();
@@ -377,19 +576,53 @@ mod external_files {
             assert!(e.contains(file), "{e} should name {file}");
             assert!(e.contains(words), "{e} should say {words}");
         };
-        check(&|| fs::remove_file(dir.join("r3.txt")).unwrap(), "r3.txt", "missing");
-        check(&|| fs::write(dir.join("r2.txt"), "1 2 3").unwrap(), "r2.txt", "expected 75");
+        check(
+            &|| fs::remove_file(dir.join("r3.txt")).unwrap(),
+            "r3.txt",
+            "missing",
+        );
+        check(
+            &|| fs::write(dir.join("r2.txt"), "1 2 3").unwrap(),
+            "r2.txt",
+            "expected 75",
+        );
         let line: Vec<String> = (0..75).map(|i| i.to_string()).collect();
-        check(&|| fs::write(dir.join("r4.txt"), line.join(",") + ",1").unwrap(), "r4.txt", "76 numbers");
-        check(&|| fs::write(dir.join("r1.txt"), line.join(",").replace("7,", "x7,")).unwrap(), "r1.txt", "not a number");
-        check(&|| fs::write(dir.join("r5.txt"), line.join(",").replace("9,", "inf,")).unwrap(), "r5.txt", "infinite");
+        check(
+            &|| fs::write(dir.join("r4.txt"), line.join(",") + ",1").unwrap(),
+            "r4.txt",
+            "76 numbers",
+        );
+        check(
+            &|| fs::write(dir.join("r1.txt"), line.join(",").replace("7,", "x7,")).unwrap(),
+            "r1.txt",
+            "not a number",
+        );
+        check(
+            &|| fs::write(dir.join("r5.txt"), line.join(",").replace("9,", "inf,")).unwrap(),
+            "r5.txt",
+            "infinite",
+        );
         // NaN marks a frame the method did not predict: read, to be charged by the protocol
         write_all(&dir, &k, ",");
         fs::write(dir.join("r5.txt"), vec!["NaN"; 75].join(",")).unwrap();
-        assert!(read_external(root.path(), &k).unwrap()[4].iter().all(|p| p.iter().all(|v| v.is_nan())));
-        check(&|| fs::write(dir.join("r6.txt"), line.join(",")).unwrap(), "r6.txt", "has 5 frames");
-        check(&|| fs::write(dir.join("r2.txt"), vec![b' '; 2 << 20]).unwrap(), "r2.txt", "bytes");
-        check(&|| fs::write(dir.join("r2.txt"), [0xff, 0xfe, 0x00]).unwrap(), "r2.txt", "UTF-8");
+        assert!(read_external(root.path(), &k).unwrap()[4]
+            .iter()
+            .all(|p| p.iter().all(|v| v.is_nan())));
+        check(
+            &|| fs::write(dir.join("r6.txt"), line.join(",")).unwrap(),
+            "r6.txt",
+            "has 5 frames",
+        );
+        check(
+            &|| fs::write(dir.join("r2.txt"), vec![b' '; 2 << 20]).unwrap(),
+            "r2.txt",
+            "bytes",
+        );
+        check(
+            &|| fs::write(dir.join("r2.txt"), [0xff, 0xfe, 0x00]).unwrap(),
+            "r2.txt",
+            "UTF-8",
+        );
         // a sequence name cannot escape the predictions folder
         let mut evil = k.clone();
         evil.meta.sequence = "../kinect".into();

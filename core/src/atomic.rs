@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 
 /// The temporary name used while `target` is being written.
 pub fn temp_path(target: &Path) -> PathBuf {
-    let mut name = target.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = target
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(format!(".{}.tmp", std::process::id()));
     target.with_file_name(name)
 }
@@ -35,8 +38,10 @@ pub fn write_bytes(target: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Serialise `value` as pretty JSON (with a final newline) and write it atomically.
 pub fn write_json<T: serde::Serialize>(target: &Path, value: &T) -> Result<()> {
-    let mut bytes = serde_json::to_vec_pretty(value)
-        .map_err(|e| CoreError::Json { path: target.to_path_buf(), source: e })?;
+    let mut bytes = serde_json::to_vec_pretty(value).map_err(|e| CoreError::Json {
+        path: target.to_path_buf(),
+        source: e,
+    })?;
     bytes.push(b'\n');
     write_bytes(target, &bytes)
 }

@@ -92,6 +92,8 @@ mod tests {
         .unwrap();
         assert_eq!(order.into_inner(), "ABABAB");
         assert_eq!((m, lo, hi), (0.5, 0.5, 0.5));
-        assert!(Steal::start().share().is_none_or(|s| (0.0..=1.0).contains(&s)));
+        assert!(Steal::start()
+            .share()
+            .is_none_or(|s| (0.0..=1.0).contains(&s)));
     }
 }

@@ -30,9 +30,15 @@ pub enum CoreError {
 
 impl CoreError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        CoreError::Io { path: path.into(), source }
+        CoreError::Io {
+            path: path.into(),
+            source,
+        }
     }
     pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        CoreError::Format { path: path.into(), message: message.into() }
+        CoreError::Format {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }

@@ -48,7 +48,10 @@ pub fn frame_time_ns(frame: u32, fps: f64) -> u64 {
 }
 
 fn to_nullable(values: &[f64]) -> Vec<Option<f64>> {
-    values.iter().map(|v| if v.is_finite() { Some(*v) } else { None }).collect()
+    values
+        .iter()
+        .map(|v| if v.is_finite() { Some(*v) } else { None })
+        .collect()
 }
 
 fn from_nullable(values: &[Option<f64>]) -> Vec<f64> {
@@ -106,7 +109,11 @@ impl KeypointsMsg {
     }
     /// Fraction of the 25 keypoints that were detected.
     pub fn visible_fraction(&self) -> f64 {
-        self.keypoints.chunks_exact(3).filter(|k| k[2] > 0.0).count() as f64 / 25.0
+        self.keypoints
+            .chunks_exact(3)
+            .filter(|k| k[2] > 0.0)
+            .count() as f64
+            / 25.0
     }
 }
 
@@ -227,7 +234,10 @@ pub struct SequenceWriter {
 }
 
 fn mcap_err(path: &Path, e: mcap::McapError) -> CoreError {
-    CoreError::Mcap { path: path.to_path_buf(), message: e.to_string() }
+    CoreError::Mcap {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 fn json_schema(title: &str, properties: serde_json::Value) -> Vec<u8> {
@@ -290,18 +300,50 @@ impl SequenceWriter {
             "foxglove.SceneUpdate",
             serde_json::json!({"deletions": {"type": "array"}, "entities": {"type": "array"}}),
         );
-        let add = |w: &mut mcap::Writer<BufWriter<File>>, name: &str, data: &[u8], topic: &str| -> Result<u16> {
-            let sid = w.add_schema(name, "jsonschema", data).map_err(|e| mcap_err(&tmp, e))?;
-            w.add_channel(sid, topic, "json", &BTreeMap::new()).map_err(|e| mcap_err(&tmp, e))
+        let add = |w: &mut mcap::Writer<BufWriter<File>>,
+                   name: &str,
+                   data: &[u8],
+                   topic: &str|
+         -> Result<u16> {
+            let sid = w
+                .add_schema(name, "jsonschema", data)
+                .map_err(|e| mcap_err(&tmp, e))?;
+            w.add_channel(sid, topic, "json", &BTreeMap::new())
+                .map_err(|e| mcap_err(&tmp, e))
         };
         let channels = Channels {
-            wearer_pc: add(&mut w, SCHEMA_POSE, &pose_schema, topics::WEARER_PERSON_CENTRIC)?,
+            wearer_pc: add(
+                &mut w,
+                SCHEMA_POSE,
+                &pose_schema,
+                topics::WEARER_PERSON_CENTRIC,
+            )?,
             wearer: add(&mut w, SCHEMA_POSE, &pose_schema, topics::WEARER_RELEASED)?,
-            interactee: add(&mut w, SCHEMA_POSE, &pose_schema, topics::INTERACTEE_RELEASED)?,
-            keypoints: add(&mut w, SCHEMA_KEYPOINTS, &kp_schema, topics::INTERACTEE_KEYPOINTS)?,
+            interactee: add(
+                &mut w,
+                SCHEMA_POSE,
+                &pose_schema,
+                topics::INTERACTEE_RELEASED,
+            )?,
+            keypoints: add(
+                &mut w,
+                SCHEMA_KEYPOINTS,
+                &kp_schema,
+                topics::INTERACTEE_KEYPOINTS,
+            )?,
             homography: add(&mut w, SCHEMA_HOMOGRAPHY, &h_schema, topics::HOMOGRAPHY)?,
-            scene_feature: add(&mut w, SCHEMA_SCENE_FEATURE, &s_schema, topics::SCENE_FEATURE)?,
-            image: add(&mut w, "foxglove.CompressedImage", &img_schema, topics::IMAGE)?,
+            scene_feature: add(
+                &mut w,
+                SCHEMA_SCENE_FEATURE,
+                &s_schema,
+                topics::SCENE_FEATURE,
+            )?,
+            image: add(
+                &mut w,
+                "foxglove.CompressedImage",
+                &img_schema,
+                topics::IMAGE,
+            )?,
             scene: add(&mut w, "foxglove.SceneUpdate", &scene_schema, topics::SCENE)?,
         };
         Ok(SequenceWriter {
@@ -316,7 +358,10 @@ impl SequenceWriter {
     }
 
     fn put(&mut self, channel: u16, frame: u32, value: &impl Serialize) -> Result<()> {
-        let data = serde_json::to_vec(value).map_err(|e| CoreError::Json { path: self.tmp.clone(), source: e })?;
+        let data = serde_json::to_vec(value).map_err(|e| CoreError::Json {
+            path: self.tmp.clone(),
+            source: e,
+        })?;
         let t = frame_time_ns(frame, self.fps);
         self.sequence += 1;
         let header = mcap::records::MessageHeader {
@@ -326,14 +371,22 @@ impl SequenceWriter {
             publish_time: t,
         };
         let tmp = self.tmp.clone();
-        let w = self.writer.as_mut().ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
-        w.write_to_known_channel(&header, &data).map_err(|e| mcap_err(&tmp, e))
+        let w = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
+        w.write_to_known_channel(&header, &data)
+            .map_err(|e| mcap_err(&tmp, e))
     }
 
     /// Write every channel of one frame. Frames must come in order 1, 2, ...
     pub fn write_frame(&mut self, rec: &FrameRecord<'_>) -> Result<()> {
         let set = self.capture.joint_set();
-        let flat: Vec<f64> = rec.wearer_released.iter().flat_map(|p| p.iter().copied()).collect();
+        let flat: Vec<f64> = rec
+            .wearer_released
+            .iter()
+            .flat_map(|p| p.iter().copied())
+            .collect();
         let released = PoseMsg {
             frame: rec.frame,
             joint_set: set,
@@ -344,9 +397,14 @@ impl SequenceWriter {
             body_id: rec.wearer_body_id,
         };
         self.put(self.channels.wearer, rec.frame, &released)?;
-        let (pc_positions, body_frame) = match BodyFrame::of_pose(self.capture, rec.wearer_released) {
+        let (pc_positions, body_frame) = match BodyFrame::of_pose(self.capture, rec.wearer_released)
+        {
             Ok(bf) => {
-                let pc: Vec<f64> = bf.apply_pose(rec.wearer_released).iter().flat_map(|p| p.iter().copied()).collect();
+                let pc: Vec<f64> = bf
+                    .apply_pose(rec.wearer_released)
+                    .iter()
+                    .flat_map(|p| p.iter().copied())
+                    .collect();
                 (to_nullable(&pc), Some(bf))
             }
             Err(_) => (vec![None; flat.len()], None),
@@ -377,7 +435,11 @@ impl SequenceWriter {
         self.put(self.channels.keypoints, rec.frame, rec.keypoints)?;
         self.put(self.channels.homography, rec.frame, rec.homography)?;
         if let Some((extractor, values)) = rec.scene {
-            let msg = SceneFeatureMsg { frame: rec.frame, extractor: extractor.to_string(), values: values.to_vec() };
+            let msg = SceneFeatureMsg {
+                frame: rec.frame,
+                extractor: extractor.to_string(),
+                values: values.to_vec(),
+            };
             self.put(self.channels.scene_feature, rec.frame, &msg)?;
         }
         let t = frame_time_ns(rec.frame, self.fps);
@@ -397,11 +459,17 @@ impl SequenceWriter {
     /// Write the metadata record and the summary, then rename into place.
     pub fn finish(mut self, meta: &SequenceMeta) -> Result<()> {
         let tmp = self.tmp.clone();
-        let mut w = self.writer.take().ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
+        let mut w = self
+            .writer
+            .take()
+            .ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
         let mut map = BTreeMap::new();
         map.insert(
             "json".to_string(),
-            serde_json::to_string(meta).map_err(|e| CoreError::Json { path: tmp.clone(), source: e })?,
+            serde_json::to_string(meta).map_err(|e| CoreError::Json {
+                path: tmp.clone(),
+                source: e,
+            })?,
         );
         map.insert("sequence".into(), meta.sequence.clone());
         map.insert("capture".into(), meta.capture.name().into());
@@ -409,11 +477,16 @@ impl SequenceWriter {
         map.insert("frames".into(), meta.frames.to_string());
         map.insert("fps".into(), meta.fps.to_string());
         map.insert("tool_version".into(), meta.tool_version.clone());
-        w.write_metadata(&mcap::records::Metadata { name: METADATA_NAME.into(), metadata: map })
-            .map_err(|e| mcap_err(&tmp, e))?;
+        w.write_metadata(&mcap::records::Metadata {
+            name: METADATA_NAME.into(),
+            metadata: map,
+        })
+        .map_err(|e| mcap_err(&tmp, e))?;
         w.finish().map_err(|e| mcap_err(&tmp, e))?;
         let buf = w.into_inner();
-        let file = buf.into_inner().map_err(|e| CoreError::io(&tmp, e.into_error()))?;
+        let file = buf
+            .into_inner()
+            .map_err(|e| CoreError::io(&tmp, e.into_error()))?;
         file.sync_all().map_err(|e| CoreError::io(&tmp, e))?;
         drop(file);
         crate::atomic::commit(&tmp, &self.target)
@@ -432,7 +505,11 @@ impl Drop for SequenceWriter {
 /// Both skeletons as a `foxglove.SceneUpdate`: line lists of bones, the wearer in its
 /// person-centric frame scaled to metres (1 shoulder width = 0.35 m), the interactee in the
 /// same released coordinates transformed by the wearer's frame.
-fn scene_update(capture: Capture, stamp: serde_json::Value, rec: &FrameRecord<'_>) -> serde_json::Value {
+fn scene_update(
+    capture: Capture,
+    stamp: serde_json::Value,
+    rec: &FrameRecord<'_>,
+) -> serde_json::Value {
     const METRES_PER_SHOULDER: f64 = 0.35;
     let set = capture.joint_set();
     let Ok(bf) = BodyFrame::of_pose(capture, rec.wearer_released) else {
@@ -464,7 +541,10 @@ fn scene_update(capture: Capture, stamp: serde_json::Value, rec: &FrameRecord<'_
             "triangles": [], "texts": [], "models": []
         })
     };
-    let mut entities = vec![entity("wearer", lines(rec.wearer_released, [0.1, 0.5, 1.0]))];
+    let mut entities = vec![entity(
+        "wearer",
+        lines(rec.wearer_released, [0.1, 0.5, 1.0]),
+    )];
     // Kinect interactees are normalised separately (their placement is not comparable), so
     // only Panoptic interactees, which share the world frame, are drawn.
     if let (Capture::Panoptic, Some(inter)) = (capture, rec.interactee_released) {
@@ -509,10 +589,20 @@ impl SequenceData {
         SequenceData {
             meta: self.meta.clone(),
             wearer_released: self.wearer_released[start..end].to_vec(),
-            wearer_confidence: self.wearer_confidence.as_ref().map(|c| c[start..end].to_vec()),
+            wearer_confidence: self
+                .wearer_confidence
+                .as_ref()
+                .map(|c| c[start..end].to_vec()),
             wearer_pc: self.wearer_pc[start..end].to_vec(),
-            body_frames: self.body_frames.get(start..end).map(<[_]>::to_vec).unwrap_or_default(),
-            interactee_released: self.interactee_released.as_ref().map(|v| v[start..end].to_vec()),
+            body_frames: self
+                .body_frames
+                .get(start..end)
+                .map(<[_]>::to_vec)
+                .unwrap_or_default(),
+            interactee_released: self
+                .interactee_released
+                .as_ref()
+                .map(|v| v[start..end].to_vec()),
             keypoints: self.keypoints[start..end].to_vec(),
             homography: self.homography[start..end].to_vec(),
             scene: self.scene.as_ref().map(|v| v[start..end].to_vec()),
@@ -530,7 +620,10 @@ pub fn read_meta(path: &Path) -> Result<SequenceMeta> {
 /// parsed by hand with every length bounds-checked (the `mcap` crate's summary parser
 /// allocates whatever a corrupt string length claims).
 fn metadata_json(path: &Path, at: u64, rec: &[u8]) -> Result<Option<String>> {
-    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
+    let bad = |m: String| CoreError::Mcap {
+        path: path.to_path_buf(),
+        message: m,
+    };
     struct Cursor<'a> {
         b: &'a [u8],
         i: usize,
@@ -567,19 +660,35 @@ fn metadata_json(path: &Path, at: u64, rec: &[u8]) -> Result<Option<String>> {
             return Ok(Some(v.to_string()));
         }
     }
-    Err(CoreError::format(path, "sequence metadata has no `json` entry"))
+    Err(CoreError::format(
+        path,
+        "sequence metadata has no `json` entry",
+    ))
 }
 
 /// The sequence metadata, found by walking the top-level records and reading only the
 /// Metadata ones (every other record is skipped with a seek).
 fn meta_of_file(path: &Path) -> Result<SequenceMeta> {
     let mut json = None;
-    walk_records(path, u64::MAX, |op| op == 0x0C, |at, _op, body| {
-        json = metadata_json(path, at, body)?;
-        Ok(json.is_none())
+    walk_records(
+        path,
+        u64::MAX,
+        |op| op == 0x0C,
+        |at, _op, body| {
+            json = metadata_json(path, at, body)?;
+            Ok(json.is_none())
+        },
+    )?;
+    let json = json.ok_or_else(|| {
+        CoreError::format(
+            path,
+            format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest"),
+        )
     })?;
-    let json = json.ok_or_else(|| CoreError::format(path, format!("no `{METADATA_NAME}` metadata record: not written by you2me-bench ingest")))?;
-    serde_json::from_str(&json).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })
+    serde_json::from_str(&json).map_err(|e| CoreError::Json {
+        path: path.to_path_buf(),
+        source: e,
+    })
 }
 
 /// Walk the top-level records of an MCAP file from disk, one record in memory at a time:
@@ -594,11 +703,16 @@ fn walk_records(
 ) -> Result<()> {
     use std::io::{Read, Seek, SeekFrom};
     let io = |e| CoreError::io(path, e);
-    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: m };
+    let bad = |m: String| CoreError::Mcap {
+        path: path.to_path_buf(),
+        message: m,
+    };
     let file = File::open(path).map_err(io)?;
     let size = file.metadata().map_err(io)?.len();
     if size > max_file_bytes {
-        return Err(bad(format!("{size} bytes: larger than the limit of {max_file_bytes}")));
+        return Err(bad(format!(
+            "{size} bytes: larger than the limit of {max_file_bytes}"
+        )));
     }
     let mut r = std::io::BufReader::with_capacity(1 << 16, file);
     const MAGIC: u64 = 8;
@@ -614,11 +728,15 @@ fn walk_records(
         let op = head[0];
         let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
         if len > size - at - 9 {
-            return Err(bad(format!("record at byte {at} runs past the end of the file")));
+            return Err(bad(format!(
+                "record at byte {at} runs past the end of the file"
+            )));
         }
         if want(op) {
             if len > MAX_CHUNK_BYTES {
-                return Err(bad(format!("record at byte {at} claims {len} bytes (limit {MAX_CHUNK_BYTES})")));
+                return Err(bad(format!(
+                    "record at byte {at} claims {len} bytes (limit {MAX_CHUNK_BYTES})"
+                )));
             }
             body.resize(len as usize, 0);
             r.read_exact(&mut body).map_err(io)?;
@@ -664,9 +782,16 @@ fn stream_messages(
                 channels.insert(c.id, (c.topic, c.schema_id));
             }
             mcap::records::Record::Message { header, data } => {
-                let (topic, schema_id) = channels
-                    .get(&header.channel_id)
-                    .ok_or_else(|| CoreError::Mcap { path: path.to_path_buf(), message: format!("message at byte {at} on unknown channel {}", header.channel_id) })?;
+                let (topic, schema_id) =
+                    channels
+                        .get(&header.channel_id)
+                        .ok_or_else(|| CoreError::Mcap {
+                            path: path.to_path_buf(),
+                            message: format!(
+                                "message at byte {at} on unknown channel {}",
+                                header.channel_id
+                            ),
+                        })?;
                 if keep(topic) {
                     let schema = schemas.get(schema_id).map(String::as_str).unwrap_or("");
                     return f(topic, schema, header.log_time, &data);
@@ -680,14 +805,20 @@ fn stream_messages(
     // Besides schemas, channels, messages and chunks, the small records whose strings and maps
     // a corrupt file could overrun (indexes, statistics, metadata) are read and checked, so a
     // damaged file is refused as a whole as before; message indexes and attachments are skipped.
-    let read = |op: u8| matches!(op, 0x03 | 0x04 | 0x05 | 0x06 | 0x08 | 0x0A | 0x0B | 0x0C | 0x0D);
+    let read = |op: u8| {
+        matches!(
+            op,
+            0x03 | 0x04 | 0x05 | 0x06 | 0x08 | 0x0A | 0x0B | 0x0C | 0x0D
+        )
+    };
     walk_records(path, max_file_bytes, read, |at, op, body| {
         if op == 0x06 {
             let data = chunk_records(path, at as usize, body)?;
             let mut i = 0usize;
             while i < data.len() && go_on {
                 let inner_op = data[i];
-                let len = u64::from_le_bytes(data[i + 1..i + 9].try_into().unwrap_or([0; 8])) as usize;
+                let len =
+                    u64::from_le_bytes(data[i + 1..i + 9].try_into().unwrap_or([0; 8])) as usize;
                 go_on = on_record(at, inner_op, &data[i + 9..i + 9 + len])?;
                 i += 9 + len;
             }
@@ -717,16 +848,29 @@ fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
     let was = GUARDED.with(|g| g.replace(true));
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(was));
-    r.unwrap_or_else(|_| Err(CoreError::Mcap { path: path.to_path_buf(), message: "corrupt records (reader panicked)".into() }))
+    r.unwrap_or_else(|_| {
+        Err(CoreError::Mcap {
+            path: path.to_path_buf(),
+            message: "corrupt records (reader panicked)".into(),
+        })
+    })
 }
 
 /// The metadata's frame count, refused when the file is too small to hold that many frames
 /// (each frame's messages take at least a byte even compressed), so that a corrupt count
 /// cannot make the reader allocate per-frame slots for billions of frames.
 fn frames_within_file(path: &Path, meta: &SequenceMeta) -> Result<usize> {
-    let size = std::fs::metadata(path).map_err(|e| CoreError::io(path, e))?.len();
+    let size = std::fs::metadata(path)
+        .map_err(|e| CoreError::io(path, e))?
+        .len();
     if meta.frames as u64 > size {
-        return Err(CoreError::format(path, format!("metadata claims {} frames, more than a {size}-byte file can hold", meta.frames)));
+        return Err(CoreError::format(
+            path,
+            format!(
+                "metadata claims {} frames, more than a {size}-byte file can hold",
+                meta.frames
+            ),
+        ));
     }
     Ok(meta.frames as usize)
 }
@@ -748,16 +892,19 @@ enum Field {
 fn check_fields(path: &Path, at: usize, op: u8, body: &[u8]) -> Result<()> {
     use Field::*;
     let layout: &[Field] = match op {
-        0x03 => &[Fixed(2), Str, Str, Bytes32],                                  // Schema
-        0x04 => &[Fixed(4), Str, Str, StrMap],                                   // Channel
-        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)],                 // ChunkIndex
-        0x0A => &[Fixed(40), Str, Str],                                          // AttachmentIndex
-        0x0B => &[Fixed(8 + 2 + 4 * 4 + 16), Bytes32],                           // Statistics
-        0x0C => &[Str, StrMap],                                                  // Metadata
-        0x0D => &[Fixed(16), Str],                                               // MetadataIndex
+        0x03 => &[Fixed(2), Str, Str, Bytes32], // Schema
+        0x04 => &[Fixed(4), Str, Str, StrMap],  // Channel
+        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)], // ChunkIndex
+        0x0A => &[Fixed(40), Str, Str],         // AttachmentIndex
+        0x0B => &[Fixed(8 + 2 + 4 * 4 + 16), Bytes32], // Statistics
+        0x0C => &[Str, StrMap],                 // Metadata
+        0x0D => &[Fixed(16), Str],              // MetadataIndex
         _ => return Ok(()),
     };
-    let bad = || CoreError::Mcap { path: path.to_path_buf(), message: format!("record {op:#04x} at byte {at}: a length runs past the record") };
+    let bad = || CoreError::Mcap {
+        path: path.to_path_buf(),
+        message: format!("record {op:#04x} at byte {at}: a length runs past the record"),
+    };
     let take_len = |i: &mut usize| -> Result<usize> {
         let b = body.get(*i..*i + 4).ok_or_else(bad)?;
         *i += 4;
@@ -799,31 +946,60 @@ fn check_fields(path: &Path, at: usize, op: u8, body: &[u8]) -> Result<()> {
 /// record inside fits in the decompressed data (the `mcap` reader allocates whatever an inner
 /// record claims): every inner record's 9-byte header and body lie inside the returned bytes.
 fn chunk_records<'a>(path: &Path, at: usize, body: &'a [u8]) -> Result<std::borrow::Cow<'a, [u8]>> {
-    let bad = |m: String| CoreError::Mcap { path: path.to_path_buf(), message: format!("chunk at byte {at}: {m}") };
-    let u64_at = |o: usize| body.get(o..o + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let bad = |m: String| CoreError::Mcap {
+        path: path.to_path_buf(),
+        message: format!("chunk at byte {at}: {m}"),
+    };
+    let u64_at = |o: usize| {
+        body.get(o..o + 8)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+    };
     let uncompressed = u64_at(16).ok_or_else(|| bad("truncated header".into()))?;
     if uncompressed > MAX_CHUNK_BYTES {
-        return Err(bad(format!("claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})")));
+        return Err(bad(format!(
+            "claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})"
+        )));
     }
-    let clen = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize).ok_or_else(|| bad("truncated header".into()))?;
-    let comp_end = 32usize.checked_add(clen).filter(|&e| e <= body.len()).ok_or_else(|| bad("bad compression name".into()))?;
-    let compression = std::str::from_utf8(&body[32..comp_end]).map_err(|_| bad("bad compression name".into()))?;
+    let clen = body
+        .get(28..32)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize)
+        .ok_or_else(|| bad("truncated header".into()))?;
+    let comp_end = 32usize
+        .checked_add(clen)
+        .filter(|&e| e <= body.len())
+        .ok_or_else(|| bad("bad compression name".into()))?;
+    let compression =
+        std::str::from_utf8(&body[32..comp_end]).map_err(|_| bad("bad compression name".into()))?;
     let rlen = u64_at(comp_end).ok_or_else(|| bad("truncated header".into()))?;
-    let records = body.get(comp_end + 8..).filter(|r| r.len() as u64 >= rlen).ok_or_else(|| bad("records run past the chunk".into()))?;
+    let records = body
+        .get(comp_end + 8..)
+        .filter(|r| r.len() as u64 >= rlen)
+        .ok_or_else(|| bad("records run past the chunk".into()))?;
     let records = &records[..rlen as usize];
     let data: std::borrow::Cow<'a, [u8]> = match compression {
         "" => std::borrow::Cow::Borrowed(records),
-        "zstd" => std::borrow::Cow::Owned(zstd::bulk::decompress(records, uncompressed as usize).map_err(|e| bad(format!("zstd: {e}")))?),
+        "zstd" => std::borrow::Cow::Owned(
+            zstd::bulk::decompress(records, uncompressed as usize)
+                .map_err(|e| bad(format!("zstd: {e}")))?,
+        ),
         other => return Err(bad(format!("unsupported chunk compression {other:?}"))),
     };
     if data.len() as u64 != uncompressed {
-        return Err(bad(format!("decompresses to {} bytes, header says {uncompressed}", data.len())));
+        return Err(bad(format!(
+            "decompresses to {} bytes, header says {uncompressed}",
+            data.len()
+        )));
     }
     let mut i = 0usize;
     while i < data.len() {
-        let len = data.get(i + 1..i + 9).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad("truncated inner record".into()))?;
+        let len = data
+            .get(i + 1..i + 9)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+            .ok_or_else(|| bad("truncated inner record".into()))?;
         if len > (data.len() - i - 9) as u64 {
-            return Err(bad(format!("inner record at offset {i} claims {len} bytes")));
+            return Err(bad(format!(
+                "inner record at offset {i} claims {len} bytes"
+            )));
         }
         i += 9 + len as usize;
     }
@@ -837,10 +1013,18 @@ pub const MAX_OUTSIDE_MCAP_BYTES: u64 = 16 << 30;
 /// outside (e.g. a ROS 2 bag in MCAP storage), in file order, with the same record checks and
 /// panic guard as [`load_sequence`]. Chunks compressed with anything but zstd or nothing are
 /// refused by the reader with an error naming the file.
-pub fn for_each_mcap_message<E: From<CoreError>>(path: &Path, mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
+pub fn for_each_mcap_message<E: From<CoreError>>(
+    path: &Path,
+    mut f: impl FnMut(&str, &str, u64, &[u8]) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
     let mut caller = CallerError::new();
     let walked = guarded(path, || {
-        stream_messages(path, MAX_OUTSIDE_MCAP_BYTES, &|_| true, &mut |topic, schema, log_ns, data| caller.keep(f(topic, schema, log_ns, data)))
+        stream_messages(
+            path,
+            MAX_OUTSIDE_MCAP_BYTES,
+            &|_| true,
+            &mut |topic, schema, log_ns, data| caller.keep(f(topic, schema, log_ns, data)),
+        )
     });
     caller.finish(walked)
 }
@@ -907,7 +1091,11 @@ pub fn stream_sequence<E: From<CoreError>>(
     mut f: impl FnMut(SequenceData) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
     let mut caller = CallerError::new();
-    let walked = guarded(path, || read_blocks(path, block_frames.max(1), &mut |block| caller.keep(f(block))));
+    let walked = guarded(path, || {
+        read_blocks(path, block_frames.max(1), &mut |block| {
+            caller.keep(f(block))
+        })
+    });
     caller.finish(walked)
 }
 
@@ -925,20 +1113,31 @@ pub fn stream_wearer_released<E: From<CoreError>>(
         let n = frames_within_file(path, &meta)?;
         let set = meta.capture.joint_set();
         let mut next = 0usize;
-        stream_messages(path, u64::MAX, &|t| t == topics::WEARER_RELEASED, &mut |_topic, _schema, _log_ns, data| {
-            let p: PoseMsg = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
-            if p.frame as usize != next + 1 {
-                return Err(CoreError::format(
+        stream_messages(
+            path,
+            u64::MAX,
+            &|t| t == topics::WEARER_RELEASED,
+            &mut |_topic, _schema, _log_ns, data| {
+                let p: PoseMsg = serde_json::from_slice(data).map_err(|e| CoreError::Json {
+                    path: path.to_path_buf(),
+                    source: e,
+                })?;
+                if p.frame as usize != next + 1 {
+                    return Err(CoreError::format(
                     path,
                     format!("frame {}: released wearer pose where frame {} was due (the file is not in frame order)", p.frame, next + 1),
                 ));
-            }
-            let pose = pose_of(path, set, &p)?;
-            next += 1;
-            caller.keep(f(next - 1, &pose, p.confidence.as_deref()))
-        })?;
+                }
+                let pose = pose_of(path, set, &p)?;
+                next += 1;
+                caller.keep(f(next - 1, &pose, p.confidence.as_deref()))
+            },
+        )?;
         if !caller.failed() && next != n {
-            return Err(CoreError::format(path, format!("frame {}: no released wearer pose message", next + 1)));
+            return Err(CoreError::format(
+                path,
+                format!("frame {}: no released wearer pose message", next + 1),
+            ));
         }
         Ok(())
     });
@@ -988,9 +1187,20 @@ impl BlockSlots {
 
     /// The finished block, or an error naming the first frame (1-based) that lacks a message;
     /// `later` is the frame whose message closed the block early, if one did.
-    fn into_block(self, path: &Path, meta: &SequenceMeta, later: Option<u32>) -> Result<SequenceData> {
+    fn into_block(
+        self,
+        path: &Path,
+        meta: &SequenceMeta,
+        later: Option<u32>,
+    ) -> Result<SequenceData> {
         let start = self.start;
-        fn all<T>(path: &Path, start: usize, v: Vec<Option<T>>, what: &str, later: Option<u32>) -> Result<Vec<T>> {
+        fn all<T>(
+            path: &Path,
+            start: usize,
+            v: Vec<Option<T>>,
+            what: &str,
+            later: Option<u32>,
+        ) -> Result<Vec<T>> {
             let mut out = Vec::with_capacity(v.len());
             for (i, x) in v.into_iter().enumerate() {
                 out.push(x.ok_or_else(|| {
@@ -1005,12 +1215,36 @@ impl BlockSlots {
         }
         let n = self.len();
         let has_conf = n > 0 && self.wearer_conf.iter().all(|c| c.is_some());
-        let interactee_released = if meta.has_interactee_3d { Some(all(path, start, self.interactee, "interactee pose", later)?) } else { None };
-        let scene = if meta.scene_extractor.is_some() { Some(all(path, start, self.scene, "scene feature", later)?) } else { None };
+        let interactee_released = if meta.has_interactee_3d {
+            Some(all(path, start, self.interactee, "interactee pose", later)?)
+        } else {
+            None
+        };
+        let scene = if meta.scene_extractor.is_some() {
+            Some(all(path, start, self.scene, "scene feature", later)?)
+        } else {
+            None
+        };
         Ok(SequenceData {
-            wearer_released: all(path, start, self.wearer_released, "released wearer pose", later)?,
-            wearer_confidence: if has_conf { Some(self.wearer_conf.into_iter().flatten().collect()) } else { None },
-            wearer_pc: all(path, start, self.wearer_pc, "person-centric wearer pose", later)?,
+            wearer_released: all(
+                path,
+                start,
+                self.wearer_released,
+                "released wearer pose",
+                later,
+            )?,
+            wearer_confidence: if has_conf {
+                Some(self.wearer_conf.into_iter().flatten().collect())
+            } else {
+                None
+            },
+            wearer_pc: all(
+                path,
+                start,
+                self.wearer_pc,
+                "person-centric wearer pose",
+                later,
+            )?,
             body_frames: self.body_frames,
             interactee_released,
             keypoints: all(path, start, self.keypoints, "keypoints", later)?,
@@ -1023,7 +1257,11 @@ impl BlockSlots {
 }
 
 /// The reader behind [`load_sequence`] and [`stream_sequence`]; `f` returns whether to go on.
-fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData) -> Result<bool>) -> Result<()> {
+fn read_blocks(
+    path: &Path,
+    block_frames: usize,
+    f: &mut dyn FnMut(SequenceData) -> Result<bool>,
+) -> Result<()> {
     let meta = meta_of_file(path)?;
     let n = frames_within_file(path, &meta)?;
     let set = meta.capture.joint_set();
@@ -1042,72 +1280,91 @@ fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData)
                 | topics::SCENE_FEATURE
         )
     };
-    stream_messages(path, u64::MAX, &wanted, &mut |topic, _schema, _log_ns, data| {
-        let json_err = |e| CoreError::Json { path: path.to_path_buf(), source: e };
-        // Every message names its frame; find (and, moving forward, open) its block.
-        let mut slot = |frame: u32| -> Result<Option<usize>> {
-            if frame == 0 || frame as usize > n {
-                return Err(bad(frame, "frame number outside 1..=frames"));
-            }
-            let i = frame as usize - 1;
-            if i < slots.start {
-                return Err(bad(
+    stream_messages(
+        path,
+        u64::MAX,
+        &wanted,
+        &mut |topic, _schema, _log_ns, data| {
+            let json_err = |e| CoreError::Json {
+                path: path.to_path_buf(),
+                source: e,
+            };
+            // Every message names its frame; find (and, moving forward, open) its block.
+            let mut slot = |frame: u32| -> Result<Option<usize>> {
+                if frame == 0 || frame as usize > n {
+                    return Err(bad(frame, "frame number outside 1..=frames"));
+                }
+                let i = frame as usize - 1;
+                if i < slots.start {
+                    return Err(bad(
                     frame,
                     &format!("message after one of frame {}: the file is not in frame order (re-ingest it)", slots.start + 1),
                 ));
-            }
-            while i >= slots.start + slots.len() {
-                let next = slots.start + slots.len();
-                let done = std::mem::replace(&mut slots, BlockSlots::new(next, block_len(next)));
-                if !f(done.into_block(path, &meta, Some(frame))?)? {
-                    stopped = true;
-                    return Ok(None);
                 }
-            }
-            Ok(Some(i - slots.start))
-        };
-        match topic {
-            topics::WEARER_RELEASED | topics::WEARER_PERSON_CENTRIC | topics::INTERACTEE_RELEASED => {
-                let p: PoseMsg = serde_json::from_slice(data).map_err(json_err)?;
-                let Some(i) = slot(p.frame)? else { return Ok(false) };
-                let pose = pose_of(path, set, &p)?;
-                match topic {
-                    topics::WEARER_RELEASED => {
-                        slots.wearer_released[i] = Some(pose);
-                        slots.wearer_conf[i] = p.confidence;
+                while i >= slots.start + slots.len() {
+                    let next = slots.start + slots.len();
+                    let done =
+                        std::mem::replace(&mut slots, BlockSlots::new(next, block_len(next)));
+                    if !f(done.into_block(path, &meta, Some(frame))?)? {
+                        stopped = true;
+                        return Ok(None);
                     }
-                    topics::WEARER_PERSON_CENTRIC => {
-                        slots.wearer_pc[i] = Some(pose);
-                        slots.body_frames[i] = p.body_frame;
+                }
+                Ok(Some(i - slots.start))
+            };
+            match topic {
+                topics::WEARER_RELEASED
+                | topics::WEARER_PERSON_CENTRIC
+                | topics::INTERACTEE_RELEASED => {
+                    let p: PoseMsg = serde_json::from_slice(data).map_err(json_err)?;
+                    let Some(i) = slot(p.frame)? else {
+                        return Ok(false);
+                    };
+                    let pose = pose_of(path, set, &p)?;
+                    match topic {
+                        topics::WEARER_RELEASED => {
+                            slots.wearer_released[i] = Some(pose);
+                            slots.wearer_conf[i] = p.confidence;
+                        }
+                        topics::WEARER_PERSON_CENTRIC => {
+                            slots.wearer_pc[i] = Some(pose);
+                            slots.body_frames[i] = p.body_frame;
+                        }
+                        _ => slots.interactee[i] = Some(pose),
                     }
-                    _ => slots.interactee[i] = Some(pose),
                 }
-            }
-            topics::INTERACTEE_KEYPOINTS => {
-                let k: KeypointsMsg = serde_json::from_slice(data).map_err(json_err)?;
-                let Some(i) = slot(k.frame)? else { return Ok(false) };
-                if k.keypoints.len() != 75 {
-                    return Err(bad(k.frame, "keypoints must have 75 values"));
+                topics::INTERACTEE_KEYPOINTS => {
+                    let k: KeypointsMsg = serde_json::from_slice(data).map_err(json_err)?;
+                    let Some(i) = slot(k.frame)? else {
+                        return Ok(false);
+                    };
+                    if k.keypoints.len() != 75 {
+                        return Err(bad(k.frame, "keypoints must have 75 values"));
+                    }
+                    slots.keypoints[i] = Some(k);
                 }
-                slots.keypoints[i] = Some(k);
-            }
-            topics::HOMOGRAPHY => {
-                let h: HomographyMsg = serde_json::from_slice(data).map_err(json_err)?;
-                let Some(i) = slot(h.frame)? else { return Ok(false) };
-                if h.values.len() != 135 {
-                    return Err(bad(h.frame, "homography stack must have 135 values"));
+                topics::HOMOGRAPHY => {
+                    let h: HomographyMsg = serde_json::from_slice(data).map_err(json_err)?;
+                    let Some(i) = slot(h.frame)? else {
+                        return Ok(false);
+                    };
+                    if h.values.len() != 135 {
+                        return Err(bad(h.frame, "homography stack must have 135 values"));
+                    }
+                    slots.homography[i] = Some(h.values);
                 }
-                slots.homography[i] = Some(h.values);
+                topics::SCENE_FEATURE => {
+                    let s: SceneFeatureMsg = serde_json::from_slice(data).map_err(json_err)?;
+                    let Some(i) = slot(s.frame)? else {
+                        return Ok(false);
+                    };
+                    slots.scene[i] = Some(s.values);
+                }
+                _ => {}
             }
-            topics::SCENE_FEATURE => {
-                let s: SceneFeatureMsg = serde_json::from_slice(data).map_err(json_err)?;
-                let Some(i) = slot(s.frame)? else { return Ok(false) };
-                slots.scene[i] = Some(s.values);
-            }
-            _ => {}
-        }
-        Ok(true)
-    })?;
+            Ok(true)
+        },
+    )?;
     if stopped {
         return Ok(());
     }
@@ -1116,7 +1373,10 @@ fn read_blocks(path: &Path, block_frames: usize, f: &mut dyn FnMut(SequenceData)
     loop {
         let next = slots.start + slots.len();
         let last = next >= n;
-        let done = std::mem::replace(&mut slots, BlockSlots::new(next, if last { 0 } else { block_len(next) }));
+        let done = std::mem::replace(
+            &mut slots,
+            BlockSlots::new(next, if last { 0 } else { block_len(next) }),
+        );
         if !f(done.into_block(path, &meta, None)?)? || last {
             return Ok(());
         }
@@ -1159,19 +1419,34 @@ fn inspect_unguarded(path: &Path) -> Result<Inspection> {
     let summary = mcap::Summary::read(&buf)
         .map_err(|e| mcap_err(path, e))?
         .ok_or_else(|| CoreError::format(path, "MCAP has no summary section"))?;
-    let stats = summary.stats.clone().ok_or_else(|| CoreError::format(path, "MCAP has no statistics record"))?;
+    let stats = summary
+        .stats
+        .clone()
+        .ok_or_else(|| CoreError::format(path, "MCAP has no statistics record"))?;
     let mut channels: Vec<ChannelSummary> = summary
         .channels
         .values()
         .map(|c| ChannelSummary {
             topic: c.topic.clone(),
-            schema: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
+            schema: c
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default(),
             message_encoding: c.message_encoding.clone(),
-            messages: stats.channel_message_counts.get(&c.id).copied().unwrap_or(0),
+            messages: stats
+                .channel_message_counts
+                .get(&c.id)
+                .copied()
+                .unwrap_or(0),
         })
         .collect();
     channels.sort_by(|a, b| a.topic.cmp(&b.topic));
-    let mut compression: Vec<String> = summary.chunk_indexes.iter().map(|c| c.compression.clone()).collect();
+    let mut compression: Vec<String> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| c.compression.clone())
+        .collect();
     compression.sort();
     compression.dedup();
     Ok(Inspection {
@@ -1196,14 +1471,21 @@ pub fn load_images(path: &Path) -> Result<Vec<Vec<u8>>> {
 fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
     let (meta, n) = image_meta(path)?;
     let mut out: Vec<Option<Vec<u8>>> = vec![None; n];
-    stream_messages(path, u64::MAX, &|t| t == topics::IMAGE, &mut |_topic, _schema, _log_ns, data| {
-        let (frame, bytes) = image_of(path, &meta, n, data)?;
-        out[frame - 1] = Some(bytes);
-        Ok(true)
-    })?;
+    stream_messages(
+        path,
+        u64::MAX,
+        &|t| t == topics::IMAGE,
+        &mut |_topic, _schema, _log_ns, data| {
+            let (frame, bytes) = image_of(path, &meta, n, data)?;
+            out[frame - 1] = Some(bytes);
+            Ok(true)
+        },
+    )?;
     out.into_iter()
         .enumerate()
-        .map(|(i, b)| b.ok_or_else(|| CoreError::format(path, format!("frame {}: no image", i + 1))))
+        .map(|(i, b)| {
+            b.ok_or_else(|| CoreError::format(path, format!("frame {}: no image", i + 1)))
+        })
         .collect()
 }
 
@@ -1211,14 +1493,22 @@ fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
 fn image_meta(path: &Path) -> Result<(SequenceMeta, usize)> {
     let meta = meta_of_file(path)?;
     if !meta.has_images {
-        return Err(CoreError::format(path, "ingested without images (--no-images); re-ingest to use the frames"));
+        return Err(CoreError::format(
+            path,
+            "ingested without images (--no-images); re-ingest to use the frames",
+        ));
     }
     let n = frames_within_file(path, &meta)?;
     Ok((meta, n))
 }
 
 /// The frame number (1-based, from the image's time stamp) and JPEG bytes of an image message.
-fn image_of(path: &Path, meta: &SequenceMeta, frames: usize, data: &[u8]) -> Result<(usize, Vec<u8>)> {
+fn image_of(
+    path: &Path,
+    meta: &SequenceMeta,
+    frames: usize,
+    data: &[u8],
+) -> Result<(usize, Vec<u8>)> {
     #[derive(Deserialize)]
     struct Img {
         timestamp: Stamp,
@@ -1229,11 +1519,17 @@ fn image_of(path: &Path, meta: &SequenceMeta, frames: usize, data: &[u8]) -> Res
         sec: u64,
         nsec: u64,
     }
-    let img: Img = serde_json::from_slice(data).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })?;
+    let img: Img = serde_json::from_slice(data).map_err(|e| CoreError::Json {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
     let t = img.timestamp.sec as f64 + img.timestamp.nsec as f64 * 1e-9;
     let frame = (t * meta.fps).round() as usize + 1;
     if frame == 0 || frame > frames {
-        return Err(CoreError::format(path, format!("image at {t} s is outside the sequence")));
+        return Err(CoreError::format(
+            path,
+            format!("image at {t} s is outside the sequence"),
+        ));
     }
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(img.data.as_bytes())
@@ -1285,14 +1581,23 @@ impl ImageStream {
                 }
             })
             .map_err(|e| CoreError::io(path, e))?;
-        Ok(ImageStream { path: path.to_path_buf(), next: 0, frames: n, images: Some(images), reader: Some(reader) })
+        Ok(ImageStream {
+            path: path.to_path_buf(),
+            next: 0,
+            frames: n,
+            images: Some(images),
+            reader: Some(reader),
+        })
     }
 
     /// The JPEG bytes of the next frame.
     pub fn next_frame(&mut self) -> Result<Vec<u8>> {
         let frame = self.next + 1;
         if frame > self.frames {
-            return Err(CoreError::format(&self.path, format!("frame {frame}: past the sequence's {} frames", self.frames)));
+            return Err(CoreError::format(
+                &self.path,
+                format!("frame {frame}: past the sequence's {} frames", self.frames),
+            ));
         }
         match self.images.as_ref().and_then(|rx| rx.recv().ok()) {
             Some(Ok(bytes)) => {
@@ -1303,7 +1608,10 @@ impl ImageStream {
                 self.images = None;
                 Err(e)
             }
-            None => Err(CoreError::format(&self.path, format!("frame {frame}: no image"))),
+            None => Err(CoreError::format(
+                &self.path,
+                format!("frame {frame}: no image"),
+            )),
         }
     }
 }
@@ -1323,7 +1631,8 @@ mod fuzz_regressions {
     /// clean error.
     #[test]
     fn fuzzer_findings_are_errors() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fuzz/artifacts/mcap_sequence");
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fuzz/artifacts/mcap_sequence");
         let mut n = 0;
         for e in std::fs::read_dir(&dir).unwrap().flatten() {
             let p = e.path();
@@ -1350,11 +1659,32 @@ mod block_tests {
         let j = capture.joint_set().len();
         let mut w = SequenceWriter::create(path, capture, 30.0).unwrap();
         for &f in order {
-            let pose: Vec<[f64; 3]> = (0..j).map(|k| [k as f64 + f as f64 * 0.01, -(k as f64), 0.5 * k as f64 + 1.0]).collect();
+            let pose: Vec<[f64; 3]> = (0..j)
+                .map(|k| {
+                    [
+                        k as f64 + f as f64 * 0.01,
+                        -(k as f64),
+                        0.5 * k as f64 + 1.0,
+                    ]
+                })
+                .collect();
             let inter: Vec<[f64; 3]> = pose.iter().map(|p| [p[0] + 100.0, p[1], p[2]]).collect();
-            let conf: Vec<f64> = (0..j).map(|k| if (k + f as usize) % 5 == 0 { -1.0 } else { 0.9 }).collect();
-            let kp = KeypointsMsg { frame: f, image_width: 640, image_height: 480, people: Some(1), chosen: Some(0), keypoints: vec![f as f64; 75] };
-            let h = HomographyMsg { frame: f, source: "shipped".into(), values: vec![f as f64 * 0.5; 135] };
+            let conf: Vec<f64> = (0..j)
+                .map(|k| if (k + f as usize) % 5 == 0 { -1.0 } else { 0.9 })
+                .collect();
+            let kp = KeypointsMsg {
+                frame: f,
+                image_width: 640,
+                image_height: 480,
+                people: Some(1),
+                chosen: Some(0),
+                keypoints: vec![f as f64; 75],
+            };
+            let h = HomographyMsg {
+                frame: f,
+                source: "shipped".into(),
+                values: vec![f as f64 * 0.5; 135],
+            };
             let scene = vec![f as f32; 4];
             w.write_frame(&FrameRecord {
                 frame: f,
@@ -1423,15 +1753,29 @@ mod block_tests {
                 at += b.frames();
             }
             assert_eq!(at, 23);
-            let cat = |f: &dyn Fn(&SequenceData) -> Vec<Pose>| got.iter().flat_map(f).collect::<Vec<Pose>>();
-            assert_eq!(bits(&cat(&|b| b.wearer_released.clone())), bits(&whole.wearer_released));
+            let cat = |f: &dyn Fn(&SequenceData) -> Vec<Pose>| {
+                got.iter().flat_map(f).collect::<Vec<Pose>>()
+            };
+            assert_eq!(
+                bits(&cat(&|b| b.wearer_released.clone())),
+                bits(&whole.wearer_released)
+            );
             assert_eq!(bits(&cat(&|b| b.wearer_pc.clone())), bits(&whole.wearer_pc));
-            assert_eq!(bits(&cat(&|b| b.interactee_released.clone().unwrap())), bits(whole.interactee_released.as_ref().unwrap()));
-            let conf: Vec<Vec<f64>> = got.iter().flat_map(|b| b.wearer_confidence.clone().unwrap()).collect();
+            assert_eq!(
+                bits(&cat(&|b| b.interactee_released.clone().unwrap())),
+                bits(whole.interactee_released.as_ref().unwrap())
+            );
+            let conf: Vec<Vec<f64>> = got
+                .iter()
+                .flat_map(|b| b.wearer_confidence.clone().unwrap())
+                .collect();
             assert_eq!(&conf, whole.wearer_confidence.as_ref().unwrap());
             let hom: Vec<Vec<f64>> = got.iter().flat_map(|b| b.homography.clone()).collect();
             assert_eq!(hom, whole.homography);
-            let kp: Vec<u32> = got.iter().flat_map(|b| b.keypoints.iter().map(|k| k.frame)).collect();
+            let kp: Vec<u32> = got
+                .iter()
+                .flat_map(|b| b.keypoints.iter().map(|k| k.frame))
+                .collect();
             assert_eq!(kp, (1..=23).collect::<Vec<u32>>());
             let sc: Vec<Vec<f32>> = got.iter().flat_map(|b| b.scene.clone().unwrap()).collect();
             assert_eq!(&sc, whole.scene.as_ref().unwrap());
@@ -1441,7 +1785,10 @@ mod block_tests {
         let mut first: Vec<Pose> = Vec::new();
         stream_wearer_released::<CoreError>(&path, |i, p, c| {
             assert_eq!(i, first.len());
-            assert_eq!(c.map(<[f64]>::to_vec), Some(whole.wearer_confidence.as_ref().unwrap()[i].clone()));
+            assert_eq!(
+                c.map(<[f64]>::to_vec),
+                Some(whole.wearer_confidence.as_ref().unwrap()[i].clone())
+            );
             first.push(p.clone());
             Ok(())
         })
@@ -1451,7 +1798,11 @@ mod block_tests {
         let mut seen = 0;
         let r = stream_sequence::<CoreError>(&path, 5, |_| {
             seen += 1;
-            if seen == 2 { Err(CoreError::format(Path::new("x"), "stop")) } else { Ok(()) }
+            if seen == 2 {
+                Err(CoreError::format(Path::new("x"), "stop"))
+            } else {
+                Ok(())
+            }
         });
         assert!(r.unwrap_err().to_string().contains("stop"));
         assert_eq!(seen, 2);
@@ -1465,9 +1816,16 @@ mod block_tests {
         let path = dir.path().join("o.mcap");
         write_frames(&path, 4, &[1, 3, 2, 4]);
         assert_eq!(load_sequence(&path).unwrap().frames(), 4);
-        let e = stream_sequence::<CoreError>(&path, 2, |_| Ok(())).unwrap_err().to_string();
-        assert!(e.contains("frame 2") && e.contains("frame 3") && e.contains("not in frame order"), "{e}");
-        let e = stream_wearer_released::<CoreError>(&path, |_, _, _| Ok(())).unwrap_err().to_string();
+        let e = stream_sequence::<CoreError>(&path, 2, |_| Ok(()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("frame 2") && e.contains("frame 3") && e.contains("not in frame order"),
+            "{e}"
+        );
+        let e = stream_wearer_released::<CoreError>(&path, |_, _, _| Ok(()))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not in frame order"), "{e}");
     }
 

@@ -35,13 +35,21 @@ pub fn chest_origin(capture: Capture, pose: &[[f64; 3]]) -> [f64; 3] {
         Capture::Panoptic => {
             let a = pose[panoptic::NECK];
             let b = pose[panoptic::BODY_CENTER];
-            [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, (a[2] + b[2]) / 2.0]
+            [
+                (a[0] + b[0]) / 2.0,
+                (a[1] + b[1]) / 2.0,
+                (a[2] + b[2]) / 2.0,
+            ]
         }
     }
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -62,7 +70,11 @@ impl BodyFrame {
         }
         let (l, r) = set.shoulders();
         let up = [0.0, capture.up_sign(), 0.0];
-        let s = [pose[l][0] - pose[r][0], pose[l][1] - pose[r][1], pose[l][2] - pose[r][2]];
+        let s = [
+            pose[l][0] - pose[r][0],
+            pose[l][1] - pose[r][1],
+            pose[l][2] - pose[r][2],
+        ];
         // remove the vertical component
         let v = dot(s, up);
         let h = [s[0] - v * up[0], s[1] - v * up[1], s[2] - v * up[2]];
@@ -75,12 +87,20 @@ impl BodyFrame {
         }
         let left = [h[0] / hn, h[1] / hn, h[2] / hn];
         let forward = cross(left, up);
-        Ok(BodyFrame { origin: chest_origin(capture, pose), axes: [forward, left, up], scale })
+        Ok(BodyFrame {
+            origin: chest_origin(capture, pose),
+            axes: [forward, left, up],
+            scale,
+        })
     }
 
     /// Released coordinates -> person-centric coordinates.
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
-        let d = [p[0] - self.origin[0], p[1] - self.origin[1], p[2] - self.origin[2]];
+        let d = [
+            p[0] - self.origin[0],
+            p[1] - self.origin[1],
+            p[2] - self.origin[2],
+        ];
         [
             dot(self.axes[0], d) / self.scale,
             dot(self.axes[1], d) / self.scale,
@@ -143,8 +163,14 @@ mod tests {
         assert!((shoulder_width(JointSet::Kinect25, &pc) - 1.0).abs() < 1e-12);
         assert!(pc[kinect::SPINE_MID].iter().all(|v| v.abs() < 1e-12));
         assert!(pc[kinect::HEAD][2] > 1.0, "head is up");
-        assert!(pc[kinect::SHOULDER_LEFT][1] > 0.4, "left shoulder on +axis2");
-        assert!(pc[kinect::FOOT_LEFT][0] > pc[kinect::ANKLE_LEFT][0], "feet point forward");
+        assert!(
+            pc[kinect::SHOULDER_LEFT][1] > 0.4,
+            "left shoulder on +axis2"
+        );
+        assert!(
+            pc[kinect::FOOT_LEFT][0] > pc[kinect::ANKLE_LEFT][0],
+            "feet point forward"
+        );
         let back = frame.invert_pose(&pc);
         for (a, b) in back.iter().zip(&pose) {
             for c in 0..3 {
@@ -212,7 +238,11 @@ pub fn median(values: impl IntoIterator<Item = f64>) -> f64 {
     }
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
 }
 
 #[cfg(test)]
@@ -229,7 +259,11 @@ mod convention_tests {
             pc[r] = [0.0, -0.5, 0.1];
             for (j, p) in pc.iter_mut().enumerate() {
                 if j != l && j != r {
-                    *p = [0.1 * j as f64, 0.05 * (j % 3) as f64, -0.2 * j as f64 / 10.0];
+                    *p = [
+                        0.1 * j as f64,
+                        0.05 * (j % 3) as f64,
+                        -0.2 * j as f64 / 10.0,
+                    ];
                 }
             }
             // keep the chest origin where it was
@@ -238,7 +272,10 @@ mod convention_tests {
             let origin = chest_origin(capture, &pc);
             for (a, b) in back.iter().zip(&pc) {
                 for c in 0..3 {
-                    assert!((a[c] - (b[c] - origin[c])).abs() < 1e-9, "{capture}: {a:?} vs {b:?}");
+                    assert!(
+                        (a[c] - (b[c] - origin[c])).abs() < 1e-9,
+                        "{capture}: {a:?} vs {b:?}"
+                    );
                 }
             }
         }

@@ -45,13 +45,18 @@ pub struct Manifest {
 impl Manifest {
     pub fn read(path: &Path) -> Result<Manifest> {
         let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
-        serde_json::from_str(&text).map_err(|e| CoreError::Json { path: path.to_path_buf(), source: e })
+        serde_json::from_str(&text).map_err(|e| CoreError::Json {
+            path: path.to_path_buf(),
+            source: e,
+        })
     }
     pub fn write(&self, path: &Path) -> Result<()> {
         crate::atomic::write_json(path, self)
     }
     pub fn find(&self, capture: Capture, sequence: &str) -> Option<&ManifestEntry> {
-        self.sequences.iter().find(|e| e.capture == capture && e.sequence == sequence)
+        self.sequences
+            .iter()
+            .find(|e| e.capture == capture && e.sequence == sequence)
     }
     /// sha256 of the manifest's sequence table, used as the data's provenance hash.
     pub fn data_hash(&self) -> String {

@@ -67,8 +67,12 @@ pub enum Activity {
 }
 
 impl Activity {
-    pub const ALL: [Activity; 4] =
-        [Activity::Conversation, Activity::HandGames, Activity::ThrowCatch, Activity::Sports];
+    pub const ALL: [Activity; 4] = [
+        Activity::Conversation,
+        Activity::HandGames,
+        Activity::ThrowCatch,
+        Activity::Sports,
+    ];
     pub fn key(self) -> &'static str {
         match self {
             Activity::Conversation => "conversation",
@@ -85,7 +89,10 @@ impl Activity {
     /// `sport`/`sports` -> sports. `1-catch1` and `catch41` both work.
     pub fn from_sequence_name(name: &str) -> Option<Activity> {
         let stem = name.split_once('-').map(|(_, rest)| rest).unwrap_or(name);
-        let token: String = stem.chars().take_while(|c| c.is_ascii_alphabetic()).collect();
+        let token: String = stem
+            .chars()
+            .take_while(|c| c.is_ascii_alphabetic())
+            .collect();
         match token.to_ascii_lowercase().as_str() {
             "convo" => Some(Activity::Conversation),
             "patty" | "hand" => Some(Activity::HandGames),
@@ -105,7 +112,12 @@ impl fmt::Display for Activity {
 /// Check that a sequence name is a plain name that can never escape a directory:
 /// ASCII letters, digits, `-`, `_`, `.` (not leading), at most 128 characters.
 pub fn validate_sequence_name(name: &str) -> Result<()> {
-    let bad = |why| Err(CoreError::SequenceName { name: name.to_string(), why });
+    let bad = |why| {
+        Err(CoreError::SequenceName {
+            name: name.to_string(),
+            why,
+        })
+    };
     if name.is_empty() {
         return bad("empty");
     }
@@ -115,7 +127,10 @@ pub fn validate_sequence_name(name: &str) -> Result<()> {
     if name.starts_with('.') {
         return bad("starts with a dot");
     }
-    if !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.') {
+    if !name
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.')
+    {
         return bad("only ASCII letters, digits, '-', '_' and '.' are allowed");
     }
     Ok(())
@@ -131,7 +146,12 @@ pub fn validate_sequence_name(name: &str) -> Result<()> {
 /// name here is an error: empty, a leading dot (`.hidden`, `..\..\convo43`), a path
 /// separator, a control character, or longer than 128 characters.
 pub fn output_sequence_name(folder: &str) -> Result<std::borrow::Cow<'_, str>> {
-    let bad = |why| Err(CoreError::SequenceName { name: folder.to_string(), why });
+    let bad = |why| {
+        Err(CoreError::SequenceName {
+            name: folder.to_string(),
+            why,
+        })
+    };
     if folder.is_empty() {
         return bad("empty");
     }
@@ -163,7 +183,11 @@ pub fn output_sequence_name(folder: &str) -> Result<std::borrow::Cow<'_, str>> {
     use sha2::Digest;
     let digest = sha2::Sha256::digest(folder.as_bytes());
     let hash: String = digest.iter().take(4).map(|b| format!("{b:02x}")).collect();
-    let name = if stem.is_empty() || stem.starts_with('.') { format!("seq_{hash}") } else { format!("{stem}_{hash}") };
+    let name = if stem.is_empty() || stem.starts_with('.') {
+        format!("seq_{hash}")
+    } else {
+        format!("{stem}_{hash}")
+    };
     validate_sequence_name(&name)?;
     Ok(std::borrow::Cow::Owned(name))
 }
@@ -204,16 +228,47 @@ mod tests {
         assert_eq!(output_sequence_name("convo43").unwrap(), "convo43");
         assert_eq!(output_sequence_name("2-catch2").unwrap(), "2-catch2");
         let copy = output_sequence_name("convo43 (copie é)").unwrap();
-        assert!(copy.starts_with("convo43_copie_") && copy.len() == "convo43_copie_".len() + 8, "{copy}");
+        assert!(
+            copy.starts_with("convo43_copie_") && copy.len() == "convo43_copie_".len() + 8,
+            "{copy}"
+        );
         assert!(validate_sequence_name(&copy).is_ok());
-        assert_eq!(Activity::from_sequence_name(&copy), Some(Activity::Conversation));
-        assert_eq!(output_sequence_name("3-catch3 bis").unwrap().split_once('-').unwrap().0, "3");
-        assert_eq!(Activity::from_sequence_name(&output_sequence_name("3-catch3 bis").unwrap()), Some(Activity::ThrowCatch));
+        assert_eq!(
+            Activity::from_sequence_name(&copy),
+            Some(Activity::Conversation)
+        );
+        assert_eq!(
+            output_sequence_name("3-catch3 bis")
+                .unwrap()
+                .split_once('-')
+                .unwrap()
+                .0,
+            "3"
+        );
+        assert_eq!(
+            Activity::from_sequence_name(&output_sequence_name("3-catch3 bis").unwrap()),
+            Some(Activity::ThrowCatch)
+        );
         // distinct folders, distinct names; the same folder, the same name
-        assert_ne!(output_sequence_name("convo43 (1)").unwrap(), output_sequence_name("convo43 (2)").unwrap());
-        assert_eq!(output_sequence_name("convo43 é").unwrap(), output_sequence_name("convo43 é").unwrap());
+        assert_ne!(
+            output_sequence_name("convo43 (1)").unwrap(),
+            output_sequence_name("convo43 (2)").unwrap()
+        );
+        assert_eq!(
+            output_sequence_name("convo43 é").unwrap(),
+            output_sequence_name("convo43 é").unwrap()
+        );
         assert!(output_sequence_name("é").unwrap().starts_with("seq_"));
-        for bad in ["", ".hidden", "..\\..\\convo43", "../convo43", "a/b", "convo\u{1}43", "convo43\n", &"x".repeat(129)] {
+        for bad in [
+            "",
+            ".hidden",
+            "..\\..\\convo43",
+            "../convo43",
+            "a/b",
+            "convo\u{1}43",
+            "convo43\n",
+            &"x".repeat(129),
+        ] {
             assert!(output_sequence_name(bad).is_err(), "{bad:?}");
         }
     }

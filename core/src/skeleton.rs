@@ -18,21 +18,81 @@ pub enum JointSet {
 }
 
 pub const KINECT_NAMES: [&str; 25] = [
-    "SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
-    "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft",
-    "FootLeft", "HipRight", "KneeRight", "AnkleRight", "FootRight", "SpineShoulder", "HandTipLeft",
-    "ThumbLeft", "HandTipRight", "ThumbRight",
+    "SpineBase",
+    "SpineMid",
+    "Neck",
+    "Head",
+    "ShoulderLeft",
+    "ElbowLeft",
+    "WristLeft",
+    "HandLeft",
+    "ShoulderRight",
+    "ElbowRight",
+    "WristRight",
+    "HandRight",
+    "HipLeft",
+    "KneeLeft",
+    "AnkleLeft",
+    "FootLeft",
+    "HipRight",
+    "KneeRight",
+    "AnkleRight",
+    "FootRight",
+    "SpineShoulder",
+    "HandTipLeft",
+    "ThumbLeft",
+    "HandTipRight",
+    "ThumbRight",
 ];
 
 pub const PANOPTIC_NAMES: [&str; 19] = [
-    "Neck", "Nose", "BodyCenter", "lShoulder", "lElbow", "lWrist", "lHip", "lKnee", "lAnkle",
-    "rShoulder", "rElbow", "rWrist", "rHip", "rKnee", "rAnkle", "lEye", "lEar", "rEye", "rEar",
+    "Neck",
+    "Nose",
+    "BodyCenter",
+    "lShoulder",
+    "lElbow",
+    "lWrist",
+    "lHip",
+    "lKnee",
+    "lAnkle",
+    "rShoulder",
+    "rElbow",
+    "rWrist",
+    "rHip",
+    "rKnee",
+    "rAnkle",
+    "lEye",
+    "lEar",
+    "rEye",
+    "rEar",
 ];
 
 pub const BODY25_NAMES: [&str; 25] = [
-    "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip",
-    "RHip", "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar",
-    "LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel",
+    "Nose",
+    "Neck",
+    "RShoulder",
+    "RElbow",
+    "RWrist",
+    "LShoulder",
+    "LElbow",
+    "LWrist",
+    "MidHip",
+    "RHip",
+    "RKnee",
+    "RAnkle",
+    "LHip",
+    "LKnee",
+    "LAnkle",
+    "REye",
+    "LEye",
+    "REar",
+    "LEar",
+    "LBigToe",
+    "LSmallToe",
+    "LHeel",
+    "RBigToe",
+    "RSmallToe",
+    "RHeel",
 ];
 
 /// Kinect v2 joint indices used by name elsewhere.
@@ -105,25 +165,85 @@ pub mod body25 {
 }
 
 const KINECT_BONES: [(usize, usize); 24] = [
-    (0, 1), (1, 20), (20, 2), (2, 3), (20, 4), (4, 5), (5, 6), (6, 7), (7, 21), (6, 22),
-    (20, 8), (8, 9), (9, 10), (10, 11), (11, 23), (10, 24), (0, 12), (12, 13), (13, 14),
-    (14, 15), (0, 16), (16, 17), (17, 18), (18, 19),
+    (0, 1),
+    (1, 20),
+    (20, 2),
+    (2, 3),
+    (20, 4),
+    (4, 5),
+    (5, 6),
+    (6, 7),
+    (7, 21),
+    (6, 22),
+    (20, 8),
+    (8, 9),
+    (9, 10),
+    (10, 11),
+    (11, 23),
+    (10, 24),
+    (0, 12),
+    (12, 13),
+    (13, 14),
+    (14, 15),
+    (0, 16),
+    (16, 17),
+    (17, 18),
+    (18, 19),
 ];
 
 const PANOPTIC_BONES: [(usize, usize); 18] = [
-    (0, 1), (0, 2), (0, 3), (3, 4), (4, 5), (0, 9), (9, 10), (10, 11), (2, 6), (6, 7),
-    (7, 8), (2, 12), (12, 13), (13, 14), (1, 15), (15, 16), (1, 17), (17, 18),
+    (0, 1),
+    (0, 2),
+    (0, 3),
+    (3, 4),
+    (4, 5),
+    (0, 9),
+    (9, 10),
+    (10, 11),
+    (2, 6),
+    (6, 7),
+    (7, 8),
+    (2, 12),
+    (12, 13),
+    (13, 14),
+    (1, 15),
+    (15, 16),
+    (1, 17),
+    (17, 18),
 ];
 
 const BODY25_BONES: [(usize, usize); 24] = [
-    (0, 1), (1, 2), (2, 3), (3, 4), (1, 5), (5, 6), (6, 7), (1, 8), (8, 9), (9, 10),
-    (10, 11), (8, 12), (12, 13), (13, 14), (0, 15), (15, 17), (0, 16), (16, 18), (14, 19),
-    (19, 20), (14, 21), (11, 22), (22, 23), (11, 24),
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (1, 5),
+    (5, 6),
+    (6, 7),
+    (1, 8),
+    (8, 9),
+    (9, 10),
+    (10, 11),
+    (8, 12),
+    (12, 13),
+    (13, 14),
+    (0, 15),
+    (15, 17),
+    (0, 16),
+    (16, 18),
+    (14, 19),
+    (19, 20),
+    (14, 21),
+    (11, 22),
+    (22, 23),
+    (11, 24),
 ];
 
 /// Panoptic joints19 -> BODY_25 keypoint (for projecting a 3D body to OpenPose-like 2D);
 /// from dataset-formats §2.4: BODY_25 0..18 take these Panoptic joints.
-pub const PANOPTIC_TO_BODY25: [usize; 19] = [1, 0, 9, 10, 11, 3, 4, 5, 2, 12, 13, 14, 6, 7, 8, 17, 15, 18, 16];
+pub const PANOPTIC_TO_BODY25: [usize; 19] = [
+    1, 0, 9, 10, 11, 3, 4, 5, 2, 12, 13, 14, 6, 7, 8, 17, 15, 18, 16,
+];
 
 impl JointSet {
     pub fn len(self) -> usize {
@@ -195,7 +315,15 @@ pub fn kinect_release_normalise(raw: &[[f64; 3]]) -> Pose {
     let sw = shoulder_width(JointSet::Kinect25, raw);
     let s = if sw > 1e-9 { 0.1 / sw } else { 1.0 };
     let base = raw[kinect::SPINE_BASE];
-    raw.iter().map(|p| [(p[0] - base[0]) * s + 0.5, (p[1] - base[1]) * s + 0.5, (p[2] - base[2]) * s + 0.5]).collect()
+    raw.iter()
+        .map(|p| {
+            [
+                (p[0] - base[0]) * s + 0.5,
+                (p[1] - base[1]) * s + 0.5,
+                (p[2] - base[2]) * s + 0.5,
+            ]
+        })
+        .collect()
 }
 
 /// Flatten a pose to `3J` numbers (x, y, z per joint).
@@ -223,7 +351,11 @@ mod tests {
         for set in [JointSet::Kinect25, JointSet::Panoptic19] {
             let mut all: Vec<usize> = set.upper().iter().chain(set.lower()).copied().collect();
             all.sort();
-            assert_eq!(all, (0..set.len()).collect::<Vec<_>>(), "{set:?} upper+lower is a partition");
+            assert_eq!(
+                all,
+                (0..set.len()).collect::<Vec<_>>(),
+                "{set:?} upper+lower is a partition"
+            );
             // bones form a tree over all joints
             assert_eq!(set.bones().len(), set.len() - 1);
         }

@@ -78,7 +78,11 @@ struct Yaw {
 impl Yaw {
     #[inline]
     fn turn(self, d: [f64; 3]) -> [f64; 3] {
-        [self.cos * d[0] - self.sin * d[2], d[1], self.sin * d[0] + self.cos * d[2]]
+        [
+            self.cos * d[0] - self.sin * d[2],
+            d[1],
+            self.sin * d[0] + self.cos * d[2],
+        ]
     }
 }
 
@@ -86,7 +90,12 @@ impl Yaw {
 /// turned about y so that the horizontal shoulder line points to +z. `None` when the frame
 /// cannot be aligned (missing centre or shoulders, or a vertical shoulder line).
 #[inline]
-fn align(l: &Layout, pose: &[[f64; 3]], rel: &mut [[f64; 3]], aligned: &mut [[f64; 3]]) -> Option<Yaw> {
+fn align(
+    l: &Layout,
+    pose: &[[f64; 3]],
+    rel: &mut [[f64; 3]],
+    aligned: &mut [[f64; 3]],
+) -> Option<Yaw> {
     let s = sub(pose[l.left], pose[l.right]);
     let c = l.centre.of(pose);
     let h = (s[0] * s[0] + s[2] * s[2]).sqrt();
@@ -94,7 +103,10 @@ fn align(l: &Layout, pose: &[[f64; 3]], rel: &mut [[f64; 3]], aligned: &mut [[f6
         return None;
     }
     // theta = atan2(s_x, s_z); rotating by -theta needs only its cosine and sine.
-    let yaw = Yaw { cos: s[2] / h, sin: s[0] / h };
+    let yaw = Yaw {
+        cos: s[2] / h,
+        sin: s[0] / h,
+    };
     for ((r, a), p) in rel.iter_mut().zip(aligned.iter_mut()).zip(pose) {
         let d = sub(*p, c);
         *r = d;
@@ -136,9 +148,18 @@ pub struct ShoulderWidths {
 
 impl ShoulderWidths {
     /// Add frames of ground truth (with their confidence, where the capture has one).
-    pub fn push(&mut self, capture: Capture, gt: &[you2me_core::Pose], confidence: Option<&[Vec<f64>]>) {
+    pub fn push(
+        &mut self,
+        capture: Capture,
+        gt: &[you2me_core::Pose],
+        confidence: Option<&[Vec<f64>]>,
+    ) {
         for (f, pose) in gt.iter().enumerate() {
-            self.push_frame(capture, pose, confidence.and_then(|c| c.get(f)).map(Vec::as_slice));
+            self.push_frame(
+                capture,
+                pose,
+                confidence.and_then(|c| c.get(f)).map(Vec::as_slice),
+            );
         }
     }
 
@@ -146,9 +167,13 @@ impl ShoulderWidths {
     pub fn push_frame(&mut self, capture: Capture, pose: &[[f64; 3]], confidence: Option<&[f64]>) {
         let (left, right) = capture.joint_set().shoulders();
         if left < pose.len() && right < pose.len() {
-            self.every_frame.push(shoulder_width(capture.joint_set(), pose));
+            self.every_frame
+                .push(shoulder_width(capture.joint_set(), pose));
         }
-        if left < pose.len() && right < pose.len() && confidence.is_none_or(|c| left < c.len() && right < c.len()) {
+        if left < pose.len()
+            && right < pose.len()
+            && confidence.is_none_or(|c| left < c.len() && right < c.len())
+        {
             if joint_ok(pose, confidence, left) && joint_ok(pose, confidence, right) {
                 self.widths.push(dist(pose[left], pose[right]));
             }
@@ -216,7 +241,11 @@ pub(crate) struct Scorer {
 
 impl Scorer {
     /// `Err(why)` when the widths give no usable scale.
-    pub(crate) fn new(capture: Capture, widths: &ShoulderWidths, fallback: Option<&[[f64; 3]]>) -> Result<Scorer, String> {
+    pub(crate) fn new(
+        capture: Capture,
+        widths: &ShoulderWidths,
+        fallback: Option<&[[f64; 3]]>,
+    ) -> Result<Scorer, String> {
         let l = layout(capture);
         let j = l.joints;
         let k_scale = widths.scale();
@@ -229,7 +258,10 @@ impl Scorer {
         }
         if let Some(f) = fallback {
             if f.len() != j {
-                return Err(format!("the fallback pose has {} joints, {capture} expects {j}", f.len()));
+                return Err(format!(
+                    "the fallback pose has {} joints, {capture} expects {j}",
+                    f.len()
+                ));
             }
         }
         let zeros = vec![[0.0; 3]; j];
@@ -265,7 +297,13 @@ impl Scorer {
     /// it is not usable: shoulders that cannot be aligned or, when `whole`, a joint that is not
     /// a finite number (a prediction is whole or missing; the fallback's never-seen joints are
     /// left out like invalid ones).
-    fn place(&mut self, pose: &[[f64; 3]], frame: PredictionFrame, gt_frame: &BodyFrame, whole: bool) -> bool {
+    fn place(
+        &mut self,
+        pose: &[[f64; 3]],
+        frame: PredictionFrame,
+        gt_frame: &BodyFrame,
+        whole: bool,
+    ) -> bool {
         if whole && !pose.iter().all(|p| is_finite(*p)) {
             return false;
         }
@@ -328,7 +366,10 @@ impl Scorer {
             let placed = self.place(&fallback, PredictionFrame::PersonCentric, &gt_frame, false);
             self.fallback = Some(fallback);
             if !placed {
-                return Err(format!("frame {}: the fallback pose cannot be aligned", f + 1));
+                return Err(format!(
+                    "frame {}: the fallback pose cannot be aligned",
+                    f + 1
+                ));
             }
         }
         for (g, p) in self.pr_gt.iter_mut().zip(&self.pr_rel) {
@@ -343,7 +384,13 @@ impl Scorer {
     }
 
     /// The per-joint errors of a frame whose ground truth and prediction are aligned.
-    fn score_joints(&mut self, gt: &[[f64; 3]], conf: Option<&[f64]>, errors: &mut Vec<f64>, slot: usize) {
+    fn score_joints(
+        &mut self,
+        gt: &[[f64; 3]],
+        conf: Option<&[f64]>,
+        errors: &mut Vec<f64>,
+        slot: usize,
+    ) {
         let l = &self.l;
         let k_scale = self.k_scale;
         self.pa_x.clear();

@@ -32,13 +32,15 @@ pub mod stats;
 pub mod table;
 pub mod you2me;
 
-pub use error::EvalError;
-pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
-pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
-pub use stats::{interaction_test, paired_test, runs_test, InteractionTest, PairedTest, Part, RunsTest};
 pub use clean::ShoulderWidths;
+pub use error::EvalError;
 pub use fallback::FallbackPose;
+pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
 pub use spill::{ErrorSpill, ErrorValues};
+pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
+pub use stats::{
+    interaction_test, paired_test, runs_test, InteractionTest, PairedTest, Part, RunsTest,
+};
 pub use table::{FrameErrors, SequenceErrors};
 
 use rayon::prelude::*;
@@ -113,7 +115,9 @@ impl GroundTruth {
 }
 
 /// The coordinates a prediction is given in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 pub enum PredictionFrame {
     /// The capture's released convention: Kinect units and axes as released; Panoptic cm,
     /// y down (what the original `sample.py` writes).
@@ -129,7 +133,8 @@ pub enum PredictionFrame {
 }
 
 impl PredictionFrame {
-    pub const ALL: [PredictionFrame; 2] = [PredictionFrame::Capture, PredictionFrame::PersonCentric];
+    pub const ALL: [PredictionFrame; 2] =
+        [PredictionFrame::Capture, PredictionFrame::PersonCentric];
     pub fn name(self) -> &'static str {
         match self {
             PredictionFrame::Capture => "capture",
@@ -293,7 +298,11 @@ enum ProtocolScorer {
 enum ErrorSink {
     Memory(Vec<f64>),
     /// Appended block by block; `offset` is the index of the sequence's first value.
-    Spill { spill: std::sync::Arc<ErrorSpill>, offset: Option<u64>, block: Vec<f64> },
+    Spill {
+        spill: std::sync::Arc<ErrorSpill>,
+        offset: Option<u64>,
+        block: Vec<f64>,
+    },
 }
 
 /// Scores one sequence block by block, in frame order, so that a caller streaming a long
@@ -329,11 +338,15 @@ impl SequenceScorer {
     ) -> Result<SequenceScorer, EvalError> {
         let inner = match protocol {
             Protocol::You2Me => ProtocolScorer::You2Me(you2me::Scorer::new(capture)),
-            Protocol::Clean => ProtocolScorer::Clean(clean::Scorer::new(capture, widths, fallback).map_err(|why| EvalError::Degenerate {
-                capture: capture.name().into(),
-                sequence: sequence.into(),
-                why,
-            })?),
+            Protocol::Clean => {
+                ProtocolScorer::Clean(clean::Scorer::new(capture, widths, fallback).map_err(
+                    |why| EvalError::Degenerate {
+                        capture: capture.name().into(),
+                        sequence: sequence.into(),
+                        why,
+                    },
+                )?)
+            }
         };
         Ok(SequenceScorer {
             capture,
@@ -346,18 +359,35 @@ impl SequenceScorer {
             inner,
             sink: match spill {
                 None => ErrorSink::Memory(Vec::new()),
-                Some(spill) => ErrorSink::Spill { spill, offset: None, block: Vec::new() },
+                Some(spill) => ErrorSink::Spill {
+                    spill,
+                    offset: None,
+                    block: Vec::new(),
+                },
             },
         })
     }
 
     fn joint_count(&self, frame: usize, what: &'static str, got: usize) -> EvalError {
-        EvalError::JointCount { capture: self.capture.name().into(), sequence: self.sequence.clone(), frame, what, got, expected: self.joints }
+        EvalError::JointCount {
+            capture: self.capture.name().into(),
+            sequence: self.sequence.clone(),
+            frame,
+            what,
+            got,
+            expected: self.joints,
+        }
     }
 
     /// Score the next frames: ground truth, its confidence (where the capture has one) and
     /// the prediction in `frame`'s coordinates, one of each per frame.
-    pub fn push(&mut self, gt: &[Pose], confidence: Option<&[Vec<f64>]>, pred: &[Pose], frame: PredictionFrame) -> Result<(), EvalError> {
+    pub fn push(
+        &mut self,
+        gt: &[Pose],
+        confidence: Option<&[Vec<f64>]>,
+        pred: &[Pose],
+        frame: PredictionFrame,
+    ) -> Result<(), EvalError> {
         let first = self.frames;
         if pred.len() != gt.len() {
             return Err(EvalError::FrameCount {
@@ -406,11 +436,21 @@ impl SequenceScorer {
                         // The original script scores predictions in its canonical frame
                         // (SpineMid at the origin, shoulders along z, hands at -x), which is
                         // where this puts a person-centric pose.
-                        s.push(&gt[f], &person_centric_to_released(self.capture, &pred[f], self.size), out)
+                        s.push(
+                            &gt[f],
+                            &person_centric_to_released(self.capture, &pred[f], self.size),
+                            out,
+                        )
                     }
                 },
                 ProtocolScorer::Clean(s) => s
-                    .push(&gt[f], confidence.map(|c| c[f].as_slice()), &pred[f], frame, out)
+                    .push(
+                        &gt[f],
+                        confidence.map(|c| c[f].as_slice()),
+                        &pred[f],
+                        frame,
+                        out,
+                    )
                     .map_err(|why| EvalError::Degenerate {
                         capture: self.capture.name().into(),
                         sequence: self.sequence.clone(),
@@ -419,14 +459,23 @@ impl SequenceScorer {
             }
         }
         let joints = self.joints;
-        if let ErrorSink::Spill { spill, offset, block } = &mut self.sink {
-            let appended = spill.append(block).and_then(|at| match offset.map(|o| o + (first * joints) as u64) {
-                None => {
-                    *offset = Some(at);
-                    Ok(())
+        if let ErrorSink::Spill {
+            spill,
+            offset,
+            block,
+        } = &mut self.sink
+        {
+            let appended = spill.append(block).and_then(|at| {
+                match offset.map(|o| o + (first * joints) as u64) {
+                    None => {
+                        *offset = Some(at);
+                        Ok(())
+                    }
+                    Some(o) if o == at => Ok(()),
+                    Some(_) => Err(std::io::Error::other(
+                        "another sequence wrote to the spill in between",
+                    )),
                 }
-                Some(o) if o == at => Ok(()),
-                Some(_) => Err(std::io::Error::other("another sequence wrote to the spill in between")),
             });
             if let Err(e) = appended {
                 return Err(self.spill_error(e));
@@ -447,9 +496,16 @@ impl SequenceScorer {
     /// The sequence's numbers and errors; an error for a sequence of no frames, or when the
     /// protocol cannot scale it.
     pub fn finish(self) -> Result<ScoredSequence, EvalError> {
-        let degenerate = |why: String| EvalError::Degenerate { capture: self.capture.name().into(), sequence: self.sequence.clone(), why };
+        let degenerate = |why: String| EvalError::Degenerate {
+            capture: self.capture.name().into(),
+            sequence: self.sequence.clone(),
+            why,
+        };
         if self.frames == 0 {
-            return Err(EvalError::EmptySequence { capture: self.capture.name().into(), sequence: self.sequence.clone() });
+            return Err(EvalError::EmptySequence {
+                capture: self.capture.name().into(),
+                sequence: self.sequence.clone(),
+            });
         }
         let (score, scale) = match self.inner {
             ProtocolScorer::You2Me(s) => {
@@ -468,9 +524,21 @@ impl SequenceScorer {
                 }
                 ErrorValues::Memory(v)
             }
-            ErrorSink::Spill { spill, offset, .. } => ErrorValues::Spilled { spill, offset: offset.unwrap_or(0), len, scale },
+            ErrorSink::Spill { spill, offset, .. } => ErrorValues::Spilled {
+                spill,
+                offset: offset.unwrap_or(0),
+                len,
+                scale,
+            },
         };
-        Ok(ScoredSequence { capture: self.capture, sequence: self.sequence, activity: self.activity, protocol: self.protocol, score, errors })
+        Ok(ScoredSequence {
+            capture: self.capture,
+            sequence: self.sequence,
+            activity: self.activity,
+            protocol: self.protocol,
+            score,
+            errors,
+        })
     }
 }
 
@@ -500,7 +568,15 @@ fn score_checked(
     let mut widths = ShoulderWidths::default();
     widths.push(gt.capture, pair.gt, pair.confidence);
     let fallback = opts.fallback.get(&gt.capture).map(Vec::as_slice);
-    let mut scorer = SequenceScorer::new(gt.capture, &gt.sequence, gt.activity, protocol, &widths, fallback, None)?;
+    let mut scorer = SequenceScorer::new(
+        gt.capture,
+        &gt.sequence,
+        gt.activity,
+        protocol,
+        &widths,
+        fallback,
+        None,
+    )?;
     scorer.push(pair.gt, pair.confidence, pair.pred, pair.frame)?;
     scorer.finish()
 }
@@ -585,12 +661,16 @@ pub fn summarise(
         return Err(EvalError::Degenerate {
             capture: s.capture.name().into(),
             sequence: s.sequence.clone(),
-            why: format!("scored with protocol {}, summarised as {}", s.protocol, opts.protocol),
+            why: format!(
+                "scored with protocol {}, summarised as {}",
+                s.protocol, opts.protocol
+            ),
         });
     }
     let mut captures = BTreeMap::new();
     for capture in Capture::ALL {
-        let members: Vec<&ScoredSequence> = scored.iter().filter(|s| s.capture == capture).collect();
+        let members: Vec<&ScoredSequence> =
+            scored.iter().filter(|s| s.capture == capture).collect();
         captures.insert(
             capture.name().to_string(),
             capture_metrics(capture, &members, opts),
@@ -680,7 +760,10 @@ fn group_metrics(
         lower_cm: mean(1),
         all_cm: mean(2),
         frames: members.iter().map(|s| s.frames).sum(),
-        coverage: coverage(members.iter().map(|s| s.predicted).sum(), members.iter().map(|s| s.frames).sum()),
+        coverage: coverage(
+            members.iter().map(|s| s.predicted).sum(),
+            members.iter().map(|s| s.frames).sum(),
+        ),
         upper_ci: ci[0],
         lower_ci: ci[1],
         all_ci: ci[2],

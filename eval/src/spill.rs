@@ -33,7 +33,12 @@ impl ErrorSpill {
     /// A new, empty spill in the system's temporary directory.
     pub fn new() -> std::io::Result<Arc<ErrorSpill>> {
         let file = tempfile::tempfile()?;
-        Ok(Arc::new(ErrorSpill { state: Mutex::new(SpillState { writer: BufWriter::with_capacity(1 << 16, file), len: 0 }) }))
+        Ok(Arc::new(ErrorSpill {
+            state: Mutex::new(SpillState {
+                writer: BufWriter::with_capacity(1 << 16, file),
+                len: 0,
+            }),
+        }))
     }
 
     /// Append `values`; returns the index of the first.
@@ -51,7 +56,11 @@ impl ErrorSpill {
     pub(crate) fn read(&self, at: u64, out: &mut [f64]) -> std::io::Result<()> {
         let mut s = self.state.lock().map_err(|_| poisoned())?;
         if at + out.len() as u64 > s.len {
-            return Err(std::io::Error::other(format!("read of {} values at {at} past the spill's {} values", out.len(), s.len)));
+            return Err(std::io::Error::other(format!(
+                "read of {} values at {at} past the spill's {} values",
+                out.len(),
+                s.len
+            )));
         }
         s.writer.flush()?;
         let mut bytes = vec![0u8; out.len() * 8];
@@ -70,7 +79,12 @@ pub enum ErrorValues {
     Memory(Vec<f64>),
     /// `len` values from index `offset` of `spill`, each multiplied by `scale` when read (the
     /// `you2me` protocol learns its scale only at the sequence's last frame).
-    Spilled { spill: Arc<ErrorSpill>, offset: u64, len: usize, scale: f64 },
+    Spilled {
+        spill: Arc<ErrorSpill>,
+        offset: u64,
+        len: usize,
+        scale: f64,
+    },
 }
 
 impl From<Vec<f64>> for ErrorValues {
@@ -97,7 +111,12 @@ impl ErrorValues {
         let start = start.min(end);
         match self {
             ErrorValues::Memory(v) => out.extend_from_slice(&v[start..end]),
-            ErrorValues::Spilled { spill, offset, scale, .. } => {
+            ErrorValues::Spilled {
+                spill,
+                offset,
+                scale,
+                ..
+            } => {
                 let from = out.len();
                 out.resize(from + end - start, 0.0);
                 spill.read(offset + start as u64, &mut out[from..])?;
@@ -135,7 +154,9 @@ impl std::fmt::Debug for ErrorValues {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ErrorValues::Memory(v) => write!(f, "Memory({} values)", v.len()),
-            ErrorValues::Spilled { offset, len, scale, .. } => write!(f, "Spilled({len} values at {offset}, scale {scale})"),
+            ErrorValues::Spilled {
+                offset, len, scale, ..
+            } => write!(f, "Spilled({len} values at {offset}, scale {scale})"),
         }
     }
 }
@@ -162,8 +183,18 @@ mod tests {
         let at_a = spill.append(&a).unwrap();
         let at_b = spill.append(&b).unwrap();
         assert_eq!((at_a, at_b), (0, 1000));
-        let va = ErrorValues::Spilled { spill: spill.clone(), offset: at_a, len: a.len(), scale: 1.0 };
-        let vb = ErrorValues::Spilled { spill: spill.clone(), offset: at_b, len: 3, scale: 2.5 };
+        let va = ErrorValues::Spilled {
+            spill: spill.clone(),
+            offset: at_a,
+            len: a.len(),
+            scale: 1.0,
+        };
+        let vb = ErrorValues::Spilled {
+            spill: spill.clone(),
+            offset: at_b,
+            len: 3,
+            scale: 2.5,
+        };
         assert_eq!(va.to_vec().unwrap(), a);
         let mut part = vec![-1.0];
         va.read_into(10, 20, &mut part).unwrap();

@@ -305,7 +305,10 @@ pub fn runs_test(
         return None;
     }
     let (diff, runs_a, runs_b) = data.point();
-    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &runs_group("runs", capture, activity, part)));
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(
+        seed,
+        &runs_group("runs", capture, activity, part),
+    ));
     let mut est = Vec::with_capacity(resamples as usize);
     let mut extreme = 0u64;
     for _ in 0..resamples {
@@ -316,7 +319,14 @@ pub fn runs_test(
         est.push(d);
     }
     let ci = percentile_interval(est)?;
-    Some(RunsTest { diff_cm: diff, ci, p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0), sequences: data.m, runs_a, runs_b })
+    Some(RunsTest {
+        diff_cm: diff,
+        ci,
+        p_value: (1 + extreme) as f64 / (f64::from(resamples) + 1.0),
+        sequences: data.m,
+        runs_a,
+        runs_b,
+    })
 }
 
 fn runs_group(kind: &str, capture: &str, activity: Option<&str>, part: Part) -> String {
@@ -337,18 +347,41 @@ struct RunsData {
 }
 
 impl RunsData {
-    fn new(a: &[&Metrics], b: &[&Metrics], capture: &str, activity: Option<&str>, part: Part) -> Option<RunsData> {
+    fn new(
+        a: &[&Metrics],
+        b: &[&Metrics],
+        capture: &str,
+        activity: Option<&str>,
+        part: Part,
+    ) -> Option<RunsData> {
         let first = a.first().or(b.first())?;
         if a.is_empty() || b.is_empty() || a.iter().chain(b).any(|m| m.protocol != first.protocol) {
             return None;
         }
-        let caps: Vec<&crate::metrics::CaptureMetrics> = a.iter().chain(b).map(|m| m.captures.get(capture)).collect::<Option<_>>()?;
+        let caps: Vec<&crate::metrics::CaptureMetrics> = a
+            .iter()
+            .chain(b)
+            .map(|m| m.captures.get(capture))
+            .collect::<Option<_>>()?;
         // sequences scored by every run, in name order (per_sequence is a sorted map)
         let names: Vec<&String> = caps[0]
             .per_sequence
             .iter()
-            .filter(|(name, _)| activity.is_none_or(|want| caps[0].sequence_activity.get(*name).is_some_and(|a| a == want)))
-            .filter(|(name, _)| caps.iter().all(|c| c.per_sequence.get(*name).is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)))
+            .filter(|(name, _)| {
+                activity.is_none_or(|want| {
+                    caps[0]
+                        .sequence_activity
+                        .get(*name)
+                        .is_some_and(|a| a == want)
+                })
+            })
+            .filter(|(name, _)| {
+                caps.iter().all(|c| {
+                    c.per_sequence
+                        .get(*name)
+                        .is_some_and(|g| part_value(g, part).is_finite() && g.frames > 0)
+                })
+            })
             .map(|(name, _)| name)
             .collect();
         if names.is_empty() {
@@ -367,7 +400,12 @@ impl RunsData {
                     .collect()
             })
             .collect();
-        Some(RunsData { terms, na: a.len(), nb: b.len(), m: names.len() })
+        Some(RunsData {
+            terms,
+            na: a.len(),
+            nb: b.len(),
+            m: names.len(),
+        })
     }
 
     fn run_mean(run: &[[f64; 2]], counts: &[u32]) -> f64 {
@@ -382,7 +420,11 @@ impl RunsData {
     /// The difference of the mean runs, and each run's number.
     fn point(&self) -> (f64, Vec<f64>, Vec<f64>) {
         let all_once = vec![1u32; self.m];
-        let per_run: Vec<f64> = self.terms.iter().map(|t| Self::run_mean(t, &all_once)).collect();
+        let per_run: Vec<f64> = self
+            .terms
+            .iter()
+            .map(|t| Self::run_mean(t, &all_once))
+            .collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         let (runs_a, runs_b) = (per_run[..self.na].to_vec(), per_run[self.na..].to_vec());
         (mean(&runs_a) - mean(&runs_b), runs_a, runs_b)
@@ -441,7 +483,10 @@ pub fn interaction_test(
     }
     let (gm, gc) = (dm.point().0, dc.point().0);
     let diff = gm - gc;
-    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(seed, &runs_group("interaction", capture, activity, part)));
+    let mut rng = ChaCha8Rng::seed_from_u64(group_seed(
+        seed,
+        &runs_group("interaction", capture, activity, part),
+    ));
     let mut est = Vec::with_capacity(resamples as usize);
     let mut extreme = 0u64;
     for _ in 0..resamples {

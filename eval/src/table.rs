@@ -77,7 +77,11 @@ impl FrameErrors {
                 let take = (s.errors_cm.len() - from).min(rows - values.len());
                 s.errors_cm
                     .read_into(from, from + take, &mut values)
-                    .map_err(|e| PolarsError::ComputeError(format!("reading the per-frame errors of {}: {e}", s.sequence).into()))?;
+                    .map_err(|e| {
+                        PolarsError::ComputeError(
+                            format!("reading the per-frame errors of {}: {e}", s.sequence).into(),
+                        )
+                    })?;
                 seq += 1;
                 from = 0;
             }
@@ -91,16 +95,26 @@ impl FrameErrors {
                 .take(rows)
         };
         let str_col = |name: &str, per_seq: &dyn Fn(&SequenceErrors) -> &str| -> Column {
-            StringChunked::from_iter_values(name.into(), cells().map(|(s, _)| per_seq(s))).into_column()
+            StringChunked::from_iter_values(name.into(), cells().map(|(s, _)| per_seq(s)))
+                .into_column()
         };
-        let frame = UInt32Chunked::from_iter_values("frame".into(), cells().map(|(s, i)| (i / s.joints.max(1)) as u32 + 1));
+        let frame = UInt32Chunked::from_iter_values(
+            "frame".into(),
+            cells().map(|(s, i)| (i / s.joints.max(1)) as u32 + 1),
+        );
         let joint = StringChunked::from_iter_values(
             "joint".into(),
             cells().map(|(s, i)| s.capture.joint_set().names()[i % s.joints.max(1)]),
         );
         let part = StringChunked::from_iter_values(
             "part".into(),
-            cells().map(|(s, i)| if s.capture.joint_set().is_upper(i % s.joints.max(1)) { "upper" } else { "lower" }),
+            cells().map(|(s, i)| {
+                if s.capture.joint_set().is_upper(i % s.joints.max(1)) {
+                    "upper"
+                } else {
+                    "lower"
+                }
+            }),
         );
         let error = Float64Chunked::from_iter_options(
             "error_cm".into(),
@@ -151,7 +165,12 @@ impl FrameErrors {
             let mut file = std::fs::File::create(&tmp).map_err(|e| EvalError::io(&tmp, e))?;
             // One row group at a time, so that memory holds one block of rows, not the table.
             let total = self.rows();
-            let schema = self.rows_dataframe(0, 0).map_err(pq)?.schema().as_ref().clone();
+            let schema = self
+                .rows_dataframe(0, 0)
+                .map_err(pq)?
+                .schema()
+                .as_ref()
+                .clone();
             let mut writer = ParquetWriter::new(&mut file).batched(&schema).map_err(pq)?;
             let mut at = 0;
             while at < total {

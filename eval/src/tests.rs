@@ -655,7 +655,14 @@ fn clean_excludes_invalid_ground_truth_and_charges_missing_predictions() {
     // what is checked is that it is scored, not left out.
     let (fallback, _) =
         you2me_core::frame::to_person_centric(Capture::Panoptic, &y_down(&c)).unwrap();
-    let score = |o: &EvalOptions| evaluate("m", std::slice::from_ref(&g), &[pred(Capture::Panoptic, "9-convo6", preds.clone())], o);
+    let score = |o: &EvalOptions| {
+        evaluate(
+            "m",
+            std::slice::from_ref(&g),
+            &[pred(Capture::Panoptic, "9-convo6", preds.clone())],
+            o,
+        )
+    };
     let mut o = opts(Protocol::Clean);
     o.fallback.insert(Capture::Panoptic, fallback.clone());
     let e = score(&o).unwrap();
@@ -673,13 +680,22 @@ fn clean_excludes_invalid_ground_truth_and_charges_missing_predictions() {
         "lKnee over its 3 valid frames",
     );
     close(
-        e.metrics.captures["panoptic"].overall.as_ref().unwrap().coverage.unwrap(),
+        e.metrics.captures["panoptic"]
+            .overall
+            .as_ref()
+            .unwrap()
+            .coverage
+            .unwrap(),
         0.75,
         "overall coverage",
     );
     let t = &e.table.sequences[0];
     assert!(t.get(2, pj::L_KNEE).is_none());
-    close(t.get(3, pj::NECK).unwrap(), 0.0, "frame 3 scored as the fallback");
+    close(
+        t.get(3, pj::NECK).unwrap(),
+        0.0,
+        "frame 3 scored as the fallback",
+    );
     close(t.get(4, pj::L_KNEE).unwrap(), err, "table");
     // A worse fallback costs: abstaining cannot beat predicting.
     let mut far = fallback.clone();
@@ -977,7 +993,14 @@ fn paired_test_detects_real_differences_only() {
 /// `base` with sequence `s`'s upper error set to `10 + s + offset` (frames unchanged).
 fn with_upper(base: &Metrics, offset: f64) -> Metrics {
     let mut m = base.clone();
-    for (s, g) in m.captures.get_mut("kinect").unwrap().per_sequence.values_mut().enumerate() {
+    for (s, g) in m
+        .captures
+        .get_mut("kinect")
+        .unwrap()
+        .per_sequence
+        .values_mut()
+        .enumerate()
+    {
         g.upper_cm = 10.0 + s as f64 + offset;
     }
     m
@@ -986,8 +1009,12 @@ fn with_upper(base: &Metrics, offset: f64) -> Metrics {
 #[test]
 fn runs_test_counts_the_spread_between_trainings() {
     let (g, p) = dataset(5, 1.0, 0.0);
-    let base = evaluate("m", &g, &p, &opts(Protocol::Clean)).unwrap().metrics;
-    let runs = |offsets: &[f64]| -> Vec<Metrics> { offsets.iter().map(|&o| with_upper(&base, o)).collect() };
+    let base = evaluate("m", &g, &p, &opts(Protocol::Clean))
+        .unwrap()
+        .metrics;
+    let runs = |offsets: &[f64]| -> Vec<Metrics> {
+        offsets.iter().map(|&o| with_upper(&base, o)).collect()
+    };
     // a gap of 3 cm with trainings that agree to 0.2 cm: found
     let (a, b) = (runs(&[-0.2, 0.0, 0.2]), runs(&[3.0, 2.9, 3.1]));
     let (ra, rb): (Vec<&Metrics>, Vec<&Metrics>) = (a.iter().collect(), b.iter().collect());
@@ -1007,13 +1034,26 @@ fn runs_test_counts_the_spread_between_trainings() {
     close(t.diff_cm, 0.0, "no gap");
     assert!(t.p_value > 0.5 && t.ci.lo < 0.0 && t.ci.hi > 0.0, "{t:?}");
     // the same inputs and seed give the same numbers; no run or an unknown capture gives none
-    assert_eq!(runs_test(&ra, &rb, "kinect", None, Part::Upper, 2000, 1), Some(t));
+    assert_eq!(
+        runs_test(&ra, &rb, "kinect", None, Part::Upper, 2000, 1),
+        Some(t)
+    );
     assert!(runs_test(&[], &rb, "kinect", None, Part::Upper, 100, 1).is_none());
     assert!(runs_test(&ra, &rb, "mars", None, Part::Upper, 100, 1).is_none());
     // a sequence missing from one run is left out of every run
     let mut short = a[1].clone();
-    let first = short.captures["kinect"].per_sequence.keys().next().unwrap().clone();
-    short.captures.get_mut("kinect").unwrap().per_sequence.remove(&first);
+    let first = short.captures["kinect"]
+        .per_sequence
+        .keys()
+        .next()
+        .unwrap()
+        .clone();
+    short
+        .captures
+        .get_mut("kinect")
+        .unwrap()
+        .per_sequence
+        .remove(&first);
     let t = runs_test(&[&a[0], &short], &rb, "kinect", None, Part::Upper, 100, 1).unwrap();
     assert_eq!(t.sequences, 4);
     // one activity: its sequences only
@@ -1028,25 +1068,56 @@ fn runs_test_counts_the_spread_between_trainings() {
 #[test]
 fn interaction_test_takes_the_control_gap_away() {
     let (g, p) = dataset(5, 1.0, 0.0);
-    let base = evaluate("m", &g, &p, &opts(Protocol::Clean)).unwrap().metrics;
-    let runs = |offsets: &[f64]| -> Vec<Metrics> { offsets.iter().map(|&o| with_upper(&base, o)).collect() };
+    let base = evaluate("m", &g, &p, &opts(Protocol::Clean))
+        .unwrap()
+        .metrics;
+    let runs = |offsets: &[f64]| -> Vec<Metrics> {
+        offsets.iter().map(|&o| with_upper(&base, o)).collect()
+    };
     fn refs(v: &[Metrics]) -> Vec<&Metrics> {
         v.iter().collect()
     }
     let (a, b) = (runs(&[-0.2, 0.0, 0.2]), runs(&[3.0, 2.9, 3.1]));
     // the same 3 cm gap on the control data: no interaction
     let (ca, cb) = (runs(&[0.1, -0.1, 0.0]), runs(&[3.1, 2.9, 3.0]));
-    let t = interaction_test((&refs(&a), &refs(&b)), (&refs(&ca), &refs(&cb)), "kinect", None, Part::Upper, 2000, 1).unwrap();
+    let t = interaction_test(
+        (&refs(&a), &refs(&b)),
+        (&refs(&ca), &refs(&cb)),
+        "kinect",
+        None,
+        Part::Upper,
+        2000,
+        1,
+    )
+    .unwrap();
     close(t.gap_main_cm, -3.0, "main gap");
     close(t.gap_control_cm, -3.0, "control gap");
     assert!(t.diff_cm.abs() < 1e-9 && t.p_value > 0.5, "{t:?}");
     // no gap on the control data: the whole 3 cm is the interaction
     let (ca, cb) = (runs(&[0.1, -0.1, 0.0]), runs(&[0.0, 0.2, -0.2]));
-    let t = interaction_test((&refs(&a), &refs(&b)), (&refs(&ca), &refs(&cb)), "kinect", None, Part::Upper, 2000, 1).unwrap();
+    let t = interaction_test(
+        (&refs(&a), &refs(&b)),
+        (&refs(&ca), &refs(&cb)),
+        "kinect",
+        None,
+        Part::Upper,
+        2000,
+        1,
+    )
+    .unwrap();
     close(t.diff_cm, -3.0, "interaction");
     assert!(t.ci.hi < 0.0 && t.p_value < 0.01, "{t:?}");
     assert_eq!((t.sequences_main, t.sequences_control), (5, 5));
-    assert!(interaction_test((&refs(&a), &refs(&b)), (&[], &refs(&cb)), "kinect", None, Part::Upper, 100, 1).is_none());
+    assert!(interaction_test(
+        (&refs(&a), &refs(&b)),
+        (&[], &refs(&cb)),
+        "kinect",
+        None,
+        Part::Upper,
+        100,
+        1
+    )
+    .is_none());
 }
 
 // ---------------------------------------------------------------- outputs
@@ -1144,28 +1215,56 @@ fn a_table_larger_than_a_row_group_is_written_in_blocks_and_reads_back_whole() {
     // 3 sequences whose rows straddle the row-group boundary at unaligned places
     let sequences: Vec<SequenceErrors> = (0..3)
         .map(|k| SequenceErrors {
-            capture: if k == 1 { Capture::Panoptic } else { Capture::Kinect },
+            capture: if k == 1 {
+                Capture::Panoptic
+            } else {
+                Capture::Kinect
+            },
             sequence: format!("1-convo{k}"),
             activity: Activity::Conversation,
             joints: if k == 1 { 19 } else { 25 },
             errors_cm: (0..(if k == 1 { 19 } else { 25 }) * (1000 + 7 * k))
-                .map(|i| if i % 97 == 5 { f64::NAN } else { (i * 31 % 1009) as f64 / 10.0 })
+                .map(|i| {
+                    if i % 97 == 5 {
+                        f64::NAN
+                    } else {
+                        (i * 31 % 1009) as f64 / 10.0
+                    }
+                })
                 .collect::<Vec<f64>>()
                 .into(),
         })
         .collect();
-    let table = FrameErrors { method: "ours".into(), protocol: Protocol::Clean, sequences };
-    assert!(table.rows() > crate::table::ROW_GROUP_ROWS, "the test needs two row groups");
+    let table = FrameErrors {
+        method: "ours".into(),
+        protocol: Protocol::Clean,
+        sequences,
+    };
+    assert!(
+        table.rows() > crate::table::ROW_GROUP_ROWS,
+        "the test needs two row groups"
+    );
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("errors.parquet");
     table.write_parquet(&path).unwrap();
-    let back = ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
+    let back = ParquetReader::new(std::fs::File::open(&path).unwrap())
+        .finish()
+        .unwrap();
     let whole = table.to_dataframe().unwrap();
     assert_eq!(back.height(), table.rows());
-    assert!(back.equals_missing(&whole), "the blocks read back as the whole table, in order");
+    assert!(
+        back.equals_missing(&whole),
+        "the blocks read back as the whole table, in order"
+    );
     // a block is exactly the corresponding slice of the whole table
-    let (a, b) = (crate::table::ROW_GROUP_ROWS - 3, crate::table::ROW_GROUP_ROWS + 40_000);
-    assert!(table.rows_dataframe(a, b).unwrap().equals_missing(&whole.slice(a as i64, b - a)));
+    let (a, b) = (
+        crate::table::ROW_GROUP_ROWS - 3,
+        crate::table::ROW_GROUP_ROWS + 40_000,
+    );
+    assert!(table
+        .rows_dataframe(a, b)
+        .unwrap()
+        .equals_missing(&whole.slice(a as i64, b - a)));
 }
 
 #[test]
@@ -1237,7 +1336,21 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
         assert_eq!(one_by_one.metrics, batch.metrics, "{protocol}");
         // the tables hold NaN for excluded joint-frames: compare bit patterns
         let bits = |e: &Evaluation| -> Vec<(String, Vec<u64>)> {
-            e.table.sequences.iter().map(|s| (s.sequence.clone(), s.errors_cm.to_vec().unwrap().iter().map(|v| v.to_bits()).collect())).collect()
+            e.table
+                .sequences
+                .iter()
+                .map(|s| {
+                    (
+                        s.sequence.clone(),
+                        s.errors_cm
+                            .to_vec()
+                            .unwrap()
+                            .iter()
+                            .map(|v| v.to_bits())
+                            .collect(),
+                    )
+                })
+                .collect()
         };
         assert_eq!(bits(&one_by_one), bits(&batch), "{protocol}");
         // block by block, with the errors parked in a spill: the same numbers, the same bits,
@@ -1250,10 +1363,25 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
                 .map(|(g, p)| {
                     let mut widths = crate::ShoulderWidths::default();
                     widths.push(g.capture, &g.released, g.confidence.as_deref());
-                    let mut s = crate::SequenceScorer::new(g.capture, &g.sequence, g.activity, protocol, &widths, None, Some(spill.clone())).unwrap();
+                    let mut s = crate::SequenceScorer::new(
+                        g.capture,
+                        &g.sequence,
+                        g.activity,
+                        protocol,
+                        &widths,
+                        None,
+                        Some(spill.clone()),
+                    )
+                    .unwrap();
                     for start in (0..g.released.len()).step_by(block) {
                         let end = (start + block).min(g.released.len());
-                        s.push(&g.released[start..end], g.confidence.as_ref().map(|c| &c[start..end]), &p.poses[start..end], p.frame).unwrap();
+                        s.push(
+                            &g.released[start..end],
+                            g.confidence.as_ref().map(|c| &c[start..end]),
+                            &p.poses[start..end],
+                            p.frame,
+                        )
+                        .unwrap();
                     }
                     s.finish().unwrap()
                 })

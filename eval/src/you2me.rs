@@ -93,7 +93,11 @@ fn translate(pose: &mut [[f64; 3]], o: [f64; 3]) {
 /// `trans_pose.m`, step by step, into `out` (same length as `pose`).
 pub(crate) fn trans_pose(l: &Layout, pose: &[[f64; 3]], out: &mut [[f64; 3]]) {
     for (o, p) in out.iter_mut().zip(pose) {
-        *o = if l.turn_upright { [p[0], -p[1], -p[2]] } else { *p };
+        *o = if l.turn_upright {
+            [p[0], -p[1], -p[2]]
+        } else {
+            *p
+        };
     }
     // 1. ShoulderRight to the origin.
     let sr = out[l.shoulder_right];
@@ -138,7 +142,17 @@ impl Scorer {
     pub(crate) fn new(capture: Capture) -> Scorer {
         let l = layout(capture);
         let j = l.joints;
-        Scorer { l, g: vec![[0.0; 3]; j], p: vec![[0.0; 3]; j], totals: vec![0.0; j], frame_sums: 0.0, nan_frames: 0, n: 0, predicted: 0, last_width: f64::NAN }
+        Scorer {
+            l,
+            g: vec![[0.0; 3]; j],
+            p: vec![[0.0; 3]; j],
+            totals: vec![0.0; j],
+            frame_sums: 0.0,
+            nan_frames: 0,
+            n: 0,
+            predicted: 0,
+            last_width: f64::NAN,
+        }
     }
 
     /// Score the next frame; its per-joint distances (unscaled) go to `distances`.

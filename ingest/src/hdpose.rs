@@ -44,7 +44,10 @@ impl HdPoseTracks {
     pub(crate) fn read(dir: &Path) -> Result<HdPoseTracks> {
         let files = PanopticFiles::list(dir).map_err(|e| feature_err(dir, e))?;
         if files.len() > u32::MAX as usize {
-            return Err(IngestError::parse(dir, format!("{} files: more than this reader indexes", files.len())));
+            return Err(IngestError::parse(
+                dir,
+                format!("{} files: more than this reader indexes", files.len()),
+            ));
         }
         let mut by_id: BTreeMap<i64, Track> = BTreeMap::new();
         let mut h = Sha256::new();
@@ -63,7 +66,9 @@ impl HdPoseTracks {
                     let track = by_id.entry(b.id).or_default();
                     track.times.push((f.univ_time_ms - t0) / 1000.0);
                     track.files.push(i as u32);
-                    let rotation = track.integrator.push(you2me_features::panoptic_trunk_frame(b));
+                    let rotation = track
+                        .integrator
+                        .push(you2me_features::panoptic_trunk_frame(b));
                     track.trunk.push(rotation);
                 }
                 Ok(())
@@ -73,13 +78,26 @@ impl HdPoseTracks {
             return Err(IngestError::parse(dir, "no body in any frame"));
         }
         let hash = you2me_core::manifest::hex(&h.finalize());
-        Ok(HdPoseTracks { by_id, hash, files: Rc::new(SceneFiles { files, recent: RefCell::new(VecDeque::new()) }) })
+        Ok(HdPoseTracks {
+            by_id,
+            hash,
+            files: Rc::new(SceneFiles {
+                files,
+                recent: RefCell::new(VecDeque::new()),
+            }),
+        })
     }
 
     /// The stream of body `id` (its track handed over; `None` for an unknown id).
     pub(crate) fn stream(&mut self, id: i64) -> Option<BodyStream> {
         let track = self.by_id.remove(&id)?;
-        Some(BodyStream { id, max_gap: max_gap_of(&track.times), times: track.times, files: track.files, scenes: self.files.clone() })
+        Some(BodyStream {
+            id,
+            max_gap: max_gap_of(&track.times),
+            times: track.times,
+            files: track.files,
+            scenes: self.files.clone(),
+        })
     }
 }
 
@@ -92,12 +110,21 @@ struct SceneFiles {
 impl SceneFiles {
     /// Body `id`'s row (x, y, z, confidence per joint) in file `file`.
     fn body_row(&self, file: u32, id: i64) -> Result<Vec<f64>> {
-        let cached = self.recent.borrow().iter().find(|(f, _)| *f == file).map(|(_, s)| s.clone());
+        let cached = self
+            .recent
+            .borrow()
+            .iter()
+            .find(|(f, _)| *f == file)
+            .map(|(_, s)| s.clone());
         let scene = match cached {
             Some(s) => s,
             None => {
                 let path = self.files.path(file as usize);
-                let s = Rc::new(self.files.read(file as usize).map_err(|e| feature_err(&path, e))?);
+                let s = Rc::new(
+                    self.files
+                        .read(file as usize)
+                        .map_err(|e| feature_err(&path, e))?,
+                );
                 let mut recent = self.recent.borrow_mut();
                 if recent.len() == RECENT_FILES {
                     recent.pop_front();
@@ -107,7 +134,10 @@ impl SceneFiles {
             }
         };
         let body = scene.bodies.iter().find(|b| b.id == id).ok_or_else(|| {
-            IngestError::parse(self.files.path(file as usize), format!("body {id} is gone: the file changed while it was read"))
+            IngestError::parse(
+                self.files.path(file as usize),
+                format!("body {id} is gone: the file changed while it was read"),
+            )
         })?;
         Ok(body.joints.iter().flatten().copied().collect())
     }
@@ -127,7 +157,9 @@ impl BodyStream {
     /// Linear interpolation at `q`; `None` outside the stream or across a gap. Columns listed
     /// in `min_cols` take the smaller neighbour instead (confidences: -1 marks invalid).
     pub(crate) fn at(&self, q: f64, min_cols: &[usize]) -> Result<Option<Vec<f64>>> {
-        interpolate_fetched(&self.times, self.max_gap, q, min_cols, |i| self.scenes.body_row(self.files[i], self.id))
+        interpolate_fetched(&self.times, self.max_gap, q, min_cols, |i| {
+            self.scenes.body_row(self.files[i], self.id)
+        })
     }
 }
 
@@ -140,7 +172,16 @@ mod tests {
         let b: Vec<String> = bodies
             .iter()
             .map(|(id, x)| {
-                let j: Vec<String> = (0..19).flat_map(|k| [format!("{}", x + k as f64), format!("{}", -x), "1".into(), "0.5".into()]).collect();
+                let j: Vec<String> = (0..19)
+                    .flat_map(|k| {
+                        [
+                            format!("{}", x + k as f64),
+                            format!("{}", -x),
+                            "1".into(),
+                            "0.5".into(),
+                        ]
+                    })
+                    .collect();
                 format!("{{\"id\": {id}, \"joints19\": [{}]}}", j.join(","))
             })
             .collect();
@@ -163,7 +204,11 @@ mod tests {
             if k >= 30 {
                 bodies.push((3, -1.0));
             }
-            std::fs::write(dir.path().join(format!("body3DScene_{k:08}.json")), scene(t, &bodies)).unwrap();
+            std::fs::write(
+                dir.path().join(format!("body3DScene_{k:08}.json")),
+                scene(t, &bodies),
+            )
+            .unwrap();
             let frame = you2me_features::PanopticFiles::list(dir.path()).unwrap();
             let f = frame.read(frame.len() - 1).unwrap();
             for b in &f.bodies {
@@ -173,7 +218,10 @@ mod tests {
             }
         }
         let mut tracks = HdPoseTracks::read(dir.path()).unwrap();
-        assert_eq!(tracks.by_id.keys().copied().collect::<Vec<_>>(), vec![1, 2, 3]);
+        assert_eq!(
+            tracks.by_id.keys().copied().collect::<Vec<_>>(),
+            vec![1, 2, 3]
+        );
         assert_eq!(tracks.by_id[&2].times.len(), 50);
         let conf: Vec<usize> = (0..19).map(|j| 4 * j + 3).collect();
         for id in [1, 2, 3] {
@@ -184,7 +232,11 @@ mod tests {
             queries.extend(t.iter().copied());
             queries.push(0.95); // earlier than the last query: files are read again
             for q in queries {
-                assert_eq!(stream.at(q, &conf).unwrap(), whole.at(q, &conf), "body {id} at {q}");
+                assert_eq!(
+                    stream.at(q, &conf).unwrap(),
+                    whole.at(q, &conf),
+                    "body {id} at {q}"
+                );
             }
         }
         assert!(tracks.stream(1).is_none(), "a track is handed over once");
@@ -194,12 +246,23 @@ mod tests {
     fn a_file_that_changes_between_the_passes_is_an_error_naming_it() {
         let dir = tempfile::tempdir().unwrap();
         for k in 0..5u64 {
-            std::fs::write(dir.path().join(format!("body3DScene_{k}.json")), scene(k as f64 * 33.3, &[(1, 0.0), (2, 1.0)])).unwrap();
+            std::fs::write(
+                dir.path().join(format!("body3DScene_{k}.json")),
+                scene(k as f64 * 33.3, &[(1, 0.0), (2, 1.0)]),
+            )
+            .unwrap();
         }
         let mut tracks = HdPoseTracks::read(dir.path()).unwrap();
-        std::fs::write(dir.path().join("body3DScene_3.json"), scene(99.9, &[(1, 0.0)])).unwrap();
+        std::fs::write(
+            dir.path().join("body3DScene_3.json"),
+            scene(99.9, &[(1, 0.0)]),
+        )
+        .unwrap();
         let s = tracks.stream(2).unwrap();
         let e = s.at(0.0999, &[]).unwrap_err().to_string();
-        assert!(e.contains("body3DScene_3.json") && e.contains("body 2 is gone"), "{e}");
+        assert!(
+            e.contains("body3DScene_3.json") && e.contains("body 2 is gone"),
+            "{e}"
+        );
     }
 }

@@ -8,8 +8,8 @@
 //! * Frame 1 always takes 15 identities (the release's convention).
 
 use crate::error::{IngestError, Result};
-use crate::text;
 use crate::numbered::NumberedFiles;
+use crate::text;
 use std::path::Path;
 
 pub const IDENTITY_COL_MAJOR: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
@@ -64,7 +64,12 @@ pub fn read_stacks(files: &NumberedFiles, frames: u32) -> Result<Stacks> {
         values.push(v);
         sources.push(source);
     }
-    Ok(Stacks { layout: stream.layout, values, sources, missing })
+    Ok(Stacks {
+        layout: stream.layout,
+        values,
+        sources,
+        missing,
+    })
 }
 
 /// The layout of a set of homography files, every file checked (counts and values): the first
@@ -75,7 +80,10 @@ pub fn check_files(files: &NumberedFiles) -> Result<Option<Layout>> {
         let (_, this) = parse(&path)?;
         if let Some(l) = layout {
             if l != this {
-                return Err(IngestError::parse(&path, format!("mixes layouts: earlier files are {}", l.name())));
+                return Err(IngestError::parse(
+                    &path,
+                    format!("mixes layouts: earlier files are {}", l.name()),
+                ));
             }
         }
         layout = Some(this);
@@ -88,10 +96,18 @@ fn parse(path: &Path) -> Result<(Vec<f64>, Layout)> {
     let layout = match v.len() {
         135 => Layout::Stacked,
         9 => Layout::Pairwise,
-        n => return Err(IngestError::parse(path, format!("expected 135 or 9 numbers, found {n}"))),
+        n => {
+            return Err(IngestError::parse(
+                path,
+                format!("expected 135 or 9 numbers, found {n}"),
+            ))
+        }
     };
     if v.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
-        return Err(IngestError::parse(path, "non-finite or absurd homography value"));
+        return Err(IngestError::parse(
+            path,
+            "non-finite or absurd homography value",
+        ));
     }
     Ok((v, layout))
 }
@@ -118,7 +134,13 @@ impl<'a> StackStream<'a> {
     /// For files whose layout [`check_files`] has already given (each file is still parsed
     /// again when its frame comes).
     pub fn with_layout(files: &'a NumberedFiles, layout: Option<Layout>) -> Self {
-        StackStream { files, layout, t: 1, prev: identity_stack(), window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect() }
+        StackStream {
+            files,
+            layout,
+            t: 1,
+            prev: identity_stack(),
+            window: std::iter::repeat_n(IDENTITY_COL_MAJOR, 15).collect(),
+        }
     }
 
     /// The next frame's stack and its source: `shipped`, or `identity` (frame 1, or no file).
@@ -147,8 +169,15 @@ impl<'a> StackStream<'a> {
                 Ok((v, source))
             }
             Some(Layout::Pairwise) => {
-                let source = if file.is_some() { "shipped" } else { "identity" };
-                let m = file.as_deref().map(row_to_col_major).unwrap_or(IDENTITY_COL_MAJOR);
+                let source = if file.is_some() {
+                    "shipped"
+                } else {
+                    "identity"
+                };
+                let m = file
+                    .as_deref()
+                    .map(row_to_col_major)
+                    .unwrap_or(IDENTITY_COL_MAJOR);
                 self.window.pop_front();
                 self.window.push_back(m);
                 Ok((self.window.iter().flatten().copied().collect(), source))
@@ -169,7 +198,9 @@ mod tests {
             // row-major text: H = [[1, k, 2], [3, 1, 4], [0, 0, 1]]
             std::fs::write(&p, format!("1 {k} 2\r\n3 1 4\r\n0 0 1")).unwrap();
         }
-        let files = NumberedFiles::list(dir.path(), "h", ".txt").unwrap().unwrap();
+        let files = NumberedFiles::list(dir.path(), "h", ".txt")
+            .unwrap()
+            .unwrap();
         let s = read_stacks(&files, 6).unwrap();
         assert_eq!(s.layout, Some(Layout::Pairwise));
         assert_eq!(s.values[0], identity_stack());
@@ -187,7 +218,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         for k in 0..2u32 {
             let p = dir.path().join(format!("h{k}.txt"));
-            let v: Vec<String> = (0..135).map(|i| format!("{}", if i % 9 == 0 { 1.0 } else { k as f64 + 0.5 })).collect();
+            let v: Vec<String> = (0..135)
+                .map(|i| format!("{}", if i % 9 == 0 { 1.0 } else { k as f64 + 0.5 }))
+                .collect();
             std::fs::write(&p, v.join(" ")).unwrap();
         }
         let files = NumberedFiles::new(dir.path(), "h", ".txt", vec![0, 1]);
@@ -205,6 +238,9 @@ mod tests {
         std::fs::write(&p, "1 2 3").unwrap();
         let files = NumberedFiles::new(dir.path(), "h", ".txt", vec![0]);
         assert!(p.is_file());
-        assert!(read_stacks(&files, 3).unwrap_err().to_string().contains("h0.txt"));
+        assert!(read_stacks(&files, 3)
+            .unwrap_err()
+            .to_string()
+            .contains("h0.txt"));
     }
 }

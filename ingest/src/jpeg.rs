@@ -64,8 +64,15 @@ pub fn thumbnail_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
         return Err(err("OpenCV could not decode it".into()));
     }
     let mut small = Mat::default();
-    opencv::imgproc::resize(&img, &mut small, Size::new(8, 8), 0.0, 0.0, opencv::imgproc::INTER_AREA)
-        .map_err(|e| err(e.to_string()))?;
+    opencv::imgproc::resize(
+        &img,
+        &mut small,
+        Size::new(8, 8),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )
+    .map_err(|e| err(e.to_string()))?;
     let mut out = Vec::with_capacity(64);
     for y in 0..8 {
         for x in 0..8 {
@@ -81,13 +88,22 @@ pub fn thumbnail_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
 pub fn thumbnail_from_bgr(frame: &Mat) -> std::result::Result<Vec<f32>, String> {
     let grey = if frame.channels() == 3 {
         let mut g = Mat::default();
-        opencv::imgproc::cvt_color_def(frame, &mut g, opencv::imgproc::COLOR_BGR2GRAY).map_err(|e| e.to_string())?;
+        opencv::imgproc::cvt_color_def(frame, &mut g, opencv::imgproc::COLOR_BGR2GRAY)
+            .map_err(|e| e.to_string())?;
         g
     } else {
         frame.clone()
     };
     let mut small = Mat::default();
-    opencv::imgproc::resize(&grey, &mut small, Size::new(8, 8), 0.0, 0.0, opencv::imgproc::INTER_AREA).map_err(|e| e.to_string())?;
+    opencv::imgproc::resize(
+        &grey,
+        &mut small,
+        Size::new(8, 8),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )
+    .map_err(|e| e.to_string())?;
     let mut out = Vec::with_capacity(64);
     for y in 0..8 {
         for x in 0..8 {
@@ -110,7 +126,13 @@ mod tests {
     use super::*;
 
     fn encode(w: i32, h: i32) -> Vec<u8> {
-        let img = Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC3, opencv::core::Scalar::all(90.0)).unwrap();
+        let img = Mat::new_rows_cols_with_default(
+            h,
+            w,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::all(90.0),
+        )
+        .unwrap();
         let mut buf = Vector::<u8>::new();
         opencv::imgcodecs::imencode(".jpg", &img, &mut buf, &Vector::new()).unwrap();
         buf.to_vec()

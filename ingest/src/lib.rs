@@ -68,7 +68,11 @@ impl OffsetOverrides {
 
     /// Parse one `--offset` value.
     pub fn add(&mut self, spec: &str) -> Result<()> {
-        let bad = |m: &str| IngestError::Usage(format!("--offset {spec:?}: {m} (expected SECONDS, SECONDS@RATE or SEQ=SECONDS[@RATE])"));
+        let bad = |m: &str| {
+            IngestError::Usage(format!(
+                "--offset {spec:?}: {m} (expected SECONDS, SECONDS@RATE or SEQ=SECONDS[@RATE])"
+            ))
+        };
         let (seq, value) = match spec.split_once('=') {
             Some((s, v)) => (Some(s.trim()), v.trim()),
             None => (None, spec.trim()),
@@ -77,13 +81,21 @@ impl OffsetOverrides {
             Some((o, r)) => (o, Some(r)),
             None => (value, None),
         };
-        let offset_s: f64 = off.trim().parse().map_err(|_| bad("the offset is not a number"))?;
+        let offset_s: f64 = off
+            .trim()
+            .parse()
+            .map_err(|_| bad("the offset is not a number"))?;
         let rate: f64 = match rate {
-            Some(r) => r.trim().parse().map_err(|_| bad("the rate is not a number"))?,
+            Some(r) => r
+                .trim()
+                .parse()
+                .map_err(|_| bad("the rate is not a number"))?,
             None => 1.0,
         };
         if !offset_s.is_finite() || !(rate.is_finite() && (0.9..=1.1).contains(&rate)) {
-            return Err(bad("the offset must be finite and the rate within 0.9..1.1"));
+            return Err(bad(
+                "the offset must be finite and the rate within 0.9..1.1",
+            ));
         }
         let o = raw::OffsetOverride { offset_s, rate };
         match seq {
@@ -137,7 +149,10 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Discovered> {
         return Err(IngestError::parse(root, "release root is not a folder"));
     }
     let mut bases = vec![root.to_path_buf()];
-    for e in std::fs::read_dir(root).map_err(|e| IngestError::io(root, e))?.flatten() {
+    for e in std::fs::read_dir(root)
+        .map_err(|e| IngestError::io(root, e))?
+        .flatten()
+    {
         let p = e.path();
         let name = e.file_name().to_string_lossy().to_string();
         if name != "kinect" && name != "cmu" && p.is_dir() && !name.starts_with('.') {
@@ -149,7 +164,9 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Discovered> {
     for base in bases {
         for capture in Capture::ALL {
             let cap_dir = base.join(capture.release_dir());
-            let Ok(entries) = std::fs::read_dir(&cap_dir) else { continue };
+            let Ok(entries) = std::fs::read_dir(&cap_dir) else {
+                continue;
+            };
             for e in entries {
                 let e = e.map_err(|err| IngestError::io(&cap_dir, err))?;
                 let path = e.path();
@@ -161,22 +178,43 @@ pub(crate) fn discover_with(root: &Path, inner: &str) -> Result<Discovered> {
                     Ok(name) => name.into_owned(),
                     Err(err) => {
                         // Named in the error by its escaped form, never printed raw.
-                        let error = IngestError::parse(cap_dir.join(folder.escape_debug().to_string()), err.to_string());
-                        rejected.push(RejectedFolder { capture, folder, error });
+                        let error = IngestError::parse(
+                            cap_dir.join(folder.escape_debug().to_string()),
+                            err.to_string(),
+                        );
+                        rejected.push(RejectedFolder {
+                            capture,
+                            folder,
+                            error,
+                        });
                         continue;
                     }
                 };
-                if out.iter().any(|s: &SequenceDir| s.capture == capture && s.name == name) {
-                    return Err(IngestError::parse(&path, "sequence found twice under the release root"));
+                if out
+                    .iter()
+                    .any(|s: &SequenceDir| s.capture == capture && s.name == name)
+                {
+                    return Err(IngestError::parse(
+                        &path,
+                        "sequence found twice under the release root",
+                    ));
                 }
                 let release_name = (name != folder).then_some(folder);
-                out.push(SequenceDir { capture, name, dir: path, release_name });
+                out.push(SequenceDir {
+                    capture,
+                    name,
+                    dir: path,
+                    release_name,
+                });
             }
         }
     }
     out.sort();
     rejected.sort_by(|a, b| (a.capture, &a.folder).cmp(&(b.capture, &b.folder)));
-    Ok(Discovered { sequences: out, rejected })
+    Ok(Discovered {
+        sequences: out,
+        rejected,
+    })
 }
 
 pub(crate) fn file_sha256(path: &Path) -> Result<String> {
@@ -211,43 +249,85 @@ fn release_freed_memory() {
     }
 }
 
-pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(u64, u64, &str) + Sync)) -> Result<IngestReport> {
-    let inner = if opts.raw { "unprocessed" } else { "synchronized" };
-    let Discovered { sequences: mut all, rejected } = discover_with(root, inner)?;
+pub fn ingest(
+    root: &Path,
+    out: &Path,
+    opts: &IngestOptions,
+    progress: &(dyn Fn(u64, u64, &str) + Sync),
+) -> Result<IngestReport> {
+    let inner = if opts.raw {
+        "unprocessed"
+    } else {
+        "synchronized"
+    };
+    let Discovered {
+        sequences: mut all,
+        rejected,
+    } = discover_with(root, inner)?;
     if all.is_empty() && rejected.is_empty() {
-        return Err(IngestError::parse(root, format!("no sequences: expected <root>/kinect/<seq>/{inner} or <root>/cmu/<seq>/{inner}")));
+        return Err(IngestError::parse(
+            root,
+            format!(
+                "no sequences: expected <root>/kinect/<seq>/{inner} or <root>/cmu/<seq>/{inner}"
+            ),
+        ));
     }
     for name in opts.offsets.per_sequence.keys() {
         if !opts.raw {
-            return Err(IngestError::Usage("--offset applies to raw recordings: add --raw".into()));
+            return Err(IngestError::Usage(
+                "--offset applies to raw recordings: add --raw".into(),
+            ));
         }
         if !all.iter().any(|s| &s.name == name) {
-            return Err(IngestError::Usage(format!("--offset names {name}, which is not a raw sequence under {}", root.display())));
+            return Err(IngestError::Usage(format!(
+                "--offset names {name}, which is not a raw sequence under {}",
+                root.display()
+            )));
         }
     }
     if opts.offsets.all.is_some() && !opts.raw {
-        return Err(IngestError::Usage("--offset applies to raw recordings: add --raw".into()));
+        return Err(IngestError::Usage(
+            "--offset applies to raw recordings: add --raw".into(),
+        ));
     }
     if opts.raw && opts.recompute_homography {
         return Err(IngestError::Usage("--recompute-homography is implied by --raw (raw homographies always come from the video)".into()));
     }
     for name in opts.wearer_map.keys() {
-        if !all.iter().any(|s| s.capture == Capture::Panoptic && &s.name == name) {
-            return Err(IngestError::Usage(format!("--wearer-map names {name}, which is not a cmu sequence under {}", root.display())));
+        if !all
+            .iter()
+            .any(|s| s.capture == Capture::Panoptic && &s.name == name)
+        {
+            return Err(IngestError::Usage(format!(
+                "--wearer-map names {name}, which is not a cmu sequence under {}",
+                root.display()
+            )));
         }
     }
     std::fs::create_dir_all(out).map_err(|e| IngestError::io(out, e))?;
     let manifest_path = out.join("manifest.json");
-    let previous = if manifest_path.exists() { Some(Manifest::read(&manifest_path)?) } else { None };
+    let previous = if manifest_path.exists() {
+        Some(Manifest::read(&manifest_path)?)
+    } else {
+        None
+    };
     if let Some((k, n)) = opts.shard {
-        all = all.into_iter().enumerate().filter(|(i, _)| i % n == k).map(|(_, s)| s).collect();
+        all = all
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % n == k)
+            .map(|(_, s)| s)
+            .collect();
     }
     for c in Capture::ALL {
         you2me_core::atomic::sweep_temporaries(&out.join(c.name()));
     }
     let total = all.len() as u64;
     let done = AtomicU64::new(0);
-    let run = |seq: &SequenceDir| -> (SequenceDir, std::result::Result<(ManifestEntry, bool), IngestError>) {
+    let run = |seq: &SequenceDir| -> (
+        SequenceDir,
+        std::result::Result<(ManifestEntry, bool), IngestError>,
+    ) {
         let sopts = SequenceOptions {
             wearer_override: opts.wearer_map.get(&seq.name).copied(),
             images: !opts.no_images,
@@ -256,15 +336,32 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
         };
         let rel = format!("{}/{}.mcap", seq.capture.name(), seq.name);
         let target = out.join(&rel);
-        let ropts = raw::RawOptions { wearer_override: sopts.wearer_override, images: sopts.images, offset: opts.offsets.get(&seq.name), scene: opts.scene.clone() };
+        let ropts = raw::RawOptions {
+            wearer_override: sopts.wearer_override,
+            images: sopts.images,
+            offset: opts.offsets.get(&seq.name),
+            scene: opts.scene.clone(),
+        };
         let result = (|| {
-            let ih = if opts.raw { raw::input_hash(seq, &ropts)? } else { release::input_hash(seq, &sopts)? };
-            if let Some(prev) = previous.as_ref().and_then(|m| m.find(seq.capture, &seq.name)) {
-                if prev.input_hash == ih && target.exists() && file_sha256(&target)? == prev.sha256 {
+            let ih = if opts.raw {
+                raw::input_hash(seq, &ropts)?
+            } else {
+                release::input_hash(seq, &sopts)?
+            };
+            if let Some(prev) = previous
+                .as_ref()
+                .and_then(|m| m.find(seq.capture, &seq.name))
+            {
+                if prev.input_hash == ih && target.exists() && file_sha256(&target)? == prev.sha256
+                {
                     return Ok((prev.clone(), true));
                 }
             }
-            let mut entry = if opts.raw { raw::ingest_raw_sequence(seq, &target, &ropts)? } else { release::ingest_sequence(seq, &target, &sopts)? };
+            let mut entry = if opts.raw {
+                raw::ingest_raw_sequence(seq, &target, &ropts)?
+            } else {
+                release::ingest_sequence(seq, &target, &sopts)?
+            };
             entry.file = rel.clone();
             entry.release_name = seq.release_name.clone();
             entry.sha256 = file_sha256(&target)?;
@@ -282,26 +379,48 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(opts.jobs)
             .build()
-            .map_err(|e| IngestError::Usage(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
+            .map_err(|e| {
+                IngestError::Usage(format!("cannot start {} worker threads: {e}", opts.jobs))
+            })?;
         pool.install(|| all.par_iter().map(run).collect())
     };
     let mut manifest = previous.clone().unwrap_or_default();
     manifest.tool_version = you2me_core::TOOL_VERSION.to_string();
     manifest.release_root = root.display().to_string();
-    let mut report = IngestReport { manifest: Manifest::default(), ingested: vec![], skipped: vec![] };
+    let mut report = IngestReport {
+        manifest: Manifest::default(),
+        ingested: vec![],
+        skipped: vec![],
+    };
     let mut failures = Vec::new();
     let mut first_error = None;
     for (seq, r) in results {
-        manifest.sequences.retain(|e| !(e.capture == seq.capture && e.sequence == seq.name));
-        manifest.failed.retain(|f| !(f.capture == seq.capture && f.sequence == seq.name));
+        manifest
+            .sequences
+            .retain(|e| !(e.capture == seq.capture && e.sequence == seq.name));
+        manifest
+            .failed
+            .retain(|f| !(f.capture == seq.capture && f.sequence == seq.name));
         match r {
             Ok((entry, skipped)) => {
-                if skipped { report.skipped.push(seq.name.clone()) } else { report.ingested.push(seq.name.clone()) }
+                if skipped {
+                    report.skipped.push(seq.name.clone())
+                } else {
+                    report.ingested.push(seq.name.clone())
+                }
                 manifest.sequences.push(entry);
             }
             Err(e) => {
-                let _ = std::fs::remove_file(out.join(format!("{}/{}.mcap", seq.capture.name(), seq.name)));
-                failures.push(Failure { sequence: seq.name.clone(), capture: seq.capture, error: e.to_string() });
+                let _ = std::fs::remove_file(out.join(format!(
+                    "{}/{}.mcap",
+                    seq.capture.name(),
+                    seq.name
+                )));
+                failures.push(Failure {
+                    sequence: seq.name.clone(),
+                    capture: seq.capture,
+                    error: e.to_string(),
+                });
                 if first_error.is_none() {
                     first_error = Some(e);
                 }
@@ -309,8 +428,14 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
         }
     }
     for r in rejected {
-        manifest.failed.retain(|f| !(f.capture == r.capture && f.sequence == r.folder));
-        failures.push(Failure { sequence: r.folder, capture: r.capture, error: r.error.to_string() });
+        manifest
+            .failed
+            .retain(|f| !(f.capture == r.capture && f.sequence == r.folder));
+        failures.push(Failure {
+            sequence: r.folder,
+            capture: r.capture,
+            error: r.error.to_string(),
+        });
         if first_error.is_none() {
             first_error = Some(r.error);
         }
@@ -318,11 +443,19 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
     // Sequences that vanished from the release root leave the manifest (unless sharded).
     if opts.shard.is_none() {
         let present = discover_with(root, inner)?.sequences;
-        manifest.sequences.retain(|e| present.iter().any(|s| s.capture == e.capture && s.name == e.sequence));
+        manifest.sequences.retain(|e| {
+            present
+                .iter()
+                .any(|s| s.capture == e.capture && s.name == e.sequence)
+        });
     }
-    manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    manifest
+        .sequences
+        .sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
     manifest.failed.extend(failures);
-    manifest.failed.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    manifest
+        .failed
+        .sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
     if let (Some(e), false) = (first_error, opts.keep_going) {
         // Keep what finished: write the manifest of the good sequences, then fail.
         manifest.write(&manifest_path)?;
@@ -336,5 +469,8 @@ pub fn ingest(root: &Path, out: &Path, opts: &IngestOptions, progress: &(dyn Fn(
 /// Paths of the MCAP files of a data folder, from its manifest.
 pub fn data_files(data: &Path) -> Result<Vec<(ManifestEntry, PathBuf)>> {
     let m = Manifest::read(&data.join("manifest.json"))?;
-    Ok(m.sequences.iter().map(|e| (e.clone(), data.join(&e.file))).collect())
+    Ok(m.sequences
+        .iter()
+        .map(|e| (e.clone(), data.join(&e.file)))
+        .collect())
 }

@@ -25,7 +25,12 @@ impl NumberedFiles {
     pub fn new(dir: &Path, prefix: &str, suffix: &str, mut numbers: Vec<u32>) -> NumberedFiles {
         numbers.sort_unstable();
         numbers.dedup();
-        NumberedFiles { dir: dir.to_path_buf(), prefix: prefix.to_string(), suffix: suffix.to_string(), numbers }
+        NumberedFiles {
+            dir: dir.to_path_buf(),
+            prefix: prefix.to_string(),
+            suffix: suffix.to_string(),
+            numbers,
+        }
     }
 
     /// List the files of `dir` named `prefix{N}suffix`; `None` when the folder does not exist.
@@ -96,9 +101,18 @@ impl NumberedFiles {
         let n = self.last().unwrap_or(0);
         // sorted and distinct, so 1..=n are all there exactly when the k-th number above 0 is k
         // (a file numbered 0 is not a frame and is ignored)
-        let first_missing = self.numbers.iter().filter(|&&x| x != 0).zip(1u32..).find(|(&got, want)| got != *want).map(|(_, want)| want);
+        let first_missing = self
+            .numbers
+            .iter()
+            .filter(|&&x| x != 0)
+            .zip(1u32..)
+            .find(|(&got, want)| got != *want)
+            .map(|(_, want)| want);
         if let Some(missing) = first_missing {
-            return Err(IngestError::parse(self.path(missing), format!("frame gap: frame {missing} is missing but frame {n} exists")));
+            return Err(IngestError::parse(
+                self.path(missing),
+                format!("frame gap: frame {missing} is missing but frame {n} exists"),
+            ));
         }
         Ok(n)
     }
@@ -111,25 +125,49 @@ mod tests {
     #[test]
     fn listing_keeps_canonical_names_only_and_rebuilds_paths() {
         let dir = tempfile::tempdir().unwrap();
-        for name in ["imxx1.jpg", "imxx3.jpg", "imxx2.jpg", "imxx02.jpg", "imxx4.png", "other.jpg"] {
+        for name in [
+            "imxx1.jpg",
+            "imxx3.jpg",
+            "imxx2.jpg",
+            "imxx02.jpg",
+            "imxx4.png",
+            "other.jpg",
+        ] {
             std::fs::write(dir.path().join(name), b"x").unwrap();
         }
-        let f = NumberedFiles::list(dir.path(), "imxx", ".jpg").unwrap().unwrap();
+        let f = NumberedFiles::list(dir.path(), "imxx", ".jpg")
+            .unwrap()
+            .unwrap();
         assert_eq!(f.numbers(), &[1, 2, 3]);
         assert_eq!(f.get(2), Some(dir.path().join("imxx2.jpg")));
         assert_eq!(f.get(4), None);
         assert!(f.get(2).unwrap().is_file());
         assert_eq!(f.contiguous_from_one().unwrap(), 3);
-        assert!(NumberedFiles::list(&dir.path().join("nope"), "imxx", ".jpg").unwrap().is_none());
+        assert!(
+            NumberedFiles::list(&dir.path().join("nope"), "imxx", ".jpg")
+                .unwrap()
+                .is_none()
+        );
     }
 
     #[test]
     fn a_gap_names_the_first_missing_file() {
         let f = NumberedFiles::new(Path::new("/d"), "p", ".txt", vec![5, 1, 2, 4]);
         let e = f.contiguous_from_one().unwrap_err().to_string();
-        assert!(e.contains("p3.txt") && e.contains("frame 3 is missing but frame 5 exists"), "{e}");
-        let e = NumberedFiles::new(Path::new("/d"), "p", ".txt", vec![2, 3]).contiguous_from_one().unwrap_err().to_string();
+        assert!(
+            e.contains("p3.txt") && e.contains("frame 3 is missing but frame 5 exists"),
+            "{e}"
+        );
+        let e = NumberedFiles::new(Path::new("/d"), "p", ".txt", vec![2, 3])
+            .contiguous_from_one()
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("p1.txt"), "{e}");
-        assert_eq!(NumberedFiles::new(Path::new("/d"), "p", ".txt", vec![]).contiguous_from_one().unwrap(), 0);
+        assert_eq!(
+            NumberedFiles::new(Path::new("/d"), "p", ".txt", vec![])
+                .contiguous_from_one()
+                .unwrap(),
+            0
+        );
     }
 }

@@ -37,21 +37,40 @@ pub struct Detection {
 pub fn read(path: &Path) -> Result<Detection> {
     let f: File = text::json(path)?;
     if f.people.len() > MAX_PEOPLE {
-        return Err(IngestError::parse(path, format!("{} people (limit {MAX_PEOPLE})", f.people.len())));
+        return Err(IngestError::parse(
+            path,
+            format!("{} people (limit {MAX_PEOPLE})", f.people.len()),
+        ));
     }
     let mut best: Option<(usize, f64)> = None;
     for (i, p) in f.people.iter().enumerate() {
         if p.pose_keypoints_2d.len() != 75 {
             return Err(IngestError::parse(
                 path,
-                format!("people[{i}].pose_keypoints_2d has {} values, BODY_25 needs 75", p.pose_keypoints_2d.len()),
+                format!(
+                    "people[{i}].pose_keypoints_2d has {} values, BODY_25 needs 75",
+                    p.pose_keypoints_2d.len()
+                ),
             ));
         }
-        if let Some(v) = p.pose_keypoints_2d.iter().find(|v| !v.is_finite() || v.abs() > 1e6) {
-            return Err(IngestError::parse(path, format!("people[{i}]: absurd keypoint value {v}")));
+        if let Some(v) = p
+            .pose_keypoints_2d
+            .iter()
+            .find(|v| !v.is_finite() || v.abs() > 1e6)
+        {
+            return Err(IngestError::parse(
+                path,
+                format!("people[{i}]: absurd keypoint value {v}"),
+            ));
         }
-        if p.pose_keypoints_2d.chunks_exact(3).any(|k| k[2] < 0.0 || k[2] > 1.0 + 1e-6) {
-            return Err(IngestError::parse(path, format!("people[{i}]: confidence outside [0, 1]")));
+        if p.pose_keypoints_2d
+            .chunks_exact(3)
+            .any(|k| k[2] < 0.0 || k[2] > 1.0 + 1e-6)
+        {
+            return Err(IngestError::parse(
+                path,
+                format!("people[{i}]: confidence outside [0, 1]"),
+            ));
         }
         let score: f64 = p.pose_keypoints_2d.chunks_exact(3).map(|k| k[2]).sum();
         if best.is_none_or(|(_, s)| score > s) {
@@ -64,14 +83,26 @@ pub fn read(path: &Path) -> Result<Detection> {
             chosen: Some(i as u32),
             keypoints: f.people[i].pose_keypoints_2d.clone(),
         },
-        None => Detection { people: 0, chosen: None, keypoints: vec![0.0; 75] },
+        None => Detection {
+            people: 0,
+            chosen: None,
+            keypoints: vec![0.0; 75],
+        },
     })
 }
 
 /// The keypoint message of one frame: coordinates in pixels (files written with
 /// `--keypoint_scale 3` are rescaled by the frame size), zeros when nobody was detected.
-pub fn keypoints_msg(det: Option<&Detection>, scale: &str, frame: u32, width: u32, height: u32) -> you2me_core::format::KeypointsMsg {
-    let mut keypoints = det.map(|d| d.keypoints.clone()).unwrap_or_else(|| vec![0.0; 75]);
+pub fn keypoints_msg(
+    det: Option<&Detection>,
+    scale: &str,
+    frame: u32,
+    width: u32,
+    height: u32,
+) -> you2me_core::format::KeypointsMsg {
+    let mut keypoints = det
+        .map(|d| d.keypoints.clone())
+        .unwrap_or_else(|| vec![0.0; 75]);
     if scale == "unit" {
         for c in keypoints.chunks_exact_mut(3) {
             c[0] *= width as f64;
@@ -117,7 +148,11 @@ pub fn scale_evidence(d: &Detection) -> (f64, bool) {
 
 /// The scale name from the evidence of every detection.
 pub fn scale_of(max: f64, any: bool) -> &'static str {
-    if any && max <= 1.0 + 1e-9 { "unit" } else { "pixels" }
+    if any && max <= 1.0 + 1e-9 {
+        "unit"
+    } else {
+        "pixels"
+    }
 }
 
 #[cfg(test)]
@@ -136,7 +171,8 @@ mod tests {
     fn chooses_the_most_confident_person() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("imxx1_keypoints.json");
-        let v = serde_json::json!({"version": 1.3, "people": [person(0.1, 5.0), person(0.8, 50.0)]});
+        let v =
+            serde_json::json!({"version": 1.3, "people": [person(0.1, 5.0), person(0.8, 50.0)]});
         std::fs::write(&p, v.to_string()).unwrap();
         let d = read(&p).unwrap();
         assert_eq!((d.people, d.chosen), (2, Some(1)));
@@ -152,7 +188,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("imxx7_keypoints.json");
         std::fs::write(&p, r#"{"people":[{"pose_keypoints_2d":[1,2"#).unwrap();
-        assert!(read(&p).unwrap_err().to_string().contains("imxx7_keypoints.json"));
+        assert!(read(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("imxx7_keypoints.json"));
         std::fs::write(&p, r#"{"people":[{"pose_keypoints_2d":[1,2,0.5]}]}"#).unwrap();
         assert!(read(&p).unwrap_err().to_string().contains("75"));
         let deep = "[".repeat(5000);
@@ -162,7 +201,11 @@ mod tests {
 
     #[test]
     fn unit_scale_is_detected() {
-        let d = Detection { people: 1, chosen: Some(0), keypoints: [0.5, 0.4, 0.9].repeat(25) };
+        let d = Detection {
+            people: 1,
+            chosen: Some(0),
+            keypoints: [0.5, 0.4, 0.9].repeat(25),
+        };
         assert_eq!(detect_scale([&d]), "unit");
     }
 }

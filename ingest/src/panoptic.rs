@@ -44,19 +44,39 @@ pub struct Body {
 pub fn read_scene(path: &Path) -> Result<Vec<Body>> {
     let f: SceneFile = text::json(path)?;
     if f.bodies.len() > MAX_BODIES {
-        return Err(IngestError::parse(path, format!("{} bodies (limit {MAX_BODIES})", f.bodies.len())));
+        return Err(IngestError::parse(
+            path,
+            format!("{} bodies (limit {MAX_BODIES})", f.bodies.len()),
+        ));
     }
     let mut out = Vec::with_capacity(f.bodies.len());
     for (i, b) in f.bodies.into_iter().enumerate() {
         if b.joints19.len() != 76 {
-            return Err(IngestError::parse(path, format!("bodies[{i}].joints19 has {} values, expected 76", b.joints19.len())));
+            return Err(IngestError::parse(
+                path,
+                format!(
+                    "bodies[{i}].joints19 has {} values, expected 76",
+                    b.joints19.len()
+                ),
+            ));
         }
         if b.joints19.iter().any(|v| !v.is_finite() || v.abs() > 1e5) {
-            return Err(IngestError::parse(path, format!("bodies[{i}]: absurd coordinate (limit 1e5 cm)")));
+            return Err(IngestError::parse(
+                path,
+                format!("bodies[{i}]: absurd coordinate (limit 1e5 cm)"),
+            ));
         }
-        let pose = b.joints19.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect();
+        let pose = b
+            .joints19
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
         let confidence = b.joints19.chunks_exact(4).map(|c| c[3]).collect();
-        out.push(Body { id: b.id, pose, confidence });
+        out.push(Body {
+            id: b.id,
+            pose,
+            confidence,
+        });
     }
     Ok(out)
 }
@@ -87,7 +107,10 @@ impl Tracks {
         for id in self.frames.iter().filter_map(|f| f.id[track]) {
             *counts.entry(id).or_default() += 1;
         }
-        counts.into_iter().max_by_key(|&(id, c)| (c, std::cmp::Reverse(id))).map(|(id, _)| id)
+        counts
+            .into_iter()
+            .max_by_key(|&(id, c)| (c, std::cmp::Reverse(id)))
+            .map(|(id, _)| id)
     }
 }
 
@@ -111,13 +134,24 @@ impl Tracker {
     pub fn push(&mut self, bodies: &[Body]) -> [Option<usize>; 2] {
         let last = self.last;
         let choice: [Option<usize>; 2] = match (last[0], last[1]) {
-            (None, None) => [(!bodies.is_empty()).then_some(0), (bodies.len() > 1).then_some(1)],
+            (None, None) => [
+                (!bodies.is_empty()).then_some(0),
+                (bodies.len() > 1).then_some(1),
+            ],
             _ => {
                 // Best assignment of the frame's bodies to the two tracks.
-                let cost = |body: &Body, t: usize| last[t].map(|p| d2(center(body), p)).unwrap_or(f64::MAX / 4.0);
+                let cost = |body: &Body, t: usize| {
+                    last[t]
+                        .map(|p| d2(center(body), p))
+                        .unwrap_or(f64::MAX / 4.0)
+                };
                 let mut choice = [None, None];
                 if bodies.len() == 1 {
-                    choice = if cost(&bodies[0], 0) <= cost(&bodies[0], 1) { [Some(0), None] } else { [None, Some(0)] };
+                    choice = if cost(&bodies[0], 0) <= cost(&bodies[0], 1) {
+                        [Some(0), None]
+                    } else {
+                        [None, Some(0)]
+                    };
                 } else if bodies.len() > 1 {
                     let mut best = f64::INFINITY;
                     for i in 0..bodies.len() {
@@ -134,7 +168,10 @@ impl Tracker {
             }
         };
         let of = |t: usize| choice[t].map(|i| &bodies[i]);
-        let mut frame = FrameTracks { body: choice, ..Default::default() };
+        let mut frame = FrameTracks {
+            body: choice,
+            ..Default::default()
+        };
         for t in 0..2 {
             if let Some(body) = of(t) {
                 self.last[t] = Some(center(body));
@@ -191,7 +228,11 @@ fn pearson(xs: &[f64], ys: &[f64]) -> f64 {
         sxx += (x - mx).powi(2);
         syy += (y - my).powi(2);
     }
-    if sxx <= 0.0 || syy <= 0.0 { 0.0 } else { sxy / (sxx * syy).sqrt() }
+    if sxx <= 0.0 || syy <= 0.0 {
+        0.0
+    } else {
+        sxy / (sxx * syy).sqrt()
+    }
 }
 
 /// Camera yaw rate of frame t (t-1 -> t) from its homography stack: the horizontal
@@ -260,25 +301,50 @@ pub fn bearing_correlations(tracks: &Tracks, neck_x: &[Option<f64>]) -> [Option<
 }
 
 /// Per-body evidence: (|r_yaw| + max(0, -r_bearing), r_yaw, r_bearing).
-pub fn wearer_scores(tracks: &Tracks, camera_yaw: &[f64], neck_x: &[Option<f64>]) -> [(f64, f64, Option<f64>); 2] {
+pub fn wearer_scores(
+    tracks: &Tracks,
+    camera_yaw: &[f64],
+    neck_x: &[Option<f64>],
+) -> [(f64, f64, Option<f64>); 2] {
     let yaw = yaw_rate_correlations(tracks, camera_yaw);
     let bear = bearing_correlations(tracks, neck_x);
-    [0, 1].map(|t| (yaw[t].abs() + bear[t].map(|b| (-b).max(0.0)).unwrap_or(0.0), yaw[t], bear[t]))
+    [0, 1].map(|t| {
+        (
+            yaw[t].abs() + bear[t].map(|b| (-b).max(0.0)).unwrap_or(0.0),
+            yaw[t],
+            bear[t],
+        )
+    })
 }
 
 fn describe(tracks: &Tracks, scores: &[(f64, f64, Option<f64>); 2]) -> String {
     let one = |t: usize| {
         let (s, y, b) = scores[t];
         let b = b.map(|b| format!("{b:.3}")).unwrap_or_else(|| "n/a".into());
-        format!("body {}: score {s:.3} (r_yaw {y:.3}, r_bearing {b})", tracks.majority_id(t).map(|i| i.to_string()).unwrap_or("?".into()))
+        format!(
+            "body {}: score {s:.3} (r_yaw {y:.3}, r_bearing {b})",
+            tracks
+                .majority_id(t)
+                .map(|i| i.to_string())
+                .unwrap_or("?".into())
+        )
     };
     format!("{}; {}", one(0), one(1))
 }
 
 /// Choose the wearer track automatically, or refuse when the evidence is ambiguous.
-pub fn identify_wearer(sequence: &str, tracks: &Tracks, camera_yaw: &[f64], neck_x: &[Option<f64>]) -> Result<(usize, WearerChoice)> {
+pub fn identify_wearer(
+    sequence: &str,
+    tracks: &Tracks,
+    camera_yaw: &[f64],
+    neck_x: &[Option<f64>],
+) -> Result<(usize, WearerChoice)> {
     let scores = wearer_scores(tracks, camera_yaw, neck_x);
-    let (w, o) = if scores[0].0 >= scores[1].0 { (0, 1) } else { (1, 0) };
+    let (w, o) = if scores[0].0 >= scores[1].0 {
+        (0, 1)
+    } else {
+        (1, 0)
+    };
     let margin = scores[w].0 - scores[o].0;
     let detail = describe(tracks, &scores);
     if scores[w].0 < MIN_SCORE || margin < MIN_MARGIN {
@@ -289,7 +355,9 @@ pub fn identify_wearer(sequence: &str, tracks: &Tracks, camera_yaw: &[f64], neck
             ),
         ));
     }
-    let body_id = tracks.majority_id(w).ok_or_else(|| IngestError::seq(sequence, "wearer track is empty"))?;
+    let body_id = tracks
+        .majority_id(w)
+        .ok_or_else(|| IngestError::seq(sequence, "wearer track is empty"))?;
     Ok((
         w,
         WearerChoice {
@@ -311,7 +379,11 @@ mod tests {
         pose[panoptic::BODY_CENTER] = [x, -90.0, 0.0];
         pose[panoptic::L_SHOULDER] = [x + 17.0 * yaw.cos(), -140.0, 17.0 * yaw.sin()];
         pose[panoptic::R_SHOULDER] = [x - 17.0 * yaw.cos(), -140.0, -17.0 * yaw.sin()];
-        Body { id, pose, confidence: vec![0.5; 19] }
+        Body {
+            id,
+            pose,
+            confidence: vec![0.5; 19],
+        }
     }
 
     #[test]
@@ -325,7 +397,11 @@ mod tests {
             yaw_w += rate;
             let wearer = body(if f < 100 { 3 } else { 7 }, 0.0, yaw_w);
             let other = body(1, 200.0, (f as f64 * 0.37).cos() * 0.3);
-            frames.push(if f % 2 == 0 { vec![other, wearer] } else { vec![wearer, other] });
+            frames.push(if f % 2 == 0 {
+                vec![other, wearer]
+            } else {
+                vec![wearer, other]
+            });
             let mut s = crate::homography::IDENTITY_COL_MAJOR.repeat(15);
             s[132] = -60.0 * rate.tan();
             stacks.push(camera_yaw_rate(&s));
@@ -333,7 +409,11 @@ mod tests {
         let tracks = track(&frames);
         // track 0 started as the interactee (listed first in frame 0), whatever the list order
         assert!(tracks.frames.iter().all(|f| f.id[0] == Some(1)));
-        assert!(tracks.frames.iter().enumerate().all(|(i, f)| f.body[0] == Some(if i % 2 == 0 { 0 } else { 1 })));
+        assert!(tracks
+            .frames
+            .iter()
+            .enumerate()
+            .all(|(i, f)| f.body[0] == Some(if i % 2 == 0 { 0 } else { 1 })));
         let (w, choice) = identify_wearer("x", &tracks, &stacks, &[]).unwrap();
         assert_eq!(w, 1);
         assert!(choice.score.unwrap() > 0.5);
@@ -342,9 +422,13 @@ mod tests {
 
     #[test]
     fn no_camera_motion_is_ambiguous() {
-        let frames: Vec<Vec<Body>> = (0..50).map(|f| vec![body(0, 0.0, f as f64 * 0.01), body(1, 200.0, 0.0)]).collect();
+        let frames: Vec<Vec<Body>> = (0..50)
+            .map(|f| vec![body(0, 0.0, f as f64 * 0.01), body(1, 200.0, 0.0)])
+            .collect();
         let stacks = vec![camera_yaw_rate(&crate::homography::IDENTITY_COL_MAJOR.repeat(15)); 50];
-        let e = identify_wearer("4-convo1", &track(&frames), &stacks, &[]).unwrap_err().to_string();
+        let e = identify_wearer("4-convo1", &track(&frames), &stacks, &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("4-convo1") && e.contains("--wearer-map"), "{e}");
     }
 }

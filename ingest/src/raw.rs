@@ -21,14 +21,16 @@
 use crate::error::{IngestError, Result};
 use crate::release::SequenceDir;
 use crate::{jpeg, openpose, text};
+use opencv::prelude::*;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice};
+use you2me_core::format::{
+    FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice,
+};
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
 use you2me_core::{Activity, Capture};
-use opencv::prelude::*;
 use you2me_features::{FeatureError, HomographyOptions, SyncEstimate, VideoReader};
 
 /// Video file extensions recognised in `unprocessed/`.
@@ -82,17 +84,35 @@ pub fn find_video(raw_dir: &Path) -> Result<PathBuf> {
         .into_iter()
         .filter(|p| p.is_file())
         .filter(|p| {
-            let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
             !name.starts_with('.')
-                && p.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.as_str()))
+                && p.extension()
+                    .map(|e| e.to_string_lossy().to_ascii_lowercase())
+                    .is_some_and(|e| VIDEO_EXTENSIONS.contains(&e.as_str()))
         })
         .collect();
     match videos.as_slice() {
         [one] => Ok(one.clone()),
-        [] => Err(IngestError::parse(raw_dir, format!("no video file ({}) in the raw folder", VIDEO_EXTENSIONS.join(", ")))),
+        [] => Err(IngestError::parse(
+            raw_dir,
+            format!(
+                "no video file ({}) in the raw folder",
+                VIDEO_EXTENSIONS.join(", ")
+            ),
+        )),
         many => Err(IngestError::parse(
             raw_dir,
-            format!("{} video files; keep exactly one ego video here: {}", many.len(), many.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")),
+            format!(
+                "{} video files; keep exactly one ego video here: {}",
+                many.len(),
+                many.iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         )),
     }
 }
@@ -101,7 +121,18 @@ pub fn find_video(raw_dir: &Path) -> Result<PathBuf> {
 /// sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("raw|{:?}|{}|{:?}|{}|{:?}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.offset, opts.scene.fingerprint(&seq.name)).as_bytes());
+    h.update(
+        format!(
+            "raw|{:?}|{}|{:?}|{}|{:?}|{}",
+            seq.capture,
+            seq.name,
+            opts.wearer_override,
+            opts.images,
+            opts.offset,
+            opts.scene.fingerprint(&seq.name)
+        )
+        .as_bytes(),
+    );
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     let raw = seq.dir.join("unprocessed");
     let mut stack = vec![raw.clone()];
@@ -112,7 +143,10 @@ pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
                 stack.push(p);
                 continue;
             }
-            let mtime = md.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+            let mtime = md
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
             let rel = p.strip_prefix(&raw).unwrap_or(&p).display().to_string();
             h.update(format!("{rel}|{}|{mtime:?}\n", md.len()).as_bytes());
         }
@@ -123,8 +157,16 @@ pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
 pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
     match e {
         FeatureError::Io { path, source } => IngestError::io(path, source),
-        FeatureError::Parse { path, line, message } => IngestError::parse_line(path, line, message),
-        FeatureError::Frame { path, frame, message } => IngestError::parse(path, format!("frame {frame}: {message}")),
+        FeatureError::Parse {
+            path,
+            line,
+            message,
+        } => IngestError::parse_line(path, line, message),
+        FeatureError::Frame {
+            path,
+            frame,
+            message,
+        } => IngestError::parse(path, format!("frame {frame}: {message}")),
         other => IngestError::parse(path, other.to_string()),
     }
 }
@@ -176,7 +218,15 @@ pub(crate) fn max_gap_of(times: &[f64]) -> f64 {
 
 /// Linear interpolation between samples `(t0, a)` and `(t1, b)` at `q`, t0 < q < t1 (the rule
 /// of `Stream::at`).
-pub(crate) fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_gap: f64, min_cols: &[usize]) -> Option<Vec<f64>> {
+pub(crate) fn interpolate(
+    t0: f64,
+    a: &[f64],
+    t1: f64,
+    b: &[f64],
+    q: f64,
+    max_gap: f64,
+    min_cols: &[usize],
+) -> Option<Vec<f64>> {
     if t1 - t0 > max_gap {
         return None;
     }
@@ -192,7 +242,11 @@ pub(crate) fn interpolate(t0: f64, a: &[f64], t1: f64, b: &[f64], q: f64, max_ga
 impl Stream {
     pub(crate) fn new(times: Vec<f64>, rows: Vec<Vec<f64>>) -> Stream {
         let max_gap = max_gap_of(&times);
-        Stream { times, rows, max_gap }
+        Stream {
+            times,
+            rows,
+            max_gap,
+        }
     }
 
     /// Linear interpolation at `q`; `None` outside the stream or across a gap. Columns listed
@@ -207,7 +261,15 @@ impl Stream {
         if self.times[j] == q {
             return Some(self.rows[j].clone());
         }
-        interpolate(self.times[j - 1], &self.rows[j - 1], self.times[j], &self.rows[j], q, self.max_gap, min_cols)
+        interpolate(
+            self.times[j - 1],
+            &self.rows[j - 1],
+            self.times[j],
+            &self.rows[j],
+            q,
+            self.max_gap,
+            min_cols,
+        )
     }
 }
 
@@ -246,7 +308,10 @@ impl CsvStream {
             last: times.last().copied().unwrap_or(f64::NAN),
             samples: times.len(),
             max_gap: max_gap_of(times),
-            state: std::cell::RefCell::new(CsvCursor { last_query: f64::INFINITY, ..Default::default() }),
+            state: std::cell::RefCell::new(CsvCursor {
+                last_query: f64::INFINITY,
+                ..Default::default()
+            }),
         }
     }
 
@@ -257,27 +322,43 @@ impl CsvStream {
         }
         let mut c = self.state.borrow_mut();
         if q < c.last_query {
-            *c = CsvCursor { reader: Some(you2me_features::KinectCsv::open(&self.path).map_err(|e| feature_err(&self.path, e))?), ..Default::default() };
+            *c = CsvCursor {
+                reader: Some(
+                    you2me_features::KinectCsv::open(&self.path)
+                        .map_err(|e| feature_err(&self.path, e))?,
+                ),
+                ..Default::default()
+            };
         }
         c.last_query = q;
         // walk on until the first sample at or after q
         while c.after.as_ref().is_none_or(|(t, _)| *t < q) {
-            let next = match c.reader.as_mut().and_then(|r| r.next()) {
-                Some(s) => s.map_err(|e| feature_err(&self.path, e))?,
-                None => return Err(IngestError::parse(&self.path, "the file changed while it was read: it ends before its last sample time")),
-            };
+            let next =
+                match c.reader.as_mut().and_then(|r| r.next()) {
+                    Some(s) => s.map_err(|e| feature_err(&self.path, e))?,
+                    None => return Err(IngestError::parse(
+                        &self.path,
+                        "the file changed while it was read: it ends before its last sample time",
+                    )),
+                };
             c.before = c.after.take();
             c.after = Some((next.t_s, kinect_row(&next)));
         }
         let Some((t1, b)) = c.after.as_ref() else {
-            return Err(IngestError::parse(&self.path, "internal: the reader stopped before the query time"));
+            return Err(IngestError::parse(
+                &self.path,
+                "internal: the reader stopped before the query time",
+            ));
         };
         if *t1 == q {
             return Ok(Some(b.clone()));
         }
         match &c.before {
             Some((t0, a)) => Ok(interpolate(*t0, a, *t1, b, q, self.max_gap, &[])),
-            None => Err(IngestError::parse(&self.path, "the file changed while it was read: its first sample moved")),
+            None => Err(IngestError::parse(
+                &self.path,
+                "the file changed while it was read: its first sample moved",
+            )),
         }
     }
 }
@@ -286,7 +367,14 @@ impl CsvStream {
 /// each frame's stack built and dropped in turn.
 fn camera_rotation_rates(video: &Path, pairs: &[[f64; 9]], frames: usize) -> Result<Vec<[f64; 3]>> {
     (0..frames)
-        .map(|i| you2me_features::rotation_rate_of_stack(i, &you2me_features::stack_from_pairs(pairs, i + 1), NOMINAL_F100).map_err(|e| feature_err(video, e)))
+        .map(|i| {
+            you2me_features::rotation_rate_of_stack(
+                i,
+                &you2me_features::stack_from_pairs(pairs, i + 1),
+                NOMINAL_F100,
+            )
+            .map_err(|e| feature_err(video, e))
+        })
         .collect()
 }
 
@@ -304,25 +392,44 @@ pub(crate) struct OpenPoseFiles {
 
 impl OpenPoseFiles {
     /// `None` when `dir` does not exist. Two files for one frame are an error naming the second.
-    pub(crate) fn read(dir: &Path, range: std::ops::RangeInclusive<u32>, hasher: &mut Sha256) -> Result<Option<OpenPoseFiles>> {
+    pub(crate) fn read(
+        dir: &Path,
+        range: std::ops::RangeInclusive<u32>,
+        hasher: &mut Sha256,
+    ) -> Result<Option<OpenPoseFiles>> {
         if !dir.is_dir() {
             return Ok(None);
         }
         let mut files: BTreeMap<u32, String> = BTreeMap::new();
         for p in list_dir(dir)? {
-            let Some(name) = p.file_name().map(|n| n.to_string_lossy().to_string()) else { continue };
-            let Some(stem) = name.strip_suffix("_keypoints.json") else { continue };
+            let Some(name) = p.file_name().map(|n| n.to_string_lossy().to_string()) else {
+                continue;
+            };
+            let Some(stem) = name.strip_suffix("_keypoints.json") else {
+                continue;
+            };
             let frame = if let Some(n) = text::frame_number(&name, "imxx", "_keypoints.json") {
                 n.checked_sub(1)
             } else {
-                stem.rsplit('_').next().filter(|d| !d.is_empty() && d.len() <= 12 && d.bytes().all(|b| b.is_ascii_digit())).and_then(|d| d.parse::<u32>().ok())
+                stem.rsplit('_')
+                    .next()
+                    .filter(|d| {
+                        !d.is_empty() && d.len() <= 12 && d.bytes().all(|b| b.is_ascii_digit())
+                    })
+                    .and_then(|d| d.parse::<u32>().ok())
             };
             let Some(frame) = frame else { continue };
             if files.insert(frame, name).is_some() {
-                return Err(IngestError::parse(&p, format!("a second OpenPose file for video frame {frame}")));
+                return Err(IngestError::parse(
+                    &p,
+                    format!("a second OpenPose file for video frame {frame}"),
+                ));
             }
         }
-        let files: Vec<(u32, String)> = files.into_iter().filter(|(f, _)| range.contains(f)).collect();
+        let files: Vec<(u32, String)> = files
+            .into_iter()
+            .filter(|(f, _)| range.contains(f))
+            .collect();
         let (mut max, mut any) = (0.0f64, false);
         for (_, name) in &files {
             let path = dir.join(name);
@@ -333,7 +440,11 @@ impl OpenPoseFiles {
             max = max.max(m);
             any |= a;
         }
-        Ok(Some(OpenPoseFiles { dir: dir.to_path_buf(), files, scale: openpose::scale_of(max, any) }))
+        Ok(Some(OpenPoseFiles {
+            dir: dir.to_path_buf(),
+            files,
+            scale: openpose::scale_of(max, any),
+        }))
     }
 
     /// Files in the range read.
@@ -391,10 +502,15 @@ impl Resampled {
     fn person(&self, source: &Source, v: usize) -> Result<Option<Person>> {
         let t = skeleton_time(&self.sync, v, self.fps);
         Ok(match source {
-            Source::Panoptic(stream) => {
-                stream.at(t, &PANOPTIC_CONF_COLS)?.map(|r| (rows_to_pose(&r, 4), Some(r.chunks_exact(4).map(|c| c[3]).collect())))
-            }
-            Source::KinectCsv(csv) => csv.at(t)?.map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None)),
+            Source::Panoptic(stream) => stream.at(t, &PANOPTIC_CONF_COLS)?.map(|r| {
+                (
+                    rows_to_pose(&r, 4),
+                    Some(r.chunks_exact(4).map(|c| c[3]).collect()),
+                )
+            }),
+            Source::KinectCsv(csv) => csv
+                .at(t)?
+                .map(|r| (kinect_release_normalise(&rows_to_pose(&r, 3)), None)),
         })
     }
 
@@ -406,15 +522,21 @@ impl Resampled {
     /// The interactee at video frame `v`: `None` without an interactee stream, NaN (and
     /// confidence -1) where the stream has no sample.
     fn interactee(&self, v: usize) -> Result<Option<Person>> {
-        let Some(s) = self.interactee.as_ref() else { return Ok(None) };
+        let Some(s) = self.interactee.as_ref() else {
+            return Ok(None);
+        };
         let panoptic = self.panoptic();
         let j = if panoptic { 19 } else { 25 };
-        Ok(Some(self.person(s, v)?.unwrap_or_else(|| (vec![[f64::NAN; 3]; j], panoptic.then(|| vec![-1.0; j])))))
+        Ok(Some(self.person(s, v)?.unwrap_or_else(|| {
+            (vec![[f64::NAN; 3]; j], panoptic.then(|| vec![-1.0; j]))
+        })))
     }
 
     /// Video frames of `0..n` outside the interactee's stream (one forward pass).
     fn interactee_missing(&self, n: usize) -> Result<usize> {
-        let Some(s) = self.interactee.as_ref() else { return Ok(0) };
+        let Some(s) = self.interactee.as_ref() else {
+            return Ok(0);
+        };
         let mut missing = 0;
         for v in 0..n {
             if self.person(s, v)?.is_none() {
@@ -445,18 +567,31 @@ fn skeleton_time(sync: &OffsetOverride, frame: usize, fps: f64) -> f64 {
 }
 
 fn rows_to_pose(row: &[f64], stride: usize) -> Pose {
-    row.chunks_exact(stride).map(|c| [c[0], c[1], c[2]]).collect()
+    row.chunks_exact(stride)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect()
 }
 
 fn sync_info(est: &SyncEstimate) -> OffsetOverride {
-    OffsetOverride { offset_s: est.offset_s, rate: est.rate }
+    OffsetOverride {
+        offset_s: est.offset_s,
+        rate: est.rate,
+    }
 }
 
 /// Read one raw sequence, align it and write `out_file` (atomically).
-pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions) -> Result<ManifestEntry> {
+pub fn ingest_raw_sequence(
+    seq: &SequenceDir,
+    out_file: &Path,
+    opts: &RawOptions,
+) -> Result<ManifestEntry> {
     let name = seq.name.as_str();
-    let activity = Activity::from_sequence_name(name)
-        .ok_or_else(|| IngestError::seq(name, "no activity token (convo, patty/hand, catch, sport/sports) in the name"))?;
+    let activity = Activity::from_sequence_name(name).ok_or_else(|| {
+        IngestError::seq(
+            name,
+            "no activity token (convo, patty/hand, catch, sport/sports) in the name",
+        )
+    })?;
     let raw_dir = seq.dir.join("unprocessed");
     let video = find_video(&raw_dir)?;
     let mut warnings = Vec::new();
@@ -464,7 +599,8 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
 
     // Pass 1: homographies (and the frame count) from the video, kept as the pairwise
     // matrices (9 numbers per frame); each frame's 135-number stack is built when written.
-    let (pairs, n_video) = you2me_features::pairs_from_video(&video, &HomographyOptions::default()).map_err(|e| feature_err(&video, e))?;
+    let (pairs, n_video) = you2me_features::pairs_from_video(&video, &HomographyOptions::default())
+        .map_err(|e| feature_err(&video, e))?;
     // opened now for its frame rate, read in pass 2
     let mut reader = VideoReader::open(&video).map_err(|e| feature_err(&video, e))?;
     let fps = if reader.fps > 0.0 {
@@ -476,8 +612,15 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     let camera_rates = camera_rotation_rates(&video, &pairs, n_video)?;
     hashes.insert("video".into(), crate::file_sha256(&video)?);
 
-    let timing = VideoTiming { fps, frames: n_video, rotation_rates: &camera_rates };
-    let mut record = Record { hashes: &mut hashes, warnings: &mut warnings };
+    let timing = VideoTiming {
+        fps,
+        frames: n_video,
+        rotation_rates: &camera_rates,
+    };
+    let mut record = Record {
+        hashes: &mut hashes,
+        warnings: &mut warnings,
+    };
     let (sync, estimate, resampled) = match seq.capture {
         Capture::Kinect => kinect(seq, &raw_dir, &timing, opts, &mut record)?,
         Capture::Panoptic => panoptic(seq, &raw_dir, &timing, opts, &mut record)?,
@@ -495,26 +638,41 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     };
     let n = last - first + 1;
     if first > 0 || last + 1 < n_video {
-        warnings.push(format!("video frames {}..{} of {n_video} lie outside the skeleton stream and are dropped", first, last));
+        warnings.push(format!(
+            "video frames {}..{} of {n_video} lie outside the skeleton stream and are dropped",
+            first, last
+        ));
     }
     let gaps = last - first + 1 - covered;
     if gaps > 0 {
-        warnings.push(format!("{gaps} frame(s) fall into gaps of the skeleton stream (scored as invalid)"));
+        warnings.push(format!(
+            "{gaps} frame(s) fall into gaps of the skeleton stream (scored as invalid)"
+        ));
     }
 
     let mut op_hasher = Sha256::new();
-    let detections = OpenPoseFiles::read(&raw_dir.join("openpose"), first as u32..=last as u32, &mut op_hasher)?;
+    let detections = OpenPoseFiles::read(
+        &raw_dir.join("openpose"),
+        first as u32..=last as u32,
+        &mut op_hasher,
+    )?;
     match &detections {
-        None => warnings.push("no unprocessed/openpose folder: the interactee is never detected".into()),
+        None => {
+            warnings.push("no unprocessed/openpose folder: the interactee is never detected".into())
+        }
         Some(d) => {
             hashes.insert("openpose".into(), hex(&op_hasher.finalize()));
             let missing = n - d.len();
             if missing > 0 {
-                warnings.push(format!("{missing} frame(s) without an OpenPose file (no detection)"));
+                warnings.push(format!(
+                    "{missing} frame(s) without an OpenPose file (no detection)"
+                ));
             }
         }
     }
-    let op_scale = detections.as_ref().map_or(openpose::scale_of(0.0, false), |d| d.scale);
+    let op_scale = detections
+        .as_ref()
+        .map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
     // Pass 2: stream the frames into the MCAP.
     let seq_scene = opts.scene.for_sequence(name, n_video)?;
@@ -527,7 +685,10 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
     for v in 0..=last {
         let frame_err = |m: String| IngestError::parse(&video, format!("frame {}: {m}", v + 1));
         let Some(bgr) = reader.next_frame().map_err(|e| feature_err(&video, e))? else {
-            return Err(frame_err(format!("the second decode ended early ({} frames in the first)", n_video)));
+            return Err(frame_err(format!(
+                "the second decode ended early ({} frames in the first)",
+                n_video
+            )));
         };
         if v < first {
             continue;
@@ -537,18 +698,32 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         if k == 1 {
             size = (w, h);
         } else if size != (w, h) {
-            return Err(frame_err(format!("frame is {w}x{h}, earlier frames are {}x{}", size.0, size.1)));
+            return Err(frame_err(format!(
+                "frame is {w}x{h}, earlier frames are {}x{}",
+                size.0, size.1
+            )));
         }
         let scene = seq_scene.of_frame(v, None, Some(&bgr))?;
-        let jpeg_bytes = if opts.images { Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?) } else { None };
+        let jpeg_bytes = if opts.images {
+            Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?)
+        } else {
+            None
+        };
         let det = match &detections {
             Some(d) => d.detection(v as u32)?,
             None => None,
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
-        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, v + 1) };
+        let hmsg = HomographyMsg {
+            frame: k,
+            source: "recomputed".into(),
+            values: you2me_features::stack_from_pairs(&pairs, v + 1),
+        };
         let wearer_sample = resampled.wearer(v)?;
-        if wearer_sample.as_ref().is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err()) {
+        if wearer_sample
+            .as_ref()
+            .is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
+        {
             undefined += 1;
         }
         // Panoptic frames without the wearer carry confidence -1 (invalid) for every joint
@@ -562,7 +737,10 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
             frame: k,
             wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
             wearer_confidence: wearer_conf,
-            wearer_body_id: resampled.ids.map(|i| i.0).filter(|_| wearer_sample.is_some()),
+            wearer_body_id: resampled
+                .ids
+                .map(|i| i.0)
+                .filter(|_| wearer_sample.is_some()),
             interactee_released: interactee.as_ref().map(|(p, _)| p.as_slice()),
             interactee_confidence: interactee.as_ref().and_then(|(_, c)| c.as_deref()),
             interactee_body_id: resampled.ids.and_then(|i| i.1),
@@ -574,16 +752,27 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         writer.write_frame(&rec)?;
     }
     if undefined > gaps {
-        warnings.push(format!("{} frame(s) where the wearer's shoulders give no person-centric frame", undefined - gaps));
+        warnings.push(format!(
+            "{} frame(s) where the wearer's shoulders give no person-centric frame",
+            undefined - gaps
+        ));
     }
     let wearer_choice = resampled.ids.map(|(id, other)| WearerChoice {
         body_id: id,
         interactee_id: other,
-        rule: if opts.wearer_override.is_some() { "override".into() } else { "sync-correlation".into() },
+        rule: if opts.wearer_override.is_some() {
+            "override".into()
+        } else {
+            "sync-correlation".into()
+        },
         score: estimate.as_ref().and_then(|e| e.1),
         detail: estimate.as_ref().map(|e| e.2.clone()).unwrap_or_default(),
     });
-    let rel_video = video.strip_prefix(&seq.dir).unwrap_or(&video).display().to_string();
+    let rel_video = video
+        .strip_prefix(&seq.dir)
+        .unwrap_or(&video)
+        .display()
+        .to_string();
     let meta = SequenceMeta {
         sequence: name.to_string(),
         capture: seq.capture,
@@ -605,7 +794,11 @@ pub fn ingest_raw_sequence(seq: &SequenceDir, out_file: &Path, opts: &RawOptions
         sync: Some(SyncInfo {
             offset_s: sync.offset_s,
             rate: sync.rate,
-            method: if estimate.is_some() { "estimated".into() } else { "override".into() },
+            method: if estimate.is_some() {
+                "estimated".into()
+            } else {
+                "override".into()
+            },
             confidence: estimate.as_ref().map(|e| e.0.confidence),
             peak_ratio: estimate.as_ref().map(|e| e.0.peak_ratio),
             video: rel_video,
@@ -634,7 +827,13 @@ type Estimate = Option<(SyncEstimate, Option<f64>, String)>;
 fn check_skeleton_size(path: &Path) -> Result<()> {
     let md = std::fs::metadata(path).map_err(|e| IngestError::io(path, e))?;
     if md.len() > MAX_SKELETON_CSV_BYTES {
-        return Err(IngestError::parse(path, format!("{} bytes: larger than the limit of {MAX_SKELETON_CSV_BYTES}", md.len())));
+        return Err(IngestError::parse(
+            path,
+            format!(
+                "{} bytes: larger than the limit of {MAX_SKELETON_CSV_BYTES}",
+                md.len()
+            ),
+        ));
     }
     Ok(())
 }
@@ -656,12 +855,21 @@ struct Record<'a> {
     warnings: &'a mut Vec<String>,
 }
 
-fn kinect(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOptions, record: &mut Record) -> Result<(OffsetOverride, Estimate, Resampled)> {
+fn kinect(
+    seq: &SequenceDir,
+    raw_dir: &Path,
+    video: &VideoTiming,
+    opts: &RawOptions,
+    record: &mut Record,
+) -> Result<(OffsetOverride, Estimate, Resampled)> {
     let (fps, n_video, camera_rates) = (video.fps, video.frames, video.rotation_rates);
     let (hashes, warnings) = (&mut *record.hashes, &mut *record.warnings);
     let wearer_csv = raw_dir.join("kinect_skeleton.csv");
     // every sample checked and hashed; kept: its time and the trunk's integrated rotation
-    let first_pass = |p: &Path, hashes: &mut BTreeMap<String, String>, key: &str| -> Result<(Vec<f64>, Vec<[f64; 3]>)> {
+    let first_pass = |p: &Path,
+                      hashes: &mut BTreeMap<String, String>,
+                      key: &str|
+     -> Result<(Vec<f64>, Vec<[f64; 3]>)> {
         check_skeleton_size(p)?;
         hashes.insert(key.into(), crate::file_sha256(p)?);
         let (mut times, mut trunk) = (Vec::new(), Vec::new());
@@ -674,19 +882,41 @@ fn kinect(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOpti
         Ok((times, trunk))
     };
     if !wearer_csv.is_file() {
-        return Err(IngestError::parse(&wearer_csv, "missing: a raw Kinect sequence needs the wearer's skeleton stream"));
+        return Err(IngestError::parse(
+            &wearer_csv,
+            "missing: a raw Kinect sequence needs the wearer's skeleton stream",
+        ));
     }
     // first pass over the file: the sample times and the trunk's rotation (for the alignment)
     let (times, trunk) = first_pass(&wearer_csv, hashes, "skeleton")?;
     if times.len() < 2 {
-        return Err(IngestError::parse(&wearer_csv, format!("{} sample(s): too few to resample", times.len())));
+        return Err(IngestError::parse(
+            &wearer_csv,
+            format!("{} sample(s): too few to resample", times.len()),
+        ));
     }
     let (sync, estimate) = match opts.offset {
         Some(o) => (o, None),
         None => {
-            let e = you2me_features::estimate_offset(camera_rates, fps, &times, &trunk)
-                .map_err(|e| IngestError::seq(&seq.name, format!("{e} (give --offset {}=SECONDS to align by hand)", seq.name)))?;
-            (sync_info(&e), Some((e, None, format!("camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}", e.confidence, e.peak_ratio))))
+            let e = you2me_features::estimate_offset(camera_rates, fps, &times, &trunk).map_err(
+                |e| {
+                    IngestError::seq(
+                        &seq.name,
+                        format!("{e} (give --offset {}=SECONDS to align by hand)", seq.name),
+                    )
+                },
+            )?;
+            (
+                sync_info(&e),
+                Some((
+                    e,
+                    None,
+                    format!(
+                        "camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}",
+                        e.confidence, e.peak_ratio
+                    ),
+                )),
+            )
         }
     };
     let wearer = Source::KinectCsv(CsvStream::new(&wearer_csv, &times));
@@ -696,30 +926,56 @@ fn kinect(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOpti
         let (times, _) = first_pass(&inter_csv, hashes, "skeleton-interactee")?;
         Some(Source::KinectCsv(CsvStream::new(&inter_csv, &times)))
     } else {
-        warnings.push("no kinect_skeleton_interactee.csv: the interactee's 3D pose is absent".into());
+        warnings
+            .push("no kinect_skeleton_interactee.csv: the interactee's 3D pose is absent".into());
         None
     };
-    let people = Resampled { sync, fps, wearer, interactee, ids: None };
+    let people = Resampled {
+        sync,
+        fps,
+        wearer,
+        interactee,
+        ids: None,
+    };
     let missing = people.interactee_missing(n_video)?;
     if missing > 0 {
-        warnings.push(format!("{missing} video frame(s) outside the interactee's stream (NaN)"));
+        warnings.push(format!(
+            "{missing} video frame(s) outside the interactee's stream (NaN)"
+        ));
     }
     Ok((sync, estimate, people))
 }
 
-fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOptions, record: &mut Record) -> Result<(OffsetOverride, Estimate, Resampled)> {
+fn panoptic(
+    seq: &SequenceDir,
+    raw_dir: &Path,
+    video: &VideoTiming,
+    opts: &RawOptions,
+    record: &mut Record,
+) -> Result<(OffsetOverride, Estimate, Resampled)> {
     let (fps, n_video, camera_rates) = (video.fps, video.frames, video.rotation_rates);
     let (hashes, warnings) = (&mut *record.hashes, &mut *record.warnings);
     let hd = raw_dir.join("hdPose3d");
     if !hd.is_dir() {
-        return Err(IngestError::parse(&hd, "missing: a raw Panoptic sequence needs hdPose3d/body3DScene_{K}.json"));
+        return Err(IngestError::parse(
+            &hd,
+            "missing: a raw Panoptic sequence needs hdPose3d/body3DScene_{K}.json",
+        ));
     }
     // first pass: every file checked and hashed; kept per body: sample times, files and the
     // trunk's rotation (for the alignment)
     let mut tracks = crate::hdpose::HdPoseTracks::read(&hd)?;
     hashes.insert("skeleton".into(), tracks.hash.clone());
     let by_id = &tracks.by_id;
-    let unknown_id = |id: i64| IngestError::seq(&seq.name, format!("--wearer-map gives body id {id}, but the bodies' ids are {:?}", by_id.keys().collect::<Vec<_>>()));
+    let unknown_id = |id: i64| {
+        IngestError::seq(
+            &seq.name,
+            format!(
+                "--wearer-map gives body id {id}, but the bodies' ids are {:?}",
+                by_id.keys().collect::<Vec<_>>()
+            ),
+        )
+    };
     let (wearer_id, sync, estimate) = match (opts.wearer_override, opts.offset) {
         (Some(id), Some(o)) => {
             if !by_id.contains_key(&id) {
@@ -729,12 +985,16 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
         }
         _ => {
             // estimate the alignment for every candidate (or the given one)
-            let mut results: Vec<(i64, std::result::Result<SyncEstimate, FeatureError>)> = Vec::new();
+            let mut results: Vec<(i64, std::result::Result<SyncEstimate, FeatureError>)> =
+                Vec::new();
             for (id, track) in by_id {
                 if opts.wearer_override.is_some_and(|w| w != *id) {
                     continue;
                 }
-                results.push((*id, you2me_features::estimate_offset(camera_rates, fps, &track.times, &track.trunk)));
+                results.push((
+                    *id,
+                    you2me_features::estimate_offset(camera_rates, fps, &track.times, &track.trunk),
+                ));
             }
             if let (Some(id), true) = (opts.wearer_override, results.is_empty()) {
                 return Err(unknown_id(id));
@@ -746,15 +1006,39 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
                 Err(FeatureError::SyncRefused { best, .. }) => *best,
                 Err(_) => None,
             };
-            if let Some((id, r)) = results.iter().filter(|(_, r)| best_of(r).is_some()).max_by(|a, b| best_of(&a.1).unwrap_or(-1.0).total_cmp(&best_of(&b.1).unwrap_or(-1.0))) {
+            if let Some((id, r)) =
+                results
+                    .iter()
+                    .filter(|(_, r)| best_of(r).is_some())
+                    .max_by(|a, b| {
+                        best_of(&a.1)
+                            .unwrap_or(-1.0)
+                            .total_cmp(&best_of(&b.1).unwrap_or(-1.0))
+                    })
+            {
                 if let Err(e) = r {
                     return Err(IngestError::seq(&seq.name, format!("body {id} turns with the camera best, but its alignment is refused: {e}; give --offset (and --wearer-map)")));
                 }
             }
-            let mut ok: Vec<(i64, SyncEstimate)> = results.iter().filter_map(|(id, r)| r.as_ref().ok().map(|e| (*id, *e))).collect();
-            ok.sort_by(|a, b| b.1.confidence.total_cmp(&a.1.confidence).then(a.0.cmp(&b.0)));
+            let mut ok: Vec<(i64, SyncEstimate)> = results
+                .iter()
+                .filter_map(|(id, r)| r.as_ref().ok().map(|e| (*id, *e)))
+                .collect();
+            ok.sort_by(|a, b| {
+                b.1.confidence
+                    .total_cmp(&a.1.confidence)
+                    .then(a.0.cmp(&b.0))
+            });
             let Some(&(best_id, best)) = ok.first() else {
-                let why: Vec<String> = results.iter().map(|(id, r)| format!("body {id}: {}", r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())).collect();
+                let why: Vec<String> = results
+                    .iter()
+                    .map(|(id, r)| {
+                        format!(
+                            "body {id}: {}",
+                            r.as_ref().err().map(|e| e.to_string()).unwrap_or_default()
+                        )
+                    })
+                    .collect();
                 return Err(IngestError::seq(&seq.name, format!("no body's trunk turns with the camera ({}); give --offset and --wearer-map", why.join("; "))));
             };
             let second = ok.get(1).map(|x| x.1.confidence);
@@ -776,22 +1060,47 @@ fn panoptic(seq: &SequenceDir, raw_dir: &Path, video: &VideoTiming, opts: &RawOp
                 "camera vs trunk rotation: correlation {:.3}, peak ratio {:.2}; next body {}",
                 best.confidence,
                 best.peak_ratio,
-                second.map(|s| format!("{s:.3}")).unwrap_or_else(|| "none".into())
+                second
+                    .map(|s| format!("{s:.3}"))
+                    .unwrap_or_else(|| "none".into())
             );
-            let est = if opts.offset.is_some() { None } else { Some((best, margin.or(Some(best.confidence)), detail)) };
+            let est = if opts.offset.is_some() {
+                None
+            } else {
+                Some((best, margin.or(Some(best.confidence)), detail))
+            };
             (best_id, sync, est)
         }
     };
     // the interactee: the other body present in most frames
-    let interactee_id = by_id.iter().filter(|(id, _)| **id != wearer_id).max_by_key(|(id, t)| (t.times.len(), std::cmp::Reverse(**id))).map(|(id, _)| *id);
-    let mut stream_of = |id: i64| tracks.stream(id).ok_or_else(|| IngestError::seq(&seq.name, format!("internal: body {id} has no track")));
+    let interactee_id = by_id
+        .iter()
+        .filter(|(id, _)| **id != wearer_id)
+        .max_by_key(|(id, t)| (t.times.len(), std::cmp::Reverse(**id)))
+        .map(|(id, _)| *id);
+    let mut stream_of = |id: i64| {
+        tracks
+            .stream(id)
+            .ok_or_else(|| IngestError::seq(&seq.name, format!("internal: body {id} has no track")))
+    };
     let wearer = Source::Panoptic(stream_of(wearer_id)?);
-    let interactee = interactee_id.map(&mut stream_of).transpose()?.map(Source::Panoptic);
-    let people = Resampled { sync, fps, wearer, interactee, ids: Some((wearer_id, interactee_id)) };
+    let interactee = interactee_id
+        .map(&mut stream_of)
+        .transpose()?
+        .map(Source::Panoptic);
+    let people = Resampled {
+        sync,
+        fps,
+        wearer,
+        interactee,
+        ids: Some((wearer_id, interactee_id)),
+    };
     if interactee_id.is_some() {
         let missing = people.interactee_missing(n_video)?;
         if missing > 0 {
-            warnings.push(format!("{missing} video frame(s) without the interactee's body (NaN)"));
+            warnings.push(format!(
+                "{missing} video frame(s) without the interactee's body (NaN)"
+            ));
         }
     } else {
         warnings.push("only one body in hdPose3d: the interactee's 3D pose is absent".into());
@@ -805,7 +1114,15 @@ mod tests {
 
     #[test]
     fn stream_interpolates_and_refuses_gaps() {
-        let s = Stream::new(vec![0.0, 1.0, 2.0, 10.0], vec![vec![0.0, 1.0], vec![2.0, 0.5], vec![4.0, 1.0], vec![0.0, 1.0]]);
+        let s = Stream::new(
+            vec![0.0, 1.0, 2.0, 10.0],
+            vec![
+                vec![0.0, 1.0],
+                vec![2.0, 0.5],
+                vec![4.0, 1.0],
+                vec![0.0, 1.0],
+            ],
+        );
         assert_eq!(s.at(0.5, &[]), Some(vec![1.0, 0.75]));
         assert_eq!(s.at(0.5, &[1]), Some(vec![1.0, 0.5]));
         assert_eq!(s.at(2.0, &[]), Some(vec![4.0, 1.0]));
@@ -824,7 +1141,9 @@ mod tests {
         }
         text.push('\n');
         // 30 Hz with a 1 s dropout after sample 20
-        let times: Vec<f64> = (0..60).map(|i| i as f64 / 30.0 + if i > 20 { 1.0 } else { 0.0 }).collect();
+        let times: Vec<f64> = (0..60)
+            .map(|i| i as f64 / 30.0 + if i > 20 { 1.0 } else { 0.0 })
+            .collect();
         for (i, t) in times.iter().enumerate() {
             text.push_str(&format!("{t}"));
             for k in 0..75 {
@@ -847,10 +1166,16 @@ mod tests {
     #[test]
     fn video_discovery_wants_exactly_one() {
         let d = tempfile::tempdir().unwrap();
-        assert!(find_video(d.path()).unwrap_err().to_string().contains("no video"));
+        assert!(find_video(d.path())
+            .unwrap_err()
+            .to_string()
+            .contains("no video"));
         std::fs::write(d.path().join("GOPR0001.MP4"), b"x").unwrap();
         assert_eq!(find_video(d.path()).unwrap(), d.path().join("GOPR0001.MP4"));
         std::fs::write(d.path().join("b.mov"), b"x").unwrap();
-        assert!(find_video(d.path()).unwrap_err().to_string().contains("2 video files"));
+        assert!(find_video(d.path())
+            .unwrap_err()
+            .to_string()
+            .contains("2 video files"));
     }
 }

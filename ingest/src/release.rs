@@ -1,8 +1,8 @@
 //! One sequence folder of the public release, read exactly as shipped and written as MCAP.
 
 use crate::error::{IngestError, Result};
-use crate::{homography, jpeg, openpose, panoptic, text};
 use crate::numbered::NumberedFiles;
+use crate::{homography, jpeg, openpose, panoptic, text};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -41,7 +41,9 @@ struct Hasher {
 
 impl Hasher {
     fn new() -> Self {
-        Hasher { groups: BTreeMap::new() }
+        Hasher {
+            groups: BTreeMap::new(),
+        }
     }
     fn add(&mut self, group: &str, name: &str, bytes: &[u8]) {
         let g = self.groups.entry(group.to_string()).or_default();
@@ -51,7 +53,10 @@ impl Hasher {
     }
     fn add_file(&mut self, group: &str, path: &Path, limit: u64) -> Result<Vec<u8>> {
         let bytes = text::read_limited(path, limit)?;
-        let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
         self.add(group, &name, &bytes);
         Ok(bytes)
     }
@@ -60,14 +65,28 @@ impl Hasher {
 /// Hash every input file of a sequence (to skip unchanged sequences on a rerun).
 pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
     let mut h = Sha256::new();
-    h.update(format!("{:?}|{}|{:?}|{}|{}|{}", seq.capture, seq.name, opts.wearer_override, opts.images, opts.recompute_homography, opts.scene.fingerprint(&seq.name)).as_bytes());
+    h.update(
+        format!(
+            "{:?}|{}|{:?}|{}|{}|{}",
+            seq.capture,
+            seq.name,
+            opts.wearer_override,
+            opts.images,
+            opts.recompute_homography,
+            opts.scene.fingerprint(&seq.name)
+        )
+        .as_bytes(),
+    );
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
         if let Some(files) = NumberedFiles::list(&seq.dir.join(sub), prefix, suffix)? {
             for (n, path) in files.iter() {
                 let md = std::fs::metadata(&path).map_err(|e| IngestError::io(&path, e))?;
                 // name, size and mtime: a cheap, conservative change detector
-                let mtime = md.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+                let mtime = md
+                    .modified()
+                    .ok()
+                    .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
                 h.update(format!("{sub}/{n}|{}|{:?}\n", md.len(), mtime).as_bytes());
             }
         }
@@ -93,10 +112,18 @@ fn inputs(capture: Capture) -> Vec<(&'static str, &'static str, &'static str)> {
 
 /// Read one release sequence and write `out_file` (atomically). Returns the manifest entry
 /// (its `file`, `sha256` and `input_hash` are filled by the caller).
-pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOptions) -> Result<ManifestEntry> {
+pub fn ingest_sequence(
+    seq: &SequenceDir,
+    out_file: &Path,
+    opts: &SequenceOptions,
+) -> Result<ManifestEntry> {
     let name = seq.name.as_str();
-    let activity = Activity::from_sequence_name(name)
-        .ok_or_else(|| IngestError::seq(name, "no activity token (convo, patty/hand, catch, sport/sports) in the name"))?;
+    let activity = Activity::from_sequence_name(name).ok_or_else(|| {
+        IngestError::seq(
+            name,
+            "no activity token (convo, patty/hand, catch, sport/sports) in the name",
+        )
+    })?;
     let mut warnings = Vec::new();
     let mut hasher = Hasher::new();
 
@@ -111,7 +138,11 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     // Ground truth.
     let (gt_dir, gt_prefix, gt_suffix) = match seq.capture {
         Capture::Kinect => (seq.dir.join("synchronized/gt-egopose"), "p", ".txt"),
-        Capture::Panoptic => (seq.dir.join("synchronized/gt-skeletons"), "body3DScene_", ".json"),
+        Capture::Panoptic => (
+            seq.dir.join("synchronized/gt-skeletons"),
+            "body3DScene_",
+            ".json",
+        ),
     };
     let gt_files = NumberedFiles::list(&gt_dir, gt_prefix, gt_suffix)?
         .ok_or_else(|| IngestError::parse(&gt_dir, "folder missing: no ground truth"))?;
@@ -121,7 +152,9 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     }
     let n = n_frames.min(n_gt);
     if n_gt < n_frames {
-        warnings.push(format!("ground truth covers frames 1..{n_gt} of {n_frames}; later frames are dropped"));
+        warnings.push(format!(
+            "ground truth covers frames 1..{n_gt} of {n_frames}; later frames are dropped"
+        ));
     } else if n_gt > n_frames {
         warnings.push(format!("ground truth has {n_gt} frames but only {n_frames} images; extra ground truth is dropped"));
     }
@@ -157,7 +190,10 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         Capture::Panoptic => homography::Layout::Pairwise,
     };
     if shipped_layout.is_some_and(|l| l != expected_layout) {
-        warnings.push(format!("homography layout {layout} differs from the release's usual one for {}", seq.capture));
+        warnings.push(format!(
+            "homography layout {layout} differs from the release's usual one for {}",
+            seq.capture
+        ));
     }
 
     // Optionally replace the shipped stacks by ones computed from the frames (flow + DLT). The
@@ -168,14 +204,21 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         use rayon::prelude::*;
         let hopts = you2me_features::HomographyOptions::default();
         let mut pairs = you2me_features::PairStream::new(&hopts);
-        let from_frames = |e: you2me_features::FeatureError| IngestError::parse(&frames_dir, format!("homography from frames: {e}"));
+        let from_frames = |e: you2me_features::FeatureError| {
+            IngestError::parse(&frames_dir, format!("homography from frames: {e}"))
+        };
         let numbers: Vec<u32> = (1..=n).collect();
         for batch in numbers.chunks(you2me_features::PAIR_BATCH) {
             let greys: Vec<_> = batch
                 .par_iter()
                 .map(|&k| -> Result<_> {
                     let bytes = text::read_limited(&frame_files.path(k), 64 << 20)?;
-                    you2me_features::grey100_from_jpeg(&bytes).map_err(|e| IngestError::parse(&frames_dir, format!("homography from frames: frame {k}: {e}")))
+                    you2me_features::grey100_from_jpeg(&bytes).map_err(|e| {
+                        IngestError::parse(
+                            &frames_dir,
+                            format!("homography from frames: frame {k}: {e}"),
+                        )
+                    })
                 })
                 .collect::<Result<_>>()?;
             for grey in greys {
@@ -191,7 +234,12 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     // The stack of each frame in order, from either source.
     let stacks_in_order = || -> Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_> {
         match &recomputed {
-            Some(pairs) => Box::new(move |i: usize| Ok((you2me_features::stack_from_pairs(pairs, i + 1), "recomputed"))),
+            Some(pairs) => Box::new(move |i: usize| {
+                Ok((
+                    you2me_features::stack_from_pairs(pairs, i + 1),
+                    "recomputed",
+                ))
+            }),
             None => {
                 let mut stream = homography::StackStream::with_layout(&h_files, shipped_layout);
                 Box::new(move |_| stream.next_frame())
@@ -235,11 +283,23 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         }
     }
     if op_files.is_some() && op_missing > 0 {
-        warnings.push(format!("{op_missing} frame(s) without an OpenPose file (no detection)"));
+        warnings.push(format!(
+            "{op_missing} frame(s) without an OpenPose file (no detection)"
+        ));
     }
     let op_scale = openpose::scale_of(op_max, op_any);
-    let neck_x: Vec<Option<f64>> =
-        neck_raw.iter().map(|x| x.map(|x| if op_scale == "unit" { x - 0.5 } else { x / first_size.0 as f64 - 0.5 })).collect();
+    let neck_x: Vec<Option<f64>> = neck_raw
+        .iter()
+        .map(|x| {
+            x.map(|x| {
+                if op_scale == "unit" {
+                    x - 0.5
+                } else {
+                    x / first_size.0 as f64 - 0.5
+                }
+            })
+        })
+        .collect();
     drop(neck_raw);
 
     // Wearer and interactee: Kinect files are read per frame below; Panoptic bodies are
@@ -298,7 +358,10 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
                             interactee_id: tracks.majority_id(1 - w),
                             rule: "override".into(),
                             score: None,
-                            detail: format!("from --wearer-map; automatic scores {:.3} and {:.3}", scores[0].0, scores[1].0),
+                            detail: format!(
+                                "from --wearer-map; automatic scores {:.3} and {:.3}",
+                                scores[0].0, scores[1].0
+                            ),
                         },
                     )
                 }
@@ -307,7 +370,9 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             wearer_choice = Some(choice);
             let missing_wearer = tracks.frames.iter().filter(|f| f.body[w].is_none()).count();
             if missing_wearer > 0 {
-                warnings.push(format!("{missing_wearer} frame(s) without the wearer's body (scored as invalid)"));
+                warnings.push(format!(
+                    "{missing_wearer} frame(s) without the wearer's body (scored as invalid)"
+                ));
             }
             panoptic_choice = Some((tracks, w));
         }
@@ -327,41 +392,46 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         match size {
             None => size = Some((w, h)),
             Some(s) if s != (w, h) => {
-                return Err(IngestError::parse(path, format!("frame is {w}x{h}, earlier frames are {}x{}", s.0, s.1)));
+                return Err(IngestError::parse(
+                    path,
+                    format!("frame is {w}x{h}, earlier frames are {}x{}", s.0, s.1),
+                ));
             }
             _ => {}
         }
         let scene = seq_scene.of_frame((k - 1) as usize, Some((path, &bytes)), None)?;
         let i = (k - 1) as usize;
         // This frame's people.
-        let (wearer, wearer_conf, wearer_id, interactee, interactee_conf, interactee_id) = match &panoptic_choice {
-            None => {
-                let p = &gt_files.path(k);
-                let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
-                let wearer = kinect_pose(p, &gt)?;
-                let interactee = match &interactee_files {
-                    Some(files) => {
-                        let p = &files.path(k);
-                        let bytes = hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
-                        Some(kinect_pose(p, &bytes)?)
-                    }
-                    None => None,
-                };
-                (wearer, None, None, interactee, None, None)
-            }
-            Some((tracks, wt)) => {
-                let bodies = panoptic::read_scene(&gt_files.path(k))?;
-                let picked = tracks.frames[i].body;
-                let take = |t: usize| picked[t].and_then(|b| bodies.get(b));
-                let person = |t: usize| match take(t) {
-                    Some(b) => (b.pose.clone(), b.confidence.clone(), Some(b.id)),
-                    None => (vec![[f64::NAN; 3]; 19], vec![-1.0; 19], None),
-                };
-                let (wp, wc, wid) = person(*wt);
-                let (ip, ic, iid) = person(1 - *wt);
-                (wp, Some(wc), wid, Some(ip), Some(ic), iid)
-            }
-        };
+        let (wearer, wearer_conf, wearer_id, interactee, interactee_conf, interactee_id) =
+            match &panoptic_choice {
+                None => {
+                    let p = &gt_files.path(k);
+                    let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
+                    let wearer = kinect_pose(p, &gt)?;
+                    let interactee = match &interactee_files {
+                        Some(files) => {
+                            let p = &files.path(k);
+                            let bytes =
+                                hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
+                            Some(kinect_pose(p, &bytes)?)
+                        }
+                        None => None,
+                    };
+                    (wearer, None, None, interactee, None, None)
+                }
+                Some((tracks, wt)) => {
+                    let bodies = panoptic::read_scene(&gt_files.path(k))?;
+                    let picked = tracks.frames[i].body;
+                    let take = |t: usize| picked[t].and_then(|b| bodies.get(b));
+                    let person = |t: usize| match take(t) {
+                        Some(b) => (b.pose.clone(), b.confidence.clone(), Some(b.id)),
+                        None => (vec![[f64::NAN; 3]; 19], vec![-1.0; 19], None),
+                    };
+                    let (wp, wc, wid) = person(*wt);
+                    let (ip, ic, iid) = person(1 - *wt);
+                    (wp, Some(wc), wid, Some(ip), Some(ic), iid)
+                }
+            };
         if you2me_core::frame::BodyFrame::of_pose(seq.capture, &wearer).is_err() {
             undefined += 1;
         }
@@ -370,12 +440,28 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
             None => None,
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
-        if let Some(bad) = keypoints.keypoints.chunks_exact(3).find(|c| c[2] > 0.0 && (c[0] < -0.5 * w as f64 || c[0] > 1.5 * w as f64 || c[1] < -0.5 * h as f64 || c[1] > 1.5 * h as f64)) {
+        if let Some(bad) = keypoints.keypoints.chunks_exact(3).find(|c| {
+            c[2] > 0.0
+                && (c[0] < -0.5 * w as f64
+                    || c[0] > 1.5 * w as f64
+                    || c[1] < -0.5 * h as f64
+                    || c[1] > 1.5 * h as f64)
+        }) {
             let p = op_file(k).unwrap_or_default();
-            return Err(IngestError::parse(p, format!("keypoint ({}, {}) far outside the {w}x{h} frame", bad[0], bad[1])));
+            return Err(IngestError::parse(
+                p,
+                format!(
+                    "keypoint ({}, {}) far outside the {w}x{h} frame",
+                    bad[0], bad[1]
+                ),
+            ));
         }
         let (values, source) = next_stack(i)?;
-        let hmsg = HomographyMsg { frame: k, source: source.to_string(), values };
+        let hmsg = HomographyMsg {
+            frame: k,
+            source: source.to_string(),
+            values,
+        };
         let rec = FrameRecord {
             frame: k,
             wearer_released: &wearer,
@@ -393,7 +479,9 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
     }
     let (image_width, image_height) = size.unwrap_or((0, 0));
     if undefined > 0 {
-        warnings.push(format!("{undefined} frame(s) where the wearer's shoulders give no person-centric frame"));
+        warnings.push(format!(
+            "{undefined} frame(s) where the wearer's shoulders give no person-centric frame"
+        ));
     }
     let meta = SequenceMeta {
         sequence: name.to_string(),
@@ -410,7 +498,11 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
         scene_dim: Some(seq_scene.dim() as u32),
         openpose_scale: op_scale.to_string(),
         wearer: wearer_choice.clone(),
-        source_hashes: hasher.groups.into_iter().map(|(k, v)| (k, hex(&v.finalize()))).collect(),
+        source_hashes: hasher
+            .groups
+            .into_iter()
+            .map(|(k, v)| (k, hex(&v.finalize())))
+            .collect(),
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         sync: None,
@@ -431,18 +523,33 @@ pub fn ingest_sequence(seq: &SequenceDir, out_file: &Path, opts: &SequenceOption
 }
 
 fn kinect_pose(path: &Path, bytes: &[u8]) -> Result<Pose> {
-    let text = std::str::from_utf8(bytes).map_err(|_| IngestError::parse(path, "not UTF-8 text"))?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|_| IngestError::parse(path, "not UTF-8 text"))?;
     let mut v = Vec::with_capacity(75);
     for (i, line) in text.lines().enumerate() {
-        for tok in line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
-            v.push(text::parse_number(tok).ok_or_else(|| IngestError::parse_line(path, i + 1, format!("not a number: {tok:?}")))?);
+        for tok in line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|t| !t.is_empty())
+        {
+            v.push(text::parse_number(tok).ok_or_else(|| {
+                IngestError::parse_line(path, i + 1, format!("not a number: {tok:?}"))
+            })?);
         }
     }
     if v.len() != 75 {
-        return Err(IngestError::parse(path, format!("expected 75 numbers (25 Kinect joints x 3), found {}", v.len())));
+        return Err(IngestError::parse(
+            path,
+            format!(
+                "expected 75 numbers (25 Kinect joints x 3), found {}",
+                v.len()
+            ),
+        ));
     }
     if v.iter().any(|x| x.abs() > 1e3) {
-        return Err(IngestError::parse(path, "absurd coordinate: released Kinect poses are normalised to about [0, 1]"));
+        return Err(IngestError::parse(
+            path,
+            "absurd coordinate: released Kinect poses are normalised to about [0, 1]",
+        ));
     }
     unflatten(&v).ok_or_else(|| IngestError::parse(path, "bad pose"))
 }

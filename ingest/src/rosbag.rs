@@ -24,8 +24,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter};
 use you2me_core::manifest::{hex, Manifest, ManifestEntry};
-use you2me_core::skeleton::{kinect_release_normalise, Pose};
 use you2me_core::sequence::validate_sequence_name;
+use you2me_core::skeleton::{kinect_release_normalise, Pose};
 use you2me_core::{Activity, Capture};
 use you2me_features::HomographyOptions;
 
@@ -57,7 +57,11 @@ impl<'a> Cdr<'a> {
             1 | 3 => true,
             k => return Err(format!("encapsulation kind {k} is not CDR")),
         };
-        Ok(Cdr { buf, pos: 4, little })
+        Ok(Cdr {
+            buf,
+            pos: 4,
+            little,
+        })
     }
 
     fn left(&self) -> usize {
@@ -66,7 +70,11 @@ impl<'a> Cdr<'a> {
 
     fn take(&mut self, n: usize) -> CdrResult<&'a [u8]> {
         if n > self.left() {
-            return Err(format!("truncated: {n} bytes wanted at byte {}, {} left", self.pos, self.left()));
+            return Err(format!(
+                "truncated: {n} bytes wanted at byte {}, {} left",
+                self.pos,
+                self.left()
+            ));
         }
         let s = &self.buf[self.pos..self.pos + n];
         self.pos += n;
@@ -80,7 +88,10 @@ impl<'a> Cdr<'a> {
 
     fn fixed<const N: usize>(&mut self) -> CdrResult<[u8; N]> {
         self.align(N)?;
-        let mut b: [u8; N] = self.take(N)?.try_into().map_err(|_| "internal: slice size".to_string())?;
+        let mut b: [u8; N] = self
+            .take(N)?
+            .try_into()
+            .map_err(|_| "internal: slice size".to_string())?;
         if !self.little {
             b.reverse();
         }
@@ -107,7 +118,11 @@ impl<'a> Cdr<'a> {
     fn count(&mut self, min_size: usize) -> CdrResult<usize> {
         let n = self.u32()? as usize;
         if n.saturating_mul(min_size.max(1)) > self.left() {
-            return Err(format!("a count of {n} at byte {} cannot fit in the {} bytes left", self.pos, self.left()));
+            return Err(format!(
+                "a count of {n} at byte {} cannot fit in the {} bytes left",
+                self.pos,
+                self.left()
+            ));
         }
         Ok(n)
     }
@@ -125,7 +140,10 @@ impl<'a> Cdr<'a> {
     }
 
     fn time(&mut self) -> CdrResult<Time> {
-        Ok(Time { sec: self.i32()?, nanosec: self.u32()? })
+        Ok(Time {
+            sec: self.i32()?,
+            nanosec: self.u32()?,
+        })
     }
 
     fn header(&mut self) -> CdrResult<Header> {
@@ -135,7 +153,11 @@ impl<'a> Cdr<'a> {
     }
 
     fn point(&mut self) -> CdrResult<Point> {
-        Ok(Point { x: self.f64()?, y: self.f64()?, z: self.f64()? })
+        Ok(Point {
+            x: self.f64()?,
+            y: self.f64()?,
+            z: self.f64()?,
+        })
     }
 
     /// geometry_msgs/Pose: the position (the orientation is read past).
@@ -238,7 +260,13 @@ fn marker_array(data: &[u8], humble: bool) -> CdrResult<Vec<Marker>> {
             c.bytes()?; // mesh_file.data
         }
         c.u8()?; // mesh_use_embedded_materials
-        out.push(Marker { header, ns, id, action, position });
+        out.push(Marker {
+            header,
+            ns,
+            id,
+            action,
+            position,
+        });
     }
     c.finish()?;
     Ok(out)
@@ -256,7 +284,11 @@ fn compressed_image(data: &[u8]) -> CdrResult<CompressedImage<'_>> {
     let format = c.string()?;
     let data = c.bytes()?;
     c.finish()?;
-    Ok(CompressedImage { header, format, data })
+    Ok(CompressedImage {
+        header,
+        format,
+        data,
+    })
 }
 
 struct Image<'a> {
@@ -278,7 +310,14 @@ fn image(data: &[u8]) -> CdrResult<Image<'_>> {
     let step = c.u32()?;
     let data = c.bytes()?;
     c.finish()?;
-    Ok(Image { header, height, width, encoding, step, data })
+    Ok(Image {
+        header,
+        height,
+        width,
+        encoding,
+        step,
+        data,
+    })
 }
 
 /// Frame of the skeleton coordinates in the bag.
@@ -327,11 +366,20 @@ fn storage_of(bag: &Path) -> Result<(bool, PathBuf)> {
             return Ok((true, bag.to_path_buf()));
         }
         if is_ext(bag, "db3") {
-            return Ok((false, bag.parent().map(Path::to_path_buf).unwrap_or_default()));
+            return Ok((
+                false,
+                bag.parent().map(Path::to_path_buf).unwrap_or_default(),
+            ));
         }
-        return Err(IngestError::parse(bag, "not a ROS 2 bag: expected a bag folder, a .db3 or a .mcap file"));
+        return Err(IngestError::parse(
+            bag,
+            "not a ROS 2 bag: expected a bag folder, a .db3 or a .mcap file",
+        ));
     }
-    let entries: Vec<PathBuf> = std::fs::read_dir(bag).map_err(|e| IngestError::io(bag, e))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let entries: Vec<PathBuf> = std::fs::read_dir(bag)
+        .map_err(|e| IngestError::io(bag, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
     let mut mcaps: Vec<&PathBuf> = entries.iter().filter(|p| is_ext(p, "mcap")).collect();
     mcaps.sort();
     if entries.iter().any(|p| is_ext(p, "db3")) {
@@ -339,32 +387,56 @@ fn storage_of(bag: &Path) -> Result<(bool, PathBuf)> {
     }
     match mcaps.as_slice() {
         [one] => Ok((true, (*one).clone())),
-        [] => Err(IngestError::parse(bag, "no .db3 or .mcap storage file in the bag folder")),
-        _ => Err(IngestError::parse(bag, "several .mcap files in the bag folder: split bags are not supported; give one file")),
+        [] => Err(IngestError::parse(
+            bag,
+            "no .db3 or .mcap storage file in the bag folder",
+        )),
+        _ => Err(IngestError::parse(
+            bag,
+            "several .mcap files in the bag folder: split bags are not supported; give one file",
+        )),
     }
 }
 
 /// Call `f` for every message of the named topics, in storage order; returns topic -> type.
-fn for_each_message(bag: &Path, topics: &[&str], mut f: impl FnMut(BagMessage<'_>) -> Result<()>) -> Result<BTreeMap<String, String>> {
+fn for_each_message(
+    bag: &Path,
+    topics: &[&str],
+    mut f: impl FnMut(BagMessage<'_>) -> Result<()>,
+) -> Result<BTreeMap<String, String>> {
     let (is_mcap, storage) = storage_of(bag)?;
     let mut types = BTreeMap::new();
     let check = |topic: &str, len: usize| -> Result<()> {
         if len > MAX_MESSAGE_BYTES {
-            return Err(IngestError::parse(&storage, format!("a message on {topic} has {len} bytes (limit {MAX_MESSAGE_BYTES})")));
+            return Err(IngestError::parse(
+                &storage,
+                format!("a message on {topic} has {len} bytes (limit {MAX_MESSAGE_BYTES})"),
+            ));
         }
         Ok(())
     };
     if is_mcap {
-        you2me_core::format::for_each_mcap_message(&storage, |topic, schema, log_ns, data| -> Result<()> {
-            if !topics.contains(&topic) {
-                return Ok(());
-            }
-            types.entry(topic.to_string()).or_insert_with(|| schema.to_string());
-            check(topic, data.len())?;
-            f(BagMessage { topic, kind: schema, log_ns, data })
-        })?;
+        you2me_core::format::for_each_mcap_message(
+            &storage,
+            |topic, schema, log_ns, data| -> Result<()> {
+                if !topics.contains(&topic) {
+                    return Ok(());
+                }
+                types
+                    .entry(topic.to_string())
+                    .or_insert_with(|| schema.to_string());
+                check(topic, data.len())?;
+                f(BagMessage {
+                    topic,
+                    kind: schema,
+                    log_ns,
+                    data,
+                })
+            },
+        )?;
     } else {
-        let db_err = |e: rosbags_rs::ReaderError| IngestError::parse(&storage, format!("ROS 2 bag: {e}"));
+        let db_err =
+            |e: rosbags_rs::ReaderError| IngestError::parse(&storage, format!("ROS 2 bag: {e}"));
         let mut reader = rosbags_rs::Reader::new(&storage).map_err(db_err)?;
         reader.open().map_err(db_err)?;
         for t in reader.topics() {
@@ -374,22 +446,49 @@ fn for_each_message(bag: &Path, topics: &[&str], mut f: impl FnMut(BagMessage<'_
         }
         for t in topics {
             if !types.contains_key(*t) {
-                return Err(IngestError::parse(bag, format!("topic {t} is not in the bag (topics: {})", reader.topics().iter().map(|t| t.name.clone()).collect::<Vec<_>>().join(", "))));
+                return Err(IngestError::parse(
+                    bag,
+                    format!(
+                        "topic {t} is not in the bag (topics: {})",
+                        reader
+                            .topics()
+                            .iter()
+                            .map(|t| t.name.clone())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
             }
         }
-        let wanted: Vec<rosbags_rs::Connection> = reader.connections().iter().filter(|c| topics.contains(&c.topic.as_str())).cloned().collect();
+        let wanted: Vec<rosbags_rs::Connection> = reader
+            .connections()
+            .iter()
+            .filter(|c| topics.contains(&c.topic.as_str()))
+            .cloned()
+            .collect();
         if !wanted.is_empty() {
-            for msg in reader.messages_filtered(Some(&wanted), None, None).map_err(db_err)? {
+            for msg in reader
+                .messages_filtered(Some(&wanted), None, None)
+                .map_err(db_err)?
+            {
                 let msg = msg.map_err(db_err)?;
                 check(&msg.topic, msg.data.len())?;
                 let kind = types.get(&msg.topic).map(String::as_str).unwrap_or("");
-                f(BagMessage { topic: &msg.topic, kind, log_ns: msg.timestamp, data: &msg.data })?;
+                f(BagMessage {
+                    topic: &msg.topic,
+                    kind,
+                    log_ns: msg.timestamp,
+                    data: &msg.data,
+                })?;
             }
         }
     }
     for t in topics {
         if !types.contains_key(*t) {
-            return Err(IngestError::parse(bag, format!("topic {t} is not in the bag")));
+            return Err(IngestError::parse(
+                bag,
+                format!("topic {t} is not in the bag"),
+            ));
         }
     }
     Ok(types)
@@ -413,18 +512,35 @@ fn to_kinect(p: &Point, frame: SkeletonFrame) -> [f64; 3] {
 
 /// A decoded image message (`kind` its ROS type): the time (s) and the BGR (or grey) pixels;
 /// the JPEG bytes when it was one. Errors name `storage` and the image index.
-pub fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, Mat, Option<Vec<u8>>)> {
+pub fn decode_image(
+    kind: &str,
+    data: &[u8],
+    log_ns: u64,
+    index: usize,
+    storage: &Path,
+) -> Result<(f64, Mat, Option<Vec<u8>>)> {
     let bad = |m: String| IngestError::parse(storage, format!("image {index}: {m}"));
     let cdr_bad = |e: String| bad(format!("CDR: {e}"));
     match kind {
         "sensor_msgs/msg/CompressedImage" => {
             let m = compressed_image(data).map_err(cdr_bad)?;
-            let img = opencv::imgcodecs::imdecode(&Vector::<u8>::from_slice(m.data), opencv::imgcodecs::IMREAD_COLOR).map_err(|e| bad(e.to_string()))?;
+            let img = opencv::imgcodecs::imdecode(
+                &Vector::<u8>::from_slice(m.data),
+                opencv::imgcodecs::IMREAD_COLOR,
+            )
+            .map_err(|e| bad(e.to_string()))?;
             if img.empty() {
-                return Err(bad(format!("format {:?}: OpenCV could not decode it", m.format)));
+                return Err(bad(format!(
+                    "format {:?}: OpenCV could not decode it",
+                    m.format
+                )));
             }
             let is_jpeg = m.data.starts_with(&[0xFF, 0xD8]);
-            Ok((stamp_s(&m.header, log_ns), img, is_jpeg.then(|| m.data.to_vec())))
+            Ok((
+                stamp_s(&m.header, log_ns),
+                img,
+                is_jpeg.then(|| m.data.to_vec()),
+            ))
         }
         "sensor_msgs/msg/Image" => {
             let m = image(data).map_err(cdr_bad)?;
@@ -435,41 +551,65 @@ pub fn decode_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage:
                 "mono8" => (1, None),
                 "bgra8" => (4, Some(opencv::imgproc::COLOR_BGRA2BGR)),
                 "rgba8" => (4, Some(opencv::imgproc::COLOR_RGBA2BGR)),
-                other => return Err(bad(format!("encoding {other:?} (supported: bgr8, rgb8, mono8, bgra8, rgba8)"))),
+                other => {
+                    return Err(bad(format!(
+                        "encoding {other:?} (supported: bgr8, rgb8, mono8, bgra8, rgba8)"
+                    )))
+                }
             };
             if w == 0 || h == 0 || step < w * channels || m.data.len() < step * h {
-                return Err(bad(format!("{w}x{h}, step {step}: {} data bytes do not fit", m.data.len())));
+                return Err(bad(format!(
+                    "{w}x{h}, step {step}: {} data bytes do not fit",
+                    m.data.len()
+                )));
             }
             let typ = match channels {
                 1 => opencv::core::CV_8UC1,
                 3 => opencv::core::CV_8UC3,
                 _ => opencv::core::CV_8UC4,
             };
-            let mut img = Mat::new_rows_cols_with_default(h as i32, w as i32, typ, opencv::core::Scalar::all(0.0)).map_err(|e| bad(e.to_string()))?;
+            let mut img = Mat::new_rows_cols_with_default(
+                h as i32,
+                w as i32,
+                typ,
+                opencv::core::Scalar::all(0.0),
+            )
+            .map_err(|e| bad(e.to_string()))?;
             {
                 let dst = img.data_bytes_mut().map_err(|e| bad(e.to_string()))?;
                 for y in 0..h {
-                    dst[y * w * channels..(y + 1) * w * channels].copy_from_slice(&m.data[y * step..y * step + w * channels]);
+                    dst[y * w * channels..(y + 1) * w * channels]
+                        .copy_from_slice(&m.data[y * step..y * step + w * channels]);
                 }
             }
             if let Some(code) = code {
                 let mut out = Mat::default();
-                opencv::imgproc::cvt_color_def(&img, &mut out, code).map_err(|e| bad(e.to_string()))?;
+                opencv::imgproc::cvt_color_def(&img, &mut out, code)
+                    .map_err(|e| bad(e.to_string()))?;
                 img = out;
             }
             Ok((stamp_s(&m.header, log_ns), img, None))
         }
-        other => Err(bad(format!("topic type {other}: expected sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image"))),
+        other => Err(bad(format!(
+            "topic type {other}: expected sensor_msgs/msg/CompressedImage or sensor_msgs/msg/Image"
+        ))),
     }
 }
 
 /// The time, size and 100x100 grey feature image of an image message. A JPEG is decoded at
 /// reduced size in the DCT domain (its size read from the header), as for release frames;
 /// anything else is decoded whole.
-fn grey100_of_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage: &Path) -> Result<(f64, (u32, u32), Mat)> {
+fn grey100_of_image(
+    kind: &str,
+    data: &[u8],
+    log_ns: u64,
+    index: usize,
+    storage: &Path,
+) -> Result<(f64, (u32, u32), Mat)> {
     let grey_err = |e| feature_err(storage, e);
     if kind == "sensor_msgs/msg/CompressedImage" {
-        let m = compressed_image(data).map_err(|e| IngestError::parse(storage, format!("image {index}: CDR: {e}")))?;
+        let m = compressed_image(data)
+            .map_err(|e| IngestError::parse(storage, format!("image {index}: CDR: {e}")))?;
         if m.data.starts_with(&[0xFF, 0xD8]) {
             let size = jpeg::jpeg_size(storage, m.data)?;
             let grey = you2me_features::grey100_from_jpeg(m.data).map_err(grey_err)?;
@@ -485,7 +625,15 @@ fn grey100_of_image(kind: &str, data: &[u8], log_ns: u64, index: usize, storage:
 /// the 25 joints or `None` when the person is incomplete). Errors name `storage`, the topic
 /// and the message index.
 #[allow(clippy::type_complexity)]
-pub fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame: SkeletonFrame, index: usize, storage: &Path) -> Result<Vec<(String, f64, Option<Pose>)>> {
+pub fn decode_skeletons(
+    kind: &str,
+    topic: &str,
+    data: &[u8],
+    log_ns: u64,
+    frame: SkeletonFrame,
+    index: usize,
+    storage: &Path,
+) -> Result<Vec<(String, f64, Option<Pose>)>> {
     let bad = |m: String| IngestError::parse(storage, format!("{topic} message {index}: {m}"));
     match kind {
         "geometry_msgs/msg/PoseArray" => {
@@ -524,7 +672,8 @@ pub fn decode_skeletons(kind: &str, topic: &str, data: &[u8], log_ns: u64, frame
 
 /// Ingest one bag into `<out>/kinect/<sequence>.mcap` and add it to `<out>/manifest.json`.
 pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestEntry> {
-    validate_sequence_name(&opts.sequence).map_err(|e| IngestError::Usage(format!("--sequence: {e}")))?;
+    validate_sequence_name(&opts.sequence)
+        .map_err(|e| IngestError::Usage(format!("--sequence: {e}")))?;
     let name = opts.sequence.as_str();
     let activity = Activity::from_sequence_name(name)
         .ok_or_else(|| IngestError::Usage(format!("--sequence {name}: no activity token (convo, patty/hand, catch, sport/sports) in the name")))?;
@@ -551,25 +700,52 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         hasher.update(m.log_ns.to_le_bytes());
         hasher.update(m.data);
         if m.topic == opts.video_topic {
-            let (t, (w, h), grey) = grey100_of_image(m.kind, m.data, m.log_ns, image_times.len(), &storage)?;
+            let (t, (w, h), grey) =
+                grey100_of_image(m.kind, m.data, m.log_ns, image_times.len(), &storage)?;
             match size {
                 None => size = Some((w, h)),
                 Some(s) if s != (w, h) => {
-                    return Err(IngestError::parse(&storage, format!("image {}: {w}x{h}, earlier images are {}x{}", image_times.len(), s.0, s.1)));
+                    return Err(IngestError::parse(
+                        &storage,
+                        format!(
+                            "image {}: {w}x{h}, earlier images are {}x{}",
+                            image_times.len(),
+                            s.0,
+                            s.1
+                        ),
+                    ));
                 }
                 _ => {}
             }
             if image_times.last().is_some_and(|&p| t <= p) {
-                return Err(IngestError::parse(&storage, format!("image {}: time {t:.6} s does not increase", image_times.len())));
+                return Err(IngestError::parse(
+                    &storage,
+                    format!(
+                        "image {}: time {t:.6} s does not increase",
+                        image_times.len()
+                    ),
+                ));
             }
-            pair_stream.push(grey).map_err(|e| feature_err(&storage, e))?;
+            pair_stream
+                .push(grey)
+                .map_err(|e| feature_err(&storage, e))?;
             image_times.push(t);
         } else {
             skeleton_messages += 1;
-            for (key, t, pose) in decode_skeletons(m.kind, m.topic, m.data, m.log_ns, opts.frame, skeleton_messages, &storage)? {
+            for (key, t, pose) in decode_skeletons(
+                m.kind,
+                m.topic,
+                m.data,
+                m.log_ns,
+                opts.frame,
+                skeleton_messages,
+                &storage,
+            )? {
                 let stream = match samples.entry(key) {
                     std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                    std::collections::btree_map::Entry::Vacant(e) => e.insert(SpillBuilder::new(3 * JOINTS)?),
+                    std::collections::btree_map::Entry::Vacant(e) => {
+                        e.insert(SpillBuilder::new(3 * JOINTS)?)
+                    }
                 };
                 if let Some(pose) = pose {
                     let row: Vec<f64> = pose.iter().flatten().copied().collect();
@@ -581,29 +757,57 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     })?;
     let n = image_times.len();
     if n < 2 {
-        return Err(IngestError::parse(bag, format!("{} image(s) on {}: too few for a sequence", n, opts.video_topic)));
+        return Err(IngestError::parse(
+            bag,
+            format!(
+                "{} image(s) on {}: too few for a sequence",
+                n, opts.video_topic
+            ),
+        ));
     }
     // which stream is whom
     let keys: Vec<String> = samples.keys().cloned().collect();
     let (wearer_key, interactee_key) = match &opts.interactee_topic {
         Some(t) => (opts.skeleton_topic.clone(), Some(t.clone())),
-        None if keys.len() == 1 && keys[0] == opts.skeleton_topic => (opts.skeleton_topic.clone(), None),
+        None if keys.len() == 1 && keys[0] == opts.skeleton_topic => {
+            (opts.skeleton_topic.clone(), None)
+        }
         None => {
             let w = match &opts.wearer_ns {
                 Some(ns) if keys.contains(ns) => ns.clone(),
-                Some(ns) => return Err(IngestError::Usage(format!("--wearer-ns {ns}: the MarkerArray namespaces are {}", keys.join(", ")))),
+                Some(ns) => {
+                    return Err(IngestError::Usage(format!(
+                        "--wearer-ns {ns}: the MarkerArray namespaces are {}",
+                        keys.join(", ")
+                    )))
+                }
                 None if keys.len() == 1 => keys[0].clone(),
-                None => return Err(IngestError::Usage(format!("the MarkerArray holds namespaces {}: give --wearer-ns (and --interactee-ns)", keys.join(", ")))),
+                None => {
+                    return Err(IngestError::Usage(format!(
+                    "the MarkerArray holds namespaces {}: give --wearer-ns (and --interactee-ns)",
+                    keys.join(", ")
+                )))
+                }
             };
             let i = match &opts.interactee_ns {
                 Some(ns) if keys.contains(ns) => Some(ns.clone()),
-                Some(ns) => return Err(IngestError::Usage(format!("--interactee-ns {ns}: the MarkerArray namespaces are {}", keys.join(", ")))),
+                Some(ns) => {
+                    return Err(IngestError::Usage(format!(
+                        "--interactee-ns {ns}: the MarkerArray namespaces are {}",
+                        keys.join(", ")
+                    )))
+                }
                 None => {
                     let others: Vec<&String> = keys.iter().filter(|k| **k != w).collect();
                     match others.as_slice() {
                         [one] => Some((*one).clone()),
                         [] => None,
-                        _ => return Err(IngestError::Usage(format!("the MarkerArray holds namespaces {}: give --interactee-ns", keys.join(", ")))),
+                        _ => {
+                            return Err(IngestError::Usage(format!(
+                                "the MarkerArray holds namespaces {}: give --interactee-ns",
+                                keys.join(", ")
+                            )))
+                        }
                     }
                 }
             };
@@ -618,7 +822,13 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     };
     // each image's poses are interpolated when the image is written, not kept for the sequence
     let pose_at = |s: &SpilledStream, i: usize| -> Result<Option<Pose>> {
-        Ok(s.at(image_times[i], &[])?.map(|r| kinect_release_normalise(&r.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect::<Vec<_>>())))
+        Ok(s.at(image_times[i], &[])?.map(|r| {
+            kinect_release_normalise(
+                &r.chunks_exact(3)
+                    .map(|c| [c[0], c[1], c[2]])
+                    .collect::<Vec<_>>(),
+            )
+        }))
     };
     let wearer = stream_of(&wearer_key)?;
     let interactee = interactee_key.as_ref().map(|k| stream_of(k)).transpose()?;
@@ -634,14 +844,21 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         }
     }
     let Some((first, last)) = inside else {
-        return Err(IngestError::parse(bag, format!("no image time falls inside the wearer's skeleton stream ({wearer_key})")));
+        return Err(IngestError::parse(
+            bag,
+            format!("no image time falls inside the wearer's skeleton stream ({wearer_key})"),
+        ));
     };
     if first > 0 || last + 1 < n {
-        warnings.push(format!("images {first}..{last} of {n} lie inside the skeleton stream; the others are dropped"));
+        warnings.push(format!(
+            "images {first}..{last} of {n} lie inside the skeleton stream; the others are dropped"
+        ));
     }
     let gaps = (last + 1 - first) - covered;
     if gaps > 0 {
-        warnings.push(format!("{gaps} frame(s) fall into gaps of the wearer's skeleton stream (scored as invalid)"));
+        warnings.push(format!(
+            "{gaps} frame(s) fall into gaps of the wearer's skeleton stream (scored as invalid)"
+        ));
     }
     if interactee.is_none() {
         warnings.push("no interactee skeleton: the interactee's 3D pose is absent".into());
@@ -665,13 +882,18 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             None
         }
     };
-    let op_scale = detections.as_ref().map_or(openpose::scale_of(0.0, false), |d| d.scale);
+    let op_scale = detections
+        .as_ref()
+        .map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
     // Pass 2: frames into the MCAP, decoding the images again for the scene feature and the
     // pass-through, so decoded pixels are never all in memory (the storage itself is: an
     // outside MCAP is read whole by `for_each_mcap_message`).
-    let target = out.join(Capture::Kinect.name()).join(format!("{name}.mcap"));
-    std::fs::create_dir_all(out.join(Capture::Kinect.name())).map_err(|e| IngestError::io(out, e))?;
+    let target = out
+        .join(Capture::Kinect.name())
+        .join(format!("{name}.mcap"));
+    std::fs::create_dir_all(out.join(Capture::Kinect.name()))
+        .map_err(|e| IngestError::io(out, e))?;
     let seq_scene = opts.scene.for_sequence(name, n)?;
     let mut writer = SequenceWriter::create(&target, Capture::Kinect, fps)?;
     let (w, h) = size.unwrap_or((0, 0));
@@ -700,7 +922,11 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             None => None,
         };
         let keypoints = openpose::keypoints_msg(det.as_ref(), op_scale, k, w, h);
-        let hmsg = HomographyMsg { frame: k, source: "recomputed".into(), values: you2me_features::stack_from_pairs(&pairs, i + 1) };
+        let hmsg = HomographyMsg {
+            frame: k,
+            source: "recomputed".into(),
+            values: you2me_features::stack_from_pairs(&pairs, i + 1),
+        };
         let wearer_pose = pose_at(&wearer, i)?;
         let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i)).transpose()?;
         let rec = FrameRecord {
@@ -708,7 +934,9 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             wearer_released: wearer_pose.as_deref().unwrap_or(&nan),
             wearer_confidence: None,
             wearer_body_id: None,
-            interactee_released: interactee_pose.as_ref().map(|p| p.as_deref().unwrap_or(&nan)),
+            interactee_released: interactee_pose
+                .as_ref()
+                .map(|p| p.as_deref().unwrap_or(&nan)),
             interactee_confidence: None,
             interactee_body_id: None,
             keypoints: &keypoints,
@@ -761,14 +989,22 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         release_name: None,
     };
     let manifest_path = out.join("manifest.json");
-    let mut manifest = if manifest_path.exists() { Manifest::read(&manifest_path)? } else { Manifest::default() };
+    let mut manifest = if manifest_path.exists() {
+        Manifest::read(&manifest_path)?
+    } else {
+        Manifest::default()
+    };
     manifest.tool_version = you2me_core::TOOL_VERSION.to_string();
     if manifest.release_root.is_empty() {
         manifest.release_root = bag.display().to_string();
     }
-    manifest.sequences.retain(|e| !(e.capture == Capture::Kinect && e.sequence == name));
+    manifest
+        .sequences
+        .retain(|e| !(e.capture == Capture::Kinect && e.sequence == name));
     manifest.sequences.push(entry.clone());
-    manifest.sequences.sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
+    manifest
+        .sequences
+        .sort_by(|a, b| (a.capture, &a.sequence).cmp(&(b.capture, &b.sequence)));
     manifest.write(&manifest_path)?;
     Ok(entry)
 }
@@ -803,11 +1039,30 @@ mod tests {
                 b.extend_from_slice(&v.to_le_bytes());
             }
         }
-        let s = decode_skeletons("geometry_msgs/msg/PoseArray", "/p", &cdr_le(&b), 0, SkeletonFrame::Optical, 1, Path::new("x.db3")).unwrap();
+        let s = decode_skeletons(
+            "geometry_msgs/msg/PoseArray",
+            "/p",
+            &cdr_le(&b),
+            0,
+            SkeletonFrame::Optical,
+            1,
+            Path::new("x.db3"),
+        )
+        .unwrap();
         let pose = s[0].2.as_ref().unwrap();
         assert!((s[0].1 - 5.000000007).abs() < 1e-12);
         assert_eq!(pose[3], [-3.0, -1.0, 2.0]);
-        let e = decode_skeletons("geometry_msgs/msg/PoseArray", "/p", &cdr_le(&b[..40]), 0, SkeletonFrame::Kinect, 4, Path::new("x.db3")).unwrap_err().to_string();
+        let e = decode_skeletons(
+            "geometry_msgs/msg/PoseArray",
+            "/p",
+            &cdr_le(&b[..40]),
+            0,
+            SkeletonFrame::Kinect,
+            4,
+            Path::new("x.db3"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("x.db3") && e.contains("/p message 4"), "{e}");
     }
 
@@ -838,6 +1093,9 @@ mod tests {
         be.extend_from_slice(&[0, 0, 0]);
         be.extend_from_slice(&0u32.to_be_bytes());
         let p = pose_array(&be).unwrap();
-        assert_eq!((p.header.stamp.sec, p.header.stamp.nanosec, p.poses.len()), (3, 9, 0));
+        assert_eq!(
+            (p.header.stamp.sec, p.header.stamp.nanosec, p.poses.len()),
+            (3, 9, 0)
+        );
     }
 }

@@ -35,7 +35,9 @@ impl SceneSpec {
         } else if let Some(m) = s.strip_prefix("onnx:") {
             Ok(SceneSpec::Onnx(PathBuf::from(m)))
         } else {
-            Err(IngestError::Usage(format!("--scene {s}: expected thumbnail, npy:DIR or onnx:MODEL.onnx")))
+            Err(IngestError::Usage(format!(
+                "--scene {s}: expected thumbnail, npy:DIR or onnx:MODEL.onnx"
+            )))
         }
     }
 }
@@ -51,7 +53,11 @@ pub struct OnnxScene {
 
 impl std::fmt::Debug for OnnxScene {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "OnnxScene({}, {}x{} -> {})", self.name, self.width, self.height, self.dim)
+        write!(
+            f,
+            "OnnxScene({}, {}x{} -> {})",
+            self.name, self.width, self.height, self.dim
+        )
     }
 }
 
@@ -64,20 +70,30 @@ impl OnnxScene {
     pub fn load(path: &Path) -> Result<OnnxScene> {
         let bytes = crate::text::read_limited(path, MAX_ONNX_BYTES)?;
         let err = |e: TractError| IngestError::parse(path, format!("ONNX model: {e:#}"));
-        let model = tract_onnx::onnx().model_for_read(&mut std::io::Cursor::new(&bytes)).map_err(err)?;
+        let model = tract_onnx::onnx()
+            .model_for_read(&mut std::io::Cursor::new(&bytes))
+            .map_err(err)?;
         let fact = model.input_fact(0).map_err(err)?;
         let dim = |i: usize| -> Option<usize> {
             match fact.shape.dim(i)? {
-                tract_onnx::tract_hir::infer::GenericFactoid::Only(d) => d.as_i64().map(|v| v as usize),
+                tract_onnx::tract_hir::infer::GenericFactoid::Only(d) => {
+                    d.as_i64().map(|v| v as usize)
+                }
                 tract_onnx::tract_hir::infer::GenericFactoid::Any => None,
             }
         };
         if let Some(c) = dim(1) {
             if c != 3 {
-                return Err(IngestError::parse(path, format!("ONNX model input has {c} channels; expected an RGB image 1x3xHxW")));
+                return Err(IngestError::parse(
+                    path,
+                    format!("ONNX model input has {c} channels; expected an RGB image 1x3xHxW"),
+                ));
             }
         }
-        let (height, width) = (dim(2).unwrap_or(DEFAULT_ONNX_SIDE), dim(3).unwrap_or(DEFAULT_ONNX_SIDE));
+        let (height, width) = (
+            dim(2).unwrap_or(DEFAULT_ONNX_SIDE),
+            dim(3).unwrap_or(DEFAULT_ONNX_SIDE),
+        );
         let plan = model
             .with_input_fact(0, f32::fact([1, 3, height, width]).into())
             .map_err(err)?
@@ -86,12 +102,29 @@ impl OnnxScene {
             .into_runnable()
             .map_err(err)?;
         let sha = you2me_core::manifest::hex(&<sha2::Sha256 as sha2::Digest>::digest(&bytes));
-        let file = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-        let mut s = OnnxScene { plan, height, width, dim: 0, name: format!("onnx:{file}#{}", &sha[..12]) };
+        let file = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let mut s = OnnxScene {
+            plan,
+            height,
+            width,
+            dim: 0,
+            name: format!("onnx:{file}#{}", &sha[..12]),
+        };
         // one run on a grey frame fixes the output dimension and proves the model runs
-        let probe = Mat::new_rows_cols_with_default(height as i32, width as i32, opencv::core::CV_8UC3, opencv::core::Scalar::all(128.0))
-            .map_err(|e| IngestError::parse(path, e.to_string()))?;
-        s.dim = s.run(&probe).map_err(|m| IngestError::parse(path, format!("ONNX model: {m}")))?.len();
+        let probe = Mat::new_rows_cols_with_default(
+            height as i32,
+            width as i32,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::all(128.0),
+        )
+        .map_err(|e| IngestError::parse(path, e.to_string()))?;
+        s.dim = s
+            .run(&probe)
+            .map_err(|m| IngestError::parse(path, format!("ONNX model: {m}")))?
+            .len();
         if s.dim == 0 {
             return Err(IngestError::parse(path, "ONNX model gives an empty output"));
         }
@@ -101,12 +134,23 @@ impl OnnxScene {
     /// Run the model on a BGR frame (resized to the model's input, RGB, [0, 1], NCHW).
     pub fn run(&self, bgr: &Mat) -> std::result::Result<Vec<f32>, String> {
         let mut resized = Mat::default();
-        opencv::imgproc::resize(bgr, &mut resized, Size::new(self.width as i32, self.height as i32), 0.0, 0.0, opencv::imgproc::INTER_AREA)
-            .map_err(|e| e.to_string())?;
+        opencv::imgproc::resize(
+            bgr,
+            &mut resized,
+            Size::new(self.width as i32, self.height as i32),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_AREA,
+        )
+        .map_err(|e| e.to_string())?;
         let (h, w) = (self.height, self.width);
         let bytes = resized.data_bytes().map_err(|e| e.to_string())?;
         if bytes.len() != h * w * 3 {
-            return Err(format!("frame with {} bytes after resizing, expected {}", bytes.len(), h * w * 3));
+            return Err(format!(
+                "frame with {} bytes after resizing, expected {}",
+                bytes.len(),
+                h * w * 3
+            ));
         }
         let mut chw = vec![0f32; 3 * h * w];
         for y in 0..h {
@@ -119,8 +163,13 @@ impl OnnxScene {
             }
         }
         let input = Tensor::from_shape(&[1, 3, h, w], &chw).map_err(|e| format!("{e:#}"))?;
-        let out = self.plan.run(tvec!(input.into_tvalue())).map_err(|e| format!("{e:#}"))?;
-        let view = out[0].to_plain_array_view::<f32>().map_err(|e| format!("{e:#}"))?;
+        let out = self
+            .plan
+            .run(tvec!(input.into_tvalue()))
+            .map_err(|e| format!("{e:#}"))?;
+        let view = out[0]
+            .to_plain_array_view::<f32>()
+            .map_err(|e| format!("{e:#}"))?;
         let v: Vec<f32> = view.iter().copied().collect();
         if v.iter().any(|x| !x.is_finite()) {
             return Err("the model gave a non-finite feature".into());
@@ -159,7 +208,10 @@ impl Scene {
             Scene::Thumbnail => jpeg::THUMBNAIL_EXTRACTOR.to_string(),
             Scene::Npy(d) => {
                 let md = std::fs::metadata(d.join(format!("{sequence}.npy"))).ok();
-                let mtime = md.as_ref().and_then(|m| m.modified().ok()).and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+                let mtime = md
+                    .as_ref()
+                    .and_then(|m| m.modified().ok())
+                    .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
                 format!("npy:{}|{:?}|{mtime:?}", d.display(), md.map(|m| m.len()))
             }
             Scene::Onnx(m) => m.name.clone(),
@@ -174,12 +226,22 @@ impl Scene {
             Scene::Onnx(m) => SequenceScene::Onnx(m.clone()),
             Scene::Npy(dir) => {
                 let path = dir.join(format!("{sequence}.npy"));
-                let rows = you2me_features::NpyRows::open(&path).map_err(|e| crate::raw::feature_err(&path, e))?;
+                let rows = you2me_features::NpyRows::open(&path)
+                    .map_err(|e| crate::raw::feature_err(&path, e))?;
                 if rows.rows() != frames {
-                    return Err(IngestError::parse(&path, format!("{} rows, but the sequence has {frames} frames", rows.rows())));
+                    return Err(IngestError::parse(
+                        &path,
+                        format!("{} rows, but the sequence has {frames} frames", rows.rows()),
+                    ));
                 }
-                let file = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-                SequenceScene::Rows { rows, name: format!("npy:{file}") }
+                let file = path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().to_string())
+                    .unwrap_or_default();
+                SequenceScene::Rows {
+                    rows,
+                    name: format!("npy:{file}"),
+                }
             }
         })
     }
@@ -189,7 +251,10 @@ impl Scene {
 pub enum SequenceScene {
     Thumbnail,
     Onnx(Arc<OnnxScene>),
-    Rows { rows: you2me_features::NpyRows, name: String },
+    Rows {
+        rows: you2me_features::NpyRows,
+        name: String,
+    },
 }
 
 impl SequenceScene {
@@ -217,10 +282,18 @@ impl SequenceScene {
 
     /// s_t of one frame (`index` 0-based into the npy rows). `jpeg` is used by the thumbnail
     /// when given (reduced DCT decode); otherwise `bgr` is.
-    pub fn of_frame(&self, index: usize, jpeg: Option<(&Path, &[u8])>, bgr: Option<&Mat>) -> Result<Vec<f32>> {
-        let frame_err = |m: String| IngestError::Usage(format!("frame {}: scene feature: {m}", index + 1));
+    pub fn of_frame(
+        &self,
+        index: usize,
+        jpeg: Option<(&Path, &[u8])>,
+        bgr: Option<&Mat>,
+    ) -> Result<Vec<f32>> {
+        let frame_err =
+            |m: String| IngestError::Usage(format!("frame {}: scene feature: {m}", index + 1));
         match self {
-            SequenceScene::Rows { rows, .. } => rows.row(index).map_err(|e| crate::raw::feature_err(rows.path(), e)),
+            SequenceScene::Rows { rows, .. } => rows
+                .row(index)
+                .map_err(|e| crate::raw::feature_err(rows.path(), e)),
             SequenceScene::Thumbnail => match (jpeg, bgr) {
                 (Some((path, bytes)), _) => jpeg::thumbnail_feature(path, bytes),
                 (None, Some(m)) => jpeg::thumbnail_from_bgr(m).map_err(frame_err),
@@ -231,10 +304,16 @@ impl SequenceScene {
                 let img = match (bgr, jpeg) {
                     (Some(b), _) => b,
                     (None, Some((path, bytes))) => {
-                        decoded = opencv::imgcodecs::imdecode(&Vector::<u8>::from_slice(bytes), opencv::imgcodecs::IMREAD_COLOR)
-                            .map_err(|e| IngestError::parse(path, format!("corrupt JPEG: {e}")))?;
+                        decoded = opencv::imgcodecs::imdecode(
+                            &Vector::<u8>::from_slice(bytes),
+                            opencv::imgcodecs::IMREAD_COLOR,
+                        )
+                        .map_err(|e| IngestError::parse(path, format!("corrupt JPEG: {e}")))?;
                         if decoded.empty() {
-                            return Err(IngestError::parse(path, "corrupt JPEG: OpenCV could not decode it"));
+                            return Err(IngestError::parse(
+                                path,
+                                "corrupt JPEG: OpenCV could not decode it",
+                            ));
                         }
                         &decoded
                     }
@@ -265,19 +344,32 @@ mod tests {
         // a BGR frame whose RGB planes are ((c*7 + y*3 + x) % 17) / 16 cannot be made exact in
         // u8 / 255, so feed the model directly through the same tensor path
         let (h, w) = (32usize, 32usize);
-        let chw: Vec<f32> = (0..3 * h * w).map(|i| {
-            let (c, y, x) = (i / (h * w), (i / w) % h, i % w);
-            ((c * 7 + y * 3 + x) % 17) as f32 / 16.0
-        }).collect();
+        let chw: Vec<f32> = (0..3 * h * w)
+            .map(|i| {
+                let (c, y, x) = (i / (h * w), (i / w) % h, i % w);
+                ((c * 7 + y * 3 + x) % 17) as f32 / 16.0
+            })
+            .collect();
         let input = Tensor::from_shape(&[1, 3, h, w], &chw).unwrap();
         let out = m.plan.run(tvec!(input.into_tvalue())).unwrap();
-        let v: Vec<f32> = out[0].to_plain_array_view::<f32>().unwrap().iter().copied().collect();
+        let v: Vec<f32> = out[0]
+            .to_plain_array_view::<f32>()
+            .unwrap()
+            .iter()
+            .copied()
+            .collect();
         let want = [0.1500277794f32, 0.2058888940, 0.2902777838, 0.4613333470];
         for (a, b) in v.iter().zip(want) {
             assert!((a - b).abs() < 1e-5, "{v:?}");
         }
         // a black frame gives relu(bias) = [0, 0, 0.05, 0.15]
-        let black = Mat::new_rows_cols_with_default(48, 64, opencv::core::CV_8UC3, opencv::core::Scalar::all(0.0)).unwrap();
+        let black = Mat::new_rows_cols_with_default(
+            48,
+            64,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::all(0.0),
+        )
+        .unwrap();
         let v = m.run(&black).unwrap();
         for (a, b) in v.iter().zip([0.0f32, 0.0, 0.05, 0.15]) {
             assert!((a - b).abs() < 1e-6, "{v:?}");
@@ -294,6 +386,9 @@ mod tests {
         let e = OnnxScene::load(&p).unwrap_err().to_string();
         assert!(e.contains("broken.onnx"), "{e}");
         assert!(SceneSpec::parse("resnet").is_err());
-        assert_eq!(SceneSpec::parse("npy:x").unwrap(), SceneSpec::Npy("x".into()));
+        assert_eq!(
+            SceneSpec::parse("npy:x").unwrap(),
+            SceneSpec::Npy("x".into())
+        );
     }
 }

@@ -26,12 +26,23 @@ pub(crate) struct SpillBuilder {
 impl SpillBuilder {
     /// A stream of rows of `width` numbers.
     pub(crate) fn new(width: usize) -> Result<SpillBuilder> {
-        Ok(SpillBuilder { width, times: Vec::new(), out: BufWriter::new(tempfile::tempfile().map_err(spill_err)?) })
+        Ok(SpillBuilder {
+            width,
+            times: Vec::new(),
+            out: BufWriter::new(tempfile::tempfile().map_err(spill_err)?),
+        })
     }
 
     pub(crate) fn push(&mut self, t: f64, row: &[f64]) -> Result<()> {
         if row.len() != self.width {
-            return Err(IngestError::parse(SPILL, format!("internal: a row of {} numbers in a stream of {}", row.len(), self.width)));
+            return Err(IngestError::parse(
+                SPILL,
+                format!(
+                    "internal: a row of {} numbers in a stream of {}",
+                    row.len(),
+                    self.width
+                ),
+            ));
         }
         for v in row {
             self.out.write_all(&v.to_le_bytes()).map_err(spill_err)?;
@@ -41,7 +52,10 @@ impl SpillBuilder {
     }
 
     pub(crate) fn finish(self) -> Result<SpilledStream> {
-        let file = self.out.into_inner().map_err(|e| spill_err(e.into_error()))?;
+        let file = self
+            .out
+            .into_inner()
+            .map_err(|e| spill_err(e.into_error()))?;
         Ok(SpilledStream {
             max_gap: max_gap_of(&self.times),
             times: self.times,
@@ -75,10 +89,14 @@ impl SpilledStream {
         let mut bytes = vec![0u8; self.width * 8];
         {
             let mut f = self.file.borrow_mut();
-            f.seek(SeekFrom::Start((i * self.width * 8) as u64)).map_err(spill_err)?;
+            f.seek(SeekFrom::Start((i * self.width * 8) as u64))
+                .map_err(spill_err)?;
             f.read_exact(&mut bytes).map_err(spill_err)?;
         }
-        let row: Vec<f64> = bytes.chunks_exact(8).map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]])).collect();
+        let row: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+            .collect();
         let mut recent = self.recent.borrow_mut();
         if recent.len() == 2 {
             recent.remove(0);
@@ -101,8 +119,14 @@ mod tests {
     #[test]
     fn a_spilled_stream_answers_as_the_held_samples() {
         // 30 Hz with jitter and a dropout between 2.0 s and 2.5 s
-        let times: Vec<f64> = (0..120).map(|i| i as f64 / 30.0 + 0.001 * ((i * 7) % 5) as f64).filter(|t| !(2.0..2.5).contains(t)).collect();
-        let rows: Vec<Vec<f64>> = times.iter().map(|t| (0..6).map(|c| (t * (c + 1) as f64).sin()).collect()).collect();
+        let times: Vec<f64> = (0..120)
+            .map(|i| i as f64 / 30.0 + 0.001 * ((i * 7) % 5) as f64)
+            .filter(|t| !(2.0..2.5).contains(t))
+            .collect();
+        let rows: Vec<Vec<f64>> = times
+            .iter()
+            .map(|t| (0..6).map(|c| (t * (c + 1) as f64).sin()).collect())
+            .collect();
         let mut b = SpillBuilder::new(6).unwrap();
         for (t, r) in times.iter().zip(&rows) {
             b.push(*t, r).unwrap();

@@ -17,9 +17,14 @@ pub const MAX_JSON_BYTES: u64 = 16 << 20;
 pub fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>> {
     let f = std::fs::File::open(path).map_err(|e| IngestError::io(path, e))?;
     let mut buf = Vec::new();
-    f.take(limit + 1).read_to_end(&mut buf).map_err(|e| IngestError::io(path, e))?;
+    f.take(limit + 1)
+        .read_to_end(&mut buf)
+        .map_err(|e| IngestError::io(path, e))?;
     if buf.len() as u64 > limit {
-        return Err(IngestError::parse(path, format!("file is larger than the {limit}-byte limit")));
+        return Err(IngestError::parse(
+            path,
+            format!("file is larger than the {limit}-byte limit"),
+        ));
     }
     Ok(buf)
 }
@@ -31,7 +36,9 @@ pub fn parse_number(token: &str) -> Option<f64> {
         return Some(f64::NAN);
     }
     // Rust's parser accepts "inf" and "infinity"; the release never has them.
-    if t.chars().any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E') {
+    if t.chars()
+        .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
+    {
         return None;
     }
     let v: f64 = t.parse().ok()?;
@@ -42,12 +49,17 @@ pub fn parse_number(token: &str) -> Option<f64> {
 /// Returns the numbers with the 1-based line each came from.
 pub fn numbers(path: &Path) -> Result<Vec<f64>> {
     let bytes = read_limited(path, MAX_TEXT_BYTES)?;
-    let text = std::str::from_utf8(&bytes).map_err(|_| IngestError::parse(path, "not UTF-8 text"))?;
+    let text =
+        std::str::from_utf8(&bytes).map_err(|_| IngestError::parse(path, "not UTF-8 text"))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        for tok in line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
-            let v = parse_number(tok)
-                .ok_or_else(|| IngestError::parse_line(path, i + 1, format!("not a number: {tok:?}")))?;
+        for tok in line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|t| !t.is_empty())
+        {
+            let v = parse_number(tok).ok_or_else(|| {
+                IngestError::parse_line(path, i + 1, format!("not a number: {tok:?}"))
+            })?;
             out.push(v);
         }
     }
@@ -58,7 +70,10 @@ pub fn numbers(path: &Path) -> Result<Vec<f64>> {
 pub fn numbers_exact(path: &Path, n: usize) -> Result<Vec<f64>> {
     let v = numbers(path)?;
     if v.len() != n {
-        return Err(IngestError::parse(path, format!("expected {n} numbers, found {}", v.len())));
+        return Err(IngestError::parse(
+            path,
+            format!("expected {n} numbers, found {}", v.len()),
+        ));
     }
     Ok(v)
 }
@@ -66,9 +81,8 @@ pub fn numbers_exact(path: &Path, n: usize) -> Result<Vec<f64>> {
 /// Parse a JSON file (bounded size; serde_json bounds nesting depth at 128).
 pub fn json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let bytes = read_limited(path, MAX_JSON_BYTES)?;
-    serde_json::from_slice(&bytes).map_err(|e| {
-        IngestError::parse_line(path, e.line(), format!("invalid JSON: {e}"))
-    })
+    serde_json::from_slice(&bytes)
+        .map_err(|e| IngestError::parse_line(path, e.line(), format!("invalid JSON: {e}")))
 }
 
 /// `imxx12.jpg` with prefix `imxx` and suffix `.jpg` -> 12. Rejects zero padding and 0.
@@ -124,6 +138,9 @@ mod tests {
         assert_eq!(frame_number("imxx12.jpg", "imxx", ".jpg"), Some(12));
         assert_eq!(frame_number("imxx012.jpg", "imxx", ".jpg"), None);
         assert_eq!(frame_number("imxx.jpg", "imxx", ".jpg"), None);
-        assert_eq!(frame_number("imxx3_keypoints.json", "imxx", "_keypoints.json"), Some(3));
+        assert_eq!(
+            frame_number("imxx3_keypoints.json", "imxx", "_keypoints.json"),
+            Some(3)
+        );
     }
 }

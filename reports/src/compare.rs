@@ -21,12 +21,21 @@ pub struct Group {
 
 impl Group {
     fn new(capture: &str, activity: Option<&str>, part: Part) -> Group {
-        Group { capture: capture.to_string(), activity: activity.map(str::to_string), part: part.name().to_string() }
+        Group {
+            capture: capture.to_string(),
+            activity: activity.map(str::to_string),
+            part: part.name().to_string(),
+        }
     }
 
     /// The row's first three table cells.
     fn cells(&self) -> String {
-        format!("| {} | {} | {} |", self.capture, self.activity.as_deref().unwrap_or("all"), self.part)
+        format!(
+            "| {} | {} | {} |",
+            self.capture,
+            self.activity.as_deref().unwrap_or("all"),
+            self.part
+        )
     }
 }
 
@@ -76,31 +85,61 @@ pub struct Control {
 
 /// Read one method's `metrics.json`: the file itself or a folder holding it.
 pub fn load_method_metrics(path: &Path) -> Result<Metrics, ReportError> {
-    let file = if path.is_dir() { path.join("metrics.json") } else { path.to_path_buf() };
+    let file = if path.is_dir() {
+        path.join("metrics.json")
+    } else {
+        path.to_path_buf()
+    };
     if !file.is_file() {
-        return Err(ReportError::NoResults { dir: path.to_path_buf() });
+        return Err(ReportError::NoResults {
+            dir: path.to_path_buf(),
+        });
     }
     read_json(&file)
 }
 
 fn labels(paths: &[PathBuf], ms: &[Metrics]) -> Vec<String> {
-    paths.iter().zip(ms).map(|(p, m)| format!("{} ({})", m.method, p.display())).collect()
+    paths
+        .iter()
+        .zip(ms)
+        .map(|(p, m)| format!("{} ({})", m.method, p.display()))
+        .collect()
 }
 
 /// Compare the runs in `a` with those in `b` on every capture all of them scored, and with
 /// `by_activity` on each activity of it as well; with `control` runs, also test whether the
 /// gap is larger than on the control data ([`interaction_test`]).
-pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], control: &Control, by_activity: bool, resamples: u32, seed: u64) -> Result<Comparison, ReportError> {
-    let load = |ps: &[PathBuf]| ps.iter().map(|p| load_method_metrics(p)).collect::<Result<Vec<_>, _>>();
+pub fn compare_runs(
+    a: &[PathBuf],
+    b: &[PathBuf],
+    control: &Control,
+    by_activity: bool,
+    resamples: u32,
+    seed: u64,
+) -> Result<Comparison, ReportError> {
+    let load = |ps: &[PathBuf]| {
+        ps.iter()
+            .map(|p| load_method_metrics(p))
+            .collect::<Result<Vec<_>, _>>()
+    };
     let (ma, mb) = (load(a)?, load(b)?);
     let (ca, cb) = (load(&control.a)?, load(&control.b)?);
     if ca.is_empty() != cb.is_empty() {
-        return Err(ReportError::Compare("give control runs on both sides (--control-a and --control-b) or none".into()));
+        return Err(ReportError::Compare(
+            "give control runs on both sides (--control-a and --control-b) or none".into(),
+        ));
     }
-    let all: Vec<(&PathBuf, &Metrics)> =
-        a.iter().zip(&ma).chain(b.iter().zip(&mb)).chain(control.a.iter().zip(&ca)).chain(control.b.iter().zip(&cb)).collect();
+    let all: Vec<(&PathBuf, &Metrics)> = a
+        .iter()
+        .zip(&ma)
+        .chain(b.iter().zip(&mb))
+        .chain(control.a.iter().zip(&ca))
+        .chain(control.b.iter().zip(&cb))
+        .collect();
     let Some((_, first)) = all.first() else {
-        return Err(ReportError::Compare("give at least one run on each side (--a, --b)".into()));
+        return Err(ReportError::Compare(
+            "give at least one run on each side (--a, --b)".into(),
+        ));
     };
     if let Some((p, m)) = all.iter().find(|(_, m)| m.protocol != first.protocol) {
         return Err(ReportError::Compare(format!(
@@ -117,18 +156,33 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], control: &Control, by_activity
     for (capture, cm) in &first.captures {
         let mut groups: Vec<Option<&str>> = vec![None];
         if by_activity {
-            let acts: std::collections::BTreeSet<&str> = cm.sequence_activity.values().map(String::as_str).collect();
+            let acts: std::collections::BTreeSet<&str> =
+                cm.sequence_activity.values().map(String::as_str).collect();
             groups.extend(acts.into_iter().map(Some));
         }
         for (activity, part) in groups.iter().flat_map(|g| Part::ALL.map(|p| (*g, p))) {
             if let Some(t) = runs_test(&ra, &rb, capture, activity, part, resamples, seed) {
-                rows.push(ComparisonRow { group: Group::new(capture, activity, part), test: t });
+                rows.push(ComparisonRow {
+                    group: Group::new(capture, activity, part),
+                    test: t,
+                });
             }
             if rca.is_empty() {
                 continue;
             }
-            if let Some(t) = interaction_test((&ra, &rb), (&rca, &rcb), capture, activity, part, resamples, seed) {
-                interaction.push(InteractionRow { group: Group::new(capture, activity, part), test: t });
+            if let Some(t) = interaction_test(
+                (&ra, &rb),
+                (&rca, &rcb),
+                capture,
+                activity,
+                part,
+                resamples,
+                seed,
+            ) {
+                interaction.push(InteractionRow {
+                    group: Group::new(capture, activity, part),
+                    test: t,
+                });
             }
         }
     }
@@ -139,9 +193,19 @@ pub fn compare_runs(a: &[PathBuf], b: &[PathBuf], control: &Control, by_activity
         )));
     }
     if !rca.is_empty() && interaction.is_empty() {
-        return Err(ReportError::Compare("no capture with test sequences shared by all control runs".into()));
+        return Err(ReportError::Compare(
+            "no capture with test sequences shared by all control runs".into(),
+        ));
     }
-    Ok(Comparison { a: labels(a, &ma), b: labels(b, &mb), protocol: first.protocol.clone(), resamples, seed, rows, interaction })
+    Ok(Comparison {
+        a: labels(a, &ma),
+        b: labels(b, &mb),
+        protocol: first.protocol.clone(),
+        resamples,
+        seed,
+        rows,
+        interaction,
+    })
 }
 
 fn runs_cell(v: &[f64]) -> String {

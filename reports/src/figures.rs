@@ -48,7 +48,11 @@ impl Palette {
     pub fn new(names: BTreeSet<String>) -> Palette {
         let mut names: Vec<String> = names.into_iter().collect();
         names.sort_by_key(|n| method_rank(n));
-        let colors = names.into_iter().enumerate().map(|(i, n)| (n, COLORS[i % COLORS.len()])).collect();
+        let colors = names
+            .into_iter()
+            .enumerate()
+            .map(|(i, n)| (n, COLORS[i % COLORS.len()]))
+            .collect();
         Palette { colors }
     }
     pub fn color(&self, name: &str) -> RGBColor {
@@ -56,7 +60,9 @@ impl Palette {
             return *c;
         }
         // A name drawn but not registered still gets a stable colour.
-        let h = name.bytes().fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
+        let h = name
+            .bytes()
+            .fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
         COLORS[h as usize % COLORS.len()]
     }
 }
@@ -65,7 +71,10 @@ type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 fn plot_err(out: &Path, name: &str) -> impl Fn(String) -> ReportError {
     let path = out.join(name);
-    move |message| ReportError::Plot { path: path.clone(), message }
+    move |message| ReportError::Plot {
+        path: path.clone(),
+        message,
+    }
 }
 
 /// Draw into an SVG string; `draw` gets the root area of a `size` canvas filled white.
@@ -100,22 +109,40 @@ fn legend_width(labels: &[String]) -> u32 {
     60 + chars * 9
 }
 
-fn legend(area: &Area, top: i32, entries: &[(String, RGBColor, Mark)]) -> Result<(), Box<dyn std::error::Error>> {
+fn legend(
+    area: &Area,
+    top: i32,
+    entries: &[(String, RGBColor, Mark)],
+) -> Result<(), Box<dyn std::error::Error>> {
     for (i, (label, color, mark)) in entries.iter().enumerate() {
         let y = top + 26 * i as i32;
         match mark {
             Mark::Bar => area.draw(&Rectangle::new([(12, y - 7), (28, y + 7)], color.filled()))?,
-            Mark::Line => area.draw(&PathElement::new(vec![(8, y), (32, y)], color.stroke_width(3)))?,
+            Mark::Line => area.draw(&PathElement::new(
+                vec![(8, y), (32, y)],
+                color.stroke_width(3),
+            ))?,
         }
-        area.draw(&Text::new(label.clone(), (40, y), text_style(LABEL_SIZE, HPos::Left, VPos::Center)))?;
+        area.draw(&Text::new(
+            label.clone(),
+            (40, y),
+            text_style(LABEL_SIZE, HPos::Left, VPos::Center),
+        ))?;
     }
     Ok(())
 }
 
 /// An upper bound with some head room; 1 when there is nothing finite to show.
 fn top_of(values: impl IntoIterator<Item = f64>) -> f64 {
-    let m = values.into_iter().filter(|v| v.is_finite()).fold(0.0_f64, f64::max);
-    if m > 0.0 { m * 1.1 } else { 1.0 }
+    let m = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max);
+    if m > 0.0 {
+        m * 1.1
+    } else {
+        1.0
+    }
 }
 
 /// Horizontal grouped bars: one group per joint (top to bottom in joint-set order), one bar
@@ -161,20 +188,32 @@ pub fn per_joint(
             chart.draw_series(vals.iter().enumerate().filter_map(|(i, v)| {
                 let v = v.filter(|v| v.is_finite())?;
                 let top = (n - i) as f64 - 0.1 - j as f64 * h;
-                Some(Rectangle::new([(0.0, top - h * 0.9), (v.max(0.0), top)], color.filled()))
+                Some(Rectangle::new(
+                    [(0.0, top - h * 0.9), (v.max(0.0), top)],
+                    color.filled(),
+                ))
             }))?;
         }
         for (i, joint) in joints.iter().enumerate() {
             let (x, y) = chart.backend_coord(&(0.0, (n - i) as f64 - 0.5));
-            root.draw(&Text::new(joint.clone(), (x - 8, y), text_style(LABEL_SIZE, HPos::Right, VPos::Center)))?;
+            root.draw(&Text::new(
+                joint.clone(),
+                (x - 8, y),
+                text_style(LABEL_SIZE, HPos::Right, VPos::Center),
+            ))?;
         }
-        let entries: Vec<(String, RGBColor, Mark)> =
-            labels.iter().map(|l| (l.clone(), palette.color(l), Mark::Bar)).collect();
+        let entries: Vec<(String, RGBColor, Mark)> = labels
+            .iter()
+            .map(|l| (l.clone(), palette.color(l), Mark::Bar))
+            .collect();
         legend(&right, 70, &entries)?;
         Ok(())
     })
     .map_err(plot_err(out, name))?;
-    Ok(Svg { name: name.to_string(), content })
+    Ok(Svg {
+        name: name.to_string(),
+        content,
+    })
 }
 
 /// Vertical grouped bars, one group per activity, with the 95 % interval as a whisker.
@@ -192,7 +231,10 @@ pub fn per_activity(
     let legend_w = legend_width(&labels);
     let chart_w = (180 + m as u32 * (k as u32 * 30 + 50)).max(760);
     let ymax = top_of(series.iter().flat_map(|(_, v)| {
-        v.iter().flatten().flat_map(|(x, ci)| [Some(*x), ci.map(|c| c.hi)]).flatten()
+        v.iter()
+            .flatten()
+            .flat_map(|(x, ci)| [Some(*x), ci.map(|c| c.hi)])
+            .flatten()
     }));
     let content = render_svg((chart_w + legend_w, 540), |root| {
         let (left, right) = root.split_horizontally(chart_w);
@@ -220,15 +262,21 @@ pub fn per_activity(
                 .enumerate()
                 .filter_map(|(i, v)| {
                     let (v, ci) = (*v)?;
-                    v.is_finite().then_some((i as f64 + 0.1 + j as f64 * w, v, ci))
+                    v.is_finite()
+                        .then_some((i as f64 + 0.1 + j as f64 * w, v, ci))
                 })
                 .collect();
-            chart.draw_series(
-                bars.iter().map(|(x0, v, _)| Rectangle::new([(*x0 + w * 0.05, 0.0), (*x0 + w * 0.95, v.max(0.0))], color.filled())),
-            )?;
+            chart.draw_series(bars.iter().map(|(x0, v, _)| {
+                Rectangle::new(
+                    [(*x0 + w * 0.05, 0.0), (*x0 + w * 0.95, v.max(0.0))],
+                    color.filled(),
+                )
+            }))?;
             // Whiskers: the interval, with caps a quarter of a bar wide.
             for (x0, _, ci) in &bars {
-                let Some(ci) = ci.filter(|c| c.lo.is_finite() && c.hi.is_finite()) else { continue };
+                let Some(ci) = ci.filter(|c| c.lo.is_finite() && c.hi.is_finite()) else {
+                    continue;
+                };
                 let xc = x0 + w / 2.0;
                 let cap = w * 0.25;
                 let style = BLACK.stroke_width(2);
@@ -241,16 +289,25 @@ pub fn per_activity(
         }
         for (i, a) in activities.iter().enumerate() {
             let (x, y) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
-            root.draw(&Text::new(a.clone(), (x, y + 10), text_style(LABEL_SIZE, HPos::Center, VPos::Top)))?;
+            root.draw(&Text::new(
+                a.clone(),
+                (x, y + 10),
+                text_style(LABEL_SIZE, HPos::Center, VPos::Top),
+            ))?;
         }
-        let mut entries: Vec<(String, RGBColor, Mark)> =
-            labels.iter().map(|l| (l.clone(), palette.color(l), Mark::Bar)).collect();
+        let mut entries: Vec<(String, RGBColor, Mark)> = labels
+            .iter()
+            .map(|l| (l.clone(), palette.color(l), Mark::Bar))
+            .collect();
         entries.push(("95 % interval".into(), BLACK, Mark::Line));
         legend(&right, 70, &entries)?;
         Ok(())
     })
     .map_err(plot_err(out, name))?;
-    Ok(Svg { name: name.to_string(), content })
+    Ok(Svg {
+        name: name.to_string(),
+        content,
+    })
 }
 
 /// Runs of consecutive finite values as (frame, value) polylines; frames are 1-based.
@@ -273,13 +330,33 @@ fn finite_runs(values: &[f64]) -> Vec<Vec<(f64, f64)>> {
 /// Error per frame for each method (upper panel) over the fraction of the interactee's
 /// keypoints OpenPose found (lower panel), on one frame axis, so that error bursts can be read
 /// against the interactee leaving the view.
-pub fn series(out: &Path, name: &str, title: &str, s: &SeriesData, palette: &Palette) -> Result<Svg, ReportError> {
-    let frames = s.per_method_error_cm.iter().map(|(_, v)| v.len()).chain([s.interactee_visible.len()]).max().unwrap_or(0);
+pub fn series(
+    out: &Path,
+    name: &str,
+    title: &str,
+    s: &SeriesData,
+    palette: &Palette,
+) -> Result<Svg, ReportError> {
+    let frames = s
+        .per_method_error_cm
+        .iter()
+        .map(|(_, v)| v.len())
+        .chain([s.interactee_visible.len()])
+        .max()
+        .unwrap_or(0);
     let xmax = frames.max(2) as f64;
-    let labels: Vec<String> = s.per_method_error_cm.iter().map(|(m, _)| m.clone()).collect();
+    let labels: Vec<String> = s
+        .per_method_error_cm
+        .iter()
+        .map(|(m, _)| m.clone())
+        .collect();
     let legend_w = legend_width(&labels).max(legend_width(&["interactee visible".to_string()]));
     let chart_w = 1000;
-    let ymax = top_of(s.per_method_error_cm.iter().flat_map(|(_, v)| v.iter().copied()));
+    let ymax = top_of(
+        s.per_method_error_cm
+            .iter()
+            .flat_map(|(_, v)| v.iter().copied()),
+    );
     let content = render_svg((chart_w + legend_w, 660), |root| {
         let (left, right) = root.split_horizontally(chart_w);
         let body = left.titled(title, (FONT, TITLE_SIZE))?;
@@ -329,27 +406,49 @@ pub fn series(out: &Path, name: &str, title: &str, s: &SeriesData, palette: &Pal
         } else {
             // A filled area reads as "how much of the interactee is there" at a glance.
             let mut poly: Vec<(f64, f64)> = vec![(1.0, 0.0)];
-            poly.extend(s.interactee_visible.iter().enumerate().map(|(i, v)| ((i + 1) as f64, if v.is_finite() { *v } else { 0.0 })));
+            poly.extend(
+                s.interactee_visible
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| ((i + 1) as f64, if v.is_finite() { *v } else { 0.0 })),
+            );
             poly.push((s.interactee_visible.len() as f64, 0.0));
             bottom.draw_series([Polygon::new(poly, vis_color.mix(0.25).filled())])?;
             for run in finite_runs(&s.interactee_visible) {
                 bottom.draw_series(LineSeries::new(run, vis_color.stroke_width(1)))?;
             }
         }
-        let mut entries: Vec<(String, RGBColor, Mark)> =
-            labels.iter().map(|l| (l.clone(), palette.color(l), Mark::Line)).collect();
+        let mut entries: Vec<(String, RGBColor, Mark)> = labels
+            .iter()
+            .map(|l| (l.clone(), palette.color(l), Mark::Line))
+            .collect();
         // The legend shows the area's colour as it appears: the dark line over a light fill.
-        entries.push(("interactee visible".into(), RGBColor(206, 206, 206), Mark::Bar));
+        entries.push((
+            "interactee visible".into(),
+            RGBColor(206, 206, 206),
+            Mark::Bar,
+        ));
         legend(&right, 80, &entries)?;
         Ok(())
     })
     .map_err(plot_err(out, name))?;
-    Ok(Svg { name: name.to_string(), content })
+    Ok(Svg {
+        name: name.to_string(),
+        content,
+    })
 }
 
 /// Ranges for one view with equal units per pixel on both axes, so bodies are not squashed.
-fn equal_aspect(points: &[(f64, f64)], px: (f64, f64)) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
-    let (mut h0, mut h1, mut v0, mut v1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+fn equal_aspect(
+    points: &[(f64, f64)],
+    px: (f64, f64),
+) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let (mut h0, mut h1, mut v0, mut v1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (h, v) in points {
         h0 = h0.min(*h);
         h1 = h1.max(*h);
@@ -368,19 +467,38 @@ fn equal_aspect(points: &[(f64, f64)], px: (f64, f64)) -> (std::ops::Range<f64>,
 /// The wearer's truth and predictions as stick figures, from the front (axis 2 to the right,
 /// which is the wearer's left as seen by someone facing them) and from the side (axis 1,
 /// forward, to the right); axis 3 up in both.
-pub fn snapshot(out: &Path, name: &str, title: &str, s: &Snapshot, palette: &Palette) -> Result<Svg, ReportError> {
+pub fn snapshot(
+    out: &Path,
+    name: &str,
+    title: &str,
+    s: &Snapshot,
+    palette: &Palette,
+) -> Result<Svg, ReportError> {
     let bones = s.joint_set.bones();
     let truth_color = RGBColor(0, 0, 0);
-    let mut poses: Vec<(String, RGBColor, &[[f64; 3]])> = vec![("truth".into(), truth_color, &s.truth[..])];
-    poses.extend(s.predictions.iter().map(|(m, p)| (m.clone(), palette.color(m), &p[..])));
+    let mut poses: Vec<(String, RGBColor, &[[f64; 3]])> =
+        vec![("truth".into(), truth_color, &s.truth[..])];
+    poses.extend(
+        s.predictions
+            .iter()
+            .map(|(m, p)| (m.clone(), palette.color(m), &p[..])),
+    );
     let labels: Vec<String> = poses.iter().map(|(l, _, _)| l.clone()).collect();
     let legend_w = legend_width(&labels);
     let (panel_w, panel_h) = (520u32, 620u32);
     // Plot area inside a panel: less the margins, the label areas and the caption.
     let plot_px = ((panel_w - 30 - 70) as f64, (panel_h - 30 - 55 - 40) as f64);
     let views: [(&str, usize, &str); 2] = [
-        ("front view (axis 2 horizontal, axis 3 up)", 1, "axis 2, left (shoulder widths)"),
-        ("side view (axis 1 horizontal, axis 3 up)", 0, "axis 1, forward (shoulder widths)"),
+        (
+            "front view (axis 2 horizontal, axis 3 up)",
+            1,
+            "axis 2, left (shoulder widths)",
+        ),
+        (
+            "side view (axis 1 horizontal, axis 3 up)",
+            0,
+            "axis 1, forward (shoulder widths)",
+        ),
     ];
     let content = render_svg((2 * panel_w + legend_w, panel_h + 50), |root| {
         let (left, right) = root.split_horizontally(2 * panel_w);
@@ -405,7 +523,7 @@ pub fn snapshot(out: &Path, name: &str, title: &str, s: &Snapshot, palette: &Pal
                 .x_desc(*hdesc)
                 .y_desc("axis 3, up (shoulder widths)")
                 .max_light_lines(1)
-            .label_style((FONT, LABEL_SIZE))
+                .label_style((FONT, LABEL_SIZE))
                 .axis_desc_style((FONT, LABEL_SIZE))
                 .x_label_formatter(&|x| format!("{x:.1}"))
                 .y_label_formatter(&|y| format!("{y:.1}"))
@@ -413,17 +531,34 @@ pub fn snapshot(out: &Path, name: &str, title: &str, s: &Snapshot, palette: &Pal
             for (i, (_, color, pose)) in poses.iter().enumerate() {
                 // The truth is drawn thick underneath, each prediction thinner on top of it.
                 let width = if i == 0 { 5 } else { 2 };
-                let at = |j: usize| pose.get(j).filter(|q| q[*hax].is_finite() && q[2].is_finite()).map(|q| (q[*hax], q[2]));
+                let at = |j: usize| {
+                    pose.get(j)
+                        .filter(|q| q[*hax].is_finite() && q[2].is_finite())
+                        .map(|q| (q[*hax], q[2]))
+                };
                 chart.draw_series(bones.iter().filter_map(|(a, b)| {
-                    Some(PathElement::new(vec![at(*a)?, at(*b)?], color.stroke_width(width)))
+                    Some(PathElement::new(
+                        vec![at(*a)?, at(*b)?],
+                        color.stroke_width(width),
+                    ))
                 }))?;
-                chart.draw_series((0..pose.len()).filter_map(at).map(|p| Circle::new(p, 3, color.filled())))?;
+                chart.draw_series(
+                    (0..pose.len())
+                        .filter_map(at)
+                        .map(|p| Circle::new(p, 3, color.filled())),
+                )?;
             }
         }
-        let entries: Vec<(String, RGBColor, Mark)> = poses.iter().map(|(l, c, _)| (l.clone(), *c, Mark::Line)).collect();
+        let entries: Vec<(String, RGBColor, Mark)> = poses
+            .iter()
+            .map(|(l, c, _)| (l.clone(), *c, Mark::Line))
+            .collect();
         legend(&right, 90, &entries)?;
         Ok(())
     })
     .map_err(plot_err(out, name))?;
-    Ok(Svg { name: name.to_string(), content })
+    Ok(Svg {
+        name: name.to_string(),
+        content,
+    })
 }

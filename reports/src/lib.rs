@@ -26,11 +26,13 @@ mod markdown;
 mod nan;
 pub mod paper;
 
+pub use compare::{
+    compare_runs, load_method_metrics, Comparison, ComparisonRow, Control, Group, InteractionRow,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use you2me_core::{Capture, JointSet, Pose};
-pub use compare::{compare_runs, load_method_metrics, Comparison, ComparisonRow, Control, Group, InteractionRow};
 pub use you2me_eval::Metrics;
 
 /// The results folders a report is made of.
@@ -109,7 +111,10 @@ pub enum ReportError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
-    move |source| ReportError::Io { path: path.to_path_buf(), source }
+    move |source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// The sub-folders of `dir`, sorted by name, so that every reader sees them in one order.
@@ -128,7 +133,10 @@ fn method_dirs(dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReportError> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
-    serde_json::from_slice(&bytes).map_err(|source| ReportError::Json { path: path.to_path_buf(), source })
+    serde_json::from_slice(&bytes).map_err(|source| ReportError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Read every `<dir>/<method>/metrics.json` (and a `<dir>/metrics.json`, for a folder that is
@@ -193,9 +201,24 @@ pub fn load_extras(dirs: &[PathBuf]) -> Result<Extras, ReportError> {
 /// Rank of a method in every table and legend: the paper's Table 1 order first, then the
 /// remaining names alphabetically.
 pub(crate) fn method_rank(method: &str) -> (usize, String) {
-    const ORDER: [&str; 9] =
-        ["stand", "sit", "motiongraph", "motiongraph2", "deconvnet", "ours", "ours-no-ot", "ours-regression", "external"];
-    (ORDER.iter().position(|m| *m == method).unwrap_or(ORDER.len()), method.to_string())
+    const ORDER: [&str; 9] = [
+        "stand",
+        "sit",
+        "motiongraph",
+        "motiongraph2",
+        "deconvnet",
+        "ours",
+        "ours-no-ot",
+        "ours-regression",
+        "external",
+    ];
+    (
+        ORDER
+            .iter()
+            .position(|m| *m == method)
+            .unwrap_or(ORDER.len()),
+        method.to_string(),
+    )
 }
 
 /// Merge extras that describe the same thing, and sort everything.
@@ -219,7 +242,11 @@ pub(crate) fn normalise_extras(extras: &Extras) -> Extras {
                     }
                 }
                 if !s.label.is_empty() && !have.label.split("; ").any(|l| l == s.label) {
-                    have.label = if have.label.is_empty() { s.label.clone() } else { format!("{}; {}", have.label, s.label) };
+                    have.label = if have.label.is_empty() {
+                        s.label.clone()
+                    } else {
+                        format!("{}; {}", have.label, s.label)
+                    };
                 }
             }
         }
@@ -257,7 +284,11 @@ pub(crate) fn normalise_extras(extras: &Extras) -> Extras {
             notes.push(n.clone());
         }
     }
-    Extras { snapshots, series, notes }
+    Extras {
+        snapshots,
+        series,
+        notes,
+    }
 }
 
 /// Everything `you2me-bench report` does: read the results and extras of `input` and write
@@ -272,7 +303,11 @@ pub fn report(input: &ReportInput, out: &Path) -> Result<PathBuf, ReportError> {
 ///
 /// Figures are written first and `report.md` last, each atomically, so an interrupted run
 /// leaves either the previous report or a complete new one.
-pub fn write_report(metrics: &[Metrics], extras: &Extras, out: &Path) -> Result<PathBuf, ReportError> {
+pub fn write_report(
+    metrics: &[Metrics],
+    extras: &Extras,
+    out: &Path,
+) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let extras = normalise_extras(extras);
     let (text, svgs) = markdown::render(metrics, &extras, out)?;

@@ -56,11 +56,19 @@ pub fn num(v: f64) -> String {
     if v.is_nan() {
         "NaN".into()
     } else if v.is_infinite() {
-        if v > 0.0 { "inf".into() } else { "-inf".into() }
+        if v > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        }
     } else {
         let s = format!("{v:.1}");
         // "-0.0" reads as a sign error; it is zero at the printed precision.
-        if s == "-0.0" { "0.0".into() } else { s }
+        if s == "-0.0" {
+            "0.0".into()
+        } else {
+            s
+        }
     }
 }
 
@@ -83,7 +91,9 @@ fn p_text(p: f64) -> String {
 
 /// Markdown-safe table cell text: a `|` would end the cell, a newline the row.
 fn esc(s: &str) -> String {
-    s.replace('\\', "\\\\").replace('|', "\\|").replace(['\n', '\r'], " ")
+    s.replace('\\', "\\\\")
+        .replace('|', "\\|")
+        .replace(['\n', '\r'], " ")
 }
 
 /// A pipe table.
@@ -96,7 +106,11 @@ struct Table {
 
 impl Table {
     fn new<S: Into<String>>(header: impl IntoIterator<Item = S>) -> Table {
-        Table { header: header.into_iter().map(Into::into).collect(), rows: Vec::new(), numbers_from: 1 }
+        Table {
+            header: header.into_iter().map(Into::into).collect(),
+            rows: Vec::new(),
+            numbers_from: 1,
+        }
     }
     fn text_columns(mut self, n: usize) -> Table {
         self.numbers_from = n;
@@ -119,7 +133,11 @@ impl Table {
         out.push_str(&line(&self.header));
         out.push('|');
         for i in 0..self.header.len() {
-            out.push_str(if i < self.numbers_from { "---|" } else { "---:|" });
+            out.push_str(if i < self.numbers_from {
+                "---|"
+            } else {
+                "---:|"
+            });
         }
         out.push('\n');
         for r in &self.rows {
@@ -155,7 +173,13 @@ impl Entry<'_> {
 fn ot_rank(key: Option<&str>) -> (usize, String) {
     match key {
         None => (0, String::new()),
-        Some(k) => (1 + paper::OT_SOURCES.iter().position(|s| *s == k).unwrap_or(paper::OT_SOURCES.len()), k.to_string()),
+        Some(k) => (
+            1 + paper::OT_SOURCES
+                .iter()
+                .position(|s| *s == k)
+                .unwrap_or(paper::OT_SOURCES.len()),
+            k.to_string(),
+        ),
     }
 }
 
@@ -163,10 +187,22 @@ fn ot_rank(key: Option<&str>) -> (usize, String) {
 /// o_t source when it is not the default, and `#2`, `#3` ... for repeats (the same method
 /// from several results folders; the provenance table tells them apart).
 fn make_entries<'a>(ms: &[(usize, &'a Metrics)]) -> Vec<Entry<'a>> {
-    let mut v: Vec<(usize, &Metrics, Option<String>)> =
-        ms.iter().map(|(i, m)| (*i, *m, m.provenance.ot_source.as_deref().map(paper::ot_source_key))).collect();
+    let mut v: Vec<(usize, &Metrics, Option<String>)> = ms
+        .iter()
+        .map(|(i, m)| {
+            (
+                *i,
+                *m,
+                m.provenance.ot_source.as_deref().map(paper::ot_source_key),
+            )
+        })
+        .collect();
     v.sort_by(|a, b| {
-        (method_rank(&a.1.method), ot_rank(a.2.as_deref()), a.0).cmp(&(method_rank(&b.1.method), ot_rank(b.2.as_deref()), b.0))
+        (method_rank(&a.1.method), ot_rank(a.2.as_deref()), a.0).cmp(&(
+            method_rank(&b.1.method),
+            ot_rank(b.2.as_deref()),
+            b.0,
+        ))
     });
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     v.into_iter()
@@ -198,7 +234,13 @@ fn protocol_rank(p: &str) -> (usize, String) {
 pub fn slug(s: &str) -> String {
     let mut out: String = s
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c.to_ascii_lowercase() } else { '-' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
         .collect();
     while out.contains("--") {
         out = out.replace("--", "-");
@@ -230,17 +272,27 @@ pub fn model_summary_all(v: &serde_json::Value) -> String {
                 let mut keys: Vec<&String> = map.keys().collect();
                 keys.sort();
                 for k in keys {
-                    let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    let p = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
                     walk(&p, &map[k], out);
                 }
             }
-            serde_json::Value::Array(a) if a.len() > 8 => out.push(format!("{prefix}=[{} values]", a.len())),
+            serde_json::Value::Array(a) if a.len() > 8 => {
+                out.push(format!("{prefix}=[{} values]", a.len()))
+            }
             other => {
                 let s = match other {
                     serde_json::Value::String(s) => s.clone(),
                     o => o.to_string(),
                 };
-                out.push(if prefix.is_empty() { s } else { format!("{prefix}={s}") });
+                out.push(if prefix.is_empty() {
+                    s
+                } else {
+                    format!("{prefix}={s}")
+                });
             }
         }
     }
@@ -251,7 +303,12 @@ pub fn model_summary_all(v: &serde_json::Value) -> String {
 
 fn paper_cells(row: Option<PaperRow>) -> Vec<String> {
     match row {
-        Some(r) => r.kinect.iter().chain(r.panoptic.iter()).map(|v| num(*v)).collect(),
+        Some(r) => r
+            .kinect
+            .iter()
+            .chain(r.panoptic.iter())
+            .map(|v| num(*v))
+            .collect(),
         None => vec![MISSING.into(); 6],
     }
 }
@@ -267,7 +324,11 @@ fn summary_header(first: &str, paper: bool) -> Vec<String> {
         let mut first_paper = true;
         for c in CAPTURES {
             for p in PARTS {
-                let prefix = if first_paper { "paper (other data):" } else { "paper:" };
+                let prefix = if first_paper {
+                    "paper (other data):"
+                } else {
+                    "paper:"
+                };
                 first_paper = false;
                 h.push(format!("{prefix} {} {}", capture_title(c), part_title(p)));
             }
@@ -313,14 +374,23 @@ impl Ctx<'_> {
 }
 
 /// The whole report: its text and the figures it links to.
-pub fn render(metrics: &[Metrics], extras: &Extras, out: &Path) -> Result<(String, Vec<Svg>), ReportError> {
+pub fn render(
+    metrics: &[Metrics],
+    extras: &Extras,
+    out: &Path,
+) -> Result<(String, Vec<Svg>), ReportError> {
     // Group by protocol, keeping the input index so that repeats keep their order.
     let mut by_protocol: BTreeMap<(usize, String), Vec<(usize, &Metrics)>> = BTreeMap::new();
     for (i, m) in metrics.iter().enumerate() {
-        by_protocol.entry(protocol_rank(&m.protocol)).or_default().push((i, m));
+        by_protocol
+            .entry(protocol_rank(&m.protocol))
+            .or_default()
+            .push((i, m));
     }
-    let sections: Vec<(String, Vec<Entry>)> =
-        by_protocol.into_iter().map(|((_, p), ms)| (p, make_entries(&ms))).collect();
+    let sections: Vec<(String, Vec<Entry>)> = by_protocol
+        .into_iter()
+        .map(|((_, p), ms)| (p, make_entries(&ms)))
+        .collect();
 
     // Colours are keyed by the names figures show: entry labels and the methods of extras.
     let mut names: BTreeSet<String> = BTreeSet::new();
@@ -333,7 +403,12 @@ pub fn render(metrics: &[Metrics], extras: &Extras, out: &Path) -> Result<(Strin
     for s in &extras.snapshots {
         names.extend(s.predictions.iter().map(|(m, _)| m.clone()));
     }
-    let mut ctx = Ctx { out, palette: Palette::new(names), svgs: Vec::new(), has_nan: false };
+    let mut ctx = Ctx {
+        out,
+        palette: Palette::new(names),
+        svgs: Vec::new(),
+        has_nan: false,
+    };
     let mut text = String::new();
     text.push_str("# You2Me benchmark report\n\n");
     let _ = writeln!(
@@ -368,14 +443,27 @@ fn provenance(sections: &[(String, Vec<Entry>)], extras: &Extras, text: &mut Str
         text.push_str("No results.\n\n");
     }
     let mut t = Table::new([
-        "method", "protocol", "tool version", "data hash", "split", "bootstrap seed", "resamples", "o_t source",
+        "method",
+        "protocol",
+        "tool version",
+        "data hash",
+        "split",
+        "bootstrap seed",
+        "resamples",
+        "o_t source",
         "model",
     ])
     .text_columns(9);
     for (protocol, es) in sections {
         for e in es {
             let p = &e.m.provenance;
-            let or_dash = |s: &str| if s.is_empty() { MISSING.to_string() } else { format!("`{s}`") };
+            let or_dash = |s: &str| {
+                if s.is_empty() {
+                    MISSING.to_string()
+                } else {
+                    format!("`{s}`")
+                }
+            };
             t.push(vec![
                 e.label.clone(),
                 protocol.clone(),
@@ -385,7 +473,11 @@ fn provenance(sections: &[(String, Vec<Entry>)], extras: &Extras, text: &mut Str
                 p.bootstrap_seed.to_string(),
                 p.bootstrap_resamples.to_string(),
                 p.ot_source.clone().unwrap_or_else(|| MISSING.into()),
-                p.model.as_ref().map(model_summary).filter(|s| !s.is_empty()).unwrap_or_else(|| MISSING.into()),
+                p.model
+                    .as_ref()
+                    .map(model_summary)
+                    .filter(|s| !s.is_empty())
+                    .unwrap_or_else(|| MISSING.into()),
             ]);
         }
     }
@@ -398,7 +490,12 @@ fn provenance(sections: &[(String, Vec<Entry>)], extras: &Extras, text: &mut Str
     let mut details = String::new();
     for (_, es) in sections {
         for e in es {
-            if let Some(params) = e.m.provenance.model.as_ref().and_then(|m| m.get("parameters")) {
+            if let Some(params) =
+                e.m.provenance
+                    .model
+                    .as_ref()
+                    .and_then(|m| m.get("parameters"))
+            {
                 if seen.insert(e.m.method.clone()) {
                     let pretty = serde_json::to_string_pretty(params).unwrap_or_default();
                     let _ = writeln!(details, "<details><summary><code>{}</code></summary>\n\n```json\n{pretty}\n```\n\n</details>\n", e.m.method);
@@ -414,9 +511,12 @@ fn provenance(sections: &[(String, Vec<Entry>)], extras: &Extras, text: &mut Str
     for (protocol, es) in sections {
         let mut sets: BTreeMap<(String, String), Vec<String>> = BTreeMap::new();
         for e in es {
-            sets.entry((e.m.provenance.data_hash.clone(), e.m.provenance.split.clone()))
-                .or_default()
-                .push(e.label.clone());
+            sets.entry((
+                e.m.provenance.data_hash.clone(),
+                e.m.provenance.split.clone(),
+            ))
+            .or_default()
+            .push(e.label.clone());
         }
         if sets.len() > 1 {
             let _ = writeln!(
@@ -467,7 +567,12 @@ fn note_nan(ctx: &mut Ctx, row: &[String]) {
     }
 }
 
-fn protocol_section(protocol: &str, es: &[Entry], ctx: &mut Ctx, text: &mut String) -> Result<(), ReportError> {
+fn protocol_section(
+    protocol: &str,
+    es: &[Entry],
+    ctx: &mut Ctx,
+    text: &mut String,
+) -> Result<(), ReportError> {
     let _ = writeln!(text, "## Protocol `{protocol}`\n");
     let main: Vec<&Entry> = es.iter().filter(|e| e.is_default()).collect();
 
@@ -478,7 +583,10 @@ fn protocol_section(protocol: &str, es: &[Entry], ctx: &mut Ctx, text: &mut Stri
     for e in &main {
         let paper_row = paper::summary_row(&e.m.method);
         if let Some(r) = paper_row {
-            sources.entry(r.source).or_default().push(e.m.method.clone());
+            sources
+                .entry(r.source)
+                .or_default()
+                .push(e.m.method.clone());
         }
         let mut row = vec![e.label.clone()];
         row.extend(summary_cells(e));
@@ -505,13 +613,19 @@ fn protocol_section(protocol: &str, es: &[Entry], ctx: &mut Ctx, text: &mut Stri
 
     // Table 2.
     let _ = writeln!(text, "### Table 2: ablations\n");
-    let ablations: Vec<&&Entry> =
-        main.iter().filter(|e| paper::ABLATIONS.contains(&e.m.method.as_str())).collect();
+    let ablations: Vec<&&Entry> = main
+        .iter()
+        .filter(|e| paper::ABLATIONS.contains(&e.m.method.as_str()))
+        .collect();
     if ablations.iter().all(|e| e.m.method == "ours") {
         let _ = writeln!(
             text,
             "No ablation results ({}) in this protocol.\n",
-            paper::ABLATIONS[1..].iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+            paper::ABLATIONS[1..]
+                .iter()
+                .map(|m| format!("`{m}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     } else {
         let mut sorted = ablations.clone();
@@ -535,7 +649,9 @@ fn protocol_section(protocol: &str, es: &[Entry], ctx: &mut Ctx, text: &mut Stri
     let mut with_ot: Vec<&Entry> = es.iter().filter(|e| e.ot.is_some()).collect();
     with_ot.sort_by_key(|e| (ot_rank(e.ot.as_deref()), method_rank(&e.m.method)));
     if with_ot.is_empty() {
-        text.push_str("No results record an o_t source (`provenance.ot_source`) in this protocol.\n\n");
+        text.push_str(
+            "No results record an o_t source (`provenance.ot_source`) in this protocol.\n\n",
+        );
     } else {
         let mut t = Table::new(summary_header("o_t source", true));
         for e in with_ot {
@@ -553,7 +669,11 @@ fn protocol_section(protocol: &str, es: &[Entry], ctx: &mut Ctx, text: &mut Stri
             let mut row = vec![label];
             row.extend(summary_cells(e));
             // The paper's Table 3 is of the `ours` model only.
-            let paper_row = if e.m.method == "ours" { paper::ot_source_row(&key) } else { None };
+            let paper_row = if e.m.method == "ours" {
+                paper::ot_source_row(&key)
+            } else {
+                None
+            };
             row.extend(paper_cells(paper_row));
             t.push(row);
         }
@@ -576,7 +696,10 @@ fn opt_cell(v: Option<f64>, ci: Option<Interval>) -> String {
 /// MPJPE, PA-MPJPE and acceleration error, which only the `clean` protocol writes.
 fn clean_extras(main: &[&Entry], text: &mut String) {
     let any = main.iter().any(|e| {
-        CAPTURES.iter().any(|c| e.overall(*c).is_some_and(|g| g.mpjpe_cm.is_some() || g.pa_mpjpe_cm.is_some()))
+        CAPTURES.iter().any(|c| {
+            e.overall(*c)
+                .is_some_and(|g| g.mpjpe_cm.is_some() || g.pa_mpjpe_cm.is_some())
+        })
     });
     if !any {
         return;
@@ -627,7 +750,10 @@ fn coverage(main: &[&Entry], text: &mut String) {
                     let seqs = g.sequences.unwrap_or(cm.per_sequence.len() as u64);
                     row.push(seqs.to_string());
                     row.push(g.frames.to_string());
-                    row.push(g.coverage.map_or(MISSING.to_string(), |v| format!("{:.1} %", 100.0 * v)));
+                    row.push(
+                        g.coverage
+                            .map_or(MISSING.to_string(), |v| format!("{:.1} %", 100.0 * v)),
+                    );
                     row.push(g.excluded.to_string());
                 }
                 _ => row.extend(std::iter::repeat_n(MISSING.to_string(), 4)),
@@ -662,11 +788,19 @@ fn joint_names(c: Capture, main: &[&Entry]) -> Vec<String> {
     names
 }
 
-fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) -> Result<(), ReportError> {
+fn per_joint(
+    protocol: &str,
+    main: &[&Entry],
+    ctx: &mut Ctx,
+    text: &mut String,
+) -> Result<(), ReportError> {
     text.push_str("### Supplementary: per-joint error\n\n");
     let mut any = false;
     for c in CAPTURES {
-        let with: Vec<&&Entry> = main.iter().filter(|e| e.capture(c).is_some_and(|cm| !cm.per_joint.is_empty())).collect();
+        let with: Vec<&&Entry> = main
+            .iter()
+            .filter(|e| e.capture(c).is_some_and(|cm| !cm.per_joint.is_empty()))
+            .collect();
         if with.is_empty() {
             continue;
         }
@@ -674,7 +808,10 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
         let _ = writeln!(text, "#### {}\n", capture_title(c));
         let names: Vec<String> = joint_names(c, main)
             .into_iter()
-            .filter(|n| with.iter().any(|e| e.capture(c).is_some_and(|cm| cm.per_joint.contains_key(n))))
+            .filter(|n| {
+                with.iter()
+                    .any(|e| e.capture(c).is_some_and(|cm| cm.per_joint.contains_key(n)))
+            })
             .collect();
         let mut h = vec!["joint".to_string()];
         h.extend(with.iter().map(|e| e.label.clone()));
@@ -682,7 +819,12 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
         for n in &names {
             let mut row = vec![n.clone()];
             for e in &with {
-                row.push(e.capture(c).and_then(|cm| cm.per_joint.get(n)).map(|v| num(*v)).unwrap_or_else(|| MISSING.into()));
+                row.push(
+                    e.capture(c)
+                        .and_then(|cm| cm.per_joint.get(n))
+                        .map(|v| num(*v))
+                        .unwrap_or_else(|| MISSING.into()),
+                );
             }
             note_nan(ctx, &row);
             t.push(row);
@@ -693,14 +835,22 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
         let mut h = vec!["method".to_string()];
         h.extend(paper::JOINT_GROUPS.iter().map(|g| g.name.to_string()));
         h.extend(paper::JOINT_GROUPS.iter().enumerate().map(|(i, g)| {
-            if i == 0 { format!("paper (other data): {}", g.name) } else { format!("paper: {}", g.name) }
+            if i == 0 {
+                format!("paper (other data): {}", g.name)
+            } else {
+                format!("paper: {}", g.name)
+            }
         }));
         let mut t = Table::new(h);
         for e in &with {
             let pj = &e.capture(c).expect("filtered above").per_joint;
             let mut row = vec![e.label.clone()];
             for g in &paper::JOINT_GROUPS {
-                let members = if c == Capture::Kinect { g.kinect } else { g.panoptic };
+                let members = if c == Capture::Kinect {
+                    g.kinect
+                } else {
+                    g.panoptic
+                };
                 let vals: Option<Vec<f64>> = members.iter().map(|j| pj.get(*j).copied()).collect();
                 row.push(match vals {
                     Some(v) => num(v.iter().sum::<f64>() / v.len() as f64),
@@ -708,8 +858,14 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
                 });
             }
             match paper::joint_group_row(&e.m.method) {
-                Some(p) => row.extend(p.iter().map(|(k, pa)| num(if c == Capture::Kinect { *k } else { *pa }))),
-                None => row.extend(std::iter::repeat_n(MISSING.to_string(), paper::JOINT_GROUPS.len())),
+                Some(p) => row.extend(
+                    p.iter()
+                        .map(|(k, pa)| num(if c == Capture::Kinect { *k } else { *pa })),
+                ),
+                None => row.extend(std::iter::repeat_n(
+                    MISSING.to_string(),
+                    paper::JOINT_GROUPS.len(),
+                )),
             }
             t.push(row);
         }
@@ -719,7 +875,16 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
             "Groups are means of left and right: {}. Paper: supplementary per-joint table.\n",
             paper::JOINT_GROUPS
                 .iter()
-                .map(|g| format!("{} = {}", g.name, if c == Capture::Kinect { g.kinect } else { g.panoptic }.join(" + ")))
+                .map(|g| format!(
+                    "{} = {}",
+                    g.name,
+                    if c == Capture::Kinect {
+                        g.kinect
+                    } else {
+                        g.panoptic
+                    }
+                    .join(" + ")
+                ))
                 .collect::<Vec<_>>()
                 .join("; ")
         );
@@ -728,11 +893,17 @@ fn per_joint(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) 
             .iter()
             .map(|e| {
                 let pj = &e.capture(c).expect("filtered above").per_joint;
-                (e.label.clone(), names.iter().map(|n| pj.get(n).copied()).collect())
+                (
+                    e.label.clone(),
+                    names.iter().map(|n| pj.get(n).copied()).collect(),
+                )
             })
             .collect();
         let name = format!("fig-{}-per-joint-{}.svg", slug(protocol), c.name());
-        let title = format!("Per-joint error, {} ({protocol} protocol)", capture_title(c));
+        let title = format!(
+            "Per-joint error, {} ({protocol} protocol)",
+            capture_title(c)
+        );
         let svg = figures::per_joint(ctx.out, &name, &title, &names, &series, &ctx.palette)?;
         ctx.figure(svg, &title, text);
     }
@@ -750,8 +921,11 @@ fn activity_keys(c: Capture, main: &[&Entry]) -> Vec<String> {
             present.extend(cm.per_activity.keys().cloned());
         }
     }
-    let mut out: Vec<String> =
-        Activity::ALL.iter().map(|a| a.key().to_string()).filter(|k| present.contains(k)).collect();
+    let mut out: Vec<String> = Activity::ALL
+        .iter()
+        .map(|a| a.key().to_string())
+        .filter(|k| present.contains(k))
+        .collect();
     for k in present {
         if !out.contains(&k) {
             out.push(k);
@@ -760,24 +934,38 @@ fn activity_keys(c: Capture, main: &[&Entry]) -> Vec<String> {
     out
 }
 
-fn per_activity(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut String) -> Result<(), ReportError> {
+fn per_activity(
+    protocol: &str,
+    main: &[&Entry],
+    ctx: &mut Ctx,
+    text: &mut String,
+) -> Result<(), ReportError> {
     text.push_str("### Supplementary: per-activity error (all joints)\n\n");
     let mut any = false;
     for c in CAPTURES {
-        let with: Vec<&&Entry> =
-            main.iter().filter(|e| e.capture(c).is_some_and(|cm| !cm.per_activity.is_empty())).collect();
+        let with: Vec<&&Entry> = main
+            .iter()
+            .filter(|e| e.capture(c).is_some_and(|cm| !cm.per_activity.is_empty()))
+            .collect();
         if with.is_empty() {
             continue;
         }
         any = true;
         let _ = writeln!(text, "#### {}\n", capture_title(c));
         let acts = activity_keys(c, main);
-        let paper_methods: Vec<&str> =
-            paper::ACTIVITY_METHODS.iter().copied().filter(|m| with.iter().any(|e| e.m.method == *m)).collect();
+        let paper_methods: Vec<&str> = paper::ACTIVITY_METHODS
+            .iter()
+            .copied()
+            .filter(|m| with.iter().any(|e| e.m.method == *m))
+            .collect();
         let mut h = vec!["activity".to_string()];
         h.extend(with.iter().map(|e| e.label.clone()));
         h.extend(paper_methods.iter().enumerate().map(|(i, m)| {
-            if i == 0 { format!("paper (other data): {m}") } else { format!("paper: {m}") }
+            if i == 0 {
+                format!("paper (other data): {m}")
+            } else {
+                format!("paper: {m}")
+            }
         }));
         let mut t = Table::new(h);
         for a in &acts {
@@ -791,7 +979,11 @@ fn per_activity(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut Strin
             note_nan(ctx, &row);
             for m in &paper_methods {
                 row.push(match paper::activity_row(m, a) {
-                    Some(r) => num(if c == Capture::Kinect { r.kinect[2] } else { r.panoptic[2] }),
+                    Some(r) => num(if c == Capture::Kinect {
+                        r.kinect[2]
+                    } else {
+                        r.panoptic[2]
+                    }),
                     None => MISSING.into(),
                 });
             }
@@ -805,11 +997,19 @@ fn per_activity(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut Strin
             .iter()
             .map(|e| {
                 let pa = &e.capture(c).expect("filtered above").per_activity;
-                (e.label.clone(), acts.iter().map(|a| pa.get(a).map(|g| (g.all_cm, g.all_ci))).collect())
+                (
+                    e.label.clone(),
+                    acts.iter()
+                        .map(|a| pa.get(a).map(|g| (g.all_cm, g.all_ci)))
+                        .collect(),
+                )
             })
             .collect();
         let name = format!("fig-{}-per-activity-{}.svg", slug(protocol), c.name());
-        let title = format!("Per-activity error, {} ({protocol} protocol)", capture_title(c));
+        let title = format!(
+            "Per-activity error, {} ({protocol} protocol)",
+            capture_title(c)
+        );
         let svg = figures::per_activity(ctx.out, &name, &title, &acts, &series, &ctx.palette)?;
         ctx.figure(svg, &title, text);
     }
@@ -823,7 +1023,9 @@ fn per_activity(protocol: &str, main: &[&Entry], ctx: &mut Ctx, text: &mut Strin
 fn paired(es: &[Entry], text: &mut String) {
     text.push_str("### Paired tests: `ours` against each method\n\n");
     let Some(ours) = es.iter().find(|e| e.m.method == "ours" && e.is_default()) else {
-        text.push_str("No `ours` results with the default o_t in this protocol, so no paired tests.\n\n");
+        text.push_str(
+            "No `ours` results with the default o_t in this protocol, so no paired tests.\n\n",
+        );
         return;
     };
     let others: Vec<&Entry> = es.iter().filter(|e| !std::ptr::eq(*e, ours)).collect();
@@ -832,10 +1034,22 @@ fn paired(es: &[Entry], text: &mut String) {
         return;
     }
     let prov = &ours.m.provenance;
-    let resamples = if prov.bootstrap_resamples > 0 { prov.bootstrap_resamples } else { DEFAULT_RESAMPLES };
+    let resamples = if prov.bootstrap_resamples > 0 {
+        prov.bootstrap_resamples
+    } else {
+        DEFAULT_RESAMPLES
+    };
     let seed = prov.bootstrap_seed;
-    let mut t =
-        Table::new(["method", "capture", "part", "ours − method (cm)", "95 % interval", "p", "sequences"]).text_columns(3);
+    let mut t = Table::new([
+        "method",
+        "capture",
+        "part",
+        "ours − method (cm)",
+        "95 % interval",
+        "p",
+        "sequences",
+    ])
+    .text_columns(3);
     for e in &others {
         for c in CAPTURES {
             if ours.capture(c).is_none_or(|cm| cm.per_sequence.is_empty())
@@ -845,7 +1059,11 @@ fn paired(es: &[Entry], text: &mut String) {
             }
             for p in PARTS {
                 let r = paired_test(ours.m, e.m, c.name(), p, resamples, seed);
-                let mut row = vec![e.label.clone(), c.name().to_string(), part_title(p).to_string()];
+                let mut row = vec![
+                    e.label.clone(),
+                    c.name().to_string(),
+                    part_title(p).to_string(),
+                ];
                 match r {
                     Some(r) => {
                         row.push(num(r.diff_cm));
@@ -853,14 +1071,18 @@ fn paired(es: &[Entry], text: &mut String) {
                         row.push(p_text(r.p_value));
                         row.push(r.sequences.to_string());
                     }
-                    None => row.extend(std::iter::repeat_n(MISSING.to_string(), 3).chain(["0".to_string()])),
+                    None => row.extend(
+                        std::iter::repeat_n(MISSING.to_string(), 3).chain(["0".to_string()]),
+                    ),
                 }
                 t.push(row);
             }
         }
     }
     if t.rows.is_empty() {
-        text.push_str("No capture has per-sequence numbers for both `ours` and another method.\n\n");
+        text.push_str(
+            "No capture has per-sequence numbers for both `ours` and another method.\n\n",
+        );
         return;
     }
     t.render(text);
@@ -888,7 +1110,11 @@ fn extras_section(extras: &Extras, ctx: &mut Ctx, text: &mut String) -> Result<(
         let mut t = Table::new(["method", "frames", "mean error (cm)"]);
         for (m, v) in &s.per_method_error_cm {
             let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-            let mean = if finite.is_empty() { MISSING.into() } else { num(finite.iter().sum::<f64>() / finite.len() as f64) };
+            let mean = if finite.is_empty() {
+                MISSING.into()
+            } else {
+                num(finite.iter().sum::<f64>() / finite.len() as f64)
+            };
             t.push(vec![m.clone(), v.len().to_string(), mean]);
         }
         t.render(text);
@@ -898,7 +1124,12 @@ fn extras_section(extras: &Extras, ctx: &mut Ctx, text: &mut String) -> Result<(
         text.push_str("No snapshots were given (`<method>/extras.json`).\n\n");
     }
     for s in &extras.snapshots {
-        let name = format!("fig-snapshot-{}-{}-{:06}.svg", s.capture.name(), slug(&s.sequence), s.frame);
+        let name = format!(
+            "fig-snapshot-{}-{}-{:06}.svg",
+            s.capture.name(),
+            slug(&s.sequence),
+            s.frame
+        );
         let mut title = format!("{} {} frame {}", s.capture.name(), s.sequence, s.frame);
         if !s.label.is_empty() {
             let _ = write!(title, ": {}", s.label);
@@ -919,7 +1150,16 @@ mod tests {
         assert_eq!(num(15.35000001), "15.4");
         assert_eq!(num(-0.04), "0.0");
         assert_eq!(num(f64::NAN), "NaN");
-        assert_eq!(cell(15.3, Some(Interval { lo: 14.06, hi: 16.44 })), "15.3 [14.1, 16.4]");
+        assert_eq!(
+            cell(
+                15.3,
+                Some(Interval {
+                    lo: 14.06,
+                    hi: 16.44
+                })
+            ),
+            "15.3 [14.1, 16.4]"
+        );
         assert_eq!(cell(2.0, None), "2.0");
         assert_eq!(p_text(0.0004), "< 0.001");
         assert_eq!(p_text(0.0123), "0.012");

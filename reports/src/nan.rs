@@ -12,7 +12,9 @@ fn nan(v: Option<f64>) -> f64 {
 }
 
 fn to_pose(p: Vec<[Option<f64>; 3]>) -> Pose {
-    p.into_iter().map(|[x, y, z]| [nan(x), nan(y), nan(z)]).collect()
+    p.into_iter()
+        .map(|[x, y, z]| [nan(x), nan(y), nan(z)])
+        .collect()
 }
 
 pub fn pose<'de, D: Deserializer<'de>>(d: D) -> Result<Pose, D::Error> {
@@ -25,10 +27,15 @@ pub fn named_poses<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, Pose)
 }
 
 pub fn series<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
-    Ok(Vec::<Option<f64>>::deserialize(d)?.into_iter().map(nan).collect())
+    Ok(Vec::<Option<f64>>::deserialize(d)?
+        .into_iter()
+        .map(nan)
+        .collect())
 }
 
 pub fn named_series<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, Vec<f64>)>, D::Error> {
     let v = Vec::<(String, Vec<Option<f64>>)>::deserialize(d)?;
-    Ok(v.into_iter().map(|(name, s)| (name, s.into_iter().map(nan).collect())).collect())
+    Ok(v.into_iter()
+        .map(|(name, s)| (name, s.into_iter().map(nan).collect()))
+        .collect())
 }

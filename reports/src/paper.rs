@@ -22,7 +22,11 @@ pub const TABLE3: &str = "Table 3";
 pub const SUPP_QUANT: &str = "supp. quantisation table";
 
 const fn row(kinect: Triple, panoptic: Triple, source: &'static str) -> PaperRow {
-    PaperRow { kinect, panoptic, source }
+    PaperRow {
+        kinect,
+        panoptic,
+        source,
+    }
 }
 
 /// Table 1 and, for methods it lacks, the row the paper reports elsewhere (Table 2 for the
@@ -45,14 +49,24 @@ pub fn summary_row(method: &str) -> Option<PaperRow> {
 }
 
 /// The methods of the ablation table (Table 2 plus the supplementary `Single`), in order.
-pub const ABLATIONS: [&str; 5] = ["ours", "ours-no-ot", "ours-no-xt", "ours-no-both", "ours-single"];
+pub const ABLATIONS: [&str; 5] = [
+    "ours",
+    "ours-no-ot",
+    "ours-no-xt",
+    "ours-no-both",
+    "ours-single",
+];
 
 /// The o_t sources of Table 3, in the paper's order, as canonical keys.
 pub const OT_SOURCES: [&str; 6] = ["openpose", "gt3d", "still", "zero", "random", "predicted3d"];
 
 /// Canonical key of an o_t source name as a user may spell it (`gt-3d`, `GT3D`, `predicted`).
 pub fn ot_source_key(source: &str) -> String {
-    let s: String = source.chars().filter(|c| c.is_ascii_alphanumeric()).collect::<String>().to_ascii_lowercase();
+    let s: String = source
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .collect::<String>()
+        .to_ascii_lowercase();
     match s.as_str() {
         "gt" | "gt3d" | "groundtruth" | "groundtruth3d" => "gt3d".into(),
         "predicted" | "predicted3d" | "pred3d" => "predicted3d".into(),
@@ -97,20 +111,65 @@ pub struct JointGroup {
 }
 
 pub const JOINT_GROUPS: [JointGroup; 6] = [
-    JointGroup { name: "shoulders", kinect: &["ShoulderLeft", "ShoulderRight"], panoptic: &["lShoulder", "rShoulder"] },
-    JointGroup { name: "elbows", kinect: &["ElbowLeft", "ElbowRight"], panoptic: &["lElbow", "rElbow"] },
-    JointGroup { name: "hands", kinect: &["HandLeft", "HandRight"], panoptic: &["lWrist", "rWrist"] },
-    JointGroup { name: "hips", kinect: &["HipLeft", "HipRight"], panoptic: &["lHip", "rHip"] },
-    JointGroup { name: "knees", kinect: &["KneeLeft", "KneeRight"], panoptic: &["lKnee", "rKnee"] },
-    JointGroup { name: "feet", kinect: &["FootLeft", "FootRight"], panoptic: &["lAnkle", "rAnkle"] },
+    JointGroup {
+        name: "shoulders",
+        kinect: &["ShoulderLeft", "ShoulderRight"],
+        panoptic: &["lShoulder", "rShoulder"],
+    },
+    JointGroup {
+        name: "elbows",
+        kinect: &["ElbowLeft", "ElbowRight"],
+        panoptic: &["lElbow", "rElbow"],
+    },
+    JointGroup {
+        name: "hands",
+        kinect: &["HandLeft", "HandRight"],
+        panoptic: &["lWrist", "rWrist"],
+    },
+    JointGroup {
+        name: "hips",
+        kinect: &["HipLeft", "HipRight"],
+        panoptic: &["lHip", "rHip"],
+    },
+    JointGroup {
+        name: "knees",
+        kinect: &["KneeLeft", "KneeRight"],
+        panoptic: &["lKnee", "rKnee"],
+    },
+    JointGroup {
+        name: "feet",
+        kinect: &["FootLeft", "FootRight"],
+        panoptic: &["lAnkle", "rAnkle"],
+    },
 ];
 
 /// Supplementary per-joint table: (Kinect, Panoptic) per group of [`JOINT_GROUPS`].
 pub fn joint_group_row(method: &str) -> Option<[(f64, f64); 6]> {
     Some(match method {
-        "ours" => [(4.1, 3.0), (8.5, 6.6), (15.9, 9.0), (5.3, 5.6), (10.1, 9.3), (16.6, 15.2)],
-        "ours-no-ot" => [(4.6, 3.9), (13.6, 13.7), (28.1, 18.3), (7.5, 6.9), (13.5, 13.3), (20.7, 21.3)],
-        "motiongraph" => [(5.6, 5.1), (15.2, 10.6), (28.5, 18.6), (7.0, 6.8), (14.1, 21.2), (19.9, 29.9)],
+        "ours" => [
+            (4.1, 3.0),
+            (8.5, 6.6),
+            (15.9, 9.0),
+            (5.3, 5.6),
+            (10.1, 9.3),
+            (16.6, 15.2),
+        ],
+        "ours-no-ot" => [
+            (4.6, 3.9),
+            (13.6, 13.7),
+            (28.1, 18.3),
+            (7.5, 6.9),
+            (13.5, 13.3),
+            (20.7, 21.3),
+        ],
+        "motiongraph" => [
+            (5.6, 5.1),
+            (15.2, 10.6),
+            (28.5, 18.6),
+            (7.0, 6.8),
+            (14.1, 21.2),
+            (19.9, 29.9),
+        ],
         _ => return None,
     })
 }

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use you2me_core::{Capture, JointSet, Pose};
 use you2me_eval::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
-use you2me_reports::{load_extras, load_results, write_report, Extras, ReportError, ReportInput, SeriesData, Snapshot};
+use you2me_reports::{
+    load_extras, load_results, write_report, Extras, ReportError, ReportInput, SeriesData, Snapshot,
+};
 
 fn iv(lo: f64, hi: f64) -> Option<Interval> {
     Some(Interval { lo, hi })
@@ -42,15 +44,28 @@ fn with_ci(mut g: GroupMetrics, d: f64) -> GroupMetrics {
 /// One capture's metrics: three sequences in two activities, every joint, intervals on the
 /// groups. `base` shifts every number, so two methods differ everywhere.
 fn capture(set: JointSet, base: f64, prefix: &str) -> CaptureMetrics {
-    let seqs = [("convo1", "conversation", 0.0), ("convo2", "conversation", 1.0), ("sport1", "sports", 3.0)];
+    let seqs = [
+        ("convo1", "conversation", 0.0),
+        ("convo2", "conversation", 1.0),
+        ("sport1", "sports", 3.0),
+    ];
     let mut cm = CaptureMetrics::default();
     for (s, a, d) in seqs {
         let name = format!("{prefix}{s}");
-        cm.per_sequence.insert(name.clone(), group(base + d + 1.0, base + d, base + d + 0.5, 100));
+        cm.per_sequence.insert(
+            name.clone(),
+            group(base + d + 1.0, base + d, base + d + 0.5, 100),
+        );
         cm.sequence_activity.insert(name, a.to_string());
     }
-    cm.per_activity.insert("conversation".into(), with_ci(group(base + 1.5, base + 0.5, base + 1.0, 200), 0.4));
-    cm.per_activity.insert("sports".into(), with_ci(group(base + 4.0, base + 3.0, base + 3.5, 100), 0.6));
+    cm.per_activity.insert(
+        "conversation".into(),
+        with_ci(group(base + 1.5, base + 0.5, base + 1.0, 200), 0.4),
+    );
+    cm.per_activity.insert(
+        "sports".into(),
+        with_ci(group(base + 4.0, base + 3.0, base + 3.5, 100), 0.6),
+    );
     let mut overall = group(base + 2.34, base + 1.31, base + 1.88, 300);
     overall.upper_ci = iv(base + 1.14, base + 3.36);
     overall.lower_ci = iv(base + 0.5, base + 2.0);
@@ -70,7 +85,9 @@ fn provenance(ot: Option<&str>) -> Provenance {
         split: "unofficial-age".into(),
         bootstrap_seed: 7,
         bootstrap_resamples: 500,
-        model: Some(serde_json::json!({"k_upper": 700, "k_lower": 100, "lstm": {"hidden": 512, "layers": 2}})),
+        model: Some(
+            serde_json::json!({"k_upper": 700, "k_lower": 100, "lstm": {"hidden": 512, "layers": 2}}),
+        ),
         ot_source: ot.map(str::to_string),
     }
 }
@@ -79,13 +96,26 @@ fn provenance(ot: Option<&str>) -> Provenance {
 fn two_methods() -> Vec<Metrics> {
     let mut ours = BTreeMap::new();
     ours.insert("kinect".to_string(), capture(JointSet::Kinect25, 13.0, ""));
-    ours.insert("panoptic".to_string(), capture(JointSet::Panoptic19, 5.0, "p-"));
+    ours.insert(
+        "panoptic".to_string(),
+        capture(JointSet::Panoptic19, 5.0, "p-"),
+    );
     let mut mg = BTreeMap::new();
     mg.insert("kinect".to_string(), capture(JointSet::Kinect25, 20.0, ""));
     mg.insert("panoptic".to_string(), CaptureMetrics::default());
     vec![
-        Metrics { method: "motiongraph".into(), protocol: "you2me".into(), captures: mg, provenance: provenance(None) },
-        Metrics { method: "ours".into(), protocol: "you2me".into(), captures: ours, provenance: provenance(Some("openpose")) },
+        Metrics {
+            method: "motiongraph".into(),
+            protocol: "you2me".into(),
+            captures: mg,
+            provenance: provenance(None),
+        },
+        Metrics {
+            method: "ours".into(),
+            protocol: "you2me".into(),
+            captures: ours,
+            provenance: provenance(Some("openpose")),
+        },
     ]
 }
 
@@ -129,21 +159,34 @@ fn extras() -> Extras {
         frame: 42,
         joint_set: JointSet::Kinect25,
         truth: kinect_pose(0.0),
-        predictions: vec![("ours".into(), pred), ("motiongraph".into(), kinect_pose(0.6))],
+        predictions: vec![
+            ("ours".into(), pred),
+            ("motiongraph".into(), kinect_pose(0.6)),
+        ],
         label: "best frame of ours".into(),
     };
     let n = 120;
-    let ours: Vec<f64> = (0..n).map(|i| 12.0 + 3.0 * ((i as f64) / 9.0).sin()).collect();
-    let mut mg: Vec<f64> = (0..n).map(|i| 20.0 + 4.0 * ((i as f64) / 13.0).cos()).collect();
+    let ours: Vec<f64> = (0..n)
+        .map(|i| 12.0 + 3.0 * ((i as f64) / 9.0).sin())
+        .collect();
+    let mut mg: Vec<f64> = (0..n)
+        .map(|i| 20.0 + 4.0 * ((i as f64) / 13.0).cos())
+        .collect();
     mg[50] = f64::NAN;
-    let vis: Vec<f64> = (0..n).map(|i| if (40..60).contains(&i) { 0.0 } else { 0.8 }).collect();
+    let vis: Vec<f64> = (0..n)
+        .map(|i| if (40..60).contains(&i) { 0.0 } else { 0.8 })
+        .collect();
     let series = SeriesData {
         capture: Capture::Kinect,
         sequence: "convo1".into(),
         per_method_error_cm: vec![("ours".into(), ours), ("motiongraph".into(), mg)],
         interactee_visible: vis,
     };
-    Extras { snapshots: vec![snap], series: vec![series], notes: vec!["motiongraph: K = 500, lambda = 1".into()] }
+    Extras {
+        snapshots: vec![snap],
+        series: vec![series],
+        notes: vec!["motiongraph: K = 500, lambda = 1".into()],
+    }
 }
 
 fn report_dir() -> (tempfile::TempDir, PathBuf) {
@@ -161,17 +204,30 @@ fn report_dir() -> (tempfile::TempDir, PathBuf) {
 
 /// The table (header, separator and rows) that follows a heading line starting with `heading`.
 fn table_after<'a>(text: &'a str, heading: &str) -> Vec<&'a str> {
-    let start = text.find(heading).unwrap_or_else(|| panic!("no heading {heading:?} in\n{text}"));
-    text[start..].lines().skip_while(|l| !l.starts_with('|')).take_while(|l| l.starts_with('|')).collect()
+    let start = text
+        .find(heading)
+        .unwrap_or_else(|| panic!("no heading {heading:?} in\n{text}"));
+    text[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .collect()
 }
 
 fn row<'a>(table: &[&'a str], first: &str) -> &'a str {
     let prefix = format!("| {first} |");
-    table.iter().find(|l| l.starts_with(&prefix)).unwrap_or_else(|| panic!("no row {first:?} in {table:#?}"))
+    table
+        .iter()
+        .find(|l| l.starts_with(&prefix))
+        .unwrap_or_else(|| panic!("no row {first:?} in {table:#?}"))
 }
 
 fn cells(row: &str) -> Vec<String> {
-    row.trim().trim_matches('|').split(" | ").map(|c| c.trim().to_string()).collect()
+    row.trim()
+        .trim_matches('|')
+        .split(" | ")
+        .map(|c| c.trim().to_string())
+        .collect()
 }
 
 fn links(text: &str) -> Vec<String> {
@@ -198,7 +254,10 @@ fn report_has_table_1_with_intervals_paper_column_and_missing_dashes() {
     assert_eq!(header[7], "paper (other data): Kinect Upp");
     assert_eq!(header.len(), 13);
     // Table 1 order: motiongraph before ours.
-    let mg_pos = t1.iter().position(|l| l.starts_with("| motiongraph |")).unwrap();
+    let mg_pos = t1
+        .iter()
+        .position(|l| l.starts_with("| motiongraph |"))
+        .unwrap();
     let ours_pos = t1.iter().position(|l| l.starts_with("| ours |")).unwrap();
     assert!(mg_pos < ours_pos);
 
@@ -211,9 +270,16 @@ fn report_has_table_1_with_intervals_paper_column_and_missing_dashes() {
 
     let mg = cells(row(&t1, "motiongraph"));
     assert_eq!(mg[1], "22.3 [21.1, 23.4]");
-    assert_eq!(&mg[4..7], ["–", "–", "–"], "motiongraph has no Panoptic results");
+    assert_eq!(
+        &mg[4..7],
+        ["–", "–", "–"],
+        "motiongraph has no Panoptic results"
+    );
     assert_eq!(&mg[7..], ["24.4", "15.7", "21.2", "11.9", "20.7", "15.2"]);
-    assert!(text.contains("Paper rows from: motiongraph, ours (Table 1)."), "{text}");
+    assert!(
+        text.contains("Paper rows from: motiongraph, ours (Table 1)."),
+        "{text}"
+    );
 }
 
 #[test]
@@ -227,13 +293,24 @@ fn report_has_provenance_supplementary_tables_and_paired_tests() {
     assert_eq!(ours[5], "7");
     assert_eq!(ours[6], "500");
     assert_eq!(ours[7], "openpose");
-    assert_eq!(ours[8], "k_lower=100, k_upper=700, lstm.hidden=512, lstm.layers=2");
+    assert_eq!(
+        ours[8],
+        "k_lower=100, k_upper=700, lstm.hidden=512, lstm.layers=2"
+    );
     assert!(text.contains("- motiongraph: K = 500, lambda = 1"));
 
     // Per-activity, Kinect: our interval and the paper's Ours column.
     let act = table_after(&text, "### Supplementary: per-activity");
     let conv = cells(row(&act, "conversation"));
-    assert_eq!(cells(act[0]), ["activity", "motiongraph", "ours", "paper (other data): ours"]);
+    assert_eq!(
+        cells(act[0]),
+        [
+            "activity",
+            "motiongraph",
+            "ours",
+            "paper (other data): ours"
+        ]
+    );
     assert_eq!(conv[1], "21.0 [20.6, 21.4]");
     assert_eq!(conv[2], "14.0 [13.6, 14.4]");
     assert_eq!(conv[3], "14.4");
@@ -243,10 +320,16 @@ fn report_has_provenance_supplementary_tables_and_paired_tests() {
     // Per-joint, Kinect: joint-set order and numbers.
     let pj = table_after(&text, "### Supplementary: per-joint");
     assert_eq!(cells(pj[2])[0], "SpineBase");
-    assert_eq!(cells(row(&pj, "HandTipRight")), ["HandTipRight", "31.5", "24.5"]);
+    assert_eq!(
+        cells(row(&pj, "HandTipRight")),
+        ["HandTipRight", "31.5", "24.5"]
+    );
     // The joint groups with the paper's numbers beside.
     let start = text.find("| method | shoulders |").unwrap();
-    let gt: Vec<&str> = text[start..].lines().take_while(|l| l.starts_with('|')).collect();
+    let gt: Vec<&str> = text[start..]
+        .lines()
+        .take_while(|l| l.starts_with('|'))
+        .collect();
     let g = cells(row(&gt, "ours"));
     // shoulders = mean(ShoulderLeft #4, ShoulderRight #8) = 13 + 0.5 * 6 = 16.0
     assert_eq!(g[1], "16.0");
@@ -254,12 +337,18 @@ fn report_has_provenance_supplementary_tables_and_paired_tests() {
 
     // Paired tests: ours vs motiongraph on Kinect, every part; ours is 7 cm better everywhere.
     let pt = table_after(&text, "### Paired tests");
-    let all = pt.iter().find(|l| l.starts_with("| motiongraph | kinect | All |")).expect("paired row");
+    let all = pt
+        .iter()
+        .find(|l| l.starts_with("| motiongraph | kinect | All |"))
+        .expect("paired row");
     let c = cells(all);
     assert_eq!(c[3], "-7.0");
     assert_eq!(c[4], "[-7.0, -7.0]");
     assert_eq!(c[6], "3");
-    assert!(!pt.iter().any(|l| l.contains("| panoptic |")), "motiongraph has no Panoptic sequences");
+    assert!(
+        !pt.iter().any(|l| l.contains("| panoptic |")),
+        "motiongraph has no Panoptic sequences"
+    );
 }
 
 #[test]
@@ -274,11 +363,20 @@ fn every_link_points_to_a_written_svg() {
         "fig-series-kinect-convo1.svg",
         "fig-snapshot-kinect-convo1-000042.svg",
     ] {
-        assert!(links.iter().any(|l| l == expected), "no link to {expected} in {links:?}");
+        assert!(
+            links.iter().any(|l| l == expected),
+            "no link to {expected} in {links:?}"
+        );
     }
     for l in &links {
-        assert!(!l.starts_with('/') && !l.contains(".."), "links must be relative: {l}");
-        assert!(dir.path().join(l).is_file(), "{l} is linked but not written");
+        assert!(
+            !l.starts_with('/') && !l.contains(".."),
+            "links must be relative: {l}"
+        );
+        assert!(
+            dir.path().join(l).is_file(),
+            "{l} is linked but not written"
+        );
     }
     let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -297,9 +395,18 @@ fn decode_png(path: &Path) -> (u32, u32, Vec<[u8; 4]>) {
     let info = reader.next_frame(&mut buf).unwrap();
     let data = &buf[..info.buffer_size()];
     let px: Vec<[u8; 4]> = match info.color_type {
-        png::ColorType::Rgba => data.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
-        png::ColorType::Rgb => data.chunks_exact(3).map(|c| [c[0], c[1], c[2], 255]).collect(),
-        png::ColorType::GrayscaleAlpha => data.chunks_exact(2).map(|c| [c[0], c[0], c[0], c[1]]).collect(),
+        png::ColorType::Rgba => data
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect(),
+        png::ColorType::Rgb => data
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        png::ColorType::GrayscaleAlpha => data
+            .chunks_exact(2)
+            .map(|c| [c[0], c[0], c[0], c[1]])
+            .collect(),
         png::ColorType::Grayscale => data.iter().map(|g| [*g, *g, *g, 255]).collect(),
         other => panic!("unexpected PNG colour type {other:?}"),
     };
@@ -314,13 +421,59 @@ fn near(p: [u8; 4], c: [u8; 3]) -> bool {
 fn svgs_are_well_formed_labelled_and_render_to_non_blank_pictures() {
     let (dir, _md) = report_dir();
     let expect: [(&str, &[&str]); 5] = [
-        ("fig-you2me-per-joint-kinect.svg", &["Per-joint error, Kinect", "SpineBase", "HandTipRight", "error (cm)", "ours", "motiongraph"]),
-        ("fig-you2me-per-activity-kinect.svg", &["Per-activity error, Kinect", "conversation", "sports", "all-joint error (cm)", "95 % interval", "ours"]),
-        ("fig-you2me-per-activity-panoptic.svg", &["Panoptic", "conversation", "ours"]),
-        ("fig-series-kinect-convo1.svg", &["Error over time", "frame", "visible", "interactee visible", "ours", "motiongraph"]),
-        ("fig-snapshot-kinect-convo1-000042.svg", &["front view", "side view", "truth", "ours", "best frame of ours", "axis 3, up"]),
+        (
+            "fig-you2me-per-joint-kinect.svg",
+            &[
+                "Per-joint error, Kinect",
+                "SpineBase",
+                "HandTipRight",
+                "error (cm)",
+                "ours",
+                "motiongraph",
+            ],
+        ),
+        (
+            "fig-you2me-per-activity-kinect.svg",
+            &[
+                "Per-activity error, Kinect",
+                "conversation",
+                "sports",
+                "all-joint error (cm)",
+                "95 % interval",
+                "ours",
+            ],
+        ),
+        (
+            "fig-you2me-per-activity-panoptic.svg",
+            &["Panoptic", "conversation", "ours"],
+        ),
+        (
+            "fig-series-kinect-convo1.svg",
+            &[
+                "Error over time",
+                "frame",
+                "visible",
+                "interactee visible",
+                "ours",
+                "motiongraph",
+            ],
+        ),
+        (
+            "fig-snapshot-kinect-convo1-000042.svg",
+            &[
+                "front view",
+                "side view",
+                "truth",
+                "ours",
+                "best frame of ours",
+                "axis 3, up",
+            ],
+        ),
     ];
-    let rsvg = Command::new("rsvg-convert").arg("--version").output().is_ok_and(|o| o.status.success());
+    let rsvg = Command::new("rsvg-convert")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
     if !rsvg {
         println!("skipping the rasterisation checks: rsvg-convert is not on PATH (apt-get install librsvg2-bin)");
     }
@@ -329,24 +482,55 @@ fn svgs_are_well_formed_labelled_and_render_to_non_blank_pictures() {
     for (name, labels) in expect {
         let path = dir.path().join(name);
         let svg = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert!(svg.trim_start().starts_with("<svg"), "{name} does not start with <svg");
-        assert!(svg.trim_end().ends_with("</svg>"), "{name} does not end with </svg>");
-        assert_eq!(svg.matches("<text").count(), svg.matches("</text>").count(), "{name}: unbalanced text tags");
+        assert!(
+            svg.trim_start().starts_with("<svg"),
+            "{name} does not start with <svg"
+        );
+        assert!(
+            svg.trim_end().ends_with("</svg>"),
+            "{name} does not end with </svg>"
+        );
+        assert_eq!(
+            svg.matches("<text").count(),
+            svg.matches("</text>").count(),
+            "{name}: unbalanced text tags"
+        );
         for l in labels {
-            assert!(svg.contains(&format!(">{l}")) || svg.contains(l), "{name} lacks the label {l:?}");
+            assert!(
+                svg.contains(&format!(">{l}")) || svg.contains(l),
+                "{name} lacks the label {l:?}"
+            );
         }
         if rsvg {
             let png_path = dir.path().join(format!("{name}.png"));
-            let out = Command::new("rsvg-convert").arg("-b").arg("white").arg("-o").arg(&png_path).arg(&path).output().unwrap();
-            assert!(out.status.success(), "rsvg-convert failed on {name}: {}", String::from_utf8_lossy(&out.stderr));
+            let out = Command::new("rsvg-convert")
+                .arg("-b")
+                .arg("white")
+                .arg("-o")
+                .arg(&png_path)
+                .arg(&path)
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "rsvg-convert failed on {name}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
             let (w, h, px) = decode_png(&png_path);
             assert!(w > 300 && h > 300, "{name}: {w}x{h}");
             let inked = px.iter().filter(|p| !near(**p, [255, 255, 255])).count();
             let frac = inked as f64 / px.len() as f64;
-            assert!(frac > 0.01, "{name}: only {:.3} % of the pixels are not white", 100.0 * frac);
+            assert!(
+                frac > 0.01,
+                "{name}: only {:.3} % of the pixels are not white",
+                100.0 * frac
+            );
             let ours_px = px.iter().filter(|p| near(**p, ours_color)).count();
             // More than the legend's swatch (16 x 14 px) alone could give: the data must be drawn.
-            assert!(ours_px > 1000, "{name}: ours' colour appears on only {ours_px} pixels");
+            assert!(
+                ours_px > 1000,
+                "{name}: ours' colour appears on only {ours_px} pixels"
+            );
         }
     }
 }
@@ -356,7 +540,11 @@ fn two_writes_are_byte_identical() {
     let (a, _) = report_dir();
     let (b, _) = report_dir();
     let list = |d: &Path| {
-        let mut v: Vec<String> = std::fs::read_dir(d).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
         v.sort();
         v
     };
@@ -377,7 +565,10 @@ fn two_writes_are_byte_identical() {
     ex.series[0].per_method_error_cm.reverse();
     write_report(&ms, &ex, c.path()).unwrap();
     for n in &names {
-        assert!(std::fs::read(a.path().join(n)).unwrap() == std::fs::read(c.path().join(n)).unwrap(), "{n} depends on input order");
+        assert!(
+            std::fs::read(a.path().join(n)).unwrap() == std::fs::read(c.path().join(n)).unwrap(),
+            "{n} depends on input order"
+        );
     }
 }
 
@@ -391,12 +582,20 @@ fn ablations_ot_sources_and_protocols_get_their_tables() {
     zero.provenance.ot_source = Some("zero".into());
     let mut clean = ms[1].clone();
     clean.protocol = "clean".into();
-    if let Some(o) = clean.captures.get_mut("kinect").and_then(|c| c.overall.as_mut()) {
+    if let Some(o) = clean
+        .captures
+        .get_mut("kinect")
+        .and_then(|c| c.overall.as_mut())
+    {
         o.mpjpe_cm = Some(9.87);
         o.mpjpe_ci = iv(9.0, 10.5);
     }
     // A NaN is a result (the you2me protocol's poisoning), shown as NaN, not as missing.
-    if let Some(o) = clean.captures.get_mut("panoptic").and_then(|c| c.overall.as_mut()) {
+    if let Some(o) = clean
+        .captures
+        .get_mut("panoptic")
+        .and_then(|c| c.overall.as_mut())
+    {
         o.upper_cm = f64::NAN;
         o.upper_ci = None;
     }
@@ -440,7 +639,11 @@ fn results_and_extras_round_trip_through_files() {
     for m in &ms {
         let sub = dir.path().join(&m.method);
         std::fs::create_dir_all(&sub).unwrap();
-        std::fs::write(sub.join("metrics.json"), serde_json::to_vec_pretty(m).unwrap()).unwrap();
+        std::fs::write(
+            sub.join("metrics.json"),
+            serde_json::to_vec_pretty(m).unwrap(),
+        )
+        .unwrap();
     }
     // Each method stores its own share of the extras; loading merges them.
     let ex = extras();
@@ -451,8 +654,16 @@ fn results_and_extras_round_trip_through_files() {
     b.snapshots[0].predictions.remove(0);
     b.series[0].per_method_error_cm.remove(0);
     b.notes.clear();
-    std::fs::write(dir.path().join("ours/extras.json"), serde_json::to_vec(&a).unwrap()).unwrap();
-    std::fs::write(dir.path().join("motiongraph/extras.json"), serde_json::to_vec(&b).unwrap()).unwrap();
+    std::fs::write(
+        dir.path().join("ours/extras.json"),
+        serde_json::to_vec(&a).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("motiongraph/extras.json"),
+        serde_json::to_vec(&b).unwrap(),
+    )
+    .unwrap();
     std::fs::create_dir_all(dir.path().join("models")).unwrap();
 
     let dirs = vec![dir.path().to_path_buf()];
@@ -462,24 +673,40 @@ fn results_and_extras_round_trip_through_files() {
     assert_eq!(loaded[1], ms[1]);
     let merged = load_extras(&dirs).unwrap();
     assert_eq!(merged.snapshots.len(), 1);
-    let names: Vec<&str> = merged.snapshots[0].predictions.iter().map(|(m, _)| m.as_str()).collect();
+    let names: Vec<&str> = merged.snapshots[0]
+        .predictions
+        .iter()
+        .map(|(m, _)| m.as_str())
+        .collect();
     assert_eq!(names, ["motiongraph", "ours"]);
     let ours_pose = &merged.snapshots[0].predictions[1].1;
-    assert!(ours_pose[24][0].is_nan(), "a NaN joint survives the JSON round trip");
+    assert!(
+        ours_pose[24][0].is_nan(),
+        "a NaN joint survives the JSON round trip"
+    );
     assert_eq!(ours_pose[0], [0.0, 0.0, -1.3]);
     assert_eq!(merged.series.len(), 1);
     assert_eq!(merged.series[0].per_method_error_cm.len(), 2);
     assert!(merged.series[0].per_method_error_cm[0].1[50].is_nan());
     assert_eq!(merged.notes, ex.notes);
     let out = tempfile::tempdir().unwrap();
-    let md = you2me_reports::report(&ReportInput { results_dirs: dirs.clone() }, out.path()).unwrap();
+    let md = you2me_reports::report(
+        &ReportInput {
+            results_dirs: dirs.clone(),
+        },
+        out.path(),
+    )
+    .unwrap();
     let text = std::fs::read_to_string(md).unwrap();
     assert!(text.contains("](fig-snapshot-kinect-convo1-000042.svg)"));
     assert!(text.contains("| ours | 15.3 [14.1, 16.4] |"));
 
     // Missing extras are simply empty.
     let empty = tempfile::tempdir().unwrap();
-    assert_eq!(load_extras(&[empty.path().to_path_buf()]).unwrap(), Extras::default());
+    assert_eq!(
+        load_extras(&[empty.path().to_path_buf()]).unwrap(),
+        Extras::default()
+    );
 
     // Errors name the file.
     std::fs::write(dir.path().join("ours/metrics.json"), b"{\"method\": 3").unwrap();
@@ -488,7 +715,9 @@ fn results_and_extras_round_trip_through_files() {
     assert!(err.to_string().contains("ours/metrics.json"), "{err}");
     let err = load_results(&[empty.path().to_path_buf()]).unwrap_err();
     assert!(matches!(err, ReportError::NoResults { .. }), "{err}");
-    assert!(err.to_string().contains(&empty.path().display().to_string()));
+    assert!(err
+        .to_string()
+        .contains(&empty.path().display().to_string()));
     let missing = dir.path().join("nope");
     let err = load_results(&[missing.clone()]).unwrap_err();
     assert!(err.to_string().contains("nope"), "{err}");

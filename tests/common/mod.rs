@@ -9,7 +9,10 @@ pub fn bin() -> PathBuf {
 }
 
 pub fn run(args: &[&str]) -> Output {
-    Command::new(bin()).args(args).output().expect("the binary runs")
+    Command::new(bin())
+        .args(args)
+        .output()
+        .expect("the binary runs")
 }
 
 pub fn run_ok(args: &[&str]) -> String {
@@ -33,17 +36,29 @@ pub fn stderr(out: &Output) -> String {
 pub fn synth(dir: &Path, captures: &str, frames: usize, seed: u64) -> PathBuf {
     let out = dir.join("release");
     run_ok(&[
-        "synth", "--out", out.to_str().unwrap(), "--captures", captures, "--frames", &frames.to_string(),
-        "--seed", &seed.to_string(),
+        "synth",
+        "--out",
+        out.to_str().unwrap(),
+        "--captures",
+        captures,
+        "--frames",
+        &frames.to_string(),
+        "--seed",
+        &seed.to_string(),
     ]);
     out
 }
 
 /// Python with a module, or the reason it cannot be used.
 pub fn python_with(module: &str) -> Result<(), String> {
-    match Command::new("python3").args(["-c", &format!("import {module}")]).output() {
+    match Command::new("python3")
+        .args(["-c", &format!("import {module}")])
+        .output()
+    {
         Ok(o) if o.status.success() => Ok(()),
-        Ok(_) => Err(format!("python3 has no `{module}` module (pip install {module})")),
+        Ok(_) => Err(format!(
+            "python3 has no `{module}` module (pip install {module})"
+        )),
         Err(e) => Err(format!("python3 not runnable: {e}")),
     }
 }
@@ -53,7 +68,9 @@ pub fn tree(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
         for e in entries.flatten() {
             let p = e.path();
             if p.is_dir() && !p.is_symlink() {

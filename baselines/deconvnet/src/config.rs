@@ -99,13 +99,21 @@ impl Config {
         let obj = match value {
             None | Some(serde_json::Value::Null) => return Ok(Config::small()),
             Some(serde_json::Value::Object(m)) => m,
-            Some(other) => return Err(DeconvError::config(format!("expected a JSON object, got {other}"))),
+            Some(other) => {
+                return Err(DeconvError::config(format!(
+                    "expected a JSON object, got {other}"
+                )))
+            }
         };
         let base = match obj.get("preset") {
             None => Config::small(),
             Some(serde_json::Value::String(p)) if p == "small" => Config::small(),
             Some(serde_json::Value::String(p)) if p == "paper" => Config::paper(),
-            Some(p) => return Err(DeconvError::config(format!("preset {p} is not one of \"small\", \"paper\""))),
+            Some(p) => {
+                return Err(DeconvError::config(format!(
+                    "preset {p} is not one of \"small\", \"paper\""
+                )))
+            }
         };
         let mut merged = match serde_json::to_value(&base) {
             Ok(serde_json::Value::Object(m)) => m,
@@ -114,18 +122,23 @@ impl Config {
         let known: Vec<String> = merged.keys().cloned().collect();
         for (k, v) in obj {
             if !merged.contains_key(k) {
-                return Err(DeconvError::config(format!("unknown key {k:?} (known keys: {})", known.join(", "))));
+                return Err(DeconvError::config(format!(
+                    "unknown key {k:?} (known keys: {})",
+                    known.join(", ")
+                )));
             }
             merged.insert(k.clone(), v.clone());
         }
-        let cfg: Config = serde_json::from_value(serde_json::Value::Object(merged)).map_err(|e| DeconvError::config(e.to_string()))?;
+        let cfg: Config = serde_json::from_value(serde_json::Value::Object(merged))
+            .map_err(|e| DeconvError::config(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Spatial size of the backbone's output.
     pub fn backbone_stride(&self) -> usize {
-        2 * if self.stem_pool { 2 } else { 1 } * (1usize << self.stage_blocks.len().saturating_sub(1))
+        2 * if self.stem_pool { 2 } else { 1 }
+            * (1usize << self.stage_blocks.len().saturating_sub(1))
     }
 
     pub fn output_size(&self) -> usize {
@@ -165,17 +178,28 @@ impl Config {
         }
         let s = self.backbone_stride();
         if self.input_size % s != 0 {
-            return bad(format!("input_size {} must be a multiple of the backbone stride {s}", self.input_size));
+            return bad(format!(
+                "input_size {} must be a multiple of the backbone stride {s}",
+                self.input_size
+            ));
         }
         let out = self.output_size();
         if out % self.head_grid != 0 {
-            return bad(format!("head_grid {} must divide the deconvolution output size {out}", self.head_grid));
+            return bad(format!(
+                "head_grid {} must divide the deconvolution output size {out}",
+                self.head_grid
+            ));
         }
-        if !(self.lr > 0.0 && self.lr.is_finite()) || !(self.lr_factor > 0.0 && self.lr_factor.is_finite()) {
+        if !(self.lr > 0.0 && self.lr.is_finite())
+            || !(self.lr_factor > 0.0 && self.lr_factor.is_finite())
+        {
             return bad("lr and lr_factor must be positive".into());
         }
         if !(self.bn_momentum > 0.0 && self.bn_momentum <= 1.0) {
-            return bad(format!("bn_momentum must be in (0, 1], got {}", self.bn_momentum));
+            return bad(format!(
+                "bn_momentum must be in (0, 1], got {}",
+                self.bn_momentum
+            ));
         }
         Ok(())
     }

@@ -16,7 +16,11 @@ pub enum DeconvError {
     #[error("sequence {sequence}: {message}")]
     Sequence { sequence: String, message: String },
     #[error("sequence {sequence}, frame {frame}: {message}")]
-    Frame { sequence: String, frame: usize, message: String },
+    Frame {
+        sequence: String,
+        frame: usize,
+        message: String,
+    },
     #[error("model in {dir} has no {capture} part (it was trained without {capture} sequences)")]
     MissingCapture { dir: PathBuf, capture: Capture },
     #[error("{path}: {source}")]
@@ -52,16 +56,29 @@ impl DeconvError {
         DeconvError::Config(message.into())
     }
     pub(crate) fn frame(sequence: &str, frame: usize, message: impl Into<String>) -> Self {
-        DeconvError::Frame { sequence: sequence.to_string(), frame, message: message.into() }
+        DeconvError::Frame {
+            sequence: sequence.to_string(),
+            frame,
+            message: message.into(),
+        }
     }
     pub(crate) fn sequence(sequence: &str, message: impl Into<String>) -> Self {
-        DeconvError::Sequence { sequence: sequence.to_string(), message: message.into() }
+        DeconvError::Sequence {
+            sequence: sequence.to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        DeconvError::Io { path: path.into(), source }
+        DeconvError::Io {
+            path: path.into(),
+            source,
+        }
     }
     pub(crate) fn artifact(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        DeconvError::Artifact { path: path.into(), message: message.into() }
+        DeconvError::Artifact {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 
     /// As the [`you2me_baselines::FrameStepper`] trait speaks it: the structured variants
@@ -73,10 +90,25 @@ impl DeconvError {
             DeconvError::Io { path, source } => MethodError::Io { path, source },
             DeconvError::Json { path, source } => MethodError::Json { path, source },
             DeconvError::Artifact { path, message } => MethodError::Artifact { path, message },
-            DeconvError::MissingCapture { dir, capture } => MethodError::MissingCapture { dir, capture },
-            DeconvError::Sequence { sequence, message } => MethodError::Sequence { sequence, message },
-            DeconvError::Frame { sequence, frame, message } => MethodError::Frame { sequence, frame, message },
-            other => MethodError::Sequence { sequence: sequence.to_string(), message: other.to_string() },
+            DeconvError::MissingCapture { dir, capture } => {
+                MethodError::MissingCapture { dir, capture }
+            }
+            DeconvError::Sequence { sequence, message } => {
+                MethodError::Sequence { sequence, message }
+            }
+            DeconvError::Frame {
+                sequence,
+                frame,
+                message,
+            } => MethodError::Frame {
+                sequence,
+                frame,
+                message,
+            },
+            other => MethodError::Sequence {
+                sequence: sequence.to_string(),
+                message: other.to_string(),
+            },
         }
     }
 }
@@ -88,6 +120,9 @@ pub(crate) trait TensorCtx<T> {
 
 impl<T> TensorCtx<T> for candle_core::Result<T> {
     fn ctx(self, context: &str) -> Result<T, DeconvError> {
-        self.map_err(|source| DeconvError::Tensor { context: context.to_string(), source })
+        self.map_err(|source| DeconvError::Tensor {
+            context: context.to_string(),
+            source,
+        })
     }
 }

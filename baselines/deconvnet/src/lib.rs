@@ -47,7 +47,6 @@ mod tests;
 pub use config::Config;
 pub use error::DeconvError;
 
-use you2me_model::optim::{Adam, AdamSettings};
 use candle_core::{DType, Device, Tensor};
 use error::TensorCtx;
 use net::Net;
@@ -61,16 +60,25 @@ use store::{mix, read_tensors, write_tensors, Fnv};
 use you2me_baselines::{MethodError, ModelCard};
 use you2me_core::format::{ImageStream, SequenceData};
 use you2me_core::{Capture, Pose};
+use you2me_model::optim::{Adam, AdamSettings};
 
 /// The method name in model cards.
 pub const METHOD: &str = "deconvnet";
 const MODEL_FORMAT: &str = "you2me-deconvnet-model-1";
 const CKPT_FORMAT: &str = "you2me-deconvnet-checkpoint-1";
 /// Adam's constants (no gradient clipping, as in Simple Baselines).
-const ADAM: AdamSettings = AdamSettings { beta1: 0.9, beta2: 0.999, eps: 1e-8, clip_grad_norm: 0.0 };
+const ADAM: AdamSettings = AdamSettings {
+    beta1: 0.9,
+    beta2: 0.999,
+    eps: 1e-8,
+    clip_grad_norm: 0.0,
+};
 
 fn optimiser_error(e: you2me_model::ModelError) -> DeconvError {
-    DeconvError::Tensor { context: "optimiser".into(), source: candle_core::Error::Msg(e.to_string()) }
+    DeconvError::Tensor {
+        context: "optimiser".into(),
+        source: candle_core::Error::Msg(e.to_string()),
+    }
 }
 
 fn model_path(dir: &Path, capture: Capture) -> PathBuf {
@@ -106,11 +114,18 @@ impl DeconvNet {
 
     /// The person-centric pose of every frame of `seq` from its frames (`jpegs[i]` = frame
     /// i + 1), in the joint set of the sequence's capture.
-    pub fn predict_frames(&self, seq: &SequenceData, jpegs: &[Vec<u8>]) -> Result<Vec<Pose>, DeconvError> {
+    pub fn predict_frames(
+        &self,
+        seq: &SequenceData,
+        jpegs: &[Vec<u8>],
+    ) -> Result<Vec<Pose>, DeconvError> {
         let name = &seq.meta.sequence;
         let part = self.part(seq.meta.capture)?;
         if jpegs.len() != seq.frames() {
-            return Err(DeconvError::sequence(name, format!("{} frames but {} images", seq.frames(), jpegs.len())));
+            return Err(DeconvError::sequence(
+                name,
+                format!("{} frames but {} images", seq.frames(), jpegs.len()),
+            ));
         }
         let hint = (seq.meta.image_width, seq.meta.image_height);
         let chunk = part.chunk_frames();
@@ -124,12 +139,27 @@ impl DeconvNet {
     /// A stepper for one sequence of `capture` whose frames come from `images`: it predicts
     /// the same chunks of frames as [`DeconvNet::predict_frames`] (so the same poses, bit for
     /// bit) and holds at most one chunk of frames.
-    pub fn stepper(&self, capture: Capture, images: ImageStream) -> Result<DeconvStepper<'_>, DeconvError> {
-        Ok(DeconvStepper { part: self.part(capture)?, images, waiting: Vec::new(), first: 0, sequence: None })
+    pub fn stepper(
+        &self,
+        capture: Capture,
+        images: ImageStream,
+    ) -> Result<DeconvStepper<'_>, DeconvError> {
+        Ok(DeconvStepper {
+            part: self.part(capture)?,
+            images,
+            waiting: Vec::new(),
+            first: 0,
+            sequence: None,
+        })
     }
 
     fn part(&self, capture: Capture) -> Result<&Part, DeconvError> {
-        self.parts.get(&capture).ok_or_else(|| DeconvError::MissingCapture { dir: self.dir.clone(), capture })
+        self.parts
+            .get(&capture)
+            .ok_or_else(|| DeconvError::MissingCapture {
+                dir: self.dir.clone(),
+                capture,
+            })
     }
 }
 
@@ -137,14 +167,32 @@ impl Part {
     /// Frames per forward pass. Fixed per input size, not per block: a batch's rows can round
     /// differently with the batch's size, so every path cuts a sequence into the same chunks.
     fn chunk_frames(&self) -> usize {
-        if self.net.cfg.input_size >= 128 { 8 } else { 64 }
+        if self.net.cfg.input_size >= 128 {
+            8
+        } else {
+            64
+        }
     }
 
     /// The poses of consecutive frames from `first` (0-based, for error messages) on.
-    fn predict_chunk(&self, name: &str, hint: (u32, u32), jpegs: &[Vec<u8>], first: usize) -> Result<Vec<Pose>, DeconvError> {
+    fn predict_chunk(
+        &self,
+        name: &str,
+        hint: (u32, u32),
+        jpegs: &[Vec<u8>],
+        first: usize,
+    ) -> Result<Vec<Pose>, DeconvError> {
         let size = self.net.cfg.input_size;
         let frames = image::decode_all(name, jpegs, hint, size).map_err(|e| match e {
-            DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: frame + first, message },
+            DeconvError::Frame {
+                sequence,
+                frame,
+                message,
+            } => DeconvError::Frame {
+                sequence,
+                frame: frame + first,
+                message,
+            },
             other => other,
         })?;
         let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
@@ -157,7 +205,9 @@ impl Part {
             .map(|row| {
                 (0..j)
                     .map(|k| {
-                        let v = |d: usize| (row[3 * k + d] * self.std[3 * k + d] + self.mean[3 * k + d]) as f64;
+                        let v = |d: usize| {
+                            (row[3 * k + d] * self.std[3 * k + d] + self.mean[3 * k + d]) as f64
+                        };
                         [v(0), v(1), v(2)]
                     })
                     .collect()
@@ -181,13 +231,19 @@ pub struct DeconvStepper<'a> {
 impl DeconvStepper<'_> {
     pub fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, DeconvError> {
         let meta = &block.meta;
-        let (name, hint) = self.sequence.get_or_insert_with(|| (meta.sequence.clone(), (meta.image_width, meta.image_height))).clone();
+        let (name, hint) = self
+            .sequence
+            .get_or_insert_with(|| (meta.sequence.clone(), (meta.image_width, meta.image_height)))
+            .clone();
         let chunk = self.part.chunk_frames();
         let mut out = Vec::new();
         for _ in 0..block.frames() {
             self.waiting.push(self.images.next_frame()?);
             if self.waiting.len() == chunk {
-                out.extend(self.part.predict_chunk(&name, hint, &self.waiting, self.first)?);
+                out.extend(
+                    self.part
+                        .predict_chunk(&name, hint, &self.waiting, self.first)?,
+                );
                 self.first += chunk;
                 self.waiting.clear();
             }
@@ -196,11 +252,15 @@ impl DeconvStepper<'_> {
     }
 
     pub fn finish(&mut self) -> Result<Vec<Pose>, DeconvError> {
-        let Some((name, hint)) = self.sequence.clone() else { return Ok(Vec::new()) };
+        let Some((name, hint)) = self.sequence.clone() else {
+            return Ok(Vec::new());
+        };
         if self.waiting.is_empty() {
             return Ok(Vec::new());
         }
-        let out = self.part.predict_chunk(&name, hint, &self.waiting, self.first)?;
+        let out = self
+            .part
+            .predict_chunk(&name, hint, &self.waiting, self.first)?;
         self.first += self.waiting.len();
         self.waiting.clear();
         Ok(out)
@@ -212,7 +272,11 @@ impl you2me_baselines::FrameStepper for DeconvStepper<'_> {
         DeconvStepper::step(self, block).map_err(|e| e.into_method_error(&block.meta.sequence))
     }
     fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
-        let sequence = self.sequence.as_ref().map(|s| s.0.clone()).unwrap_or_default();
+        let sequence = self
+            .sequence
+            .as_ref()
+            .map(|s| s.0.clone())
+            .unwrap_or_default();
         DeconvStepper::finish(self).map_err(|e| e.into_method_error(&sequence))
     }
 }
@@ -229,7 +293,11 @@ struct CaptureData {
     total_frames: usize,
 }
 
-fn gather(capture: Capture, seqs: &[&(SequenceData, Vec<Vec<u8>>)], cfg: &Config) -> Result<CaptureData, DeconvError> {
+fn gather(
+    capture: Capture,
+    seqs: &[&(SequenceData, Vec<Vec<u8>>)],
+    cfg: &Config,
+) -> Result<CaptureData, DeconvError> {
     let j = capture.joint_set().len();
     let dim = 3 * j;
     let mut frames = Vec::new();
@@ -238,13 +306,23 @@ fn gather(capture: Capture, seqs: &[&(SequenceData, Vec<Vec<u8>>)], cfg: &Config
     for (seq, jpegs) in seqs {
         let name = &seq.meta.sequence;
         if jpegs.len() != seq.frames() {
-            return Err(DeconvError::sequence(name, format!("{} frames but {} images", seq.frames(), jpegs.len())));
+            return Err(DeconvError::sequence(
+                name,
+                format!("{} frames but {} images", seq.frames(), jpegs.len()),
+            ));
         }
         total_frames += seq.frames();
         let mut keep = Vec::new();
         for (i, pose) in seq.wearer_pc.iter().enumerate() {
             if pose.len() != j {
-                return Err(DeconvError::frame(name, i + 1, format!("person-centric pose has {} joints, {capture} has {j}", pose.len())));
+                return Err(DeconvError::frame(
+                    name,
+                    i + 1,
+                    format!(
+                        "person-centric pose has {} joints, {capture} has {j}",
+                        pose.len()
+                    ),
+                ));
             }
             if pose.iter().all(|p| p.iter().all(|v| v.is_finite())) {
                 keep.push(i);
@@ -252,15 +330,32 @@ fn gather(capture: Capture, seqs: &[&(SequenceData, Vec<Vec<u8>>)], cfg: &Config
             }
         }
         let sel: Vec<Vec<u8>> = keep.iter().map(|&i| jpegs[i].clone()).collect();
-        let decoded = image::decode_all(name, &sel, (seq.meta.image_width, seq.meta.image_height), cfg.input_size).map_err(|e| match e {
-            DeconvError::Frame { sequence, frame, message } => DeconvError::Frame { sequence, frame: keep[frame - 1] + 1, message },
+        let decoded = image::decode_all(
+            name,
+            &sel,
+            (seq.meta.image_width, seq.meta.image_height),
+            cfg.input_size,
+        )
+        .map_err(|e| match e {
+            DeconvError::Frame {
+                sequence,
+                frame,
+                message,
+            } => DeconvError::Frame {
+                sequence,
+                frame: keep[frame - 1] + 1,
+                message,
+            },
             other => other,
         })?;
         frames.extend(decoded);
     }
     let n = frames.len();
     if n == 0 {
-        return Err(DeconvError::Training { capture, message: "no training frame has a finite person-centric pose".into() });
+        return Err(DeconvError::Training {
+            capture,
+            message: "no training frame has a finite person-centric pose".into(),
+        });
     }
     let mut mean = vec![0f64; dim];
     for row in raw.chunks_exact(dim) {
@@ -275,10 +370,35 @@ fn gather(capture: Capture, seqs: &[&(SequenceData, Vec<Vec<u8>>)], cfg: &Config
             var[k] += (row[k] as f64 - mean[k]).powi(2);
         }
     }
-    let std: Vec<f32> = var.iter().map(|v| { let s = (v / n as f64).sqrt(); if s > 1e-6 { s as f32 } else { 1.0 } }).collect();
+    let std: Vec<f32> = var
+        .iter()
+        .map(|v| {
+            let s = (v / n as f64).sqrt();
+            if s > 1e-6 {
+                s as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let mean: Vec<f32> = mean.iter().map(|&m| m as f32).collect();
-    let targets: Vec<f32> = raw.chunks_exact(dim).flat_map(|row| (0..dim).map(|k| (row[k] - mean[k]) / std[k]).collect::<Vec<_>>()).collect();
-    Ok(CaptureData { capture, frames, targets, mean, std, dim, total_frames })
+    let targets: Vec<f32> = raw
+        .chunks_exact(dim)
+        .flat_map(|row| {
+            (0..dim)
+                .map(|k| (row[k] - mean[k]) / std[k])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    Ok(CaptureData {
+        capture,
+        frames,
+        targets,
+        mean,
+        std,
+        dim,
+        total_frames,
+    })
 }
 
 fn fingerprint(cfg: &Config, seed: u64, d: &CaptureData) -> u64 {
@@ -306,15 +426,27 @@ fn save_checkpoint(path: &Path, fp: u64, s: &State) -> Result<(), DeconvError> {
     let mut tensors = s.net.tensors()?;
     for (i, n) in s.net.names.iter().enumerate() {
         let shape = s.adam.shapes[i].as_slice();
-        tensors.push((format!("adam.m.{n}"), Tensor::from_slice(&s.adam.m[i], shape, &Device::Cpu).ctx("checkpoint")?));
-        tensors.push((format!("adam.v.{n}"), Tensor::from_slice(&s.adam.v[i], shape, &Device::Cpu).ctx("checkpoint")?));
+        tensors.push((
+            format!("adam.m.{n}"),
+            Tensor::from_slice(&s.adam.m[i], shape, &Device::Cpu).ctx("checkpoint")?,
+        ));
+        tensors.push((
+            format!("adam.v.{n}"),
+            Tensor::from_slice(&s.adam.v[i], shape, &Device::Cpu).ctx("checkpoint")?,
+        ));
     }
     let meta = HashMap::from([
         ("format".to_string(), CKPT_FORMAT.to_string()),
         ("fingerprint".to_string(), fp.to_string()),
         ("adam_step".to_string(), s.adam.step.to_string()),
-        ("losses".to_string(), serde_json::to_string(&s.losses).unwrap_or_default()),
-        ("lrs".to_string(), serde_json::to_string(&s.lrs).unwrap_or_default()),
+        (
+            "losses".to_string(),
+            serde_json::to_string(&s.losses).unwrap_or_default(),
+        ),
+        (
+            "lrs".to_string(),
+            serde_json::to_string(&s.lrs).unwrap_or_default(),
+        ),
     ]);
     write_tensors(path, &tensors, meta)
 }
@@ -331,14 +463,30 @@ fn try_resume(path: &Path, fp: u64, cfg: &Config, dim: usize) -> Result<Option<S
     if meta.get("fingerprint") != Some(&fp.to_string()) {
         return Err("its inputs, config or seed differ".into());
     }
-    let losses: Vec<f64> = meta.get("losses").and_then(|s| serde_json::from_str(s).ok()).ok_or("no losses")?;
-    let lrs: Vec<f64> = meta.get("lrs").and_then(|s| serde_json::from_str(s).ok()).ok_or("no learning rates")?;
-    let step: u64 = meta.get("adam_step").and_then(|s| s.parse().ok()).ok_or("no Adam step")?;
+    let losses: Vec<f64> = meta
+        .get("losses")
+        .and_then(|s| serde_json::from_str(s).ok())
+        .ok_or("no losses")?;
+    let lrs: Vec<f64> = meta
+        .get("lrs")
+        .and_then(|s| serde_json::from_str(s).ok())
+        .ok_or("no learning rates")?;
+    let step: u64 = meta
+        .get("adam_step")
+        .and_then(|s| s.parse().ok())
+        .ok_or("no Adam step")?;
     if losses.len() > cfg.epochs || losses.len() != lrs.len() {
-        return Err(format!("it has {} epochs, more than the {} asked for", losses.len(), cfg.epochs));
+        return Err(format!(
+            "it has {} epochs, more than the {} asked for",
+            losses.len(),
+            cfg.epochs
+        ));
     }
     let mut moments = Vec::new();
-    let names: Vec<String> = t.keys().filter_map(|k| k.strip_prefix("adam.m.").map(str::to_string)).collect();
+    let names: Vec<String> = t
+        .keys()
+        .filter_map(|k| k.strip_prefix("adam.m.").map(str::to_string))
+        .collect();
     for n in &names {
         let m = t.remove(&format!("adam.m.{n}")).ok_or("missing moment")?;
         let v = t.remove(&format!("adam.v.{n}")).ok_or("missing moment")?;
@@ -346,13 +494,18 @@ fn try_resume(path: &Path, fp: u64, cfg: &Config, dim: usize) -> Result<Option<S
     }
     let net = Net::from_saved(cfg, dim, t, path).map_err(|e| e.to_string())?;
     let mut adam = Adam::new(net.var_list()).map_err(|e| e.to_string())?;
-    let index: HashMap<&String, usize> = net.names.iter().enumerate().map(|(i, n)| (n, i)).collect();
+    let index: HashMap<&String, usize> =
+        net.names.iter().enumerate().map(|(i, n)| (n, i)).collect();
     if moments.len() != net.names.len() {
         return Err("Adam moments do not match the parameters".into());
     }
     for (n, m, v) in moments {
         let i = *index.get(&n).ok_or("Adam moment of an unknown parameter")?;
-        let flat = |x: Tensor| x.flatten_all().and_then(|x| x.to_vec1::<f32>()).map_err(|e| e.to_string());
+        let flat = |x: Tensor| {
+            x.flatten_all()
+                .and_then(|x| x.to_vec1::<f32>())
+                .map_err(|e| e.to_string())
+        };
         adam.m[i] = flat(m)?;
         adam.v[i] = flat(v)?;
         if adam.m[i].len() != adam.params[i].len() || adam.v[i].len() != adam.params[i].len() {
@@ -360,7 +513,12 @@ fn try_resume(path: &Path, fp: u64, cfg: &Config, dim: usize) -> Result<Option<S
         }
     }
     adam.step = step;
-    Ok(Some(State { net, adam, losses, lrs }))
+    Ok(Some(State {
+        net,
+        adam,
+        losses,
+        lrs,
+    }))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -379,11 +537,25 @@ fn train_capture(
     let (mut state, discarded) = match try_resume(&ckpt, fp, cfg, d.dim) {
         Ok(Some(s)) => (s, None),
         other => {
-            let why = other.err().map(|w| format!("{}: not resumed, {w}; training from scratch", ckpt.display()));
-            let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, &format!("init/{}", capture.name()), 0));
+            let why = other.err().map(|w| {
+                format!(
+                    "{}: not resumed, {w}; training from scratch",
+                    ckpt.display()
+                )
+            });
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(mix(seed, &format!("init/{}", capture.name()), 0));
             let net = Net::init(cfg, d.dim, &mut rng)?;
             let adam = Adam::new(net.var_list()).map_err(optimiser_error)?;
-            (State { net, adam, losses: Vec::new(), lrs: Vec::new() }, why)
+            (
+                State {
+                    net,
+                    adam,
+                    losses: Vec::new(),
+                    lrs: Vec::new(),
+                },
+                why,
+            )
         }
     };
     let resumed = state.losses.len();
@@ -391,7 +563,11 @@ fn train_capture(
     for epoch in resumed..cfg.epochs {
         let lr = cfg.lr_at(epoch);
         let mut order: Vec<usize> = (0..n).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, &format!("order/{}", capture.name()), epoch as u64));
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(
+            seed,
+            &format!("order/{}", capture.name()),
+            epoch as u64,
+        ));
         order.shuffle(&mut rng);
         let (mut sum, mut count) = (0.0f64, 0usize);
         for chunk in order.chunks(cfg.batch_size) {
@@ -401,16 +577,38 @@ fn train_capture(
             }
             let refs: Vec<&[u8]> = chunk.iter().map(|&i| d.frames[i].as_slice()).collect();
             let x = image::batch(&refs, cfg.input_size)?;
-            let y: Vec<f32> = chunk.iter().flat_map(|&i| d.targets[i * d.dim..(i + 1) * d.dim].iter().copied()).collect();
+            let y: Vec<f32> = chunk
+                .iter()
+                .flat_map(|&i| d.targets[i * d.dim..(i + 1) * d.dim].iter().copied())
+                .collect();
             let y = Tensor::from_vec(y, (chunk.len(), d.dim), &Device::Cpu).ctx("targets")?;
             let (pred, stats) = state.net.forward(&x, true)?;
-            let loss = pred.sub(&y).ctx("loss")?.sqr().ctx("loss")?.mean_all().ctx("loss")?;
-            let lv = loss.to_dtype(DType::F64).ctx("loss")?.to_scalar::<f64>().ctx("loss")?;
+            let loss = pred
+                .sub(&y)
+                .ctx("loss")?
+                .sqr()
+                .ctx("loss")?
+                .mean_all()
+                .ctx("loss")?;
+            let lv = loss
+                .to_dtype(DType::F64)
+                .ctx("loss")?
+                .to_scalar::<f64>()
+                .ctx("loss")?;
             if !lv.is_finite() {
-                return Err(DeconvError::Training { capture, message: format!("the loss is not finite at epoch {} (training diverged); lower `lr`", epoch + 1) });
+                return Err(DeconvError::Training {
+                    capture,
+                    message: format!(
+                        "the loss is not finite at epoch {} (training diverged); lower `lr`",
+                        epoch + 1
+                    ),
+                });
             }
             let grads = loss.backward().ctx("backward pass")?;
-            state.adam.step(&grads, lr, &ADAM).map_err(optimiser_error)?;
+            state
+                .adam
+                .step(&grads, lr, &ADAM)
+                .map_err(optimiser_error)?;
             state.net.update_bn(&stats)?;
             sum += lv * chunk.len() as f64;
             count += chunk.len();
@@ -433,19 +631,35 @@ fn train_capture(
         "lr_per_epoch": state.lrs,
         "checkpoint_discarded": discarded,
     });
-    Ok((Part { net: state.net, mean: d.mean.clone(), std: d.std.clone() }, params))
+    Ok((
+        Part {
+            net: state.net,
+            mean: d.mean.clone(),
+            std: d.std.clone(),
+        },
+        params,
+    ))
 }
 
 fn save_part(path: &Path, capture: Capture, part: &Part) -> Result<(), DeconvError> {
     let mut tensors = part.net.tensors()?;
     let dim = part.net.dim;
-    tensors.push(("target.mean".into(), Tensor::from_slice(&part.mean, dim, &Device::Cpu).ctx("saving")?));
-    tensors.push(("target.std".into(), Tensor::from_slice(&part.std, dim, &Device::Cpu).ctx("saving")?));
+    tensors.push((
+        "target.mean".into(),
+        Tensor::from_slice(&part.mean, dim, &Device::Cpu).ctx("saving")?,
+    ));
+    tensors.push((
+        "target.std".into(),
+        Tensor::from_slice(&part.std, dim, &Device::Cpu).ctx("saving")?,
+    ));
     let meta = HashMap::from([
         ("format".to_string(), MODEL_FORMAT.to_string()),
         ("capture".to_string(), capture.name().to_string()),
         ("dim".to_string(), dim.to_string()),
-        ("config".to_string(), serde_json::to_string(&part.net.cfg).unwrap_or_default()),
+        (
+            "config".to_string(),
+            serde_json::to_string(&part.net.cfg).unwrap_or_default(),
+        ),
     ]);
     write_tensors(path, &tensors, meta)
 }
@@ -480,7 +694,10 @@ pub fn train_model(
     }
     let mut by_capture: BTreeMap<Capture, Vec<&(SequenceData, Vec<Vec<u8>>)>> = BTreeMap::new();
     for item in train {
-        by_capture.entry(item.0.meta.capture).or_default().push(item);
+        by_capture
+            .entry(item.0.meta.capture)
+            .or_default()
+            .push(item);
     }
     std::fs::create_dir_all(out).map_err(|e| DeconvError::io(out, e))?;
     let total = cfg.epochs * by_capture.len();
@@ -507,12 +724,22 @@ pub fn train_model(
         method: METHOD.to_string(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         config: serde_json::to_value(&cfg).map_err(|e| DeconvError::config(e.to_string()))?,
-        train_sequences: train.iter().map(|(s, _)| (s.meta.capture, s.meta.sequence.clone())).collect(),
+        train_sequences: train
+            .iter()
+            .map(|(s, _)| (s.meta.capture, s.meta.sequence.clone()))
+            .collect(),
         parameters: serde_json::json!({ "seed": seed, "captures": params }),
         training_seconds: start.elapsed().as_secs_f64(),
     };
     you2me_core::atomic::write_json(&out.join(you2me_baselines::MODEL_CARD_FILE), &card)?;
-    Ok((DeconvNet { dir: out.to_path_buf(), config: cfg, parts }, card))
+    Ok((
+        DeconvNet {
+            dir: out.to_path_buf(),
+            config: cfg,
+            parts,
+        },
+        card,
+    ))
 }
 
 /// Read a model folder written by [`train`].
@@ -520,30 +747,49 @@ pub fn load(dir: &Path) -> Result<DeconvNet, DeconvError> {
     let card_path = dir.join(you2me_baselines::MODEL_CARD_FILE);
     let card = you2me_baselines::read_card(dir)?;
     if card.method != METHOD {
-        return Err(DeconvError::artifact(&card_path, format!("method {:?} is not {METHOD}", card.method)));
+        return Err(DeconvError::artifact(
+            &card_path,
+            format!("method {:?} is not {METHOD}", card.method),
+        ));
     }
     let config: Config = serde_json::from_value(card.config.clone())
         .map_err(|e| DeconvError::artifact(&card_path, format!("config: {e}")))?;
-    config.validate().map_err(|e| DeconvError::artifact(&card_path, e.to_string()))?;
+    config
+        .validate()
+        .map_err(|e| DeconvError::artifact(&card_path, e.to_string()))?;
     let mut captures: Vec<Capture> = card.train_sequences.iter().map(|(c, _)| *c).collect();
     captures.sort();
     captures.dedup();
     if captures.is_empty() {
-        return Err(DeconvError::artifact(&card_path, "the card lists no training sequences"));
+        return Err(DeconvError::artifact(
+            &card_path,
+            "the card lists no training sequences",
+        ));
     }
     let mut parts = BTreeMap::new();
     for capture in captures {
         let path = model_path(dir, capture);
         let (mut t, meta) = read_tensors(&path)?;
         if meta.get("format").map(String::as_str) != Some(MODEL_FORMAT) {
-            return Err(DeconvError::artifact(&path, format!("not a {MODEL_FORMAT} file")));
+            return Err(DeconvError::artifact(
+                &path,
+                format!("not a {MODEL_FORMAT} file"),
+            ));
         }
         let dim = 3 * capture.joint_set().len();
         let mut vec = |key: &str| -> Result<Vec<f32>, DeconvError> {
-            let x = t.remove(key).ok_or_else(|| DeconvError::artifact(&path, format!("missing tensor {key}")))?;
-            let v = x.flatten_all().and_then(|x| x.to_vec1::<f32>()).map_err(|e| DeconvError::artifact(&path, format!("{key}: {e}")))?;
+            let x = t
+                .remove(key)
+                .ok_or_else(|| DeconvError::artifact(&path, format!("missing tensor {key}")))?;
+            let v = x
+                .flatten_all()
+                .and_then(|x| x.to_vec1::<f32>())
+                .map_err(|e| DeconvError::artifact(&path, format!("{key}: {e}")))?;
             if v.len() != dim {
-                return Err(DeconvError::artifact(&path, format!("{key} has {} values, {capture} needs {dim}", v.len())));
+                return Err(DeconvError::artifact(
+                    &path,
+                    format!("{key} has {} values, {capture} needs {dim}", v.len()),
+                ));
             }
             Ok(v)
         };
@@ -552,5 +798,9 @@ pub fn load(dir: &Path) -> Result<DeconvNet, DeconvError> {
         let net = Net::from_saved(&config, dim, t, &path)?;
         parts.insert(capture, Part { net, mean, std });
     }
-    Ok(DeconvNet { dir: dir.to_path_buf(), config, parts })
+    Ok(DeconvNet {
+        dir: dir.to_path_buf(),
+        config,
+        parts,
+    })
 }

@@ -41,16 +41,31 @@ pub(crate) struct Layout {
 impl Layout {
     fn conv(&mut self, name: &str, cout: usize, cin: usize, k: usize) {
         let std = (2.0 / (cout * k * k) as f64).sqrt();
-        self.params.push(ParamSpec { name: format!("{name}.weight"), shape: vec![cout, cin, k, k], init: Init::Normal(std) });
+        self.params.push(ParamSpec {
+            name: format!("{name}.weight"),
+            shape: vec![cout, cin, k, k],
+            init: Init::Normal(std),
+        });
     }
     fn bn(&mut self, name: &str, c: usize) {
-        self.params.push(ParamSpec { name: format!("{name}.weight"), shape: vec![c], init: Init::Ones });
-        self.params.push(ParamSpec { name: format!("{name}.bias"), shape: vec![c], init: Init::Zeros });
+        self.params.push(ParamSpec {
+            name: format!("{name}.weight"),
+            shape: vec![c],
+            init: Init::Ones,
+        });
+        self.params.push(ParamSpec {
+            name: format!("{name}.bias"),
+            shape: vec![c],
+            init: Init::Zeros,
+        });
         self.bns.push((name.to_string(), c));
     }
 
     pub(crate) fn new(cfg: &Config, dim: usize) -> Layout {
-        let mut l = Layout { params: Vec::new(), bns: Vec::new() };
+        let mut l = Layout {
+            params: Vec::new(),
+            bns: Vec::new(),
+        };
         l.conv("stem.conv", cfg.stem_channels, 3, cfg.stem_kernel);
         l.bn("stem.bn", cfg.stem_channels);
         let mut cin = cfg.stem_channels;
@@ -84,22 +99,45 @@ impl Layout {
             // Transposed-convolution weights are [in, out, 4, 4]; each output pixel sums
             // cin * 4 taps (stride 2), which sets the Kaiming scale.
             let std = (2.0 / (cin * 4) as f64).sqrt();
-            l.params.push(ParamSpec { name: format!("deconv{d}.weight"), shape: vec![cin, f, 4, 4], init: Init::Normal(std) });
+            l.params.push(ParamSpec {
+                name: format!("deconv{d}.weight"),
+                shape: vec![cin, f, 4, 4],
+                init: Init::Normal(std),
+            });
             l.bn(&format!("deconv{d}.bn"), f);
             cin = f;
         }
         let u = 1.0 / (cin as f64).sqrt();
-        l.params.push(ParamSpec { name: "head.conv.weight".into(), shape: vec![cfg.head_channels, cin, 1, 1], init: Init::Uniform(u) });
-        l.params.push(ParamSpec { name: "head.conv.bias".into(), shape: vec![cfg.head_channels], init: Init::Zeros });
+        l.params.push(ParamSpec {
+            name: "head.conv.weight".into(),
+            shape: vec![cfg.head_channels, cin, 1, 1],
+            init: Init::Uniform(u),
+        });
+        l.params.push(ParamSpec {
+            name: "head.conv.bias".into(),
+            shape: vec![cfg.head_channels],
+            init: Init::Zeros,
+        });
         let flat = cfg.head_channels * cfg.head_grid * cfg.head_grid;
         let u = 1.0 / (flat as f64).sqrt();
-        l.params.push(ParamSpec { name: "head.fc.weight".into(), shape: vec![dim, flat], init: Init::Uniform(u) });
-        l.params.push(ParamSpec { name: "head.fc.bias".into(), shape: vec![dim], init: Init::Zeros });
+        l.params.push(ParamSpec {
+            name: "head.fc.weight".into(),
+            shape: vec![dim, flat],
+            init: Init::Uniform(u),
+        });
+        l.params.push(ParamSpec {
+            name: "head.fc.bias".into(),
+            shape: vec![dim],
+            init: Init::Zeros,
+        });
         l
     }
 
     pub(crate) fn parameter_count(&self) -> usize {
-        self.params.iter().map(|p| p.shape.iter().product::<usize>()).sum()
+        self.params
+            .iter()
+            .map(|p| p.shape.iter().product::<usize>())
+            .sum()
     }
 }
 
@@ -136,10 +174,15 @@ impl Net {
                     Init::Zeros => 0.0,
                 })
                 .collect();
-            let t = Tensor::from_vec(data, p.shape.as_slice(), &Device::Cpu).ctx("initialising weights")?;
+            let t = Tensor::from_vec(data, p.shape.as_slice(), &Device::Cpu)
+                .ctx("initialising weights")?;
             tensors.insert(p.name.clone(), t);
         }
-        let running = layout.bns.iter().map(|(n, c)| (n.clone(), (vec![0.0; *c], vec![1.0; *c]))).collect();
+        let running = layout
+            .bns
+            .iter()
+            .map(|(n, c)| (n.clone(), (vec![0.0; *c], vec![1.0; *c])))
+            .collect();
         Net::from_tensors(cfg, dim, tensors, running, Path::new("(initialisation)"))
     }
 
@@ -155,9 +198,19 @@ impl Net {
         let mut vars = BTreeMap::new();
         let mut names = Vec::new();
         for p in &layout.params {
-            let t = tensors.remove(&p.name).ok_or_else(|| DeconvError::artifact(path, format!("missing tensor {}", p.name)))?;
+            let t = tensors
+                .remove(&p.name)
+                .ok_or_else(|| DeconvError::artifact(path, format!("missing tensor {}", p.name)))?;
             if t.dims() != p.shape.as_slice() {
-                return Err(DeconvError::artifact(path, format!("tensor {} has shape {:?}, expected {:?}", p.name, t.dims(), p.shape)));
+                return Err(DeconvError::artifact(
+                    path,
+                    format!(
+                        "tensor {} has shape {:?}, expected {:?}",
+                        p.name,
+                        t.dims(),
+                        p.shape
+                    ),
+                ));
             }
             let t = t.to_dtype(candle_core::DType::F32).ctx("loading weights")?;
             vars.insert(p.name.clone(), Var::from_tensor(&t).ctx("loading weights")?);
@@ -166,10 +219,21 @@ impl Net {
         for (n, c) in &layout.bns {
             match running.get(n) {
                 Some((m, v)) if m.len() == *c && v.len() == *c => {}
-                _ => return Err(DeconvError::artifact(path, format!("missing or misshapen running statistics of {n}"))),
+                _ => {
+                    return Err(DeconvError::artifact(
+                        path,
+                        format!("missing or misshapen running statistics of {n}"),
+                    ))
+                }
             }
         }
-        Ok(Net { cfg: cfg.clone(), dim, names, vars, running })
+        Ok(Net {
+            cfg: cfg.clone(),
+            dim,
+            names,
+            vars,
+            running,
+        })
     }
 
     pub(crate) fn var_list(&self) -> Vec<Var> {
@@ -180,30 +244,63 @@ impl Net {
         self.vars
             .get(name)
             .map(|v| v.as_tensor())
-            .ok_or_else(|| DeconvError::Tensor { context: "forward".into(), source: candle_core::Error::Msg(format!("no parameter {name}")) })
+            .ok_or_else(|| DeconvError::Tensor {
+                context: "forward".into(),
+                source: candle_core::Error::Msg(format!("no parameter {name}")),
+            })
     }
 
-    fn bn(&self, x: &Tensor, name: &str, train: bool, stats: &mut Vec<BnBatch>) -> Result<Tensor, DeconvError> {
+    fn bn(
+        &self,
+        x: &Tensor,
+        name: &str,
+        train: bool,
+        stats: &mut Vec<BnBatch>,
+    ) -> Result<Tensor, DeconvError> {
         let ctx = "batch norm";
         let c = x.dim(1).ctx(ctx)?;
-        let w = self.p(&format!("{name}.weight"))?.reshape((1, c, 1, 1)).ctx(ctx)?;
-        let b = self.p(&format!("{name}.bias"))?.reshape((1, c, 1, 1)).ctx(ctx)?;
+        let w = self
+            .p(&format!("{name}.weight"))?
+            .reshape((1, c, 1, 1))
+            .ctx(ctx)?;
+        let b = self
+            .p(&format!("{name}.bias"))?
+            .reshape((1, c, 1, 1))
+            .ctx(ctx)?;
         if train {
             let (n, _, h, wd) = x.dims4().ctx(ctx)?;
             let mean = x.mean_keepdim((0, 2, 3)).ctx(ctx)?;
             let xc = x.broadcast_sub(&mean).ctx(ctx)?;
             let var = xc.sqr().ctx(ctx)?.mean_keepdim((0, 2, 3)).ctx(ctx)?;
-            let inv = (var.clone() + BN_EPS).ctx(ctx)?.sqrt().ctx(ctx)?.recip().ctx(ctx)?;
-            let y = xc.broadcast_mul(&inv.broadcast_mul(&w).ctx(ctx)?).ctx(ctx)?.broadcast_add(&b).ctx(ctx)?;
+            let inv = (var.clone() + BN_EPS)
+                .ctx(ctx)?
+                .sqrt()
+                .ctx(ctx)?
+                .recip()
+                .ctx(ctx)?;
+            let y = xc
+                .broadcast_mul(&inv.broadcast_mul(&w).ctx(ctx)?)
+                .ctx(ctx)?
+                .broadcast_add(&b)
+                .ctx(ctx)?;
             stats.push((name.to_string(), mean.detach(), var.detach(), n * h * wd));
             Ok(y)
         } else {
             let (m, v) = &self.running[name];
-            let scale: Vec<f32> = v.iter().map(|&v| 1.0 / (v as f64 + BN_EPS).sqrt() as f32).collect();
-            let scale = Tensor::from_vec(scale, (1, c, 1, 1), &Device::Cpu).ctx(ctx)?.mul(&w).ctx(ctx)?;
+            let scale: Vec<f32> = v
+                .iter()
+                .map(|&v| 1.0 / (v as f64 + BN_EPS).sqrt() as f32)
+                .collect();
+            let scale = Tensor::from_vec(scale, (1, c, 1, 1), &Device::Cpu)
+                .ctx(ctx)?
+                .mul(&w)
+                .ctx(ctx)?;
             let mean = Tensor::from_slice(m, (1, c, 1, 1), &Device::Cpu).ctx(ctx)?;
             let shift = b.sub(&mean.mul(&scale).ctx(ctx)?).ctx(ctx)?;
-            x.broadcast_mul(&scale).ctx(ctx)?.broadcast_add(&shift).ctx(ctx)
+            x.broadcast_mul(&scale)
+                .ctx(ctx)?
+                .broadcast_add(&shift)
+                .ctx(ctx)
         }
     }
 
@@ -215,7 +312,11 @@ impl Net {
 
     /// Standardised 3J coordinates for a batch `x` of shape [N, 3, S, S]; in training also the
     /// batch statistics of every BatchNorm.
-    pub(crate) fn forward(&self, x: &Tensor, train: bool) -> Result<(Tensor, Vec<BnBatch>), DeconvError> {
+    pub(crate) fn forward(
+        &self,
+        x: &Tensor,
+        train: bool,
+    ) -> Result<(Tensor, Vec<BnBatch>), DeconvError> {
         let cfg = &self.cfg;
         let mut st = Vec::new();
         let mut h = self.conv(x, "stem.conv", 2)?;
@@ -231,14 +332,23 @@ impl Net {
                 let cout = if cfg.bottleneck { 4 * width } else { width };
                 let r = if cfg.bottleneck {
                     let r = self.conv(&h, &format!("{p}.conv1"), 1)?;
-                    let r = self.bn(&r, &format!("{p}.bn1"), train, &mut st)?.relu().ctx("relu")?;
+                    let r = self
+                        .bn(&r, &format!("{p}.bn1"), train, &mut st)?
+                        .relu()
+                        .ctx("relu")?;
                     let r = self.conv(&r, &format!("{p}.conv2"), stride)?;
-                    let r = self.bn(&r, &format!("{p}.bn2"), train, &mut st)?.relu().ctx("relu")?;
+                    let r = self
+                        .bn(&r, &format!("{p}.bn2"), train, &mut st)?
+                        .relu()
+                        .ctx("relu")?;
                     let r = self.conv(&r, &format!("{p}.conv3"), 1)?;
                     self.bn(&r, &format!("{p}.bn3"), train, &mut st)?
                 } else {
                     let r = self.conv(&h, &format!("{p}.conv1"), stride)?;
-                    let r = self.bn(&r, &format!("{p}.bn1"), train, &mut st)?.relu().ctx("relu")?;
+                    let r = self
+                        .bn(&r, &format!("{p}.bn1"), train, &mut st)?
+                        .relu()
+                        .ctx("relu")?;
                     let r = self.conv(&r, &format!("{p}.conv2"), 1)?;
                     self.bn(&r, &format!("{p}.bn2"), train, &mut st)?
                 };
@@ -255,19 +365,31 @@ impl Net {
         for d in 0..cfg.deconv_layers {
             let w = self.p(&format!("deconv{d}.weight"))?;
             h = h.conv_transpose2d(w, 1, 0, 2, 1).ctx("deconvolution")?;
-            h = self.bn(&h, &format!("deconv{d}.bn"), train, &mut st)?.relu().ctx("relu")?;
+            h = self
+                .bn(&h, &format!("deconv{d}.bn"), train, &mut st)?
+                .relu()
+                .ctx("relu")?;
         }
         let ctx = "head";
         let hw = self.p("head.conv.weight")?;
-        let hb = self.p("head.conv.bias")?.reshape((1, cfg.head_channels, 1, 1)).ctx(ctx)?;
-        h = h.conv2d(hw, 0, 1, 1, 1).ctx(ctx)?.broadcast_add(&hb).ctx(ctx)?;
+        let hb = self
+            .p("head.conv.bias")?
+            .reshape((1, cfg.head_channels, 1, 1))
+            .ctx(ctx)?;
+        h = h
+            .conv2d(hw, 0, 1, 1, 1)
+            .ctx(ctx)?
+            .broadcast_add(&hb)
+            .ctx(ctx)?;
         let size = h.dim(2).ctx(ctx)?;
         let pool = size / cfg.head_grid;
         if pool > 1 {
             h = h.avg_pool2d(pool).ctx(ctx)?;
         }
         let n = h.dim(0).ctx(ctx)?;
-        let flat = h.reshape((n, cfg.head_channels * cfg.head_grid * cfg.head_grid)).ctx(ctx)?;
+        let flat = h
+            .reshape((n, cfg.head_channels * cfg.head_grid * cfg.head_grid))
+            .ctx(ctx)?;
         let out = flat
             .matmul(&self.p("head.fc.weight")?.t().ctx(ctx)?)
             .ctx(ctx)?
@@ -280,9 +402,21 @@ impl Net {
     pub(crate) fn update_bn(&mut self, stats: &[BnBatch]) -> Result<(), DeconvError> {
         let m = self.cfg.bn_momentum as f32;
         for (name, mean, var, n) in stats {
-            let mean = mean.flatten_all().ctx("bn stats")?.to_vec1::<f32>().ctx("bn stats")?;
-            let var = var.flatten_all().ctx("bn stats")?.to_vec1::<f32>().ctx("bn stats")?;
-            let unbias = if *n > 1 { *n as f32 / (*n as f32 - 1.0) } else { 1.0 };
+            let mean = mean
+                .flatten_all()
+                .ctx("bn stats")?
+                .to_vec1::<f32>()
+                .ctx("bn stats")?;
+            let var = var
+                .flatten_all()
+                .ctx("bn stats")?
+                .to_vec1::<f32>()
+                .ctx("bn stats")?;
+            let unbias = if *n > 1 {
+                *n as f32 / (*n as f32 - 1.0)
+            } else {
+                1.0
+            };
             if let Some((rm, rv)) = self.running.get_mut(name) {
                 for i in 0..rm.len() {
                     rm[i] = (1.0 - m) * rm[i] + m * mean[i];
@@ -300,20 +434,33 @@ impl Net {
             v.push((n.clone(), self.vars[n].as_tensor().clone()));
         }
         for (n, (m, r)) in &self.running {
-            v.push((format!("{n}.running_mean"), Tensor::from_slice(m, m.len(), &Device::Cpu).ctx("saving")?));
-            v.push((format!("{n}.running_var"), Tensor::from_slice(r, r.len(), &Device::Cpu).ctx("saving")?));
+            v.push((
+                format!("{n}.running_mean"),
+                Tensor::from_slice(m, m.len(), &Device::Cpu).ctx("saving")?,
+            ));
+            v.push((
+                format!("{n}.running_var"),
+                Tensor::from_slice(r, r.len(), &Device::Cpu).ctx("saving")?,
+            ));
         }
         Ok(v)
     }
 
     /// Inverse of [`Net::tensors`].
-    pub(crate) fn from_saved(cfg: &Config, dim: usize, mut t: BTreeMap<String, Tensor>, path: &Path) -> Result<Net, DeconvError> {
+    pub(crate) fn from_saved(
+        cfg: &Config,
+        dim: usize,
+        mut t: BTreeMap<String, Tensor>,
+        path: &Path,
+    ) -> Result<Net, DeconvError> {
         let layout = Layout::new(cfg, dim);
         let mut running = BTreeMap::new();
         for (n, _) in &layout.bns {
             let mut get = |suffix: &str| -> Result<Vec<f32>, DeconvError> {
                 let key = format!("{n}.{suffix}");
-                let x = t.remove(&key).ok_or_else(|| DeconvError::artifact(path, format!("missing tensor {key}")))?;
+                let x = t
+                    .remove(&key)
+                    .ok_or_else(|| DeconvError::artifact(path, format!("missing tensor {key}")))?;
                 x.to_dtype(candle_core::DType::F32)
                     .and_then(|x| x.flatten_all())
                     .and_then(|x| x.to_vec1::<f32>())

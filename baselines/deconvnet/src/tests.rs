@@ -24,7 +24,13 @@ fn jpeg(a: f64, b: f64) -> Vec<u8> {
             px.copy_from_slice(&[v as u8, (v * 0.8) as u8, (v * 0.6) as u8]);
         }
     }
-    let mut m = Mat::new_rows_cols_with_default(H as i32, W as i32, opencv::core::CV_8UC3, Scalar::all(0.0)).unwrap();
+    let mut m = Mat::new_rows_cols_with_default(
+        H as i32,
+        W as i32,
+        opencv::core::CV_8UC3,
+        Scalar::all(0.0),
+    )
+    .unwrap();
     m.data_bytes_mut().unwrap().copy_from_slice(&buf);
     let mut out = Vector::<u8>::new();
     opencv::imgcodecs::imencode(".jpg", &m, &mut out, &Vector::new()).unwrap();
@@ -35,7 +41,11 @@ fn pose(a: f64, b: f64, joints: usize) -> Pose {
     (0..joints)
         .map(|j| {
             let t = j as f64 / joints as f64;
-            [0.2 * a * (1.0 + t), -0.5 + b * t, 1.0 - 2.0 * t + 0.3 * a * b]
+            [
+                0.2 * a * (1.0 + t),
+                -0.5 + b * t,
+                1.0 - 2.0 * t + 0.3 * a * b,
+            ]
         })
         .collect()
 }
@@ -47,9 +57,16 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
     let mut poses = Vec::new();
     let mut jpegs = Vec::new();
     for t in 0..frames {
-        let (a, b) = (rng.random::<f64>() * 2.0 - 1.0, rng.random::<f64>() * 2.0 - 1.0);
+        let (a, b) = (
+            rng.random::<f64>() * 2.0 - 1.0,
+            rng.random::<f64>() * 2.0 - 1.0,
+        );
         // One frame without a defined person-centric pose: must be skipped, not trained on.
-        poses.push(if t == 3 { vec![[f64::NAN; 3]; j] } else { pose(a, b, j) });
+        poses.push(if t == 3 {
+            vec![[f64::NAN; 3]; j]
+        } else {
+            pose(a, b, j)
+        });
         jpegs.push(jpeg(a, b));
     }
     let meta = SequenceMeta {
@@ -113,7 +130,8 @@ fn learns_the_blob_and_reloads_identically() {
     let progress = |d: usize, t: usize, l: f64| calls.lock().unwrap().push((d, t, l));
     // The small network on 32x32 frames (a 2x2 backbone output, 16x16 after the deconvolutions)
     // keeps the test well under a minute.
-    let cfg = serde_json::json!({"preset": "small", "epochs": 10, "input_size": 32, "lr_steps": []});
+    let cfg =
+        serde_json::json!({"preset": "small", "epochs": 10, "input_size": 32, "lr_steps": []});
     let (model, card) = train_model(&train_set, Some(&cfg), 7, dir.path(), &progress).unwrap();
     assert_eq!(card.method, "deconvnet");
     let calls = calls.into_inner().unwrap();
@@ -121,13 +139,20 @@ fn learns_the_blob_and_reloads_identically() {
     assert_eq!(calls.last().unwrap().0, 10);
     let losses: Vec<f64> = calls.iter().map(|c| c.2).collect();
     assert!(losses[9] < 0.5 * losses[0], "loss did not fall: {losses:?}");
-    assert_eq!(card.parameters["captures"]["kinect"]["training_frames"], 318);
+    assert_eq!(
+        card.parameters["captures"]["kinect"]["training_frames"],
+        318
+    );
 
     // Held out: better than the mean training pose.
     let pred = model.predict_frames(&test_seq, &test_jpegs).unwrap();
     assert_eq!(pred.len(), 120);
     let j = Capture::Kinect.joint_set().len();
-    let all: Vec<&Pose> = train_set.iter().flat_map(|(s, _)| s.wearer_pc.iter()).filter(|p| p[0][0].is_finite()).collect();
+    let all: Vec<&Pose> = train_set
+        .iter()
+        .flat_map(|(s, _)| s.wearer_pc.iter())
+        .filter(|p| p[0][0].is_finite())
+        .collect();
     let mean: Pose = (0..j)
         .map(|k| {
             let m = |d: usize| all.iter().map(|p| p[k][d]).sum::<f64>() / all.len() as f64;
@@ -137,7 +162,10 @@ fn learns_the_blob_and_reloads_identically() {
     let base = mse(&vec![mean; 120], &test_seq.wearer_pc);
     let ours = mse(&pred, &test_seq.wearer_pc);
     eprintln!("losses {losses:?}; held-out MSE {ours:.5} vs mean pose {base:.5}");
-    assert!(ours < 0.1 * base, "held-out MSE {ours} not below a tenth of the mean-pose MSE {base}");
+    assert!(
+        ours < 0.1 * base,
+        "held-out MSE {ours} not below a tenth of the mean-pose MSE {base}"
+    );
 
     // Save / reload: bit-identical predictions.
     let loaded = load(dir.path()).unwrap();
@@ -157,10 +185,14 @@ fn resume_matches_an_uninterrupted_run() {
     train(&train_set, Some(&tiny(2)), 3, a.path(), &no_progress).unwrap();
     let card = train(&train_set, Some(&tiny(3)), 3, a.path(), &no_progress).unwrap();
     assert_eq!(card.parameters["captures"]["kinect"]["epochs_resumed"], 2);
-    let (fresh, card_b) = train_model(&train_set, Some(&tiny(3)), 3, b.path(), &no_progress).unwrap();
+    let (fresh, card_b) =
+        train_model(&train_set, Some(&tiny(3)), 3, b.path(), &no_progress).unwrap();
     assert_eq!(card_b.parameters["captures"]["kinect"]["epochs_resumed"], 0);
     let resumed = load(a.path()).unwrap();
-    assert_eq!(fresh.predict_frames(&test_seq, &test_jpegs).unwrap(), resumed.predict_frames(&test_seq, &test_jpegs).unwrap());
+    assert_eq!(
+        fresh.predict_frames(&test_seq, &test_jpegs).unwrap(),
+        resumed.predict_frames(&test_seq, &test_jpegs).unwrap()
+    );
     // A different seed is a different run: the checkpoint is not resumed.
     let card_c = train(&train_set, Some(&tiny(3)), 4, a.path(), &no_progress).unwrap();
     assert_eq!(card_c.parameters["captures"]["kinect"]["epochs_resumed"], 0);
@@ -181,7 +213,8 @@ fn config_errors_are_clear() {
     let paper = Config::from_json(Some(&serde_json::json!({"preset": "paper"}))).unwrap();
     assert_eq!(paper, Config::paper());
     assert_eq!(paper.output_size(), 64);
-    let over = Config::from_json(Some(&serde_json::json!({"preset": "paper", "epochs": 2}))).unwrap();
+    let over =
+        Config::from_json(Some(&serde_json::json!({"preset": "paper", "epochs": 2}))).unwrap();
     assert_eq!((over.epochs, over.input_size), (2, 256));
     // ResNet-50's parameter count (backbone without fc: 23.5M) plus the deconvolutions.
     let n = net::Layout::new(&paper, 75).parameter_count();
@@ -191,13 +224,26 @@ fn config_errors_are_clear() {
 #[test]
 fn input_errors_name_sequence_and_frame() {
     let dir = tempfile::tempdir().unwrap();
-    assert!(matches!(train(&[], None, 1, dir.path(), &no_progress), Err(DeconvError::NoTrainingData)));
+    assert!(matches!(
+        train(&[], None, 1, dir.path(), &no_progress),
+        Err(DeconvError::NoTrainingData)
+    ));
     let (seq, mut jpegs) = sequence("bad", 8, 9);
     jpegs[5] = b"not a jpeg".to_vec();
-    let e = train(&[(seq.clone(), jpegs.clone())], None, 1, dir.path(), &no_progress).unwrap_err().to_string();
+    let e = train(
+        &[(seq.clone(), jpegs.clone())],
+        None,
+        1,
+        dir.path(),
+        &no_progress,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("bad") && e.contains("frame 6"), "{e}");
     jpegs.pop();
-    let e = train(&[(seq, jpegs)], None, 1, dir.path(), &no_progress).unwrap_err().to_string();
+    let e = train(&[(seq, jpegs)], None, 1, dir.path(), &no_progress)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("8 frames but 7 images"), "{e}");
     assert!(!dir.path().join("model.json").exists());
     let e = load(dir.path()).err().unwrap().to_string();

@@ -26,7 +26,12 @@ use you2me_model::{load, train, OtSource};
 /// CPU seconds (user + system) of this process so far, from /proc (Linux; 0 elsewhere).
 fn cpu_seconds() -> f64 {
     let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
     let t = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     (t(11) + t(12)) / 100.0
 }
@@ -46,7 +51,12 @@ fn run(preset: &'static str) -> Result {
     let out = dir.path().join(preset);
     let (train_seqs, epochs, window, batch) = match preset {
         // one sequence giving exactly B windows of W frames: one batch per epoch
-        "paper" => (vec![sequence(&SynthOptions::new("bench", 512 + 31 * 32, 1))], 4usize, 512usize, 32usize),
+        "paper" => (
+            vec![sequence(&SynthOptions::new("bench", 512 + 31 * 32, 1))],
+            4usize,
+            512usize,
+            32usize,
+        ),
         _ => (sequences("bench", 6, 500, 1, true), 3, 64, 8),
     };
     let cfg = serde_json::json!({"preset": preset, "epochs": epochs});
@@ -54,28 +64,43 @@ fn run(preset: &'static str) -> Result {
     let start = Instant::now();
     let record = |e: usize, total: usize, loss: f64| {
         stamps.lock().unwrap().push((Instant::now(), e));
-        eprintln!("  {preset}: epoch {e}/{total} loss {loss:.3} at {:.1}s", start.elapsed().as_secs_f64());
+        eprintln!(
+            "  {preset}: epoch {e}/{total} loss {loss:.3} at {:.1}s",
+            start.elapsed().as_secs_f64()
+        );
     };
     let card = train("ours", &train_seqs, Some(&cfg), 1, &out, &record).expect("training");
     let total_s = start.elapsed().as_secs_f64();
     let stamps = stamps.into_inner().unwrap();
-    let windows = card.parameters["captures"]["kinect"]["windows"].as_u64().unwrap_or(0) as usize;
+    let windows = card.parameters["captures"]["kinect"]["windows"]
+        .as_u64()
+        .unwrap_or(0) as usize;
     let frames_per_epoch = windows * window;
     let (train_fps, note) = match preset {
         "paper" => {
             // networks train one after the other: upper epochs 1-4, then lower epochs 1-4
             let median_step = |net: usize| {
-                let mut d: Vec<f64> = (1..epochs).map(|e| (stamps[net * epochs + e].0 - stamps[net * epochs + e - 1].0).as_secs_f64()).collect();
+                let mut d: Vec<f64> = (1..epochs)
+                    .map(|e| {
+                        (stamps[net * epochs + e].0 - stamps[net * epochs + e - 1].0).as_secs_f64()
+                    })
+                    .collect();
                 d.sort_by(f64::total_cmp);
                 d[d.len() / 2]
             };
             let t = median_step(0) + median_step(1);
-            (frames_per_epoch as f64 / t, format!("median step of B={batch} x W={window} per network"))
+            (
+                frames_per_epoch as f64 / t,
+                format!("median step of B={batch} x W={window} per network"),
+            )
         }
         _ => {
             // networks train side by side: epochs 2 and 3 of both end at stamps 2..6
             let t = stamps[5].0 - stamps[1].0;
-            (2.0 * frames_per_epoch as f64 / t.as_secs_f64(), format!("{windows} windows x W={window}, epochs 2-3 timed"))
+            (
+                2.0 * frames_per_epoch as f64 / t.as_secs_f64(),
+                format!("{windows} windows x W={window}, epochs 2-3 timed"),
+            )
         }
     };
     let model = load(&out).expect("loading");
@@ -85,12 +110,22 @@ fn run(preset: &'static str) -> Result {
     let c0 = cpu_seconds();
     for _ in 0..3 {
         let s = Instant::now();
-        let p = model.predict_with(&test, &OtSource::OpenPose).expect("prediction");
+        let p = model
+            .predict_with(&test, &OtSource::OpenPose)
+            .expect("prediction");
         best = best.min(s.elapsed().as_secs_f64());
         assert_eq!(p.len(), n);
     }
     let cpu = (cpu_seconds() - c0) / 3.0;
-    Result { preset, infer_fps: n as f64 / best, infer_cpu_per_frame_ms: cpu / n as f64 * 1e3, infer_frames: n, train_fps, train_note: note, train_total_s: total_s }
+    Result {
+        preset,
+        infer_fps: n as f64 / best,
+        infer_cpu_per_frame_ms: cpu / n as f64 * 1e3,
+        infer_frames: n,
+        train_fps,
+        train_note: note,
+        train_total_s: total_s,
+    }
 }
 
 fn main() {
@@ -101,13 +136,20 @@ fn main() {
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         std::env::set_var("CANDLE_NUM_THREADS", "1");
     }
-    let pairs: usize = std::env::var("YOU2ME_BENCH_PAIRS").ok().and_then(|v| v.parse().ok()).filter(|&n| n > 0).unwrap_or(5);
+    let pairs: usize = std::env::var("YOU2ME_BENCH_PAIRS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(5);
     let threads = rayon::current_num_threads();
     eprintln!("you2me-model speed, {threads} threads");
     let small = run("small");
     // The paper preset's training against the same step in PyTorch, interleaved A B A B so
     // that a minute of hypervisor steal hits both sides alike.
-    let has_torch = std::process::Command::new("python3").args(["-c", "import torch"]).output().is_ok_and(|o| o.status.success());
+    let has_torch = std::process::Command::new("python3")
+        .args(["-c", "import torch"])
+        .output()
+        .is_ok_and(|o| o.status.success());
     let steal = Steal::start();
     let mut paper = Vec::new();
     let mut ratios = Vec::new();
@@ -134,7 +176,13 @@ fn main() {
     for r in [&small, &median_paper] {
         println!(
             "| {} | {:.0} ({}-frame sequence) | {:.3} | {:.0} ({}) | {:.1} |",
-            r.preset, r.infer_fps, r.infer_frames, r.infer_cpu_per_frame_ms, r.train_fps, r.train_note, r.train_total_s
+            r.preset,
+            r.infer_fps,
+            r.infer_frames,
+            r.infer_cpu_per_frame_ms,
+            r.train_fps,
+            r.train_note,
+            r.train_total_s
         );
     }
     if ratios.is_empty() {
@@ -152,14 +200,23 @@ fn main() {
         None => println!("steal during the paper runs: unknown (no /proc/stat)"),
     }
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!("\nload average at the end: {}", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    println!(
+        "\nload average at the end: {}",
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
 }
 
 /// Training frames/s of the PyTorch reference script, if python3 has torch.
 fn pytorch_training_fps() -> Option<f64> {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/pytorch_reference.py");
     let threads = rayon::current_num_threads().to_string();
-    let out = std::process::Command::new("python3").args([script, "--threads", &threads]).output().ok()?;
+    let out = std::process::Command::new("python3")
+        .args([script, "--threads", &threads])
+        .output()
+        .ok()?;
     let text = String::from_utf8_lossy(&out.stdout);
     eprint!("{text}");
     let line = text.lines().find(|l| l.starts_with("training:"))?;

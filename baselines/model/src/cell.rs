@@ -99,7 +99,13 @@ fn forward_body(g: &mut [f32], c: &mut [f32], h: &mut [f32]) {
         *v = tanh(*v);
     }
     let (i, f) = i_f.split_at(d);
-    for ((((c, h), i), f), (gg, o)) in c.iter_mut().zip(h.iter_mut()).zip(i).zip(f).zip(gg.iter().zip(o.iter())) {
+    for ((((c, h), i), f), (gg, o)) in c
+        .iter_mut()
+        .zip(h.iter_mut())
+        .zip(i)
+        .zip(f)
+        .zip(gg.iter().zip(o.iter()))
+    {
         let cn = *f * *c + *i * *gg;
         *c = cn;
         *h = *o * tanh(cn);
@@ -111,7 +117,14 @@ fn forward_body(g: &mut [f32], c: &mut [f32], h: &mut [f32]) {
 /// one (zeros at t = 0); `dh` [D] is the total gradient of h. `dc` [D] holds the gradient
 /// flowing into c from the next frame on entry and the one flowing into c_prev on return;
 /// `dg` [4D] receives the gradient of the gate pre-activations.
-pub fn backward(acts: &[f32], c: &[f32], c_prev: &[f32], dh: &[f32], dc: &mut [f32], dg: &mut [f32]) {
+pub fn backward(
+    acts: &[f32],
+    c: &[f32],
+    c_prev: &[f32],
+    dh: &[f32],
+    dc: &mut [f32],
+    dg: &mut [f32],
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -130,18 +143,39 @@ pub fn backward(acts: &[f32], c: &[f32], c_prev: &[f32], dh: &[f32], dc: &mut [f
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn backward_avx512(acts: &[f32], c: &[f32], c_prev: &[f32], dh: &[f32], dc: &mut [f32], dg: &mut [f32]) {
+unsafe fn backward_avx512(
+    acts: &[f32],
+    c: &[f32],
+    c_prev: &[f32],
+    dh: &[f32],
+    dc: &mut [f32],
+    dg: &mut [f32],
+) {
     backward_body(acts, c, c_prev, dh, dc, dg)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn backward_avx2(acts: &[f32], c: &[f32], c_prev: &[f32], dh: &[f32], dc: &mut [f32], dg: &mut [f32]) {
+unsafe fn backward_avx2(
+    acts: &[f32],
+    c: &[f32],
+    c_prev: &[f32],
+    dh: &[f32],
+    dc: &mut [f32],
+    dg: &mut [f32],
+) {
     backward_body(acts, c, c_prev, dh, dc, dg)
 }
 
 #[inline(always)]
-fn backward_body(acts: &[f32], c: &[f32], c_prev: &[f32], dh: &[f32], dc: &mut [f32], dg: &mut [f32]) {
+fn backward_body(
+    acts: &[f32],
+    c: &[f32],
+    c_prev: &[f32],
+    dh: &[f32],
+    dc: &mut [f32],
+    dg: &mut [f32],
+) {
     let d = c.len();
     let (i, rest) = acts[..4 * d].split_at(d);
     let (f, rest) = rest.split_at(d);
@@ -183,16 +217,26 @@ mod tests {
         assert_eq!(tanh(-50.0), -1.0);
         for k in -400..400 {
             let x = k as f32 * 0.025;
-            assert!((tanh(x) as f64 - (x as f64).tanh()).abs() < 3e-7, "tanh({x})");
-            assert!((sigmoid(x) as f64 - 1.0 / (1.0 + (-x as f64).exp())).abs() < 2e-7, "sigmoid({x})");
+            assert!(
+                (tanh(x) as f64 - (x as f64).tanh()).abs() < 3e-7,
+                "tanh({x})"
+            );
+            assert!(
+                (sigmoid(x) as f64 - 1.0 / (1.0 + (-x as f64).exp())).abs() < 2e-7,
+                "sigmoid({x})"
+            );
         }
     }
 
     #[test]
     fn every_instruction_set_gives_the_same_bits() {
         let d = 37;
-        let g0: Vec<f32> = (0..4 * d).map(|i| ((i * 7919 % 211) as f32 - 105.0) / 17.0).collect();
-        let c0: Vec<f32> = (0..d).map(|i| ((i * 31 % 23) as f32 - 11.0) / 7.0).collect();
+        let g0: Vec<f32> = (0..4 * d)
+            .map(|i| ((i * 7919 % 211) as f32 - 105.0) / 17.0)
+            .collect();
+        let c0: Vec<f32> = (0..d)
+            .map(|i| ((i * 31 % 23) as f32 - 11.0) / 7.0)
+            .collect();
         type Fwd<'a> = &'a dyn Fn(&mut [f32], &mut [f32], &mut [f32]);
         type Bwd<'a> = &'a dyn Fn(&[f32], &[f32], &[f32], &[f32], &mut [f32], &mut [f32]);
         let run = |fwd: Fwd, bwd: Bwd| {
@@ -203,12 +247,23 @@ mod tests {
             bwd(&g, &c, &c0, &h, &mut dc, &mut dg);
             (g, c, h, dc, dg)
         };
-        let want = run(&|g, c, h| forward_body(g, c, h), &|a, c, p, dh, dc, dg| backward_body(a, c, p, dh, dc, dg));
-        assert_eq!(run(&|g, c, h| forward(g, c, h), &|a, c, p, dh, dc, dg| backward(a, c, p, dh, dc, dg)), want);
+        let want = run(&|g, c, h| forward_body(g, c, h), &|a, c, p, dh, dc, dg| {
+            backward_body(a, c, p, dh, dc, dg)
+        });
+        assert_eq!(
+            run(
+                &|g, c, h| forward(g, c, h),
+                &|a, c, p, dh, dc, dg| backward(a, c, p, dh, dc, dg)
+            ),
+            want
+        );
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 is present (checked).
-            let got = run(&|g, c, h| unsafe { forward_avx2(g, c, h) }, &|a, c, p, dh, dc, dg| unsafe { backward_avx2(a, c, p, dh, dc, dg) });
+            let got = run(
+                &|g, c, h| unsafe { forward_avx2(g, c, h) },
+                &|a, c, p, dh, dc, dg| unsafe { backward_avx2(a, c, p, dh, dc, dg) },
+            );
             assert_eq!(got, want);
         }
     }

@@ -39,7 +39,13 @@ pub enum OtInput {
 impl OtInput {
     /// Whether the input is computed from the 2D keypoints (and so takes the OpenPose source).
     pub fn is_keypoints(self) -> bool {
-        matches!(self, OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted)
+        matches!(
+            self,
+            OtInput::Openpose
+                | OtInput::OpenposeCentred
+                | OtInput::OpenposeArticulation
+                | OtInput::OpenposeLifted
+        )
     }
 }
 
@@ -150,24 +156,44 @@ impl Config {
 
     /// Resolve a config value: `None`/`null` = the paper preset; an object = its `preset`
     /// (default `paper`) with the other keys overriding.
-    pub fn from_json(method: &str, value: Option<&serde_json::Value>) -> Result<Config, ModelError> {
+    pub fn from_json(
+        method: &str,
+        value: Option<&serde_json::Value>,
+    ) -> Result<Config, ModelError> {
         let obj = match value {
             None | Some(serde_json::Value::Null) => serde_json::Map::new(),
             Some(serde_json::Value::Object(o)) => o.clone(),
             Some(other) => {
-                return Err(ModelError::config(method, format!("expected a JSON object, got {other}")));
+                return Err(ModelError::config(
+                    method,
+                    format!("expected a JSON object, got {other}"),
+                ));
             }
         };
         let preset = match obj.get("preset") {
             None => "paper".to_string(),
             Some(serde_json::Value::String(s)) => s.clone(),
-            Some(other) => return Err(ModelError::config(method, format!("`preset` must be a string, got {other}"))),
+            Some(other) => {
+                return Err(ModelError::config(
+                    method,
+                    format!("`preset` must be a string, got {other}"),
+                ))
+            }
         };
-        let base = Config::preset(&preset)
-            .ok_or_else(|| ModelError::config(method, format!("unknown preset {preset:?}; use \"paper\" or \"small\"")))?;
+        let base = Config::preset(&preset).ok_or_else(|| {
+            ModelError::config(
+                method,
+                format!("unknown preset {preset:?}; use \"paper\" or \"small\""),
+            )
+        })?;
         let mut merged = match serde_json::to_value(&base) {
             Ok(serde_json::Value::Object(m)) => m,
-            _ => return Err(ModelError::config(method, "internal: preset did not serialise to an object")),
+            _ => {
+                return Err(ModelError::config(
+                    method,
+                    "internal: preset did not serialise to an object",
+                ))
+            }
         };
         for (k, v) in obj {
             merged.insert(k, v);
@@ -192,25 +218,49 @@ impl Config {
         ];
         for (name, v) in positive {
             if v == 0 {
-                return Err(ModelError::config(method, format!("`{name}` must be at least 1")));
+                return Err(ModelError::config(
+                    method,
+                    format!("`{name}` must be at least 1"),
+                ));
             }
         }
-        let finite_pos = [("lr", self.lr), ("lr_late", self.lr_late), ("adam_eps", self.adam_eps), ("bn_eps", self.bn_eps)];
+        let finite_pos = [
+            ("lr", self.lr),
+            ("lr_late", self.lr_late),
+            ("adam_eps", self.adam_eps),
+            ("bn_eps", self.bn_eps),
+        ];
         for (name, v) in finite_pos {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ModelError::config(method, format!("`{name}` must be a positive number, got {v}")));
+                return Err(ModelError::config(
+                    method,
+                    format!("`{name}` must be a positive number, got {v}"),
+                ));
             }
         }
-        for (name, v) in [("adam_beta1", self.adam_beta1), ("adam_beta2", self.adam_beta2), ("bn_momentum", self.bn_momentum)] {
+        for (name, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+            ("bn_momentum", self.bn_momentum),
+        ] {
             if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                return Err(ModelError::config(method, format!("`{name}` must be in [0, 1), got {v}")));
+                return Err(ModelError::config(
+                    method,
+                    format!("`{name}` must be in [0, 1), got {v}"),
+                ));
             }
         }
         if !(self.prev_noise.is_finite() && (0.0..=1.0).contains(&self.prev_noise)) {
-            return Err(ModelError::config(method, format!("`prev_noise` must be in [0, 1], got {}", self.prev_noise)));
+            return Err(ModelError::config(
+                method,
+                format!("`prev_noise` must be in [0, 1], got {}", self.prev_noise),
+            ));
         }
         if !(self.clip_grad_norm.is_finite() && self.clip_grad_norm >= 0.0) {
-            return Err(ModelError::config(method, format!("`clip_grad_norm` must be >= 0, got {}", self.clip_grad_norm)));
+            return Err(ModelError::config(
+                method,
+                format!("`clip_grad_norm` must be >= 0, got {}", self.clip_grad_norm),
+            ));
         }
         Ok(())
     }
@@ -248,34 +298,69 @@ mod tests {
     fn presets_overrides_and_errors() {
         let c = Config::from_json("ours", None).unwrap();
         assert_eq!(c, Config::paper());
-        assert_eq!((c.embed, c.hidden, c.k_upper, c.k_lower, c.window, c.batch, c.epochs), (256, 512, 700, 100, 512, 32, 20));
+        assert_eq!(
+            (c.embed, c.hidden, c.k_upper, c.k_lower, c.window, c.batch, c.epochs),
+            (256, 512, 700, 100, 512, 32, 20)
+        );
         assert_eq!(c.early_epochs(), 10);
         assert_eq!(c.lr_at(9), 1e-3);
         assert_eq!(c.lr_at(10), 1e-4);
-        let s = Config::from_json("ours", Some(&serde_json::json!({"preset": "small", "epochs": 3, "ot_input": "gt3d"}))).unwrap();
+        let s = Config::from_json(
+            "ours",
+            Some(&serde_json::json!({"preset": "small", "epochs": 3, "ot_input": "gt3d"})),
+        )
+        .unwrap();
         assert_eq!(s.hidden, 64);
         assert_eq!(s.epochs, 3);
         assert_eq!(s.ot_input, OtInput::Gt3d);
-        for (name, input) in [("openpose_centred", OtInput::OpenposeCentred), ("openpose_articulation", OtInput::OpenposeArticulation), ("openpose_lifted", OtInput::OpenposeLifted)] {
-            let c = Config::from_json("ours", Some(&serde_json::json!({"ot_input": name}))).unwrap();
+        for (name, input) in [
+            ("openpose_centred", OtInput::OpenposeCentred),
+            ("openpose_articulation", OtInput::OpenposeArticulation),
+            ("openpose_lifted", OtInput::OpenposeLifted),
+        ] {
+            let c =
+                Config::from_json("ours", Some(&serde_json::json!({"ot_input": name}))).unwrap();
             assert_eq!(c.ot_input, input);
             assert!(input.is_keypoints());
         }
-        let bad = Config::from_json("ours", Some(&serde_json::json!({"hiden": 3}))).unwrap_err().to_string();
+        let bad = Config::from_json("ours", Some(&serde_json::json!({"hiden": 3})))
+            .unwrap_err()
+            .to_string();
         assert!(bad.contains("hiden"), "{bad}");
         assert!(Config::from_json("ours", Some(&serde_json::json!({"preset": "huge"}))).is_err());
         assert!(Config::from_json("ours", Some(&serde_json::json!({"batch": 0}))).is_err());
         assert!(Config::from_json("ours", Some(&serde_json::json!([1]))).is_err());
         assert!(Config::from_json("ours", Some(&serde_json::json!({"prev_noise": 1.5}))).is_err());
-        assert_eq!(Config::from_json("ours", Some(&serde_json::json!({"prev_noise": 0.25}))).unwrap().prev_noise, 0.25);
+        assert_eq!(
+            Config::from_json("ours", Some(&serde_json::json!({"prev_noise": 0.25})))
+                .unwrap()
+                .prev_noise,
+            0.25
+        );
         // configs written before prev_noise existed still read, as pure teacher forcing
         let mut old = serde_json::to_value(Config::small()).unwrap();
         old.as_object_mut().unwrap().remove("prev_noise");
-        assert_eq!(serde_json::from_value::<Config>(old).unwrap().prev_noise, 0.0);
+        assert_eq!(
+            serde_json::from_value::<Config>(old).unwrap().prev_noise,
+            0.0
+        );
         // epochs do not change the resume key; anything else does
-        let a = Config { epochs: 1, ..Config::small() };
-        let b = Config { epochs: 2, ..Config::small() };
+        let a = Config {
+            epochs: 1,
+            ..Config::small()
+        };
+        let b = Config {
+            epochs: 2,
+            ..Config::small()
+        };
         assert_eq!(a.resume_key(), b.resume_key());
-        assert_ne!(a.resume_key(), Config { hidden: 65, ..a.clone() }.resume_key());
+        assert_ne!(
+            a.resume_key(),
+            Config {
+                hidden: 65,
+                ..a.clone()
+            }
+            .resume_key()
+        );
     }
 }

@@ -14,12 +14,19 @@ pub enum ModelError {
     #[error("cannot train {method}: no training sequences were given")]
     NoTrainingData { method: String },
     #[error("cannot train {method} on {capture}: {message}")]
-    Training { method: String, capture: Capture, message: String },
+    Training {
+        method: String,
+        capture: Capture,
+        message: String,
+    },
     #[error("sequence {sequence}: {message}")]
     Sequence { sequence: String, message: String },
     /// The requested o_t source cannot be used with this model or sequence.
     #[error("o_t source {source_name}: {message}")]
-    OtSource { source_name: String, message: String },
+    OtSource {
+        source_name: String,
+        message: String,
+    },
     #[error("model in {dir} has no {capture} part (it was trained without {capture} sequences); train it on data that includes {capture} sequences")]
     MissingCapture { dir: PathBuf, capture: Capture },
     #[error("{path}: {source}")]
@@ -52,22 +59,41 @@ pub enum ModelError {
 
 impl ModelError {
     pub(crate) fn config(method: &str, message: impl Into<String>) -> Self {
-        ModelError::Config { method: method.to_string(), message: message.into() }
+        ModelError::Config {
+            method: method.to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn training(method: &str, capture: Capture, message: impl Into<String>) -> Self {
-        ModelError::Training { method: method.to_string(), capture, message: message.into() }
+        ModelError::Training {
+            method: method.to_string(),
+            capture,
+            message: message.into(),
+        }
     }
     pub(crate) fn sequence(sequence: &str, message: impl Into<String>) -> Self {
-        ModelError::Sequence { sequence: sequence.to_string(), message: message.into() }
+        ModelError::Sequence {
+            sequence: sequence.to_string(),
+            message: message.into(),
+        }
     }
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        ModelError::Io { path: path.into(), source }
+        ModelError::Io {
+            path: path.into(),
+            source,
+        }
     }
     pub(crate) fn artifact(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        ModelError::Artifact { path: path.into(), message: message.into() }
+        ModelError::Artifact {
+            path: path.into(),
+            message: message.into(),
+        }
     }
     pub(crate) fn ot(source_name: &str, message: impl Into<String>) -> Self {
-        ModelError::OtSource { source_name: source_name.to_string(), message: message.into() }
+        ModelError::OtSource {
+            source_name: source_name.to_string(),
+            message: message.into(),
+        }
     }
 }
 
@@ -78,7 +104,10 @@ pub(crate) trait TensorCtx<T> {
 
 impl<T> TensorCtx<T> for candle_core::Result<T> {
     fn ctx(self, context: &str) -> Result<T, ModelError> {
-        self.map_err(|source| ModelError::Tensor { context: context.to_string(), source })
+        self.map_err(|source| ModelError::Tensor {
+            context: context.to_string(),
+            source,
+        })
     }
 }
 
@@ -93,6 +122,9 @@ pub(crate) fn to_method_error(e: ModelError, sequence: &str) -> MethodError {
         ModelError::Artifact { path, message } => MethodError::Artifact { path, message },
         ModelError::MissingCapture { dir, capture } => MethodError::MissingCapture { dir, capture },
         ModelError::Sequence { sequence, message } => MethodError::Sequence { sequence, message },
-        other => MethodError::Sequence { sequence: sequence.to_string(), message: other.to_string() },
+        other => MethodError::Sequence {
+            sequence: sequence.to_string(),
+            message: other.to_string(),
+        },
     }
 }

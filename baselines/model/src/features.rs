@@ -83,7 +83,11 @@ impl Standardiser {
     fn apply_into(&self, x: &[f64], out: &mut [f32]) {
         for (d, o) in out.iter_mut().enumerate().take(self.dim()) {
             let v = x.get(d).copied().unwrap_or(f64::NAN);
-            *o = if v.is_finite() { ((v - self.mean[d]) / self.std[d]).clamp(-Z_CLAMP, Z_CLAMP) as f32 } else { 0.0 };
+            *o = if v.is_finite() {
+                ((v - self.mean[d]) / self.std[d]).clamp(-Z_CLAMP, Z_CLAMP) as f32
+            } else {
+                0.0
+            };
         }
     }
 }
@@ -153,7 +157,11 @@ pub fn openpose_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
             if row.len() != OPENPOSE_DIM {
                 return Err(ModelError::sequence(
                     &seq.meta.sequence,
-                    format!("frame {}: OpenPose keypoints give {} numbers, expected {OPENPOSE_DIM}", i + 1, row.len()),
+                    format!(
+                        "frame {}: OpenPose keypoints give {} numbers, expected {OPENPOSE_DIM}",
+                        i + 1,
+                        row.len()
+                    ),
                 ));
             }
             Ok(row)
@@ -175,7 +183,9 @@ pub(crate) fn keypoint(row: &[f64], k: usize) -> Option<[f64; 2]> {
 pub fn centre_openpose(row: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; CENTRED_DIM];
     let point = |k: usize| keypoint(row, k);
-    let (Some(neck), Some(hip)) = (point(NECK), point(MID_HIP)) else { return out };
+    let (Some(neck), Some(hip)) = (point(NECK), point(MID_HIP)) else {
+        return out;
+    };
     let torso = ((neck[0] - hip[0]).powi(2) + (neck[1] - hip[1]).powi(2)).sqrt();
     if torso < MIN_TORSO {
         return out;
@@ -198,12 +208,19 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
     let capture = seq.meta.capture;
     let j = seq.joint_set().len();
     let inter = seq.interactee_released.as_ref().ok_or_else(|| {
-        ModelError::sequence(&seq.meta.sequence, "has no interactee 3D ground truth (needed for GT-3D o_t)")
+        ModelError::sequence(
+            &seq.meta.sequence,
+            "has no interactee 3D ground truth (needed for GT-3D o_t)",
+        )
     })?;
     if inter.len() != seq.frames() {
         return Err(ModelError::sequence(
             &seq.meta.sequence,
-            format!("has {} interactee poses for {} frames", inter.len(), seq.frames()),
+            format!(
+                "has {} interactee poses for {} frames",
+                inter.len(),
+                seq.frames()
+            ),
         ));
     }
     let nan = vec![f64::NAN; 3 * j];
@@ -212,7 +229,11 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
         if pose.len() != j {
             return Err(ModelError::sequence(
                 &seq.meta.sequence,
-                format!("frame {}: interactee pose has {} joints, expected {j}", t + 1, pose.len()),
+                format!(
+                    "frame {}: interactee pose has {} joints, expected {j}",
+                    t + 1,
+                    pose.len()
+                ),
             ));
         }
         let pc: Option<Pose> = to_person_centric(capture, pose).ok().map(|(p, _)| p);
@@ -226,17 +247,33 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
 
 /// The o_t rows a model trained with `input` consumes, from the sequence itself (`lifter`:
 /// the model's, for `openpose_lifted`).
-pub fn native_rows(input: OtInput, lifter: Option<&crate::lift::Lifter>, seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
+pub fn native_rows(
+    input: OtInput,
+    lifter: Option<&crate::lift::Lifter>,
+    seq: &SequenceData,
+) -> Result<Vec<Vec<f64>>, ModelError> {
     match input {
         OtInput::OpenposeLifted => {
             let lifter = lifter.ok_or_else(|| {
-                ModelError::sequence(&seq.meta.sequence, "internal: openpose_lifted o_t without the model's lifter")
+                ModelError::sequence(
+                    &seq.meta.sequence,
+                    "internal: openpose_lifted o_t without the model's lifter",
+                )
             })?;
-            Ok(openpose_rows(seq)?.iter().map(|r| lifter.apply(r)).collect())
+            Ok(openpose_rows(seq)?
+                .iter()
+                .map(|r| lifter.apply(r))
+                .collect())
         }
         OtInput::Openpose => openpose_rows(seq),
-        OtInput::OpenposeCentred => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)).collect()),
-        OtInput::OpenposeArticulation => Ok(openpose_rows(seq)?.iter().map(|r| centre_openpose(r)[..OPENPOSE_DIM].to_vec()).collect()),
+        OtInput::OpenposeCentred => Ok(openpose_rows(seq)?
+            .iter()
+            .map(|r| centre_openpose(r))
+            .collect()),
+        OtInput::OpenposeArticulation => Ok(openpose_rows(seq)?
+            .iter()
+            .map(|r| centre_openpose(r)[..OPENPOSE_DIM].to_vec())
+            .collect()),
         OtInput::Gt3d => gt3d_rows(seq),
     }
 }
@@ -246,12 +283,18 @@ pub fn native_rows(input: OtInput, lifter: Option<&crate::lift::Lifter>, seq: &S
 /// every frame counts.
 fn interactee_standing(seq: &SequenceData) -> Vec<bool> {
     let n = seq.frames();
-    let Some(inter) = seq.interactee_released.as_ref() else { return vec![true; n] };
+    let Some(inter) = seq.interactee_released.as_ref() else {
+        return vec![true; n];
+    };
     let set = seq.joint_set();
     let nan_pose: Pose = vec![[f64::NAN; 3]; set.len()];
     let own: Vec<Pose> = inter
         .iter()
-        .map(|p| to_person_centric(seq.meta.capture, p).map(|(q, _)| q).unwrap_or_else(|_| nan_pose.clone()))
+        .map(|p| {
+            to_person_centric(seq.meta.capture, p)
+                .map(|(q, _)| q)
+                .unwrap_or_else(|_| nan_pose.clone())
+        })
         .collect();
     let (labels, _) = classify_sequence(set, &own, DEFAULT_SIT_RATIO);
     let standing: Vec<bool> = labels.iter().map(|l| *l == Some(false)).collect();
@@ -267,9 +310,20 @@ fn interactee_standing(seq: &SequenceData) -> Vec<bool> {
 /// (0, 0); GT 3D: finite), so missing joints do not pull the skeleton toward the origin.
 /// The centred input's Still is the raw OpenPose Still, centred: a mean of centred rows would
 /// count a keypoint's legitimate 0 (the neck itself) as missing.
-pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], dim: usize) -> Result<Vec<f64>, ModelError> {
-    if matches!(input, OtInput::OpenposeCentred | OtInput::OpenposeArticulation) {
-        let raw: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| openpose_rows(s)).collect::<Result<_, _>>()?;
+pub fn still_ot(
+    input: OtInput,
+    seqs: &[&SequenceData],
+    rows: &[Vec<Vec<f64>>],
+    dim: usize,
+) -> Result<Vec<f64>, ModelError> {
+    if matches!(
+        input,
+        OtInput::OpenposeCentred | OtInput::OpenposeArticulation
+    ) {
+        let raw: Vec<Vec<Vec<f64>>> = seqs
+            .iter()
+            .map(|s| openpose_rows(s))
+            .collect::<Result<_, _>>()?;
         let mut centred = centre_openpose(&still_ot(OtInput::Openpose, seqs, &raw, OPENPOSE_DIM)?);
         centred.truncate(dim);
         return Ok(centred);
@@ -293,7 +347,10 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
                         }
                     }
                 }
-                OtInput::Gt3d | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted => {
+                OtInput::Gt3d
+                | OtInput::OpenposeCentred
+                | OtInput::OpenposeArticulation
+                | OtInput::OpenposeLifted => {
                     for (d, &v) in row.iter().enumerate().take(dim) {
                         if v.is_finite() {
                             s[d] += v;
@@ -304,16 +361,29 @@ pub fn still_ot(input: OtInput, seqs: &[&SequenceData], rows: &[Vec<Vec<f64>>], 
             }
         }
     }
-    Ok(s.iter().zip(&n).map(|(&a, &c)| if c > 0 { a / c as f64 } else { 0.0 }).collect())
+    Ok(s.iter()
+        .zip(&n)
+        .map(|(&a, &c)| if c > 0 { a / c as f64 } else { 0.0 })
+        .collect())
 }
 
 /// Build one sequence's inputs. `ot` holds one raw o_t row per frame (required when the model
 /// uses o_t).
-pub fn assemble(spec: &InputSpec, seq: &SequenceData, ot: Option<&[Vec<f64>]>) -> Result<Inputs, ModelError> {
+pub fn assemble(
+    spec: &InputSpec,
+    seq: &SequenceData,
+    ot: Option<&[Vec<f64>]>,
+) -> Result<Inputs, ModelError> {
     let n = seq.frames();
     let name = &seq.meta.sequence;
     if seq.homography.len() != n {
-        return Err(ModelError::sequence(name, format!("has {} homography stacks for {n} frames", seq.homography.len())));
+        return Err(ModelError::sequence(
+            name,
+            format!(
+                "has {} homography stacks for {n} frames",
+                seq.homography.len()
+            ),
+        ));
     }
     let sd = spec.static_dim();
     let mut stat = vec![0.0f32; n * sd];
@@ -321,21 +391,35 @@ pub fn assemble(spec: &InputSpec, seq: &SequenceData, ot: Option<&[Vec<f64>]>) -
         if h.len() != M_DIM {
             return Err(ModelError::sequence(
                 name,
-                format!("frame {}: homography stack has {} numbers, expected {M_DIM}", t + 1, h.len()),
+                format!(
+                    "frame {}: homography stack has {} numbers, expected {M_DIM}",
+                    t + 1,
+                    h.len()
+                ),
             ));
         }
         spec.m_norm.apply_into(h, &mut stat[t * sd..t * sd + M_DIM]);
     }
     if spec.use_ot {
-        let rows = ot.ok_or_else(|| ModelError::sequence(name, "internal: the model uses o_t but none was given"))?;
+        let rows = ot.ok_or_else(|| {
+            ModelError::sequence(name, "internal: the model uses o_t but none was given")
+        })?;
         if rows.len() != n {
-            return Err(ModelError::sequence(name, format!("o_t has {} rows for {n} frames", rows.len())));
+            return Err(ModelError::sequence(
+                name,
+                format!("o_t has {} rows for {n} frames", rows.len()),
+            ));
         }
         for (t, row) in rows.iter().enumerate() {
             if row.len() != spec.ot_dim {
                 return Err(ModelError::sequence(
                     name,
-                    format!("frame {}: o_t has {} numbers, the model expects {}", t + 1, row.len(), spec.ot_dim),
+                    format!(
+                        "frame {}: o_t has {} numbers, the model expects {}",
+                        t + 1,
+                        row.len(),
+                        spec.ot_dim
+                    ),
                 ));
             }
             let dst = &mut stat[t * sd + M_DIM..(t + 1) * sd];
@@ -363,9 +447,15 @@ pub fn assemble(spec: &InputSpec, seq: &SequenceData, ot: Option<&[Vec<f64>]>) -
             )
         })?;
         if s.len() != n {
-            return Err(ModelError::sequence(name, format!("has {} scene features for {n} frames", s.len())));
+            return Err(ModelError::sequence(
+                name,
+                format!("has {} scene features for {n} frames", s.len()),
+            ));
         }
-        if seq.meta.scene_extractor.is_some() && spec.scene_extractor.is_some() && seq.meta.scene_extractor != spec.scene_extractor {
+        if seq.meta.scene_extractor.is_some()
+            && spec.scene_extractor.is_some()
+            && seq.meta.scene_extractor != spec.scene_extractor
+        {
             return Err(ModelError::sequence(
                 name,
                 format!(
@@ -375,23 +465,40 @@ pub fn assemble(spec: &InputSpec, seq: &SequenceData, ot: Option<&[Vec<f64>]>) -
                 ),
             ));
         }
-        let norm = spec.s_norm.as_ref().ok_or_else(|| ModelError::sequence(name, "internal: scene normaliser missing"))?;
+        let norm = spec
+            .s_norm
+            .as_ref()
+            .ok_or_else(|| ModelError::sequence(name, "internal: scene normaliser missing"))?;
         scene = vec![0.0f32; n * spec.scene_dim];
         let mut tmp = vec![0.0f64; spec.scene_dim];
         for (t, row) in s.iter().enumerate() {
             if row.len() != spec.scene_dim {
                 return Err(ModelError::sequence(
                     name,
-                    format!("frame {}: scene feature has {} numbers, the model expects {}", t + 1, row.len(), spec.scene_dim),
+                    format!(
+                        "frame {}: scene feature has {} numbers, the model expects {}",
+                        t + 1,
+                        row.len(),
+                        spec.scene_dim
+                    ),
                 ));
             }
             for (d, &v) in tmp.iter_mut().zip(row) {
                 *d = v as f64;
             }
-            norm.apply_into(&tmp, &mut scene[t * spec.scene_dim..(t + 1) * spec.scene_dim]);
+            norm.apply_into(
+                &tmp,
+                &mut scene[t * spec.scene_dim..(t + 1) * spec.scene_dim],
+            );
         }
     }
-    Ok(Inputs { frames: n, static_dim: sd, scene_dim: spec.scene_dim, stat, scene })
+    Ok(Inputs {
+        frames: n,
+        static_dim: sd,
+        scene_dim: spec.scene_dim,
+        stat,
+        scene,
+    })
 }
 
 /// Training windows of one sequence as (start, length), 0-based and end-exclusive.
@@ -435,17 +542,40 @@ mod tests {
         }
         let c = centre_openpose(&row);
         assert_eq!(c.len(), CENTRED_DIM);
-        assert!((c[8] - 0.5).abs() < 1e-12 && (c[9] - 0.75).abs() < 1e-12, "wrist {:?}", &c[8..10]);
+        assert!(
+            (c[8] - 0.5).abs() < 1e-12 && (c[9] - 0.75).abs() < 1e-12,
+            "wrist {:?}",
+            &c[8..10]
+        );
         assert_eq!(&c[2 * NECK..2 * NECK + 2], &[0.0, 0.0]);
         assert!((c[2 * MID_HIP + 1] - 1.0).abs() < 1e-12);
         assert_eq!(c[2 * 5], 0.0, "a missed joint stays 0");
         assert_eq!(&c[OPENPOSE_DIM..OPENPOSE_DIM + 2], &[0.5, 0.3]);
-        assert!((c[OPENPOSE_DIM + 2] - 0.2).abs() < 1e-12, "torso {}", c[OPENPOSE_DIM + 2]);
+        assert!(
+            (c[OPENPOSE_DIM + 2] - 0.2).abs() < 1e-12,
+            "torso {}",
+            c[OPENPOSE_DIM + 2]
+        );
         // the camera turning shifts every keypoint alike: only the neck position changes
-        let shifted: Vec<f64> = row.iter().enumerate().map(|(i, &v)| if v == 0.0 { 0.0 } else { v + if i % 2 == 0 { 0.1 } else { -0.05 } }).collect();
+        let shifted: Vec<f64> = row
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                if v == 0.0 {
+                    0.0
+                } else {
+                    v + if i % 2 == 0 { 0.1 } else { -0.05 }
+                }
+            })
+            .collect();
         let d = centre_openpose(&shifted);
         for i in 0..OPENPOSE_DIM {
-            assert!((c[i] - d[i]).abs() < 1e-9, "coordinate {i}: {} vs {}", c[i], d[i]);
+            assert!(
+                (c[i] - d[i]).abs() < 1e-9,
+                "coordinate {i}: {} vs {}",
+                c[i],
+                d[i]
+            );
         }
         assert!((d[OPENPOSE_DIM] - 0.6).abs() < 1e-12);
         // without a neck or a mid-hip there is no frame: all zeros, like a missed detection
@@ -453,24 +583,39 @@ mod tests {
         no_hip[2 * MID_HIP] = 0.0;
         no_hip[2 * MID_HIP + 1] = 0.0;
         assert!(centre_openpose(&no_hip).iter().all(|&v| v == 0.0));
-        assert!(centre_openpose(&[0.0; OPENPOSE_DIM]).iter().all(|&v| v == 0.0));
+        assert!(centre_openpose(&[0.0; OPENPOSE_DIM])
+            .iter()
+            .all(|&v| v == 0.0));
         // the articulation input is the centred keypoints without the neck and the length
         let seq = crate::synthetic::sequence(&crate::synthetic::SynthOptions::new("c", 40, 3));
         let centred = native_rows(OtInput::OpenposeCentred, None, &seq).unwrap();
         let art = native_rows(OtInput::OpenposeArticulation, None, &seq).unwrap();
-        assert!(centred.iter().zip(&art).all(|(c, a)| c.len() == CENTRED_DIM && a.len() == OPENPOSE_DIM && c[..OPENPOSE_DIM] == a[..]));
+        assert!(centred.iter().zip(&art).all(|(c, a)| c.len() == CENTRED_DIM
+            && a.len() == OPENPOSE_DIM
+            && c[..OPENPOSE_DIM] == a[..]));
     }
 
     #[test]
     fn windows_follow_the_official_count() {
         // ceil((C - W) / 32) + 1 windows (dataset-formats §6)
-        for (c, w) in [(1000usize, 512usize), (513, 512), (545, 512), (2000, 64), (64, 64), (30, 64)] {
+        for (c, w) in [
+            (1000usize, 512usize),
+            (513, 512),
+            (545, 512),
+            (2000, 64),
+            (64, 64),
+            (30, 64),
+        ] {
             let ws = windows(c, w, 32);
             let expect = if c <= w { 1 } else { (c - w).div_ceil(32) + 1 };
             assert_eq!(ws.len(), expect, "C={c} W={w}");
             assert!(ws.iter().all(|&(s, l)| s + l <= c && l == w.min(c)));
             assert_eq!(ws.last(), Some(&(0, w.min(c))));
-            assert_eq!(ws[0].0 + ws[0].1, c, "the first window ends at the last frame");
+            assert_eq!(
+                ws[0].0 + ws[0].1,
+                c,
+                "the first window ends at the last frame"
+            );
         }
         assert!(windows(0, 64, 32).is_empty());
     }

@@ -43,7 +43,9 @@ impl HeadLoss {
     fn check(&self) -> CResult<()> {
         let ok = self.mask.len() == self.n
             && match &self.targets {
-                Targets::Clusters(t) => t.len() == self.n && t.iter().all(|&c| (c as usize) < self.out),
+                Targets::Clusters(t) => {
+                    t.len() == self.n && t.iter().all(|&c| (c as usize) < self.out)
+                }
                 Targets::Coords(t) => t.len() == self.n * self.out,
             };
         if ok {
@@ -59,7 +61,9 @@ impl HeadLoss {
         for row in y.chunks_exact_mut(self.out) {
             row.copy_from_slice(b);
         }
-        matmul(self.n, self.out, self.d, &mut y, true, h, self.d, 1, w, 1, self.d)?;
+        matmul(
+            self.n, self.out, self.d, &mut y, true, h, self.d, 1, w, 1, self.d,
+        )?;
         Ok(y)
     }
 
@@ -77,7 +81,12 @@ impl HeadLoss {
             .zip(row_loss.par_chunks_mut(ROWS_PER_TASK))
             .enumerate()
             .for_each(|(task, ((rows, grads), losses))| {
-                for (i, ((row, g), loss)) in rows.chunks_exact(o).zip(grads.chunks_exact_mut(o)).zip(losses.iter_mut()).enumerate() {
+                for (i, ((row, g), loss)) in rows
+                    .chunks_exact(o)
+                    .zip(grads.chunks_exact_mut(o))
+                    .zip(losses.iter_mut())
+                    .enumerate()
+                {
                     let r = task * ROWS_PER_TASK + i;
                     *loss = self.row_loss_and_grad(r, row, g, inv);
                 }
@@ -132,9 +141,14 @@ fn slice<'a>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> CResult<&
         CpuStorage::F32(v) => v.as_slice(),
         _ => return Err(msg(format!("head: {what} must be f32"))),
     };
-    let (start, end) = l.contiguous_offsets().ok_or_else(|| msg(format!("head: {what} must be contiguous")))?;
+    let (start, end) = l
+        .contiguous_offsets()
+        .ok_or_else(|| msg(format!("head: {what} must be contiguous")))?;
     if end - start != len {
-        return Err(msg(format!("head: {what} has {} values, expected {len}", end - start)));
+        return Err(msg(format!(
+            "head: {what} has {} values, expected {len}",
+            end - start
+        )));
     }
     Ok(&v[start..end])
 }
@@ -176,11 +190,19 @@ impl CustomOp3 for HeadLoss {
         let (n, d, o) = (self.n, self.d, self.out);
         let hv = h.flatten_all()?.to_vec1::<f32>()?;
         let wv = w.flatten_all()?.to_vec1::<f32>()?;
-        let g = grad.flatten_all()?.to_vec1::<f32>()?.first().copied().unwrap_or(0.0);
+        let g = grad
+            .flatten_all()?
+            .to_vec1::<f32>()?
+            .first()
+            .copied()
+            .unwrap_or(0.0);
         let cached = self.cache.lock().ok().and_then(|mut c| c.take());
         let mut dy = match cached {
             Some(dy) => dy,
-            None => self.loss_and_grad(&self.outputs(&hv, &wv, &b.flatten_all()?.to_vec1::<f32>()?)?).1,
+            None => {
+                self.loss_and_grad(&self.outputs(&hv, &wv, &b.flatten_all()?.to_vec1::<f32>()?)?)
+                    .1
+            }
         };
         if g != 1.0 {
             dy.iter_mut().for_each(|v| *v *= g);
@@ -211,7 +233,9 @@ mod tests {
     use candle_core::{Device, Var};
 
     fn vals(n: usize, s: u64) -> Vec<f32> {
-        (0..n).map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8).collect()
+        (0..n)
+            .map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8)
+            .collect()
     }
 
     #[test]
@@ -225,22 +249,60 @@ mod tests {
             let w = Var::from_vec(vals(o * d, 2), (o, d), &dev).unwrap();
             let b = Var::from_vec(vals(o, 3), o, &dev).unwrap();
             let mt = Tensor::from_vec(mask.clone(), n, &dev).unwrap();
-            let y = h.as_tensor().matmul(&w.as_tensor().t().unwrap()).unwrap().broadcast_add(b.as_tensor()).unwrap();
+            let y = h
+                .as_tensor()
+                .matmul(&w.as_tensor().t().unwrap())
+                .unwrap()
+                .broadcast_add(b.as_tensor())
+                .unwrap();
             let (targets, reference) = if regress {
                 let t = vals(n * o, 5);
                 let tt = Tensor::from_vec(t.clone(), (n, o), &dev).unwrap();
-                let per = (&y - &tt).unwrap().sqr().unwrap().mean_keepdim(1).unwrap().squeeze(1).unwrap();
+                let per = (&y - &tt)
+                    .unwrap()
+                    .sqr()
+                    .unwrap()
+                    .mean_keepdim(1)
+                    .unwrap()
+                    .squeeze(1)
+                    .unwrap();
                 (Targets::Coords(t), per)
             } else {
                 let t: Vec<u32> = (0..n as u32).map(|i| (i * 5) % o as u32).collect();
                 let idx = Tensor::from_vec(t.clone(), (n, 1), &dev).unwrap();
                 let lp = candle_nn::ops::log_softmax(&y, 1).unwrap();
-                (Targets::Clusters(t), lp.gather(&idx, 1).unwrap().squeeze(1).unwrap().neg().unwrap())
+                (
+                    Targets::Clusters(t),
+                    lp.gather(&idx, 1)
+                        .unwrap()
+                        .squeeze(1)
+                        .unwrap()
+                        .neg()
+                        .unwrap(),
+                )
             };
-            let reference = (reference * &mt).unwrap().sum_all().unwrap().affine(1.0 / count, 0.0).unwrap();
-            let op = HeadLoss { n, d, out: o, targets, mask: mask.clone(), cache: Default::default() };
-            let ours = h.as_tensor().apply_op3(w.as_tensor(), b.as_tensor(), op).unwrap();
-            let (a, r) = (ours.to_scalar::<f32>().unwrap(), reference.to_scalar::<f32>().unwrap());
+            let reference = (reference * &mt)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .affine(1.0 / count, 0.0)
+                .unwrap();
+            let op = HeadLoss {
+                n,
+                d,
+                out: o,
+                targets,
+                mask: mask.clone(),
+                cache: Default::default(),
+            };
+            let ours = h
+                .as_tensor()
+                .apply_op3(w.as_tensor(), b.as_tensor(), op)
+                .unwrap();
+            let (a, r) = (
+                ours.to_scalar::<f32>().unwrap(),
+                reference.to_scalar::<f32>().unwrap(),
+            );
             assert!((a - r).abs() < 1e-5, "loss {a} vs {r}");
             let g1 = ours.backward().unwrap();
             let g2 = reference.backward().unwrap();

@@ -50,7 +50,11 @@ impl Drop for KeepLargeBuffers {
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn set(keep: bool) {
     // glibc's documented defaults: up to 65536 mappings, trim above 128 KiB free at the top.
-    let (mmap_max, trim) = if keep { (0, libc::c_int::MAX) } else { (65536, 128 * 1024) };
+    let (mmap_max, trim) = if keep {
+        (0, libc::c_int::MAX)
+    } else {
+        (65536, 128 * 1024)
+    };
     // SAFETY: mallopt only changes allocator parameters (under the allocator's own lock); a
     // refused value (return 0) leaves the previous one, which is still correct, only slower.
     unsafe {

@@ -12,8 +12,8 @@
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
 use crate::kernels::{matvec_add, matvec_add_f16, to_f16};
-use crate::net::{Head, Net};
 use crate::lstm::matmul;
+use crate::net::{Head, Net};
 use candle_core::Tensor;
 
 /// The previous-frame input at t = 0.
@@ -47,7 +47,9 @@ impl Decoded {
     /// Consecutive decodings of one network joined (all of the same kind).
     pub fn concat(parts: Vec<Decoded>) -> Decoded {
         let mut it = parts.into_iter();
-        let Some(mut first) = it.next() else { return Decoded::Clusters(Vec::new()) };
+        let Some(mut first) = it.next() else {
+            return Decoded::Clusters(Vec::new());
+        };
         for p in it {
             match (&mut first, p) {
                 (Decoded::Clusters(a), Decoded::Clusters(b)) => a.extend(b),
@@ -144,8 +146,16 @@ impl InferNet {
         let (d, e) = (s.hidden, s.embed);
         let w_ih0 = p("lstm0.w_ih")?;
         let pre_cols = s.static_dim + if s.uses_scene() { e } else { 0 };
-        let w_pre = w_ih0.narrow(1, 0, pre_cols).ctx(ctx)?.contiguous().ctx(ctx)?;
-        let w_z = w_ih0.narrow(1, pre_cols, e).ctx(ctx)?.contiguous().ctx(ctx)?; // [4D, E]
+        let w_pre = w_ih0
+            .narrow(1, 0, pre_cols)
+            .ctx(ctx)?
+            .contiguous()
+            .ctx(ctx)?;
+        let w_z = w_ih0
+            .narrow(1, pre_cols, e)
+            .ctx(ctx)?
+            .contiguous()
+            .ctx(ctx)?; // [4D, E]
         let mut b_pre = p("lstm0.b")?;
         let prev_w = match s.head {
             // row c = W_ih,z z_c, z_c = row c of the embedding table [K, E]
@@ -166,8 +176,19 @@ impl InferNet {
                 .map(|(v, gmm)| (gmm as f64 / (*v as f64 + net.bn_eps).sqrt()) as f32)
                 .collect();
             let beta = vec_of(&p("bn.bias")?, ctx)?;
-            let shift: Vec<f32> = net.bn_mean.iter().zip(&scale).zip(beta).map(|((m, sc), b)| b - m * sc).collect();
-            Some(SceneMap { w: vec_of(&p("x.w")?, ctx)?, b: vec_of(&p("x.b")?, ctx)?, scale, shift })
+            let shift: Vec<f32> = net
+                .bn_mean
+                .iter()
+                .zip(&scale)
+                .zip(beta)
+                .map(|((m, sc), b)| b - m * sc)
+                .collect();
+            Some(SceneMap {
+                w: vec_of(&p("x.w")?, ctx)?,
+                b: vec_of(&p("x.b")?, ctx)?,
+                scale,
+                shift,
+            })
         } else {
             None
         };
@@ -195,7 +216,13 @@ impl InferNet {
     /// frames x 4D row-major. Plain matrix products and loops: candle's large elementwise ops
     /// would run on its spinning thread pool while the other network decodes.
     pub fn precompute(&self, inputs: &Inputs) -> Result<Vec<f32>, ModelError> {
-        self.project(inputs.frames, &inputs.stat, &inputs.scene, inputs.static_dim, inputs.scene_dim)
+        self.project(
+            inputs.frames,
+            &inputs.stat,
+            &inputs.scene,
+            inputs.static_dim,
+            inputs.scene_dim,
+        )
     }
 
     /// [`precompute`](Self::precompute) of frames `start..` as rows `lead..PRE_ROWS` of a
@@ -203,7 +230,12 @@ impl InferNet {
     /// garbage to skip). A product's kernel, and so the rounding of a row, can depend on the
     /// row count and on where the row sits, so a caller that puts frame g of a sequence at
     /// row `g % PRE_ROWS` gets the same projection for it whichever block it arrives in.
-    pub fn precompute_rows(&self, inputs: &Inputs, start: usize, lead: usize) -> Result<Vec<f32>, ModelError> {
+    pub fn precompute_rows(
+        &self,
+        inputs: &Inputs,
+        start: usize,
+        lead: usize,
+    ) -> Result<Vec<f32>, ModelError> {
         let (sd, scd) = (inputs.static_dim, inputs.scene_dim);
         let lead = lead.min(PRE_ROWS);
         let end = (start + PRE_ROWS - lead).min(inputs.frames);
@@ -213,17 +245,31 @@ impl InferNet {
             let rows = end - start;
             stat[lead * sd..(lead + rows) * sd].copy_from_slice(&inputs.stat[start * sd..end * sd]);
             if scd > 0 {
-                scene[lead * scd..(lead + rows) * scd].copy_from_slice(&inputs.scene[start * scd..end * scd]);
+                scene[lead * scd..(lead + rows) * scd]
+                    .copy_from_slice(&inputs.scene[start * scd..end * scd]);
             }
         }
         self.project(PRE_ROWS, &stat, &scene, sd, scd)
     }
 
-    fn project(&self, n: usize, stat: &[f32], scene: &[f32], static_dim: usize, scene_dim: usize) -> Result<Vec<f32>, ModelError> {
+    fn project(
+        &self,
+        n: usize,
+        stat: &[f32],
+        scene: &[f32],
+        static_dim: usize,
+        scene_dim: usize,
+    ) -> Result<Vec<f32>, ModelError> {
         let ctx = "inference input projection";
-        let err = |m: String| ModelError::Tensor { context: ctx.into(), source: candle_core::Error::Msg(m) };
+        let err = |m: String| ModelError::Tensor {
+            context: ctx.into(),
+            source: candle_core::Error::Msg(m),
+        };
         if static_dim != self.static_dim {
-            return Err(err(format!("{static_dim} input columns, the network has {}", self.static_dim)));
+            return Err(err(format!(
+                "{static_dim} input columns, the network has {}",
+                self.static_dim
+            )));
         }
         let g4 = 4 * self.hidden;
         let mut pre = vec![0.0f32; n * g4];
@@ -234,11 +280,27 @@ impl InferNet {
             row.copy_from_slice(&self.b_pre);
         }
         let sd = self.static_dim;
-        matmul(n, g4, sd, &mut pre, true, stat, sd, 1, &self.w_pre, 1, self.pre_cols).ctx(ctx)?;
+        matmul(
+            n,
+            g4,
+            sd,
+            &mut pre,
+            true,
+            stat,
+            sd,
+            1,
+            &self.w_pre,
+            1,
+            self.pre_cols,
+        )
+        .ctx(ctx)?;
         if let Some(sc) = &self.scene {
             let (e, s) = (self.embed, scene_dim);
             if scene.len() != n * s || sc.w.len() != e * s {
-                return Err(err(format!("scene features have {s} columns, the network expects {}", sc.w.len() / e.max(1))));
+                return Err(err(format!(
+                    "scene features have {s} columns, the network expects {}",
+                    sc.w.len() / e.max(1)
+                )));
             }
             let mut x = vec![0.0f32; n * e];
             for row in x.chunks_exact_mut(e) {
@@ -250,7 +312,20 @@ impl InferNet {
                     *v = *v * a + b;
                 }
             }
-            matmul(n, g4, e, &mut pre, true, &x, e, 1, &self.w_pre[sd..], 1, self.pre_cols).ctx(ctx)?;
+            matmul(
+                n,
+                g4,
+                e,
+                &mut pre,
+                true,
+                &x,
+                e,
+                1,
+                &self.w_pre[sd..],
+                1,
+                self.pre_cols,
+            )
+            .ctx(ctx)?;
         }
         Ok(pre)
     }
@@ -276,7 +351,13 @@ impl InferNet {
     /// coordinates fed back (regression). With `forced`, the previous-frame input of frame t
     /// is `forced[t]` instead (teacher forcing, used to check this path against the training
     /// forward), and every frame's raw outputs are returned as well.
-    pub fn decode(&self, pre: &[f32], n: usize, init: &Init, forced: Option<&Decoded>) -> (Decoded, Vec<f32>) {
+    pub fn decode(
+        &self,
+        pre: &[f32],
+        n: usize,
+        init: &Init,
+        forced: Option<&Decoded>,
+    ) -> (Decoded, Vec<f32>) {
         let mut state = self.start(init);
         self.decode_more(&mut state, pre, n, forced)
     }
@@ -302,11 +383,23 @@ impl InferNet {
     /// [`decode`](Self::decode) of the next `n` frames of a sequence, from `state` (which it
     /// advances): decoding a sequence in blocks gives the same outputs as decoding it whole.
     /// `forced` and the raw outputs are as in `decode`, indexed within this call.
-    pub fn decode_more(&self, state: &mut DecodeState, pre: &[f32], n: usize, forced: Option<&Decoded>) -> (Decoded, Vec<f32>) {
+    pub fn decode_more(
+        &self,
+        state: &mut DecodeState,
+        pre: &[f32],
+        n: usize,
+        forced: Option<&Decoded>,
+    ) -> (Decoded, Vec<f32>) {
         let d = self.hidden;
         let g4 = 4 * d;
         let od = self.out_dim();
-        let DecodeState { hcat, c0, c1, prev_cluster, prev_coords } = state;
+        let DecodeState {
+            hcat,
+            c0,
+            c1,
+            prev_cluster,
+            prev_coords,
+        } = state;
         let mut g = vec![0.0f32; g4];
         let mut out = vec![0.0f32; od];
         let keep_raw = forced.is_some();
@@ -366,4 +459,3 @@ impl InferNet {
         (decoded, raw)
     }
 }
-

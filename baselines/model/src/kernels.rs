@@ -12,7 +12,8 @@ pub fn matvec_add(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32])
     debug_assert!(w.len() >= rows * cols && x.len() >= cols && y.len() >= rows);
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above), and the slices are
             // at least as long as the loops read (asserted in the callee).
             unsafe { avx2::matvec_add(w, rows, cols, x, y) };
@@ -36,7 +37,8 @@ pub fn matvec_add_portable(w: &[f32], rows: usize, cols: usize, x: &[f32], y: &m
                 acc[k] += a[k] * b[k];
             }
         }
-        let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        let mut s =
+            ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
         for (a, b) in rr.iter().zip(xr) {
             s += a * b;
         }
@@ -120,7 +122,11 @@ mod avx2 {
             let mut c = 0;
             while c < main {
                 a = _mm256_fmadd_ps(_mm256_loadu_ps(p.add(c)), _mm256_loadu_ps(xp.add(c)), a);
-                b = _mm256_fmadd_ps(_mm256_loadu_ps(p.add(c + 8)), _mm256_loadu_ps(xp.add(c + 8)), b);
+                b = _mm256_fmadd_ps(
+                    _mm256_loadu_ps(p.add(c + 8)),
+                    _mm256_loadu_ps(xp.add(c + 8)),
+                    b,
+                );
                 c += 16;
             }
             let mut s = hsum(_mm256_add_ps(a, b));
@@ -239,7 +245,9 @@ pub fn matvec_add_f16(w: &[u16], rows: usize, cols: usize, x: &[f32], y: &mut [f
 
 /// f32 -> half-precision bits (round to nearest even).
 pub fn to_f16(v: &[f32]) -> Vec<u16> {
-    v.iter().map(|&x| half::f16::from_f32(x).to_bits()).collect()
+    v.iter()
+        .map(|&x| half::f16::from_f32(x).to_bits())
+        .collect()
 }
 
 #[cfg(test)]
@@ -249,10 +257,18 @@ mod tests {
     #[test]
     fn kernels_agree_with_a_plain_product() {
         for (rows, cols) in [(1usize, 1usize), (5, 3), (8, 16), (13, 37), (64, 130)] {
-            let w: Vec<f32> = (0..rows * cols).map(|i| ((i * 7919 % 101) as f32 - 50.0) / 37.0).collect();
-            let x: Vec<f32> = (0..cols).map(|i| ((i * 31 % 17) as f32 - 8.0) / 5.0).collect();
+            let w: Vec<f32> = (0..rows * cols)
+                .map(|i| ((i * 7919 % 101) as f32 - 50.0) / 37.0)
+                .collect();
+            let x: Vec<f32> = (0..cols)
+                .map(|i| ((i * 31 % 17) as f32 - 8.0) / 5.0)
+                .collect();
             let want: Vec<f64> = (0..rows)
-                .map(|r| 1.0 + (0..cols).map(|c| w[r * cols + c] as f64 * x[c] as f64).sum::<f64>())
+                .map(|r| {
+                    1.0 + (0..cols)
+                        .map(|c| w[r * cols + c] as f64 * x[c] as f64)
+                        .sum::<f64>()
+                })
                 .collect();
             let mut a = vec![1.0f32; rows];
             matvec_add(&w, rows, cols, &x, &mut a);
@@ -261,11 +277,25 @@ mod tests {
             let mut h = vec![1.0f32; rows];
             matvec_add_f16(&to_f16(&w), rows, cols, &x, &mut h);
             for r in 0..rows {
-                assert!((a[r] as f64 - want[r]).abs() < 1e-3, "{rows}x{cols} row {r}: {} vs {}", a[r], want[r]);
+                assert!(
+                    (a[r] as f64 - want[r]).abs() < 1e-3,
+                    "{rows}x{cols} row {r}: {} vs {}",
+                    a[r],
+                    want[r]
+                );
                 assert!((b[r] as f64 - want[r]).abs() < 1e-3);
                 // half precision: relative error 2^-11 per weight
-                let bound = 1e-3 * (1.0 + (0..cols).map(|c| (w[r * cols + c] * x[c]).abs() as f64).sum::<f64>());
-                assert!((h[r] as f64 - want[r]).abs() < bound, "f16 {rows}x{cols} row {r}: {} vs {}", h[r], want[r]);
+                let bound = 1e-3
+                    * (1.0
+                        + (0..cols)
+                            .map(|c| (w[r * cols + c] * x[c]).abs() as f64)
+                            .sum::<f64>());
+                assert!(
+                    (h[r] as f64 - want[r]).abs() < bound,
+                    "f16 {rows}x{cols} row {r}: {} vs {}",
+                    h[r],
+                    want[r]
+                );
             }
         }
     }

@@ -62,9 +62,9 @@ mod cell;
 pub mod config;
 pub mod error;
 pub mod features;
-pub mod infer;
 mod head;
 mod heap;
+pub mod infer;
 mod kernels;
 pub mod lift;
 mod lstm;
@@ -81,8 +81,10 @@ mod tests;
 pub use config::{Config, OtInput};
 pub use error::ModelError;
 
-use features::{assemble, gt3d_rows, native_rows, InputSpec, Inputs, Standardiser, M_DIM, OPENPOSE_DIM};
-use infer::{Decoded, Init, InferNet};
+use features::{
+    assemble, gt3d_rows, native_rows, InputSpec, Inputs, Standardiser, M_DIM, OPENPOSE_DIM,
+};
+use infer::{Decoded, InferNet, Init};
 use net::{Head, Net, NetShape};
 use quant::{joined_error_cm, Codebook};
 use rayon::prelude::*;
@@ -96,7 +98,14 @@ use you2me_core::format::SequenceData;
 use you2me_core::{Capture, JointSet, Pose};
 
 /// The method names this crate trains.
-pub const METHODS: &[&str] = &["ours", "ours-no-ot", "ours-no-xt", "ours-no-both", "ours-single", "ours-regression"];
+pub const METHODS: &[&str] = &[
+    "ours",
+    "ours-no-ot",
+    "ours-no-xt",
+    "ours-no-both",
+    "ours-single",
+    "ours-regression",
+];
 
 const PART_FORMAT: u32 = 1;
 const PART_FILE: &str = "part.json";
@@ -127,7 +136,13 @@ pub struct Variant {
 
 impl Variant {
     pub fn of(method: &str) -> Option<Variant> {
-        let v = |use_ot, use_xt, output| Some(Variant { use_ot, use_xt, output });
+        let v = |use_ot, use_xt, output| {
+            Some(Variant {
+                use_ot,
+                use_xt,
+                output,
+            })
+        };
         match method {
             "ours" => v(true, true, Output::Split),
             "ours-no-ot" => v(false, true, Output::Split),
@@ -236,7 +251,9 @@ fn finite_pose(pose: &[[f64; 3]], joints: usize) -> bool {
 }
 
 fn flat32(pose: &[[f64; 3]]) -> Vec<f32> {
-    pose.iter().flat_map(|p| p.iter().map(|&v| v as f32)).collect()
+    pose.iter()
+        .flat_map(|p| p.iter().map(|&v| v as f32))
+        .collect()
 }
 
 fn train_command_hint(method: &str) -> String {
@@ -276,10 +293,13 @@ pub fn train_model(
 ) -> Result<(You2MeModel, ModelCard), ModelError> {
     let start = Instant::now();
     let _keep = heap::KeepLargeBuffers::new();
-    let variant = Variant::of(method).ok_or_else(|| ModelError::UnknownMethod(method.to_string()))?;
+    let variant =
+        Variant::of(method).ok_or_else(|| ModelError::UnknownMethod(method.to_string()))?;
     let cfg = Config::from_json(method, config)?;
     if train.is_empty() {
-        return Err(ModelError::NoTrainingData { method: method.to_string() });
+        return Err(ModelError::NoTrainingData {
+            method: method.to_string(),
+        });
     }
     let mut by_capture: BTreeMap<Capture, Vec<&SequenceData>> = BTreeMap::new();
     for seq in train {
@@ -305,7 +325,9 @@ pub fn train_model(
         let dir = out.join(capture.name());
         std::fs::create_dir_all(&dir).map_err(|e| ModelError::io(&dir, e))?;
         you2me_core::atomic::sweep_temporaries(&dir);
-        let (p, part) = train_capture(method, variant, &cfg, seed, capture, seqs, &dir, &counter, total, progress)?;
+        let (p, part) = train_capture(
+            method, variant, &cfg, seed, capture, seqs, &dir, &counter, total, progress,
+        )?;
         params.insert(capture.name().into(), p);
         parts.insert(capture, part);
     }
@@ -322,8 +344,12 @@ pub fn train_model(
     let card = ModelCard {
         method: method.to_string(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
-        config: serde_json::to_value(&cfg).map_err(|e| ModelError::config(method, e.to_string()))?,
-        train_sequences: train.iter().map(|s| (s.meta.capture, s.meta.sequence.clone())).collect(),
+        config: serde_json::to_value(&cfg)
+            .map_err(|e| ModelError::config(method, e.to_string()))?,
+        train_sequences: train
+            .iter()
+            .map(|s| (s.meta.capture, s.meta.sequence.clone()))
+            .collect(),
         parameters: serde_json::json!({
             "seed": seed,
             "variant": variant,
@@ -332,7 +358,15 @@ pub fn train_model(
         training_seconds: start.elapsed().as_secs_f64(),
     };
     store::write_json(&card_path, &card)?;
-    Ok((You2MeModel { name: method.to_string(), dir: out.to_path_buf(), card: card.clone(), parts }, card))
+    Ok((
+        You2MeModel {
+            name: method.to_string(),
+            dir: out.to_path_buf(),
+            card: card.clone(),
+            parts,
+        },
+        card,
+    ))
 }
 
 fn check_sequence(method: &str, seq: &SequenceData) -> Result<(), ModelError> {
@@ -341,14 +375,23 @@ fn check_sequence(method: &str, seq: &SequenceData) -> Result<(), ModelError> {
     if let Some(i) = seq.wearer_pc.iter().position(|p| p.len() != j) {
         return Err(ModelError::sequence(
             name,
-            format!("{method}: frame {}: person-centric pose has {} joints, {} has {j}", i + 1, seq.wearer_pc[i].len(), seq.meta.capture),
+            format!(
+                "{method}: frame {}: person-centric pose has {} joints, {} has {j}",
+                i + 1,
+                seq.wearer_pc[i].len(),
+                seq.meta.capture
+            ),
         ));
     }
     let n = seq.frames();
     if seq.homography.len() != n || seq.keypoints.len() != n {
         return Err(ModelError::sequence(
             name,
-            format!("{n} poses but {} homography stacks and {} keypoint records", seq.homography.len(), seq.keypoints.len()),
+            format!(
+                "{n} poses but {} homography stacks and {} keypoint records",
+                seq.homography.len(),
+                seq.keypoints.len()
+            ),
         ));
     }
     Ok(())
@@ -380,17 +423,36 @@ fn train_capture(
                 .iter()
                 .enumerate()
                 .map(|(t, p)| {
-                    let conf_ok = s.wearer_confidence.as_ref().and_then(|c| c.get(t)).is_none_or(|c| c.iter().all(|&v| v >= 0.0));
+                    let conf_ok = s
+                        .wearer_confidence
+                        .as_ref()
+                        .and_then(|c| c.get(t))
+                        .is_none_or(|c| c.iter().all(|&v| v >= 0.0));
                     finite_pose(p, j) && conf_ok
                 })
                 .collect()
         })
         .collect();
-    let poses: Vec<&Pose> =
-        seqs.iter().zip(&valid).flat_map(|(s, v)| s.wearer_pc.iter().zip(v).filter(|(_, ok)| **ok).map(|(p, _)| p)).collect();
+    let poses: Vec<&Pose> = seqs
+        .iter()
+        .zip(&valid)
+        .flat_map(|(s, v)| {
+            s.wearer_pc
+                .iter()
+                .zip(v)
+                .filter(|(_, ok)| **ok)
+                .map(|(p, _)| p)
+        })
+        .collect();
     let frames: usize = seqs.iter().map(|s| s.frames()).sum();
     if poses.is_empty() {
-        return Err(ModelError::training(method, capture, format!("none of the {frames} training frames has a pose with every joint finite and valid")));
+        return Err(ModelError::training(
+            method,
+            capture,
+            format!(
+                "none of the {frames} training frames has a pose with every joint finite and valid"
+            ),
+        ));
     }
     let mut mean_pose: Pose = vec![[0.0; 3]; j];
     for p in &poses {
@@ -411,18 +473,27 @@ fn train_capture(
         let needs = "`ot_input: openpose_lifted` fits its lifter on every training sequence's interactee 3D ground truth";
         let mut pairs = Vec::new();
         for s in seqs {
-            let gt = gt3d_rows(s).map_err(|e| ModelError::training(method, capture, format!("{e}; {needs}")))?;
+            let gt = gt3d_rows(s)
+                .map_err(|e| ModelError::training(method, capture, format!("{e}; {needs}")))?;
             pairs.push((features::openpose_rows(s)?, gt));
         }
-        let lifter = lift::Lifter::fit(pairs.iter().flat_map(|(r, g)| r.iter().zip(g).map(|(a, b)| (a.as_slice(), b.as_slice()))), 3 * j)
-            .map_err(|e| ModelError::training(method, capture, format!("openpose_lifted: {e}")))?;
+        let lifter = lift::Lifter::fit(
+            pairs
+                .iter()
+                .flat_map(|(r, g)| r.iter().zip(g).map(|(a, b)| (a.as_slice(), b.as_slice()))),
+            3 * j,
+        )
+        .map_err(|e| ModelError::training(method, capture, format!("openpose_lifted: {e}")))?;
         notes.push(format!(
             "o_t lifter fitted on {} training frames: RMS error {:.4} per coordinate (person-centric units), {:.1} % of the variance explained",
             lifter.frames,
             lifter.train_mse.sqrt(),
             100.0 * (1.0 - lifter.train_mse / lifter.target_var.max(f64::MIN_POSITIVE))
         ));
-        let rows: Vec<Vec<Vec<f64>>> = pairs.iter().map(|(raw, _)| raw.iter().map(|r| lifter.apply(r)).collect()).collect();
+        let rows: Vec<Vec<Vec<f64>>> = pairs
+            .iter()
+            .map(|(raw, _)| raw.iter().map(|r| lifter.apply(r)).collect())
+            .collect();
         (Some(lifter), Some(rows))
     } else {
         (None, None)
@@ -432,10 +503,19 @@ fn train_capture(
     } else if variant.use_ot {
         let mut rows = Vec::new();
         for s in seqs {
-            rows.push(native_rows(cfg.ot_input, lifter.as_ref(), s).map_err(|e| match cfg.ot_input {
-                OtInput::Gt3d => ModelError::training(method, capture, format!("{e}; `ot_input: gt3d` needs every training sequence to have it")),
-                OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation | OtInput::OpenposeLifted => e,
-            })?);
+            rows.push(native_rows(cfg.ot_input, lifter.as_ref(), s).map_err(
+                |e| match cfg.ot_input {
+                    OtInput::Gt3d => ModelError::training(
+                        method,
+                        capture,
+                        format!("{e}; `ot_input: gt3d` needs every training sequence to have it"),
+                    ),
+                    OtInput::Openpose
+                    | OtInput::OpenposeCentred
+                    | OtInput::OpenposeArticulation
+                    | OtInput::OpenposeLifted => e,
+                },
+            )?);
         }
         rows
     } else {
@@ -460,7 +540,11 @@ fn train_capture(
         if with.is_empty() {
             notes.push("x_t dropped: no training sequence has a scene feature".to_string());
         } else if with.len() < seqs.len() {
-            let missing = seqs.iter().find(|s| s.scene.is_none()).map(|s| s.meta.sequence.clone()).unwrap_or_default();
+            let missing = seqs
+                .iter()
+                .find(|s| s.scene.is_none())
+                .map(|s| s.meta.sequence.clone())
+                .unwrap_or_default();
             return Err(ModelError::training(
                 method,
                 capture,
@@ -469,9 +553,18 @@ fn train_capture(
         } else {
             let first = with[0];
             scene_extractor = first.meta.scene_extractor.clone();
-            scene_dim = first.scene.as_ref().and_then(|s| s.first()).map(|r| r.len()).unwrap_or(0);
+            scene_dim = first
+                .scene
+                .as_ref()
+                .and_then(|s| s.first())
+                .map(|r| r.len())
+                .unwrap_or(0);
             if scene_dim == 0 {
-                return Err(ModelError::training(method, capture, format!("sequence {}: empty scene feature", first.meta.sequence)));
+                return Err(ModelError::training(
+                    method,
+                    capture,
+                    format!("sequence {}: empty scene feature", first.meta.sequence),
+                ));
             }
             for s in seqs {
                 if s.meta.scene_extractor != scene_extractor {
@@ -480,7 +573,10 @@ fn train_capture(
                         capture,
                         format!(
                             "sequence {} has scene features from {:?}, sequence {} from {:?}",
-                            s.meta.sequence, s.meta.scene_extractor, first.meta.sequence, scene_extractor
+                            s.meta.sequence,
+                            s.meta.scene_extractor,
+                            first.meta.sequence,
+                            scene_extractor
                         ),
                     ));
                 }
@@ -489,16 +585,39 @@ fn train_capture(
     }
 
     // Normalisation, fitted on the training frames.
-    let m_norm = Standardiser::fit(seqs.iter().flat_map(|s| s.homography.iter().map(|h| h.as_slice())), M_DIM);
-    let o_norm = variant.use_ot.then(|| Standardiser::fit(ot_rows.iter().flat_map(|r| r.iter().map(|x| x.as_slice())), ot_dim));
+    let m_norm = Standardiser::fit(
+        seqs.iter()
+            .flat_map(|s| s.homography.iter().map(|h| h.as_slice())),
+        M_DIM,
+    );
+    let o_norm = variant.use_ot.then(|| {
+        Standardiser::fit(
+            ot_rows.iter().flat_map(|r| r.iter().map(|x| x.as_slice())),
+            ot_dim,
+        )
+    });
     let s_norm = if scene_dim > 0 {
-        let rows: Vec<Vec<f64>> =
-            seqs.iter().flat_map(|s| s.scene.iter().flatten().map(|r| r.iter().map(|&v| v as f64).collect())).collect();
-        Some(Standardiser::fit(rows.iter().map(|r| r.as_slice()), scene_dim))
+        let rows: Vec<Vec<f64>> = seqs
+            .iter()
+            .flat_map(|s| {
+                s.scene
+                    .iter()
+                    .flatten()
+                    .map(|r| r.iter().map(|&v| v as f64).collect())
+            })
+            .collect();
+        Some(Standardiser::fit(
+            rows.iter().map(|r| r.as_slice()),
+            scene_dim,
+        ))
     } else {
         None
     };
-    let still_ot = if variant.use_ot { features::still_ot(cfg.ot_input, seqs, &ot_rows, ot_dim)? } else { Vec::new() };
+    let still_ot = if variant.use_ot {
+        features::still_ot(cfg.ot_input, seqs, &ot_rows, ot_dim)?
+    } else {
+        Vec::new()
+    };
     let spec = InputSpec {
         use_ot: variant.use_ot,
         ot_input: cfg.ot_input,
@@ -510,12 +629,25 @@ fn train_capture(
         s_norm,
         still_ot,
         lifter,
-        ot_frame: cfg.ot_input.is_3d().then(|| features::OT_FRAME_INTERACTEE.to_string()),
+        ot_frame: cfg
+            .ot_input
+            .is_3d()
+            .then(|| features::OT_FRAME_INTERACTEE.to_string()),
     };
     let inputs: Vec<Inputs> = seqs
         .iter()
         .enumerate()
-        .map(|(i, s)| assemble(&spec, s, if variant.use_ot { Some(ot_rows[i].as_slice()) } else { None }))
+        .map(|(i, s)| {
+            assemble(
+                &spec,
+                s,
+                if variant.use_ot {
+                    Some(ot_rows[i].as_slice())
+                } else {
+                    None
+                },
+            )
+        })
         .collect::<Result<_, _>>()?;
 
     // Quantisation.
@@ -523,13 +655,17 @@ fn train_capture(
     let mut frame_labels: Vec<Vec<u32>> = Vec::new(); // per codebook, over `poses`
     let all_joints: Vec<usize> = (0..j).collect();
     let books: Vec<(&str, &[usize], usize)> = match variant.output {
-        Output::Split => vec![("upper", set.upper(), cfg.k_upper), ("lower", set.lower(), cfg.k_lower)],
+        Output::Split => vec![
+            ("upper", set.upper(), cfg.k_upper),
+            ("lower", set.lower(), cfg.k_lower),
+        ],
         Output::Single => vec![("full", all_joints.as_slice(), cfg.k_single)],
         Output::Regression => Vec::new(),
     };
     for (name, joints, k) in books {
         let kseed = store_mix(seed, &format!("kmeans/{}/{name}", capture.name()));
-        let (cb, labels) = Codebook::fit(name, joints, &poses, &mean_pose, k, cfg.kmeans_iters, kseed)?;
+        let (cb, labels) =
+            Codebook::fit(name, joints, &poses, &mean_pose, k, cfg.kmeans_iters, kseed)?;
         codebooks.push(cb);
         frame_labels.push(labels);
     }
@@ -561,7 +697,11 @@ fn train_capture(
     let windows: Vec<(usize, usize, usize)> = seqs
         .iter()
         .enumerate()
-        .flat_map(|(i, s)| features::windows(s.frames(), cfg.window, cfg.window_step).into_iter().map(move |(a, l)| (i, a, l)))
+        .flat_map(|(i, s)| {
+            features::windows(s.frames(), cfg.window, cfg.window_step)
+                .into_iter()
+                .map(move |(a, l)| (i, a, l))
+        })
         .collect();
     let static_dim = spec.static_dim();
     let mut net_metas = Vec::new();
@@ -572,7 +712,13 @@ fn train_capture(
         Output::Split | Output::Single => {
             for (ci, cb) in codebooks.iter().enumerate() {
                 let labels = per_seq_labels(&frame_labels[ci]);
-                let shape = NetShape { static_dim, scene_dim, embed: cfg.embed, hidden: cfg.hidden, head: Head::Classify { k: cb.k() } };
+                let shape = NetShape {
+                    static_dim,
+                    scene_dim,
+                    embed: cfg.embed,
+                    hidden: cfg.hidden,
+                    head: Head::Classify { k: cb.k() },
+                };
                 let net_seqs = seqs
                     .iter()
                     .enumerate()
@@ -580,7 +726,11 @@ fn train_capture(
                         name: &s.meta.sequence,
                         inputs: &inputs[i],
                         labels: train::Labels::Clusters {
-                            prev: train::teacher_forced_clusters(&labels[i], &valid[i], cb.init as u32),
+                            prev: train::teacher_forced_clusters(
+                                &labels[i],
+                                &valid[i],
+                                cb.init as u32,
+                            ),
                             target: labels[i].clone(),
                         },
                         valid: &valid[i],
@@ -592,7 +742,13 @@ fn train_capture(
         Output::Regression => {
             let dim = 3 * j;
             let init = flat32(&mean_pose);
-            let shape = NetShape { static_dim, scene_dim, embed: cfg.embed, hidden: cfg.hidden, head: Head::Regress { dim } };
+            let shape = NetShape {
+                static_dim,
+                scene_dim,
+                embed: cfg.embed,
+                hidden: cfg.hidden,
+                head: Head::Regress { dim },
+            };
             let net_seqs = seqs
                 .iter()
                 .enumerate()
@@ -623,7 +779,17 @@ fn train_capture(
         .map(|(name, shape, codebook, init_coords, net_seqs)| {
             let checkpoint = train::checkpoint_path(dir, &name);
             (
-                train::Job { method, capture, net_name: name, shape, cfg, seed, seqs: net_seqs, windows: windows.clone(), checkpoint },
+                train::Job {
+                    method,
+                    capture,
+                    net_name: name,
+                    shape,
+                    cfg,
+                    seed,
+                    seqs: net_seqs,
+                    windows: windows.clone(),
+                    checkpoint,
+                },
                 codebook,
                 init_coords,
             )
@@ -641,20 +807,28 @@ fn train_capture(
         prepared.push(p);
     }
     let mut prepared = prepared.into_iter();
-    let results: Vec<Result<(Net, train::Report), ModelError>> = match (jobs.as_slice(), prepared.next(), prepared.next()) {
-        ([a, b], Some(pa), Some(pb)) if concurrent => {
-            let (ra, rb) = rayon::join(
-                || train::train_net(&a.0, pa, counter, total, progress),
-                || train::train_net(&b.0, pb, counter, total, progress),
-            );
-            vec![ra, rb]
-        }
-        (js, pa, pb) => js.iter().zip(pa.into_iter().chain(pb)).map(|(j, p)| train::train_net(&j.0, p, counter, total, progress)).collect(),
-    };
+    let results: Vec<Result<(Net, train::Report), ModelError>> =
+        match (jobs.as_slice(), prepared.next(), prepared.next()) {
+            ([a, b], Some(pa), Some(pb)) if concurrent => {
+                let (ra, rb) = rayon::join(
+                    || train::train_net(&a.0, pa, counter, total, progress),
+                    || train::train_net(&b.0, pb, counter, total, progress),
+                );
+                vec![ra, rb]
+            }
+            (js, pa, pb) => js
+                .iter()
+                .zip(pa.into_iter().chain(pb))
+                .map(|(j, p)| train::train_net(&j.0, p, counter, total, progress))
+                .collect(),
+        };
     for ((job, codebook, init_coords), r) in jobs.iter().zip(results) {
         let (net, report) = r?;
         let name = job.net_name.clone();
-        reports.insert(name.clone(), serde_json::to_value(&report).unwrap_or(serde_json::Value::Null));
+        reports.insert(
+            name.clone(),
+            serde_json::to_value(&report).unwrap_or(serde_json::Value::Null),
+        );
         net_metas.push(NetMeta {
             name: name.clone(),
             shape: job.shape,
@@ -716,8 +890,18 @@ fn train_capture(
         "parameter_count": parameter_count,
         "notes": notes,
     });
-    let nets = trained.iter().map(|(_, net)| InferNet::new(net)).collect::<Result<Vec<_>, _>>()?;
-    Ok((params, Part { meta: part, vocab, nets }))
+    let nets = trained
+        .iter()
+        .map(|(_, net)| InferNet::new(net))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((
+        params,
+        Part {
+            meta: part,
+            vocab,
+            nets,
+        },
+    ))
 }
 
 fn store_mix(seed: u64, tag: &str) -> u64 {
@@ -732,20 +916,35 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
     let card_path = dir.join(MODEL_CARD_FILE);
     let card: ModelCard = store::read_json(&card_path)?;
     let variant = Variant::of(&card.method).ok_or_else(|| {
-        ModelError::artifact(&card_path, format!("method {:?} is not a You2Me method ({})", card.method, METHODS.join(", ")))
+        ModelError::artifact(
+            &card_path,
+            format!(
+                "method {:?} is not a You2Me method ({})",
+                card.method,
+                METHODS.join(", ")
+            ),
+        )
     })?;
     let mut captures: Vec<Capture> = card.train_sequences.iter().map(|(c, _)| *c).collect();
     captures.sort();
     captures.dedup();
     if captures.is_empty() {
-        return Err(ModelError::artifact(&card_path, "the card lists no training sequences"));
+        return Err(ModelError::artifact(
+            &card_path,
+            "the card lists no training sequences",
+        ));
     }
     let mut parts = BTreeMap::new();
     for capture in captures {
         let cdir = dir.join(capture.name());
         let part_path = cdir.join(PART_FILE);
         let meta: PartMeta = store::read_json(&part_path)?;
-        if meta.format != PART_FORMAT || meta.method != card.method || meta.capture != capture || meta.joint_set != capture.joint_set() || meta.variant != variant {
+        if meta.format != PART_FORMAT
+            || meta.method != card.method
+            || meta.capture != capture
+            || meta.joint_set != capture.joint_set()
+            || meta.variant != variant
+        {
             return Err(ModelError::artifact(
                 &part_path,
                 format!(
@@ -758,7 +957,10 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
         if meta.mean_pose.len() != j || meta.inputs.m_norm.dim() != M_DIM {
             return Err(ModelError::artifact(&part_path, "inconsistent sizes"));
         }
-        if meta.inputs.use_ot && meta.inputs.ot_input.is_3d() && meta.inputs.ot_frame.as_deref() != Some(features::OT_FRAME_INTERACTEE) {
+        if meta.inputs.use_ot
+            && meta.inputs.ot_input.is_3d()
+            && meta.inputs.ot_frame.as_deref() != Some(features::OT_FRAME_INTERACTEE)
+        {
             return Err(ModelError::artifact(
                 &part_path,
                 "its 3D o_t was expressed in the wearer's ground-truth frame by an older version (a leak of the \
@@ -771,8 +973,18 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
                 let vp = cdir.join(VOCAB_FILE);
                 let v: Vocabulary = store::read_json(&vp)?;
                 for cb in &v.codebooks {
-                    if cb.joints.iter().any(|&x| x >= j) || cb.centroids.iter().any(|c| c.len() != 3 * cb.joints.len()) || cb.centroids.is_empty() {
-                        return Err(ModelError::artifact(&vp, format!("codebook {} does not fit the {} joints", cb.name, capture.joint_set().len())));
+                    if cb.joints.iter().any(|&x| x >= j)
+                        || cb.centroids.iter().any(|c| c.len() != 3 * cb.joints.len())
+                        || cb.centroids.is_empty()
+                    {
+                        return Err(ModelError::artifact(
+                            &vp,
+                            format!(
+                                "codebook {} does not fit the {} joints",
+                                cb.name,
+                                capture.joint_set().len()
+                            ),
+                        ));
                     }
                 }
                 Some(v)
@@ -783,15 +995,30 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
             let path = cdir.join(&nm.file);
             let (tensors, m) = store::read_tensors(&path)?;
             if m.get("format").map(String::as_str) != Some(NET_FORMAT) {
-                return Err(ModelError::artifact(&path, "not a network file of this version"));
+                return Err(ModelError::artifact(
+                    &path,
+                    "not a network file of this version",
+                ));
             }
-            if nm.shape.static_dim != meta.inputs.static_dim() || nm.shape.scene_dim != meta.inputs.scene_dim {
-                return Err(ModelError::artifact(&part_path, format!("network {} does not match the inputs", nm.name)));
+            if nm.shape.static_dim != meta.inputs.static_dim()
+                || nm.shape.scene_dim != meta.inputs.scene_dim
+            {
+                return Err(ModelError::artifact(
+                    &part_path,
+                    format!("network {} does not match the inputs", nm.name),
+                ));
             }
             match (nm.shape.head, nm.codebook, &vocab) {
-                (Head::Classify { k }, Some(ci), Some(v)) if v.codebooks.get(ci).map(|c| c.k()) == Some(k) => {}
-                (Head::Regress { dim }, None, None) if dim == 3 * j && nm.init_coords.as_ref().map(|c| c.len()) == Some(dim) => {}
-                _ => return Err(ModelError::artifact(&part_path, format!("network {} does not match the vocabulary", nm.name))),
+                (Head::Classify { k }, Some(ci), Some(v))
+                    if v.codebooks.get(ci).map(|c| c.k()) == Some(k) => {}
+                (Head::Regress { dim }, None, None)
+                    if dim == 3 * j && nm.init_coords.as_ref().map(|c| c.len()) == Some(dim) => {}
+                _ => {
+                    return Err(ModelError::artifact(
+                        &part_path,
+                        format!("network {} does not match the vocabulary", nm.name),
+                    ))
+                }
             }
             let net = Net::from_tensors(nm.shape, nm.bn_eps, &tensors, "", &path)?;
             nets.push(InferNet::new(&net)?);
@@ -801,11 +1028,19 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
             _ => 1,
         };
         if nets.len() != expected {
-            return Err(ModelError::artifact(&part_path, format!("{} networks, expected {expected}", nets.len())));
+            return Err(ModelError::artifact(
+                &part_path,
+                format!("{} networks, expected {expected}", nets.len()),
+            ));
         }
         parts.insert(capture, Part { meta, vocab, nets });
     }
-    Ok(You2MeModel { name: card.method.clone(), dir: dir.to_path_buf(), card, parts })
+    Ok(You2MeModel {
+        name: card.method.clone(),
+        dir: dir.to_path_buf(),
+        card,
+        parts,
+    })
 }
 
 impl You2MeModel {
@@ -819,12 +1054,19 @@ impl You2MeModel {
 
     /// The o_t input the part of `capture` was trained on (`None` without o_t or part).
     pub fn ot_input(&self, capture: Capture) -> Option<OtInput> {
-        self.parts.get(&capture).filter(|p| p.meta.inputs.use_ot).map(|p| p.meta.inputs.ot_input)
+        self.parts
+            .get(&capture)
+            .filter(|p| p.meta.inputs.use_ot)
+            .map(|p| p.meta.inputs.ot_input)
     }
 
     /// The o_t rows of `other` in this model's representation, for a `Random` source (the
     /// lifted input goes through the model's own lifter).
-    pub fn random_ot_rows(&self, capture: Capture, other: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
+    pub fn random_ot_rows(
+        &self,
+        capture: Capture,
+        other: &SequenceData,
+    ) -> Result<Vec<Vec<f64>>, ModelError> {
         match self.parts.get(&capture).filter(|p| p.meta.inputs.use_ot) {
             Some(p) => native_rows(p.meta.inputs.ot_input, p.meta.inputs.lifter.as_ref(), other),
             None => native_rows(OtInput::Openpose, None, other),
@@ -852,8 +1094,18 @@ impl You2MeModel {
     }
 
     /// Predict a sequence of `capture` block by block ([`ModelStepper::step`]), with o_t from `ot`.
-    pub fn stepper_with(&self, capture: Capture, ot: OtSource) -> Result<ModelStepper<'_>, ModelError> {
-        let part = self.parts.get(&capture).ok_or_else(|| ModelError::MissingCapture { dir: self.dir.clone(), capture })?;
+    pub fn stepper_with(
+        &self,
+        capture: Capture,
+        ot: OtSource,
+    ) -> Result<ModelStepper<'_>, ModelError> {
+        let part = self
+            .parts
+            .get(&capture)
+            .ok_or_else(|| ModelError::MissingCapture {
+                dir: self.dir.clone(),
+                capture,
+            })?;
         let states = part
             .nets
             .iter()
@@ -867,10 +1119,20 @@ impl You2MeModel {
                 net.start(&init)
             })
             .collect();
-        Ok(ModelStepper { model: self, part, ot, states })
+        Ok(ModelStepper {
+            model: self,
+            part,
+            ot,
+            states,
+        })
     }
 
-    fn ot_rows(&self, part: &Part, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Vec<f64>>, ModelError> {
+    fn ot_rows(
+        &self,
+        part: &Part,
+        seq: &SequenceData,
+        ot: &OtSource,
+    ) -> Result<Vec<Vec<f64>>, ModelError> {
         let spec = &part.meta.inputs;
         let n = seq.frames();
         match ot {
@@ -885,7 +1147,12 @@ impl You2MeModel {
                         ),
                     ));
                 }
-                if spec.ot_input == OtInput::OpenposeLifted && !spec.lifter.as_ref().is_some_and(|l| l.is_consistent() && l.outputs == spec.ot_dim) {
+                if spec.ot_input == OtInput::OpenposeLifted
+                    && !spec
+                        .lifter
+                        .as_ref()
+                        .is_some_and(|l| l.is_consistent() && l.outputs == spec.ot_dim)
+                {
                     return Err(ModelError::artifact(&self.dir, "the model uses openpose_lifted o_t but its lifter is missing or does not fit its sizes"));
                 }
                 native_rows(spec.ot_input, spec.lifter.as_ref(), seq)
@@ -906,7 +1173,9 @@ impl You2MeModel {
             OtSource::Still => Ok(vec![spec.still_ot.clone(); n]),
             OtSource::Zero => Ok(vec![
                 match spec.ot_input {
-                    OtInput::Openpose | OtInput::OpenposeCentred | OtInput::OpenposeArticulation => vec![0.0; spec.ot_dim],
+                    OtInput::Openpose
+                    | OtInput::OpenposeCentred
+                    | OtInput::OpenposeArticulation => vec![0.0; spec.ot_dim],
                     // unknown, as a frame without a detection lifts to
                     OtInput::Gt3d | OtInput::OpenposeLifted => vec![f64::NAN; spec.ot_dim],
                 };
@@ -919,12 +1188,18 @@ impl You2MeModel {
                 if let Some(i) = rows.iter().position(|r| r.len() != spec.ot_dim) {
                     return Err(ModelError::ot(
                         ot.name(),
-                        format!("row {i} has {} numbers; this model takes {} per frame", rows[i].len(), spec.ot_dim),
+                        format!(
+                            "row {i} has {} numbers; this model takes {} per frame",
+                            rows[i].len(),
+                            spec.ot_dim
+                        ),
                     ));
                 }
                 // cycled over the whole sequence, so a block continues where the last one ended
                 let first = seq.first_frame;
-                Ok((0..n).map(|t| rows[(first + t) % rows.len()].clone()).collect())
+                Ok((0..n)
+                    .map(|t| rows[(first + t) % rows.len()].clone())
+                    .collect())
             }
         }
     }
@@ -936,10 +1211,16 @@ impl Method for You2MeModel {
     }
     fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
         let source = self.default_source(seq.meta.capture);
-        self.predict_with(seq, &source).map_err(|e| error::to_method_error(e, &seq.meta.sequence))
+        self.predict_with(seq, &source)
+            .map_err(|e| error::to_method_error(e, &seq.meta.sequence))
     }
-    fn stepper(&self, capture: Capture) -> Result<Option<Box<dyn you2me_baselines::FrameStepper + '_>>, MethodError> {
-        let stepper = self.stepper_with(capture, self.default_source(capture)).map_err(|e| error::to_method_error(e, capture.name()))?;
+    fn stepper(
+        &self,
+        capture: Capture,
+    ) -> Result<Option<Box<dyn you2me_baselines::FrameStepper + '_>>, MethodError> {
+        let stepper = self
+            .stepper_with(capture, self.default_source(capture))
+            .map_err(|e| error::to_method_error(e, capture.name()))?;
         Ok(Some(Box::new(stepper)))
     }
 }
@@ -961,30 +1242,43 @@ impl ModelStepper<'_> {
         if n == 0 {
             return Ok(Vec::new());
         }
-        let rows = if part.meta.inputs.use_ot { Some(self.model.ot_rows(part, block, &self.ot)?) } else { None };
+        let rows = if part.meta.inputs.use_ot {
+            Some(self.model.ot_rows(part, block, &self.ot)?)
+        } else {
+            None
+        };
         let inputs = assemble(&part.meta.inputs, block, rows.as_deref())?;
         // Projected PRE_ROWS frames at a time, counted from the sequence's first frame, so that
         // every frame meets the same product whatever the block size (and memory holds one
         // chunk of projections, not the sequence's).
-        let decode = |net: &InferNet, state: &mut infer::DecodeState| -> Result<Decoded, ModelError> {
-            let mut parts = Vec::new();
-            let mut t = 0;
-            while t < n {
-                let lead = (block.first_frame + t) % infer::PRE_ROWS;
-                let len = (infer::PRE_ROWS - lead).min(n - t);
-                let pre = net.precompute_rows(&inputs, t, lead)?;
-                parts.push(net.decode_more(state, &pre[lead * net.gates()..], len, None).0);
-                t += len;
-            }
-            Ok(Decoded::concat(parts))
-        };
+        let decode =
+            |net: &InferNet, state: &mut infer::DecodeState| -> Result<Decoded, ModelError> {
+                let mut parts = Vec::new();
+                let mut t = 0;
+                while t < n {
+                    let lead = (block.first_frame + t) % infer::PRE_ROWS;
+                    let len = (infer::PRE_ROWS - lead).min(n - t);
+                    let pre = net.precompute_rows(&inputs, t, lead)?;
+                    parts.push(
+                        net.decode_more(state, &pre[lead * net.gates()..], len, None)
+                            .0,
+                    );
+                    t += len;
+                }
+                Ok(Decoded::concat(parts))
+            };
         let decoded: Vec<Decoded> = match self.states.as_mut_slice() {
             [a, b] => {
                 let (x, y) = rayon::join(|| decode(&part.nets[0], a), || decode(&part.nets[1], b));
                 vec![x?, y?]
             }
             [a] => vec![decode(&part.nets[0], a)?],
-            _ => return Err(ModelError::artifact(&self.model.dir, "internal: a model part has neither one nor two networks")),
+            _ => {
+                return Err(ModelError::artifact(
+                    &self.model.dir,
+                    "internal: a model part has neither one nor two networks",
+                ))
+            }
         };
         let j = block.joint_set().len();
         let mut out: Vec<Pose> = vec![part.meta.mean_pose.clone(); n];
@@ -992,10 +1286,15 @@ impl ModelStepper<'_> {
             match d {
                 Decoded::Clusters(ids) => {
                     let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
-                        return Err(ModelError::artifact(&self.model.dir, "internal: classification network without codebook"));
+                        return Err(ModelError::artifact(
+                            &self.model.dir,
+                            "internal: classification network without codebook",
+                        ));
                     };
                     let cb = &v.codebooks[ci];
-                    out.par_iter_mut().zip(ids.par_iter()).for_each(|(p, &c)| cb.fill(c as usize, p));
+                    out.par_iter_mut()
+                        .zip(ids.par_iter())
+                        .for_each(|(p, &c)| cb.fill(c as usize, p));
                 }
                 Decoded::Coords(c) => {
                     for (t, p) in out.iter_mut().enumerate() {

@@ -67,7 +67,11 @@ const MIN_TORSO_DET: f64 = 1e-6;
 /// torso. `None` without the neck, both shoulders and the mid-hip, or with a degenerate torso.
 pub fn torso_frame_keypoints(raw: &[f64]) -> Option<Vec<f64>> {
     let neck = point(raw, NECK)?;
-    let (r, l, hip) = (point(raw, R_SHOULDER)?, point(raw, L_SHOULDER)?, point(raw, MID_HIP)?);
+    let (r, l, hip) = (
+        point(raw, R_SHOULDER)?,
+        point(raw, L_SHOULDER)?,
+        point(raw, MID_HIP)?,
+    );
     let u = [l[0] - r[0], l[1] - r[1]];
     let v = [hip[0] - neck[0], hip[1] - neck[1]];
     let det = u[0] * v[1] - u[1] * v[0];
@@ -97,7 +101,10 @@ pub fn features(raw: &[f64]) -> Option<Vec<f64>> {
 impl Lifter {
     /// Fit on (raw OpenPose row, 3D target row) pairs; frames without a detection or with a
     /// non-finite target are skipped. Errors when fewer frames than features remain.
-    pub fn fit<'a>(pairs: impl Iterator<Item = (&'a [f64], &'a [f64])>, outputs: usize) -> Result<Lifter, String> {
+    pub fn fit<'a>(
+        pairs: impl Iterator<Item = (&'a [f64], &'a [f64])>,
+        outputs: usize,
+    ) -> Result<Lifter, String> {
         let p = FEATURES + 1;
         let mut used: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
         for (raw, target) in pairs {
@@ -109,18 +116,39 @@ impl Lifter {
             }
         }
         if used.len() < p {
-            return Err(format!("{} training frames have a detection and a 3D pose; the lifter needs at least {p}", used.len()));
+            return Err(format!(
+                "{} training frames have a detection and a 3D pose; the lifter needs at least {p}",
+                used.len()
+            ));
         }
         let n = used.len() as f64;
-        let feature_mean: Vec<f64> = (0..FEATURES).map(|i| used.iter().map(|(f, _)| f[i]).sum::<f64>() / n).collect();
+        let feature_mean: Vec<f64> = (0..FEATURES)
+            .map(|i| used.iter().map(|(f, _)| f[i]).sum::<f64>() / n)
+            .collect();
         let feature_scale: Vec<f64> = (0..FEATURES)
             .map(|i| {
-                let var = used.iter().map(|(f, _)| (f[i] - feature_mean[i]).powi(2)).sum::<f64>() / n;
+                let var = used
+                    .iter()
+                    .map(|(f, _)| (f[i] - feature_mean[i]).powi(2))
+                    .sum::<f64>()
+                    / n;
                 // a feature constant over the training frames carries nothing: weight 0 by ridge
-                if var.sqrt() > 1e-9 { var.sqrt() } else { 1.0 }
+                if var.sqrt() > 1e-9 {
+                    var.sqrt()
+                } else {
+                    1.0
+                }
             })
             .collect();
-        let mut lifter = Lifter { outputs, feature_mean, feature_scale, weights: Vec::new(), frames: used.len(), train_mse: 0.0, target_var: 0.0 };
+        let mut lifter = Lifter {
+            outputs,
+            feature_mean,
+            feature_scale,
+            weights: Vec::new(),
+            frames: used.len(),
+            train_mse: 0.0,
+            target_var: 0.0,
+        };
         let mut gram = DMatrix::<f64>::zeros(p, p);
         let mut cross = DMatrix::<f64>::zeros(p, outputs);
         let mut z = vec![0.0; p];
@@ -144,12 +172,24 @@ impl Lifter {
         for i in 0..FEATURES {
             gram[(i, i)] += RIDGE * n;
         }
-        let chol = gram.cholesky().ok_or("the lifter's normal equations are not positive definite")?;
+        let chol = gram
+            .cholesky()
+            .ok_or("the lifter's normal equations are not positive definite")?;
         let w = chol.solve(&cross);
-        lifter.weights = (0..p).flat_map(|i| (0..outputs).map(move |o| (i, o))).map(|(i, o)| w[(i, o)]).collect();
+        lifter.weights = (0..p)
+            .flat_map(|i| (0..outputs).map(move |o| (i, o)))
+            .map(|(i, o)| w[(i, o)])
+            .collect();
         let se: f64 = used
             .iter()
-            .map(|(f, t)| lifter.apply_features(f).iter().zip(t).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
+            .map(|(f, t)| {
+                lifter
+                    .apply_features(f)
+                    .iter()
+                    .zip(t)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+            })
             .sum();
         lifter.train_mse = se / (n * outputs as f64);
         let var: f64 = (0..outputs)
@@ -199,7 +239,11 @@ impl Lifter {
             && self.weights.len() == (FEATURES + 1) * self.outputs
             && self.feature_mean.len() == FEATURES
             && self.feature_scale.len() == FEATURES
-            && self.weights.iter().chain(&self.feature_mean).all(|w| w.is_finite())
+            && self
+                .weights
+                .iter()
+                .chain(&self.feature_mean)
+                .all(|w| w.is_finite())
             && self.feature_scale.iter().all(|s| s.is_finite() && *s > 0.0)
     }
 }
@@ -228,7 +272,11 @@ mod tests {
         for i in 0..400 {
             let a = (i as f64 * 0.37).sin() * 0.8;
             let b = (i as f64 * 0.23).cos() * 0.6;
-            let (cx, cy, s) = (0.3 + 0.4 * ((i * 7 % 11) as f64 / 11.0), 0.4 + 0.2 * ((i * 3 % 5) as f64 / 5.0), 0.1 + 0.1 * ((i % 4) as f64 / 4.0));
+            let (cx, cy, s) = (
+                0.3 + 0.4 * ((i * 7 % 11) as f64 / 11.0),
+                0.4 + 0.2 * ((i * 3 % 5) as f64 / 5.0),
+                0.1 + 0.1 * ((i % 4) as f64 / 4.0),
+            );
             let mut pts = vec![None; 25];
             pts[1] = Some([cx, cy]);
             pts[2] = Some([cx - 0.3 * s, cy]);
@@ -239,11 +287,17 @@ mod tests {
             pts[7] = (i % 3 != 0).then_some([cx - 0.5 * s, cy + 0.2 * s]);
             pairs.push((row(&pts), vec![2.0 * a - b, 0.5 + b, 1.0]));
         }
-        let lifter = Lifter::fit(pairs.iter().map(|(r, t)| (r.as_slice(), t.as_slice())), 3).unwrap();
+        let lifter =
+            Lifter::fit(pairs.iter().map(|(r, t)| (r.as_slice(), t.as_slice())), 3).unwrap();
         assert_eq!(lifter.frames, 400);
         assert!(lifter.is_consistent());
         assert!(lifter.train_mse < 1e-4, "train mse {}", lifter.train_mse);
-        assert!(lifter.target_var > 100.0 * lifter.train_mse, "explained share: mse {} of variance {}", lifter.train_mse, lifter.target_var);
+        assert!(
+            lifter.target_var > 100.0 * lifter.train_mse,
+            "explained share: mse {} of variance {}",
+            lifter.train_mse,
+            lifter.target_var
+        );
         for (r, t) in pairs.iter().step_by(37) {
             let y = lifter.apply(r);
             for (a, b) in y.iter().zip(t) {
@@ -251,13 +305,23 @@ mod tests {
             }
         }
         // no neck: no detection to lift
-        assert!(lifter.apply(&vec![0.0; OPENPOSE_DIM]).iter().all(|v| v.is_nan()));
+        assert!(lifter
+            .apply(&vec![0.0; OPENPOSE_DIM])
+            .iter()
+            .all(|v| v.is_nan()));
     }
 
     #[test]
     fn the_torso_frame_undoes_any_affine_map_of_the_image() {
         let pts: Vec<Option<[f64; 2]>> = (0..25)
-            .map(|k| (k % 7 != 3).then(|| [0.4 + 0.013 * k as f64 + 0.002 * (k * k % 5) as f64, 0.3 + 0.021 * (k * 3 % 11) as f64]))
+            .map(|k| {
+                (k % 7 != 3).then(|| {
+                    [
+                        0.4 + 0.013 * k as f64 + 0.002 * (k * k % 5) as f64,
+                        0.3 + 0.021 * (k * 3 % 11) as f64,
+                    ]
+                })
+            })
             .collect();
         let base = torso_frame_keypoints(&row(&pts)).unwrap();
         // the torso maps to the unit square's corners
@@ -265,8 +329,18 @@ mod tests {
         assert!((base[2 * MID_HIP + 1] - 1.0).abs() < 1e-12 && base[2 * MID_HIP].abs() < 1e-12);
         assert!((base[2 * L_SHOULDER] - base[2 * R_SHOULDER] - 1.0).abs() < 1e-12);
         // rotated, sheared, scaled unevenly and moved: the same numbers
-        let (a, b, c, d, tx, ty) = (0.8 * 0.3f64.cos(), -0.5 * 0.3f64.sin() + 0.1, 0.8 * 0.3f64.sin(), 0.5 * 0.3f64.cos(), 0.07, -0.04);
-        let moved: Vec<Option<[f64; 2]>> = pts.iter().map(|p| p.map(|[x, y]| [a * x + b * y + tx, c * x + d * y + ty])).collect();
+        let (a, b, c, d, tx, ty) = (
+            0.8 * 0.3f64.cos(),
+            -0.5 * 0.3f64.sin() + 0.1,
+            0.8 * 0.3f64.sin(),
+            0.5 * 0.3f64.cos(),
+            0.07,
+            -0.04,
+        );
+        let moved: Vec<Option<[f64; 2]>> = pts
+            .iter()
+            .map(|p| p.map(|[x, y]| [a * x + b * y + tx, c * x + d * y + ty]))
+            .collect();
         let again = torso_frame_keypoints(&row(&moved)).unwrap();
         for (k, (x, y)) in base.iter().zip(&again).enumerate() {
             assert!((x - y).abs() < 1e-9, "value {k}: {x} vs {y}");
@@ -280,9 +354,20 @@ mod tests {
 
     #[test]
     fn too_few_frames_are_an_error() {
-        let r = row(&[None, Some([0.5, 0.4]), None, None, None, None, None, None, Some([0.5, 0.6])]);
+        let r = row(&[
+            None,
+            Some([0.5, 0.4]),
+            None,
+            None,
+            None,
+            None,
+            None,
+            None,
+            Some([0.5, 0.6]),
+        ]);
         let t = vec![0.0; 3];
-        let err = Lifter::fit(std::iter::repeat_n((r.as_slice(), t.as_slice()), 10), 3).unwrap_err();
+        let err =
+            Lifter::fit(std::iter::repeat_n((r.as_slice(), t.as_slice()), 10), 3).unwrap_err();
         assert!(err.contains("at least"), "{err}");
     }
 }

@@ -59,7 +59,11 @@ pub fn matmul(
     b_cs: usize,
 ) -> CResult<()> {
     let threads = threads();
-    let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    let par = if threads > 1 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
     matmul_with(par, m, n, k, c, accumulate, a, a_rs, a_cs, b, b_rs, b_cs)
 }
 
@@ -141,8 +145,23 @@ pub struct Clusters {
 }
 
 impl LstmLayer {
-    pub fn new(t: usize, b: usize, d: usize, stat: Arc<Vec<f32>>, stat_cols: usize, clusters: Option<Clusters>) -> LstmLayer {
-        LstmLayer { t, b, d, stat, stat_cols, clusters, cache: Mutex::new(None) }
+    pub fn new(
+        t: usize,
+        b: usize,
+        d: usize,
+        stat: Arc<Vec<f32>>,
+        stat_cols: usize,
+        clusters: Option<Clusters>,
+    ) -> LstmLayer {
+        LstmLayer {
+            t,
+            b,
+            d,
+            stat,
+            stat_cols,
+            clusters,
+            cache: Mutex::new(None),
+        }
     }
 
     /// The rows (stat | x) [T*B, Is + Ix]: one product over both parts instead of two, since
@@ -157,7 +176,11 @@ impl LstmLayer {
         }
         let cols = self.stat_cols + xcols;
         let mut out = Vec::with_capacity(self.t * self.b * cols);
-        for (s, xr) in self.stat.chunks_exact(self.stat_cols).zip(x.chunks_exact(xcols)) {
+        for (s, xr) in self
+            .stat
+            .chunks_exact(self.stat_cols)
+            .zip(x.chunks_exact(xcols))
+        {
             out.extend_from_slice(s);
             out.extend_from_slice(xr);
         }
@@ -178,14 +201,18 @@ impl LstmLayer {
         let cols = self.stat_cols + xcols;
         let input = self.joined(x, xcols);
         let mut xp = vec![0.0f32; rows * g4];
-        matmul(rows, g4, cols, &mut xp, false, &input, cols, 1, w_ih, 1, cols)?;
+        matmul(
+            rows, g4, cols, &mut xp, false, &input, cols, 1, w_ih, 1, cols,
+        )?;
         if let Some(c) = &self.clusters {
-            xp.par_chunks_mut(g4).zip(c.ids.par_iter()).for_each(|(row, &id)| {
-                let add = &table[id as usize * g4..(id as usize + 1) * g4];
-                for (v, a) in row.iter_mut().zip(add) {
-                    *v += a;
-                }
-            });
+            xp.par_chunks_mut(g4)
+                .zip(c.ids.par_iter())
+                .for_each(|(row, &id)| {
+                    let add = &table[id as usize * g4..(id as usize + 1) * g4];
+                    for (v, a) in row.iter_mut().zip(add) {
+                        *v += a;
+                    }
+                });
         }
         Ok(xp)
     }
@@ -196,9 +223,14 @@ fn slice<'a>(s: &'a CpuStorage, l: &Layout, len: usize, what: &str) -> CResult<&
         CpuStorage::F32(v) => v.as_slice(),
         _ => return Err(msg(format!("lstm: {what} must be f32"))),
     };
-    let (start, end) = l.contiguous_offsets().ok_or_else(|| msg(format!("lstm: {what} must be contiguous")))?;
+    let (start, end) = l
+        .contiguous_offsets()
+        .ok_or_else(|| msg(format!("lstm: {what} must be contiguous")))?;
     if end - start != len {
-        return Err(msg(format!("lstm: {what} has {} values, expected {len}", end - start)));
+        return Err(msg(format!(
+            "lstm: {what} has {} values, expected {len}",
+            end - start
+        )));
     }
     Ok(&v[start..end])
 }
@@ -230,9 +262,15 @@ const ITEMS_PER_PART: usize = if cfg!(test) { 2 } else { 16 };
 
 /// Each part's rows of every frame: `rows` [T*B, cols] time-major, split into one list per
 /// part of T slices of `len` rows (the parts of a frame are contiguous).
-fn parts_of<'a>(rows: &'a mut [f32], t: usize, b: usize, cols: usize) -> Vec<(usize, Vec<&'a mut [f32]>)> {
+fn parts_of<'a>(
+    rows: &'a mut [f32],
+    t: usize,
+    b: usize,
+    cols: usize,
+) -> Vec<(usize, Vec<&'a mut [f32]>)> {
     let starts: Vec<usize> = (0..b).step_by(ITEMS_PER_PART).collect();
-    let mut parts: Vec<(usize, Vec<&mut [f32]>)> = starts.iter().map(|&s| (s, Vec::with_capacity(t))).collect();
+    let mut parts: Vec<(usize, Vec<&mut [f32]>)> =
+        starts.iter().map(|&s| (s, Vec::with_capacity(t))).collect();
     for frame in rows.chunks_exact_mut(b * cols).take(t) {
         let mut rest = frame;
         for (start, list) in parts.iter_mut() {
@@ -246,7 +284,14 @@ fn parts_of<'a>(rows: &'a mut [f32], t: usize, b: usize, cols: usize) -> Vec<(us
 }
 
 /// The recurrence. `xp` [T*B, 4D], `w` [4D, D], `bias` [4D]; returns [T*B, 6D].
-pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize) -> CResult<Vec<f32>> {
+pub fn forward(
+    xp: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    t: usize,
+    b: usize,
+    d: usize,
+) -> CResult<Vec<f32>> {
     use rayon::prelude::*;
     let g4 = 4 * d;
     let w6 = 6 * d;
@@ -263,42 +308,68 @@ pub fn forward(xp: &[f32], w: &[f32], bias: &[f32], t: usize, b: usize, d: usize
         }
     }
     let mut y = vec![0.0f32; t * b * w6];
-    parts_of(&mut y, t, b, w6).into_par_iter().try_for_each(|(start, mut frames)| -> CResult<()> {
-        let len = frames.first().map_or(0, |f| f.len() / w6);
-        let mut g = vec![0.0f32; len * g4];
-        let zeros = vec![0.0f32; d];
-        for step in 0..frames.len() {
-            let first = (step * b + start) * g4;
-            g.copy_from_slice(&xp[first..first + len * g4]);
-            for row in g.chunks_exact_mut(g4) {
-                for (x, bb) in row.iter_mut().zip(bias) {
-                    *x += bb;
+    parts_of(&mut y, t, b, w6).into_par_iter().try_for_each(
+        |(start, mut frames)| -> CResult<()> {
+            let len = frames.first().map_or(0, |f| f.len() / w6);
+            let mut g = vec![0.0f32; len * g4];
+            let zeros = vec![0.0f32; d];
+            for step in 0..frames.len() {
+                let first = (step * b + start) * g4;
+                g.copy_from_slice(&xp[first..first + len * g4]);
+                for row in g.chunks_exact_mut(g4) {
+                    for (x, bb) in row.iter_mut().zip(bias) {
+                        *x += bb;
+                    }
+                }
+                let (done, rest) = frames.split_at_mut(step);
+                let prev: Option<&[f32]> = done.last().map(|p| &**p);
+                if let Some(prev) = prev {
+                    // g += h_{t-1} W^T: h rows of the previous frame sit at stride 6D.
+                    matmul_with(
+                        gemm::Parallelism::None,
+                        len,
+                        g4,
+                        d,
+                        &mut g,
+                        true,
+                        prev,
+                        w6,
+                        1,
+                        &wt,
+                        g4,
+                        1,
+                    )?;
+                }
+                for (k, (row, gr)) in rest[0]
+                    .chunks_exact_mut(w6)
+                    .zip(g.chunks_exact_mut(g4))
+                    .enumerate()
+                {
+                    let c_prev = prev.map_or(&zeros[..], |p| &p[k * w6 + d..k * w6 + 2 * d]);
+                    // y row = h | c | i f g o
+                    let (hc, acts) = row.split_at_mut(2 * d);
+                    let (h, c) = hc.split_at_mut(d);
+                    c.copy_from_slice(c_prev);
+                    crate::cell::forward(gr, c, h);
+                    acts.copy_from_slice(gr);
                 }
             }
-            let (done, rest) = frames.split_at_mut(step);
-            let prev: Option<&[f32]> = done.last().map(|p| &**p);
-            if let Some(prev) = prev {
-                // g += h_{t-1} W^T: h rows of the previous frame sit at stride 6D.
-                matmul_with(gemm::Parallelism::None, len, g4, d, &mut g, true, prev, w6, 1, &wt, g4, 1)?;
-            }
-            for (k, (row, gr)) in rest[0].chunks_exact_mut(w6).zip(g.chunks_exact_mut(g4)).enumerate() {
-                let c_prev = prev.map_or(&zeros[..], |p| &p[k * w6 + d..k * w6 + 2 * d]);
-                // y row = h | c | i f g o
-                let (hc, acts) = row.split_at_mut(2 * d);
-                let (h, c) = hc.split_at_mut(d);
-                c.copy_from_slice(c_prev);
-                crate::cell::forward(gr, c, h);
-                acts.copy_from_slice(gr);
-            }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     Ok(y)
 }
 
 /// BPTT. `y` is the forward output, `dh_out` [T*B, D] the gradient of the layer's outputs h
 /// (the cell states are not outputs). Returns (d xp [T*B, 4D], d w [4D, D], d bias [4D]).
-pub fn backward(y: &[f32], dh_out: &[f32], w: &[f32], t: usize, b: usize, d: usize) -> CResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+pub fn backward(
+    y: &[f32],
+    dh_out: &[f32],
+    w: &[f32],
+    t: usize,
+    b: usize,
+    d: usize,
+) -> CResult<(Vec<f32>, Vec<f32>, Vec<f32>)> {
     use rayon::prelude::*;
     let g4 = 4 * d;
     let w6 = 6 * d;
@@ -306,32 +377,57 @@ pub fn backward(y: &[f32], dh_out: &[f32], w: &[f32], t: usize, b: usize, d: usi
         return Err(msg("lstm: backward sizes do not match"));
     }
     let mut dxp = vec![0.0f32; t * b * g4];
-    parts_of(&mut dxp, t, b, g4).into_par_iter().try_for_each(|(start, mut frames)| -> CResult<()> {
-        let len = frames.first().map_or(0, |f| f.len() / g4);
-        let mut dh_next = vec![0.0f32; len * d];
-        let mut dc_next = vec![0.0f32; len * d];
-        let mut dh = vec![0.0f32; d];
-        let zeros = vec![0.0f32; d];
-        for step in (0..frames.len()).rev() {
-            let rows = &y[(step * b + start) * w6..(step * b + start + len) * w6];
-            let prev = (step > 0).then(|| &y[((step - 1) * b + start) * w6..((step - 1) * b + start + len) * w6]);
-            let dho = &dh_out[(step * b + start) * d..(step * b + start + len) * d];
-            let dg_step = &mut *frames[step];
-            for (k, (dg, dcn)) in dg_step.chunks_exact_mut(g4).zip(dc_next.chunks_exact_mut(d)).enumerate() {
-                let row = &rows[k * w6..(k + 1) * w6];
-                let c_prev = prev.map_or(&zeros[..], |p| &p[k * w6 + d..k * w6 + 2 * d]);
-                for ((t, a), b) in dh.iter_mut().zip(&dho[k * d..(k + 1) * d]).zip(&dh_next[k * d..(k + 1) * d]) {
-                    *t = a + b;
+    parts_of(&mut dxp, t, b, g4).into_par_iter().try_for_each(
+        |(start, mut frames)| -> CResult<()> {
+            let len = frames.first().map_or(0, |f| f.len() / g4);
+            let mut dh_next = vec![0.0f32; len * d];
+            let mut dc_next = vec![0.0f32; len * d];
+            let mut dh = vec![0.0f32; d];
+            let zeros = vec![0.0f32; d];
+            for step in (0..frames.len()).rev() {
+                let rows = &y[(step * b + start) * w6..(step * b + start + len) * w6];
+                let prev = (step > 0).then(|| {
+                    &y[((step - 1) * b + start) * w6..((step - 1) * b + start + len) * w6]
+                });
+                let dho = &dh_out[(step * b + start) * d..(step * b + start + len) * d];
+                let dg_step = &mut *frames[step];
+                for (k, (dg, dcn)) in dg_step
+                    .chunks_exact_mut(g4)
+                    .zip(dc_next.chunks_exact_mut(d))
+                    .enumerate()
+                {
+                    let row = &rows[k * w6..(k + 1) * w6];
+                    let c_prev = prev.map_or(&zeros[..], |p| &p[k * w6 + d..k * w6 + 2 * d]);
+                    for ((t, a), b) in dh
+                        .iter_mut()
+                        .zip(&dho[k * d..(k + 1) * d])
+                        .zip(&dh_next[k * d..(k + 1) * d])
+                    {
+                        *t = a + b;
+                    }
+                    crate::cell::backward(&row[2 * d..], &row[d..2 * d], c_prev, &dh, dcn, dg);
                 }
-                crate::cell::backward(&row[2 * d..], &row[d..2 * d], c_prev, &dh, dcn, dg);
+                if step > 0 {
+                    // dh_{t-1} = dG_t W
+                    matmul_with(
+                        gemm::Parallelism::None,
+                        len,
+                        d,
+                        g4,
+                        &mut dh_next,
+                        false,
+                        dg_step,
+                        g4,
+                        1,
+                        w,
+                        d,
+                        1,
+                    )?;
+                }
             }
-            if step > 0 {
-                // dh_{t-1} = dG_t W
-                matmul_with(gemm::Parallelism::None, len, d, g4, &mut dh_next, false, dg_step, g4, 1, w, d, 1)?;
-            }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     // dW = sum_t dG_t^T h_{t-1}, as one product over frames 1..T.
     let mut dw = vec![0.0f32; g4 * d];
     if t > 1 {
@@ -364,7 +460,11 @@ impl CustomOp3 for LstmLayer {
         let (t, b, d) = (self.t, self.b, self.d);
         let rows = t * b;
         let xd = l1.shape().dims();
-        let xcols = if xd.len() == 2 && xd[0] == rows { xd[1] } else { usize::MAX };
+        let xcols = if xd.len() == 2 && xd[0] == rows {
+            xd[1]
+        } else {
+            usize::MAX
+        };
         let cols = self.stat_cols.wrapping_add(xcols);
         let k = self.table_cols();
         if xcols == usize::MAX
@@ -385,13 +485,19 @@ impl CustomOp3 for LstmLayer {
         let whb = slice(s3, l3, 4 * d * (d + 1 + k), "w_hh | bias")?;
         if let Some(c) = &self.clusters {
             if c.ids.len() != rows || c.ids.iter().any(|&id| id as usize >= k) {
-                return Err(msg(format!("lstm: {} cluster ids for {rows} rows, or one not below K = {k}", c.ids.len())));
+                return Err(msg(format!(
+                    "lstm: {} cluster ids for {rows} rows, or one not below K = {k}",
+                    c.ids.len()
+                )));
             }
         }
         let (w_hh, bias, table) = split_whb(whb, d, k);
         let xp = self.project(x, xcols, w_ih, &table)?;
         let y = forward(&xp, &w_hh, &bias, t, b, d)?;
-        let h: Vec<f32> = y.chunks_exact(6 * d).flat_map(|r| r[..d].iter().copied()).collect();
+        let h: Vec<f32> = y
+            .chunks_exact(6 * d)
+            .flat_map(|r| r[..d].iter().copied())
+            .collect();
         if let Ok(mut c) = self.cache.lock() {
             *c = Some(y);
         }
@@ -418,13 +524,32 @@ impl CustomOp3 for LstmLayer {
         let cached = self.cache.lock().ok().and_then(|mut c| c.take());
         let y = match cached {
             Some(y) => y,
-            None => forward(&self.project(&xv, xcols, &wv, &table)?, &w_hh, &bias, t, b, d)?,
+            None => forward(
+                &self.project(&xv, xcols, &wv, &table)?,
+                &w_hh,
+                &bias,
+                t,
+                b,
+                d,
+            )?,
         };
         let dh = grad.flatten_all()?.to_vec1::<f32>()?;
         let (dxp, dw_hh, db) = backward(&y, &dh, &w_hh, t, b, d)?;
         // dx = dxp W_x; dW_ih = dxp^T (stat | x)
         let mut dx = vec![0.0f32; rows * xcols];
-        matmul(rows, xcols, g4, &mut dx, false, &dxp, g4, 1, &wv[self.stat_cols..], cols, 1)?;
+        matmul(
+            rows,
+            xcols,
+            g4,
+            &mut dx,
+            false,
+            &dxp,
+            g4,
+            1,
+            &wv[self.stat_cols..],
+            cols,
+            1,
+        )?;
         let mut dw = vec![0.0f32; g4 * cols];
         let input = self.joined(&xv, xcols);
         matmul(g4, cols, rows, &mut dw, false, &dxp, 1, g4, &input, cols, 1)?;
@@ -432,7 +557,10 @@ impl CustomOp3 for LstmLayer {
         let mut dtable = vec![0.0f32; k * g4];
         if let Some(c) = &self.clusters {
             for (row, &id) in dxp.chunks_exact(g4).zip(c.ids.iter()) {
-                for (a, v) in dtable[id as usize * g4..(id as usize + 1) * g4].iter_mut().zip(row) {
+                for (a, v) in dtable[id as usize * g4..(id as usize + 1) * g4]
+                    .iter_mut()
+                    .zip(row)
+                {
                     *a += v;
                 }
             }
@@ -472,11 +600,18 @@ pub fn layer(
     let (whb, clusters) = match table {
         Some((table, ids)) => {
             let k = table.dim(1)?;
-            (Tensor::cat(&[w_hh, &bias, table], 1)?, Some(Clusters { ids, k }))
+            (
+                Tensor::cat(&[w_hh, &bias, table], 1)?,
+                Some(Clusters { ids, k }),
+            )
         }
         None => (Tensor::cat(&[w_hh, &bias], 1)?, None),
     };
-    x.contiguous()?.apply_op3(&w_ih.contiguous()?, &whb, LstmLayer::new(t, b, d, stat, stat_cols, clusters))
+    x.contiguous()?.apply_op3(
+        &w_ih.contiguous()?,
+        &whb,
+        LstmLayer::new(t, b, d, stat, stat_cols, clusters),
+    )
 }
 
 #[cfg(test)]
@@ -520,7 +655,9 @@ mod tests {
         let rows = t * b;
         let dev = Device::Cpu;
         let vals = |n: usize, s: u64| -> Vec<f32> {
-            (0..n).map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8).collect()
+            (0..n)
+                .map(|i| (((i as u64 * 2654435761 + s * 97) % 1000) as f32 / 500.0 - 1.0) * 0.8)
+                .collect()
         };
         let k = 4usize;
         let ids: Vec<u32> = (0..rows as u32).map(|r| (r * 7 + 1) % k as u32).collect();
@@ -528,29 +665,79 @@ mod tests {
             let stat = vals(rows * stat_cols, 9);
             let table = Var::from_vec(vals(4 * d * k, 6), (4 * d, k), &dev).unwrap();
             let x = Var::from_vec(vals(rows * ix, 1), (rows, ix), &dev).unwrap();
-            let w_ih = Var::from_vec(vals(4 * d * (stat_cols + ix), 5), (4 * d, stat_cols + ix), &dev).unwrap();
+            let w_ih = Var::from_vec(
+                vals(4 * d * (stat_cols + ix), 5),
+                (4 * d, stat_cols + ix),
+                &dev,
+            )
+            .unwrap();
             let w = Var::from_vec(vals(4 * d * d, 2), (4 * d, d), &dev).unwrap();
             let bias = Var::from_vec(vals(4 * d, 4), 4 * d, &dev).unwrap();
             // a loss that weights every output differently
             let weights = Tensor::from_vec(vals(t * b * d, 3), (t, b, d), &dev).unwrap();
             let tab = with_table.then(|| (table.as_tensor(), Arc::new(ids.clone())));
-            let ours = layer(x.as_tensor(), Arc::new(stat.clone()), stat_cols, w_ih.as_tensor(), w.as_tensor(), bias.as_tensor(), tab, t, b, d).unwrap();
+            let ours = layer(
+                x.as_tensor(),
+                Arc::new(stat.clone()),
+                stat_cols,
+                w_ih.as_tensor(),
+                w.as_tensor(),
+                bias.as_tensor(),
+                tab,
+                t,
+                b,
+                d,
+            )
+            .unwrap();
             let input = if stat_cols > 0 {
-                Tensor::cat(&[&Tensor::from_vec(stat.clone(), (rows, stat_cols), &dev).unwrap(), x.as_tensor()], 1).unwrap()
+                Tensor::cat(
+                    &[
+                        &Tensor::from_vec(stat.clone(), (rows, stat_cols), &dev).unwrap(),
+                        x.as_tensor(),
+                    ],
+                    1,
+                )
+                .unwrap()
             } else {
                 x.as_tensor().clone()
             };
             let mut xp = input.matmul(&w_ih.as_tensor().t().unwrap()).unwrap();
             if with_table {
                 let idx = Tensor::from_vec(ids.clone(), rows, &dev).unwrap();
-                xp = (xp + table.as_tensor().t().unwrap().contiguous().unwrap().index_select(&idx, 0).unwrap()).unwrap();
+                xp = (xp
+                    + table
+                        .as_tensor()
+                        .t()
+                        .unwrap()
+                        .contiguous()
+                        .unwrap()
+                        .index_select(&idx, 0)
+                        .unwrap())
+                .unwrap();
             }
             let xp = xp.reshape((t, b, 4 * d)).unwrap();
             let refr = reference(&xp, w.as_tensor(), bias.as_tensor(), t, d).unwrap();
-            let diff = (&ours - &refr).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let diff = (&ours - &refr)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
             assert!(diff < 1e-5, "forward differs by {diff}");
-            let g1 = (&ours * &weights).unwrap().sum_all().unwrap().backward().unwrap();
-            let g2 = (&refr * &weights).unwrap().sum_all().unwrap().backward().unwrap();
+            let g1 = (&ours * &weights)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
+            let g2 = (&refr * &weights)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
             let mut checked = vec![("x", &x), ("w_ih", &w_ih), ("w_hh", &w), ("bias", &bias)];
             if with_table {
                 checked.push(("table", &table));
@@ -558,9 +745,25 @@ mod tests {
             for (name, v) in checked {
                 let a = g1.get(v.as_tensor()).unwrap();
                 let r = g2.get(v.as_tensor()).unwrap();
-                let diff = (a - r).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-                let scale = r.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-                assert!(diff < 1e-5 * scale.max(1.0), "{name}: gradient differs by {diff} (scale {scale})");
+                let diff = (a - r)
+                    .unwrap()
+                    .abs()
+                    .unwrap()
+                    .max_all()
+                    .unwrap()
+                    .to_scalar::<f32>()
+                    .unwrap();
+                let scale = r
+                    .abs()
+                    .unwrap()
+                    .max_all()
+                    .unwrap()
+                    .to_scalar::<f32>()
+                    .unwrap();
+                assert!(
+                    diff < 1e-5 * scale.max(1.0),
+                    "{name}: gradient differs by {diff} (scale {scale})"
+                );
             }
         }
     }

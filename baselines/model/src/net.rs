@@ -102,7 +102,11 @@ impl NetShape {
 
     /// Every tensor of a saved network: the parameters and the batch-norm running statistics.
     pub fn tensor_shapes(&self) -> Vec<(String, Vec<usize>)> {
-        let mut v: Vec<(String, Vec<usize>)> = self.params().into_iter().map(|(n, s, _)| (n.to_string(), s)).collect();
+        let mut v: Vec<(String, Vec<usize>)> = self
+            .params()
+            .into_iter()
+            .map(|(n, s, _)| (n.to_string(), s))
+            .collect();
         if self.uses_scene() {
             v.push((BN_MEAN.into(), vec![self.embed]));
             v.push((BN_VAR.into(), vec![self.embed]));
@@ -111,7 +115,10 @@ impl NetShape {
     }
 
     pub fn parameter_count(&self) -> usize {
-        self.params().iter().map(|(_, s, _)| s.iter().product::<usize>()).sum()
+        self.params()
+            .iter()
+            .map(|(_, s, _)| s.iter().product::<usize>())
+            .sum()
     }
 }
 
@@ -183,14 +190,28 @@ impl Net {
                     })
                     .collect();
                 let t = Tensor::from_vec(values, dims, &Device::Cpu).ctx("initialising weights")?;
-                data.insert(name.to_string(), Var::from_tensor(&t).ctx("initialising weights")?);
+                data.insert(
+                    name.to_string(),
+                    Var::from_tensor(&t).ctx("initialising weights")?,
+                );
                 names.push(name.to_string());
             }
         }
         names.sort();
         let e = shape.embed;
-        let (bn_mean, bn_var) = if shape.uses_scene() { (vec![0.0; e], vec![1.0; e]) } else { (Vec::new(), Vec::new()) };
-        Ok(Net { shape, varmap, names, bn_mean, bn_var, bn_eps })
+        let (bn_mean, bn_var) = if shape.uses_scene() {
+            (vec![0.0; e], vec![1.0; e])
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        Ok(Net {
+            shape,
+            varmap,
+            names,
+            bn_mean,
+            bn_var,
+            bn_eps,
+        })
     }
 
     /// Rebuild from saved tensors (checked against the shape).
@@ -205,11 +226,17 @@ impl Net {
         let mut names = Vec::new();
         let get = |name: &str, dims: &[usize]| -> Result<Tensor, ModelError> {
             let key = format!("{prefix}{name}");
-            let t = tensors.get(&key).ok_or_else(|| ModelError::artifact(path, format!("tensor `{key}` is missing")))?;
+            let t = tensors
+                .get(&key)
+                .ok_or_else(|| ModelError::artifact(path, format!("tensor `{key}` is missing")))?;
             if t.dims() != dims || t.dtype() != DType::F32 {
                 return Err(ModelError::artifact(
                     path,
-                    format!("tensor `{key}` is {:?} {:?}, expected F32 {dims:?}", t.dtype(), t.dims()),
+                    format!(
+                        "tensor `{key}` is {:?} {:?}, expected F32 {dims:?}",
+                        t.dtype(),
+                        t.dims()
+                    ),
                 ));
             }
             Ok(t.clone())
@@ -218,19 +245,33 @@ impl Net {
             let mut data = varmap.data().lock().map_err(|_| poisoned())?;
             for (name, dims, _) in shape.params() {
                 let t = get(name, &dims)?;
-                data.insert(name.to_string(), Var::from_tensor(&t).ctx("loading weights")?);
+                data.insert(
+                    name.to_string(),
+                    Var::from_tensor(&t).ctx("loading weights")?,
+                );
                 names.push(name.to_string());
             }
         }
         names.sort();
         let (bn_mean, bn_var) = if shape.uses_scene() {
-            let m = get(BN_MEAN, &[shape.embed])?.to_vec1::<f32>().ctx("loading batch-norm statistics")?;
-            let v = get(BN_VAR, &[shape.embed])?.to_vec1::<f32>().ctx("loading batch-norm statistics")?;
+            let m = get(BN_MEAN, &[shape.embed])?
+                .to_vec1::<f32>()
+                .ctx("loading batch-norm statistics")?;
+            let v = get(BN_VAR, &[shape.embed])?
+                .to_vec1::<f32>()
+                .ctx("loading batch-norm statistics")?;
             (m, v)
         } else {
             (Vec::new(), Vec::new())
         };
-        Ok(Net { shape, varmap, names, bn_mean, bn_var, bn_eps })
+        Ok(Net {
+            shape,
+            varmap,
+            names,
+            bn_mean,
+            bn_var,
+            bn_eps,
+        })
     }
 
     pub fn var(&self, name: &str) -> Result<Var, ModelError> {
@@ -254,8 +295,14 @@ impl Net {
         }
         if self.shape.uses_scene() {
             let e = self.shape.embed;
-            out.push((format!("{prefix}{BN_MEAN}"), Tensor::from_slice(&self.bn_mean, e, &Device::Cpu).ctx("saving")?));
-            out.push((format!("{prefix}{BN_VAR}"), Tensor::from_slice(&self.bn_var, e, &Device::Cpu).ctx("saving")?));
+            out.push((
+                format!("{prefix}{BN_MEAN}"),
+                Tensor::from_slice(&self.bn_mean, e, &Device::Cpu).ctx("saving")?,
+            ));
+            out.push((
+                format!("{prefix}{BN_VAR}"),
+                Tensor::from_slice(&self.bn_var, e, &Device::Cpu).ctx("saving")?,
+            ));
         }
         Ok(out)
     }
@@ -263,7 +310,11 @@ impl Net {
     /// The top layer's hidden states [T*B, D]; in training mode also the scene embedding's
     /// batch statistics (batch norm normalises with them; inference uses the running
     /// averages).
-    pub fn hidden(&self, batch: &Batch, train: bool) -> Result<(Tensor, Option<BnBatch>), ModelError> {
+    pub fn hidden(
+        &self,
+        batch: &Batch,
+        train: bool,
+    ) -> Result<(Tensor, Option<BnBatch>), ModelError> {
         let s = &self.shape;
         let p = |n: &str| self.var(n).map(|v| v.as_tensor().clone());
         let ctx = "network forward";
@@ -290,11 +341,19 @@ impl Net {
             } else {
                 let e = s.embed;
                 let m = Tensor::from_slice(&self.bn_mean, (1, e), &Device::Cpu).ctx(ctx)?;
-                let sd: Vec<f32> = self.bn_var.iter().map(|v| (*v as f64 + self.bn_eps).sqrt() as f32).collect();
+                let sd: Vec<f32> = self
+                    .bn_var
+                    .iter()
+                    .map(|v| (*v as f64 + self.bn_eps).sqrt() as f32)
+                    .collect();
                 let sd = Tensor::from_slice(&sd, (1, e), &Device::Cpu).ctx(ctx)?;
                 xs.broadcast_sub(&m).ctx(ctx)?.broadcast_div(&sd).ctx(ctx)?
             };
-            let x = xn.broadcast_mul(&p("bn.weight")?).ctx(ctx)?.broadcast_add(&p("bn.bias")?).ctx(ctx)?;
+            let x = xn
+                .broadcast_mul(&p("bn.weight")?)
+                .ctx(ctx)?
+                .broadcast_add(&p("bn.bias")?)
+                .ctx(ctx)?;
             parts.push(x);
         }
         let (t, b, d) = (batch.t, batch.b, s.hidden);
@@ -320,21 +379,50 @@ impl Net {
             1 => parts.remove(0),
             _ => Tensor::cat(&parts, 1).ctx(ctx)?,
         };
-        let layer = |x: &Tensor, stat: std::sync::Arc<Vec<f32>>, cols: usize, w_ih: &Tensor, table: Option<(&Tensor, std::sync::Arc<Vec<u32>>)>, l: usize| -> Result<Tensor, ModelError> {
-            crate::lstm::layer(x, stat, cols, w_ih, &p(&format!("lstm{l}.w_hh"))?, &p(&format!("lstm{l}.b"))?, table, t, b, d)
-                .ctx(ctx)?
-                .reshape((rows, d))
-                .ctx(ctx)
+        let layer = |x: &Tensor,
+                     stat: std::sync::Arc<Vec<f32>>,
+                     cols: usize,
+                     w_ih: &Tensor,
+                     table: Option<(&Tensor, std::sync::Arc<Vec<u32>>)>,
+                     l: usize|
+         -> Result<Tensor, ModelError> {
+            crate::lstm::layer(
+                x,
+                stat,
+                cols,
+                w_ih,
+                &p(&format!("lstm{l}.w_hh"))?,
+                &p(&format!("lstm{l}.b"))?,
+                table,
+                t,
+                b,
+                d,
+            )
+            .ctx(ctx)?
+            .reshape((rows, d))
+            .ctx(ctx)
         };
         let table = table.as_ref().map(|(tab, ids)| (tab, ids.clone()));
         let h0 = layer(&x, batch.stat.clone(), s.static_dim, &w_in, table, 0)?;
-        let h1 = layer(&h0, std::sync::Arc::new(Vec::new()), 0, &p("lstm1.w_ih")?, None, 1)?;
+        let h1 = layer(
+            &h0,
+            std::sync::Arc::new(Vec::new()),
+            0,
+            &p("lstm1.w_ih")?,
+            None,
+            1,
+        )?;
         Ok((h1, bn))
     }
 
     /// The outputs [T*B, out_dim] from the hidden states (logits or coordinates).
     pub fn outputs(&self, h: &Tensor) -> Result<Tensor, ModelError> {
-        linear(h, self.var("out.w")?.as_tensor(), self.var("out.b")?.as_tensor()).ctx("output layer")
+        linear(
+            h,
+            self.var("out.w")?.as_tensor(),
+            self.var("out.b")?.as_tensor(),
+        )
+        .ctx("output layer")
     }
 
     /// The sequence loss of a batch from its hidden states: masked mean cross-entropy of the
@@ -342,13 +430,29 @@ impl Net {
     pub fn loss(&self, h: &Tensor, batch: Batch) -> Result<Tensor, ModelError> {
         let ctx = "loss";
         let n = batch.t * batch.b;
-        let op = HeadLoss { n, d: self.shape.hidden, out: self.shape.out_dim(), targets: batch.target, mask: batch.mask, cache: Default::default() };
-        h.apply_op3(self.var("out.w")?.as_tensor(), self.var("out.b")?.as_tensor(), op).ctx(ctx)
+        let op = HeadLoss {
+            n,
+            d: self.shape.hidden,
+            out: self.shape.out_dim(),
+            targets: batch.target,
+            mask: batch.mask,
+            cache: Default::default(),
+        };
+        h.apply_op3(
+            self.var("out.w")?.as_tensor(),
+            self.var("out.b")?.as_tensor(),
+            op,
+        )
+        .ctx(ctx)
     }
 
     /// Fold a batch's statistics into the running averages (PyTorch: unbiased variance).
     pub fn update_bn(&mut self, bn: &BnBatch, momentum: f64) {
-        let unbias = if bn.rows > 1 { bn.rows as f64 / (bn.rows as f64 - 1.0) } else { 1.0 };
+        let unbias = if bn.rows > 1 {
+            bn.rows as f64 / (bn.rows as f64 - 1.0)
+        } else {
+            1.0
+        };
         for (r, &m) in self.bn_mean.iter_mut().zip(&bn.mean) {
             *r = ((1.0 - momentum) * *r as f64 + momentum * m as f64) as f32;
         }
@@ -359,5 +463,8 @@ impl Net {
 }
 
 fn poisoned() -> ModelError {
-    ModelError::Tensor { context: "VarMap".into(), source: candle_core::Error::Msg("lock poisoned".into()) }
+    ModelError::Tensor {
+        context: "VarMap".into(),
+        source: candle_core::Error::Msg("lock poisoned".into()),
+    }
 }

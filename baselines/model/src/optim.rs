@@ -18,7 +18,12 @@ pub struct AdamSettings {
 
 impl AdamSettings {
     pub fn of(cfg: &Config) -> AdamSettings {
-        AdamSettings { beta1: cfg.adam_beta1, beta2: cfg.adam_beta2, eps: cfg.adam_eps, clip_grad_norm: cfg.clip_grad_norm }
+        AdamSettings {
+            beta1: cfg.adam_beta1,
+            beta2: cfg.adam_beta2,
+            eps: cfg.adam_eps,
+            clip_grad_norm: cfg.clip_grad_norm,
+        }
     }
 }
 
@@ -40,16 +45,34 @@ impl Adam {
         let mut params = Vec::new();
         let mut shapes = Vec::new();
         for v in &vars {
-            params.push(v.as_tensor().flatten_all().ctx(ctx)?.to_vec1::<f32>().ctx(ctx)?);
+            params.push(
+                v.as_tensor()
+                    .flatten_all()
+                    .ctx(ctx)?
+                    .to_vec1::<f32>()
+                    .ctx(ctx)?,
+            );
             shapes.push(v.as_tensor().dims().to_vec());
         }
         let m: Vec<Vec<f32>> = params.iter().map(|p| vec![0.0; p.len()]).collect();
         let v = m.clone();
-        Ok(Adam { vars, shapes, params, m, v, step: 0 })
+        Ok(Adam {
+            vars,
+            shapes,
+            params,
+            m,
+            v,
+            step: 0,
+        })
     }
 
     /// One update; returns the gradient norm before clipping.
-    pub fn step(&mut self, grads: &GradStore, lr: f64, cfg: &AdamSettings) -> Result<f64, ModelError> {
+    pub fn step(
+        &mut self,
+        grads: &GradStore,
+        lr: f64,
+        cfg: &AdamSettings,
+    ) -> Result<f64, ModelError> {
         let ctx = "optimiser step";
         let mut gs: Vec<Option<Vec<f32>>> = Vec::with_capacity(self.vars.len());
         for v in &self.vars {
@@ -58,15 +81,25 @@ impl Adam {
                 None => None,
             });
         }
-        let sq: f64 = gs.iter().flatten().map(|g| g.iter().map(|&x| x as f64 * x as f64).sum::<f64>()).sum();
+        let sq: f64 = gs
+            .iter()
+            .flatten()
+            .map(|g| g.iter().map(|&x| x as f64 * x as f64).sum::<f64>())
+            .sum();
         let norm = sq.sqrt();
         if !norm.is_finite() {
             return Err(ModelError::Tensor {
                 context: ctx.into(),
-                source: candle_core::Error::Msg("the gradient is not finite (training diverged); lower `lr`".into()),
+                source: candle_core::Error::Msg(
+                    "the gradient is not finite (training diverged); lower `lr`".into(),
+                ),
             });
         }
-        let scale = if cfg.clip_grad_norm > 0.0 && norm > cfg.clip_grad_norm { cfg.clip_grad_norm / norm } else { 1.0 };
+        let scale = if cfg.clip_grad_norm > 0.0 && norm > cfg.clip_grad_norm {
+            cfg.clip_grad_norm / norm
+        } else {
+            1.0
+        };
         self.step += 1;
         let (b1, b2) = (cfg.beta1, cfg.beta2);
         let e = self.step.min(i32::MAX as u64) as i32;
@@ -98,4 +131,3 @@ impl Adam {
         ))
     }
 }
-

@@ -46,7 +46,10 @@ pub struct Codebook {
 }
 
 fn part_vector(pose: &Pose, joints: &[usize]) -> Vec<f64> {
-    joints.iter().flat_map(|&j| pose[j].iter().copied()).collect()
+    joints
+        .iter()
+        .flat_map(|&j| pose[j].iter().copied())
+        .collect()
 }
 
 fn joint_errors(a: &[f64], b: &[f64]) -> (f64, f64) {
@@ -104,7 +107,12 @@ impl Codebook {
         let km = kmeans_flat(&flat, dim, k, iters, seed)?;
         let errs: Vec<(f64, f64)> = (0..poses.len())
             .into_par_iter()
-            .map(|i| joint_errors(&flat[i * dim..(i + 1) * dim], &km.centroids[km.assignment[i]]))
+            .map(|i| {
+                joint_errors(
+                    &flat[i * dim..(i + 1) * dim],
+                    &km.centroids[km.assignment[i]],
+                )
+            })
             .collect();
         let n = errs.len().max(1) as f64;
         let error = QuantError {
@@ -117,7 +125,13 @@ impl Codebook {
             mean_vector_cm: errs.iter().map(|e| e.1).sum::<f64>() / n * CM_PER_UNIT,
             max_joint_cm: errs.iter().map(|e| e.0).fold(0.0, f64::max) * CM_PER_UNIT,
         };
-        let mut cb = Codebook { name: name.to_string(), joints: joints.to_vec(), centroids: km.centroids, init: 0, error };
+        let mut cb = Codebook {
+            name: name.to_string(),
+            joints: joints.to_vec(),
+            centroids: km.centroids,
+            init: 0,
+            error,
+        };
         cb.init = cb.nearest(mean_pose);
         let labels = km.assignment.iter().map(|&a| a as u32).collect();
         Ok((cb, labels))
@@ -158,21 +172,41 @@ mod tests {
         for i in 0..40 {
             let up = (i % 2) as f64;
             let low = ((i / 2) % 2) as f64;
-            poses.push(vec![[up, 0.0, 1.0], [0.0, up, 1.0], [low, 0.0, -1.0], [0.0, 0.0, -1.0 - low]]);
+            poses.push(vec![
+                [up, 0.0, 1.0],
+                [0.0, up, 1.0],
+                [low, 0.0, -1.0],
+                [0.0, 0.0, -1.0 - low],
+            ]);
         }
         let refs: Vec<&Pose> = poses.iter().collect();
-        let mean: Pose = vec![[0.5, 0.0, 1.0], [0.0, 0.5, 1.0], [0.5, 0.0, -1.0], [0.0, 0.0, -1.5]];
+        let mean: Pose = vec![
+            [0.5, 0.0, 1.0],
+            [0.0, 0.5, 1.0],
+            [0.5, 0.0, -1.0],
+            [0.0, 0.0, -1.5],
+        ];
         let (upper, lu) = Codebook::fit("upper", &[0, 1], &refs, &mean, 2, 20, 1).unwrap();
         let (lower, ll) = Codebook::fit("lower", &[2, 3], &refs, &mean, 2, 20, 1).unwrap();
         assert_eq!(upper.k(), 2);
         assert!(upper.error.mean_joint_cm < 1e-9 && lower.error.mean_vector_cm < 1e-9);
-        assert!(joined_error_cm(&[upper.clone(), lower.clone()], &refs, &[lu.clone(), ll.clone()]) < 1e-9);
+        assert!(
+            joined_error_cm(
+                &[upper.clone(), lower.clone()],
+                &refs,
+                &[lu.clone(), ll.clone()]
+            ) < 1e-9
+        );
         let mut rebuilt = vec![[9.0; 3]; 4];
         upper.fill(lu[3] as usize, &mut rebuilt);
         lower.fill(ll[3] as usize, &mut rebuilt);
         assert_eq!(rebuilt, poses[3]);
         // one cluster for two postures: every frame is half a unit off on one joint
         let (one, _) = Codebook::fit("upper", &[0, 1], &refs, &mean, 1, 20, 1).unwrap();
-        assert!((one.error.mean_joint_cm - 0.5 * CM_PER_UNIT).abs() < 1e-9, "{:?}", one.error);
+        assert!(
+            (one.error.mean_joint_cm - 0.5 * CM_PER_UNIT).abs() < 1e-9,
+            "{:?}",
+            one.error
+        );
     }
 }

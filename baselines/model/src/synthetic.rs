@@ -134,7 +134,13 @@ fn arm(pose: &mut Pose, shoulder: usize, joints: [usize; 5], side: f64, elevatio
     let d = [st, side * 0.25 * st, -ct];
     let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let d = [d[0] / norm, d[1] / norm, d[2] / norm];
-    let at = |len: f64, from: [f64; 3]| [from[0] + len * d[0], from[1] + len * d[1], from[2] + len * d[2]];
+    let at = |len: f64, from: [f64; 3]| {
+        [
+            from[0] + len * d[0],
+            from[1] + len * d[1],
+            from[2] + len * d[2],
+        ]
+    };
     let elbow = at(0.9, s);
     let wrist = at(0.85, elbow);
     pose[joints[0]] = elbow;
@@ -155,11 +161,49 @@ fn kinect_pose(arms: (f64, f64), sit: f64, step: (f64, f64)) -> Pose {
     p[k::HEAD] = [0.05, 0.0, 1.45];
     p[k::SHOULDER_LEFT] = [0.0, 0.5, 0.85];
     p[k::SHOULDER_RIGHT] = [0.0, -0.5, 0.85];
-    arm(&mut p, k::SHOULDER_LEFT, [k::ELBOW_LEFT, k::WRIST_LEFT, k::HAND_LEFT, k::HAND_TIP_LEFT, k::THUMB_LEFT], 1.0, arms.0);
-    arm(&mut p, k::SHOULDER_RIGHT, [k::ELBOW_RIGHT, k::WRIST_RIGHT, k::HAND_RIGHT, k::HAND_TIP_RIGHT, k::THUMB_RIGHT], -1.0, arms.1);
+    arm(
+        &mut p,
+        k::SHOULDER_LEFT,
+        [
+            k::ELBOW_LEFT,
+            k::WRIST_LEFT,
+            k::HAND_LEFT,
+            k::HAND_TIP_LEFT,
+            k::THUMB_LEFT,
+        ],
+        1.0,
+        arms.0,
+    );
+    arm(
+        &mut p,
+        k::SHOULDER_RIGHT,
+        [
+            k::ELBOW_RIGHT,
+            k::WRIST_RIGHT,
+            k::HAND_RIGHT,
+            k::HAND_TIP_RIGHT,
+            k::THUMB_RIGHT,
+        ],
+        -1.0,
+        arms.1,
+    );
     for (hip, knee, ankle, foot, side, lift) in [
-        (k::HIP_LEFT, k::KNEE_LEFT, k::ANKLE_LEFT, k::FOOT_LEFT, 1.0, step.0),
-        (k::HIP_RIGHT, k::KNEE_RIGHT, k::ANKLE_RIGHT, k::FOOT_RIGHT, -1.0, step.1),
+        (
+            k::HIP_LEFT,
+            k::KNEE_LEFT,
+            k::ANKLE_LEFT,
+            k::FOOT_LEFT,
+            1.0,
+            step.0,
+        ),
+        (
+            k::HIP_RIGHT,
+            k::KNEE_RIGHT,
+            k::ANKLE_RIGHT,
+            k::FOOT_RIGHT,
+            -1.0,
+            step.1,
+        ),
     ] {
         let h = [0.0, side * 0.28, -0.9];
         let alpha = sit * std::f64::consts::FRAC_PI_2 + lift;
@@ -247,7 +291,11 @@ fn keypoints(rng: &mut ChaCha8Rng, q: &Pose, centre: (f64, f64), px: f64) -> Vec
         // Facing the camera: the person's left is on the image's right, up is -y.
         let x = centre.0 + px * p[1] + (rng.random::<f64>() - 0.5) * 6.0;
         let y = centre.1 - px * p[2] + (rng.random::<f64>() - 0.5) * 6.0;
-        out.extend_from_slice(&[x.clamp(1.0, IMAGE_W as f64 - 1.0), y.clamp(1.0, IMAGE_H as f64 - 1.0), 0.8]);
+        out.extend_from_slice(&[
+            x.clamp(1.0, IMAGE_W as f64 - 1.0),
+            y.clamp(1.0, IMAGE_H as f64 - 1.0),
+            0.8,
+        ]);
     }
     out
 }
@@ -258,7 +306,17 @@ fn pair_homography(rng: &mut ChaCha8Rng, yaw_rate: f64, dsit: f64) -> [f64; 9] {
     let n = |rng: &mut ChaCha8Rng, s: f64| (rng.random::<f64>() - 0.5) * 2.0 * s;
     let tx = 60.0 * yaw_rate + n(rng, 0.3);
     let ty = 40.0 * dsit + n(rng, 0.3);
-    [1.0, n(rng, 0.002), n(rng, 1e-5), n(rng, 0.002), 1.0 + n(rng, 0.002), n(rng, 1e-5), tx, ty, 1.0]
+    [
+        1.0,
+        n(rng, 0.002),
+        n(rng, 1e-5),
+        n(rng, 0.002),
+        1.0 + n(rng, 0.002),
+        n(rng, 1e-5),
+        tx,
+        ty,
+        1.0,
+    ]
 }
 
 /// A fixed pair of scene "views" (standing, sitting), the same for every sequence.
@@ -330,7 +388,10 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
                 .collect(),
             // Panoptic: in the world, 8 shoulder widths in front of the wearer, turned to face it.
             (Capture::Panoptic, Some(bf)) => {
-                let faced: Pose = inter_body.iter().map(|p| [8.0 - p[0], -p[1], p[2]]).collect();
+                let faced: Pose = inter_body
+                    .iter()
+                    .map(|p| [8.0 - p[0], -p[1], p[2]])
+                    .collect();
                 bf.invert_pose(&faced)
             }
             (Capture::Panoptic, None) => vec![[f64::NAN; 3]; set.len()],
@@ -347,7 +408,11 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
             keypoints: keypoints(&mut rng, &iq, centre, px),
         });
 
-        let dsit = if t > 0 { posture[t] - posture[t - 1] } else { 0.0 };
+        let dsit = if t > 0 {
+            posture[t] - posture[t - 1]
+        } else {
+            0.0
+        };
         pairs.push(pair_homography(&mut rng, turning[t], dsit));
         // Frame t's stack: the 15 motions ending with (t-1 -> t), oldest first; identity
         // before the first frame (motion 0 does not exist).
@@ -365,7 +430,11 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
                 view_stand
                     .iter()
                     .zip(&view_sit)
-                    .map(|(a, b)| ((1.0 - posture[t]) * a + posture[t] * b + (rng.random::<f64>() - 0.5) * 0.6) as f32)
+                    .map(|(a, b)| {
+                        ((1.0 - posture[t]) * a
+                            + posture[t] * b
+                            + (rng.random::<f64>() - 0.5) * 0.6) as f32
+                    })
                     .collect::<Vec<f32>>(),
             );
         }
@@ -405,10 +474,20 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
 }
 
 /// `count` sequences named `{prefix}{i}` with consecutive seeds.
-pub fn sequences(prefix: &str, count: usize, frames: usize, seed: u64, coupled: bool) -> Vec<SequenceData> {
+pub fn sequences(
+    prefix: &str,
+    count: usize,
+    frames: usize,
+    seed: u64,
+    coupled: bool,
+) -> Vec<SequenceData> {
     (0..count)
         .map(|i| {
-            let mut o = SynthOptions::new(&format!("{prefix}{i}"), frames, seed.wrapping_add(i as u64 * 7919));
+            let mut o = SynthOptions::new(
+                &format!("{prefix}{i}"),
+                frames,
+                seed.wrapping_add(i as u64 * 7919),
+            );
             o.coupled = coupled;
             sequence(&o)
         })

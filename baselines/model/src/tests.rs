@@ -2,7 +2,7 @@
 
 use crate::features::{assemble, openpose_rows, InputSpec, Standardiser, M_DIM, OPENPOSE_DIM};
 use crate::head::Targets;
-use crate::infer::{Decoded, Init, InferNet};
+use crate::infer::{Decoded, InferNet, Init};
 use crate::net::{Batch, Head, Net, NetShape};
 use crate::synthetic::{sequence, SynthOptions};
 use crate::OtInput;
@@ -13,9 +13,18 @@ use rand_chacha::ChaCha8Rng;
 fn spec_for(seq: &you2me_core::format::SequenceData, scene_dim: usize) -> InputSpec {
     let m_norm = Standardiser::fit(seq.homography.iter().map(|h| h.as_slice()), M_DIM);
     let rows = openpose_rows(seq).unwrap();
-    let o_norm = Some(Standardiser::fit(rows.iter().map(|r| r.as_slice()), OPENPOSE_DIM));
+    let o_norm = Some(Standardiser::fit(
+        rows.iter().map(|r| r.as_slice()),
+        OPENPOSE_DIM,
+    ));
     let s_norm = (scene_dim > 0).then(|| {
-        let r: Vec<Vec<f64>> = seq.scene.as_ref().unwrap().iter().map(|r| r.iter().map(|&v| v as f64).collect()).collect();
+        let r: Vec<Vec<f64>> = seq
+            .scene
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|r| r.iter().map(|&v| v as f64).collect())
+            .collect();
         Standardiser::fit(r.iter().map(|x| x.as_slice()), scene_dim)
     });
     InputSpec {
@@ -39,11 +48,21 @@ fn spec_for(seq: &you2me_core::format::SequenceData, scene_dim: usize) -> InputS
 fn incremental_step_matches_the_training_forward() {
     let seq = sequence(&SynthOptions::new("check", 40, 3));
     let n = seq.frames();
-    for (head, scene_dim) in [(Head::Classify { k: 7 }, 64usize), (Head::Classify { k: 5 }, 0), (Head::Regress { dim: 75 }, 64)] {
+    for (head, scene_dim) in [
+        (Head::Classify { k: 7 }, 64usize),
+        (Head::Classify { k: 5 }, 0),
+        (Head::Regress { dim: 75 }, 64),
+    ] {
         let spec = spec_for(&seq, scene_dim);
         let rows = openpose_rows(&seq).unwrap();
         let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
-        let shape = NetShape { static_dim: spec.static_dim(), scene_dim, embed: 6, hidden: 9, head };
+        let shape = NetShape {
+            static_dim: spec.static_dim(),
+            scene_dim,
+            embed: 6,
+            hidden: 9,
+            head,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut net = Net::init(shape, 1e-5, &mut rng).unwrap();
         if scene_dim > 0 {
@@ -58,27 +77,42 @@ fn incremental_step_matches_the_training_forward() {
                 // previous-frame input of frame t is ids[t-1]; frame 0 gets the init cluster 2
                 let mut prev = vec![2u32];
                 prev.extend_from_slice(&ids[..n - 1]);
-                (Tensor::from_vec(prev, n, &dev).unwrap(), Decoded::Clusters(ids))
+                (
+                    Tensor::from_vec(prev, n, &dev).unwrap(),
+                    Decoded::Clusters(ids),
+                )
             }
             Head::Regress { dim } => {
-                let c: Vec<f32> = (0..n * dim).map(|i| ((i % 13) as f32 - 6.0) * 0.1).collect();
+                let c: Vec<f32> = (0..n * dim)
+                    .map(|i| ((i % 13) as f32 - 6.0) * 0.1)
+                    .collect();
                 let mut prev = vec![0.25f32; dim];
                 prev.extend_from_slice(&c[..(n - 1) * dim]);
-                (Tensor::from_vec(prev, (n, dim), &dev).unwrap(), Decoded::Coords(c))
+                (
+                    Tensor::from_vec(prev, (n, dim), &dev).unwrap(),
+                    Decoded::Coords(c),
+                )
             }
         };
         let batch = Batch {
             t: n,
             b: 1,
             stat: std::sync::Arc::new(inputs.stat.clone()),
-            scene: (scene_dim > 0).then(|| Tensor::from_slice(&inputs.scene, (n, scene_dim), &dev).unwrap()),
+            scene: (scene_dim > 0)
+                .then(|| Tensor::from_slice(&inputs.scene, (n, scene_dim), &dev).unwrap()),
             prev: prev_t,
             target: Targets::Clusters(vec![0; n]),
             mask: vec![1.0; n],
             count: n as f64,
         };
         let (h, _) = net.hidden(&batch, false).unwrap();
-        let want = net.outputs(&h).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let want = net
+            .outputs(&h)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let inf = InferNet::new(&net).unwrap();
         let pre = inf.precompute(&inputs).unwrap();
         let init = match head {
@@ -87,13 +121,30 @@ fn incremental_step_matches_the_training_forward() {
         };
         let (_, got) = inf.decode(&pre, n, &init, Some(&forced));
         assert_eq!(got.len(), want.len());
-        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
         assert!(!inf.is_half(), "small networks decode in f32");
-        assert!(worst < 1e-4, "{head:?} scene {scene_dim}: incremental and batch outputs differ by {worst}");
+        assert!(
+            worst < 1e-4,
+            "{head:?} scene {scene_dim}: incremental and batch outputs differ by {worst}"
+        );
         // half-precision weights (what large networks use) stay close
-        let (_, got_h) = InferNet::with_precision(&net, true).unwrap().decode(&pre, n, &init, Some(&forced));
-        let worst_h = got_h.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        assert!(worst_h < 5e-3, "{head:?} scene {scene_dim}: half-precision decoding differs by {worst_h}");
+        let (_, got_h) =
+            InferNet::with_precision(&net, true)
+                .unwrap()
+                .decode(&pre, n, &init, Some(&forced));
+        let worst_h = got_h
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst_h < 5e-3,
+            "{head:?} scene {scene_dim}: half-precision decoding differs by {worst_h}"
+        );
         // free-running decoding feeds back its own argmax: the first frame agrees with the
         // forced run (same init), and the output has one cluster per frame
         let (free, _) = inf.decode(&pre, n, &init, None);
@@ -106,7 +157,10 @@ fn incremental_step_matches_the_training_forward() {
             }
             Decoded::Coords(c) => {
                 assert_eq!(c.len(), want.len());
-                assert!(c[..75].iter().zip(&want[..75]).all(|(a, b)| (a - b).abs() < 1e-4));
+                assert!(c[..75]
+                    .iter()
+                    .zip(&want[..75])
+                    .all(|(a, b)| (a - b).abs() < 1e-4));
             }
         }
     }
@@ -122,7 +176,13 @@ fn step_profile() {
     let spec = spec_for(&seq, 64);
     let rows = openpose_rows(&seq).unwrap();
     let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
-    let shape = NetShape { static_dim: spec.static_dim(), scene_dim: 64, embed: 32, hidden: 64, head: Head::Classify { k: 64 } };
+    let shape = NetShape {
+        static_dim: spec.static_dim(),
+        scene_dim: 64,
+        embed: 32,
+        hidden: 64,
+        head: Head::Classify { k: 64 },
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let net = Net::init(shape, 1e-5, &mut rng).unwrap();
     let (t, b) = (64usize, 8usize);
@@ -154,13 +214,23 @@ fn step_profile() {
         tb += s.elapsed().as_secs_f64();
     }
     let ms = |x: f64| x / reps as f64 * 1e3;
-    eprintln!("per step: hidden {:.2} ms, loss {:.2} ms, backward {:.2} ms", ms(tf), ms(tl), ms(tb));
+    eprintln!(
+        "per step: hidden {:.2} ms, loss {:.2} ms, backward {:.2} ms",
+        ms(tf),
+        ms(tl),
+        ms(tb)
+    );
 }
 
 fn cpu_seconds() -> f64 {
     // utime + stime of this process, in clock ticks (100 Hz on Linux)
     let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = s.rsplit(')').next().unwrap_or("").split_whitespace().collect();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
     let t = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     (t(11) + t(12)) / 100.0
 }
@@ -171,16 +241,27 @@ fn cpu_seconds() -> f64 {
 #[ignore]
 fn decode_profile() {
     use std::time::Instant;
-    let shape = NetShape { static_dim: 185, scene_dim: 64, embed: 256, hidden: 512, head: Head::Classify { k: 700 } };
+    let shape = NetShape {
+        static_dim: 185,
+        scene_dim: 64,
+        embed: 256,
+        hidden: 512,
+        head: Head::Classify { k: 700 },
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let net = Net::init(shape, 1e-5, &mut rng).unwrap();
     let n = 1000;
-    let pre: Vec<f32> = (0..n * 2048).map(|i| ((i % 97) as f32 - 48.0) / 100.0).collect();
+    let pre: Vec<f32> = (0..n * 2048)
+        .map(|i| ((i % 97) as f32 - 48.0) / 100.0)
+        .collect();
     for (half, parallel) in [(false, false), (false, true), (true, false), (true, true)] {
         let inf = InferNet::with_precision(&net, half).unwrap();
         let (c0, w0) = (cpu_seconds(), Instant::now());
         if parallel {
-            rayon::join(|| inf.decode(&pre, n, &Init::Cluster(0), None), || inf.decode(&pre, n, &Init::Cluster(0), None));
+            rayon::join(
+                || inf.decode(&pre, n, &Init::Cluster(0), None),
+                || inf.decode(&pre, n, &Init::Cluster(0), None),
+            );
         } else {
             inf.decode(&pre, n, &Init::Cluster(0), None);
         }
@@ -215,16 +296,34 @@ fn ot_does_not_depend_on_the_wearers_torso_yaw() {
         let mut changed = 0;
         for (t, pose) in turned.wearer_released.iter().enumerate() {
             let (pc, bf) = to_person_centric(capture, pose).unwrap();
-            changed += usize::from(seq.body_frames[t].is_some_and(|b| (b.axes[0][0] - bf.axes[0][0]).abs() > 1e-3));
+            changed += usize::from(
+                seq.body_frames[t].is_some_and(|b| (b.axes[0][0] - bf.axes[0][0]).abs() > 1e-3),
+            );
             turned.wearer_pc[t] = pc;
             turned.body_frames[t] = Some(bf);
         }
-        assert!(changed > 50, "{capture}: the wearers' frames must differ for the test to mean anything");
-        let bits = |rows: Vec<Vec<f64>>| -> Vec<Vec<u64>> { rows.iter().map(|r| r.iter().map(|v| v.to_bits()).collect()).collect() };
-        for input in [OtInput::Gt3d, OtInput::Openpose, OtInput::OpenposeCentred, OtInput::OpenposeArticulation] {
+        assert!(
+            changed > 50,
+            "{capture}: the wearers' frames must differ for the test to mean anything"
+        );
+        let bits = |rows: Vec<Vec<f64>>| -> Vec<Vec<u64>> {
+            rows.iter()
+                .map(|r| r.iter().map(|v| v.to_bits()).collect())
+                .collect()
+        };
+        for input in [
+            OtInput::Gt3d,
+            OtInput::Openpose,
+            OtInput::OpenposeCentred,
+            OtInput::OpenposeArticulation,
+        ] {
             let a = crate::features::native_rows(input, None, &seq).unwrap();
             let b = crate::features::native_rows(input, None, &turned).unwrap();
-            assert_eq!(bits(a), bits(b), "{capture} {input:?}: o_t depends on the wearer's yaw");
+            assert_eq!(
+                bits(a),
+                bits(b),
+                "{capture} {input:?}: o_t depends on the wearer's yaw"
+            );
         }
     }
 }

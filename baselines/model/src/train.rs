@@ -21,10 +21,10 @@
 use crate::config::Config;
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
+use crate::head::Targets;
 use crate::net::{Batch, Head, Net, NetShape};
 use crate::optim::{Adam, AdamSettings};
 use crate::store::{read_tensors, write_tensors, Fnv};
-use crate::head::Targets;
 use candle_core::{DType, Device, Tensor};
 use rand::seq::SliceRandom;
 use rand::Rng;
@@ -43,7 +43,11 @@ pub enum Labels {
     /// Cluster ids (0 where the frame is not valid).
     Clusters { prev: Vec<u32>, target: Vec<u32> },
     /// frames x dim coordinates.
-    Coords { prev: Vec<f32>, target: Vec<f32>, dim: usize },
+    Coords {
+        prev: Vec<f32>,
+        target: Vec<f32>,
+        dim: usize,
+    },
 }
 
 pub struct NetSeq<'a> {
@@ -190,13 +194,18 @@ fn build_batch(job: &Job, idx: &[usize], rng: &mut ChaCha8Rng) -> Result<Batch, 
             let r = tt * b + bi;
             stat[r * sd..(r + 1) * sd].copy_from_slice(&seq.inputs.stat[f * sd..(f + 1) * sd]);
             if scd > 0 {
-                scene[r * scd..(r + 1) * scd].copy_from_slice(&seq.inputs.scene[f * scd..(f + 1) * scd]);
+                scene[r * scd..(r + 1) * scd]
+                    .copy_from_slice(&seq.inputs.scene[f * scd..(f + 1) * scd]);
             }
             mask[r] = if tt < len && seq.valid[f] { 1.0 } else { 0.0 };
             // The frame whose label stands in for the previous one: the true previous frame
             // (teacher forcing), or with probability prev_noise a random frame of the sequence.
             // Frames without ground truth have no label to lend, so they leave teacher forcing on.
-            let p = if noise > 0.0 && rng.random::<f64>() < noise { rng.random_range(0..seq.valid.len()) } else { f };
+            let p = if noise > 0.0 && rng.random::<f64>() < noise {
+                rng.random_range(0..seq.valid.len())
+            } else {
+                f
+            };
             let from_target = p != f && seq.valid[p];
             let p = if from_target { p } else { f };
             match &seq.labels {
@@ -215,14 +224,24 @@ fn build_batch(job: &Job, idx: &[usize], rng: &mut ChaCha8Rng) -> Result<Batch, 
     let dev = Device::Cpu;
     let count = mask.iter().map(|&m| m as f64).sum();
     let (prev, target) = match job.shape.head {
-        Head::Classify { .. } => (Tensor::from_vec(prev_c, rows, &dev).ctx(ctx)?, Targets::Clusters(tgt_c)),
-        Head::Regress { .. } => (Tensor::from_vec(prev_x, (rows, dim), &dev).ctx(ctx)?, Targets::Coords(tgt_x)),
+        Head::Classify { .. } => (
+            Tensor::from_vec(prev_c, rows, &dev).ctx(ctx)?,
+            Targets::Clusters(tgt_c),
+        ),
+        Head::Regress { .. } => (
+            Tensor::from_vec(prev_x, (rows, dim), &dev).ctx(ctx)?,
+            Targets::Coords(tgt_x),
+        ),
     };
     Ok(Batch {
         t,
         b,
         stat: std::sync::Arc::new(stat),
-        scene: if scd > 0 { Some(Tensor::from_vec(scene, (rows, scd), &dev).ctx(ctx)?) } else { None },
+        scene: if scd > 0 {
+            Some(Tensor::from_vec(scene, (rows, scd), &dev).ctx(ctx)?)
+        } else {
+            None
+        },
         prev,
         target,
         mask,
@@ -250,14 +269,27 @@ fn try_resume(job: &Job, fp: u64) -> Result<Option<Resumed>, String> {
     if meta.get("fingerprint") != Some(&format!("{fp:016x}")) {
         return Err("it was trained on other data, seed or settings".into());
     }
-    let lrs: Vec<f64> = meta.get("lr_per_epoch").and_then(|s| serde_json::from_str(s).ok()).ok_or("no learning-rate history")?;
-    let losses: Vec<f64> = meta.get("loss_per_epoch").and_then(|s| serde_json::from_str(s).ok()).ok_or("no loss history")?;
-    let step: u64 = meta.get("adam_step").and_then(|s| s.parse().ok()).ok_or("no optimiser step")?;
+    let lrs: Vec<f64> = meta
+        .get("lr_per_epoch")
+        .and_then(|s| serde_json::from_str(s).ok())
+        .ok_or("no learning-rate history")?;
+    let losses: Vec<f64> = meta
+        .get("loss_per_epoch")
+        .and_then(|s| serde_json::from_str(s).ok())
+        .ok_or("no loss history")?;
+    let step: u64 = meta
+        .get("adam_step")
+        .and_then(|s| s.parse().ok())
+        .ok_or("no optimiser step")?;
     if lrs.len() != losses.len() {
         return Err("inconsistent history".into());
     }
     if lrs.len() > job.cfg.epochs {
-        return Err(format!("it has {} epochs, more than the {} asked for", lrs.len(), job.cfg.epochs));
+        return Err(format!(
+            "it has {} epochs, more than the {} asked for",
+            lrs.len(),
+            job.cfg.epochs
+        ));
     }
     for (e, &lr) in lrs.iter().enumerate() {
         if lr.to_bits() != job.cfg.lr_at(e).to_bits() {
@@ -269,21 +301,32 @@ fn try_resume(job: &Job, fp: u64) -> Result<Option<Resumed>, String> {
             ));
         }
     }
-    let net = Net::from_tensors(job.shape, job.cfg.bn_eps, &tensors, "param.", path).map_err(|e| e.to_string())?;
+    let net = Net::from_tensors(job.shape, job.cfg.bn_eps, &tensors, "param.", path)
+        .map_err(|e| e.to_string())?;
     let vars = net.vars().map_err(|e| e.to_string())?;
     let mut adam = Adam::new(vars).map_err(|e| e.to_string())?;
     for (i, name) in net.names.iter().enumerate() {
         for (store, prefix) in [(&mut adam.m, "adam_m."), (&mut adam.v, "adam_v.")] {
             let key = format!("{prefix}{name}");
-            let t = tensors.get(&key).ok_or_else(|| format!("tensor {key} is missing"))?;
+            let t = tensors
+                .get(&key)
+                .ok_or_else(|| format!("tensor {key} is missing"))?;
             if t.dims() != adam.shapes[i].as_slice() {
                 return Err(format!("tensor {key} has the wrong shape"));
             }
-            store[i] = t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(|e| e.to_string())?;
+            store[i] = t
+                .flatten_all()
+                .and_then(|t| t.to_vec1::<f32>())
+                .map_err(|e| e.to_string())?;
         }
     }
     adam.step = step;
-    Ok(Some(Resumed { net, adam, lrs, losses }))
+    Ok(Some(Resumed {
+        net,
+        adam,
+        lrs,
+        losses,
+    }))
 }
 
 fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
@@ -298,8 +341,14 @@ fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
     meta.insert("fingerprint".to_string(), format!("{fp:016x}"));
     meta.insert("epochs_done".to_string(), r.lrs.len().to_string());
     meta.insert("adam_step".to_string(), r.adam.step.to_string());
-    meta.insert("lr_per_epoch".to_string(), serde_json::to_string(&r.lrs).unwrap_or_default());
-    meta.insert("loss_per_epoch".to_string(), serde_json::to_string(&r.losses).unwrap_or_default());
+    meta.insert(
+        "lr_per_epoch".to_string(),
+        serde_json::to_string(&r.lrs).unwrap_or_default(),
+    );
+    meta.insert(
+        "loss_per_epoch".to_string(),
+        serde_json::to_string(&r.losses).unwrap_or_default(),
+    );
     write_tensors(&job.checkpoint, &tensors, meta)
 }
 
@@ -321,17 +370,43 @@ impl Prepared {
 /// initialise it from the seed.
 pub fn prepare(job: &Job) -> Result<Prepared, ModelError> {
     if job.windows.is_empty() {
-        return Err(ModelError::training(job.method, job.capture, "no training windows (every sequence is empty)"));
+        return Err(ModelError::training(
+            job.method,
+            job.capture,
+            "no training windows (every sequence is empty)",
+        ));
     }
     let fp = fingerprint(job);
     Ok(match try_resume(job, fp) {
-        Ok(Some(state)) => Prepared { state, fingerprint: fp, discarded: None },
+        Ok(Some(state)) => Prepared {
+            state,
+            fingerprint: fp,
+            discarded: None,
+        },
         other => {
-            let discarded = other.err().map(|why| format!("{}: not resumed, {why}; training from scratch", job.checkpoint.display()));
-            let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("init/{}/{}", job.capture.name(), job.net_name), 0));
+            let discarded = other.err().map(|why| {
+                format!(
+                    "{}: not resumed, {why}; training from scratch",
+                    job.checkpoint.display()
+                )
+            });
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(
+                job.seed,
+                &format!("init/{}/{}", job.capture.name(), job.net_name),
+                0,
+            ));
             let net = Net::init(job.shape, job.cfg.bn_eps, &mut rng)?;
             let adam = Adam::new(net.vars()?)?;
-            Prepared { state: Resumed { net, adam, lrs: Vec::new(), losses: Vec::new() }, fingerprint: fp, discarded }
+            Prepared {
+                state: Resumed {
+                    net,
+                    adam,
+                    lrs: Vec::new(),
+                    losses: Vec::new(),
+                },
+                fingerprint: fp,
+                discarded,
+            }
         }
     })
 }
@@ -349,18 +424,30 @@ pub fn train_net(
 ) -> Result<(Net, Report), ModelError> {
     let start = Instant::now();
     let cfg = job.cfg;
-    let Prepared { mut state, fingerprint: fp, discarded } = prepared;
+    let Prepared {
+        mut state,
+        fingerprint: fp,
+        discarded,
+    } = prepared;
     let resumed = state.lrs.len();
     let batches = job.windows.len().div_ceil(cfg.batch);
     for epoch in resumed..cfg.epochs {
         let lr = cfg.lr_at(epoch);
         let mut order: Vec<usize> = (0..job.windows.len()).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("order/{}/{}", job.capture.name(), job.net_name), epoch as u64));
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(
+            job.seed,
+            &format!("order/{}/{}", job.capture.name(), job.net_name),
+            epoch as u64,
+        ));
         order.shuffle(&mut rng);
         let (mut sum, mut frames) = (0.0f64, 0.0f64);
         // Its own stream, so that prev_noise = 0 leaves the window order (and every earlier
         // result) exactly as it was.
-        let mut noise_rng = ChaCha8Rng::seed_from_u64(mix(job.seed, &format!("prev-noise/{}/{}", job.capture.name(), job.net_name), epoch as u64));
+        let mut noise_rng = ChaCha8Rng::seed_from_u64(mix(
+            job.seed,
+            &format!("prev-noise/{}/{}", job.capture.name(), job.net_name),
+            epoch as u64,
+        ));
         for chunk in order.chunks(cfg.batch) {
             let batch = build_batch(job, chunk, &mut noise_rng)?;
             if batch.count == 0.0 {
@@ -369,12 +456,20 @@ pub fn train_net(
             let count = batch.count;
             let (h, bn) = state.net.hidden(&batch, true)?;
             let loss = state.net.loss(&h, batch)?;
-            let lv = loss.to_dtype(DType::F64).ctx("loss")?.to_scalar::<f64>().ctx("loss")?;
+            let lv = loss
+                .to_dtype(DType::F64)
+                .ctx("loss")?
+                .to_scalar::<f64>()
+                .ctx("loss")?;
             if !lv.is_finite() {
                 return Err(ModelError::training(
                     job.method,
                     job.capture,
-                    format!("{}: the loss is not finite at epoch {} (training diverged); lower `lr`", job.net_name, epoch + 1),
+                    format!(
+                        "{}: the loss is not finite at epoch {} (training diverged); lower `lr`",
+                        job.net_name,
+                        epoch + 1
+                    ),
                 ));
             }
             let grads = loss.backward().ctx("backward pass")?;
@@ -416,16 +511,32 @@ pub fn checkpoint_path(dir: &Path, net: &str) -> PathBuf {
 mod tests {
     use super::*;
 
-    fn job_of<'a>(cfg: &'a Config, inputs: &'a Inputs, valid: &'a [bool], target: Vec<u32>) -> Job<'a> {
+    fn job_of<'a>(
+        cfg: &'a Config,
+        inputs: &'a Inputs,
+        valid: &'a [bool],
+        target: Vec<u32>,
+    ) -> Job<'a> {
         let prev = teacher_forced_clusters(&target, valid, 0);
         Job {
             method: "ours",
             capture: Capture::Kinect,
             net_name: "upper".into(),
-            shape: NetShape { static_dim: inputs.static_dim, scene_dim: 0, embed: 4, hidden: 4, head: Head::Classify { k: 40 } },
+            shape: NetShape {
+                static_dim: inputs.static_dim,
+                scene_dim: 0,
+                embed: 4,
+                hidden: 4,
+                head: Head::Classify { k: 40 },
+            },
             cfg,
             seed: 3,
-            seqs: vec![NetSeq { name: "s", inputs, labels: Labels::Clusters { prev, target }, valid }],
+            seqs: vec![NetSeq {
+                name: "s",
+                inputs,
+                labels: Labels::Clusters { prev, target },
+                valid,
+            }],
             windows: vec![(0, 0, 20), (0, 20, 20), (0, 40, 20)],
             checkpoint: PathBuf::from("unused"),
         }
@@ -441,20 +552,37 @@ mod tests {
     #[test]
     fn prev_noise_replaces_previous_frame_inputs_with_labels_of_the_sequence() {
         let n = 60;
-        let inputs = Inputs { frames: n, static_dim: 2, scene_dim: 0, stat: vec![0.5; n * 2], scene: Vec::new() };
+        let inputs = Inputs {
+            frames: n,
+            static_dim: 2,
+            scene_dim: 0,
+            stat: vec![0.5; n * 2],
+            scene: Vec::new(),
+        };
         let valid: Vec<bool> = (0..n).map(|f| f % 7 != 3).collect();
         // labels 0..n (0 where not valid), so every label names its frame
-        let target: Vec<u32> = (0..n).map(|f| if valid[f] { f as u32 } else { 0 }).collect();
+        let target: Vec<u32> = (0..n)
+            .map(|f| if valid[f] { f as u32 } else { 0 })
+            .collect();
         let idx = [0usize, 1, 2];
-        let clean_cfg = Config { prev_noise: 0.0, ..Config::small() };
+        let clean_cfg = Config {
+            prev_noise: 0.0,
+            ..Config::small()
+        };
         let clean = job_of(&clean_cfg, &inputs, &valid, target.clone());
-        let forced = prev_of(&build_batch(&clean, &idx, &mut ChaCha8Rng::seed_from_u64(1)).unwrap());
-        let Labels::Clusters { prev: want, .. } = &clean.seqs[0].labels else { unreachable!() };
+        let forced =
+            prev_of(&build_batch(&clean, &idx, &mut ChaCha8Rng::seed_from_u64(1)).unwrap());
+        let Labels::Clusters { prev: want, .. } = &clean.seqs[0].labels else {
+            unreachable!()
+        };
         // rows are tt * b + bi with window bi starting at 20 bi
         for (r, &p) in forced.iter().enumerate() {
             assert_eq!(p, want[(r % 3) * 20 + r / 3], "row {r}");
         }
-        let noisy_cfg = Config { prev_noise: 1.0, ..Config::small() };
+        let noisy_cfg = Config {
+            prev_noise: 1.0,
+            ..Config::small()
+        };
         let noisy = job_of(&noisy_cfg, &inputs, &valid, target.clone());
         let a = build_batch(&noisy, &idx, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
         let b = build_batch(&noisy, &idx, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
@@ -463,9 +591,14 @@ mod tests {
         let changed = pa.iter().zip(&forced).filter(|(x, y)| x != y).count();
         assert!(changed > n * 3 / 4, "only {changed} of {n} inputs replaced");
         for &p in &pa {
-            assert!(valid[p as usize] || p == 0, "input {p} is the label of a frame without ground truth");
+            assert!(
+                valid[p as usize] || p == 0,
+                "input {p} is the label of a frame without ground truth"
+            );
         }
-        let Targets::Clusters(t) = &a.target else { panic!("classification targets") };
+        let Targets::Clusters(t) = &a.target else {
+            panic!("classification targets")
+        };
         for (r, &v) in t.iter().enumerate() {
             assert_eq!(v, target[(r % 3) * 20 + r / 3], "target of row {r} changed");
         }

@@ -47,7 +47,14 @@ struct WindowSums {
 
 impl WindowSums {
     fn new(dim: usize, half: usize) -> Self {
-        WindowSums { dim, half, pre: std::iter::repeat_n(0.0, dim).collect(), base: 0, rows: 0, next: 0 }
+        WindowSums {
+            dim,
+            half,
+            pre: std::iter::repeat_n(0.0, dim).collect(),
+            base: 0,
+            rows: 0,
+            next: 0,
+        }
     }
 
     fn push(&mut self, x: &[f64]) {
@@ -87,9 +94,16 @@ impl WindowSums {
 enum Cue<'a> {
     Constant(f64),
     /// Logistic regression on the scene feature, logits averaged over a window.
-    Scene { dim: usize, model: &'a Logistic, sums: WindowSums },
+    Scene {
+        dim: usize,
+        model: &'a Logistic,
+        sums: WindowSums,
+    },
     /// Logistic regression on window means of the projected motion features and their squares.
-    Motion { model: &'a Logistic, sums: WindowSums },
+    Motion {
+        model: &'a Logistic,
+        sums: WindowSums,
+    },
     Uninformed,
 }
 
@@ -142,13 +156,22 @@ impl<'a> GraphDecoder<'a> {
         if block.first_frame != self.received {
             return Err(MethodError::sequence(
                 &self.sequence,
-                format!("block starts at frame {} where frame {} was due", block.first_frame + 1, self.received + 1),
+                format!(
+                    "block starts at frame {} where frame {} was due",
+                    block.first_frame + 1,
+                    self.received + 1
+                ),
             ));
         }
         if block.homography.len() != block.frames() {
             return Err(MethodError::sequence(
                 &self.sequence,
-                format!("{} homography stacks for {} frames (from frame {})", block.homography.len(), block.frames(), block.first_frame + 1),
+                format!(
+                    "{} homography stacks for {} frames (from frame {})",
+                    block.homography.len(),
+                    block.frames(),
+                    block.first_frame + 1
+                ),
             ));
         }
         if block.frames() > 0 && self.cue.is_none() {
@@ -161,16 +184,31 @@ impl<'a> GraphDecoder<'a> {
                 out.extend(self.advance(false)?);
             }
             if h.len() != M_DIM {
-                return Err(MethodError::frame(&self.sequence, frame, format!("homography stack has {} values, expected {M_DIM}", h.len())));
+                return Err(MethodError::frame(
+                    &self.sequence,
+                    frame,
+                    format!("homography stack has {} values, expected {M_DIM}", h.len()),
+                ));
             }
             let z = self.g.fs.standardise_row(h);
             self.z_sums.push(&z);
             self.z.push_back(z);
             match &mut self.cue {
                 Some(Cue::Scene { dim, model, sums }) => {
-                    let row = block.scene.as_ref().and_then(|s| s.get(i)).filter(|r| r.len() == *dim).ok_or_else(|| {
-                        MethodError::frame(&self.sequence, frame, format!("no scene feature of {dim} values, which earlier frames had"))
-                    })?;
+                    let row = block
+                        .scene
+                        .as_ref()
+                        .and_then(|s| s.get(i))
+                        .filter(|r| r.len() == *dim)
+                        .ok_or_else(|| {
+                            MethodError::frame(
+                                &self.sequence,
+                                frame,
+                                format!(
+                                    "no scene feature of {dim} values, which earlier frames had"
+                                ),
+                            )
+                        })?;
                     let x: Vec<f64> = row.iter().map(|&v| v as f64).collect();
                     sums.push(&[model.logit(&x)]);
                 }
@@ -197,12 +235,23 @@ impl<'a> GraphDecoder<'a> {
             return Cue::Constant(c);
         }
         if let Some((dim, model)) = &sitm.from_scene {
-            if block.scene.as_ref().is_some_and(|s| s.len() == block.frames() && s.iter().all(|r| r.len() == *dim)) {
-                return Cue::Scene { dim: *dim, model, sums: WindowSums::new(1, sitm.scene_smooth) };
+            if block
+                .scene
+                .as_ref()
+                .is_some_and(|s| s.len() == block.frames() && s.iter().all(|r| r.len() == *dim))
+            {
+                return Cue::Scene {
+                    dim: *dim,
+                    model,
+                    sums: WindowSums::new(1, sitm.scene_smooth),
+                };
             }
         }
         match &sitm.from_motion {
-            Some(model) => Cue::Motion { model, sums: WindowSums::new(2 * self.g.fs.d, sitm.sit_window) },
+            Some(model) => Cue::Motion {
+                model,
+                sums: WindowSums::new(2 * self.g.fs.d, sitm.sit_window),
+            },
             None => Cue::Uninformed,
         }
     }
@@ -216,7 +265,10 @@ impl<'a> GraphDecoder<'a> {
         let mut sums = vec![0.0; M_DIM];
         while let Some((_, n)) = self.z_sums.take(ended, &mut sums) {
             let Some(z) = self.z.pop_front() else {
-                return Err(MethodError::sequence(&self.sequence, "internal error: motion window without its frame"));
+                return Err(MethodError::sequence(
+                    &self.sequence,
+                    "internal error: motion window without its frame",
+                ));
             };
             let inv = 1.0 / n as f64;
             let mut row = z;
@@ -278,7 +330,9 @@ impl<'a> GraphDecoder<'a> {
         // The beam search over every frame that has both.
         let eps = self.g.cfg.smoothing;
         while !self.neighbours.is_empty() && !self.p_sit.is_empty() {
-            let (Some(nb), Some(ps)) = (self.neighbours.pop_front(), self.p_sit.pop_front()) else { break };
+            let (Some(nb), Some(ps)) = (self.neighbours.pop_front(), self.p_sit.pop_front()) else {
+                break;
+            };
             let cost = frame_cost(self.g, &nb, ps, eps);
             self.viterbi.step(self.g, &nb, &cost, &self.sequence)?;
         }
@@ -310,14 +364,24 @@ impl FrameCost {
 fn frame_cost(g: &GraphPart, nb: &[(f64, u32)], ps: f64, eps: f64) -> FrameCost {
     let h2 = nb.last().map(|x| x.0).unwrap_or(0.0).max(1e-12);
     let w: Vec<f64> = nb.iter().map(|x| (-x.0 / h2).exp()).collect();
-    let votes = |lab: &[u32]| -> Vec<(u32, f64)> { nb.iter().zip(&w).map(|(x, &w)| (lab[x.1 as usize], w)).collect() };
+    let votes = |lab: &[u32]| -> Vec<(u32, f64)> {
+        nb.iter()
+            .zip(&w)
+            .map(|(x, &w)| (lab[x.1 as usize], w))
+            .collect()
+    };
     let main = Unary::from_votes(&votes(&g.labels), g.k, eps);
     let lower = match g.quant {
         Quantisation::Full => None,
         Quantisation::Split => Some(Unary::from_votes(&votes(&g.labels_lower), g.k_lower, eps)),
     };
     let sit_weight = g.cfg.sit_weight;
-    FrameCost { main, lower, sit: -sit_weight * ps.ln(), stand: -sit_weight * (1.0 - ps).ln() }
+    FrameCost {
+        main,
+        lower,
+        sit: -sit_weight * ps.ln(),
+        stand: -sit_weight * (1.0 - ps).ln(),
+    }
 }
 
 /// The beam Viterbi search. Level `l` of `back` holds, for each path kept at frame
@@ -376,7 +440,13 @@ impl Viterbi {
     }
 
     /// One frame: its feature neighbours `nb` and its costs.
-    fn step(&mut self, g: &GraphPart, nb: &[(f64, u32)], cost: &FrameCost, sequence: &str) -> Result<(), MethodError> {
+    fn step(
+        &mut self,
+        g: &GraphPart,
+        nb: &[(f64, u32)],
+        cost: &FrameCost,
+        sequence: &str,
+    ) -> Result<(), MethodError> {
         let cfg = &g.cfg;
         let jump = |dist: f64| cfg.lambda * (cfg.alpha + cfg.beta * dist);
         let (cand, slot) = (&mut self.cand, &mut self.slot);
@@ -404,7 +474,11 @@ impl Viterbi {
                 let mut best = (f64::INFINITY, u32::MAX);
                 for (i, &(c, f)) in self.cur[..sources].iter().enumerate() {
                     let a = g.anchor(f as usize);
-                    let c = if a == to && g.has_next[f as usize] { c } else { c + jump(mean_joint_dist(g.pose(a), g.pose(to))) };
+                    let c = if a == to && g.has_next[f as usize] {
+                        c
+                    } else {
+                        c + jump(mean_joint_dist(g.pose(a), g.pose(to)))
+                    };
                     if c < best.0 {
                         best = (c, i as u32);
                     }
@@ -428,7 +502,8 @@ impl Viterbi {
         }
         self.cur.clear();
         self.cur.extend(cand.iter().map(|e| (e.0, e.1)));
-        self.back.push_back(cand.iter().map(|e| (e.1, e.2)).collect());
+        self.back
+            .push_back(cand.iter().map(|e| (e.1, e.2)).collect());
         self.frames += 1;
         self.longest = self.longest.max(self.back.len());
         if self.frames % SETTLE_EVERY == 0 || self.back.len() >= self.max_unsettled {
@@ -442,7 +517,9 @@ impl Viterbi {
 
     /// Hands out the frames through which every kept path passes by the same node.
     fn settle(&mut self, sequence: &str) -> Result<(), MethodError> {
-        let Some(newest) = self.back.len().checked_sub(1) else { return Ok(()) };
+        let Some(newest) = self.back.len().checked_sub(1) else {
+            return Ok(());
+        };
         let mut alive: Vec<u32> = (0..self.back[newest].len() as u32).collect();
         let mut level = newest;
         loop {
@@ -453,7 +530,10 @@ impl Viterbi {
                 return Ok(());
             }
             for i in &mut alive {
-                *i = self.back[level].get(*i as usize).ok_or_else(|| broken(sequence))?.1;
+                *i = self.back[level]
+                    .get(*i as usize)
+                    .ok_or_else(|| broken(sequence))?
+                    .1;
             }
             alive.sort_unstable();
             alive.dedup();
@@ -470,10 +550,15 @@ impl Viterbi {
         let mut ancestor: Vec<u32> = (0..self.back[newest].len() as u32).collect();
         for l in (level + 1..=newest).rev() {
             for i in &mut ancestor {
-                *i = self.back[l].get(*i as usize).ok_or_else(|| broken(sequence))?.1;
+                *i = self.back[l]
+                    .get(*i as usize)
+                    .ok_or_else(|| broken(sequence))?
+                    .1;
             }
         }
-        let Some(&best) = ancestor.first() else { return Err(broken(sequence)) };
+        let Some(&best) = ancestor.first() else {
+            return Err(broken(sequence));
+        };
         let keep: Vec<bool> = ancestor.iter().map(|&a| a == best).collect();
         let mut k = keep.iter();
         self.cur.retain(|_| k.next().copied().unwrap_or(false));
@@ -487,7 +572,9 @@ impl Viterbi {
         let start = self.settled.len();
         self.settled.resize(start + level + 1, 0);
         for l in (0..=level).rev() {
-            let &(node, from) = self.back[l].get(idx as usize).ok_or_else(|| broken(sequence))?;
+            let &(node, from) = self.back[l]
+                .get(idx as usize)
+                .ok_or_else(|| broken(sequence))?;
             self.settled[start + l] = node;
             idx = from;
         }
@@ -520,16 +607,37 @@ mod tests {
     use you2me_core::Capture;
 
     fn part(quant: Quantisation, scene: bool) -> GraphPart {
-        let train_seqs: Vec<SequenceData> =
-            (0..4).map(|i| sequence(Capture::Kinect, &format!("t{i}"), 700, [0.5, 0.3, 0.2], scene, 500 + i).seq).collect();
+        let train_seqs: Vec<SequenceData> = (0..4)
+            .map(|i| {
+                sequence(
+                    Capture::Kinect,
+                    &format!("t{i}"),
+                    700,
+                    [0.5, 0.3, 0.2],
+                    scene,
+                    500 + i,
+                )
+                .seq
+            })
+            .collect();
         let refs: Vec<&SequenceData> = train_seqs.iter().collect();
-        let cfg = GraphConfig { k: 60, k_upper: 80, k_lower: 20, ..GraphConfig::default() };
+        let cfg = GraphConfig {
+            k: 60,
+            k_upper: 80,
+            k_lower: 20,
+            ..GraphConfig::default()
+        };
         train(quant, Capture::Kinect, &refs, &cfg, 3).unwrap().0
     }
 
     /// Decodes `seq` in blocks of `size` frames; returns the nodes, the most frames that were
     /// received but not answered at once, and the decoder's statistics.
-    fn in_blocks(g: &GraphPart, seq: &SequenceData, size: usize, max_unsettled: usize) -> (Vec<u32>, usize, usize, usize) {
+    fn in_blocks(
+        g: &GraphPart,
+        seq: &SequenceData,
+        size: usize,
+        max_unsettled: usize,
+    ) -> (Vec<u32>, usize, usize, usize) {
         let mut d = GraphDecoder::with_max_unsettled(g, max_unsettled);
         let mut out = Vec::new();
         let mut behind = 0;
@@ -555,7 +663,10 @@ mod tests {
                 assert_eq!(whole.len(), 3000);
                 for size in [1, 31, 1024] {
                     let (got, behind, longest, commits) = in_blocks(&g, &test, size, MAX_UNSETTLED);
-                    assert!(got == whole, "{quant:?} scene {scene}, blocks of {size}: nodes differ");
+                    assert!(
+                        got == whole,
+                        "{quant:?} scene {scene}, blocks of {size}: nodes differ"
+                    );
                     assert_eq!(commits, 0);
                     eprintln!("{quant:?} scene {scene} blocks {size}: at most {behind} frames behind, {longest} unsettled");
                     // the look-ahead of the features (window + sit window) plus the beam's
@@ -584,7 +695,10 @@ mod tests {
         assert!(whole.iter().all(|&n| (n as usize) < g.n));
         let same = whole.iter().zip(&exact).filter(|(a, b)| a == b).count();
         eprintln!("lag 4: {commits} decisions, {same} of 1500 frames as the exact decode");
-        assert!(same < 1500, "cutting made no difference; the test exercises nothing");
+        assert!(
+            same < 1500,
+            "cutting made no difference; the test exercises nothing"
+        );
     }
 
     #[test]

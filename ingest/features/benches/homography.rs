@@ -22,13 +22,22 @@ const REPS: usize = 5;
 const NOISE_SIGMA: f64 = 16.0;
 
 fn texture() -> opencv::Result<Mat> {
-    let mut noise = Mat::new_rows_cols_with_default(H + 200, W + 200, core::CV_8UC3, Scalar::all(0.0))?;
+    let mut noise =
+        Mat::new_rows_cols_with_default(H + 200, W + 200, core::CV_8UC3, Scalar::all(0.0))?;
     core::randu(&mut noise, &Scalar::all(0.0), &Scalar::all(255.0))?;
     let mut blurred = Mat::default();
     imgproc::gaussian_blur_def(&noise, &mut blurred, Size::new(0, 0), 3.0)?;
     // restore contrast after the blur
     let mut out = Mat::default();
-    core::normalize(&blurred, &mut out, 0.0, 255.0, core::NORM_MINMAX, -1, &core::no_array())?;
+    core::normalize(
+        &blurred,
+        &mut out,
+        0.0,
+        255.0,
+        core::NORM_MINMAX,
+        -1,
+        &core::no_array(),
+    )?;
     Ok(out)
 }
 
@@ -57,7 +66,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let opts = HomographyOptions::default();
     // as the CLI runs (OPENCV_THREADS=N to compare with OpenCV's own pool)
     you2me_features::use_frame_parallelism();
-    println!("rayon threads: {}, OpenCV threads: {}", rayon::current_num_threads(), core::get_num_threads()?);
+    println!(
+        "rayon threads: {}, OpenCV threads: {}",
+        rayon::current_num_threads(),
+        core::get_num_threads()?
+    );
 
     // per-stage costs, one thread
     let stage = |name: &str, f: &mut dyn FnMut()| {
@@ -65,21 +78,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for _ in 0..20 {
             f();
         }
-        println!("  stage {name}: {:.2} ms", t.elapsed().as_secs_f64() * 1e3 / 20.0);
+        println!(
+            "  stage {name}: {:.2} ms",
+            t.elapsed().as_secs_f64() * 1e3 / 20.0
+        );
     };
-    let grey: Vec<Mat> = imgs.iter().take(2).map(|m| you2me_features::grey100_from_bgr(m).expect("grey")).collect();
+    let grey: Vec<Mat> = imgs
+        .iter()
+        .take(2)
+        .map(|m| you2me_features::grey100_from_bgr(m).expect("grey"))
+        .collect();
     stage("grey100_from_bgr (1080p BGR)", &mut || {
         you2me_features::grey100_from_bgr(&imgs[0]).expect("grey");
     });
     for (flow, fit) in [
         (you2me_features::Flow::Dis, you2me_features::Fit::Robust),
         (you2me_features::Flow::Dis, you2me_features::Fit::AllPoints),
-        (you2me_features::Flow::Farneback, you2me_features::Fit::Robust),
+        (
+            you2me_features::Flow::Farneback,
+            you2me_features::Fit::Robust,
+        ),
     ] {
         let o = HomographyOptions { flow, fit };
-        stage(&format!("pairwise_homography {flow:?} {fit:?}"), &mut || {
-            you2me_features::pairwise_homography(&grey[0], &grey[1], &o).expect("h");
-        });
+        stage(
+            &format!("pairwise_homography {flow:?} {fit:?}"),
+            &mut || {
+                you2me_features::pairwise_homography(&grey[0], &grey[1], &o).expect("h");
+            },
+        );
     }
 
     // (a) JPEG
@@ -99,7 +125,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
     let kb = jpegs.iter().map(|j| j.len()).sum::<usize>() as f64 / N as f64 / 1024.0;
     let floor = best_of(|| {
-        let _: Vec<Mat> = jpegs.par_iter().map(|j| decode_reduced_grey(j).expect("decode")).collect();
+        let _: Vec<Mat> = jpegs
+            .par_iter()
+            .map(|j| decode_reduced_grey(j).expect("decode"))
+            .collect();
     });
     let feat = best_of(|| {
         let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
@@ -120,7 +149,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = dir.path().join("bench.mp4");
     {
         let fourcc = videoio::VideoWriter::fourcc('a', 'v', 'c', '1')?;
-        let mut w = videoio::VideoWriter::new_with_backend(path.to_str().unwrap_or("bench.mp4"), videoio::CAP_FFMPEG, fourcc, 30.0, Size::new(W, H), true)?;
+        let mut w = videoio::VideoWriter::new_with_backend(
+            path.to_str().unwrap_or("bench.mp4"),
+            videoio::CAP_FFMPEG,
+            fourcc,
+            30.0,
+            Size::new(W, H),
+            true,
+        )?;
         if !w.is_opened()? {
             return Err("VideoWriter avc1 did not open".into());
         }
@@ -129,7 +165,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // three times faster than real footage, which would understate the ratio)
         core::set_rng_seed(7)?;
         for m in &imgs {
-            let mut noise = Mat::new_rows_cols_with_default(H, W, core::CV_16SC3, Scalar::all(0.0))?;
+            let mut noise =
+                Mat::new_rows_cols_with_default(H, W, core::CV_16SC3, Scalar::all(0.0))?;
             core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(NOISE_SIGMA))?;
             let mut noisy = Mat::default();
             core::add(m, &noise, &mut noisy, &core::no_array(), core::CV_8UC3)?;
@@ -138,9 +175,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         w.release()?;
     }
     let mb = std::fs::metadata(&path)?.len() as f64 / 1e6;
-    println!("    video bitrate {:.0} Mbit/s at 30 fps", mb * 8.0 * 30.0 / N as f64);
+    println!(
+        "    video bitrate {:.0} Mbit/s at 30 fps",
+        mb * 8.0 * 30.0 / N as f64
+    );
     let floor = best_of(|| {
-        let mut cap = videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG).expect("open");
+        let mut cap =
+            videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG)
+                .expect("open");
         let mut n = 0;
         loop {
             let mut f = Mat::default();

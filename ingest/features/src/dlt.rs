@@ -8,12 +8,26 @@ fn normaliser(p: &[[f64; 2]]) -> Result<Matrix3<f64>, FeatureError> {
     let n = p.len() as f64;
     let cx = p.iter().map(|q| q[0]).sum::<f64>() / n;
     let cy = p.iter().map(|q| q[1]).sum::<f64>() / n;
-    let d = p.iter().map(|q| ((q[0] - cx).powi(2) + (q[1] - cy).powi(2)).sqrt()).sum::<f64>() / n;
+    let d = p
+        .iter()
+        .map(|q| ((q[0] - cx).powi(2) + (q[1] - cy).powi(2)).sqrt())
+        .sum::<f64>()
+        / n;
     if !(d.is_finite() && d > 1e-12) {
         return Err(FeatureError::Degenerate("all points coincide".into()));
     }
     let s = std::f64::consts::SQRT_2 / d;
-    Ok(Matrix3::new(s, 0.0, -s * cx, 0.0, s, -s * cy, 0.0, 0.0, 1.0))
+    Ok(Matrix3::new(
+        s,
+        0.0,
+        -s * cx,
+        0.0,
+        s,
+        -s * cy,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 /// The homography mapping `src[i]` to `dst[i]` (least squares on the algebraic error after
@@ -21,12 +35,23 @@ fn normaliser(p: &[[f64; 2]]) -> Result<Matrix3<f64>, FeatureError> {
 /// system is padded with zero rows to at least 9 rows so the thin SVD keeps the null vector.
 pub fn dlt_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>, FeatureError> {
     if src.len() != dst.len() {
-        return Err(FeatureError::Input(format!("{} source points but {} targets", src.len(), dst.len())));
+        return Err(FeatureError::Input(format!(
+            "{} source points but {} targets",
+            src.len(),
+            dst.len()
+        )));
     }
     if src.len() < 4 {
-        return Err(FeatureError::Input(format!("a homography needs at least 4 points, got {}", src.len())));
+        return Err(FeatureError::Input(format!(
+            "a homography needs at least 4 points, got {}",
+            src.len()
+        )));
     }
-    if src.iter().chain(dst).any(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if src
+        .iter()
+        .chain(dst)
+        .any(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
         return Err(FeatureError::Input("non-finite point".into()));
     }
     let t1 = normaliser(src)?;
@@ -47,15 +72,25 @@ pub fn dlt_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>
         }
     }
     let svd = a.svd(false, true);
-    let v_t = svd.v_t.ok_or_else(|| FeatureError::Degenerate("SVD did not return V".into()))?;
-    let (k, _) = svd
-        .singular_values
-        .iter()
-        .enumerate()
-        .fold((0usize, f64::INFINITY), |best, (i, &s)| if s < best.1 { (i, s) } else { best });
+    let v_t = svd
+        .v_t
+        .ok_or_else(|| FeatureError::Degenerate("SVD did not return V".into()))?;
+    let (k, _) =
+        svd.singular_values
+            .iter()
+            .enumerate()
+            .fold((0usize, f64::INFINITY), |best, (i, &s)| {
+                if s < best.1 {
+                    (i, s)
+                } else {
+                    best
+                }
+            });
     let h = v_t.row(k);
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    let t2_inv = t2.try_inverse().ok_or_else(|| FeatureError::Degenerate("normaliser not invertible".into()))?;
+    let t2_inv = t2
+        .try_inverse()
+        .ok_or_else(|| FeatureError::Degenerate("normaliser not invertible".into()))?;
     let hm = t2_inv * hn * t1;
     let h11 = hm[(0, 0)];
     if !(h11.is_finite() && h11.abs() > 1e-12 * hm.abs().max()) {
@@ -71,7 +106,10 @@ pub fn dlt_homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>
 /// Apply a homography to a point.
 pub fn apply(h: &Matrix3<f64>, p: [f64; 2]) -> [f64; 2] {
     let w = h[(2, 0)] * p[0] + h[(2, 1)] * p[1] + h[(2, 2)];
-    [(h[(0, 0)] * p[0] + h[(0, 1)] * p[1] + h[(0, 2)]) / w, (h[(1, 0)] * p[0] + h[(1, 1)] * p[1] + h[(1, 2)]) / w]
+    [
+        (h[(0, 0)] * p[0] + h[(0, 1)] * p[1] + h[(0, 2)]) / w,
+        (h[(1, 0)] * p[0] + h[(1, 1)] * p[1] + h[(1, 2)]) / w,
+    ]
 }
 
 #[cfg(test)]
@@ -112,6 +150,10 @@ mod tests {
         assert!(dlt_homography(&[[0.0, 0.0]; 3], &[[0.0, 0.0]; 3]).is_err());
         assert!(dlt_homography(&[[1.0, 1.0]; 5], &[[1.0, 1.0]; 5]).is_err());
         assert!(dlt_homography(&[[0.0, 0.0]; 4], &[[0.0, 0.0]; 5]).is_err());
-        assert!(dlt_homography(&[[f64::NAN, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]], &[[0.0, 0.0]; 4]).is_err());
+        assert!(dlt_homography(
+            &[[f64::NAN, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]],
+            &[[0.0, 0.0]; 4]
+        )
+        .is_err());
     }
 }

@@ -1,8 +1,8 @@
 //! The release's camera-motion feature from frames, JPEG bytes or a video file.
 
 use crate::dlt::{apply, dlt_homography};
-use nalgebra::Matrix3;
 use crate::FeatureError;
+use nalgebra::Matrix3;
 use opencv::core::{self, Mat, Size, Vector};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc, video, videoio};
@@ -112,9 +112,13 @@ pub fn reduced_grey_flag(bytes: &[u8]) -> i32 {
 /// alone: the floor the feature pipeline is measured against).
 pub fn decode_reduced_grey(bytes: &[u8]) -> Result<Mat, FeatureError> {
     let buf = Vector::<u8>::from_slice(bytes);
-    let m = imgcodecs::imdecode(&buf, reduced_grey_flag(bytes)).map_err(FeatureError::cv("imdecode"))?;
+    let m = imgcodecs::imdecode(&buf, reduced_grey_flag(bytes))
+        .map_err(FeatureError::cv("imdecode"))?;
     if m.empty() {
-        return Err(FeatureError::Input(format!("{} bytes are not a decodable image", bytes.len())));
+        return Err(FeatureError::Input(format!(
+            "{} bytes are not a decodable image",
+            bytes.len()
+        )));
     }
     Ok(m)
 }
@@ -124,19 +128,37 @@ pub fn decode_reduced_grey(bytes: &[u8]) -> Result<Mat, FeatureError> {
 /// integer INTER_AREA path; the two box filters nest, as the JPEG path's DCT reduction does).
 fn to_feature(grey: &Mat) -> Result<Mat, FeatureError> {
     let (w, h) = (grey.cols(), grey.rows());
-    let k = (2..=16).rev().find(|&k| w % k == 0 && h % k == 0 && w / k >= SIZE && h / k >= SIZE);
+    let k = (2..=16)
+        .rev()
+        .find(|&k| w % k == 0 && h % k == 0 && w / k >= SIZE && h / k >= SIZE);
     let reduced;
     let src = match k {
         Some(k) => {
             let mut r = Mat::default();
-            imgproc::resize(grey, &mut r, Size::new(w / k, h / k), 0.0, 0.0, imgproc::INTER_AREA).map_err(FeatureError::cv("resize"))?;
+            imgproc::resize(
+                grey,
+                &mut r,
+                Size::new(w / k, h / k),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )
+            .map_err(FeatureError::cv("resize"))?;
             reduced = r;
             &reduced
         }
         None => grey,
     };
     let mut small = Mat::default();
-    imgproc::resize(src, &mut small, Size::new(SIZE, SIZE), 0.0, 0.0, imgproc::INTER_AREA).map_err(FeatureError::cv("resize"))?;
+    imgproc::resize(
+        src,
+        &mut small,
+        Size::new(SIZE, SIZE),
+        0.0,
+        0.0,
+        imgproc::INTER_AREA,
+    )
+    .map_err(FeatureError::cv("resize"))?;
     let mut out = Mat::default();
     core::flip(&small, &mut out, 1).map_err(FeatureError::cv("flip"))?;
     Ok(out)
@@ -159,10 +181,13 @@ pub fn grey100_from_bgr(frame: &Mat) -> Result<Mat, FeatureError> {
         1 => to_feature(frame),
         3 => {
             let mut grey = Mat::default();
-            imgproc::cvt_color_def(frame, &mut grey, imgproc::COLOR_BGR2GRAY).map_err(FeatureError::cv("cvtColor"))?;
+            imgproc::cvt_color_def(frame, &mut grey, imgproc::COLOR_BGR2GRAY)
+                .map_err(FeatureError::cv("cvtColor"))?;
             to_feature(&grey)
         }
-        c => Err(FeatureError::Input(format!("frame with {c} channels (expected 1 or 3)"))),
+        c => Err(FeatureError::Input(format!(
+            "frame with {c} channels (expected 1 or 3)"
+        ))),
     }
 }
 
@@ -180,18 +205,24 @@ fn dense_flow(prev: &Mat, next: &Mat, flow: Flow) -> Result<Mat, FeatureError> {
                 // test set the grid error is unchanged (median 0.107 vs 0.112 px, 91 % of
                 // pairs below 0.5 px) at about 60 % of the cost (tests/synth_homography.rs,
                 // benches/homography.rs)
-                let mut dis = video::DISOpticalFlow::create(video::DISOpticalFlow_PRESET_MEDIUM).map_err(FeatureError::cv("DIS create"))?;
-                dis.set_patch_stride(4).map_err(FeatureError::cv("DIS patch stride"))?;
-                dis.set_gradient_descent_iterations(16).map_err(FeatureError::cv("DIS iterations"))?;
+                let mut dis = video::DISOpticalFlow::create(video::DISOpticalFlow_PRESET_MEDIUM)
+                    .map_err(FeatureError::cv("DIS create"))?;
+                dis.set_patch_stride(4)
+                    .map_err(FeatureError::cv("DIS patch stride"))?;
+                dis.set_gradient_descent_iterations(16)
+                    .map_err(FeatureError::cv("DIS iterations"))?;
                 *slot = Some(dis);
             }
             match slot.as_mut() {
-                Some(dis) => dis.calc(prev, next, &mut out).map_err(FeatureError::cv("DIS calc")),
+                Some(dis) => dis
+                    .calc(prev, next, &mut out)
+                    .map_err(FeatureError::cv("DIS calc")),
                 None => Err(FeatureError::Input("DIS flow unavailable".into())),
             }
         })?,
         Flow::Farneback => {
-            video::calc_optical_flow_farneback(prev, next, &mut out, 0.5, 3, 15, 3, 5, 1.2, 0).map_err(FeatureError::cv("Farneback"))?
+            video::calc_optical_flow_farneback(prev, next, &mut out, 0.5, 3, 15, 3, 5, 1.2, 0)
+                .map_err(FeatureError::cv("Farneback"))?
         }
     }
     Ok(out)
@@ -211,14 +242,20 @@ fn check_feature_image(m: &Mat, what: &str) -> Result<(), FeatureError> {
 
 /// Pairwise homography prev -> next of two 100x100 grey (mirrored) frames: dense flow sampled
 /// on the 17x17 grid, normalised DLT, divided by H11. Row-major 3x3.
-pub fn pairwise_homography(prev: &Mat, next: &Mat, opts: &HomographyOptions) -> Result<[f64; 9], FeatureError> {
+pub fn pairwise_homography(
+    prev: &Mat,
+    next: &Mat,
+    opts: &HomographyOptions,
+) -> Result<[f64; 9], FeatureError> {
     check_feature_image(prev, "previous")?;
     check_feature_image(next, "next")?;
     let flow = dense_flow(prev, next, opts.flow)?;
     let src = grid_points();
     let mut dst = Vec::with_capacity(src.len());
     for p in &src {
-        let v = flow.at_2d::<core::Vec2f>(p[1] as i32, p[0] as i32).map_err(FeatureError::cv("flow access"))?;
+        let v = flow
+            .at_2d::<core::Vec2f>(p[1] as i32, p[0] as i32)
+            .map_err(FeatureError::cv("flow access"))?;
         dst.push([p[0] + v[0] as f64, p[1] + v[1] as f64]);
     }
     let h = match opts.fit {
@@ -249,12 +286,22 @@ fn robust_fit(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>, Featur
     let mut dx: Vec<f64> = src.iter().zip(dst).map(|(p, q)| q[0] - p[0]).collect();
     let mut dy: Vec<f64> = src.iter().zip(dst).map(|(p, q)| q[1] - p[1]).collect();
     let (mx, my) = (median(&mut dx), median(&mut dy));
-    let mut res: Vec<f64> = src.iter().zip(dst).map(|(p, q)| (q[0] - p[0] - mx).hypot(q[1] - p[1] - my)).collect();
+    let mut res: Vec<f64> = src
+        .iter()
+        .zip(dst)
+        .map(|(p, q)| (q[0] - p[0] - mx).hypot(q[1] - p[1] - my))
+        .collect();
     let thr = (2.0 * median(&mut res.clone())).max(2.0);
     let mut inl: Vec<bool> = res.iter().map(|&r| r < thr).collect();
     let mut h: Option<Matrix3<f64>> = None;
     for _ in 0..5 {
-        let (s, d): (Vec<[f64; 2]>, Vec<[f64; 2]>) = src.iter().zip(dst).zip(&inl).filter(|(_, &k)| k).map(|((p, q), _)| (*p, *q)).unzip();
+        let (s, d): (Vec<[f64; 2]>, Vec<[f64; 2]>) = src
+            .iter()
+            .zip(dst)
+            .zip(&inl)
+            .filter(|(_, &k)| k)
+            .map(|((p, q), _)| (*p, *q))
+            .unzip();
         if s.len() < MIN_INLIERS {
             break;
         }
@@ -266,7 +313,12 @@ fn robust_fit(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>, Featur
             let m = apply(&fit, *p);
             *r = (m[0] - q[0]).hypot(m[1] - q[1]);
         }
-        let mut ri: Vec<f64> = res.iter().zip(&inl).filter(|(_, &k)| k).map(|(r, _)| *r).collect();
+        let mut ri: Vec<f64> = res
+            .iter()
+            .zip(&inl)
+            .filter(|(_, &k)| k)
+            .map(|(r, _)| *r)
+            .collect();
         let thr = (3.0 * 1.4826 * median(&mut ri)).max(0.3);
         let next: Vec<bool> = res.iter().map(|&r| r < thr).collect();
         h = Some(fit);
@@ -295,7 +347,11 @@ pub fn stack_from_pairs(pairs: &[[f64; 9]], t: usize) -> Vec<f64> {
     let t = t as i64;
     let mut s = Vec::with_capacity(135);
     for n in (t - 15)..=(t - 1) {
-        let h = if n >= 1 { pairs.get(n as usize - 1).unwrap_or(&IDENTITY) } else { &IDENTITY };
+        let h = if n >= 1 {
+            pairs.get(n as usize - 1).unwrap_or(&IDENTITY)
+        } else {
+            &IDENTITY
+        };
         s.extend_from_slice(&[h[0], h[3], h[6], h[1], h[4], h[7], h[2], h[5], h[8]]);
     }
     s
@@ -303,7 +359,10 @@ pub fn stack_from_pairs(pairs: &[[f64; 9]], t: usize) -> Vec<f64> {
 
 fn with_frame<T>(r: Result<T, FeatureError>, frame: usize) -> Result<T, FeatureError> {
     r.map_err(|e| match e {
-        FeatureError::OpenCv { context, message } => FeatureError::OpenCv { context: format!("frame {frame}: {context}"), message },
+        FeatureError::OpenCv { context, message } => FeatureError::OpenCv {
+            context: format!("frame {frame}: {context}"),
+            message,
+        },
         FeatureError::Input(m) => FeatureError::Input(format!("frame {frame}: {m}")),
         FeatureError::Degenerate(m) => FeatureError::Degenerate(format!("frame {frame}: {m}")),
         other => other,
@@ -311,7 +370,10 @@ fn with_frame<T>(r: Result<T, FeatureError>, frame: usize) -> Result<T, FeatureE
 }
 
 /// The per-frame stacks of a sequence of 100x100 grey frames (pairs in parallel).
-pub fn stacks_from_frames(frames: &[Mat], opts: &HomographyOptions) -> Result<Vec<Vec<f64>>, FeatureError> {
+pub fn stacks_from_frames(
+    frames: &[Mat],
+    opts: &HomographyOptions,
+) -> Result<Vec<Vec<f64>>, FeatureError> {
     let pairs: Vec<[f64; 9]> = (1..frames.len())
         .into_par_iter()
         .map(|i| with_frame(pairwise_homography(&frames[i - 1], &frames[i], opts), i + 1))
@@ -320,7 +382,10 @@ pub fn stacks_from_frames(frames: &[Mat], opts: &HomographyOptions) -> Result<Ve
 }
 
 /// The per-frame stacks of a sequence of JPEG frames (decoding and pairs in parallel).
-pub fn stacks_from_jpegs(jpegs: &[Vec<u8>], opts: &HomographyOptions) -> Result<Vec<Vec<f64>>, FeatureError> {
+pub fn stacks_from_jpegs(
+    jpegs: &[Vec<u8>],
+    opts: &HomographyOptions,
+) -> Result<Vec<Vec<f64>>, FeatureError> {
     let frames: Vec<Mat> = jpegs
         .par_iter()
         .enumerate()
@@ -343,19 +408,34 @@ impl VideoReader {
     pub fn open(path: &Path) -> Result<VideoReader, FeatureError> {
         let context = path.display().to_string();
         if !path.is_file() {
-            return Err(FeatureError::Io { path: path.to_path_buf(), source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file") });
+            return Err(FeatureError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such video file"),
+            });
         }
-        let cap = videoio::VideoCapture::from_file(&context, videoio::CAP_FFMPEG).map_err(FeatureError::cv(context.clone()))?;
+        let cap = videoio::VideoCapture::from_file(&context, videoio::CAP_FFMPEG)
+            .map_err(FeatureError::cv(context.clone()))?;
         if !cap.is_opened().map_err(FeatureError::cv(context.clone()))? {
-            return Err(FeatureError::OpenCv { context, message: "VideoCapture did not open the file".into() });
+            return Err(FeatureError::OpenCv {
+                context,
+                message: "VideoCapture did not open the file".into(),
+            });
         }
         let fps = cap.get(videoio::CAP_PROP_FPS).unwrap_or(0.0);
         let n = cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap_or(0.0);
         Ok(VideoReader {
             cap,
             context,
-            fps: if fps.is_finite() && fps > 0.0 { fps } else { 0.0 },
-            declared_frames: if n.is_finite() && n > 0.0 { n as u64 } else { 0 },
+            fps: if fps.is_finite() && fps > 0.0 {
+                fps
+            } else {
+                0.0
+            },
+            declared_frames: if n.is_finite() && n > 0.0 {
+                n as u64
+            } else {
+                0
+            },
         })
     }
 
@@ -365,14 +445,20 @@ impl VideoReader {
         match self.cap.read(&mut frame) {
             Ok(true) if !frame.empty() => Ok(Some(frame)),
             Ok(_) => Ok(None),
-            Err(e) => Err(FeatureError::OpenCv { context: self.context.clone(), message: e.to_string() }),
+            Err(e) => Err(FeatureError::OpenCv {
+                context: self.context.clone(),
+                message: e.to_string(),
+            }),
         }
     }
 }
 
 /// The per-frame stacks of a video file (OpenCV VideoCapture, FFmpeg backend). One thread
 /// decodes while the caller's thread converts and computes the flow.
-pub fn stacks_from_video(path: &Path, opts: &HomographyOptions) -> Result<Vec<Vec<f64>>, FeatureError> {
+pub fn stacks_from_video(
+    path: &Path,
+    opts: &HomographyOptions,
+) -> Result<Vec<Vec<f64>>, FeatureError> {
     let (pairs, n) = pairs_from_video(path, opts)?;
     Ok(stacks_from_pairs(&pairs, n))
 }
@@ -380,7 +466,10 @@ pub fn stacks_from_video(path: &Path, opts: &HomographyOptions) -> Result<Vec<Ve
 /// The pairwise homographies of a video file (frame k -> k + 1, row-major, k = 1..n-1) and its
 /// frame count n: 9 numbers per frame instead of a stack's 135, from which
 /// [`stack_from_pairs`] builds any frame's stack when it is needed.
-pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f64; 9]>, usize), FeatureError> {
+pub fn pairs_from_video(
+    path: &Path,
+    opts: &HomographyOptions,
+) -> Result<(Vec<[f64; 9]>, usize), FeatureError> {
     let ctx = path.display().to_string();
     let mut reader = VideoReader::open(path)?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Mat, FeatureError>>(8);
@@ -404,8 +493,15 @@ pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f
         let mut pairs = PairStream::new(opts);
         let mut batch: Vec<Mat> = Vec::with_capacity(PAIR_BATCH);
         let mut first = 1usize;
-        let convert = |batch: &mut Vec<Mat>, first: usize, pairs: &mut PairStream<'_>| -> Result<(), FeatureError> {
-            let greys: Vec<Mat> = batch.par_iter().enumerate().map(|(i, m)| with_frame(grey100_from_bgr(m), first + i)).collect::<Result<_, _>>()?;
+        let convert = |batch: &mut Vec<Mat>,
+                       first: usize,
+                       pairs: &mut PairStream<'_>|
+         -> Result<(), FeatureError> {
+            let greys: Vec<Mat> = batch
+                .par_iter()
+                .enumerate()
+                .map(|(i, m)| with_frame(grey100_from_bgr(m), first + i))
+                .collect::<Result<_, _>>()?;
             batch.clear();
             greys.into_iter().try_for_each(|g| pairs.push(g))
         };
@@ -421,7 +517,10 @@ pub fn pairs_from_video(path: &Path, opts: &HomographyOptions) -> Result<(Vec<[f
         }
         let (pairs, n) = pairs.finish()?;
         if n == 0 {
-            return Err(FeatureError::OpenCv { context: ctx.clone(), message: "no frame could be decoded".into() });
+            return Err(FeatureError::OpenCv {
+                context: ctx.clone(),
+                message: "no frame could be decoded".into(),
+            });
         }
         Ok((pairs, n))
     })
@@ -445,7 +544,13 @@ pub struct PairStream<'o> {
 
 impl<'o> PairStream<'o> {
     pub fn new(opts: &'o HomographyOptions) -> Self {
-        PairStream { opts, prev: None, batch: Vec::with_capacity(PAIR_BATCH), pairs: Vec::new(), frames: 0 }
+        PairStream {
+            opts,
+            prev: None,
+            batch: Vec::with_capacity(PAIR_BATCH),
+            pairs: Vec::new(),
+            frames: 0,
+        }
     }
 
     /// The next frame.
@@ -468,8 +573,10 @@ impl<'o> PairStream<'o> {
         chain.extend(self.batch.iter());
         let opts = self.opts;
         // a pair is named by its later frame
-        let new: Vec<[f64; 9]> =
-            (1..chain.len()).into_par_iter().map(|k| with_frame(pairwise_homography(chain[k - 1], chain[k], opts), base + k)).collect::<Result<_, _>>()?;
+        let new: Vec<[f64; 9]> = (1..chain.len())
+            .into_par_iter()
+            .map(|k| with_frame(pairwise_homography(chain[k - 1], chain[k], opts), base + k))
+            .collect::<Result<_, _>>()?;
         self.pairs.extend(new);
         self.prev = self.batch.pop();
         self.batch.clear();
@@ -500,7 +607,9 @@ mod tests {
 
     #[test]
     fn stacks_are_oldest_first_column_major() {
-        let pairs: Vec<[f64; 9]> = (1..=20).map(|n| [1.0, 0.0, n as f64, 0.5, 1.0, 0.0, 0.0, 0.0, 1.0]).collect();
+        let pairs: Vec<[f64; 9]> = (1..=20)
+            .map(|n| [1.0, 0.0, n as f64, 0.5, 1.0, 0.0, 0.0, 0.0, 1.0])
+            .collect();
         let s = stacks_from_pairs(&pairs, 21);
         assert_eq!(s.len(), 21);
         assert!(s[0].chunks(9).all(|b| b == IDENTITY));
@@ -512,7 +621,9 @@ mod tests {
 
     #[test]
     fn jpeg_size_and_reduced_flag() {
-        let img = Mat::new_rows_cols_with_default(1080, 1920, core::CV_8UC3, core::Scalar::all(90.0)).unwrap();
+        let img =
+            Mat::new_rows_cols_with_default(1080, 1920, core::CV_8UC3, core::Scalar::all(90.0))
+                .unwrap();
         let mut buf = Vector::<u8>::new();
         imgcodecs::imencode(".jpg", &img, &mut buf, &Vector::new()).unwrap();
         let b = buf.to_vec();
@@ -520,39 +631,66 @@ mod tests {
         assert_eq!(reduced_grey_flag(&b), imgcodecs::IMREAD_REDUCED_GRAYSCALE_8);
         let g = grey100_from_jpeg(&b).unwrap();
         assert_eq!((g.rows(), g.cols(), g.typ()), (100, 100, core::CV_8UC1));
-        let small = Mat::new_rows_cols_with_default(227, 227, core::CV_8UC3, core::Scalar::all(90.0)).unwrap();
+        let small =
+            Mat::new_rows_cols_with_default(227, 227, core::CV_8UC3, core::Scalar::all(90.0))
+                .unwrap();
         let mut buf = Vector::<u8>::new();
         imgcodecs::imencode(".jpg", &small, &mut buf, &Vector::new()).unwrap();
-        assert_eq!(reduced_grey_flag(&buf.to_vec()), imgcodecs::IMREAD_REDUCED_GRAYSCALE_2);
+        assert_eq!(
+            reduced_grey_flag(&buf.to_vec()),
+            imgcodecs::IMREAD_REDUCED_GRAYSCALE_2
+        );
         assert!(grey100_from_jpeg(b"not a jpeg").is_err());
     }
 
     #[test]
     fn a_shifted_texture_gives_the_translation() {
         // smooth texture, shifted by (+1.5, -0.75) px in the 100x100 feature image
-        let mut a = Mat::new_rows_cols_with_default(100, 100, core::CV_8UC1, core::Scalar::all(0.0)).unwrap();
+        let mut a =
+            Mat::new_rows_cols_with_default(100, 100, core::CV_8UC1, core::Scalar::all(0.0))
+                .unwrap();
         let mut b = a.clone();
-        let tex = |x: f64, y: f64| 128.0 + 50.0 * (x * 0.31).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.13).sin();
+        let tex = |x: f64, y: f64| {
+            128.0 + 50.0 * (x * 0.31).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.13).sin()
+        };
         for y in 0..100 {
             for x in 0..100 {
                 *a.at_2d_mut::<u8>(y, x).unwrap() = tex(x as f64, y as f64) as u8;
                 *b.at_2d_mut::<u8>(y, x).unwrap() = tex(x as f64 - 1.5, y as f64 + 0.75) as u8;
             }
         }
-        for (flow, fit) in [(Flow::Dis, Fit::Robust), (Flow::Farneback, Fit::Robust), (Flow::Dis, Fit::AllPoints)] {
+        for (flow, fit) in [
+            (Flow::Dis, Fit::Robust),
+            (Flow::Farneback, Fit::Robust),
+            (Flow::Dis, Fit::AllPoints),
+        ] {
             let h = pairwise_homography(&a, &b, &HomographyOptions { flow, fit }).unwrap();
-            assert!((h[2] - 1.5).abs() < 0.25 && (h[5] + 0.75).abs() < 0.25, "{flow:?}: {h:?}");
+            assert!(
+                (h[2] - 1.5).abs() < 0.25 && (h[5] + 0.75).abs() < 0.25,
+                "{flow:?}: {h:?}"
+            );
         }
     }
 
     #[test]
     fn frames_paired_as_they_come_equal_the_whole_sequence() {
         // 37 frames of a texture drifting by a varying amount: batches of 16, 16 and 5
-        let tex = |x: f64, y: f64| 128.0 + 50.0 * (x * 0.31).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.13).sin();
+        let tex = |x: f64, y: f64| {
+            128.0 + 50.0 * (x * 0.31).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.13).sin()
+        };
         let frames: Vec<Mat> = (0..37)
             .map(|t| {
-                let (dx, dy) = (0.4 * t as f64 + (t as f64 * 0.7).sin(), 0.2 * (t as f64 * 0.3).cos());
-                let mut m = Mat::new_rows_cols_with_default(100, 100, core::CV_8UC1, core::Scalar::all(0.0)).unwrap();
+                let (dx, dy) = (
+                    0.4 * t as f64 + (t as f64 * 0.7).sin(),
+                    0.2 * (t as f64 * 0.3).cos(),
+                );
+                let mut m = Mat::new_rows_cols_with_default(
+                    100,
+                    100,
+                    core::CV_8UC1,
+                    core::Scalar::all(0.0),
+                )
+                .unwrap();
                 for y in 0..100 {
                     for x in 0..100 {
                         *m.at_2d_mut::<u8>(y, x).unwrap() = tex(x as f64 - dx, y as f64 - dy) as u8;

@@ -30,18 +30,24 @@ pub use dlt::dlt_homography;
 /// DIS flow on a 100x100 pair 1.88 ms with OpenCV's pool, 0.85 ms without; the JPEG feature
 /// ratio 0.76 -> 0.80. Call once at start-up, before any worker thread runs.
 pub fn use_frame_parallelism() {
-    let n = std::env::var("OPENCV_THREADS").ok().and_then(|v| v.parse::<i32>().ok()).unwrap_or(1);
+    let n = std::env::var("OPENCV_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<i32>().ok())
+        .unwrap_or(1);
     // a failure leaves OpenCV's default, which is only slower
     let _ = opencv::core::set_num_threads(n);
 }
 pub use error::FeatureError;
 pub use homography::{
-    grey100_from_bgr, grey100_from_jpeg, grid_points, pairwise_homography, stacks_from_frames, stacks_from_jpegs,
-    pairs_from_video, stack_from_pairs, PairStream, PAIR_BATCH, stacks_from_pairs, stacks_from_video, Fit, Flow, HomographyOptions, VideoReader,
+    grey100_from_bgr, grey100_from_jpeg, grid_points, pairs_from_video, pairwise_homography,
+    stack_from_pairs, stacks_from_frames, stacks_from_jpegs, stacks_from_pairs, stacks_from_video,
+    Fit, Flow, HomographyOptions, PairStream, VideoReader, PAIR_BATCH,
 };
 pub use npy::{scene_from_npy, NpyRows};
 pub use raw::{
-    integrated_trunk_rotation, kinect_trunk_frame, panoptic_trunk_frame, read_kinect_csv, KinectCsv, read_panoptic_hdpose, PanopticFiles, TrunkIntegrator, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect, trunk_rotation_series_panoptic, KinectSample,
-    PanopticBody, PanopticFrame,
+    integrated_trunk_rotation, kinect_trunk_frame, panoptic_trunk_frame, read_kinect_csv,
+    read_panoptic_hdpose, torso_yaw_kinect, torso_yaw_panoptic, trunk_rotation_series_kinect,
+    trunk_rotation_series_panoptic, KinectCsv, KinectSample, PanopticBody, PanopticFiles,
+    PanopticFrame, TrunkIntegrator,
 };
 pub use sync::{estimate_offset, rotation_rate_of_stack, rotation_rates_from_stacks, SyncEstimate};

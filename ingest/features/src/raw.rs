@@ -55,19 +55,42 @@ impl KinectCsv {
     /// Open the file and check its header.
     pub fn open(path: &Path) -> Result<KinectCsv, FeatureError> {
         use std::io::BufRead;
-        let io = |source| FeatureError::Io { path: path.to_path_buf(), source };
+        let io = |source| FeatureError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let mut lines = std::io::BufReader::new(std::fs::File::open(path).map_err(io)?).lines();
         match lines.next().transpose().map_err(io)? {
-            Some(h) if h.trim_start_matches('\u{feff}').trim().starts_with("timestamp") => {
+            Some(h)
+                if h.trim_start_matches('\u{feff}')
+                    .trim()
+                    .starts_with("timestamp") =>
+            {
                 let cols = h.split(',').count();
                 if cols != 76 {
-                    return Err(FeatureError::parse(path, 1, format!("header has {cols} columns, expected 76 (timestamp + 25 x 3)")));
+                    return Err(FeatureError::parse(
+                        path,
+                        1,
+                        format!("header has {cols} columns, expected 76 (timestamp + 25 x 3)"),
+                    ));
                 }
             }
-            Some(_) => return Err(FeatureError::parse(path, 1, "expected a header starting with `timestamp`")),
+            Some(_) => {
+                return Err(FeatureError::parse(
+                    path,
+                    1,
+                    "expected a header starting with `timestamp`",
+                ))
+            }
             None => return Err(FeatureError::parse(path, 1, "empty file")),
         }
-        Ok(KinectCsv { path: path.to_path_buf(), lines, line: 1, last_t: None, failed: false })
+        Ok(KinectCsv {
+            path: path.to_path_buf(),
+            lines,
+            line: 1,
+            last_t: None,
+            failed: false,
+        })
     }
 
     fn parse(&mut self, line: &str) -> Result<Option<KinectSample>, FeatureError> {
@@ -82,18 +105,36 @@ impl KinectCsv {
             if n >= 76 {
                 return Err(FeatureError::parse(path, ln, "more than 76 columns"));
             }
-            vals[n] = tok.trim().parse::<f64>().map_err(|_| FeatureError::parse(path, ln, format!("column {}: `{tok}` is not a number", n + 1)))?;
+            vals[n] = tok.trim().parse::<f64>().map_err(|_| {
+                FeatureError::parse(
+                    path,
+                    ln,
+                    format!("column {}: `{tok}` is not a number", n + 1),
+                )
+            })?;
             if !vals[n].is_finite() {
-                return Err(FeatureError::parse(path, ln, format!("column {}: non-finite value", n + 1)));
+                return Err(FeatureError::parse(
+                    path,
+                    ln,
+                    format!("column {}: non-finite value", n + 1),
+                ));
             }
             n += 1;
         }
         if n != 76 {
-            return Err(FeatureError::parse(path, ln, format!("{n} columns, expected 76")));
+            return Err(FeatureError::parse(
+                path,
+                ln,
+                format!("{n} columns, expected 76"),
+            ));
         }
         if let Some(last) = self.last_t {
             if vals[0] <= last {
-                return Err(FeatureError::parse(path, ln, format!("timestamp {} does not increase (previous {last})", vals[0])));
+                return Err(FeatureError::parse(
+                    path,
+                    ln,
+                    format!("timestamp {} does not increase (previous {last})", vals[0]),
+                ));
             }
         }
         self.last_t = Some(vals[0]);
@@ -101,7 +142,10 @@ impl KinectCsv {
         for (j, p) in joints.iter_mut().enumerate() {
             p.copy_from_slice(&vals[1 + 3 * j..4 + 3 * j]);
         }
-        Ok(Some(KinectSample { t_s: vals[0], joints }))
+        Ok(Some(KinectSample {
+            t_s: vals[0],
+            joints,
+        }))
     }
 }
 
@@ -117,7 +161,10 @@ impl Iterator for KinectCsv {
                 Ok(l) => l,
                 Err(source) => {
                     self.failed = true;
-                    return Some(Err(FeatureError::Io { path: self.path.clone(), source }));
+                    return Some(Err(FeatureError::Io {
+                        path: self.path.clone(),
+                        source,
+                    }));
                 }
             };
             self.line += 1;
@@ -157,12 +204,20 @@ pub struct PanopticFiles {
 
 impl PanopticFiles {
     pub fn list(dir: &Path) -> Result<PanopticFiles, FeatureError> {
-        let io = |source| FeatureError::Io { path: dir.to_path_buf(), source };
+        let io = |source| FeatureError::Io {
+            path: dir.to_path_buf(),
+            source,
+        };
         let mut files = Vec::new();
         for entry in std::fs::read_dir(dir).map_err(io)? {
             let entry = entry.map_err(io)?;
             let name = entry.file_name().to_string_lossy().into_owned();
-            let Some(digits) = name.strip_prefix("body3DScene_").and_then(|s| s.strip_suffix(".json")) else { continue };
+            let Some(digits) = name
+                .strip_prefix("body3DScene_")
+                .and_then(|s| s.strip_suffix(".json"))
+            else {
+                continue;
+            };
             // plain digits only, so that the name can be rebuilt from the number
             if digits.is_empty() || !digits.bytes().all(|c| c.is_ascii_digit()) {
                 continue;
@@ -175,7 +230,10 @@ impl PanopticFiles {
         if files.is_empty() {
             return Err(FeatureError::parse(dir, 0, "no body3DScene_{K}.json files"));
         }
-        Ok(PanopticFiles { dir: dir.to_path_buf(), files })
+        Ok(PanopticFiles {
+            dir: dir.to_path_buf(),
+            files,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -197,18 +255,34 @@ impl PanopticFiles {
     /// File `i`, parsed and checked.
     pub fn read(&self, i: usize) -> Result<PanopticFrame, FeatureError> {
         let Some(&(index, _)) = self.files.get(i) else {
-            return Err(FeatureError::parse(&self.dir, 0, format!("file {} of {}: past the listing", i + 1, self.files.len())));
+            return Err(FeatureError::parse(
+                &self.dir,
+                0,
+                format!("file {} of {}: past the listing", i + 1, self.files.len()),
+            ));
         };
         let path = self.path(i);
-        let text = std::fs::read_to_string(&path).map_err(|source| FeatureError::Io { path: path.clone(), source })?;
-        let raw: RawScene = serde_json::from_str(&text).map_err(|e| FeatureError::parse(&path, e.line(), e.to_string()))?;
+        let text = std::fs::read_to_string(&path).map_err(|source| FeatureError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let raw: RawScene = serde_json::from_str(&text)
+            .map_err(|e| FeatureError::parse(&path, e.line(), e.to_string()))?;
         if !raw.univ_time.is_finite() {
             return Err(FeatureError::parse(&path, 1, "univTime is not finite"));
         }
         let mut bodies = Vec::with_capacity(raw.bodies.len());
         for b in raw.bodies {
             if b.joints19.len() != 76 {
-                return Err(FeatureError::parse(&path, 1, format!("body {}: joints19 has {} numbers, expected 76", b.id, b.joints19.len())));
+                return Err(FeatureError::parse(
+                    &path,
+                    1,
+                    format!(
+                        "body {}: joints19 has {} numbers, expected 76",
+                        b.id,
+                        b.joints19.len()
+                    ),
+                ));
             }
             let mut joints = [[0.0; 4]; 19];
             for (j, p) in joints.iter_mut().enumerate() {
@@ -216,17 +290,31 @@ impl PanopticFiles {
             }
             bodies.push(PanopticBody { id: b.id, joints });
         }
-        Ok(PanopticFrame { index, univ_time_ms: raw.univ_time, bodies })
+        Ok(PanopticFrame {
+            index,
+            univ_time_ms: raw.univ_time,
+            bodies,
+        })
     }
 
     /// Every file in order, each checked to come after the previous one in time.
-    pub fn walk(&self, mut f: impl FnMut(usize, PanopticFrame) -> Result<(), FeatureError>) -> Result<(), FeatureError> {
+    pub fn walk(
+        &self,
+        mut f: impl FnMut(usize, PanopticFrame) -> Result<(), FeatureError>,
+    ) -> Result<(), FeatureError> {
         let mut prev: Option<f64> = None;
         for i in 0..self.files.len() {
             let frame = self.read(i)?;
             if let Some(prev) = prev {
                 if frame.univ_time_ms <= prev {
-                    return Err(FeatureError::parse(&self.path(i), 1, format!("univTime {} does not increase (previous {prev})", frame.univ_time_ms)));
+                    return Err(FeatureError::parse(
+                        &self.path(i),
+                        1,
+                        format!(
+                            "univTime {} does not increase (previous {prev})",
+                            frame.univ_time_ms
+                        ),
+                    ));
                 }
             }
             prev = Some(frame.univ_time_ms);
@@ -268,7 +356,12 @@ pub fn torso_yaw_panoptic(joints: &[[f64; 4]; 19]) -> f64 {
     yaw_of(up(joints[3]), up(joints[9]))
 }
 
-fn trunk_frame(up_from: [f64; 3], up_to: [f64; 3], left: [f64; 3], right: [f64; 3]) -> Option<Matrix3<f64>> {
+fn trunk_frame(
+    up_from: [f64; 3],
+    up_to: [f64; 3],
+    left: [f64; 3],
+    right: [f64; 3],
+) -> Option<Matrix3<f64>> {
     let v = |p: [f64; 3]| Vector3::new(p[0], p[1], p[2]);
     let up = (v(up_to) - v(up_from)).try_normalize(1e-9)?;
     let l = v(left) - v(right);
@@ -329,7 +422,8 @@ pub fn kinect_trunk_frame(s: &KinectSample) -> Option<Matrix3<f64>> {
 /// Integrated trunk rotation (up BodyCenter 2 -> mid-shoulders; left from the shoulders 3 and 9)
 /// of Panoptic bodies (y down, converted to y up).
 pub fn trunk_rotation_series_panoptic(bodies: &[&PanopticBody]) -> Vec<[f64; 3]> {
-    let frames: Vec<Option<Matrix3<f64>>> = bodies.iter().map(|b| panoptic_trunk_frame(b)).collect();
+    let frames: Vec<Option<Matrix3<f64>>> =
+        bodies.iter().map(|b| panoptic_trunk_frame(b)).collect();
     integrated_trunk_rotation(&frames)
 }
 
@@ -337,7 +431,11 @@ pub fn trunk_rotation_series_panoptic(bodies: &[&PanopticBody]) -> Vec<[f64; 3]>
 pub fn panoptic_trunk_frame(b: &PanopticBody) -> Option<Matrix3<f64>> {
     let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
     let (l, r) = (up(b.joints[3]), up(b.joints[9]));
-    let mid = [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0, (l[2] + r[2]) / 2.0];
+    let mid = [
+        (l[0] + r[0]) / 2.0,
+        (l[1] + r[1]) / 2.0,
+        (l[2] + r[2]) / 2.0,
+    ];
     trunk_frame(up(b.joints[2]), mid, l, r)
 }
 
@@ -371,10 +469,21 @@ mod tests {
     fn panoptic_errors_name_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let j: Vec<String> = (0..76).map(|i| format!("{i}")).collect();
-        std::fs::write(dir.path().join("body3DScene_0.json"), format!("{{\"univTime\":100.5,\"bodies\":[{{\"id\":1,\"joints19\":[{}]}}]}}", j.join(","))).unwrap();
+        std::fs::write(
+            dir.path().join("body3DScene_0.json"),
+            format!(
+                "{{\"univTime\":100.5,\"bodies\":[{{\"id\":1,\"joints19\":[{}]}}]}}",
+                j.join(",")
+            ),
+        )
+        .unwrap();
         let v = read_panoptic_hdpose(dir.path()).unwrap();
         assert_eq!(v[0].bodies[0].joints[1], [4.0, 5.0, 6.0, 7.0]);
-        std::fs::write(dir.path().join("body3DScene_1.json"), "{\"univTime\":\n oops}").unwrap();
+        std::fs::write(
+            dir.path().join("body3DScene_1.json"),
+            "{\"univTime\":\n oops}",
+        )
+        .unwrap();
         let e = read_panoptic_hdpose(dir.path()).unwrap_err().to_string();
         assert!(e.contains("body3DScene_1.json:2:"), "{e}");
     }
@@ -382,7 +491,13 @@ mod tests {
     #[test]
     fn yaw_turns_left_positive_in_both_conventions() {
         // facing +z with the left shoulder at +x (y up): a turn to the left by 0.1 rad
-        let rot = |p: [f64; 3], a: f64| [p[0] * a.cos() + p[2] * a.sin(), p[1], -p[0] * a.sin() + p[2] * a.cos()];
+        let rot = |p: [f64; 3], a: f64| {
+            [
+                p[0] * a.cos() + p[2] * a.sin(),
+                p[1],
+                -p[0] * a.sin() + p[2] * a.cos(),
+            ]
+        };
         let (l, r) = ([0.2, 1.4, 0.0], [-0.2, 1.4, 0.0]);
         let mut k = [[0.0; 3]; 25];
         k[4] = l;

@@ -48,21 +48,36 @@ pub const RATE_GAIN: f64 = 0.7;
 /// content up: pitch = -(vertical displacement) / f100; roll = the angle a horizontal segment
 /// through the centre turns to. Unlike H13 alone, the centre's displacement ignores roll.
 /// Element i is the motion frame i-1 -> i (0-based); element 0 (frame 1, identity) is 0.
-pub fn rotation_rates_from_stacks(stacks: &[Vec<f64>], f100: f64) -> Result<Vec<[f64; 3]>, FeatureError> {
+pub fn rotation_rates_from_stacks(
+    stacks: &[Vec<f64>],
+    f100: f64,
+) -> Result<Vec<[f64; 3]>, FeatureError> {
     if !(f100.is_finite() && f100 > 0.0) {
-        return Err(FeatureError::Input(format!("focal length {f100} must be positive")));
+        return Err(FeatureError::Input(format!(
+            "focal length {f100} must be positive"
+        )));
     }
-    stacks.iter().enumerate().map(|(i, s)| rotation_rate_of_stack(i, s, f100)).collect()
+    stacks
+        .iter()
+        .enumerate()
+        .map(|(i, s)| rotation_rate_of_stack(i, s, f100))
+        .collect()
 }
 
 /// One frame's (yaw, pitch, roll) rate of [`rotation_rates_from_stacks`]: `i` is the 0-based
 /// frame (frame 0 has no motion), `stack` its 135 numbers.
 pub fn rotation_rate_of_stack(i: usize, s: &[f64], f100: f64) -> Result<[f64; 3], FeatureError> {
     if !(f100.is_finite() && f100 > 0.0) {
-        return Err(FeatureError::Input(format!("focal length {f100} must be positive")));
+        return Err(FeatureError::Input(format!(
+            "focal length {f100} must be positive"
+        )));
     }
     if s.len() != 135 {
-        return Err(FeatureError::Input(format!("frame {}: stack of {} numbers, expected 135", i + 1, s.len())));
+        return Err(FeatureError::Input(format!(
+            "frame {}: stack of {} numbers, expected 135",
+            i + 1,
+            s.len()
+        )));
     }
     if i == 0 {
         return Ok([0.0; 3]);
@@ -71,7 +86,10 @@ pub fn rotation_rate_of_stack(i: usize, s: &[f64], f100: f64) -> Result<[f64; 3]
     let h = &s[126..135];
     let map = |x: f64, y: f64| {
         let w = h[2] * x + h[5] * y + h[8];
-        ((h[0] * x + h[3] * y + h[6]) / w, (h[1] * x + h[4] * y + h[7]) / w)
+        (
+            (h[0] * x + h[3] * y + h[6]) / w,
+            (h[1] * x + h[4] * y + h[7]) / w,
+        )
     };
     let c = 49.5;
     let (u, v) = map(c, c);
@@ -81,7 +99,10 @@ pub fn rotation_rate_of_stack(i: usize, s: &[f64], f100: f64) -> Result<[f64; 3]
     if rates.iter().all(|r| r.is_finite()) {
         Ok(rates)
     } else {
-        Err(FeatureError::Input(format!("frame {}: the homography maps the image centre to infinity", i + 1)))
+        Err(FeatureError::Input(format!(
+            "frame {}: the homography maps the image centre to infinity",
+            i + 1
+        )))
     }
 }
 
@@ -123,14 +144,24 @@ impl Track<'_> {
         let i = (*hint).min(n - 2);
         let (t0, t1) = (self.t[i], self.t[i + 1]);
         let s = if t1 > t0 { (q - t0) / (t1 - t0) } else { 0.0 };
-        Some(std::array::from_fn(|c| self.y[i][c] + s * (self.y[i + 1][c] - self.y[i][c])))
+        Some(std::array::from_fn(|c| {
+            self.y[i][c] + s * (self.y[i + 1][c] - self.y[i][c])
+        }))
     }
 }
 
 /// NCC between the video rotation rates and the skeleton rotation rates resampled at the video
 /// frames, for `skeleton_s = centre + rate * (video_s - t_mid)`. The three channels are one
 /// signal (each centred on its own mean): they share units, so each counts by its energy.
-fn ncc(v: &[[f64; 3]], fps: f64, t_mid: f64, track: &Track<'_>, centre: f64, rate: f64, min_overlap: usize) -> Option<f64> {
+fn ncc(
+    v: &[[f64; 3]],
+    fps: f64,
+    t_mid: f64,
+    track: &Track<'_>,
+    centre: f64,
+    rate: f64,
+    min_overlap: usize,
+) -> Option<f64> {
     let mut hint = 0usize;
     let mut prev: Option<[f64; 3]> = None;
     // (video, skeleton) rotation per frame over the overlap, in frame order
@@ -206,12 +237,21 @@ fn parabola(cm: f64, c0: f64, cp: f64) -> f64 {
 /// to below [`RATE_GAIN`] times that of equal clocks (seconds of video cannot resolve a drift of 1e-3;
 /// the offset is estimated at the middle of the video, so a drift of 1e-3 costs only
 /// duration / 2 * 1e-3 at time 0). Both signals pass the same [1 2 1] / 4 low-pass.
-pub fn estimate_offset(video_rates: &[[f64; 3]], fps: f64, skel_times: &[f64], skel_rotation: &[[f64; 3]]) -> Result<SyncEstimate, FeatureError> {
+pub fn estimate_offset(
+    video_rates: &[[f64; 3]],
+    fps: f64,
+    skel_times: &[f64],
+    skel_rotation: &[[f64; 3]],
+) -> Result<SyncEstimate, FeatureError> {
     if !(fps.is_finite() && fps > 0.0) {
         return Err(FeatureError::Input(format!("fps {fps} must be positive")));
     }
     if skel_times.len() != skel_rotation.len() {
-        return Err(FeatureError::Input(format!("{} skeleton times but {} rotation values", skel_times.len(), skel_rotation.len())));
+        return Err(FeatureError::Input(format!(
+            "{} skeleton times but {} rotation values",
+            skel_times.len(),
+            skel_rotation.len()
+        )));
     }
     if video_rates.len() < 32 || skel_times.len() < 32 {
         return Err(FeatureError::Input(format!(
@@ -220,23 +260,43 @@ pub fn estimate_offset(video_rates: &[[f64; 3]], fps: f64, skel_times: &[f64], s
             skel_times.len()
         )));
     }
-    if let Some(i) = video_rates.iter().position(|x| !x.iter().all(|v| v.is_finite())) {
-        return Err(FeatureError::Input(format!("video rotation rate of frame {} is not finite", i + 1)));
+    if let Some(i) = video_rates
+        .iter()
+        .position(|x| !x.iter().all(|v| v.is_finite()))
+    {
+        return Err(FeatureError::Input(format!(
+            "video rotation rate of frame {} is not finite",
+            i + 1
+        )));
     }
     for i in 0..skel_times.len() {
         if !(skel_times[i].is_finite() && skel_rotation[i].iter().all(|v| v.is_finite())) {
-            return Err(FeatureError::Input(format!("skeleton sample {} is not finite", i + 1)));
+            return Err(FeatureError::Input(format!(
+                "skeleton sample {} is not finite",
+                i + 1
+            )));
         }
         if i > 0 && skel_times[i] <= skel_times[i - 1] {
-            return Err(FeatureError::Input(format!("skeleton time of sample {} does not increase", i + 1)));
+            return Err(FeatureError::Input(format!(
+                "skeleton time of sample {} does not increase",
+                i + 1
+            )));
         }
     }
-    let channels: Vec<Vec<f64>> = (0..3).map(|c| unwrap(&skel_rotation.iter().map(|r| r[c]).collect::<Vec<_>>())).collect();
-    let rotation: Vec<[f64; 3]> = (0..skel_rotation.len()).map(|i| std::array::from_fn(|c| channels[c][i])).collect();
-    let track = Track { t: skel_times, y: &rotation };
+    let channels: Vec<Vec<f64>> = (0..3)
+        .map(|c| unwrap(&skel_rotation.iter().map(|r| r[c]).collect::<Vec<_>>()))
+        .collect();
+    let rotation: Vec<[f64; 3]> = (0..skel_rotation.len())
+        .map(|i| std::array::from_fn(|c| channels[c][i]))
+        .collect();
+    let track = Track {
+        t: skel_times,
+        y: &rotation,
+    };
     let min_overlap = (video_rates.len() / 2).max(30);
     let t_mid = (video_rates.len() - 1) as f64 / fps / 2.0;
-    let score = |centre: f64, rate: f64| ncc(video_rates, fps, t_mid, &track, centre, rate, min_overlap);
+    let score =
+        |centre: f64, rate: f64| ncc(video_rates, fps, t_mid, &track, centre, rate, min_overlap);
 
     let mut rates: Vec<f64> = (-10..=10).map(|k| 1.0 + 2e-4 * k as f64).collect();
     rates.push(30.0 / 29.97);
@@ -249,14 +309,22 @@ pub fn estimate_offset(video_rates: &[[f64; 3]], fps: f64, skel_times: &[f64], s
     let mut best: Option<(f64, usize, usize, Vec<Option<f64>>)> = None;
     for (ri, &rate) in rates.iter().enumerate() {
         let curve: Vec<Option<f64>> = centres.iter().map(|&c| score(c, rate)).collect();
-        if let Some((k, c)) = curve.iter().enumerate().filter_map(|(k, c)| c.map(|c| (k, c))).max_by(|a, b| a.1.total_cmp(&b.1)) {
+        if let Some((k, c)) = curve
+            .iter()
+            .enumerate()
+            .filter_map(|(k, c)| c.map(|c| (k, c)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        {
             if best.as_ref().is_none_or(|b| c > b.0) {
                 best = Some((c, k, ri, curve));
             }
         }
     }
     let Some((c_best, k_best, r_best, curve)) = best else {
-        return Err(FeatureError::SyncRefused { message: "the streams never overlap by half the video within ±10 s".into(), best: None });
+        return Err(FeatureError::SyncRefused {
+            message: "the streams never overlap by half the video within ±10 s".into(),
+            best: None,
+        });
     };
 
     // second-best local maximum more than PEAK_SEPARATION_S away
@@ -278,11 +346,22 @@ pub fn estimate_offset(video_rates: &[[f64; 3]], fps: f64, skel_times: &[f64], s
             second = c;
         }
     }
-    let peak_ratio = if second > 1e-9 { c_best / second } else { f64::INFINITY };
+    let peak_ratio = if second > 1e-9 {
+        c_best / second
+    } else {
+        f64::INFINITY
+    };
     if c_best < MIN_CONFIDENCE {
-        return Err(FeatureError::SyncRefused { message: format!("best correlation {c_best:.3} is below {MIN_CONFIDENCE}"), best: Some(c_best) });
+        return Err(FeatureError::SyncRefused {
+            message: format!("best correlation {c_best:.3} is below {MIN_CONFIDENCE}"),
+            best: Some(c_best),
+        });
     }
-    let residual_ratio = if second.is_finite() { (1.0 - second * second).max(0.0) / (1.0 - c_best * c_best).max(1e-12) } else { f64::INFINITY };
+    let residual_ratio = if second.is_finite() {
+        (1.0 - second * second).max(0.0) / (1.0 - c_best * c_best).max(1e-12)
+    } else {
+        f64::INFINITY
+    };
     if peak_ratio < MIN_PEAK_RATIO && residual_ratio < MIN_RESIDUAL_RATIO {
         return Err(FeatureError::SyncRefused {
             message: format!(
@@ -336,7 +415,12 @@ pub fn estimate_offset(video_rates: &[[f64; 3]], fps: f64, skel_times: &[f64], s
     let (s_f, c_f, r_f) = chosen;
     let at = |c: f64| score(c, r_f).unwrap_or(f64::NEG_INFINITY);
     let centre = c_f + parabola(at(c_f - fine_step), s_f, at(c_f + fine_step)) * fine_step;
-    Ok(SyncEstimate { offset_s: centre - r_f * t_mid, rate: r_f, confidence: s_f, peak_ratio })
+    Ok(SyncEstimate {
+        offset_s: centre - r_f * t_mid,
+        rate: r_f,
+        confidence: s_f,
+        peak_ratio,
+    })
 }
 
 #[cfg(test)]
@@ -363,13 +447,25 @@ mod tests {
         let fps = 30.0;
         let (offset, rate) = (3.4567, 1.0006);
         // video frame i sees the torso at skeleton time offset + rate * i / fps
-        let v: Vec<[f64; 3]> = (0..300).map(|i| if i == 0 { 0.0 } else { yaw(offset + rate * i as f64 / fps) - yaw(offset + rate * (i - 1) as f64 / fps) }).map(yaw_only).collect();
+        let v: Vec<[f64; 3]> = (0..300)
+            .map(|i| {
+                if i == 0 {
+                    0.0
+                } else {
+                    yaw(offset + rate * i as f64 / fps) - yaw(offset + rate * (i - 1) as f64 / fps)
+                }
+            })
+            .map(yaw_only)
+            .collect();
         let times: Vec<f64> = (0..500).map(|k| k as f64 / 29.97).collect();
         let y: Vec<[f64; 3]> = times.iter().map(|&t| yaw_only(yaw(t))).collect();
         let e = estimate_offset(&v, fps, &times, &y).unwrap();
         // 10 s cannot resolve a drift of 6e-4: rate 1 is kept, costing 5 s * 6e-4 = 0.09 frames
         assert!((e.offset_s - offset).abs() < 0.2 / fps, "{e:?}");
-        assert!((e.rate - 1.0).abs() < 1e-12 || (e.rate - rate).abs() < 3e-4, "{e:?}");
+        assert!(
+            (e.rate - 1.0).abs() < 1e-12 || (e.rate - rate).abs() < 3e-4,
+            "{e:?}"
+        );
         assert!(e.confidence > 0.9 && e.peak_ratio > 1.25, "{e:?}");
     }
 
@@ -377,7 +473,16 @@ mod tests {
     fn a_minute_resolves_30_over_29_97() {
         let fps = 30.0;
         let (offset, rate) = (-2.25, 30.0 / 29.97);
-        let v: Vec<[f64; 3]> = (0..1800).map(|i| if i == 0 { 0.0 } else { yaw(offset + rate * i as f64 / fps) - yaw(offset + rate * (i - 1) as f64 / fps) }).map(yaw_only).collect();
+        let v: Vec<[f64; 3]> = (0..1800)
+            .map(|i| {
+                if i == 0 {
+                    0.0
+                } else {
+                    yaw(offset + rate * i as f64 / fps) - yaw(offset + rate * (i - 1) as f64 / fps)
+                }
+            })
+            .map(yaw_only)
+            .collect();
         let times: Vec<f64> = (0..2400).map(|k| -5.0 + k as f64 / 30.0).collect();
         let y: Vec<[f64; 3]> = times.iter().map(|&t| yaw_only(yaw(t))).collect();
         let e = estimate_offset(&v, fps, &times, &y).unwrap();
@@ -387,9 +492,15 @@ mod tests {
 
     #[test]
     fn refuses_unrelated_signals() {
-        let v: Vec<[f64; 3]> = (0..300).map(|i| ((i * 7919 % 101) as f64 - 50.0) * 1e-3).map(yaw_only).collect();
+        let v: Vec<[f64; 3]> = (0..300)
+            .map(|i| ((i * 7919 % 101) as f64 - 50.0) * 1e-3)
+            .map(yaw_only)
+            .collect();
         let times: Vec<f64> = (0..600).map(|k| k as f64 / 30.0).collect();
-        let y: Vec<[f64; 3]> = (0..600).map(|k| ((k * 104729 % 97) as f64) * 1e-2).map(yaw_only).collect();
+        let y: Vec<[f64; 3]> = (0..600)
+            .map(|k| ((k * 104729 % 97) as f64) * 1e-2)
+            .map(yaw_only)
+            .collect();
         assert!(estimate_offset(&v, 30.0, &times, &y).is_err());
     }
 
@@ -399,7 +510,13 @@ mod tests {
         for b in 0..15 {
             for r in 0..3 {
                 for c in 0..3 {
-                    s[9 * b + 3 * c + r] = if b == 14 { h[r][c] } else if r == c { 1.0 } else { 0.0 };
+                    s[9 * b + 3 * c + r] = if b == 14 {
+                        h[r][c]
+                    } else if r == c {
+                        1.0
+                    } else {
+                        0.0
+                    };
                 }
             }
         }
@@ -413,12 +530,26 @@ mod tests {
         let shift = stack_ending_with([[1.0, 0.0, -0.7], [0.0, 1.0, -0.35], [0.0, 0.0, 1.0]]);
         let r = rotation_rates_from_stacks(&[id.clone(), shift], 35.0).unwrap();
         assert_eq!(r[0], [0.0; 3]);
-        assert!((r[1][0] - 0.02).abs() < 1e-12 && (r[1][1] - 0.01).abs() < 1e-12 && r[1][2].abs() < 1e-12, "{:?}", r[1]);
+        assert!(
+            (r[1][0] - 0.02).abs() < 1e-12
+                && (r[1][1] - 0.01).abs() < 1e-12
+                && r[1][2].abs() < 1e-12,
+            "{:?}",
+            r[1]
+        );
         // a rotation by +0.01 rad about the centre (x right, y down): the image's left side rises
         let (c, s, o) = (0.01f64.cos(), 0.01f64.sin(), 49.5);
-        let rot = stack_ending_with([[c, -s, o - c * o + s * o], [s, c, o - s * o - c * o], [0.0, 0.0, 1.0]]);
+        let rot = stack_ending_with([
+            [c, -s, o - c * o + s * o],
+            [s, c, o - s * o - c * o],
+            [0.0, 0.0, 1.0],
+        ]);
         let r = rotation_rates_from_stacks(&[id.clone(), rot], 35.0).unwrap();
-        assert!(r[1][0].abs() < 1e-9 && r[1][1].abs() < 1e-9 && (r[1][2] - 0.01).abs() < 1e-9, "{:?}", r[1]);
+        assert!(
+            r[1][0].abs() < 1e-9 && r[1][1].abs() < 1e-9 && (r[1][2] - 0.01).abs() < 1e-9,
+            "{:?}",
+            r[1]
+        );
         let bad = stack_ending_with([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]);
         assert!(rotation_rates_from_stacks(&[id, bad], 35.0).is_err());
     }

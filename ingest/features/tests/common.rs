@@ -21,7 +21,16 @@ pub fn generate(out: &Path, frames: usize, unprocessed: bool) -> serde_json::Val
 }
 
 pub fn seq_dir(out: &Path, seq: &serde_json::Value) -> std::path::PathBuf {
-    let cap = if seq["capture"].as_str().unwrap_or("").to_lowercase().contains("kinect") { "kinect" } else { "cmu" };
+    let cap = if seq["capture"]
+        .as_str()
+        .unwrap_or("")
+        .to_lowercase()
+        .contains("kinect")
+    {
+        "kinect"
+    } else {
+        "cmu"
+    };
     out.join(cap).join(seq["name"].as_str().expect("name"))
 }
 
@@ -29,7 +38,10 @@ pub fn numbers(path: &Path) -> Vec<f64> {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .split_whitespace()
-        .map(|t| t.parse::<f64>().unwrap_or_else(|_| panic!("{}: bad number {t}", path.display())))
+        .map(|t| {
+            t.parse::<f64>()
+                .unwrap_or_else(|_| panic!("{}: bad number {t}", path.display()))
+        })
         .collect()
 }
 

@@ -28,12 +28,19 @@ fn recovered_homographies_match_the_shipped_ones() {
     let frames = 60;
     let truth = generate(dir.path(), frames, false);
     let mirror = Matrix3::new(-1.0, 0.0, 99.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-    for (flow, fit) in [(Flow::Dis, Fit::Robust), (Flow::Farneback, Fit::Robust), (Flow::Dis, Fit::AllPoints)] {
+    for (flow, fit) in [
+        (Flow::Dis, Fit::Robust),
+        (Flow::Farneback, Fit::Robust),
+        (Flow::Dis, Fit::AllPoints),
+    ] {
         let opts = HomographyOptions { flow, fit };
-        let (mut errs, mut motion, mut unmirrored, mut stack_errs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut errs, mut motion, mut unmirrored, mut stack_errs) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for seq in truth["sequences"].as_array().unwrap() {
             let d = seq_dir(dir.path(), seq);
-            let jpegs: Vec<Vec<u8>> = (1..=frames).map(|n| std::fs::read(d.join(format!("synchronized/frames/imxx{n}.jpg"))).unwrap()).collect();
+            let jpegs: Vec<Vec<u8>> = (1..=frames)
+                .map(|n| std::fs::read(d.join(format!("synchronized/frames/imxx{n}.jpg"))).unwrap())
+                .collect();
             let stacks = stacks_from_jpegs(&jpegs, &opts).unwrap();
             assert_eq!(stacks.len(), frames);
             for t in 2..=frames {
@@ -50,7 +57,14 @@ fn recovered_homographies_match_the_shipped_ones() {
                 unmirrored.push(grid_err(&(mirror * est * mirror), &true_h));
                 if shipped.len() == 135 {
                     // the whole stack: every block against the shipped block
-                    let worst = (0..15).map(|b| grid_err(&col_major(&stacks[t - 1][9 * b..9 * b + 9]), &col_major(&shipped[9 * b..9 * b + 9]))).fold(0.0, f64::max);
+                    let worst = (0..15)
+                        .map(|b| {
+                            grid_err(
+                                &col_major(&stacks[t - 1][9 * b..9 * b + 9]),
+                                &col_major(&shipped[9 * b..9 * b + 9]),
+                            )
+                        })
+                        .fold(0.0, f64::max);
                     stack_errs.push(worst);
                 }
             }
@@ -73,6 +87,9 @@ fn recovered_homographies_match_the_shipped_ones() {
         }
         assert!(percentile(&errs, 0.5) < 0.5, "{flow:?}");
         assert!(frac > 0.75, "{flow:?}: only {frac} of pairs below 0.5 px");
-        assert!(percentile(&unmirrored, 0.5) > 2.0 * percentile(&errs, 0.5), "the mirror convention does not discriminate");
+        assert!(
+            percentile(&unmirrored, 0.5) > 2.0 * percentile(&errs, 0.5),
+            "the mirror convention does not discriminate"
+        );
     }
 }

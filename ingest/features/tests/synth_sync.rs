@@ -4,8 +4,9 @@ mod common;
 
 use common::{generate, seq_dir};
 use you2me_features::{
-    estimate_offset, read_kinect_csv, read_panoptic_hdpose, stacks_from_video, trunk_rotation_series_kinect, trunk_rotation_series_panoptic,
-    rotation_rates_from_stacks, HomographyOptions, PanopticBody,
+    estimate_offset, read_kinect_csv, read_panoptic_hdpose, rotation_rates_from_stacks,
+    stacks_from_video, trunk_rotation_series_kinect, trunk_rotation_series_panoptic,
+    HomographyOptions, PanopticBody,
 };
 
 #[test]
@@ -14,17 +15,26 @@ fn offsets_are_recovered_within_one_frame() {
     let frames = 300;
     let fps = 30.0;
     let truth = generate(dir.path(), frames, true);
-    let f100 = truth["camera"]["feature_intrinsics_100"]["fx"].as_f64().unwrap();
+    let f100 = truth["camera"]["feature_intrinsics_100"]["fx"]
+        .as_f64()
+        .unwrap();
     let seqs = truth["sequences"].as_array().unwrap();
     let mut good = 0;
     let mut errs = Vec::new();
     for seq in seqs {
         let d = seq_dir(dir.path(), seq);
         let name = seq["name"].as_str().unwrap();
-        let stacks = stacks_from_video(&d.join("unprocessed/ego.mp4"), &HomographyOptions::default()).unwrap();
+        let stacks = stacks_from_video(
+            &d.join("unprocessed/ego.mp4"),
+            &HomographyOptions::default(),
+        )
+        .unwrap();
         assert_eq!(stacks.len(), frames, "{name}");
         let v = rotation_rates_from_stacks(&stacks, f100).unwrap();
-        let (true_off, eps) = (seq["mocap_clock"]["offset_s"].as_f64().unwrap(), seq["mocap_clock"]["eps"].as_f64().unwrap());
+        let (true_off, eps) = (
+            seq["mocap_clock"]["offset_s"].as_f64().unwrap(),
+            seq["mocap_clock"]["eps"].as_f64().unwrap(),
+        );
         let est = if d.join("unprocessed/kinect_skeleton.csv").is_file() {
             let s = read_kinect_csv(&d.join("unprocessed/kinect_skeleton.csv")).unwrap();
             let t: Vec<f64> = s.iter().map(|x| x.t_s).collect();
@@ -34,22 +44,38 @@ fn offsets_are_recovered_within_one_frame() {
             let f = read_panoptic_hdpose(&d.join("unprocessed/hdPose3d")).unwrap();
             let t0 = f[0].univ_time_ms;
             // the wearer is the body whose torso turns with the camera: try every id
-            let mut ids: Vec<i64> = f.iter().flat_map(|fr| fr.bodies.iter().map(|b| b.id)).collect();
+            let mut ids: Vec<i64> = f
+                .iter()
+                .flat_map(|fr| fr.bodies.iter().map(|b| b.id))
+                .collect();
             ids.sort();
             ids.dedup();
             let mut best: Option<(i64, Result<you2me_features::SyncEstimate, _>)> = None;
             for id in ids {
-                let (t, bodies): (Vec<f64>, Vec<&PanopticBody>) =
-                    f.iter().filter_map(|fr| fr.bodies.iter().find(|b| b.id == id).map(|b| ((fr.univ_time_ms - t0) / 1000.0, b))).unzip();
+                let (t, bodies): (Vec<f64>, Vec<&PanopticBody>) = f
+                    .iter()
+                    .filter_map(|fr| {
+                        fr.bodies
+                            .iter()
+                            .find(|b| b.id == id)
+                            .map(|b| ((fr.univ_time_ms - t0) / 1000.0, b))
+                    })
+                    .unzip();
                 let y = trunk_rotation_series_panoptic(&bodies);
                 let e = estimate_offset(&v, fps, &t, &y);
-                let score = |r: &Result<you2me_features::SyncEstimate, _>| r.as_ref().map(|e| e.confidence).unwrap_or(-1.0);
+                let score = |r: &Result<you2me_features::SyncEstimate, _>| {
+                    r.as_ref().map(|e| e.confidence).unwrap_or(-1.0)
+                };
                 if best.as_ref().is_none_or(|b| score(&e) > score(&b.1)) {
                     best = Some((id, e));
                 }
             }
             let (id, e) = best.unwrap();
-            assert_eq!(id, seq["panoptic"]["wearer_body_id"].as_i64().unwrap(), "{name}: wrong wearer");
+            assert_eq!(
+                id,
+                seq["panoptic"]["wearer_body_id"].as_i64().unwrap(),
+                "{name}: wrong wearer"
+            );
             e
         };
         match est {
@@ -72,10 +98,17 @@ fn offsets_are_recovered_within_one_frame() {
         }
     }
     let worst = errs.iter().fold(0.0f64, |a, &b| a.max(b));
-    eprintln!("{good} of {} sequences within one frame; worst {worst:.3} frames", seqs.len());
+    eprintln!(
+        "{good} of {} sequences within one frame; worst {worst:.3} frames",
+        seqs.len()
+    );
     // Goal: >= 95 % within one frame (measured at the CLI: 140 of 144 12 s clips, the rest
     // refused). These 10 s clips: 7 of 8, patty31 refused as ambiguous (a refusal asks for
     // --offset; an accepted estimate far off would be the real failure). Guard that level.
     assert!(good + 1 >= seqs.len(), "{good} of {}", seqs.len());
-    assert!(errs.len() + 1 >= seqs.len() && worst < 1.0, "{} accepted, worst error {worst:.3} frames", errs.len());
+    assert!(
+        errs.len() + 1 >= seqs.len() && worst < 1.0,
+        "{} accepted, worst error {worst:.3} frames",
+        errs.len()
+    );
 }

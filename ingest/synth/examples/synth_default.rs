@@ -12,14 +12,26 @@ fn main() {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--unprocessed" => cfg.unprocessed = true,
-            "--frames" => cfg.frames = args.next().and_then(|v| v.parse().ok()).unwrap_or(cfg.frames),
-            "--coupling" => cfg.coupling = args.next().and_then(|v| v.parse().ok()).unwrap_or(cfg.coupling),
+            "--frames" => {
+                cfg.frames = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(cfg.frames)
+            }
+            "--coupling" => {
+                cfg.coupling = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(cfg.coupling)
+            }
             "--seed" => cfg.seed = args.next().and_then(|v| v.parse().ok()).unwrap_or(cfg.seed),
             _ => out = Some(PathBuf::from(a)),
         }
     }
     let Some(out) = out else {
-        eprintln!("usage: synth_default OUT [--unprocessed] [--frames N] [--coupling C] [--seed S]");
+        eprintln!(
+            "usage: synth_default OUT [--unprocessed] [--frames N] [--coupling C] [--seed S]"
+        );
         std::process::exit(2);
     };
     let start = Instant::now();

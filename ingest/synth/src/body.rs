@@ -176,7 +176,11 @@ fn side(i: usize) -> f64 {
 fn two_bone(s: V3, target: V3, a: f64, b: f64, pole: V3) -> (V3, V3, V3) {
     let d_vec = target - s;
     let n = d_vec.norm();
-    let u = if n > 1e-9 { d_vec / n } else { V3::new(0.0, -1.0, 0.0) };
+    let u = if n > 1e-9 {
+        d_vec / n
+    } else {
+        V3::new(0.0, -1.0, 0.0)
+    };
     // A wrist never comes closer to its shoulder than ~30 % of the arm's reach: near the
     // shoulder the arm direction (and so the elbow) would swing wildly.
     let d = n.clamp(((a - b).abs() + 1e-3).max(0.3 * (a + b)), (a + b) * 0.9995);
@@ -227,10 +231,20 @@ pub fn pose_body(sub: &Subject, p: &PoseParams) -> Body {
     // Support: the lowest ankle rests at ankle height, the lowest toe point at ~3 cm.
     let mut lowest = f64::INFINITY;
     for i in 0..2 {
-        lowest = lowest.min(ankle[i].y - sub.ankle_height).min(foot[i].y - 0.03 * k);
+        lowest = lowest
+            .min(ankle[i].y - sub.ankle_height)
+            .min(foot[i].y - 0.03 * k);
     }
     let root = V3::new(p.root_xz[0], -lowest, p.root_xz[1]);
-    for arr in [&mut hip, &mut knee, &mut ankle, &mut foot, &mut heel, &mut big_toe, &mut small_toe] {
+    for arr in [
+        &mut hip,
+        &mut knee,
+        &mut ankle,
+        &mut foot,
+        &mut heel,
+        &mut big_toe,
+        &mut small_toe,
+    ] {
         for v in arr.iter_mut() {
             *v += root;
         }
@@ -246,7 +260,10 @@ pub fn pose_body(sub: &Subject, p: &PoseParams) -> Body {
         head + rh * V3::new(0.032 * k, 0.015 * k, 0.085 * k),
         head + rh * V3::new(-0.032 * k, 0.015 * k, 0.085 * k),
     ];
-    let ear = [head + rh * V3::new(0.075 * k, 0.0, 0.0), head + rh * V3::new(-0.075 * k, 0.0, 0.0)];
+    let ear = [
+        head + rh * V3::new(0.075 * k, 0.0, 0.0),
+        head + rh * V3::new(-0.075 * k, 0.0, 0.0),
+    ];
 
     let mut shoulder = [V3::zeros(); 2];
     let mut elbow = [V3::zeros(); 2];
@@ -256,7 +273,8 @@ pub fn pose_body(sub: &Subject, p: &PoseParams) -> Body {
     let mut thumb = [V3::zeros(); 2];
     for i in 0..2 {
         let s = side(i);
-        shoulder[i] = spine_shoulder + rt * V3::new(s * sub.shoulder_width_m / 2.0, -sub.shoulder_drop, 0.0);
+        shoulder[i] =
+            spine_shoulder + rt * V3::new(s * sub.shoulder_width_m / 2.0, -sub.shoulder_drop, 0.0);
         let h = p.hands[i];
         let target = spine_shoulder + rt * V3::new(s * h[0], h[1], h[2]);
         // Elbows bend down, out and back: the pole is far from every target the motion uses.
@@ -440,7 +458,11 @@ mod tests {
         // head above pelvis above knees; height plausible
         assert!(k[3][1] > k[0][1] && k[0][1] > k[13][1]);
         let top = k[3][1] + 0.12 * sub.scale;
-        assert!((top - sub.height_m).abs() < 0.12, "top {top} vs height {}", sub.height_m);
+        assert!(
+            (top - sub.height_m).abs() < 0.12,
+            "top {top} vs height {}",
+            sub.height_m
+        );
         // yaw 0: forward is +z, left is +x
         assert!(k[4][0] > k[8][0], "left shoulder at +x");
         assert!(k[15][2] > k[14][2], "feet point forward");

@@ -37,7 +37,14 @@ impl Intrinsics {
     pub fn chest(size: u32) -> Intrinsics {
         let f = (size as f64 / 2.0) / (HFOV_DEG.to_radians() / 2.0).tan();
         let c = (size as f64 - 1.0) / 2.0;
-        Intrinsics { width: size, height: size, fx: f, fy: f, cx: c, cy: c }
+        Intrinsics {
+            width: size,
+            height: size,
+            fx: f,
+            fy: f,
+            cx: c,
+            cy: c,
+        }
     }
 
     /// The same camera seen through a centre-aligned resize to `w` x `h`.
@@ -81,7 +88,10 @@ impl Intrinsics {
     }
 
     pub fn in_image(&self, uv: [f64; 2]) -> bool {
-        uv[0] >= 0.0 && uv[1] >= 0.0 && uv[0] <= self.width as f64 - 1.0 && uv[1] <= self.height as f64 - 1.0
+        uv[0] >= 0.0
+            && uv[1] >= 0.0
+            && uv[0] <= self.width as f64 - 1.0
+            && uv[1] <= self.height as f64 - 1.0
     }
 }
 
@@ -102,7 +112,10 @@ impl CameraPose {
         let u = body.trunk.column(1).into_owned();
         let f = body.trunk.column(2).into_owned();
         let origin = body.spine_mid * 0.4 + body.spine_shoulder * 0.6 + f * (0.11 * scale);
-        CameraPose { origin, r_wc: Matrix3::from_columns(&[-l, -u, f]) }
+        CameraPose {
+            origin,
+            r_wc: Matrix3::from_columns(&[-l, -u, f]),
+        }
     }
 
     pub fn to_cam(&self, p: V3) -> V3 {
@@ -127,7 +140,11 @@ pub fn to_feature_pixel(intr: &Intrinsics, uv: [f64; 2]) -> [f64; 2] {
 /// The infinite homography between two camera orientations, in the mirrored 100x100 feature
 /// image, divided by H11: maps a feature pixel of the earlier frame to the later one.
 /// `H = M K100 R_rel K100^-1 M` with `R_rel = R_next^T R_prev` (camera prev -> camera next).
-pub fn pairwise_homography(intr: &Intrinsics, prev: &Matrix3<f64>, next: &Matrix3<f64>) -> Matrix3<f64> {
+pub fn pairwise_homography(
+    intr: &Intrinsics,
+    prev: &Matrix3<f64>,
+    next: &Matrix3<f64>,
+) -> Matrix3<f64> {
     let k100 = intr.resized(FEATURE_SIZE, FEATURE_SIZE);
     let r_rel = next.transpose() * prev;
     let m = mirror_100();
@@ -153,7 +170,10 @@ pub fn stack_135(pairs: &[Matrix3<f64>], t: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(135);
     for n in (t as i64 - 15)..=(t as i64 - 1) {
         let h = if n >= 1 {
-            pairs.get(n as usize - 1).copied().unwrap_or_else(Matrix3::identity)
+            pairs
+                .get(n as usize - 1)
+                .copied()
+                .unwrap_or_else(Matrix3::identity)
         } else {
             Matrix3::identity()
         };
@@ -175,7 +195,11 @@ mod tests {
     fn pure_yaw_homography_matches_projection_in_mirrored_100() {
         let intr = Intrinsics::chest(227);
         // a camera looking along world +z, then yawed by 3 degrees about world up
-        let base = Matrix3::from_columns(&[V3::new(-1.0, 0.0, 0.0), V3::new(0.0, -1.0, 0.0), V3::new(0.0, 0.0, 1.0)]);
+        let base = Matrix3::from_columns(&[
+            V3::new(-1.0, 0.0, 0.0),
+            V3::new(0.0, -1.0, 0.0),
+            V3::new(0.0, 0.0, 1.0),
+        ]);
         let prev = base;
         let next = rot_y(3f64.to_radians()) * base;
         let origin = V3::new(0.3, 1.3, -0.2);
@@ -184,15 +208,25 @@ mod tests {
         let h = pairwise_homography(&intr, &prev, &next);
         assert!((h[(0, 0)] - 1.0).abs() < 1e-12);
         let mut checked = 0;
-        for &(x, y, z) in &[(0.5, 1.0, 3.0), (-1.0, 2.0, 2.0), (2.0, 0.2, 4.0), (0.0, 1.3, 1.5), (-0.4, 0.5, 6.0)] {
+        for &(x, y, z) in &[
+            (0.5, 1.0, 3.0),
+            (-1.0, 2.0, 2.0),
+            (2.0, 0.2, 4.0),
+            (0.0, 1.3, 1.5),
+            (-0.4, 0.5, 6.0),
+        ] {
             let p = V3::new(x, y, z);
-            let (Some(a), Some(b)) = (intr.project(cam1.to_cam(p)), intr.project(cam2.to_cam(p))) else {
+            let (Some(a), Some(b)) = (intr.project(cam1.to_cam(p)), intr.project(cam2.to_cam(p)))
+            else {
                 continue;
             };
             let fa = to_feature_pixel(&intr, a);
             let fb = to_feature_pixel(&intr, b);
             let mapped = apply_h(&h, fa);
-            assert!((mapped[0] - fb[0]).abs() < 1e-9 && (mapped[1] - fb[1]).abs() < 1e-9, "{mapped:?} vs {fb:?}");
+            assert!(
+                (mapped[0] - fb[0]).abs() < 1e-9 && (mapped[1] - fb[1]).abs() < 1e-9,
+                "{mapped:?} vs {fb:?}"
+            );
             checked += 1;
         }
         assert!(checked >= 4);

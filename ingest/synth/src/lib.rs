@@ -124,7 +124,10 @@ fn sequence_names(capture: Capture, per_activity: usize) -> Vec<(String, Activit
                 let nums = kinect_numbers(act);
                 for j in 0..per_activity {
                     // beyond the real numbers: 60 + 4 j + activity, unique across activities
-                    let n = nums.get(j).copied().unwrap_or(60 + 4 * (j - nums.len()) as u32 + a_idx as u32);
+                    let n = nums
+                        .get(j)
+                        .copied()
+                        .unwrap_or(60 + 4 * (j - nums.len()) as u32 + a_idx as u32);
                     out.push((format!("{}{n}", kinect_token(act)), act));
                 }
             }
@@ -161,21 +164,36 @@ fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
             Capture::Kinect => 1,
             Capture::Panoptic => 2,
         };
-        for (index, (name, activity)) in sequence_names(capture, cfg.sequences_per_activity).into_iter().enumerate() {
+        for (index, (name, activity)) in sequence_names(capture, cfg.sequences_per_activity)
+            .into_iter()
+            .enumerate()
+        {
             let seed = num::mix64(cfg.seed ^ num::mix64((code << 32) | index as u64));
             // Wearer id and list order cycle through all four combinations (offset by the
             // seed), so consecutive sequences differ and a fixed rule cannot work.
             let i = index as u64;
             let wearer_id = ((i ^ bits) & 1) as i64;
             let wearer_first = (((i >> 1) ^ (bits >> 1)) & 1) == 0;
-            out.push(SeqSpec { capture, name, activity, seed, wearer_id, wearer_first });
+            out.push(SeqSpec {
+                capture,
+                name,
+                activity,
+                seed,
+                wearer_id,
+                wearer_first,
+            });
         }
     }
     out
 }
 
 fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
-    let bad = |m: &str| Err(SynthError::Config { path: out.to_path_buf(), message: m.to_string() });
+    let bad = |m: &str| {
+        Err(SynthError::Config {
+            path: out.to_path_buf(),
+            message: m.to_string(),
+        })
+    };
     if cfg.frames == 0 {
         return bad("frames must be at least 1");
     }
@@ -198,7 +216,10 @@ fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
 /// holding `kinect/` or `cmu/` without `synth.json` (perhaps the real release) is refused.
 fn prepare_out(out: &Path) -> Result<(), SynthError> {
     if out.exists() && !out.is_dir() {
-        return Err(SynthError::Config { path: out.to_path_buf(), message: "not a directory".into() });
+        return Err(SynthError::Config {
+            path: out.to_path_buf(),
+            message: "not a directory".into(),
+        });
     }
     let truth = out.join(TRUTH_FILE);
     let ours = truth.is_file();
@@ -208,11 +229,17 @@ fn prepare_out(out: &Path) -> Result<(), SynthError> {
             if !ours {
                 return Err(SynthError::NotOurs { path: d });
             }
-            fs::remove_dir_all(&d).map_err(|e| SynthError::Io { path: d.clone(), source: e })?;
+            fs::remove_dir_all(&d).map_err(|e| SynthError::Io {
+                path: d.clone(),
+                source: e,
+            })?;
         }
     }
     if ours {
-        fs::remove_file(&truth).map_err(|e| SynthError::Io { path: truth.clone(), source: e })?;
+        fs::remove_file(&truth).map_err(|e| SynthError::Io {
+            path: truth.clone(),
+            source: e,
+        })?;
     }
     write::mkdirs(out)
 }
@@ -240,7 +267,11 @@ struct Truth<'a> {
 }
 
 /// Generate the dataset into `out` with the default detector noise.
-pub fn generate(out: &Path, cfg: &SynthConfig, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<SynthSummary, SynthError> {
+pub fn generate(
+    out: &Path,
+    cfg: &SynthConfig,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<SynthSummary, SynthError> {
     generate_with_noise(out, cfg, &DetectorNoise::default(), progress)
 }
 
@@ -253,13 +284,24 @@ pub fn generate_with_noise(
 ) -> Result<SynthSummary, SynthError> {
     validate(out, cfg)?;
     let rates = [noise.miss_rate, noise.drop_rate, noise.spurious_rate];
-    if !rates.iter().all(|r| r.is_finite() && (0.0..=1.0).contains(r)) || !(noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0) {
-        return Err(SynthError::Config { path: out.to_path_buf(), message: "detector noise rates must be within 0..=1".into() });
+    if !rates
+        .iter()
+        .all(|r| r.is_finite() && (0.0..=1.0).contains(r))
+        || !(noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0)
+    {
+        return Err(SynthError::Config {
+            path: out.to_path_buf(),
+            message: "detector noise rates must be within 0..=1".into(),
+        });
     }
     prepare_out(out)?;
     let specs = specs(cfg);
     let per_seq = cfg.frames as u64 * if cfg.unprocessed { 2 } else { 1 };
-    let prog = write::Progress { done: AtomicU64::new(0), total: per_seq * specs.len() as u64, report: progress };
+    let prog = write::Progress {
+        done: AtomicU64::new(0),
+        total: per_seq * specs.len() as u64,
+        report: progress,
+    };
     let mut truths: Vec<write::SeqTruth> = specs
         .par_iter()
         .map(|spec| {
@@ -302,12 +344,19 @@ pub fn generate_with_noise(
         sequences: truths,
     };
     let path = out.join(TRUTH_FILE);
-    let mut bytes = serde_json::to_vec_pretty(&truth).map_err(|e| SynthError::Json { path: path.clone(), source: e })?;
+    let mut bytes = serde_json::to_vec_pretty(&truth).map_err(|e| SynthError::Json {
+        path: path.clone(),
+        source: e,
+    })?;
     bytes.push(b'\n');
     write::write_atomic(&path, &bytes)?;
 
     Ok(SynthSummary {
-        sequences: truth.sequences.iter().map(|s| (s.capture, s.name.clone())).collect(),
+        sequences: truth
+            .sequences
+            .iter()
+            .map(|s| (s.capture, s.name.clone()))
+            .collect(),
         frames_written: truth.sequences.iter().map(|s| s.frames as u64).sum(),
     })
 }

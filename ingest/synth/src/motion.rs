@@ -37,7 +37,10 @@ impl Osc {
         Osc { terms }
     }
     pub fn at(&self, t: f64) -> f64 {
-        self.terms.iter().map(|[a, w, p]| a * (w * t + p).sin()).sum()
+        self.terms
+            .iter()
+            .map(|[a, w, p]| a * (w * t + p).sin())
+            .sum()
     }
 }
 
@@ -115,17 +118,28 @@ fn posture_mix(activity: Activity) -> &'static [(Posture, f64, f64, f64)] {
             (Posture::Sit, 0.4, 8.0, 25.0),
             (Posture::Lean, 0.1, 3.0, 8.0),
         ],
-        Activity::HandGames => &[(Posture::Stand, 0.7, 10.0, 30.0), (Posture::Sit, 0.3, 10.0, 30.0)],
+        Activity::HandGames => &[
+            (Posture::Stand, 0.7, 10.0, 30.0),
+            (Posture::Sit, 0.3, 10.0, 30.0),
+        ],
         Activity::ThrowCatch => &[
             (Posture::Stand, 0.88, 6.0, 15.0),
             (Posture::Squat, 0.07, 1.5, 3.0),
             (Posture::Lean, 0.05, 1.5, 3.0),
         ],
-        Activity::Sports => &[(Posture::Stand, 0.85, 4.0, 10.0), (Posture::Lean, 0.15, 1.0, 2.5)],
+        Activity::Sports => &[
+            (Posture::Stand, 0.85, 4.0, 10.0),
+            (Posture::Lean, 0.15, 1.0, 2.5),
+        ],
     }
 }
 
-fn posture_schedule<R: Rng>(rng: &mut R, activity: Activity, t0: f64, t1: f64) -> (Steps<4>, Vec<(f64, Posture)>) {
+fn posture_schedule<R: Rng>(
+    rng: &mut R,
+    activity: Activity,
+    t0: f64,
+    t1: f64,
+) -> (Steps<4>, Vec<(f64, Posture)>) {
     let mix = posture_mix(activity);
     let total: f64 = mix.iter().map(|m| m.1).sum();
     let mut starts = Vec::new();
@@ -147,7 +161,14 @@ fn posture_schedule<R: Rng>(rng: &mut R, activity: Activity, t0: f64, t1: f64) -
         labels.push((t, pick.0));
         t += rng.random_range(pick.2..pick.3);
     }
-    (Steps { starts, values, trans: 1.2 }, labels)
+    (
+        Steps {
+            starts,
+            values,
+            trans: 1.2,
+        },
+        labels,
+    )
 }
 
 /// The upper-body "action" of a person: wrist targets with per-hand envelopes (0 = rest pose),
@@ -214,7 +235,12 @@ impl ConvoActor {
                     rng.random_range(0.22..0.38) * k,
                 ];
             }
-            gestures.push(Gesture { t0: t, dur, on, centre });
+            gestures.push(Gesture {
+                t0: t,
+                dur,
+                on,
+                centre,
+            });
             t += dur + rng.random_range(0.9..4.0);
         }
         ConvoActor {
@@ -347,19 +373,39 @@ impl Chain {
         let mut events: [Vec<(f64, Ev)>; 2] = [Vec::new(), Vec::new()];
         let mut flights = Vec::new();
         let mut t = t0 + rng.random_range(0.0..2.0);
-        let ev_throw = |rng: &mut R| Ev::Throw { overhand: rng.random_range(0.0..1.0) < 0.6 };
+        let ev_throw = |rng: &mut R| Ev::Throw {
+            overhand: rng.random_range(0.0..1.0) < 0.6,
+        };
         while t < t1 {
             // interactee throws, wearer catches after the flight
             let fl = distance / rng.random_range(3.0..4.0);
             events[1].push((t, ev_throw(rng)));
-            events[0].push((t + fl, Ev::Catch { height: rng.random_range(-0.15..0.15) }));
-            flights.push(Flight { release: t, arrive: t + fl, by_wearer: false });
+            events[0].push((
+                t + fl,
+                Ev::Catch {
+                    height: rng.random_range(-0.15..0.15),
+                },
+            ));
+            flights.push(Flight {
+                release: t,
+                arrive: t + fl,
+                by_wearer: false,
+            });
             // wearer returns it
             let t2 = t + fl + rng.random_range(1.0..2.5);
             let fl2 = distance / rng.random_range(3.0..4.0);
             events[0].push((t2, ev_throw(rng)));
-            events[1].push((t2 + fl2, Ev::Catch { height: rng.random_range(-0.15..0.15) }));
-            flights.push(Flight { release: t2, arrive: t2 + fl2, by_wearer: true });
+            events[1].push((
+                t2 + fl2,
+                Ev::Catch {
+                    height: rng.random_range(-0.15..0.15),
+                },
+            ));
+            flights.push(Flight {
+                release: t2,
+                arrive: t2 + fl2,
+                by_wearer: true,
+            });
             t = t2 + fl2 + rng.random_range(1.0..2.5);
         }
         Chain { events, flights }
@@ -388,10 +434,17 @@ impl Chain {
             }
             lean += l;
         }
-        let mut act = Action { lean, ..Default::default() };
+        let mut act = Action {
+            lean,
+            ..Default::default()
+        };
         for i in 0..2 {
             if sum_env[i] > 0.0 {
-                act.hands[i] = [acc[i][0] / sum_env[i], acc[i][1] / sum_env[i], acc[i][2] / sum_env[i]];
+                act.hands[i] = [
+                    acc[i][0] / sum_env[i],
+                    acc[i][1] / sum_env[i],
+                    acc[i][2] / sum_env[i],
+                ];
                 act.env[i] = max_env[i].min(1.0);
             }
         }
@@ -494,13 +547,21 @@ impl SportsActor {
             values.push([rng.random_range(-1.0..1.0)]);
             t += rng.random_range(0.8..2.5);
         }
-        let dodge = Steps { starts, values, trans: 0.45 };
+        let dodge = Steps {
+            starts,
+            values,
+            trans: 0.45,
+        };
         let mut exc = Vec::new();
         if excursions {
             let mut t = t0 + rng.random_range(3.0..10.0);
             while t < t1 {
                 let dur = rng.random_range(2.5..5.0);
-                let sign = if rng.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+                let sign = if rng.random_range(0.0..1.0) < 0.5 {
+                    -1.0
+                } else {
+                    1.0
+                };
                 exc.push((t, dur, sign * rng.random_range(2.4..3.0)));
                 t += dur + rng.random_range(8.0..16.0);
             }
@@ -515,7 +576,14 @@ impl SportsActor {
         let mut feints = Vec::new();
         let mut t = t0 + rng.random_range(0.0..2.0);
         while t < t1 {
-            feints.push((t, if rng.random_range(0.0..1.0) < 0.5 { 0 } else { 1 }));
+            feints.push((
+                t,
+                if rng.random_range(0.0..1.0) < 0.5 {
+                    0
+                } else {
+                    1
+                },
+            ));
             t += rng.random_range(1.5..4.0);
         }
         SportsActor {
@@ -557,7 +625,10 @@ impl SportsActor {
         // ready stance: hands low and out, below the chest camera's view unless feinting
         let ready = [0.30 * k, -0.32 * k, 0.22 * k];
         let reach = [0.22 * k, 0.0, 0.45 * k];
-        let mut hands = [add3(ready, at3(&self.arms[0], t)), add3(ready, at3(&self.arms[1], t))];
+        let mut hands = [
+            add3(ready, at3(&self.arms[0], t)),
+            add3(ready, at3(&self.arms[1], t)),
+        ];
         let idx = self.feints.partition_point(|f| f.0 - 0.3 <= t);
         if idx > 0 {
             let (t0, hand) = self.feints[idx - 1];
@@ -652,7 +723,10 @@ impl Scenario {
         let (kw, ki) = (wearer.scale, interactee.scale);
         let (own, chain, own_chain) = match activity {
             Activity::Conversation => (
-                [Actor::Convo(ConvoActor::new(rng, kw, t0, t1)), Actor::Convo(ConvoActor::new(rng, ki, t0, t1))],
+                [
+                    Actor::Convo(ConvoActor::new(rng, kw, t0, t1)),
+                    Actor::Convo(ConvoActor::new(rng, ki, t0, t1)),
+                ],
                 None,
                 None,
             ),
@@ -688,13 +762,21 @@ impl Scenario {
             let mut t = t0 + rng.random_range(every.0..every.1) * 0.5;
             while t < t1 {
                 let d = rng.random_range(dur.0..dur.1);
-                let sign = if rng.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+                let sign = if rng.random_range(0.0..1.0) < 0.5 {
+                    -1.0
+                } else {
+                    1.0
+                };
                 v.push((t, d, sign * rng.random_range(ang.0..ang.1)));
                 t += d + rng.random_range(every.0..every.1);
             }
             v
         };
-        let yaw_rms = if activity == Activity::Sports { 0.15 } else { 0.10 };
+        let yaw_rms = if activity == Activity::Sports {
+            0.15
+        } else {
+            0.10
+        };
         Scenario {
             activity,
             coupling,
@@ -706,12 +788,27 @@ impl Scenario {
             own,
             chain,
             own_chain,
-            yaw_osc: [Osc::new(rng, 4, 0.03, 0.4, yaw_rms), Osc::new(rng, 4, 0.03, 0.4, yaw_rms)],
-            twist: [Osc::new(rng, 3, 0.1, 0.6, 0.05), Osc::new(rng, 3, 0.1, 0.6, 0.05)],
-            lean_osc: [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
+            yaw_osc: [
+                Osc::new(rng, 4, 0.03, 0.4, yaw_rms),
+                Osc::new(rng, 4, 0.03, 0.4, yaw_rms),
+            ],
+            twist: [
+                Osc::new(rng, 3, 0.1, 0.6, 0.05),
+                Osc::new(rng, 3, 0.1, 0.6, 0.05),
+            ],
+            lean_osc: [
+                Osc::new(rng, 3, 0.05, 0.3, 0.03),
+                Osc::new(rng, 3, 0.05, 0.3, 0.03),
+            ],
             sway: [
-                [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
-                [Osc::new(rng, 3, 0.05, 0.3, 0.03), Osc::new(rng, 3, 0.05, 0.3, 0.03)],
+                [
+                    Osc::new(rng, 3, 0.05, 0.3, 0.03),
+                    Osc::new(rng, 3, 0.05, 0.3, 0.03),
+                ],
+                [
+                    Osc::new(rng, 3, 0.05, 0.3, 0.03),
+                    Osc::new(rng, 3, 0.05, 0.3, 0.03),
+                ],
             ],
             look_away,
             jitter: [osc3(rng, 0.3, 1.5, 0.012), osc3(rng, 0.3, 1.5, 0.012)],
@@ -737,7 +834,11 @@ impl Scenario {
             Actor::Catch => {
                 // the interactee follows the shared chain; the wearer's "own" chain is an
                 // independent one (used with weight 1 - coupling)
-                let chain = if who == 1 { self.chain.as_ref() } else { self.own_chain.as_ref() };
+                let chain = if who == 1 {
+                    self.chain.as_ref()
+                } else {
+                    self.own_chain.as_ref()
+                };
                 chain.map(|c| c.action(who, k, t)).unwrap_or_default()
             }
         }
@@ -750,9 +851,11 @@ impl Scenario {
             Activity::Conversation | Activity::HandGames | Activity::Sports => {
                 self.own_action(1, t - lag).mirrored()
             }
-            Activity::ThrowCatch => {
-                self.chain.as_ref().map(|c| c.action(0, self.wearer.scale, t)).unwrap_or_default()
-            }
+            Activity::ThrowCatch => self
+                .chain
+                .as_ref()
+                .map(|c| c.action(0, self.wearer.scale, t))
+                .unwrap_or_default(),
         }
     }
 
@@ -779,7 +882,10 @@ impl Scenario {
 
     /// Balls in flight / held (throw-catch only).
     pub fn flights(&self) -> &[Flight] {
-        self.chain.as_ref().map(|c| c.flights.as_slice()).unwrap_or(&[])
+        self.chain
+            .as_ref()
+            .map(|c| c.flights.as_slice())
+            .unwrap_or(&[])
     }
 
     fn axes(&self) -> ([f64; 2], [f64; 2]) {
@@ -839,17 +945,29 @@ impl Scenario {
                 // pat-a-cake partners sit or stand together: the wearer takes the
                 // interactee's posture to the degree of the coupling
                 let (a, b) = (self.post[0].at(t), self.post[1].at(t));
-                [lerp(a[0], b[0], c), lerp(a[1], b[1], c), lerp(a[2], b[2], c), lerp(a[3], b[3], c)]
+                [
+                    lerp(a[0], b[0], c),
+                    lerp(a[1], b[1], c),
+                    lerp(a[2], b[2], c),
+                    lerp(a[3], b[3], c),
+                ]
             } else {
                 self.post[who].at(t)
             };
             let sit = post[3];
             let arm = sub.upper_arm + sub.forearm;
             let rest_stand = [sub.shoulder_width_m / 2.0 + 0.03, -0.02 - 0.96 * arm, 0.05];
-            let rest_sit = [0.10 * k, -(sub.spine_lower + sub.spine_upper) + 0.12 * k, 0.28 * k];
+            let rest_sit = [
+                0.10 * k,
+                -(sub.spine_lower + sub.spine_upper) + 0.12 * k,
+                0.28 * k,
+            ];
             let rest = lerp3(rest_stand, rest_sit, sit);
             let blend_hands = |a: &Action| -> [[f64; 3]; 2] {
-                [lerp3(rest, a.hands[0], a.env[0]), lerp3(rest, a.hands[1], a.env[1])]
+                [
+                    lerp3(rest, a.hands[0], a.env[0]),
+                    lerp3(rest, a.hands[1], a.env[1]),
+                ]
             };
             let (hands, lean_a, nod, head_yaw) = if who == 1 {
                 (blend_hands(&own_i), own_i.lean, own_i.nod, own_i.head_yaw)
@@ -861,7 +979,12 @@ impl Scenario {
                 for (i, hi) in h.iter_mut().enumerate() {
                     *hi = add3(*hi, at3(&self.jitter[i], t));
                 }
-                (h, lerp(own.lean, resp.lean, c), lerp(own.nod, resp.nod, c), lerp(own.head_yaw, resp.head_yaw, c))
+                (
+                    h,
+                    lerp(own.lean, resp.lean, c),
+                    lerp(own.nod, resp.nod, c),
+                    lerp(own.head_yaw, resp.head_yaw, c),
+                )
             };
             let crouch = lc[who].1;
             let speed = ((lc_b[who].0 - lc_a[who].0) / (2.0 * dt)).abs();

@@ -10,7 +10,11 @@ pub fn fmt_g(v: f64, sig: usize) -> String {
         return "NaN".to_string();
     }
     if v.is_infinite() {
-        return if v > 0.0 { "Inf".to_string() } else { "-Inf".to_string() };
+        return if v > 0.0 {
+            "Inf".to_string()
+        } else {
+            "-Inf".to_string()
+        };
     }
     if v == 0.0 {
         // also maps -0.0 to "0": a signed zero carries no information here
@@ -81,7 +85,11 @@ pub fn lerp(a: f64, b: f64, s: f64) -> f64 {
 }
 
 pub fn lerp3(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
-    [lerp(a[0], b[0], s), lerp(a[1], b[1], s), lerp(a[2], b[2], s)]
+    [
+        lerp(a[0], b[0], s),
+        lerp(a[1], b[1], s),
+        lerp(a[2], b[2], s),
+    ]
 }
 
 /// Smooth envelope: 0 before `t0 - rise`, ramps to 1 at `t0`, holds until `t0 + hold`, falls

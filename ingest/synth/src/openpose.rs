@@ -3,8 +3,8 @@
 
 use crate::body::Body;
 use crate::camera::{CameraPose, Intrinsics};
-use crate::render::{occluded, Prim};
 use crate::num::join_g_comma;
+use crate::render::{occluded, Prim};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
@@ -29,7 +29,13 @@ pub struct DetectorNoise {
 
 impl Default for DetectorNoise {
     fn default() -> Self {
-        DetectorNoise { miss_rate: 0.10, drop_rate: 0.03, spurious_rate: 0.02, pixel_sigma: 2.0, self_occlusion: true }
+        DetectorNoise {
+            miss_rate: 0.10,
+            drop_rate: 0.03,
+            spurious_rate: 0.02,
+            pixel_sigma: 2.0,
+            self_occlusion: true,
+        }
     }
 }
 
@@ -69,7 +75,11 @@ pub fn detect<R: Rng>(
     let mut proj: Vec<Option<[f64; 2]>> = Vec::with_capacity(25);
     for (j, p) in pts.iter().enumerate() {
         let pc = cam.to_cam(*p);
-        let mut uv = if pc.z > 0.1 { intr.project(pc).filter(|uv| intr.in_image(*uv)) } else { None };
+        let mut uv = if pc.z > 0.1 {
+            intr.project(pc).filter(|uv| intr.in_image(*uv))
+        } else {
+            None
+        };
         if noise.self_occlusion && uv.is_some_and(|uv| occluded(occluders, cam, intr, uv, pc.z)) {
             uv = None;
         }
@@ -115,13 +125,18 @@ pub fn detect<R: Rng>(
     }
     // A false positive: a few scattered low-confidence keypoints, listed first half the time.
     let first: f64 = rng.random_range(0.0..1.0);
-    let centre = [rng.random_range(0.0..intr.width as f64), rng.random_range(0.0..intr.height as f64)];
+    let centre = [
+        rng.random_range(0.0..intr.width as f64),
+        rng.random_range(0.0..intr.height as f64),
+    ];
     let mut ghost = vec![0.0; 75];
     let n_kp = rng.random_range(3..9);
     for _ in 0..n_kp {
         let j = rng.random_range(0..25usize);
-        ghost[3 * j] = (centre[0] + rng.random_range(-20.0..20.0)).clamp(0.0, intr.width as f64 - 1.0);
-        ghost[3 * j + 1] = (centre[1] + rng.random_range(-30.0..30.0)).clamp(0.0, intr.height as f64 - 1.0);
+        ghost[3 * j] =
+            (centre[0] + rng.random_range(-20.0..20.0)).clamp(0.0, intr.width as f64 - 1.0);
+        ghost[3 * j + 1] =
+            (centre[1] + rng.random_range(-30.0..30.0)).clamp(0.0, intr.height as f64 - 1.0);
         ghost[3 * j + 2] = rng.random_range(0.05..0.3);
     }
     if spur_draw < noise.spurious_rate && !det.dropped {
@@ -168,5 +183,10 @@ pub fn arm_keypoints(kp: &[f64]) -> Option<Vec<Option<[f64; 2]>>> {
     if torso < 1.0 {
         return None;
     }
-    Some([2, 3, 4, 5, 6, 7].iter().map(|&j| get(j).map(|p| [(p[0] - neck[0]) / torso, (p[1] - neck[1]) / torso])).collect())
+    Some(
+        [2, 3, 4, 5, 6, 7]
+            .iter()
+            .map(|&j| get(j).map(|p| [(p[0] - neck[0]) / torso, (p[1] - neck[1]) / torso]))
+            .collect(),
+    )
 }

@@ -42,7 +42,11 @@ pub struct Room {
 }
 
 fn colour<R: Rng>(rng: &mut R, lo: f64, hi: f64) -> [f64; 3] {
-    [rng.random_range(lo..hi), rng.random_range(lo..hi), rng.random_range(lo..hi)]
+    [
+        rng.random_range(lo..hi),
+        rng.random_range(lo..hi),
+        rng.random_range(lo..hi),
+    ]
 }
 
 impl Room {
@@ -73,8 +77,18 @@ impl Room {
             tile: rng.random_range(0.4..0.8),
             ceiling: colour(rng, 190.0, 240.0),
             wall_style,
-            wall_col: [colour(rng, 90.0, 230.0), colour(rng, 90.0, 230.0), colour(rng, 90.0, 230.0), colour(rng, 90.0, 230.0)],
-            wall_col2: [colour(rng, 30.0, 160.0), colour(rng, 30.0, 160.0), colour(rng, 30.0, 160.0), colour(rng, 30.0, 160.0)],
+            wall_col: [
+                colour(rng, 90.0, 230.0),
+                colour(rng, 90.0, 230.0),
+                colour(rng, 90.0, 230.0),
+                colour(rng, 90.0, 230.0),
+            ],
+            wall_col2: [
+                colour(rng, 30.0, 160.0),
+                colour(rng, 30.0, 160.0),
+                colour(rng, 30.0, 160.0),
+                colour(rng, 30.0, 160.0),
+            ],
             period: [
                 rng.random_range(0.2..0.6),
                 rng.random_range(0.2..0.6),
@@ -93,7 +107,8 @@ impl Room {
                 let c = filtered_checker(x, z, fp / self.tile);
                 let mut col = mix(self.floor[0], self.floor[1], c);
                 let n = fbm(p.x * 1.7, p.z * 1.7, self.seed, fp * 1.7);
-                let fine = 0.5 + (vnoise(p.x * 9.0, p.z * 9.0, self.seed ^ 0x55) - 0.5) * fade(fp, 1.0 / 9.0);
+                let fine = 0.5
+                    + (vnoise(p.x * 9.0, p.z * 9.0, self.seed ^ 0x55) - 0.5) * fade(fp, 1.0 / 9.0);
                 let g = 0.8 + 0.3 * n + 0.15 * (fine - 0.5);
                 for v in col.iter_mut() {
                     *v *= g;
@@ -101,7 +116,8 @@ impl Room {
                 col
             }
             1 => {
-                let grid = filtered_lines(p.x, 1.2, 0.05, fp).max(filtered_lines(p.z, 1.2, 0.05, fp));
+                let grid =
+                    filtered_lines(p.x, 1.2, 0.05, fp).max(filtered_lines(p.z, 1.2, 0.05, fp));
                 let mut col = self.ceiling;
                 let n = fbm(p.x * 0.8, p.z * 0.8, self.seed ^ 0x1234, fp * 0.8);
                 for v in col.iter_mut() {
@@ -128,8 +144,17 @@ impl Room {
                         // bricks
                         let bh = 0.12;
                         let row = (v / bh).floor();
-                        let off = if (row as i64).rem_euclid(2) == 0 { 0.0 } else { 0.15 };
-                        let mortar = filtered_lines(v, bh, 0.015, fp).max(filtered_lines(u + off, 0.3, 0.015, fp));
+                        let off = if (row as i64).rem_euclid(2) == 0 {
+                            0.0
+                        } else {
+                            0.15
+                        };
+                        let mortar = filtered_lines(v, bh, 0.015, fp).max(filtered_lines(
+                            u + off,
+                            0.3,
+                            0.015,
+                            fp,
+                        ));
                         let tint = hash01((u + off).div_euclid(0.3) as i32, row as i32, s);
                         let brick = mix(a, b, 0.3 + 0.4 * lerp_f(0.5, tint, fade(fp, 0.3)));
                         mix(brick, [200.0, 200.0, 200.0], mortar)
@@ -141,7 +166,10 @@ impl Room {
                     }
                     _ => {
                         // horizontal bands and a wainscot
-                        let w = 0.5 + 0.5 * (std::f64::consts::TAU * v / (per * 0.7)).sin() * fade(fp, per * 0.7);
+                        let w = 0.5
+                            + 0.5
+                                * (std::f64::consts::TAU * v / (per * 0.7)).sin()
+                                * fade(fp, per * 0.7);
                         let c = mix(a, b, 0.4 * w);
                         if v < 0.9 {
                             mix(c, b, 0.6)
@@ -178,7 +206,11 @@ fn lerp_f(a: f64, b: f64, s: f64) -> f64 {
 }
 
 fn mix(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
-    [lerp_f(a[0], b[0], s), lerp_f(a[1], b[1], s), lerp_f(a[2], b[2], s)]
+    [
+        lerp_f(a[0], b[0], s),
+        lerp_f(a[1], b[1], s),
+        lerp_f(a[2], b[2], s),
+    ]
 }
 
 /// Contrast that survives a footprint `fp` for a pattern of period `per`.
@@ -187,7 +219,9 @@ fn fade(fp: f64, per: f64) -> f64 {
 }
 
 fn hash(x: i32, y: i32, s: u32) -> u32 {
-    let mut h = (x as u32).wrapping_mul(0x8da6_b343) ^ (y as u32).wrapping_mul(0xd816_3841) ^ s.wrapping_mul(0xcb1a_b31f);
+    let mut h = (x as u32).wrapping_mul(0x8da6_b343)
+        ^ (y as u32).wrapping_mul(0xd816_3841)
+        ^ s.wrapping_mul(0xcb1a_b31f);
     h ^= h >> 13;
     h = h.wrapping_mul(0x5bd1_e995);
     h ^= h >> 15;
@@ -277,7 +311,11 @@ pub fn render_room(room: &Room, cam: &CameraPose, intr: &Intrinsics, frame: u32)
                 if di.abs() < 1e-12 {
                     continue;
                 }
-                let (bound, f) = if di > 0.0 { (hi[axis], 2 * axis + 1) } else { (lo[axis], 2 * axis) };
+                let (bound, f) = if di > 0.0 {
+                    (hi[axis], 2 * axis + 1)
+                } else {
+                    (lo[axis], 2 * axis)
+                };
                 let t = (bound - o[axis]) / di;
                 if t > 0.0 && t < t_best {
                     t_best = t;
@@ -307,7 +345,8 @@ pub fn render_room(room: &Room, cam: &CameraPose, intr: &Intrinsics, frame: u32)
                 2 | 3 => 0.92,
                 _ => 1.0,
             };
-            let noise = (hash(u as i32, v as i32, frame.wrapping_mul(2_654_435_761)) % 7) as f64 - 3.0;
+            let noise =
+                (hash(u as i32, v as i32, frame.wrapping_mul(2_654_435_761)) % 7) as f64 - 3.0;
             for c in 0..3 {
                 let val = col[c] * light * face_gain + noise;
                 row[3 * u + c] = val.round().clamp(0.0, 255.0) as u8;
@@ -329,8 +368,18 @@ pub struct Look {
 
 impl Look {
     pub fn random<R: Rng>(rng: &mut R) -> Look {
-        let skins = [[150.0, 180.0, 230.0], [110.0, 150.0, 200.0], [70.0, 110.0, 160.0], [50.0, 75.0, 110.0]];
-        let hairs = [[20.0, 20.0, 25.0], [30.0, 60.0, 100.0], [90.0, 160.0, 200.0], [60.0, 60.0, 60.0]];
+        let skins = [
+            [150.0, 180.0, 230.0],
+            [110.0, 150.0, 200.0],
+            [70.0, 110.0, 160.0],
+            [50.0, 75.0, 110.0],
+        ];
+        let hairs = [
+            [20.0, 20.0, 25.0],
+            [30.0, 60.0, 100.0],
+            [90.0, 160.0, 200.0],
+            [60.0, 60.0, 60.0],
+        ];
         Look {
             shirt: colour(rng, 20.0, 240.0),
             pants: colour(rng, 20.0, 160.0),
@@ -346,16 +395,37 @@ impl Look {
 pub enum Prim {
     /// `near`: clipping distance; the wearer's own limbs are cut at 15 cm so an arm sweeping
     /// past the lens does not blot out the frame.
-    Limb { a: V3, b: V3, r: f64, col: [f64; 3], near: f64 },
-    Blob { c: V3, r: f64, col: [f64; 3] },
-    Quad { p: [V3; 4], col: [f64; 3] },
+    Limb {
+        a: V3,
+        b: V3,
+        r: f64,
+        col: [f64; 3],
+        near: f64,
+    },
+    Blob {
+        c: V3,
+        r: f64,
+        col: [f64; 3],
+    },
+    Quad {
+        p: [V3; 4],
+        col: [f64; 3],
+    },
 }
 
 /// The parts of a body. With `own` (the wearer seen from its own chest camera) only the limbs
 /// are drawn: the torso and head are behind the camera.
 pub fn body_prims(b: &Body, look: &Look, own: bool, out: &mut Vec<Prim>) {
     let near = if own { NEAR_OWN } else { NEAR };
-    let mut limb = |a: V3, bb: V3, r: f64, col: [f64; 3]| out.push(Prim::Limb { a, b: bb, r, col, near });
+    let mut limb = |a: V3, bb: V3, r: f64, col: [f64; 3]| {
+        out.push(Prim::Limb {
+            a,
+            b: bb,
+            r,
+            col,
+            near,
+        })
+    };
     for i in 0..2 {
         limb(b.shoulder[i], b.elbow[i], 0.048, look.shirt);
         limb(b.elbow[i], b.wrist[i], 0.038, look.skin);
@@ -367,11 +437,23 @@ pub fn body_prims(b: &Body, look: &Look, own: bool, out: &mut Vec<Prim>) {
     if !own {
         limb(b.spine_base, b.spine_shoulder, 0.13, look.shirt);
         limb(b.spine_shoulder, b.neck, 0.05, look.skin);
-        out.push(Prim::Quad { p: [b.shoulder[0], b.shoulder[1], b.hip[1], b.hip[0]], col: look.shirt });
+        out.push(Prim::Quad {
+            p: [b.shoulder[0], b.shoulder[1], b.hip[1], b.hip[0]],
+            col: look.shirt,
+        });
         // hair slightly behind the face, so a face turned away shows the hair
-        let back = b.head - b.head_rot.column(2).into_owned() * 0.03 + b.head_rot.column(1).into_owned() * 0.02;
-        out.push(Prim::Blob { c: back, r: 0.105, col: look.hair });
-        out.push(Prim::Blob { c: b.head, r: 0.1, col: look.skin });
+        let back = b.head - b.head_rot.column(2).into_owned() * 0.03
+            + b.head_rot.column(1).into_owned() * 0.02;
+        out.push(Prim::Blob {
+            c: back,
+            r: 0.105,
+            col: look.hair,
+        });
+        out.push(Prim::Blob {
+            c: b.head,
+            r: 0.1,
+            col: look.skin,
+        });
     }
 }
 
@@ -395,7 +477,12 @@ fn scalar(col: [f64; 3], gain: f64) -> Scalar {
 }
 
 /// Draw the parts into `img` (far first), clipping at the near plane.
-pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrinsics) -> opencv::Result<()> {
+pub fn draw_prims(
+    img: &mut Mat,
+    prims: &[Prim],
+    cam: &CameraPose,
+    intr: &Intrinsics,
+) -> opencv::Result<()> {
     let mut items: Vec<(f64, usize)> = Vec::with_capacity(prims.len());
     for (i, p) in prims.iter().enumerate() {
         let z = match p {
@@ -421,7 +508,9 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
                 } else if pb.z < near {
                     pb = pa + (pb - pa) * ((pa.z - near) / (pa.z - pb.z));
                 }
-                let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else { continue };
+                let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else {
+                    continue;
+                };
                 // A limb is a tapered band with round ends, each end's width from its own
                 // depth: a limb reaching past the lens then flares toward the image border
                 // instead of becoming one huge uniform stroke.
@@ -451,8 +540,18 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
                     continue;
                 }
                 let Some(uc) = intr.project(pc) else { continue };
-                let rad = (r * intr.fx / pc.z * (1 << SHIFT) as f64).round().clamp(1.0, max_t * 16.0) as i32;
-                imgproc::circle(img, to_point(uc), rad, scalar(col, gain), -1, imgproc::LINE_AA, SHIFT)?;
+                let rad = (r * intr.fx / pc.z * (1 << SHIFT) as f64)
+                    .round()
+                    .clamp(1.0, max_t * 16.0) as i32;
+                imgproc::circle(
+                    img,
+                    to_point(uc),
+                    rad,
+                    scalar(col, gain),
+                    -1,
+                    imgproc::LINE_AA,
+                    SHIFT,
+                )?;
             }
             Prim::Quad { p, col } => {
                 let mut pts = Vector::<Point>::new();
@@ -465,7 +564,13 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
                     }
                 }
                 if ok {
-                    imgproc::fill_convex_poly(img, &pts, scalar(col, gain * 0.95), imgproc::LINE_AA, SHIFT)?;
+                    imgproc::fill_convex_poly(
+                        img,
+                        &pts,
+                        scalar(col, gain * 0.95),
+                        imgproc::LINE_AA,
+                        SHIFT,
+                    )?;
                 }
             }
         }
@@ -478,7 +583,9 @@ pub fn draw_prims(img: &mut Mat, prims: &[Prim], cam: &CameraPose, intr: &Intrin
 /// behind the wearer's own arms and legs.
 pub fn occluded(prims: &[Prim], cam: &CameraPose, intr: &Intrinsics, uv: [f64; 2], z: f64) -> bool {
     for p in prims {
-        let Prim::Limb { a, b, r, near, .. } = *p else { continue };
+        let Prim::Limb { a, b, r, near, .. } = *p else {
+            continue;
+        };
         let (mut pa, mut pb) = (cam.to_cam(a), cam.to_cam(b));
         if (pa.z < near && pb.z < near) || pa.z.min(pb.z) >= z {
             continue;
@@ -488,10 +595,16 @@ pub fn occluded(prims: &[Prim], cam: &CameraPose, intr: &Intrinsics, uv: [f64; 2
         } else if pb.z < near {
             pb = pa + (pb - pa) * ((pa.z - near) / (pa.z - pb.z));
         }
-        let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else { continue };
+        let (Some(ua), Some(ub)) = (intr.project(pa), intr.project(pb)) else {
+            continue;
+        };
         let (dx, dy) = (ub[0] - ua[0], ub[1] - ua[1]);
         let l2 = dx * dx + dy * dy;
-        let s = if l2 > 1e-12 { (((uv[0] - ua[0]) * dx + (uv[1] - ua[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let s = if l2 > 1e-12 {
+            (((uv[0] - ua[0]) * dx + (uv[1] - ua[1]) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let (qx, qy) = (ua[0] + s * dx, ua[1] + s * dy);
         let rad = r * intr.fx / (pa.z + s * (pb.z - pa.z));
         if (uv[0] - qx).powi(2) + (uv[1] - qy).powi(2) <= rad * rad {
@@ -503,7 +616,12 @@ pub fn occluded(prims: &[Prim], cam: &CameraPose, intr: &Intrinsics, uv: [f64; 2
 
 /// Wrap BGR bytes in a Mat (copied).
 pub fn to_mat(buf: &[u8], intr: &Intrinsics) -> opencv::Result<Mat> {
-    let mut m = Mat::new_rows_cols_with_default(intr.height as i32, intr.width as i32, core::CV_8UC3, Scalar::all(0.0))?;
+    let mut m = Mat::new_rows_cols_with_default(
+        intr.height as i32,
+        intr.width as i32,
+        core::CV_8UC3,
+        Scalar::all(0.0),
+    )?;
     m.data_bytes_mut()?.copy_from_slice(buf);
     Ok(m)
 }
@@ -514,7 +632,10 @@ pub fn encode_jpeg(img: &Mat) -> opencv::Result<Vec<u8>> {
     let params = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 90]);
     let ok = imgcodecs::imencode(".jpg", img, &mut out, &params)?;
     if !ok {
-        return Err(opencv::Error::new(core::StsError, "imencode returned false".to_string()));
+        return Err(opencv::Error::new(
+            core::StsError,
+            "imencode returned false".to_string(),
+        ));
     }
     Ok(out.to_vec())
 }
@@ -525,7 +646,10 @@ mod tests {
 
     #[test]
     fn filters_fade_to_the_mean() {
-        assert!((filtered_checker(0.25, 0.25, 1e-4) - 0.0).abs() < 1e-6 || (filtered_checker(0.25, 0.25, 1e-4) - 1.0).abs() < 1e-6);
+        assert!(
+            (filtered_checker(0.25, 0.25, 1e-4) - 0.0).abs() < 1e-6
+                || (filtered_checker(0.25, 0.25, 1e-4) - 1.0).abs() < 1e-6
+        );
         assert!((filtered_checker(0.3, 0.7, 50.0) - 0.5).abs() < 0.05);
         assert!((filtered_lines(0.0, 1.0, 0.1, 1e-4) - 1.0).abs() < 1e-6);
         assert!((filtered_lines(0.5, 1.0, 0.1, 1e-4)).abs() < 1e-6);

@@ -39,7 +39,12 @@ pub struct KinectSensor {
 
 impl KinectSensor {
     pub fn to_sensor(&self, p: [f64; 3]) -> [f64; 3] {
-        let d = V3::new(p[0], p[1], p[2]) - V3::new(self.position_world_m[0], self.position_world_m[1], self.position_world_m[2]);
+        let d = V3::new(p[0], p[1], p[2])
+            - V3::new(
+                self.position_world_m[0],
+                self.position_world_m[1],
+                self.position_world_m[2],
+            );
         let q = rot_y(self.yaw_rad).transpose() * d;
         [q.x, q.y, q.z]
     }
@@ -107,7 +112,13 @@ fn ball_hold(b: &Body) -> V3 {
 }
 
 impl Simulation {
-    pub fn new(spec: &SeqSpec, frames: usize, coupling: f64, image_size: u32, noise: &DetectorNoise) -> Simulation {
+    pub fn new(
+        spec: &SeqSpec,
+        frames: usize,
+        coupling: f64,
+        image_size: u32,
+        noise: &DetectorNoise,
+    ) -> Simulation {
         let mut rng_motion = stream(spec.seed, 1);
         let mut rng_look = stream(spec.seed, 2);
         let mut rng_det = stream(spec.seed, 3);
@@ -121,7 +132,11 @@ impl Simulation {
 
         let lay = &scenario.layout;
         let lat = [lay.axis_yaw.cos(), -lay.axis_yaw.sin()];
-        let side = if rng_clock.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+        let side = if rng_clock.random_range(0.0..1.0) < 0.5 {
+            -1.0
+        } else {
+            1.0
+        };
         let kpos = [
             lay.centre_xz[0] + side * 2.8 * lat[0],
             rng_clock.random_range(0.8..1.2),
@@ -132,7 +147,11 @@ impl Simulation {
             position_world_m: kpos,
             yaw_rad: to_centre[0].atan2(to_centre[1]) + rng_clock.random_range(-0.15..0.15),
         };
-        let eps_sign = if rng_clock.random_range(0.0..1.0) < 0.5 { -1.0 } else { 1.0 };
+        let eps_sign = if rng_clock.random_range(0.0..1.0) < 0.5 {
+            -1.0
+        } else {
+            1.0
+        };
         let clock = MocapClock {
             offset_s: rng_clock.random_range(2.0..6.0),
             eps: eps_sign * rng_clock.random_range(2e-4..1e-3),
@@ -166,7 +185,15 @@ impl Simulation {
             let det = detect(&mut rng_det, &interactee, &cam, &sim.intr, noise, &own);
             let ball = sim.ball_at(t, &wearer, &interactee);
             let conf = sim.draw_conf(&mut rng_conf);
-            sim.frames.push(FrameSim { t, wearer, interactee, cam, det, ball, conf });
+            sim.frames.push(FrameSim {
+                t,
+                wearer,
+                interactee,
+                cam,
+                det,
+                ball,
+                conf,
+            });
         }
         sim.pairs = sim
             .frames
@@ -179,7 +206,10 @@ impl Simulation {
     /// [wearer, interactee] bodies at video time `t`.
     pub fn bodies_at(&self, t: f64) -> (Body, Body) {
         let [pw, pi] = self.scenario.sample(t);
-        (pose_body(&self.scenario.wearer, &pw), pose_body(&self.scenario.interactee, &pi))
+        (
+            pose_body(&self.scenario.wearer, &pw),
+            pose_body(&self.scenario.interactee, &pi),
+        )
     }
 
     /// Panoptic-style confidences for one frame: around each joint's base, rarely -1.
@@ -189,7 +219,11 @@ impl Simulation {
             for (j, c) in row.iter_mut().enumerate() {
                 let invalid: f64 = rng.random_range(0.0..1.0);
                 let jitter: f64 = rng.random_range(-0.08..0.08);
-                *c = if invalid < 0.003 { -1.0 } else { (self.conf_base[b][j] + jitter).clamp(0.3, 0.9) };
+                *c = if invalid < 0.003 {
+                    -1.0
+                } else {
+                    (self.conf_base[b][j] + jitter).clamp(0.3, 0.9)
+                };
             }
         }
         out
@@ -208,17 +242,29 @@ impl Simulation {
             if t <= f.arrive {
                 let (w0, i0) = self.bodies_at(f.release);
                 let (w1, i1) = self.bodies_at(f.arrive);
-                let (from, to) = if f.by_wearer { (ball_hold(&w0), ball_hold(&i1)) } else { (ball_hold(&i0), ball_hold(&w1)) };
+                let (from, to) = if f.by_wearer {
+                    (ball_hold(&w0), ball_hold(&i1))
+                } else {
+                    (ball_hold(&i0), ball_hold(&w1))
+                };
                 let dur = (f.arrive - f.release).max(1e-6);
                 let s = (t - f.release) / dur;
                 let h = 9.81 * dur * dur / 8.0;
                 return Some(from + (to - from) * s + V3::new(0.0, 4.0 * h * s * (1.0 - s), 0.0));
             }
             // caught: with the catcher until the next release
-            return Some(if f.by_wearer { ball_hold(interactee) } else { ball_hold(wearer) });
+            return Some(if f.by_wearer {
+                ball_hold(interactee)
+            } else {
+                ball_hold(wearer)
+            });
         }
         let first = flights[0];
-        Some(if first.by_wearer { ball_hold(wearer) } else { ball_hold(interactee) })
+        Some(if first.by_wearer {
+            ball_hold(wearer)
+        } else {
+            ball_hold(interactee)
+        })
     }
 
     /// Kinect camera-space joints (metres) of a body.

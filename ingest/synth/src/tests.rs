@@ -49,7 +49,10 @@ fn bone_lengths_are_constant_per_subject() {
                         })
                         .collect();
                     let r = rel_std(&lens);
-                    assert!(r < 1e-3, "{act:?} person {who} {set:?} bone {a}-{b}: relative std {r}");
+                    assert!(
+                        r < 1e-3,
+                        "{act:?} person {who} {set:?} bone {a}-{b}: relative std {r}"
+                    );
                 }
             }
         }
@@ -63,23 +66,38 @@ fn joints_have_human_ranges_and_stay_in_the_room() {
         let mut sit_frames = 0;
         for f in &sim.frames {
             for (who, body) in [(0, &f.wearer), (1, &f.interactee)] {
-                let sub = if who == 0 { &sim.scenario.wearer } else { &sim.scenario.interactee };
+                let sub = if who == 0 {
+                    &sim.scenario.wearer
+                } else {
+                    &sim.scenario.interactee
+                };
                 assert!((1.5..=1.95).contains(&sub.height_m));
                 assert!((0.33..=0.40).contains(&sub.shoulder_width_m));
                 let k = body.kinect25();
                 for p in &k {
-                    assert!(p[0].abs() < 4.0 && p[2].abs() < 4.0, "{act:?}: joint outside the room {p:?}");
+                    assert!(
+                        p[0].abs() < 4.0 && p[2].abs() < 4.0,
+                        "{act:?}: joint outside the room {p:?}"
+                    );
                     assert!(p[1] > -0.02 && p[1] < 2.3, "{act:?}: joint height {}", p[1]);
                 }
                 let head = k[3][1];
                 assert!(head > 0.7 && head < 1.95, "{act:?}: head height {head}");
                 // SpineBase height: standing ~0.55 h, sitting ~0.3 h, squatting lower
-                assert!(k[0][1] > 0.2 && k[0][1] < 1.15, "{act:?}: pelvis {}", k[0][1]);
+                assert!(
+                    k[0][1] > 0.2 && k[0][1] < 1.15,
+                    "{act:?}: pelvis {}",
+                    k[0][1]
+                );
                 if k[0][1] < 0.6 {
                     sit_frames += 1;
                 }
                 let p = Simulation::panoptic_cm(body);
-                assert!(p[0][1] < -50.0 && p[0][1] > -175.0, "panoptic neck y {}", p[0][1]);
+                assert!(
+                    p[0][1] < -50.0 && p[0][1] > -175.0,
+                    "panoptic neck y {}",
+                    p[0][1]
+                );
             }
         }
         if act == Activity::Sports {
@@ -95,23 +113,45 @@ fn every_activity_is_generated_with_release_style_names() {
     assert_eq!(all.len(), 8);
     for cap in Capture::ALL {
         for act in Activity::ALL {
-            assert!(all.iter().any(|s| s.capture == cap && s.activity == act), "{cap:?} {act:?}");
+            assert!(
+                all.iter().any(|s| s.capture == cap && s.activity == act),
+                "{cap:?} {act:?}"
+            );
         }
     }
-    let k: Vec<String> = sequence_names(Capture::Kinect, 2).into_iter().map(|x| x.0).collect();
-    assert_eq!(k, ["convo43", "convo46", "patty31", "patty26", "catch41", "catch36", "sport57", "sport56"]);
-    let c: Vec<String> = sequence_names(Capture::Panoptic, 1).into_iter().map(|x| x.0).collect();
+    let k: Vec<String> = sequence_names(Capture::Kinect, 2)
+        .into_iter()
+        .map(|x| x.0)
+        .collect();
+    assert_eq!(
+        k,
+        ["convo43", "convo46", "patty31", "patty26", "catch41", "catch36", "sport57", "sport56"]
+    );
+    let c: Vec<String> = sequence_names(Capture::Panoptic, 1)
+        .into_iter()
+        .map(|x| x.0)
+        .collect();
     assert_eq!(c, ["1-catch1", "2-convo1", "3-hand1", "4-sports1"]);
-    let many: Vec<String> = sequence_names(Capture::Kinect, 8).into_iter().map(|x| x.0).collect();
+    let many: Vec<String> = sequence_names(Capture::Kinect, 8)
+        .into_iter()
+        .map(|x| x.0)
+        .collect();
     let mut uniq = many.clone();
     uniq.sort();
     uniq.dedup();
     assert_eq!(uniq.len(), many.len(), "names are unique: {many:?}");
-    for (n, s) in many.iter().zip(Activity::ALL.iter().flat_map(|a| std::iter::repeat_n(*a, 8))) {
+    for (n, s) in many.iter().zip(
+        Activity::ALL
+            .iter()
+            .flat_map(|a| std::iter::repeat_n(*a, 8)),
+    ) {
         assert_eq!(Activity::from_sequence_name(n), Some(s), "{n}");
     }
     // Panoptic wearer ids and list order differ between sequences
-    let pan: Vec<&SeqSpec> = all.iter().filter(|s| s.capture == Capture::Panoptic).collect();
+    let pan: Vec<&SeqSpec> = all
+        .iter()
+        .filter(|s| s.capture == Capture::Panoptic)
+        .collect();
     assert!(pan.iter().any(|s| s.wearer_id == 0) && pan.iter().any(|s| s.wearer_id == 1));
     assert!(pan.iter().any(|s| s.wearer_first) && pan.iter().any(|s| !s.wearer_first));
 }
@@ -119,7 +159,8 @@ fn every_activity_is_generated_with_release_style_names() {
 #[test]
 fn openpose_rates_match_the_noise_model() {
     let noise = DetectorNoise::default();
-    let (mut visible, mut missed, mut in_view, mut dropped, mut spurious, mut frames) = (0, 0, 0, 0, 0, 0);
+    let (mut visible, mut missed, mut in_view, mut dropped, mut spurious, mut frames) =
+        (0, 0, 0, 0, 0, 0);
     for (i, act) in Activity::ALL.into_iter().enumerate() {
         let sim = Simulation::new(&spec(act, 20 + i as u64), 900, 1.0, 227, &noise);
         for f in &sim.frames {
@@ -139,12 +180,19 @@ fn openpose_rates_match_the_noise_model() {
                 missed += d.missed;
                 // every missed or invisible keypoint is written as exactly (0, 0, 0)
                 let kp = &d.people[k];
-                let zeros = (0..25).filter(|&j| kp[3 * j] == 0.0 && kp[3 * j + 1] == 0.0 && kp[3 * j + 2] == 0.0).count();
+                let zeros = (0..25)
+                    .filter(|&j| kp[3 * j] == 0.0 && kp[3 * j + 1] == 0.0 && kp[3 * j + 2] == 0.0)
+                    .count();
                 assert!(zeros >= d.missed);
                 for j in 0..25 {
                     let c = kp[3 * j + 2];
                     assert!(c == 0.0 || (0.05..=0.98).contains(&c));
-                    assert!(kp[3 * j] >= 0.0 && kp[3 * j] <= 226.0 && kp[3 * j + 1] >= 0.0 && kp[3 * j + 1] <= 226.0);
+                    assert!(
+                        kp[3 * j] >= 0.0
+                            && kp[3 * j] <= 226.0
+                            && kp[3 * j + 1] >= 0.0
+                            && kp[3 * j + 1] <= 226.0
+                    );
                 }
             } else {
                 assert!(d.dropped || d.visible < 5);
@@ -156,7 +204,10 @@ fn openpose_rates_match_the_noise_model() {
     let drop = dropped as f64 / in_view as f64;
     assert!((drop - noise.drop_rate).abs() < 0.015, "drop rate {drop}");
     let spur = spurious as f64 / frames as f64;
-    assert!((spur - noise.spurious_rate).abs() < 0.012, "spurious rate {spur}");
+    assert!(
+        (spur - noise.spurious_rate).abs() < 0.012,
+        "spurious rate {spur}"
+    );
     // the interactee is in view most of the time but not always (sports look-aways)
     let seen = in_view as f64 / frames as f64;
     assert!(seen > 0.6 && seen < 0.999, "in view {seen}");
@@ -200,8 +251,11 @@ fn nn_vs_mean(train: &[Sample], test: &[Sample], k: usize) -> (f64, f64) {
     }
     let (mut e_nn, mut e_mean, mut n) = (0.0, 0.0, 0usize);
     for (x, y) in test {
-        let mut near: Vec<(f64, usize)> =
-            train.iter().enumerate().filter_map(|(i, (xt, _))| masked_dist(x, xt).map(|d| (d, i))).collect();
+        let mut near: Vec<(f64, usize)> = train
+            .iter()
+            .enumerate()
+            .filter_map(|(i, (xt, _))| masked_dist(x, xt).map(|d| (d, i)))
+            .collect();
         if near.len() < k {
             continue;
         }
@@ -229,25 +283,47 @@ fn coupling_makes_the_wearer_predictable_from_the_interactee() {
         let train = Simulation::new(&spec(Activity::HandGames, 101), 900, coupling, 227, &noise);
         let test = Simulation::new(&spec(Activity::HandGames, 202), 600, coupling, 227, &noise);
         let (tr, te) = (pairs(&train), pairs(&test));
-        assert!(tr.len() > 300 && te.len() > 200, "enough detections: {} {}", tr.len(), te.len());
+        assert!(
+            tr.len() > 300 && te.len() > 200,
+            "enough detections: {} {}",
+            tr.len(),
+            te.len()
+        );
         let (nn, mean) = nn_vs_mean(&tr, &te, 5);
         ratios.push(nn / mean);
     }
     // coupled: the interactee's pose tells a lot about the wearer's arms (measured 0.17-0.35
     // over several seed pairs)
-    assert!(ratios[0] < 0.6, "coupling 1: 5-NN / mean error = {}", ratios[0]);
+    assert!(
+        ratios[0] < 0.6,
+        "coupling 1: 5-NN / mean error = {}",
+        ratios[0]
+    );
     // independent: neighbours are no better than the mean (for independent variables the
     // k-NN error is about (1 + 1/k) times the mean's; measured 1.08-2.2)
-    assert!(ratios[1] > 0.9, "coupling 0: 5-NN / mean error = {}", ratios[1]);
+    assert!(
+        ratios[1] > 0.9,
+        "coupling 0: 5-NN / mean error = {}",
+        ratios[1]
+    );
 }
 
 #[test]
 fn kinect_normalisation_is_exact_before_rounding() {
-    let sim = Simulation::new(&spec(Activity::Sports, 30), 60, 1.0, 64, &DetectorNoise::default());
+    let sim = Simulation::new(
+        &spec(Activity::Sports, 30),
+        60,
+        1.0,
+        64,
+        &DetectorNoise::default(),
+    );
     for f in &sim.frames {
         for b in [&f.wearer, &f.interactee] {
             let rel = crate::sim::kinect_released(&sim.kinect_raw(b));
-            assert!((you2me_core::skeleton::shoulder_width(JointSet::Kinect25, &rel) - 0.1).abs() < 1e-12);
+            assert!(
+                (you2me_core::skeleton::shoulder_width(JointSet::Kinect25, &rel) - 0.1).abs()
+                    < 1e-12
+            );
             assert_eq!(rel[0], [0.5, 0.5, 0.5]);
             // +y is up in Kinect space too: the head is above the pelvis
             assert!(rel[3][1] > rel[0][1] + 0.1);
@@ -255,12 +331,14 @@ fn kinect_normalisation_is_exact_before_rounding() {
     }
 }
 
-
 #[test]
 fn self_occlusion_hides_keypoints_and_can_be_switched_off() {
     // the same motion and random streams; only whether the wearer's limbs hide keypoints
     let with = DetectorNoise::default();
-    let without = DetectorNoise { self_occlusion: false, ..with };
+    let without = DetectorNoise {
+        self_occlusion: false,
+        ..with
+    };
     let (mut hidden_frames, mut frames) = (0, 0);
     for (i, act) in Activity::ALL.into_iter().enumerate() {
         let a = Simulation::new(&spec(act, 40 + i as u64), 300, 0.0, 227, &with);
@@ -275,5 +353,8 @@ fn self_occlusion_hides_keypoints_and_can_be_switched_off() {
         }
     }
     // the wearer's hands pass in front of the interactee now and then, not always
-    assert!(hidden_frames > frames / 50 && hidden_frames < frames / 2, "{hidden_frames} of {frames}");
+    assert!(
+        hidden_frames > frames / 50 && hidden_frames < frames / 2,
+        "{hidden_frames} of {frames}"
+    );
 }

@@ -1,12 +1,12 @@
 //! The release's file formats, written for one simulated sequence.
 
+use crate::body::Subject;
 use crate::camera::stack_135;
 use crate::motion::{Layout, Posture};
 use crate::num::{join_g, join_g_comma};
 use crate::openpose::keypoints_json;
 use crate::render::{body_prims, draw_prims, encode_jpeg, render_room, to_mat, Prim};
 use crate::sim::{kinect_released, KinectSensor, MocapClock, Simulation, FPS};
-use crate::body::Subject;
 use crate::SynthError;
 use nalgebra::Matrix3;
 use opencv::core::{self, Mat, Scalar, Size, Vector};
@@ -29,17 +29,26 @@ const BALL_RADIUS: f64 = 0.06;
 const TAIL_S: f64 = 2.0;
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError + '_ {
-    move |source| SynthError::Io { path: path.to_path_buf(), source }
+    move |source| SynthError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 fn cv_err(path: &Path) -> impl FnOnce(opencv::Error) -> SynthError + '_ {
-    move |e| SynthError::OpenCv { path: path.to_path_buf(), message: e.to_string() }
+    move |e| SynthError::OpenCv {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// The temporary name of `path` while it is being written (same directory, so the rename is
 /// atomic; a reader never sees a half-written file under the final name).
 fn temp_of(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp"))
 }
 
@@ -50,7 +59,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
     fs::write(&tmp, bytes).map_err(io_err(path))?;
     fs::rename(&tmp, path).map_err(|e| {
         let _ = fs::remove_file(&tmp);
-        SynthError::Io { path: path.to_path_buf(), source: e }
+        SynthError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        }
     })
 }
 
@@ -77,13 +89,18 @@ pub fn h3x3_text(h: &Matrix3<f64>) -> String {
 
 /// One Panoptic `body3DScene` JSON: bodies as (id, joints in cm, confidences).
 pub fn panoptic_json(univ_ms: f64, bodies: &[(i64, [[f64; 3]; 19], [f64; 19])]) -> String {
-    let mut s = format!("{{\"version\":0.7,\"univTime\":{univ_ms:.3},\"fpsType\":\"hd_29_97\",\"bodies\":[");
+    let mut s = format!(
+        "{{\"version\":0.7,\"univTime\":{univ_ms:.3},\"fpsType\":\"hd_29_97\",\"bodies\":["
+    );
     for (i, (id, joints, conf)) in bodies.iter().enumerate() {
         if i > 0 {
             s.push(',');
         }
         s.push_str(&format!("{{\"id\":{id},\"joints19\":["));
-        let vals = joints.iter().zip(conf.iter()).flat_map(|(p, c)| [p[0], p[1], p[2], *c]);
+        let vals = joints
+            .iter()
+            .zip(conf.iter())
+            .flat_map(|(p, c)| [p[0], p[1], p[2], *c]);
         s.push_str(&join_g_comma(vals, 6));
         s.push_str("]}");
     }
@@ -170,7 +187,12 @@ impl Progress<'_> {
     }
 }
 
-fn panoptic_bodies(sim: &Simulation, w: &crate::body::Body, i: &crate::body::Body, conf: &[[f64; 19]; 2]) -> Vec<(i64, [[f64; 3]; 19], [f64; 19])> {
+fn panoptic_bodies(
+    sim: &Simulation,
+    w: &crate::body::Body,
+    i: &crate::body::Body,
+    conf: &[[f64; 19]; 2],
+) -> Vec<(i64, [[f64; 3]; 19], [f64; 19])> {
     let spec = &sim.spec;
     let wb = (spec.wearer_id, Simulation::panoptic_cm(w), conf[0]);
     let ib = (1 - spec.wearer_id, Simulation::panoptic_cm(i), conf[1]);
@@ -190,21 +212,36 @@ fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, Synt
     body_prims(&f.interactee, &sim.looks[1], false, &mut prims);
     body_prims(&f.wearer, &sim.looks[0], true, &mut prims);
     if let Some(b) = f.ball {
-        prims.push(Prim::Blob { c: b, r: BALL_RADIUS, col: [30.0, 120.0, 240.0] });
+        prims.push(Prim::Blob {
+            c: b,
+            r: BALL_RADIUS,
+            col: [30.0, 120.0, 240.0],
+        });
     }
     draw_prims(&mut mat, &prims, &f.cam, &sim.intr).map_err(cv_err(path))?;
     encode_jpeg(&mat).map_err(cv_err(path))
 }
 
 /// Write all files of one sequence under `out`.
-pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> Result<SeqTruth, SynthError> {
+pub fn write_sequence(
+    out: &Path,
+    sim: &Simulation,
+    progress: &Progress<'_>,
+) -> Result<SeqTruth, SynthError> {
     let spec = &sim.spec;
     let seq_dir = out.join(spec.capture.release_dir()).join(&spec.name);
     let sync = seq_dir.join("synchronized");
     let frames_dir = sync.join("frames");
     let hom_dir = seq_dir.join("features").join("homography");
-    let op_dir = seq_dir.join("features").join("openpose").join("output_json");
-    let (ego_dir, int_dir, skel_dir) = (sync.join("gt-egopose"), sync.join("gt-interactee"), sync.join("gt-skeletons"));
+    let op_dir = seq_dir
+        .join("features")
+        .join("openpose")
+        .join("output_json");
+    let (ego_dir, int_dir, skel_dir) = (
+        sync.join("gt-egopose"),
+        sync.join("gt-interactee"),
+        sync.join("gt-skeletons"),
+    );
     for d in [&frames_dir, &hom_dir, &op_dir] {
         mkdirs(d)?;
     }
@@ -216,37 +253,57 @@ pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> 
         Capture::Panoptic => mkdirs(&skel_dir)?,
     }
 
-    (0..sim.frames.len()).into_par_iter().try_for_each(|n| -> Result<(), SynthError> {
-        let big_n = n + 1;
-        let f = &sim.frames[n];
-        let jpg_path = frames_dir.join(format!("imxx{big_n}.jpg"));
-        let jpg = render_frame(sim, n, &jpg_path)?;
-        write_atomic(&jpg_path, &jpg)?;
-        write_atomic(&op_dir.join(format!("imxx{big_n}_keypoints.json")), keypoints_json(&f.det).as_bytes())?;
-        match spec.capture {
-            Capture::Kinect => {
-                let w = kinect_released(&sim.kinect_raw(&f.wearer));
-                let i = kinect_released(&sim.kinect_raw(&f.interactee));
-                write_atomic(&ego_dir.join(format!("p{big_n}.txt")), kinect_pose_text(&w).as_bytes())?;
-                write_atomic(&int_dir.join(format!("pose2_{big_n}.txt")), kinect_pose_text(&i).as_bytes())?;
-                if big_n >= 2 {
-                    let mut line = join_g(stack_135(&sim.pairs, big_n), 5);
-                    line.push('\n');
-                    write_atomic(&hom_dir.join(format!("h{}.txt", big_n - 2)), line.as_bytes())?;
+    (0..sim.frames.len())
+        .into_par_iter()
+        .try_for_each(|n| -> Result<(), SynthError> {
+            let big_n = n + 1;
+            let f = &sim.frames[n];
+            let jpg_path = frames_dir.join(format!("imxx{big_n}.jpg"));
+            let jpg = render_frame(sim, n, &jpg_path)?;
+            write_atomic(&jpg_path, &jpg)?;
+            write_atomic(
+                &op_dir.join(format!("imxx{big_n}_keypoints.json")),
+                keypoints_json(&f.det).as_bytes(),
+            )?;
+            match spec.capture {
+                Capture::Kinect => {
+                    let w = kinect_released(&sim.kinect_raw(&f.wearer));
+                    let i = kinect_released(&sim.kinect_raw(&f.interactee));
+                    write_atomic(
+                        &ego_dir.join(format!("p{big_n}.txt")),
+                        kinect_pose_text(&w).as_bytes(),
+                    )?;
+                    write_atomic(
+                        &int_dir.join(format!("pose2_{big_n}.txt")),
+                        kinect_pose_text(&i).as_bytes(),
+                    )?;
+                    if big_n >= 2 {
+                        let mut line = join_g(stack_135(&sim.pairs, big_n), 5);
+                        line.push('\n');
+                        write_atomic(
+                            &hom_dir.join(format!("h{}.txt", big_n - 2)),
+                            line.as_bytes(),
+                        )?;
+                    }
+                }
+                Capture::Panoptic => {
+                    let univ = sim.clock.univ_zero_ms + 1000.0 * sim.clock.mocap_s(f.t);
+                    let bodies = panoptic_bodies(sim, &f.wearer, &f.interactee, &f.conf);
+                    write_atomic(
+                        &skel_dir.join(format!("body3DScene_{big_n}.json")),
+                        panoptic_json(univ, &bodies).as_bytes(),
+                    )?;
+                    if big_n >= 2 {
+                        write_atomic(
+                            &hom_dir.join(format!("h{}.txt", big_n - 2)),
+                            h3x3_text(&sim.pairs[big_n - 2]).as_bytes(),
+                        )?;
+                    }
                 }
             }
-            Capture::Panoptic => {
-                let univ = sim.clock.univ_zero_ms + 1000.0 * sim.clock.mocap_s(f.t);
-                let bodies = panoptic_bodies(sim, &f.wearer, &f.interactee, &f.conf);
-                write_atomic(&skel_dir.join(format!("body3DScene_{big_n}.json")), panoptic_json(univ, &bodies).as_bytes())?;
-                if big_n >= 2 {
-                    write_atomic(&hom_dir.join(format!("h{}.txt", big_n - 2)), h3x3_text(&sim.pairs[big_n - 2]).as_bytes())?;
-                }
-            }
-        }
-        progress.tick();
-        Ok(())
-    })?;
+            progress.tick();
+            Ok(())
+        })?;
 
     let mut op = OpenPoseTruth::default();
     for f in &sim.frames {
@@ -268,7 +325,11 @@ pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> 
             op.missed_keypoints += d.missed as u64;
         }
     }
-    op.realised_miss_rate = if op.visible_keypoints > 0 { op.missed_keypoints as f64 / op.visible_keypoints as f64 } else { 0.0 };
+    op.realised_miss_rate = if op.visible_keypoints > 0 {
+        op.missed_keypoints as f64 / op.visible_keypoints as f64
+    } else {
+        0.0
+    };
 
     let dur = sim.frames.len() as f64 / FPS;
     let clip = |v: &Vec<(f64, Posture)>| -> Vec<(f64, Posture)> {
@@ -288,7 +349,11 @@ pub fn write_sequence(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> 
         wearer: sc.wearer.clone(),
         interactee: sc.interactee.clone(),
         postures: [clip(&sc.postures[0]), clip(&sc.postures[1])],
-        wearer_posture_follows_interactee: if spec.activity == Activity::HandGames { sc.coupling } else { 0.0 },
+        wearer_posture_follows_interactee: if spec.activity == Activity::HandGames {
+            sc.coupling
+        } else {
+            0.0
+        },
         panoptic: (spec.capture == Capture::Panoptic).then(|| PanopticTruth {
             wearer_body_id: spec.wearer_id,
             interactee_body_id: 1 - spec.wearer_id,
@@ -334,8 +399,14 @@ impl Drop for FixedMallocFill {
 
 /// The unsynchronised part: the ego video (from the JPEGs already written) and the skeleton
 /// stream(s) on the mocap clock.
-pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) -> Result<UnprocessedTruth, SynthError> {
-    let seq_dir = out.join(sim.spec.capture.release_dir()).join(&sim.spec.name);
+pub fn write_unprocessed(
+    out: &Path,
+    sim: &Simulation,
+    progress: &Progress<'_>,
+) -> Result<UnprocessedTruth, SynthError> {
+    let seq_dir = out
+        .join(sim.spec.capture.release_dir())
+        .join(&sim.spec.name);
     let frames_dir = seq_dir.join("synchronized").join("frames");
     let dir = seq_dir.join("unprocessed");
     mkdirs(&dir)?;
@@ -346,21 +417,45 @@ pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) 
     // column/row at the right/bottom, so the top-left W x H of the video is the frame.
     let (pad_x, pad_y) = ((sim.intr.width % 2) as i32, (sim.intr.height % 2) as i32);
     {
-        let size = Size::new(sim.intr.width as i32 + pad_x, sim.intr.height as i32 + pad_y);
+        let size = Size::new(
+            sim.intr.width as i32 + pad_x,
+            sim.intr.height as i32 + pad_y,
+        );
         let fourcc = videoio::VideoWriter::fourcc('a', 'v', 'c', '1').map_err(cv_err(&video))?;
         let _fill = FixedMallocFill::on();
-        let mut writer = videoio::VideoWriter::new_with_backend(&tmp, videoio::CAP_FFMPEG, fourcc, FPS, size, true)
-            .map_err(cv_err(&video))?;
+        let mut writer = videoio::VideoWriter::new_with_backend(
+            &tmp,
+            videoio::CAP_FFMPEG,
+            fourcc,
+            FPS,
+            size,
+            true,
+        )
+        .map_err(cv_err(&video))?;
         if !writer.is_opened().map_err(cv_err(&video))? {
-            return Err(SynthError::OpenCv { path: video.clone(), message: "VideoWriter (FFmpeg, avc1) did not open".into() });
+            return Err(SynthError::OpenCv {
+                path: video.clone(),
+                message: "VideoWriter (FFmpeg, avc1) did not open".into(),
+            });
         }
         for n in 1..=sim.frames.len() {
             let jpg_path = frames_dir.join(format!("imxx{n}.jpg"));
             let bytes = fs::read(&jpg_path).map_err(io_err(&jpg_path))?;
-            let img = imgcodecs::imdecode(&Vector::<u8>::from_slice(&bytes), imgcodecs::IMREAD_COLOR).map_err(cv_err(&jpg_path))?;
+            let img =
+                imgcodecs::imdecode(&Vector::<u8>::from_slice(&bytes), imgcodecs::IMREAD_COLOR)
+                    .map_err(cv_err(&jpg_path))?;
             let mut padded = Mat::default();
-            core::copy_make_border(&img, &mut padded, 0, pad_y, 0, pad_x, core::BORDER_REPLICATE, Scalar::default())
-                .map_err(cv_err(&jpg_path))?;
+            core::copy_make_border(
+                &img,
+                &mut padded,
+                0,
+                pad_y,
+                0,
+                pad_x,
+                core::BORDER_REPLICATE,
+                Scalar::default(),
+            )
+            .map_err(cv_err(&jpg_path))?;
             writer.write(&padded).map_err(cv_err(&video))?;
             progress.tick();
         }
@@ -373,14 +468,23 @@ pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) 
     // the synchronised JPEGs, so the detections are those of the synchronised folder.
     let op_dir = dir.join("openpose");
     mkdirs(&op_dir)?;
-    let op_src = seq_dir.join("features").join("openpose").join("output_json");
+    let op_src = seq_dir
+        .join("features")
+        .join("openpose")
+        .join("output_json");
     for n in 1..=sim.frames.len() {
         let src = op_src.join(format!("imxx{n}_keypoints.json"));
         let bytes = fs::read(&src).map_err(io_err(&src))?;
-        write_atomic(&op_dir.join(format!("ego_{:012}_keypoints.json", n - 1)), &bytes)?;
+        write_atomic(
+            &op_dir.join(format!("ego_{:012}_keypoints.json", n - 1)),
+            &bytes,
+        )?;
     }
 
-    let video_size = [sim.intr.width + pad_x as u32, sim.intr.height + pad_y as u32];
+    let video_size = [
+        sim.intr.width + pad_x as u32,
+        sim.intr.height + pad_y as u32,
+    ];
     let t_end = (sim.frames.len().max(1) - 1) as f64 / FPS + TAIL_S;
     let mut rng = crate::sim::stream(sim.spec.seed, 6);
     match sim.spec.capture {
@@ -409,11 +513,17 @@ pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) 
                 k += 1;
             }
             write_atomic(&dir.join("kinect_skeleton.csv"), w_csv.as_bytes())?;
-            write_atomic(&dir.join("kinect_skeleton_interactee.csv"), i_csv.as_bytes())?;
+            write_atomic(
+                &dir.join("kinect_skeleton_interactee.csv"),
+                i_csv.as_bytes(),
+            )?;
             Ok(UnprocessedTruth {
                 video: "unprocessed/ego.mp4".into(),
                 video_size,
-                skeleton: vec!["unprocessed/kinect_skeleton.csv".into(), "unprocessed/kinect_skeleton_interactee.csv".into()],
+                skeleton: vec![
+                    "unprocessed/kinect_skeleton.csv".into(),
+                    "unprocessed/kinect_skeleton_interactee.csv".into(),
+                ],
                 samples: k,
                 nominal_rate_hz: KINECT_FPS,
                 rate_on_video_clock_hz: KINECT_FPS * (1.0 + sim.clock.eps),
@@ -433,7 +543,10 @@ pub fn write_unprocessed(out: &Path, sim: &Simulation, progress: &Progress<'_>) 
                 let conf = sim.draw_conf(&mut rng);
                 let univ = sim.clock.univ_zero_ms + 1000.0 * tau;
                 let bodies = panoptic_bodies(sim, &w, &i, &conf);
-                write_atomic(&hd.join(format!("body3DScene_{k}.json")), panoptic_json(univ, &bodies).as_bytes())?;
+                write_atomic(
+                    &hd.join(format!("body3DScene_{k}.json")),
+                    panoptic_json(univ, &bodies).as_bytes(),
+                )?;
                 k += 1;
             }
             Ok(UnprocessedTruth {

@@ -7,7 +7,11 @@ use you2me_core::{Activity, Capture};
 use you2me_synth::{generate, SynthConfig, SynthError};
 
 fn small(capture: Capture) -> SynthConfig {
-    SynthConfig { captures: vec![capture], frames: 60, ..SynthConfig::default() }
+    SynthConfig {
+        captures: vec![capture],
+        frames: 60,
+        ..SynthConfig::default()
+    }
 }
 
 /// Every file under `root` (relative path -> bytes), in sorted order.
@@ -20,7 +24,10 @@ fn tree(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
             if p.is_dir() {
                 stack.push(p);
             } else {
-                out.insert(p.strip_prefix(root).unwrap().to_path_buf(), fs::read(&p).unwrap());
+                out.insert(
+                    p.strip_prefix(root).unwrap().to_path_buf(),
+                    fs::read(&p).unwrap(),
+                );
             }
         }
     }
@@ -28,16 +35,28 @@ fn tree(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 }
 
 fn numbers(text: &str) -> Vec<f64> {
-    text.split_whitespace().map(|t| t.parse::<f64>().unwrap_or_else(|_| panic!("not a number: {t:?}"))).collect()
+    text.split_whitespace()
+        .map(|t| {
+            t.parse::<f64>()
+                .unwrap_or_else(|_| panic!("not a number: {t:?}"))
+        })
+        .collect()
 }
 
 fn assert_identical(a: &Path, b: &Path) {
     let (ta, tb) = (tree(a), tree(b));
-    assert_eq!(ta.keys().collect::<Vec<_>>(), tb.keys().collect::<Vec<_>>(), "same file list");
+    assert_eq!(
+        ta.keys().collect::<Vec<_>>(),
+        tb.keys().collect::<Vec<_>>(),
+        "same file list"
+    );
     for (k, v) in &ta {
         assert!(v == &tb[k], "{} differs", k.display());
     }
-    assert!(ta.keys().all(|k| !k.to_string_lossy().ends_with(".tmp")), "no temporaries left");
+    assert!(
+        ta.keys().all(|k| !k.to_string_lossy().ends_with(".tmp")),
+        "no temporaries left"
+    );
 }
 
 #[test]
@@ -51,7 +70,10 @@ fn same_seed_gives_byte_identical_kinect_trees() {
     let c = tempfile::tempdir().unwrap();
     generate(c.path(), &SynthConfig { seed: 8, ..cfg }, &|_, _| {}).unwrap();
     let p = Path::new("kinect/convo43/synchronized/gt-egopose/p10.txt");
-    assert_ne!(fs::read(a.path().join(p)).unwrap(), fs::read(c.path().join(p)).unwrap());
+    assert_ne!(
+        fs::read(a.path().join(p)).unwrap(),
+        fs::read(c.path().join(p)).unwrap()
+    );
 }
 
 #[test]
@@ -70,7 +92,10 @@ fn same_seed_gives_byte_identical_panoptic_trees() {
     assert_identical(a.path(), b.path());
     // regenerating over a previous synthetic output replaces it cleanly
     generate(b.path(), &SynthConfig { frames: 30, ..cfg }, &|_, _| {}).unwrap();
-    assert!(!b.path().join("cmu/1-catch1/synchronized/frames/imxx31.jpg").exists());
+    assert!(!b
+        .path()
+        .join("cmu/1-catch1/synchronized/frames/imxx31.jpg")
+        .exists());
 }
 
 #[test]
@@ -85,24 +110,40 @@ fn kinect_files_follow_the_release_formats() {
         for n in 1..=cfg.frames {
             let jpg = fs::read(seq.join(format!("synchronized/frames/imxx{n}.jpg"))).unwrap();
             assert_eq!(&jpg[..2], &[0xFF, 0xD8], "JPEG magic");
-            for file in [format!("synchronized/gt-egopose/p{n}.txt"), format!("synchronized/gt-interactee/pose2_{n}.txt")] {
+            for file in [
+                format!("synchronized/gt-egopose/p{n}.txt"),
+                format!("synchronized/gt-interactee/pose2_{n}.txt"),
+            ] {
                 let text = fs::read_to_string(seq.join(&file)).unwrap();
                 assert_eq!(text.lines().count(), 1, "{file}: one line");
                 assert!(!text.contains(','), "{file}: space separated");
                 let v = numbers(&text);
                 assert_eq!(v.len(), 75, "{file}");
                 for tok in text.split_whitespace() {
-                    let digits = tok.split('e').next().unwrap().chars().filter(|c| c.is_ascii_digit()).collect::<String>();
-                    assert!(digits.trim_start_matches('0').len() <= 5, "{file}: {tok} has more than 5 significant digits");
+                    let digits = tok
+                        .split('e')
+                        .next()
+                        .unwrap()
+                        .chars()
+                        .filter(|c| c.is_ascii_digit())
+                        .collect::<String>();
+                    assert!(
+                        digits.trim_start_matches('0').len() <= 5,
+                        "{file}: {tok} has more than 5 significant digits"
+                    );
                 }
                 assert_eq!(&v[..3], &[0.5, 0.5, 0.5], "{file}: SpineBase");
                 let (l, r) = (&v[12..15], &v[24..27]);
-                let sw = ((l[0] - r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
+                let sw =
+                    ((l[0] - r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
                 assert!((sw - 0.1).abs() < 1e-4, "{file}: shoulder width {sw}");
                 // +y up: head above SpineBase above the ankles
                 assert!(v[10] > 0.6 && v[14 * 3 + 1] < 0.5, "{file}");
             }
-            let op = fs::read_to_string(seq.join(format!("features/openpose/output_json/imxx{n}_keypoints.json"))).unwrap();
+            let op = fs::read_to_string(seq.join(format!(
+                "features/openpose/output_json/imxx{n}_keypoints.json"
+            )))
+            .unwrap();
             let j: serde_json::Value = serde_json::from_str(&op).unwrap();
             for p in j["people"].as_array().unwrap() {
                 assert_eq!(p["pose_keypoints_2d"].as_array().unwrap().len(), 75);
@@ -127,12 +168,16 @@ fn kinect_files_follow_the_release_formats() {
         let h6 = numbers(&fs::read_to_string(hom.join("h6.txt")).unwrap());
         assert_eq!(&h5[9..], &h6[..126]);
     }
-    let truth: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.path().join("synth.json")).unwrap()).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("synth.json")).unwrap()).unwrap();
     let seqs = truth["sequences"].as_array().unwrap();
     assert_eq!(seqs.len(), 4);
     for s in seqs {
         let act: Activity = serde_json::from_value(s["activity"].clone()).unwrap();
-        assert_eq!(Activity::from_sequence_name(s["name"].as_str().unwrap()), Some(act));
+        assert_eq!(
+            Activity::from_sequence_name(s["name"].as_str().unwrap()),
+            Some(act)
+        );
         assert!(s["kinect_sensor"].is_object());
         assert!(s["wearer"]["height_m"].as_f64().unwrap() >= 1.5);
     }
@@ -145,7 +190,8 @@ fn panoptic_files_follow_the_release_formats() {
     let summary = generate(dir.path(), &cfg, &|_, _| {}).unwrap();
     let names: Vec<&str> = summary.sequences.iter().map(|s| s.1.as_str()).collect();
     assert_eq!(names, ["1-catch1", "2-convo1", "3-hand1", "4-sports1"]);
-    let truth: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.path().join("synth.json")).unwrap()).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("synth.json")).unwrap()).unwrap();
     let mut wearer_ids = Vec::new();
     let mut wearer_pos = Vec::new();
     for s in truth["sequences"].as_array().unwrap() {
@@ -157,17 +203,31 @@ fn panoptic_files_follow_the_release_formats() {
         let seq = dir.path().join("cmu").join(name);
         let mut prev_univ = f64::NEG_INFINITY;
         for n in 1..=cfg.frames {
-            let j: serde_json::Value =
-                serde_json::from_str(&fs::read_to_string(seq.join(format!("synchronized/gt-skeletons/body3DScene_{n}.json"))).unwrap()).unwrap();
+            let j: serde_json::Value = serde_json::from_str(
+                &fs::read_to_string(
+                    seq.join(format!("synchronized/gt-skeletons/body3DScene_{n}.json")),
+                )
+                .unwrap(),
+            )
+            .unwrap();
             assert_eq!(j["fpsType"], "hd_29_97");
             let univ = j["univTime"].as_f64().unwrap();
             assert!(univ > prev_univ, "univTime increases");
             prev_univ = univ;
             let bodies = j["bodies"].as_array().unwrap();
             assert_eq!(bodies.len(), 2);
-            assert_eq!(bodies[widx]["id"].as_i64().unwrap(), wid, "stable order within the sequence");
+            assert_eq!(
+                bodies[widx]["id"].as_i64().unwrap(),
+                wid,
+                "stable order within the sequence"
+            );
             for b in bodies {
-                let v: Vec<f64> = b["joints19"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+                let v: Vec<f64> = b["joints19"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
                 assert_eq!(v.len(), 76);
                 for j in 0..19 {
                     let c = v[4 * j + 3];
@@ -175,7 +235,9 @@ fn panoptic_files_follow_the_release_formats() {
                 }
                 // centimetres, y down: the neck is 0.5-1.75 m above the floor (squatting to standing)
                 assert!(v[1] < -50.0 && v[1] > -175.0, "neck y {}", v[1]);
-                let sw = ((v[12] - v[36]).powi(2) + (v[13] - v[37]).powi(2) + (v[14] - v[38]).powi(2)).sqrt();
+                let sw =
+                    ((v[12] - v[36]).powi(2) + (v[13] - v[37]).powi(2) + (v[14] - v[38]).powi(2))
+                        .sqrt();
                 assert!((32.9..=40.1).contains(&sw), "shoulder width {sw} cm");
             }
         }
@@ -190,8 +252,14 @@ fn panoptic_files_follow_the_release_formats() {
             n == "frames" || n == "gt-skeletons"
         }));
     }
-    assert!(wearer_ids.contains(&0) && wearer_ids.contains(&1), "{wearer_ids:?}");
-    assert!(wearer_pos.contains(&0) && wearer_pos.contains(&1), "{wearer_pos:?}");
+    assert!(
+        wearer_ids.contains(&0) && wearer_ids.contains(&1),
+        "{wearer_ids:?}"
+    );
+    assert!(
+        wearer_pos.contains(&0) && wearer_pos.contains(&1),
+        "{wearer_pos:?}"
+    );
 }
 
 #[test]
@@ -203,6 +271,12 @@ fn refuses_to_write_over_a_release_it_did_not_write() {
         other => panic!("expected NotOurs, got {other:?}"),
     }
     assert!(dir.path().join("kinect/convo43").exists());
-    let bad = SynthConfig { coupling: 1.5, ..small(Capture::Kinect) };
-    assert!(matches!(generate(&dir.path().join("x"), &bad, &|_, _| {}), Err(SynthError::Config { .. })));
+    let bad = SynthConfig {
+        coupling: 1.5,
+        ..small(Capture::Kinect)
+    };
+    assert!(matches!(
+        generate(&dir.path().join("x"), &bad, &|_, _| {}),
+        Err(SynthError::Config { .. })
+    ));
 }

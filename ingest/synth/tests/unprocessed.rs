@@ -18,7 +18,11 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn cfg() -> SynthConfig {
-    SynthConfig { frames: FRAMES, unprocessed: true, ..SynthConfig::default() }
+    SynthConfig {
+        frames: FRAMES,
+        unprocessed: true,
+        ..SynthConfig::default()
+    }
 }
 
 fn truth(dir: &Path) -> serde_json::Value {
@@ -30,7 +34,10 @@ fn normalise(raw: &[f64]) -> Vec<f64> {
     let (l, r) = (&raw[12..15], &raw[24..27]);
     let sw = ((l[0] - r[0]).powi(2) + (l[1] - r[1]).powi(2) + (l[2] - r[2]).powi(2)).sqrt();
     let s = 0.1 / sw;
-    raw.iter().enumerate().map(|(i, v)| (v - raw[i % 3]) * s + 0.5).collect()
+    raw.iter()
+        .enumerate()
+        .map(|(i, v)| (v - raw[i % 3]) * s + 0.5)
+        .collect()
 }
 
 #[test]
@@ -47,14 +54,24 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
         let un = seq.join("unprocessed");
 
         // the video has the frames, at an even size (227 padded to 228)
-        let cap = videoio::VideoCapture::from_file(un.join("ego.mp4").to_str().unwrap(), videoio::CAP_FFMPEG).unwrap();
+        let cap = videoio::VideoCapture::from_file(
+            un.join("ego.mp4").to_str().unwrap(),
+            videoio::CAP_FFMPEG,
+        )
+        .unwrap();
         assert!(cap.is_opened().unwrap());
-        assert_eq!(cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap() as usize, FRAMES);
+        assert_eq!(
+            cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap() as usize,
+            FRAMES
+        );
         assert_eq!(cap.get(videoio::CAP_PROP_FRAME_WIDTH).unwrap(), 228.0);
         assert_eq!(cap.get(videoio::CAP_PROP_FPS).unwrap(), 30.0);
 
         let clock = &s["mocap_clock"];
-        let (offset, eps) = (clock["offset_s"].as_f64().unwrap(), clock["eps"].as_f64().unwrap());
+        let (offset, eps) = (
+            clock["offset_s"].as_f64().unwrap(),
+            clock["eps"].as_f64().unwrap(),
+        );
         assert!((2.0..6.0).contains(&offset) && eps.abs() <= 1e-3 && eps != 0.0);
         match capture {
             Capture::Kinect => {
@@ -63,10 +80,15 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
                 let header = lines.next().unwrap();
                 assert!(header.starts_with("timestamp_s,joint0_x,joint0_y,joint0_z,joint1_x"));
                 assert!(header.ends_with("joint24_x,joint24_y,joint24_z"));
-                let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+                let rows: Vec<Vec<f64>> = lines
+                    .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+                    .collect();
                 assert!(rows.iter().all(|r| r.len() == 76));
                 for w in rows.windows(2) {
-                    assert!((w[1][0] - w[0][0] - 1.0 / 30.0).abs() < 2e-6, "30 Hz on the Kinect clock");
+                    assert!(
+                        (w[1][0] - w[0][0] - 1.0 / 30.0).abs() < 2e-6,
+                        "30 Hz on the Kinect clock"
+                    );
                 }
                 // the stream starts before the video and ends after it
                 assert!(rows.len() as f64 > (FRAMES as f64 / 30.0 + offset) * 30.0);
@@ -77,31 +99,59 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
                     let tau = offset + video_s * (1.0 + eps);
                     let k = rows.partition_point(|r| r[0] <= tau) - 1;
                     let a = (tau - rows[k][0]) / (rows[k + 1][0] - rows[k][0]);
-                    let raw: Vec<f64> = (1..76).map(|c| rows[k][c] + a * (rows[k + 1][c] - rows[k][c])).collect();
+                    let raw: Vec<f64> = (1..76)
+                        .map(|c| rows[k][c] + a * (rows[k + 1][c] - rows[k][c]))
+                        .collect();
                     let ours = normalise(&raw);
-                    let text = fs::read_to_string(seq.join(format!("synchronized/gt-egopose/p{n}.txt"))).unwrap();
-                    let released: Vec<f64> = text.split_whitespace().map(|v| v.parse().unwrap()).collect();
-                    let err = ours.iter().zip(&released).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-                    assert!(err < 3e-3, "{name} frame {n}: interpolated stream differs by {err}");
+                    let text =
+                        fs::read_to_string(seq.join(format!("synchronized/gt-egopose/p{n}.txt")))
+                            .unwrap();
+                    let released: Vec<f64> = text
+                        .split_whitespace()
+                        .map(|v| v.parse().unwrap())
+                        .collect();
+                    let err = ours
+                        .iter()
+                        .zip(&released)
+                        .map(|(x, y)| (x - y).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        err < 3e-3,
+                        "{name} frame {n}: interpolated stream differs by {err}"
+                    );
                 }
                 assert!(un.join("kinect_skeleton_interactee.csv").is_file());
             }
             Capture::Panoptic => {
                 let hd = un.join("hdPose3d");
                 let n_files = fs::read_dir(&hd).unwrap().count();
-                assert_eq!(n_files as u64, s["unprocessed"]["samples"].as_u64().unwrap());
+                assert_eq!(
+                    n_files as u64,
+                    s["unprocessed"]["samples"].as_u64().unwrap()
+                );
                 let read = |k: usize| -> serde_json::Value {
-                    serde_json::from_str(&fs::read_to_string(hd.join(format!("body3DScene_{k}.json"))).unwrap()).unwrap()
+                    serde_json::from_str(
+                        &fs::read_to_string(hd.join(format!("body3DScene_{k}.json"))).unwrap(),
+                    )
+                    .unwrap()
                 };
                 let (a, b) = (read(0), read(1));
                 let dt = b["univTime"].as_f64().unwrap() - a["univTime"].as_f64().unwrap();
-                assert!((dt - 1000.0 / 29.97).abs() < 2e-3, "29.97 fps in univTime: {dt}");
+                assert!(
+                    (dt - 1000.0 / 29.97).abs() < 2e-3,
+                    "29.97 fps in univTime: {dt}"
+                );
                 assert_eq!(a["bodies"].as_array().unwrap().len(), 2);
                 // synchronised univTime follows the same clock
-                let sync1: serde_json::Value =
-                    serde_json::from_str(&fs::read_to_string(seq.join("synchronized/gt-skeletons/body3DScene_1.json")).unwrap()).unwrap();
+                let sync1: serde_json::Value = serde_json::from_str(
+                    &fs::read_to_string(seq.join("synchronized/gt-skeletons/body3DScene_1.json"))
+                        .unwrap(),
+                )
+                .unwrap();
                 let u0 = clock["univ_zero_ms"].as_f64().unwrap();
-                assert!((sync1["univTime"].as_f64().unwrap() - (u0 + 1000.0 * offset)).abs() < 1e-3);
+                assert!(
+                    (sync1["univTime"].as_f64().unwrap() - (u0 + 1000.0 * offset)).abs() < 1e-3
+                );
             }
         }
     }
@@ -111,14 +161,28 @@ fn unprocessed_streams_are_consistent_with_the_synchronised_release() {
 fn unprocessed_output_is_byte_identical_too() {
     let _serial = serial();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let cfg = SynthConfig { captures: vec![Capture::Panoptic], ..cfg() };
+    let cfg = SynthConfig {
+        captures: vec![Capture::Panoptic],
+        ..cfg()
+    };
     generate(a.path(), &cfg, &|_, _| {}).unwrap();
     generate(b.path(), &cfg, &|_, _| {}).unwrap();
     for name in ["1-catch1", "2-convo1", "3-hand1", "4-sports1"] {
         let p = Path::new("cmu").join(name).join("unprocessed/ego.mp4");
-        assert!(fs::read(a.path().join(&p)).unwrap() == fs::read(b.path().join(&p)).unwrap(), "{name}: video differs");
-        let j = Path::new("cmu").join(name).join("unprocessed/hdPose3d/body3DScene_10.json");
-        assert_eq!(fs::read(a.path().join(&j)).unwrap(), fs::read(b.path().join(&j)).unwrap());
+        assert!(
+            fs::read(a.path().join(&p)).unwrap() == fs::read(b.path().join(&p)).unwrap(),
+            "{name}: video differs"
+        );
+        let j = Path::new("cmu")
+            .join(name)
+            .join("unprocessed/hdPose3d/body3DScene_10.json");
+        assert_eq!(
+            fs::read(a.path().join(&j)).unwrap(),
+            fs::read(b.path().join(&j)).unwrap()
+        );
     }
-    assert_eq!(fs::read(a.path().join("synth.json")).unwrap(), fs::read(b.path().join("synth.json")).unwrap());
+    assert_eq!(
+        fs::read(a.path().join("synth.json")).unwrap(),
+        fs::read(b.path().join("synth.json")).unwrap()
+    );
 }
