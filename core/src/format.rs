@@ -754,6 +754,9 @@ fn walk_records(
     Ok(())
 }
 
+/// What [`stream_messages`] calls per message: (topic, schema name, log time, data) -> go on?
+type MessageVisitor<'a> = dyn FnMut(&str, &str, u64, &[u8]) -> Result<bool> + 'a;
+
 /// Call `f(topic, schema name, log time ns, payload)` for every message of an MCAP file in
 /// file order, reading one chunk at a time (memory does not grow with the file), with each
 /// record's length-prefixed fields checked before the `mcap` crate parses it. `f` sees the
@@ -763,7 +766,7 @@ fn stream_messages(
     path: &Path,
     max_file_bytes: u64,
     keep: &dyn Fn(&str) -> bool,
-    f: &mut dyn FnMut(&str, &str, u64, &[u8]) -> Result<bool>,
+    f: &mut MessageVisitor<'_>,
 ) -> Result<()> {
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     // channel id -> (topic, schema id)
@@ -771,7 +774,7 @@ fn stream_messages(
     let mut on_record = |at: u64, op: u8, body: &[u8]| -> Result<bool> {
         check_fields(path, at as usize, op, body)?;
         match op {
-            0x03 | 0x04 | 0x05 => {}
+            0x03..=0x05 => {}
             _ => return Ok(true),
         }
         match mcap::parse_record(op, body).map_err(|e| mcap_err(path, e))? {
@@ -1670,7 +1673,13 @@ mod block_tests {
                 .collect();
             let inter: Vec<[f64; 3]> = pose.iter().map(|p| [p[0] + 100.0, p[1], p[2]]).collect();
             let conf: Vec<f64> = (0..j)
-                .map(|k| if (k + f as usize) % 5 == 0 { -1.0 } else { 0.9 })
+                .map(|k| {
+                    if (k + f as usize).is_multiple_of(5) {
+                        -1.0
+                    } else {
+                        0.9
+                    }
+                })
                 .collect();
             let kp = KeypointsMsg {
                 frame: f,

@@ -333,7 +333,7 @@ pub fn flatten(pose: &[[f64; 3]]) -> Vec<f64> {
 
 /// Inverse of [`flatten`]; `None` when the count is not a multiple of 3.
 pub fn unflatten(values: &[f64]) -> Option<Pose> {
-    if values.len() % 3 != 0 {
+    if !values.len().is_multiple_of(3) {
         return None;
     }
     Some(values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())

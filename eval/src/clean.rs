@@ -173,10 +173,10 @@ impl ShoulderWidths {
         if left < pose.len()
             && right < pose.len()
             && confidence.is_none_or(|c| left < c.len() && right < c.len())
+            && joint_ok(pose, confidence, left)
+            && joint_ok(pose, confidence, right)
         {
-            if joint_ok(pose, confidence, left) && joint_ok(pose, confidence, right) {
-                self.widths.push(dist(pose[left], pose[right]));
-            }
+            self.widths.push(dist(pose[left], pose[right]));
         }
     }
 

@@ -33,8 +33,8 @@ impl FallbackPose {
         for (k, p) in pc.iter().enumerate() {
             let confident = confidence.is_none_or(|c| c.get(k).is_some_and(|&v| v >= 0.0));
             if confident && p.iter().all(|v| v.is_finite()) {
-                for c in 0..3 {
-                    self.sum[k][c] += p[c];
+                for (sum, v) in self.sum[k].iter_mut().zip(p) {
+                    *sum += v;
                 }
                 self.count[k] += 1;
             }

@@ -289,6 +289,8 @@ pub struct ScoredSequence {
     errors: ErrorValues,
 }
 
+// one per sequence being scored, never in a large collection: the size gap costs nothing
+#[allow(clippy::large_enum_variant)]
 enum ProtocolScorer {
     You2Me(you2me::Scorer),
     Clean(clean::Scorer),
@@ -339,13 +341,14 @@ impl SequenceScorer {
         let inner = match protocol {
             Protocol::You2Me => ProtocolScorer::You2Me(you2me::Scorer::new(capture)),
             Protocol::Clean => {
-                ProtocolScorer::Clean(clean::Scorer::new(capture, widths, fallback).map_err(
-                    |why| EvalError::Degenerate {
+                let scorer = clean::Scorer::new(capture, widths, fallback).map_err(|why| {
+                    EvalError::Degenerate {
                         capture: capture.name().into(),
                         sequence: sequence.into(),
                         why,
-                    },
-                )?)
+                    }
+                })?;
+                ProtocolScorer::Clean(scorer)
             }
         };
         Ok(SequenceScorer {

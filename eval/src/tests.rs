@@ -223,6 +223,7 @@ fn you2me_signless_acos_turns_negative_yaw_by_twice_its_angle() {
 }
 
 #[test]
+#[allow(clippy::approx_constant)] // the script's literal, on purpose
 fn you2me_hand_tip_flip_uses_3_14159() {
     let h = facing_wrong_kinect();
     let a = 3.14159f64;

@@ -12,6 +12,7 @@ use you2me_core::skeleton::{kinect, panoptic};
 use you2me_core::Capture;
 
 /// The facing flip of `trans_pose.m` rotates by this literal, not by pi.
+#[allow(clippy::approx_constant)] // the script's literal, reproduced exactly
 pub const FLIP_ANGLE: f64 = 3.14159;
 
 /// Joint roles of `trans_pose` for one capture (0-based indices).

@@ -92,7 +92,8 @@ impl OffsetOverrides {
                 .map_err(|_| bad("the rate is not a number"))?,
             None => 1.0,
         };
-        if !offset_s.is_finite() || !(rate.is_finite() && (0.9..=1.1).contains(&rate)) {
+        let rate_ok = rate.is_finite() && (0.9..=1.1).contains(&rate);
+        if !(offset_s.is_finite() && rate_ok) {
             return Err(bad(
                 "the offset must be finite and the rate within 0.9..1.1",
             ));

@@ -248,10 +248,11 @@ pub fn yaw_rate_correlations(tracks: &Tracks, camera_yaw: &[f64]) -> [f64; 2] {
     let mut out = [0.0; 2];
     for (t, slot) in out.iter_mut().enumerate() {
         let (mut xs, mut ys) = (Vec::new(), Vec::new());
-        for f in 1..tracks.frames.len().min(camera_yaw.len()) {
-            if let (Some(a), Some(b)) = (tracks.frames[f - 1].yaw[t], tracks.frames[f].yaw[t]) {
+        let steps = tracks.frames.windows(2).zip(camera_yaw.iter().skip(1));
+        for (pair, &camera) in steps {
+            if let (Some(a), Some(b)) = (pair[0].yaw[t], pair[1].yaw[t]) {
                 xs.push(wrap(b - a));
-                ys.push(camera_yaw[f]);
+                ys.push(camera);
             }
         }
         *slot = pearson(&xs, &ys);
@@ -287,8 +288,8 @@ pub fn bearing_correlations(tracks: &Tracks, neck_x: &[Option<f64>]) -> [Option<
     let mut out = [None, None];
     for (w, slot) in out.iter_mut().enumerate() {
         let (mut xs, mut ys) = (Vec::new(), Vec::new());
-        for f in 0..neck_x.len().min(tracks.frames.len()) {
-            if let (Some(x), Some(angle)) = (neck_x[f], tracks.frames[f].bearing[w]) {
+        for (&neck, frame) in neck_x.iter().zip(&tracks.frames) {
+            if let (Some(x), Some(angle)) = (neck, frame.bearing[w]) {
                 xs.push(angle);
                 ys.push(x);
             }

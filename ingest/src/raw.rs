@@ -705,7 +705,7 @@ pub fn ingest_raw_sequence(
         }
         let scene = seq_scene.of_frame(v, None, Some(&bgr))?;
         let jpeg_bytes = if opts.images {
-            Some(jpeg::encode_bgr(&bgr).map_err(|m| frame_err(m))?)
+            Some(jpeg::encode_bgr(&bgr).map_err(frame_err)?)
         } else {
             None
         };
@@ -1006,19 +1006,22 @@ fn panoptic(
                 Err(FeatureError::SyncRefused { best, .. }) => *best,
                 Err(_) => None,
             };
-            if let Some((id, r)) =
-                results
-                    .iter()
-                    .filter(|(_, r)| best_of(r).is_some())
-                    .max_by(|a, b| {
-                        best_of(&a.1)
-                            .unwrap_or(-1.0)
-                            .total_cmp(&best_of(&b.1).unwrap_or(-1.0))
-                    })
-            {
-                if let Err(e) = r {
-                    return Err(IngestError::seq(&seq.name, format!("body {id} turns with the camera best, but its alignment is refused: {e}; give --offset (and --wearer-map)")));
-                }
+            let best = results
+                .iter()
+                .filter(|(_, r)| best_of(r).is_some())
+                .max_by(|a, b| {
+                    best_of(&a.1)
+                        .unwrap_or(-1.0)
+                        .total_cmp(&best_of(&b.1).unwrap_or(-1.0))
+                });
+            if let Some((id, Err(e))) = best {
+                return Err(IngestError::seq(
+                    &seq.name,
+                    format!(
+                        "body {id} turns with the camera best, but its alignment is refused: \
+                         {e}; give --offset (and --wearer-map)"
+                    ),
+                ));
             }
             let mut ok: Vec<(i64, SyncEstimate)> = results
                 .iter()

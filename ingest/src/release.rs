@@ -231,8 +231,9 @@ pub fn ingest_sequence(
     } else {
         None
     };
-    // The stack of each frame in order, from either source.
-    let stacks_in_order = || -> Box<dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + '_> {
+    // The stack of each frame in order, from either source: frame index -> (stack, origin).
+    type StackSource<'a> = dyn FnMut(usize) -> Result<(Vec<f64>, &'static str)> + 'a;
+    let stacks_in_order = || -> Box<StackSource<'_>> {
         match &recomputed {
             Some(pairs) => Box::new(move |i: usize| {
                 Ok((

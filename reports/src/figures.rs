@@ -217,12 +217,16 @@ pub fn per_joint(
 }
 
 /// Vertical grouped bars, one group per activity, with the 95 % interval as a whisker.
+/// One method's bars of the per-activity figure: its label and, per activity, the mean and
+/// its interval (`None`: no frame of that activity).
+pub type ActivitySeries = (String, Vec<Option<(f64, Option<Interval>)>>);
+
 pub fn per_activity(
     out: &Path,
     name: &str,
     title: &str,
     activities: &[String],
-    series: &[(String, Vec<Option<(f64, Option<Interval>)>>)],
+    series: &[ActivitySeries],
     palette: &Palette,
 ) -> Result<Svg, ReportError> {
     let m = activities.len().max(1);

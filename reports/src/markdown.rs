@@ -993,7 +993,7 @@ fn per_activity(
         if !paper_methods.is_empty() {
             text.push_str("Paper: supplementary per-activity table (all joints).\n\n");
         }
-        let series: Vec<(String, Vec<Option<(f64, Option<Interval>)>>)> = with
+        let series: Vec<crate::figures::ActivitySeries> = with
             .iter()
             .map(|e| {
                 let pa = &e.capture(c).expect("filtered above").per_activity;

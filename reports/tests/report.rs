@@ -719,7 +719,7 @@ fn results_and_extras_round_trip_through_files() {
         .to_string()
         .contains(&empty.path().display().to_string()));
     let missing = dir.path().join("nope");
-    let err = load_results(&[missing.clone()]).unwrap_err();
+    let err = load_results(std::slice::from_ref(&missing)).unwrap_err();
     assert!(err.to_string().contains("nope"), "{err}");
     std::fs::write(dir.path().join("ours/extras.json"), b"[").unwrap();
     let err = load_extras(&dirs).unwrap_err();

@@ -170,29 +170,28 @@ impl Config {
                 return bad(format!("{k} must be positive"));
             }
         }
-        if self.stem_kernel % 2 == 0 {
+        if self.stem_kernel.is_multiple_of(2) {
             return bad(format!("stem_kernel must be odd, got {}", self.stem_kernel));
         }
         if self.input_size > 4096 || self.deconv_layers > 6 {
             return bad("input_size must be at most 4096 and deconv_layers at most 6".into());
         }
         let s = self.backbone_stride();
-        if self.input_size % s != 0 {
+        if !self.input_size.is_multiple_of(s) {
             return bad(format!(
                 "input_size {} must be a multiple of the backbone stride {s}",
                 self.input_size
             ));
         }
         let out = self.output_size();
-        if out % self.head_grid != 0 {
+        if !out.is_multiple_of(self.head_grid) {
             return bad(format!(
                 "head_grid {} must divide the deconvolution output size {out}",
                 self.head_grid
             ));
         }
-        if !(self.lr > 0.0 && self.lr.is_finite())
-            || !(self.lr_factor > 0.0 && self.lr_factor.is_finite())
-        {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !(positive(self.lr) && positive(self.lr_factor)) {
             return bad("lr and lr_factor must be positive".into());
         }
         if !(self.bn_momentum > 0.0 && self.bn_momentum <= 1.0) {

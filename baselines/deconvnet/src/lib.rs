@@ -57,6 +57,9 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use store::{mix, read_tensors, write_tensors, Fnv};
+
+/// A training sequence with its frames' JPEG bytes (`.1[i]` = frame i + 1).
+pub type TrainingSequence = (SequenceData, Vec<Vec<u8>>);
 use you2me_baselines::{MethodError, ModelCard};
 use you2me_core::format::{ImageStream, SequenceData};
 use you2me_core::{Capture, Pose};
@@ -692,7 +695,7 @@ pub fn train_model(
     if train.is_empty() {
         return Err(DeconvError::NoTrainingData);
     }
-    let mut by_capture: BTreeMap<Capture, Vec<&(SequenceData, Vec<Vec<u8>>)>> = BTreeMap::new();
+    let mut by_capture: BTreeMap<Capture, Vec<&TrainingSequence>> = BTreeMap::new();
     for item in train {
         by_capture
             .entry(item.0.meta.capture)

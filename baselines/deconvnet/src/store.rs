@@ -15,9 +15,10 @@ pub fn write_tensors(
     Ok(you2me_core::atomic::write_bytes(path, &bytes)?)
 }
 
-pub fn read_tensors(
-    path: &Path,
-) -> Result<(BTreeMap<String, Tensor>, HashMap<String, String>), DeconvError> {
+/// Named tensors and the string metadata of a safetensors file.
+pub type TensorFile = (BTreeMap<String, Tensor>, HashMap<String, String>);
+
+pub fn read_tensors(path: &Path) -> Result<TensorFile, DeconvError> {
     let bytes = std::fs::read(path).map_err(|e| DeconvError::io(path, e))?;
     let bad = |e: String| DeconvError::artifact(path, format!("not a valid safetensors file: {e}"));
     let (_, header) =

@@ -23,6 +23,7 @@ const ROUND: f32 = 12_582_912.0;
 pub fn exp(x: f32) -> f32 {
     // max/min rather than clamp, and k's integer read from the rounding sum's bits rather
     // than by a cast, so that the loops calling this vectorise.
+    #[allow(clippy::manual_clamp)] // clamp keeps NaN and does not vectorise here
     let x = x.max(-87.0).min(88.0);
     let biased = x * LOG2E + ROUND;
     let k = biased - ROUND;

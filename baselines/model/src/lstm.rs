@@ -262,12 +262,7 @@ const ITEMS_PER_PART: usize = if cfg!(test) { 2 } else { 16 };
 
 /// Each part's rows of every frame: `rows` [T*B, cols] time-major, split into one list per
 /// part of T slices of `len` rows (the parts of a frame are contiguous).
-fn parts_of<'a>(
-    rows: &'a mut [f32],
-    t: usize,
-    b: usize,
-    cols: usize,
-) -> Vec<(usize, Vec<&'a mut [f32]>)> {
+fn parts_of(rows: &mut [f32], t: usize, b: usize, cols: usize) -> Vec<(usize, Vec<&mut [f32]>)> {
     let starts: Vec<usize> = (0..b).step_by(ITEMS_PER_PART).collect();
     let mut parts: Vec<(usize, Vec<&mut [f32]>)> =
         starts.iter().map(|&s| (s, Vec::with_capacity(t))).collect();

@@ -506,7 +506,7 @@ impl Viterbi {
             .push_back(cand.iter().map(|e| (e.1, e.2)).collect());
         self.frames += 1;
         self.longest = self.longest.max(self.back.len());
-        if self.frames % SETTLE_EVERY == 0 || self.back.len() >= self.max_unsettled {
+        if self.frames.is_multiple_of(SETTLE_EVERY) || self.back.len() >= self.max_unsettled {
             self.settle(sequence)?;
         }
         if self.back.len() >= self.max_unsettled {

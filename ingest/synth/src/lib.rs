@@ -284,11 +284,11 @@ pub fn generate_with_noise(
 ) -> Result<SynthSummary, SynthError> {
     validate(out, cfg)?;
     let rates = [noise.miss_rate, noise.drop_rate, noise.spurious_rate];
-    if !rates
+    let rates_ok = rates
         .iter()
-        .all(|r| r.is_finite() && (0.0..=1.0).contains(r))
-        || !(noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0)
-    {
+        .all(|r| r.is_finite() && (0.0..=1.0).contains(r));
+    let sigma_ok = noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0;
+    if !(rates_ok && sigma_ok) {
         return Err(SynthError::Config {
             path: out.to_path_buf(),
             message: "detector noise rates must be within 0..=1".into(),

@@ -38,7 +38,7 @@ pub struct KinectSensor {
 }
 
 impl KinectSensor {
-    pub fn to_sensor(&self, p: [f64; 3]) -> [f64; 3] {
+    pub fn to_sensor(self, p: [f64; 3]) -> [f64; 3] {
         let d = V3::new(p[0], p[1], p[2])
             - V3::new(
                 self.position_world_m[0],

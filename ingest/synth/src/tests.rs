@@ -262,8 +262,8 @@ fn nn_vs_mean(train: &[Sample], test: &[Sample], k: usize) -> (f64, f64) {
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut yp = [0.0; 12];
         for &(_, i) in &near[..k] {
-            for c in 0..12 {
-                yp[c] += train[i].1[c] / k as f64;
+            for (y, v) in yp.iter_mut().zip(&train[i].1) {
+                *y += v / k as f64;
             }
         }
         for c in 0..12 {

@@ -87,8 +87,11 @@ pub fn h3x3_text(h: &Matrix3<f64>) -> String {
     s
 }
 
+/// A Panoptic body: its id, its 19 joints in cm and their confidences.
+pub type PanopticBody = (i64, [[f64; 3]; 19], [f64; 19]);
+
 /// One Panoptic `body3DScene` JSON: bodies as (id, joints in cm, confidences).
-pub fn panoptic_json(univ_ms: f64, bodies: &[(i64, [[f64; 3]; 19], [f64; 19])]) -> String {
+pub fn panoptic_json(univ_ms: f64, bodies: &[PanopticBody]) -> String {
     let mut s = format!(
         "{{\"version\":0.7,\"univTime\":{univ_ms:.3},\"fpsType\":\"hd_29_97\",\"bodies\":["
     );
