@@ -35,3 +35,13 @@ impl Fnv {
         self.0
     }
 }
+
+/// The seed of one named random stream of a run: `seed`, the stream's `tag` and an `extra`
+/// number (an epoch, a capture) hashed together, so streams never share draws.
+pub fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
+    let mut h = Fnv::default();
+    h.u64(seed);
+    h.str(tag);
+    h.u64(extra);
+    h.finish()
+}

@@ -113,6 +113,18 @@ impl DeconvError {
     }
 }
 
+impl From<you2me_nn::NnError> for DeconvError {
+    fn from(e: you2me_nn::NnError) -> Self {
+        use you2me_nn::NnError;
+        match e {
+            NnError::Io { path, source } => DeconvError::Io { path, source },
+            NnError::Artifact { path, message } => DeconvError::Artifact { path, message },
+            NnError::Tensor { context, source } => DeconvError::Tensor { context, source },
+            NnError::Core(c) => DeconvError::Core(c),
+        }
+    }
+}
+
 /// Attach a context to a candle error (`.ctx("forward")?`).
 pub(crate) trait TensorCtx<T> {
     fn ctx(self, context: &str) -> Result<T, DeconvError>;

@@ -63,7 +63,7 @@ pub type TrainingSequence = (SequenceData, Vec<Vec<u8>>);
 use you2me_baselines::{MethodError, ModelCard};
 use you2me_core::format::{ImageStream, SequenceData};
 use you2me_core::{Capture, Pose};
-use you2me_model::optim::{Adam, AdamSettings};
+use you2me_nn::{Adam, AdamSettings};
 
 /// The method name in model cards.
 pub const METHOD: &str = "deconvnet";
@@ -77,7 +77,7 @@ const ADAM: AdamSettings = AdamSettings {
     clip_grad_norm: 0.0,
 };
 
-fn optimiser_error(e: you2me_model::ModelError) -> DeconvError {
+fn optimiser_error(e: you2me_nn::NnError) -> DeconvError {
     DeconvError::Tensor {
         context: "optimiser".into(),
         source: candle_core::Error::Msg(e.to_string()),

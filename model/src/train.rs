@@ -23,7 +23,6 @@ use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
 use crate::head::Targets;
 use crate::net::{Batch, Head, Net, NetShape};
-use crate::optim::{Adam, AdamSettings};
 use crate::store::{read_tensors, write_tensors, Fnv};
 use candle_core::{DType, Device, Tensor};
 use rand::seq::SliceRandom;
@@ -34,7 +33,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+use you2me_core::fingerprint::mix;
 use you2me_core::Capture;
+use you2me_nn::{Adam, AdamSettings};
 
 const CKPT_FORMAT: &str = "you2me-model-checkpoint-1";
 
@@ -149,12 +150,14 @@ fn fingerprint(job: &Job) -> u64 {
     h.finish()
 }
 
-fn mix(seed: u64, tag: &str, extra: u64) -> u64 {
-    let mut h = Fnv::default();
-    h.u64(seed);
-    h.str(tag);
-    h.u64(extra);
-    h.finish()
+/// The optimiser's constants of a configuration.
+fn adam_settings(cfg: &Config) -> AdamSettings {
+    AdamSettings {
+        beta1: cfg.adam_beta1,
+        beta2: cfg.adam_beta2,
+        eps: cfg.adam_eps,
+        clip_grad_norm: cfg.clip_grad_norm,
+    }
 }
 
 /// Assemble the windows `idx` into one batch. `rng` draws the frames whose previous-frame
@@ -349,7 +352,7 @@ fn save_checkpoint(job: &Job, fp: u64, r: &Resumed) -> Result<(), ModelError> {
         "loss_per_epoch".to_string(),
         serde_json::to_string(&r.losses).unwrap_or_default(),
     );
-    write_tensors(&job.checkpoint, &tensors, meta)
+    Ok(write_tensors(&job.checkpoint, &tensors, meta)?)
 }
 
 /// A network ready to train: restored from its checkpoint or freshly initialised.
@@ -473,7 +476,7 @@ pub fn train_net(
                 ));
             }
             let grads = loss.backward().ctx("backward pass")?;
-            state.adam.step(&grads, lr, &AdamSettings::of(cfg))?;
+            state.adam.step(&grads, lr, &adam_settings(cfg))?;
             if let Some(bn) = bn {
                 state.net.update_bn(&bn, cfg.bn_momentum);
             }

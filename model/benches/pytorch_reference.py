@@ -6,7 +6,7 @@ Embedding(K, E) of the previous cluster; a 2-layer LSTM (D = 512); a linear laye
 cross-entropy; Adam at 1e-3 with the global gradient norm clipped to 5. Upper (K = 700) and
 lower (K = 100) networks, one batch of B x W = 32 x 512 frames each, as the Rust bench times.
 
-    python3 baselines/model/benches/pytorch_reference.py [--threads N] [--steps S]
+    python3 model/benches/pytorch_reference.py [--threads N] [--steps S]
 
 Prints training frames/s through both networks (B*W / (t_upper + t_lower), the median step
 after one warm-up step) and inference frames/s of both networks decoding frame by frame with

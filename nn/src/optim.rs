@@ -1,9 +1,8 @@
-//! Adam on plain vectors, shared by the networks of this crate and by DeconvNet: the
-//! parameters' master copies live here and are written into the candle variables after each
-//! step, and the moments are plain vectors so checkpoints can save them.
+//! Adam on plain vectors, shared by the You2Me model and DeconvNet: the parameters' master
+//! copies live here and are written into the candle variables after each step, and the
+//! moments are plain vectors so checkpoints can save them.
 
-use crate::config::Config;
-use crate::error::{ModelError, TensorCtx};
+use crate::error::{NnError, TensorCtx};
 use candle_core::{backprop::GradStore, Device, Tensor, Var};
 
 /// The optimiser's constants.
@@ -14,17 +13,6 @@ pub struct AdamSettings {
     pub eps: f64,
     /// Clip the global gradient norm to this value (0 = no clipping).
     pub clip_grad_norm: f64,
-}
-
-impl AdamSettings {
-    pub fn of(cfg: &Config) -> AdamSettings {
-        AdamSettings {
-            beta1: cfg.adam_beta1,
-            beta2: cfg.adam_beta2,
-            eps: cfg.adam_eps,
-            clip_grad_norm: cfg.clip_grad_norm,
-        }
-    }
 }
 
 /// Adam on plain vectors: the parameters' master copies live here and are written into the
@@ -40,7 +28,7 @@ pub struct Adam {
 }
 
 impl Adam {
-    pub fn new(vars: Vec<Var>) -> Result<Adam, ModelError> {
+    pub fn new(vars: Vec<Var>) -> Result<Adam, NnError> {
         let ctx = "optimiser state";
         let mut params = Vec::new();
         let mut shapes = Vec::new();
@@ -67,12 +55,7 @@ impl Adam {
     }
 
     /// One update; returns the gradient norm before clipping.
-    pub fn step(
-        &mut self,
-        grads: &GradStore,
-        lr: f64,
-        cfg: &AdamSettings,
-    ) -> Result<f64, ModelError> {
+    pub fn step(&mut self, grads: &GradStore, lr: f64, cfg: &AdamSettings) -> Result<f64, NnError> {
         let ctx = "optimiser step";
         let mut gs: Vec<Option<Vec<f32>>> = Vec::with_capacity(self.vars.len());
         for v in &self.vars {
@@ -88,7 +71,7 @@ impl Adam {
             .sum();
         let norm = sq.sqrt();
         if !norm.is_finite() {
-            return Err(ModelError::Tensor {
+            return Err(NnError::Tensor {
                 context: ctx.into(),
                 source: candle_core::Error::Msg(
                     "the gradient is not finite (training diverged); lower `lr`".into(),
@@ -123,7 +106,7 @@ impl Adam {
         Ok(norm)
     }
 
-    pub fn moments(&self, i: usize) -> Result<(Tensor, Tensor), ModelError> {
+    pub fn moments(&self, i: usize) -> Result<(Tensor, Tensor), NnError> {
         let s = self.shapes[i].as_slice();
         Ok((
             Tensor::from_slice(&self.m[i], s, &Device::Cpu).ctx("saving optimiser state")?,

@@ -97,6 +97,18 @@ impl ModelError {
     }
 }
 
+impl From<you2me_nn::NnError> for ModelError {
+    fn from(e: you2me_nn::NnError) -> Self {
+        use you2me_nn::NnError;
+        match e {
+            NnError::Io { path, source } => ModelError::Io { path, source },
+            NnError::Artifact { path, message } => ModelError::Artifact { path, message },
+            NnError::Tensor { context, source } => ModelError::Tensor { context, source },
+            NnError::Core(c) => ModelError::Core(c),
+        }
+    }
+}
+
 /// Attach a context to a candle error (`.ctx("forward of upper")?`).
 pub(crate) trait TensorCtx<T> {
     fn ctx(self, context: &str) -> Result<T, ModelError>;

@@ -69,7 +69,6 @@ mod kernels;
 pub mod lift;
 mod lstm;
 pub mod net;
-pub mod optim;
 pub mod quant;
 mod store;
 pub mod synthetic;

@@ -12,7 +12,7 @@
 //!   after a warm-up). `small` runs three epochs over ~3000 frames.
 //!
 //! The floor for training is the same step in PyTorch on the same CPU:
-//! `python3 baselines/model/benches/pytorch_reference.py` (needs `pip install torch`). When
+//! `python3 model/benches/pytorch_reference.py` (needs `pip install torch`). When
 //! `python3` can import torch, the paper preset and the script run interleaved,
 //! `YOU2ME_BENCH_PAIRS` (default 5) pairs, and the bench prints the median ratio, its range
 //! and the hypervisor's steal during those runs.
