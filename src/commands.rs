@@ -3,7 +3,6 @@
 
 use crate::cli::*;
 use anyhow::{anyhow, Context};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 
 /// Why a command failed: bad usage (exit 2) or a failed run (exit 1).
@@ -35,16 +34,7 @@ pub fn run(cli: Cli) -> CmdResult {
     }
 }
 
-pub fn progress_bar(total: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(total);
-    pb.set_style(
-        ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    pb.set_prefix(what.to_string());
-    pb
-}
+pub use you2me_runner::progress::progress_bar;
 
 pub fn parse_captures(s: &str) -> Result<Vec<you2me_core::Capture>, Failure> {
     let mut out = Vec::new();

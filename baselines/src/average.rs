@@ -7,7 +7,7 @@ use crate::{finite_pose, CapturePart};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, Pose};
+use you2me_core::{Capture, JointSet, MethodId, Pose};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Posture {
@@ -18,8 +18,8 @@ pub enum Posture {
 impl Posture {
     pub fn method(self) -> &'static str {
         match self {
-            Posture::Stand => "stand",
-            Posture::Sit => "sit",
+            Posture::Stand => MethodId::Stand.name(),
+            Posture::Sit => MethodId::Sit.name(),
         }
     }
 }

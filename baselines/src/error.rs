@@ -6,7 +6,7 @@ use you2me_core::{Capture, CoreError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum MethodError {
-    #[error("unknown method {0:?}; the baselines are stand, sit, motiongraph and motiongraph2")]
+    #[error("unknown method {0:?}; the baselines are {methods}", methods = crate::BASELINES.join(", "))]
     UnknownMethod(String),
     #[error("{path}: {source}")]
     Io {

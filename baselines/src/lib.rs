@@ -46,7 +46,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, MethodId, Pose};
 
 /// A trained method: predicts the wearer's person-centric poses for a whole sequence (same
 /// length as the sequence, joints of `seq.joint_set()`).
@@ -102,7 +102,12 @@ pub struct ModelCard {
 }
 
 /// The methods [`train_baseline`] knows.
-pub const BASELINES: [&str; 4] = ["stand", "sit", "motiongraph", "motiongraph2"];
+pub const BASELINES: [&str; 4] = [
+    MethodId::Stand.name(),
+    MethodId::Sit.name(),
+    MethodId::MotionGraph.name(),
+    MethodId::MotionGraph2.name(),
+];
 /// File name of the card in a model folder.
 pub const MODEL_CARD_FILE: &str = "model.json";
 
@@ -131,11 +136,11 @@ enum Kind {
 }
 
 fn kind(method: &str) -> Option<Kind> {
-    match method {
-        "stand" => Some(Kind::Average(Posture::Stand)),
-        "sit" => Some(Kind::Average(Posture::Sit)),
-        "motiongraph" => Some(Kind::Graph(Quantisation::Full)),
-        "motiongraph2" => Some(Kind::Graph(Quantisation::Split)),
+    match MethodId::parse(method)? {
+        MethodId::Stand => Some(Kind::Average(Posture::Stand)),
+        MethodId::Sit => Some(Kind::Average(Posture::Sit)),
+        MethodId::MotionGraph => Some(Kind::Graph(Quantisation::Full)),
+        MethodId::MotionGraph2 => Some(Kind::Graph(Quantisation::Split)),
         _ => None,
     }
 }

@@ -46,7 +46,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, Pose};
+use you2me_core::{Capture, JointSet, MethodId, Pose};
 
 mod decode;
 
@@ -71,8 +71,8 @@ pub enum Quantisation {
 impl Quantisation {
     pub fn method(self) -> &'static str {
         match self {
-            Quantisation::Full => "motiongraph",
-            Quantisation::Split => "motiongraph2",
+            Quantisation::Full => MethodId::MotionGraph.name(),
+            Quantisation::Split => MethodId::MotionGraph2.name(),
         }
     }
 }

@@ -17,6 +17,11 @@ use crate::sequence::Capture;
 use crate::skeleton::{kinect, panoptic, shoulder_width, Pose};
 use serde::{Deserialize, Serialize};
 
+/// The shoulder width, in cm, that every centimetre error is reported at: both protocols
+/// rescale poses to it (the original script's `30 / width`), and a person-centric unit (one
+/// shoulder width) is this many cm.
+pub const REFERENCE_SHOULDER_CM: f64 = 30.0;
+
 /// A similarity transform from released coordinates to the person-centric frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BodyFrame {

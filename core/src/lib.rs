@@ -3,8 +3,9 @@
 //! Everything that more than one stage of the pipeline must agree on lives here and nowhere
 //! else: the joint sets and their upper/lower split ([`skeleton`]), the paper's person-centric
 //! frame ([`frame`]), sequence names and activities ([`sequence`]), the MCAP layout that ingest
-//! writes and every later stage reads ([`format`]), the manifest ([`manifest`]) and the
-//! crash-safe file writes ([`atomic`]). The crate has no knowledge of any method or metric.
+//! writes and every later stage reads ([`format`]), the manifest ([`manifest`]), the
+//! methods' names ([`method`]) and the crash-safe file writes ([`atomic`]). The crate knows
+//! methods by name only, and no metric.
 
 pub mod atomic;
 pub mod bench;
@@ -13,10 +14,12 @@ pub mod fingerprint;
 pub mod format;
 pub mod frame;
 pub mod manifest;
+pub mod method;
 pub mod sequence;
 pub mod skeleton;
 
 pub use error::{CoreError, Result};
+pub use method::{Family, MethodId};
 pub use sequence::{Activity, Capture};
 pub use skeleton::{JointSet, Pose};
 

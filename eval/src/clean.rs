@@ -31,6 +31,7 @@
 use crate::geometry::{dist, is_finite, norm, procrustes_mean_error, sub, Centre};
 use crate::score::SequenceScore;
 use crate::PredictionFrame;
+use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::frame::{median, BodyFrame};
 use you2me_core::skeleton::{kinect, panoptic, shoulder_width};
 use you2me_core::{Capture, Pose};
@@ -182,7 +183,7 @@ impl ShoulderWidths {
 
     /// 30 / the median width.
     pub(crate) fn scale(&self) -> f64 {
-        30.0 / median(self.widths.iter().copied())
+        REFERENCE_SHOULDER_CM / median(self.widths.iter().copied())
     }
 
     /// The released size of a person-centric pose under the `you2me` protocol: the wearer's
@@ -253,7 +254,7 @@ impl Scorer {
             return Err(format!(
                 "the clean protocol scales by the median ground-truth shoulder width, which is {} \
                  (no frame has valid, distinct shoulders)",
-                30.0 / k_scale
+                REFERENCE_SHOULDER_CM / k_scale
             ));
         }
         if let Some(f) = fallback {

@@ -8,6 +8,7 @@
 
 use crate::geometry::{dist, Centre};
 use crate::score::SequenceScore;
+use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::skeleton::{kinect, panoptic};
 use you2me_core::Capture;
 
@@ -184,7 +185,7 @@ impl Scorer {
     /// r = 30 / |ShoulderRight - ShoulderLeft| of the last *predicted* frame, raw; `Err(why)`
     /// when that frame has no usable shoulders.
     pub(crate) fn scale(&self) -> Result<f64, String> {
-        let r = 30.0 / self.last_width;
+        let r = REFERENCE_SHOULDER_CM / self.last_width;
         if !r.is_finite() || r <= 0.0 {
             return Err(format!(
                 "frame {}: the you2me protocol takes its scale from the shoulders of the last predicted \

@@ -7,7 +7,7 @@ use you2me_core::{Capture, CoreError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    #[error("unknown method {0:?}; the You2Me methods are ours, ours-no-ot, ours-no-xt, ours-no-both, ours-single and ours-regression")]
+    #[error("unknown method {0:?}; the You2Me methods are {methods}", methods = crate::METHODS.join(", "))]
     UnknownMethod(String),
     #[error("invalid config for {method}: {message}")]
     Config { method: String, message: String },

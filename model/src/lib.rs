@@ -94,16 +94,16 @@ use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 use you2me_baselines::{Method, MethodError, ModelCard, MODEL_CARD_FILE};
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, Pose};
+use you2me_core::{Capture, JointSet, MethodId, Pose};
 
 /// The method names this crate trains.
 pub const METHODS: &[&str] = &[
-    "ours",
-    "ours-no-ot",
-    "ours-no-xt",
-    "ours-no-both",
-    "ours-single",
-    "ours-regression",
+    MethodId::Ours.name(),
+    MethodId::OursNoOt.name(),
+    MethodId::OursNoXt.name(),
+    MethodId::OursNoBoth.name(),
+    MethodId::OursSingle.name(),
+    MethodId::OursRegression.name(),
 ];
 
 const PART_FORMAT: u32 = 1;
@@ -142,13 +142,13 @@ impl Variant {
                 output,
             })
         };
-        match method {
-            "ours" => v(true, true, Output::Split),
-            "ours-no-ot" => v(false, true, Output::Split),
-            "ours-no-xt" => v(true, false, Output::Split),
-            "ours-no-both" => v(false, false, Output::Split),
-            "ours-single" => v(true, true, Output::Single),
-            "ours-regression" => v(true, true, Output::Regression),
+        match MethodId::parse(method)? {
+            MethodId::Ours => v(true, true, Output::Split),
+            MethodId::OursNoOt => v(false, true, Output::Split),
+            MethodId::OursNoXt => v(true, false, Output::Split),
+            MethodId::OursNoBoth => v(false, false, Output::Split),
+            MethodId::OursSingle => v(true, true, Output::Single),
+            MethodId::OursRegression => v(true, true, Output::Regression),
             _ => None,
         }
     }

@@ -13,7 +13,7 @@ use you2me_baselines::kmeans::kmeans_flat;
 use you2me_core::Pose;
 
 /// Centimetres per person-centric unit (one shoulder width = 30 cm, as the paper scores).
-pub const CM_PER_UNIT: f64 = 30.0;
+pub const CM_PER_UNIT: f64 = you2me_core::frame::REFERENCE_SHOULDER_CM;
 
 /// How well a codebook represents its training frames.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

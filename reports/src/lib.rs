@@ -32,7 +32,7 @@ pub use compare::{
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use you2me_core::{Capture, JointSet, Pose};
+use you2me_core::{Capture, JointSet, MethodId, Pose};
 pub use you2me_eval::Metrics;
 
 /// The results folders a report is made of.
@@ -201,21 +201,21 @@ pub fn load_extras(dirs: &[PathBuf]) -> Result<Extras, ReportError> {
 /// Rank of a method in every table and legend: the paper's Table 1 order first, then the
 /// remaining names alphabetically.
 pub(crate) fn method_rank(method: &str) -> (usize, String) {
-    const ORDER: [&str; 9] = [
-        "stand",
-        "sit",
-        "motiongraph",
-        "motiongraph2",
-        "deconvnet",
-        "ours",
-        "ours-no-ot",
-        "ours-regression",
-        "external",
+    const ORDER: [MethodId; 9] = [
+        MethodId::Stand,
+        MethodId::Sit,
+        MethodId::MotionGraph,
+        MethodId::MotionGraph2,
+        MethodId::DeconvNet,
+        MethodId::Ours,
+        MethodId::OursNoOt,
+        MethodId::OursRegression,
+        MethodId::External,
     ];
     (
         ORDER
             .iter()
-            .position(|m| *m == method)
+            .position(|m| m.name() == method)
             .unwrap_or(ORDER.len()),
         method.to_string(),
     )

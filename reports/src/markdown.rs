@@ -6,6 +6,7 @@ use crate::{method_rank, Extras, Metrics, ReportError};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::Path;
+use you2me_core::MethodId;
 use you2me_core::{Activity, Capture};
 use you2me_eval::{paired_test, GroupMetrics, Interval, Part};
 
@@ -617,7 +618,10 @@ fn protocol_section(
         .iter()
         .filter(|e| paper::ABLATIONS.contains(&e.m.method.as_str()))
         .collect();
-    if ablations.iter().all(|e| e.m.method == "ours") {
+    if ablations
+        .iter()
+        .all(|e| e.m.method == MethodId::Ours.name())
+    {
         let _ = writeln!(
             text,
             "No ablation results ({}) in this protocol.\n",
@@ -660,7 +664,7 @@ fn protocol_section(
                 Some(title) => format!("{title} (`{key}`)"),
                 None => format!("`{key}`"),
             };
-            if e.m.method != "ours" {
+            if e.m.method != MethodId::Ours.name() {
                 let _ = write!(label, ", {}", e.m.method);
             }
             if let Some(n) = e.label.rfind(" #") {
@@ -669,7 +673,7 @@ fn protocol_section(
             let mut row = vec![label];
             row.extend(summary_cells(e));
             // The paper's Table 3 is of the `ours` model only.
-            let paper_row = if e.m.method == "ours" {
+            let paper_row = if e.m.method == MethodId::Ours.name() {
                 paper::ot_source_row(&key)
             } else {
                 None
@@ -1022,7 +1026,10 @@ fn per_activity(
 /// Paired bootstrap tests of `ours` (default o_t) against every other entry of the protocol.
 fn paired(es: &[Entry], text: &mut String) {
     text.push_str("### Paired tests: `ours` against each method\n\n");
-    let Some(ours) = es.iter().find(|e| e.m.method == "ours" && e.is_default()) else {
+    let Some(ours) = es
+        .iter()
+        .find(|e| e.m.method == MethodId::Ours.name() && e.is_default())
+    else {
         text.push_str(
             "No `ours` results with the default o_t in this protocol, so no paired tests.\n\n",
         );

@@ -5,6 +5,8 @@
 //! this benchmark's numbers. Sources: main-paper Tables 1, 2 and 3, and the supplementary
 //! quantisation, per-joint and per-activity tables (`reference/you2me-paper.tex`).
 
+use you2me_core::MethodId;
+
 /// Upper / lower ("Bot") / all error in cm of one capture.
 pub type Triple = [f64; 3];
 
@@ -32,29 +34,29 @@ const fn row(kinect: Triple, panoptic: Triple, source: &'static str) -> PaperRow
 /// Table 1 and, for methods it lacks, the row the paper reports elsewhere (Table 2 for the
 /// ablations, the supplementary quantisation table for `Single` and `MotionGraph2`).
 pub fn summary_row(method: &str) -> Option<PaperRow> {
-    Some(match method {
-        "ours" => row([15.3, 12.9, 14.3], [6.5, 12.0, 8.6], TABLE1),
-        "ours-no-ot" => row([19.4, 15.6, 18.0], [11.2, 15.4, 12.8], TABLE1),
-        "motiongraph" => row([24.4, 15.7, 21.2], [11.9, 20.7, 15.2], TABLE1),
-        "deconvnet" => row([26.0, 20.3, 23.3], [18.3, 21.2, 19.4], TABLE1),
-        "stand" => row([27.8, 23.1, 25.4], [10.6, 18.5, 13.5], TABLE1),
-        "sit" => row([21.8, 43.3, 28.5], [17.3, 28.9, 21.6], TABLE1),
-        "ours-regression" => row([22.9, 20.0, 20.9], [12.3, 16.8, 14.6], TABLE1),
-        "ours-no-xt" => row([16.1, 13.8, 15.3], [7.0, 13.3, 9.4], TABLE2),
-        "ours-no-both" => row([20.0, 16.9, 18.8], [10.2, 15.3, 12.1], TABLE2),
-        "ours-single" => row([17.0, 14.9, 15.5], [10.2, 14.7, 11.9], SUPP_QUANT),
-        "motiongraph2" => row([27.4, 14.8, 22.9], [13.9, 22.0, 16.9], SUPP_QUANT),
+    Some(match MethodId::parse(method)? {
+        MethodId::Ours => row([15.3, 12.9, 14.3], [6.5, 12.0, 8.6], TABLE1),
+        MethodId::OursNoOt => row([19.4, 15.6, 18.0], [11.2, 15.4, 12.8], TABLE1),
+        MethodId::MotionGraph => row([24.4, 15.7, 21.2], [11.9, 20.7, 15.2], TABLE1),
+        MethodId::DeconvNet => row([26.0, 20.3, 23.3], [18.3, 21.2, 19.4], TABLE1),
+        MethodId::Stand => row([27.8, 23.1, 25.4], [10.6, 18.5, 13.5], TABLE1),
+        MethodId::Sit => row([21.8, 43.3, 28.5], [17.3, 28.9, 21.6], TABLE1),
+        MethodId::OursRegression => row([22.9, 20.0, 20.9], [12.3, 16.8, 14.6], TABLE1),
+        MethodId::OursNoXt => row([16.1, 13.8, 15.3], [7.0, 13.3, 9.4], TABLE2),
+        MethodId::OursNoBoth => row([20.0, 16.9, 18.8], [10.2, 15.3, 12.1], TABLE2),
+        MethodId::OursSingle => row([17.0, 14.9, 15.5], [10.2, 14.7, 11.9], SUPP_QUANT),
+        MethodId::MotionGraph2 => row([27.4, 14.8, 22.9], [13.9, 22.0, 16.9], SUPP_QUANT),
         _ => return None,
     })
 }
 
 /// The methods of the ablation table (Table 2 plus the supplementary `Single`), in order.
 pub const ABLATIONS: [&str; 5] = [
-    "ours",
-    "ours-no-ot",
-    "ours-no-xt",
-    "ours-no-both",
-    "ours-single",
+    MethodId::Ours.name(),
+    MethodId::OursNoOt.name(),
+    MethodId::OursNoXt.name(),
+    MethodId::OursNoBoth.name(),
+    MethodId::OursSingle.name(),
 ];
 
 /// The o_t sources of Table 3, in the paper's order, as canonical keys.
@@ -145,8 +147,8 @@ pub const JOINT_GROUPS: [JointGroup; 6] = [
 
 /// Supplementary per-joint table: (Kinect, Panoptic) per group of [`JOINT_GROUPS`].
 pub fn joint_group_row(method: &str) -> Option<[(f64, f64); 6]> {
-    Some(match method {
-        "ours" => [
+    Some(match MethodId::parse(method)? {
+        MethodId::Ours => [
             (4.1, 3.0),
             (8.5, 6.6),
             (15.9, 9.0),
@@ -154,7 +156,7 @@ pub fn joint_group_row(method: &str) -> Option<[(f64, f64); 6]> {
             (10.1, 9.3),
             (16.6, 15.2),
         ],
-        "ours-no-ot" => [
+        MethodId::OursNoOt => [
             (4.6, 3.9),
             (13.6, 13.7),
             (28.1, 18.3),
@@ -162,7 +164,7 @@ pub fn joint_group_row(method: &str) -> Option<[(f64, f64); 6]> {
             (13.5, 13.3),
             (20.7, 21.3),
         ],
-        "motiongraph" => [
+        MethodId::MotionGraph => [
             (5.6, 5.1),
             (15.2, 10.6),
             (28.5, 18.6),
@@ -177,18 +179,18 @@ pub fn joint_group_row(method: &str) -> Option<[(f64, f64); 6]> {
 /// Supplementary per-activity table: upper / lower / all for Kinect and Panoptic.
 pub fn activity_row(method: &str, activity: &str) -> Option<PaperRow> {
     const S: &str = "supp. per-activity table";
-    Some(match (method, activity) {
-        ("ours", "conversation") => row([14.8, 14.2, 14.4], [6.0, 12.9, 8.3], S),
-        ("ours", "hand_games") => row([15.6, 12.3, 14.3], [6.5, 12.2, 8.3], S),
-        ("ours", "throw_catch") => row([10.4, 7.5, 9.2], [5.1, 7.1, 5.7], S),
-        ("ours", "sports") => row([13.5, 20.9, 15.7], [9.8, 19.2, 12.9], S),
-        ("ours-no-ot", "conversation") => row([22.4, 18.2, 20.8], [12.5, 17.0, 13.8], S),
-        ("ours-no-ot", "hand_games") => row([21.7, 13.7, 18.8], [12.2, 16.4, 13.4], S),
-        ("ours-no-ot", "throw_catch") => row([15.2, 9.8, 13.2], [9.5, 10.6, 9.7], S),
-        ("ours-no-ot", "sports") => row([14.9, 22.2, 17.1], [12.8, 20.5, 15.2], S),
+    Some(match (MethodId::parse(method)?, activity) {
+        (MethodId::Ours, "conversation") => row([14.8, 14.2, 14.4], [6.0, 12.9, 8.3], S),
+        (MethodId::Ours, "hand_games") => row([15.6, 12.3, 14.3], [6.5, 12.2, 8.3], S),
+        (MethodId::Ours, "throw_catch") => row([10.4, 7.5, 9.2], [5.1, 7.1, 5.7], S),
+        (MethodId::Ours, "sports") => row([13.5, 20.9, 15.7], [9.8, 19.2, 12.9], S),
+        (MethodId::OursNoOt, "conversation") => row([22.4, 18.2, 20.8], [12.5, 17.0, 13.8], S),
+        (MethodId::OursNoOt, "hand_games") => row([21.7, 13.7, 18.8], [12.2, 16.4, 13.4], S),
+        (MethodId::OursNoOt, "throw_catch") => row([15.2, 9.8, 13.2], [9.5, 10.6, 9.7], S),
+        (MethodId::OursNoOt, "sports") => row([14.9, 22.2, 17.1], [12.8, 20.5, 15.2], S),
         _ => return None,
     })
 }
 
 /// Methods with a column in the supplementary per-activity table.
-pub const ACTIVITY_METHODS: [&str; 2] = ["ours", "ours-no-ot"];
+pub const ACTIVITY_METHODS: [&str; 2] = [MethodId::Ours.name(), MethodId::OursNoOt.name()];

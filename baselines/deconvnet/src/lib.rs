@@ -62,11 +62,11 @@ use store::{mix, read_tensors, write_tensors, Fnv};
 pub type TrainingSequence = (SequenceData, Vec<Vec<u8>>);
 use you2me_baselines::{MethodError, ModelCard};
 use you2me_core::format::{ImageStream, SequenceData};
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, MethodId, Pose};
 use you2me_nn::{Adam, AdamSettings};
 
 /// The method name in model cards.
-pub const METHOD: &str = "deconvnet";
+pub const METHOD: &str = MethodId::DeconvNet.name();
 const MODEL_FORMAT: &str = "you2me-deconvnet-model-1";
 const CKPT_FORMAT: &str = "you2me-deconvnet-checkpoint-1";
 /// Adam's constants (no gradient clipping, as in Simple Baselines).

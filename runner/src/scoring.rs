@@ -1,0 +1,197 @@
+//! Scoring one sequence as a method's predictions arrive, block by block.
+
+use crate::error::{fail, RunError};
+use crate::figures::FigureData;
+use std::collections::VecDeque;
+use std::sync::Arc;
+use you2me_core::format::{SequenceData, SequenceMeta};
+use you2me_core::Pose;
+use you2me_eval::{ErrorSpill, PredictionFrame, Protocol, ScoredSequence, SequenceScorer};
+
+/// Predictions of a block of frames, in person-centric coordinates (every method here) or, for
+/// `external`, in the coordinates the user declared.
+pub(crate) struct BlockPrediction {
+    pub frame: PredictionFrame,
+    pub poses: Vec<Pose>,
+}
+
+impl BlockPrediction {
+    pub fn person_centric(poses: Vec<Pose>) -> Self {
+        BlockPrediction {
+            frame: PredictionFrame::PersonCentric,
+            poses,
+        }
+    }
+}
+
+/// What scoring and the figures need of a block of frames: the wearer's poses and how much of
+/// the interactee OpenPose saw. A block waits in this form while a stepper that looks ahead
+/// has not answered it, without the method's inputs (homographies, keypoints, scene).
+pub(crate) struct Truth {
+    pub first_frame: usize,
+    wearer_released: Vec<Pose>,
+    wearer_confidence: Option<Vec<Vec<f64>>>,
+    pub wearer_pc: Vec<Pose>,
+    /// The share of the interactee's keypoints detected, per frame.
+    pub visible: Vec<f64>,
+}
+
+impl Truth {
+    /// The block's truth; the figures' inputs (person-centric poses, visibility) only when
+    /// `figures` are drawn for this sequence.
+    pub fn of(block: SequenceData, figures: bool) -> Truth {
+        Truth {
+            first_frame: block.first_frame,
+            visible: if figures {
+                block
+                    .keypoints
+                    .iter()
+                    .map(|k| k.visible_fraction())
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            wearer_released: block.wearer_released,
+            wearer_confidence: block.wearer_confidence,
+            wearer_pc: if figures { block.wearer_pc } else { Vec::new() },
+        }
+    }
+
+    pub fn frames(&self) -> usize {
+        self.wearer_released.len()
+    }
+
+    /// The first `n` frames as a block of their own; `self` keeps the rest.
+    fn split_front(&mut self, n: usize) -> Truth {
+        let n = n.min(self.frames());
+        let rest = Truth {
+            first_frame: self.first_frame + n,
+            wearer_released: self.wearer_released.split_off(n),
+            wearer_confidence: self
+                .wearer_confidence
+                .as_mut()
+                .map(|c| c.split_off(n.min(c.len()))),
+            wearer_pc: self.wearer_pc.split_off(n.min(self.wearer_pc.len())),
+            visible: self.visible.split_off(n.min(self.visible.len())),
+        };
+        std::mem::replace(self, rest)
+    }
+}
+
+/// Scores one sequence under every protocol as its predictions arrive, block by block, and
+/// gathers the report's figure data when asked to.
+pub(crate) struct SequenceEval {
+    sequence: String,
+    scorers: Vec<SequenceScorer>,
+    pub figures: Option<FigureData>,
+}
+
+impl SequenceEval {
+    pub fn new(
+        meta: &SequenceMeta,
+        protocols: &[Protocol],
+        widths: &you2me_eval::ShoulderWidths,
+        fallback: Option<&Pose>,
+        spills: &[Arc<ErrorSpill>],
+        figures: Option<&str>,
+    ) -> Result<Self, RunError> {
+        let scorers = protocols
+            .iter()
+            .zip(spills)
+            .map(|(p, spill)| {
+                SequenceScorer::new(
+                    meta.capture,
+                    &meta.sequence,
+                    meta.activity,
+                    *p,
+                    widths,
+                    fallback.map(Vec::as_slice),
+                    Some(spill.clone()),
+                )
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(SequenceEval {
+            sequence: meta.sequence.clone(),
+            scorers,
+            figures: figures.map(|method| FigureData::new(meta, method)),
+        })
+    }
+
+    /// One block of the sequence with its predictions.
+    pub fn push(&mut self, block: &Truth, prediction: BlockPrediction) -> Result<(), RunError> {
+        let BlockPrediction { frame, poses } = prediction;
+        if poses.len() != block.frames() {
+            fail!(
+                "{}: the method predicted {} frames for {} (frames {}..)",
+                self.sequence,
+                poses.len(),
+                block.frames(),
+                block.first_frame + 1
+            );
+        }
+        for s in &mut self.scorers {
+            s.push(
+                &block.wearer_released,
+                block.wearer_confidence.as_deref(),
+                &poses,
+                frame,
+            )?;
+        }
+        match (&mut self.figures, frame) {
+            (Some(f), PredictionFrame::PersonCentric) => f.push(block, &poses),
+            // predictions in capture coordinates have no person-centric view to draw
+            (figures, PredictionFrame::Capture) => *figures = None,
+            (None, PredictionFrame::PersonCentric) => {}
+        }
+        Ok(())
+    }
+
+    /// Poses of the oldest frames not scored yet, as a stepper hands them out, scored against
+    /// the blocks `waiting` for them (a block answered in part keeps its other frames).
+    pub fn push_answers(
+        &mut self,
+        waiting: &mut VecDeque<Truth>,
+        mut poses: Vec<Pose>,
+    ) -> Result<(), RunError> {
+        loop {
+            let Some(front) = waiting.front_mut() else {
+                if poses.is_empty() {
+                    return Ok(());
+                }
+                fail!(
+                    "{}: the method predicted {} poses more than the sequence has frames",
+                    self.sequence,
+                    poses.len()
+                );
+            };
+            let n = poses.len().min(front.frames());
+            if n == 0 && front.frames() > 0 {
+                return Ok(());
+            }
+            let now: Vec<Pose> = poses.drain(..n).collect();
+            if n == front.frames() {
+                let Some(block) = waiting.pop_front() else {
+                    return Ok(());
+                };
+                self.push(&block, BlockPrediction::person_centric(now))?;
+            } else {
+                let answered = front.split_front(n);
+                self.push(&answered, BlockPrediction::person_centric(now))?;
+            }
+        }
+    }
+
+    pub fn finish(
+        self,
+        scored: &mut [Vec<ScoredSequence>],
+        extras: &mut you2me_reports::Extras,
+    ) -> Result<(), RunError> {
+        for (s, out) in self.scorers.into_iter().zip(scored.iter_mut()) {
+            out.push(s.finish()?);
+        }
+        if let Some(f) = self.figures {
+            f.finish(extras);
+        }
+        Ok(())
+    }
+}
