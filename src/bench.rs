@@ -6,6 +6,7 @@ use crate::cli::BenchArgs;
 use crate::commands::{run_synth, CmdResult};
 use std::time::Instant;
 use you2me_core::bench::{interleaved, median_spread, Steal};
+use you2me_core::MethodId;
 
 fn read_all(dir: &std::path::Path) -> u64 {
     let mut bytes = 0;
@@ -268,7 +269,15 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                 let ingest_kib = run_measured(&exe, &ingest, &log)?;
                 run_measured(
                     &exe,
-                    &["train", "--data", &d, "--method", "stand", "--split", "all"],
+                    &[
+                        "train",
+                        "--data",
+                        &d,
+                        "--method",
+                        MethodId::Stand.name(),
+                        "--split",
+                        "all",
+                    ],
                     &log,
                 )?;
                 let results = data.with_extension("results").to_string_lossy().to_string();
@@ -279,7 +288,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                         "--data",
                         &d,
                         "--method",
-                        "stand",
+                        MethodId::Stand.name(),
                         "--split",
                         "all",
                         "--protocol",
@@ -311,8 +320,17 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                     run_measured(
                         &exe,
                         &[
-                            "train", "--data", &d, "--method", "ours", "--split", "all",
-                            "--config", &cfg, "--out", &model,
+                            "train",
+                            "--data",
+                            &d,
+                            "--method",
+                            MethodId::Ours.name(),
+                            "--split",
+                            "all",
+                            "--config",
+                            &cfg,
+                            "--out",
+                            &model,
                         ],
                         &log,
                     )?;
@@ -323,7 +341,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                             "--data",
                             &d,
                             "--method",
-                            "ours",
+                            MethodId::Ours.name(),
                             "--model",
                             &model,
                             "--split",
@@ -352,7 +370,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                                 "--data",
                                 &d,
                                 "--method",
-                                "motiongraph",
+                                MethodId::MotionGraph.name(),
                                 "--split",
                                 "all",
                                 "--out",
@@ -368,7 +386,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                             "--data",
                             &d,
                             "--method",
-                            "motiongraph",
+                            MethodId::MotionGraph.name(),
                             "--model",
                             &graph,
                             "--split",
@@ -397,7 +415,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                                 "--data",
                                 &d,
                                 "--method",
-                                "deconvnet",
+                                MethodId::DeconvNet.name(),
                                 "--split",
                                 "all",
                                 "--config",
@@ -415,7 +433,7 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                             "--data",
                             &d,
                             "--method",
-                            "deconvnet",
+                            MethodId::DeconvNet.name(),
                             "--model",
                             &deconv,
                             "--split",

@@ -69,7 +69,15 @@ fn run(preset: &'static str) -> Result {
             start.elapsed().as_secs_f64()
         );
     };
-    let card = train("ours", &train_seqs, Some(&cfg), 1, &out, &record).expect("training");
+    let card = train(
+        you2me_core::MethodId::Ours.name(),
+        &train_seqs,
+        Some(&cfg),
+        1,
+        &out,
+        &record,
+    )
+    .expect("training");
     let total_s = start.elapsed().as_secs_f64();
     let stamps = stamps.into_inner().unwrap();
     let windows = card.parameters["captures"]["kinect"]["windows"]

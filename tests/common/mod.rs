@@ -83,3 +83,35 @@ pub fn tree(dir: &Path) -> Vec<PathBuf> {
     out.sort();
     out
 }
+
+pub fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap()
+}
+
+/// A small ingested dataset with two sequences per activity and capture.
+pub fn dataset(dir: &Path) -> std::path::PathBuf {
+    let release = dir.join("release");
+    run_ok(&[
+        "synth",
+        "--out",
+        release.to_str().unwrap(),
+        "--frames",
+        "150",
+        "--sequences-per-activity",
+        "2",
+        "--seed",
+        "7",
+    ]);
+    let data = dir.join("data");
+    run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--out",
+        data.to_str().unwrap(),
+        "--no-images",
+    ]);
+    data
+}
