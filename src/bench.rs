@@ -3,7 +3,8 @@
 //! floor interleaved over `--pairs` runs (`bench_pairs`).
 
 use crate::cli::BenchArgs;
-use crate::commands::{run_synth, CmdResult};
+use crate::commands::run_synth;
+use crate::failure::CmdResult;
 use std::time::Instant;
 use you2me_core::bench::{interleaved, median_spread, Steal};
 use you2me_core::MethodId;

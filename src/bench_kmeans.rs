@@ -6,7 +6,7 @@
 //! steal seen during the run.
 
 use crate::cli::KmeansBenchArgs;
-use crate::commands::{CmdResult, Failure};
+use crate::failure::{CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use std::path::Path;
 use std::time::Instant;

@@ -1,38 +1,11 @@
-//! One function per subcommand: parse flags into library options, call the library, print
-//! where the output went.
+//! synth, ingest, ingest-bag and inspect: flags parsed into library options, the library
+//! called, where the output went printed.
 
 use crate::cli::*;
 use anyhow::{anyhow, Context};
 use std::path::Path;
 
-/// Why a command failed: bad usage (exit 2) or a failed run (exit 1).
-pub enum Failure {
-    Usage(String),
-    Run(anyhow::Error),
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Self {
-        Failure::Run(e.into())
-    }
-}
-
-pub type CmdResult = Result<(), Failure>;
-
-pub fn run(cli: Cli) -> CmdResult {
-    match cli.command {
-        Command::Synth(a) => synth(a),
-        Command::Ingest(a) => ingest(a),
-        Command::IngestBag(a) => ingest_bag(a),
-        Command::Inspect(a) => inspect(a),
-        Command::Train(a) => crate::pipeline::train(a),
-        Command::Eval(a) => crate::pipeline::eval(a),
-        Command::Report(a) => crate::pipeline::report(a),
-        Command::Compare(a) => crate::pipeline::compare(a),
-        Command::Demo(a) => crate::pipeline::demo(a),
-        Command::Bench(a) => crate::bench::bench(a),
-    }
-}
+pub use crate::failure::{CmdResult, Failure};
 
 pub use you2me_runner::progress::progress_bar;
 
@@ -77,7 +50,7 @@ pub fn run_synth_with_noise(
     Ok(summary?)
 }
 
-fn synth(a: SynthArgs) -> CmdResult {
+pub fn synth(a: SynthArgs) -> CmdResult {
     if !(0.0..=1.0).contains(&a.coupling) {
         return Err(Failure::Usage(format!(
             "--coupling {}: must be between 0 and 1",
@@ -144,7 +117,7 @@ pub fn ingest_tree(
     Ok(report?)
 }
 
-fn ingest(a: IngestArgs) -> CmdResult {
+pub fn ingest(a: IngestArgs) -> CmdResult {
     let mut opts = you2me_ingest::IngestOptions {
         jobs: a.jobs,
         keep_going: a.keep_going,
@@ -205,7 +178,7 @@ fn ingest(a: IngestArgs) -> CmdResult {
     Ok(())
 }
 
-fn ingest_bag(a: IngestBagArgs) -> CmdResult {
+pub fn ingest_bag(a: IngestBagArgs) -> CmdResult {
     use you2me_ingest::rosbag::{BagOptions, SkeletonFrame};
     let frame = match a.skeleton_frame.as_str() {
         "kinect" => SkeletonFrame::Kinect,
@@ -249,7 +222,7 @@ fn ingest_bag(a: IngestBagArgs) -> CmdResult {
     }
 }
 
-fn inspect(a: InspectArgs) -> CmdResult {
+pub fn inspect(a: InspectArgs) -> CmdResult {
     let info = you2me_core::format::inspect(&a.file)
         .with_context(|| format!("inspect {}", a.file.display()))?;
     if a.json {

@@ -8,6 +8,8 @@ mod bench;
 mod bench_kmeans;
 mod cli;
 mod commands;
+mod demo;
+mod failure;
 mod pipeline;
 
 use clap::Parser;
@@ -46,15 +48,15 @@ fn main() {
         .without_time()
         .try_init();
     let verbose = args.verbose;
-    let outcome = commands::run(args);
+    let outcome = run(args);
     bench::write_own_peak_memory();
     match outcome {
         Ok(()) => {}
-        Err(commands::Failure::Usage(msg)) => {
+        Err(failure::Failure::Usage(msg)) => {
             eprintln!("error: {msg}");
             std::process::exit(2);
         }
-        Err(commands::Failure::Run(e)) => {
+        Err(failure::Failure::Run(e)) => {
             if verbose {
                 eprintln!("error: {e:?}");
             } else {
@@ -62,5 +64,22 @@ fn main() {
             }
             std::process::exit(1);
         }
+    }
+}
+
+/// Run the subcommand of the parsed command line.
+fn run(cli: cli::Cli) -> failure::CmdResult {
+    use cli::Command;
+    match cli.command {
+        Command::Synth(a) => commands::synth(a),
+        Command::Ingest(a) => commands::ingest(a),
+        Command::IngestBag(a) => commands::ingest_bag(a),
+        Command::Inspect(a) => commands::inspect(a),
+        Command::Train(a) => pipeline::train(a),
+        Command::Eval(a) => pipeline::eval(a),
+        Command::Report(a) => pipeline::report(a),
+        Command::Compare(a) => pipeline::compare(a),
+        Command::Demo(a) => demo::demo(a),
+        Command::Bench(a) => bench::bench(a),
     }
 }

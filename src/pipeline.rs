@@ -1,8 +1,8 @@
-//! train, eval, report, compare and demo: flags parsed into `you2me_runner` requests, results
+//! train, eval, report and compare: flags parsed into `you2me_runner` requests, results
 //! printed.
 
 use crate::cli::*;
-use crate::commands::{ingest_tree, run_synth, CmdResult, Failure};
+use crate::failure::{CmdResult, Failure};
 use anyhow::{anyhow, Context};
 use std::path::{Path, PathBuf};
 use you2me_core::{Family, MethodId};
@@ -32,7 +32,7 @@ fn read_config(path: &Option<PathBuf>) -> anyhow::Result<Option<serde_json::Valu
 }
 
 /// Train one method and say so on stderr.
-fn train_and_tell(
+pub fn train_and_tell(
     data: &Path,
     method: MethodId,
     split: &str,
@@ -163,74 +163,5 @@ pub fn compare(a: CompareArgs) -> CmdResult {
     } else {
         print!("{}", c.to_markdown());
     }
-    Ok(())
-}
-
-/// The demo's configuration of a method: small presets that train in minutes on 2 cores.
-fn demo_config(method: MethodId) -> Option<serde_json::Value> {
-    match method.family() {
-        Family::You2Me => Some(serde_json::json!({"preset": "small"})),
-        // the small preset at 32 px trains in about a minute on 2 cores
-        Family::DeconvNet => {
-            Some(serde_json::json!({"preset": "small", "input_size": 32, "epochs": 3}))
-        }
-        Family::Baseline | Family::External => None,
-    }
-}
-
-pub fn demo(a: DemoArgs) -> CmdResult {
-    let t0 = std::time::Instant::now();
-    let release = a.out.join("release");
-    let data = a.out.join("data");
-    let results = a.out.join("results");
-    let report_dir = a.out.join("report");
-    eprintln!("[1/5] synth -> {}", release.display());
-    let cfg = you2me_synth::SynthConfig {
-        seed: a.seed,
-        sequences_per_activity: 2,
-        frames: 300,
-        ..Default::default()
-    };
-    run_synth(&release, &cfg)?;
-    eprintln!("[2/5] ingest -> {}", data.display());
-    ingest_tree(&release, &data, &you2me_ingest::IngestOptions::default())?;
-    let methods = MethodId::trained();
-    eprintln!("[3/5] train {} methods (small configs)", methods.len());
-    for &m in &methods {
-        let out = data.join("models").join(m.name());
-        if out.join("model.json").exists() {
-            continue; // resume: finished models are kept
-        }
-        train_and_tell(&data, m, "alternating", demo_config(m), &out, a.seed)?;
-    }
-    eprintln!("[4/5] eval");
-    let mut runs: Vec<(MethodId, &str)> = methods.iter().map(|&m| (m, "openpose")).collect();
-    runs.extend(["still", "zero", "random"].map(|o| (MethodId::Ours, o)));
-    let protocols: Vec<(Protocol, PathBuf)> = [Protocol::You2Me, Protocol::Clean]
-        .into_iter()
-        .map(|p| (p, results.join(p.name())))
-        .collect();
-    for &(method, ot) in &runs {
-        eval_method(&EvalRequest {
-            data: &data,
-            method,
-            model: None,
-            predictions: None,
-            protocols: protocols.clone(),
-            split: "alternating",
-            sequences: None,
-            ot_source: ot,
-            prediction_frame: PredictionFrame::Capture,
-            bootstrap: 1000,
-            seed: a.seed,
-        })?;
-    }
-    eprintln!("[5/5] report");
-    let dirs = vec![results.join("you2me"), results.join("clean")];
-    let metrics = you2me_reports::load_results(&dirs)?;
-    let extras = you2me_reports::load_extras(&dirs)?;
-    let path = you2me_reports::write_report(&metrics, &extras, &report_dir)?;
-    eprintln!("demo finished in {:.0} s", t0.elapsed().as_secs_f64());
-    println!("{}", path.display());
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Typed ingest errors; each names the file (and frame or line) at fault.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use you2me_features::FeatureError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum IngestError {
@@ -54,3 +55,21 @@ impl IngestError {
 }
 
 pub type Result<T, E = IngestError> = std::result::Result<T, E>;
+
+/// A feature crate error as an ingest error, keeping its file and line or frame.
+pub(crate) fn feature_err(path: &Path, e: FeatureError) -> IngestError {
+    match e {
+        FeatureError::Io { path, source } => IngestError::io(path, source),
+        FeatureError::Parse {
+            path,
+            line,
+            message,
+        } => IngestError::parse_line(path, line, message),
+        FeatureError::Frame {
+            path,
+            frame,
+            message,
+        } => IngestError::parse(path, format!("frame {frame}: {message}")),
+        other => IngestError::parse(path, other.to_string()),
+    }
+}

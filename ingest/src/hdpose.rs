@@ -8,8 +8,9 @@
 //! reading the two files around the time; the last few files parsed are kept, so that the
 //! wearer's and the interactee's queries at one video frame share them.
 
+use crate::clock::{interpolate_fetched, max_gap_of};
+use crate::error::feature_err;
 use crate::error::{IngestError, Result};
-use crate::raw::{feature_err, interpolate_fetched, max_gap_of};
 use sha2::{Digest, Sha256};
 use std::cell::RefCell;
 use std::collections::{BTreeMap, VecDeque};
@@ -166,7 +167,7 @@ impl BodyStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::raw::Stream;
+    use crate::clock::Stream;
 
     fn scene(t: f64, bodies: &[(i64, f64)]) -> String {
         let b: Vec<String> = bodies

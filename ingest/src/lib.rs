@@ -6,6 +6,7 @@
 //! Nothing here knows about methods or metrics. Every input is read through the bounded,
 //! tolerant readers of [`text`]; every output is written under a temporary name and renamed.
 
+mod clock;
 pub mod error;
 mod hdpose;
 pub mod homography;

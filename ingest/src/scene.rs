@@ -227,7 +227,7 @@ impl Scene {
             Scene::Npy(dir) => {
                 let path = dir.join(format!("{sequence}.npy"));
                 let rows = you2me_features::NpyRows::open(&path)
-                    .map_err(|e| crate::raw::feature_err(&path, e))?;
+                    .map_err(|e| crate::error::feature_err(&path, e))?;
                 if rows.rows() != frames {
                     return Err(IngestError::parse(
                         &path,
@@ -293,7 +293,7 @@ impl SequenceScene {
         match self {
             SequenceScene::Rows { rows, .. } => rows
                 .row(index)
-                .map_err(|e| crate::raw::feature_err(rows.path(), e)),
+                .map_err(|e| crate::error::feature_err(rows.path(), e)),
             SequenceScene::Thumbnail => match (jpeg, bgr) {
                 (Some((path, bytes)), _) => jpeg::thumbnail_feature(path, bytes),
                 (None, Some(m)) => jpeg::thumbnail_from_bgr(m).map_err(frame_err),

@@ -3,8 +3,8 @@
 //! the image times in the second; in between, memory holds each sample's time (the stream's
 //! index, 8 bytes a sample) and the poses lie on disk, 8 bytes a number.
 
+use crate::clock::{interpolate_fetched, max_gap_of};
 use crate::error::{IngestError, Result};
-use crate::raw::{interpolate_fetched, max_gap_of};
 use std::cell::RefCell;
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::Path;
@@ -114,7 +114,7 @@ impl SpilledStream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::raw::Stream;
+    use crate::clock::Stream;
 
     #[test]
     fn a_spilled_stream_answers_as_the_held_samples() {

@@ -29,8 +29,8 @@ use you2me_core::Pose;
 
 /// Numbers per frame in the homography stack.
 pub const M_DIM: usize = 135;
-/// Numbers per frame of the OpenPose o_t.
-pub const OPENPOSE_DIM: usize = 50;
+use crate::openpose::keypoint;
+pub use crate::openpose::OPENPOSE_DIM;
 /// Numbers per frame of the centred OpenPose o_t: 25 centred keypoints, the neck, the length.
 pub const CENTRED_DIM: usize = OPENPOSE_DIM + 3;
 /// BODY_25 indices of the neck and the mid-hip, the two ends of the centred o_t's unit.
@@ -167,12 +167,6 @@ pub fn openpose_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
             Ok(row)
         })
         .collect()
-}
-
-/// Keypoint `k` of one frame's OpenPose o_t row, if detected ((0, 0) marks a missed joint).
-pub(crate) fn keypoint(row: &[f64], k: usize) -> Option<[f64; 2]> {
-    let (x, y) = (*row.get(2 * k)?, *row.get(2 * k + 1)?);
-    (x.is_finite() && y.is_finite() && (x != 0.0 || y != 0.0)).then_some([x, y])
 }
 
 /// One frame's OpenPose o_t (50 numbers, 0 for a missed joint) re-expressed relative to the

@@ -69,6 +69,7 @@ mod kernels;
 pub mod lift;
 mod lstm;
 pub mod net;
+mod openpose;
 pub mod quant;
 mod store;
 pub mod synthetic;

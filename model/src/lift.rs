@@ -13,7 +13,7 @@
 //! error, and its input is made free of the view first: the keypoints in the interactee's own
 //! torso frame ([`torso_frame_keypoints`]).
 
-use crate::features::{keypoint as point, OPENPOSE_DIM};
+use crate::openpose::{keypoint as point, OPENPOSE_DIM};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 

@@ -18,7 +18,8 @@
 //! (needed before anything can be aligned), one streaming frames into the MCAP, so memory does
 //! not grow with the video's length beyond the per-frame features.
 
-use crate::error::{IngestError, Result};
+use crate::clock::*;
+use crate::error::{feature_err, IngestError, Result};
 use crate::release::SequenceDir;
 use crate::{jpeg, openpose, text};
 use opencv::prelude::*;

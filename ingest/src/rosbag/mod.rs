@@ -13,8 +13,9 @@
 //! in the Humble-and-later message layouts (Foxy's shorter Marker is tried second). The `cdr`
 //! crate is not used: it allocates a string's length before checking it against the payload.
 
+use crate::error::feature_err;
 use crate::error::{IngestError, Result};
-use crate::raw::{feature_err, OpenPoseFiles};
+use crate::raw::OpenPoseFiles;
 use crate::spilled::{SpillBuilder, SpilledStream};
 use crate::{jpeg, openpose};
 use opencv::core::{Mat, Vector};
