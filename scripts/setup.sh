@@ -12,3 +12,7 @@ fi
 if ! python3 -c "import mcap, pyarrow" 2>/dev/null; then
   python3 -m pip install -q mcap pyarrow numpy 2>/dev/null || python3 -m pip install -q --break-system-packages mcap pyarrow numpy || echo "warning: could not install the Python readers; external checks will say they are skipped"
 fi
+# the test command checks formatting and lints too
+if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then
+  rustup component add rustfmt clippy 2>/dev/null || echo "warning: could not add rustfmt/clippy"
+fi

@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
+cargo fmt --all --check
 cargo build --release --locked
+# lints on every target, warnings as errors
+cargo clippy --release --locked --workspace --all-targets -- -D warnings
 # the outside checks (Python mcap, pyarrow, numpy) must run here, not be skipped
 YOU2ME_BENCH_REQUIRE_PYTHON=1 cargo test --release --locked --workspace

@@ -21,6 +21,9 @@
 //! model and a prediction picks the model of the sequence's capture. Every file is written to a
 //! temporary name and renamed, and `model.json` is written last, so a folder with a card is
 //! complete. Saved models reload to bit-identical predictions.
+//!
+//! It must never depend on `eval` or `reports` (a method never sees a score), nor on candle
+//! (the networks live in `you2me-model` and `you2me-deconvnet`).
 
 pub mod average;
 pub mod error;

@@ -6,6 +6,8 @@
 //! writes and every later stage reads ([`format`]), the manifest ([`manifest`]), the
 //! methods' names ([`method`]) and the crash-safe file writes ([`atomic`]). The crate knows
 //! methods by name only, and no metric.
+//!
+//! It must never depend on another crate of the workspace: every one of them depends on it.
 
 pub mod atomic;
 pub mod bench;

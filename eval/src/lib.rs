@@ -19,6 +19,8 @@
 //!
 //! Groups (activity, capture) are frame-weighted means of their sequences' numbers in both
 //! protocols, which is what the bootstrap resamples. Train/test splits live in [`split`].
+//!
+//! It must never depend on a method crate: it scores poses, whoever predicted them.
 
 pub mod clean;
 pub mod error;

@@ -14,6 +14,9 @@
 //! * [`npy`]: scene features computed elsewhere, imported from a numpy `.npy` file.
 //!
 //! Every function returns a typed [`FeatureError`] naming the file and line or frame.
+//!
+//! It must never depend on a method, on eval or on reports: it computes inputs, from pixels
+//! and streams alone.
 
 pub mod dlt;
 mod error;

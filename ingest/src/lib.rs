@@ -5,6 +5,8 @@
 //! Data flows one way: release folders -> [`release::ingest_sequence`] -> `DATA/<capture>/<seq>.mcap`.
 //! Nothing here knows about methods or metrics. Every input is read through the bounded,
 //! tolerant readers of [`text`]; every output is written under a temporary name and renamed.
+//!
+//! It must never depend on a method crate, `eval` or `reports`.
 
 mod clock;
 pub mod error;

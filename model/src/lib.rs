@@ -57,6 +57,9 @@
 //!   k-means.
 //! * The `small` preset uses a larger learning rate (3e-3, then 3e-4) since it trains for
 //!   only a few epochs.
+//!
+//! It must never depend on `eval`, `reports` or `you2me-deconvnet`; the pieces it shares with
+//! DeconvNet live in `you2me-nn`.
 
 mod cell;
 pub mod config;

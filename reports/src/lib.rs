@@ -19,6 +19,8 @@
 //! deterministic (every collection is sorted, no time stamps), so the same input gives
 //! byte-identical files, and every file is written atomically, `report.md` last, so a report
 //! that exists links only to figures that exist.
+//!
+//! It must never depend on a method crate or on ingest: it reads results folders only.
 
 mod compare;
 mod figures;

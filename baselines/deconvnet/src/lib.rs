@@ -34,6 +34,9 @@
 //! rerun with the same inputs and config, the epoch count aside, resumes after the last
 //! finished epoch), and `model.json` (the [`ModelCard`], method `deconvnet`), written last.
 //! Every file goes to a temporary name and is renamed.
+//!
+//! It must never depend on `eval`, `reports` or `you2me-model`; the pieces it shares with the
+//! You2Me model live in `you2me-nn`.
 
 pub mod config;
 pub mod error;

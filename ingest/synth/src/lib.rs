@@ -12,6 +12,9 @@
 //!
 //! The generative model and all conventions are described in `README.md` next to this crate.
 //! Output is byte-identical for the same seed and configuration.
+//!
+//! It must never depend on `you2me-ingest`: it writes the release that ingest reads, and a
+//! shared bug would hide on both sides.
 
 mod body;
 pub mod camera;
