@@ -308,9 +308,9 @@ fn memory(dir: &std::path::Path, lengths: &[usize]) -> CmdResult {
                     .filter_map(|e| e.metadata().ok())
                     .map(|m| m.len())
                     .sum();
-                // the You2Me model (small preset, one epoch: the weights' values do not matter here)
-                // decodes frame by frame with its LSTM state carried from block to block
-                // (on the files without images only)
+                // the You2Me model (small preset, one epoch: the weights' values do not matter
+                // here) decodes frame by frame with its LSTM state carried from block to block (on
+                // the files without images only)
                 let ours_kib = if images {
                     0
                 } else {

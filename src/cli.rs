@@ -92,8 +92,8 @@ pub struct IngestArgs {
     /// reading the shipped files.
     #[arg(long)]
     pub recompute_homography: bool,
-    /// Ingest the raw, unsynchronised recordings (<seq>/unprocessed: one video plus the
-    /// skeleton stream), aligning the clocks by the camera's rotation against the wearer's trunk rotation.
+    /// Ingest the raw, unsynchronised recordings (<seq>/unprocessed: one video plus the skeleton
+    /// stream), aligning the clocks by the camera's rotation against the wearer's trunk rotation.
     #[arg(long)]
     pub raw: bool,
     /// With --raw: align by hand instead of estimating. SECONDS (skeleton time of video frame
@@ -129,7 +129,8 @@ pub struct IngestBagArgs {
     /// MarkerArray namespace of the interactee (default: the one other namespace).
     #[arg(long)]
     pub interactee_ns: Option<String>,
-    /// Frame of the joint positions: kinect (x left, y up, z forward) or optical (x right, y down, z forward).
+    /// Frame of the joint positions: kinect (x left, y up, z forward) or optical (x right, y down,
+    /// z forward).
     #[arg(long, default_value = "kinect")]
     pub skeleton_frame: String,
     /// OpenPose output for the bag's images (<name>_{F:012}_keypoints.json, F = 0-based image).
@@ -140,7 +141,8 @@ pub struct IngestBagArgs {
     /// Do not pass the images into the MCAP file.
     #[arg(long)]
     pub no_images: bool,
-    /// Scene feature s_t: thumbnail, npy:DIR (DIR/<NAME>.npy, one row per image) or onnx:MODEL.onnx.
+    /// Scene feature s_t: thumbnail, npy:DIR (DIR/<NAME>.npy, one row per image) or
+    /// onnx:MODEL.onnx.
     #[arg(long, default_value = "thumbnail")]
     pub scene: String,
 }
@@ -199,7 +201,8 @@ pub struct EvalArgs {
     pub sequences: Option<String>,
     #[arg(long, default_value = "you2me-results")]
     pub out: PathBuf,
-    /// Source of the interactee pose o_t at test time (You2Me methods): openpose, gt3d, still, zero, random.
+    /// Source of the interactee pose o_t at test time (You2Me methods): openpose, gt3d, still,
+    /// zero, random.
     #[arg(long, default_value = "openpose")]
     pub ot_source: String,
     /// Bootstrap resamples for the confidence intervals.

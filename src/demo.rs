@@ -8,13 +8,13 @@ use crate::pipeline::train_and_tell;
 use std::path::PathBuf;
 use you2me_core::{Family, MethodId};
 use you2me_eval::{PredictionFrame, Protocol};
-use you2me_runner::{eval_method, EvalRequest};
+use you2me_runner::{eval_method, EvalRequest, ModelFolder};
 
-/// The demo's configuration of a method: small presets that train in minutes on 2 cores.
+/// The demo's configuration of a method: the small presets, so the whole demo runs on a laptop CPU.
 fn demo_config(method: MethodId) -> Option<serde_json::Value> {
     match method.family() {
         Family::You2Me => Some(serde_json::json!({"preset": "small"})),
-        // the small preset at 32 px trains in about a minute on 2 cores
+        // the small preset at 32 px, 3 epochs: a baseline row, not a tuned network
         Family::DeconvNet => {
             Some(serde_json::json!({"preset": "small", "input_size": 32, "epochs": 3}))
         }
@@ -42,7 +42,7 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     eprintln!("[3/5] train {} methods (small configs)", methods.len());
     for &m in &methods {
         let out = data.join("models").join(m.name());
-        if out.join("model.json").exists() {
+        if ModelFolder::new(&out).is_complete() {
             continue; // resume: finished models are kept
         }
         train_and_tell(&data, m, "alternating", demo_config(m), &out, a.seed)?;

@@ -32,8 +32,8 @@ fn main() {
             .unwrap_or_default();
         eprintln!("error: internal error ({msg}{at}); please report it");
     }));
-    // candle's CPU thread pool spin-waits; for this project's small networks one thread was
-    // measured twice as fast on 2 cores (baselines/deconvnet benches). The user's setting wins.
+    // candle's CPU thread pool spin-waits, which costs this project's small networks more
+    // than it gains (`cargo bench -p you2me-deconvnet` compares). The user's setting wins.
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         std::env::set_var("CANDLE_NUM_THREADS", "1");
     }

@@ -6,7 +6,8 @@
 //! by construction and ten times smaller than JSON:
 //!
 //! ```text
-//! "Y2MARR01" | u32 count | count x (u32 name length | name | u64 n | n x f64) | u64 FNV-1a of all before
+//! "Y2MARR01" | u32 count | count x (u32 name length | name | u64 n | n x f64)
+//!            | u64 FNV-1a of all the bytes before
 //! ```
 //!
 //! Every write goes through a temporary file and a rename (`you2me_core::atomic`), so an

@@ -3,7 +3,7 @@
 //! Everything that more than one stage of the pipeline must agree on lives here and nowhere
 //! else: the joint sets and their upper/lower split ([`skeleton`]), the paper's person-centric
 //! frame ([`frame`]), sequence names and activities ([`sequence`]), the MCAP layout that ingest
-//! writes and every later stage reads ([`format`]), the manifest ([`manifest`]), the
+//! writes and every later stage reads ([`format`](mod@format)), the manifest ([`manifest`]), the
 //! methods' names ([`method`]) and the crash-safe file writes ([`atomic`]). The crate knows
 //! methods by name only, and no metric.
 //!

@@ -1,4 +1,5 @@
-//! Scoring one sequence frame block by frame block ([`SequenceScorer`]), with its per-frame errors kept in memory or spilled to disk.
+//! Scoring one sequence frame block by frame block ([`SequenceScorer`]), with its per-frame errors
+//! kept in memory or spilled to disk.
 
 use super::*;
 

@@ -1,4 +1,5 @@
-//! From scored sequences to the metrics: frame-weighted group means, bootstrap intervals, per joint, per activity, per sequence.
+//! From scored sequences to the metrics: frame-weighted group means, bootstrap intervals, per
+//! joint, per activity, per sequence.
 
 use super::*;
 

@@ -202,9 +202,8 @@ fn dense_flow(prev: &Mat, next: &Mat, flow: Flow) -> Result<Mat, FeatureError> {
             let mut slot = cell.borrow_mut();
             if slot.is_none() {
                 // MEDIUM with a sparser patch grid and fewer descent steps: on the synthetic
-                // test set the grid error is unchanged (median 0.107 vs 0.112 px, 91 % of
-                // pairs below 0.5 px) at about 60 % of the cost (tests/synth_homography.rs,
-                // benches/homography.rs)
+                // test set the grid error stays that of MEDIUM (tests/synth_homography.rs) at
+                // a lower cost (benches/homography.rs)
                 let mut dis = video::DISOpticalFlow::create(video::DISOpticalFlow_PRESET_MEDIUM)
                     .map_err(FeatureError::cv("DIS create"))?;
                 dis.set_patch_stride(4)

@@ -9,8 +9,8 @@
 //!   frame 1. This is the convention of `you2me-ingest` and of the synthetic generator
 //!   (`H = M K100 R_rel K100^-1 M`, M the mirror x -> 99 - x).
 //! * [`sync`]: the offset and rate between the ego video's clock and a skeleton stream's
-//!   clock, from the camera's rotation rates against the trunk's (yaw, pitch, roll); [`raw`] reads the unsynchronised
-//!   streams (Kinect CSV, Panoptic `hdPose3d` JSON).
+//!   clock, from the camera's rotation rates against the trunk's (yaw, pitch, roll); [`raw`]
+//!   reads the unsynchronised streams (Kinect CSV, Panoptic `hdPose3d` JSON).
 //! * [`npy`]: scene features computed elsewhere, imported from a numpy `.npy` file.
 //!
 //! Every function returns a typed [`FeatureError`] naming the file and line or frame.
@@ -29,9 +29,8 @@ pub use dlt::dlt_homography;
 
 /// Turn off OpenCV's own thread pool (unless `OPENCV_THREADS` is set): the pipeline
 /// parallelises over frames and sequences with rayon, and a second pool inside every call
-/// oversubscribes small machines. Measured on 2 cores (`cargo bench -p you2me-features`):
-/// DIS flow on a 100x100 pair 1.88 ms with OpenCV's pool, 0.85 ms without; the JPEG feature
-/// ratio 0.76 -> 0.80. Call once at start-up, before any worker thread runs.
+/// oversubscribes small machines (`cargo bench -p you2me-features` shows it, with
+/// `OPENCV_THREADS` unset and set). Call once at start-up, before any worker thread runs.
 pub fn use_frame_parallelism() {
     let n = std::env::var("OPENCV_THREADS")
         .ok()

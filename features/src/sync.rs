@@ -228,15 +228,15 @@ fn parabola(cm: f64, c0: f64, cp: f64) -> f64 {
 /// one frame on 85 and refused 9 as ambiguous; all three channels are within one frame on 94
 /// and refuse 2.
 ///
-/// Coarse grid: offsets within ±10 s in steps of one video frame, rates 1 ± 0.002 in steps of
-/// 2e-4 plus 30/29.97 and 29.97/30 (the clocks are parameterised about the middle of the video,
-/// so offset and rate errors do not trade off). Refuses when the correlation is weak or a
-/// second peak more than 1 s away comes close (in correlation and in unexplained variance). Fine grid: ±1 frame in 0.05-frame steps and
-/// ±2e-4 in rate steps of 2e-5 around the coarse best, then parabolic interpolation of the
-/// offset. The reported rate is 1 unless 30/29.97, 29.97/30 or the free fit cuts `1 - NCC`
-/// to below [`RATE_GAIN`] times that of equal clocks (seconds of video cannot resolve a drift of 1e-3;
-/// the offset is estimated at the middle of the video, so a drift of 1e-3 costs only
-/// duration / 2 * 1e-3 at time 0). Both signals pass the same [1 2 1] / 4 low-pass.
+/// Coarse grid: offsets within ±10 s in steps of one video frame, rates 1 ± 0.002 in steps of 2e-4
+/// plus 30/29.97 and 29.97/30 (the clocks are parameterised about the middle of the video, so
+/// offset and rate errors do not trade off). Refuses when the correlation is weak or a second peak
+/// more than 1 s away comes close (in correlation and in unexplained variance). Fine grid: ±1 frame
+/// in 0.05-frame steps and ±2e-4 in rate steps of 2e-5 around the coarse best, then parabolic
+/// interpolation of the offset. The reported rate is 1 unless 30/29.97, 29.97/30 or the free fit
+/// cuts `1 - NCC` to below [`RATE_GAIN`] times that of equal clocks (seconds of video cannot
+/// resolve a drift of 1e-3; the offset is estimated at the middle of the video, so a drift of 1e-3
+/// costs only duration / 2 * 1e-3 at time 0). Both signals pass the same [1 2 1] / 4 low-pass.
 pub fn estimate_offset(
     video_rates: &[[f64; 3]],
     fps: f64,

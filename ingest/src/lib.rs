@@ -2,7 +2,8 @@
 //! recordings ([`raw`]) and ROS 2 bags ([`rosbag`]) into one MCAP file per sequence plus
 //! `manifest.json`, with a pluggable scene feature ([`scene`]).
 //!
-//! Data flows one way: release folders -> [`release::ingest_sequence`] -> `DATA/<capture>/<seq>.mcap`.
+//! Data flows one way: release folders -> [`release::ingest_sequence`] ->
+//! `DATA/<capture>/<seq>.mcap`.
 //! Nothing here knows about methods or metrics. Every input is read through the bounded,
 //! tolerant readers of [`text`]; every output is written under a temporary name and renamed.
 //!

@@ -1,4 +1,5 @@
-//! Training a model folder: per capture, the vocabularies, the inputs and targets, the networks of the variant, and the files of its part.
+//! Training a model folder: per capture, the vocabularies, the inputs and targets, the networks of
+//! the variant, and the files of its part.
 
 use super::*;
 

@@ -4,8 +4,8 @@
 //! 200 MB (gate pre-activations, the cached cell states, gradients, candle's intermediate
 //! tensors). glibc serves every allocation above its mmap threshold (at most 32 MB) with a
 //! fresh mapping and unmaps it on free, so every step page-faulted, zeroed and unmapped those
-//! pages again: 13 % of a step in the kernel (perf), and training 22 % slower than with the
-//! memory kept (measured with the bench `speed`: 2035 against 2486 frames/s). While a
+//! pages again, a large share of a step spent in the kernel (the bench `speed` shows the
+//! difference: run it with and without the guard). While a
 //! [`KeepLargeBuffers`] guard lives, glibc serves large requests from the heap and does not
 //! trim freed memory, so the next step reuses it. When the last guard drops, the defaults
 //! come back and the next free returns the memory to the system. Elsewhere (other C

@@ -1,13 +1,13 @@
 //! Test-time decoding with an incremental LSTM step.
 //!
-//! Everything that does not depend on the fed-back prediction is computed for all frames at
-//! once: x_t (batch norm folded into an affine map with the running statistics) and the
-//! first layer's input projection of m_t (+) o_t (+) x_t, as one matrix product. The pose
-//! embedding's contribution to the first layer is precomputed per cluster (W_ih,z times row c
-//! of W_z), so feeding back cluster c is a row lookup. What remains per frame is the
-//! recurrent product of layer 1, layer 2's products and the output layer, run by
-//! the private `kernels` module (in half precision for large networks, see [`HALF_ABOVE_BYTES`]); the
-//! two networks of a split model decode in parallel.
+//! Everything that does not depend on the fed-back prediction is computed for all frames at once:
+//! x_t (batch norm folded into an affine map with the running statistics) and the first layer's
+//! input projection of m_t (+) o_t (+) x_t, as one matrix product. The pose embedding's
+//! contribution to the first layer is precomputed per cluster (W_ih,z times row c of W_z), so
+//! feeding back cluster c is a row lookup. What remains per frame is the recurrent product of layer
+//! 1, layer 2's products and the output layer, run by the private `kernels` module (in half
+//! precision for large networks, see [`HALF_ABOVE_BYTES`]); the two networks of a split model
+//! decode in parallel.
 
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;

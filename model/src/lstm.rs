@@ -36,8 +36,8 @@ fn msg(s: impl Into<String>) -> candle_core::Error {
 
 /// Threads for this module's products: rayon's pool, which the gate loops use too. Not
 /// candle's count: the CLI sets `CANDLE_NUM_THREADS=1` because candle's own pool spin-waits
-/// (measured twice as slow for the small DeconvNet), and following it left the LSTM's
-/// products, most of a training step, on one core.
+/// (slower for small networks: the DeconvNet bench compares both), and following it left
+/// the LSTM's products, most of a training step, on one core.
 pub fn threads() -> usize {
     rayon::current_num_threads()
 }
@@ -294,8 +294,7 @@ pub fn forward(
         return Err(msg("lstm: forward sizes do not match"));
     }
     // W^T [D, 4D], made once per window: the per-frame product h_{t-1} W^T then reads its
-    // right-hand side row-major, which gemm packs four to five times faster at B = 32 rows
-    // than the strided W (measured: 39 vs 175 GFLOP/s on 2 cores).
+    // right-hand side row-major, which gemm packs much faster at B = 32 rows than the strided W.
     let mut wt = vec![0.0f32; d * g4];
     for (r, row) in w.chunks_exact(d).enumerate() {
         for (c, v) in row.iter().enumerate() {

@@ -425,8 +425,8 @@ impl Net {
         .ctx("output layer")
     }
 
-    /// The sequence loss of a batch from its hidden states: masked mean cross-entropy of the
-    /// true cluster, or masked mean squared coordinate error (one fused op, the private `head` module).
+    /// The sequence loss of a batch from its hidden states: masked mean cross-entropy of the true
+    /// cluster, or masked mean squared coordinate error (one fused op, the private `head` module).
     pub fn loss(&self, h: &Tensor, batch: Batch) -> Result<Tensor, ModelError> {
         let ctx = "loss";
         let n = batch.t * batch.b;

@@ -3,6 +3,7 @@
 
 use crate::data::{read_manifest, resolve_split};
 use crate::error::{fail, RunError};
+use crate::folder::ModelFolder;
 use crate::inputs::{
     block_frames, fallback_poses, ot_source, random_partner, shoulder_widths_of_file,
 };
@@ -56,11 +57,12 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
     let manifest = read_manifest(r.data)?;
     let split = resolve_split(r.split, &manifest)?;
     let test = test_sequences(r, &manifest, &split)?;
-    let model_dir = r
-        .model
-        .clone()
-        .unwrap_or_else(|| r.data.join("models").join(r.method.name()));
-    let trained = load_trained(r, &model_dir)?;
+    let folder = ModelFolder::new(
+        r.model
+            .clone()
+            .unwrap_or_else(|| r.data.join("models").join(r.method.name())),
+    );
+    let trained = load_trained(r, &folder)?;
     if r.ot_source != "openpose" && !matches!(trained, Trained::Model(_)) {
         fail!(
             "--ot-source applies to the You2Me methods (ours*), not to {}",
@@ -125,7 +127,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    write_results(r, &manifest, &split, &model_dir, scored, &extras)
+    write_results(r, &manifest, &split, &folder, scored, &extras)
 }
 
 /// The sequences to score: the listed ones, or the split's test sequences.
@@ -164,14 +166,15 @@ fn test_sequences<'m>(
 }
 
 /// The method of the request, loaded from its model folder (or its predictions folder).
-fn load_trained(r: &EvalRequest<'_>, model_dir: &Path) -> Result<Trained, RunError> {
+fn load_trained(r: &EvalRequest<'_>, folder: &ModelFolder) -> Result<Trained, RunError> {
     if r.method.family() == Family::External {
         let Some(dir) = r.predictions.clone() else {
             fail!("--method external needs --predictions PRED_DIR");
         };
         return Ok(Trained::External(dir));
     }
-    if !model_dir.join("model.json").exists() {
+    let model_dir = folder.dir();
+    if !folder.is_complete() {
         fail!(
             "{}: no trained model; run `you2me-bench train --data {} --method {}{}` first",
             model_dir.display(),
@@ -311,19 +314,14 @@ fn write_results(
     r: &EvalRequest<'_>,
     manifest: &Manifest,
     split: &Split,
-    model_dir: &Path,
+    folder: &ModelFolder,
     scored: Vec<Vec<ScoredSequence>>,
     extras: &you2me_reports::Extras,
 ) -> Result<Vec<PathBuf>, RunError> {
     let card: Option<serde_json::Value> = if r.method.family() == Family::External {
         None
     } else {
-        let path = model_dir.join("model.json");
-        let text = std::fs::read_to_string(&path).map_err(|source| RunError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        Some(serde_json::from_str(&text).map_err(|source| RunError::Json { path, source })?)
+        Some(folder.card_json()?)
     };
     let mut dirs = Vec::new();
     for ((protocol, out), scored) in r.protocols.iter().zip(scored) {

@@ -19,7 +19,7 @@ pub enum Trained {
     External(PathBuf),
 }
 
-/// Load the model folder `dir` of `method` (trained by [`train`]).
+/// Load the model folder `dir` of `method` (trained by [`crate::train_method`]).
 pub fn load(method: MethodId, dir: &Path) -> Result<Trained, RunError> {
     Ok(match method.family() {
         Family::Baseline => Trained::Baseline(you2me_baselines::load_baseline(dir)?),

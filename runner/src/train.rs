@@ -2,12 +2,9 @@
 
 use crate::data::{load_selected, read_manifest, resolve_split};
 use crate::error::{fail, RunError};
+use crate::folder::ModelFolder;
 use std::path::Path;
 use you2me_core::MethodId;
-
-/// The file of a model folder that holds its wall-clock training time, kept apart from the
-/// byte-identical model card (`model.json`).
-pub const TIMING_FILE: &str = "timing.json";
 
 /// What a training run did.
 #[derive(Debug, Clone)]
@@ -44,10 +41,7 @@ pub fn train_method(
     let t0 = std::time::Instant::now();
     let sequences = train.len();
     let card = crate::registry::train(method, data, &manifest, train, config.as_ref(), seed, out)?;
-    you2me_core::atomic::write_json(
-        &out.join(TIMING_FILE),
-        &serde_json::json!({"training_seconds": card.training_seconds}),
-    )?;
+    ModelFolder::new(out).write_timing(card.training_seconds)?;
     Ok(TrainSummary {
         sequences,
         split: split.name,

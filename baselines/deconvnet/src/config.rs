@@ -67,9 +67,8 @@ impl Config {
     }
 
     /// A tiny ResNet (three basic blocks of 16/32/32 channels) on 64x64 frames, three
-    /// deconvolutions of 16 filters, 6 epochs. One epoch over 1200 frames took 32 s on 2
-    /// heavily shared cores with `CANDLE_NUM_THREADS=1` (64 s with candle's default spinning
-    /// thread pool); `input_size: 32` is about 4x faster.
+    /// deconvolutions of 16 filters, 6 epochs: small enough to train on a laptop CPU;
+    /// `input_size: 32` quarters the pixels (`cargo bench -p you2me-deconvnet` times both).
     pub fn small() -> Config {
         Config {
             preset: "small".into(),

@@ -1,4 +1,5 @@
-//! Training one capture's network: the training frames, checkpoints to resume from, the epochs, and the saved part.
+//! Training one capture's network: the training frames, checkpoints to resume from, the epochs, and
+//! the saved part.
 
 use super::*;
 
@@ -297,7 +298,8 @@ pub(crate) fn train_capture(
         order.shuffle(&mut rng);
         let (mut sum, mut count) = (0.0f64, 0usize);
         for chunk in order.chunks(cfg.batch_size) {
-            // BatchNorm needs more than one frame; a last batch of one joins nothing and is skipped.
+            // BatchNorm needs more than one frame; a last batch of one joins nothing and is
+            // skipped.
             if chunk.len() < 2 && n >= 2 {
                 continue;
             }

@@ -1,4 +1,5 @@
-//! Inputs the fuzzer (tests/fuzz) found to abort or panic the reader; each must now be a clean error.
+//! Inputs the fuzzer (tests/fuzz) found to abort or panic the reader; each must now be a clean
+//! error.
 
 /// Inputs the fuzzer (tests/fuzz) found to abort or panic the reader; each must now be a
 /// clean error.

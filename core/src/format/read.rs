@@ -1,4 +1,5 @@
-//! Reading a sequence: whole ([`load_sequence`]), in blocks of frames ([`stream_sequence`]) or the wearer's poses alone.
+//! Reading a sequence: whole ([`load_sequence`]), in blocks of frames ([`stream_sequence`]) or the
+//! wearer's poses alone.
 
 use super::*;
 

@@ -1,4 +1,5 @@
-//! The record layer: walking an MCAP file's records and chunks with every length checked, the metadata record, and the guard that turns a parser panic into an error naming the file.
+//! The record layer: walking an MCAP file's records and chunks with every length checked, the
+//! metadata record, and the guard that turns a parser panic into an error naming the file.
 
 use super::*;
 
@@ -230,7 +231,7 @@ thread_local! {
     static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// True while a [`guarded`] parse runs on this thread: a panic hook can stay silent, since the
+/// True while a `guarded` parse runs on this thread: a panic hook can stay silent, since the
 /// panic becomes an ordinary error.
 pub fn in_guarded_parse() -> bool {
     GUARDED.with(|g| g.get())

@@ -28,7 +28,8 @@ pub(crate) struct Channels {
     scene: u16,
 }
 
-/// Writes one sequence to `<target>.<pid>.tmp` and renames it to `target` in [`finish`](Self::finish).
+/// Writes one sequence to `<target>.<pid>.tmp` and renames it to `target` in
+/// [`finish`](Self::finish).
 pub struct SequenceWriter {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: Channels,

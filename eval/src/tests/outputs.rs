@@ -1,4 +1,5 @@
-//! The written outputs: metrics.json, Parquet tables (read back by polars and pyarrow), streaming equals batch.
+//! The written outputs: metrics.json, Parquet tables (read back by polars and pyarrow), streaming
+//! equals batch.
 
 use super::statistics::dataset;
 use super::*;

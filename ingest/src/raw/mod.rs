@@ -11,7 +11,8 @@
 //!   (F = 0-based video frame, OpenPose's naming for video input) or `imxx{N}_keypoints.json`.
 //!
 //! The clocks are aligned by [`you2me_features::estimate_offset`] (camera rotation rates from
-//! the homographies against the wearer's trunk rotation rates: yaw, pitch and roll), unless `--offset` gives the alignment.
+//! the homographies against the wearer's trunk rotation rates: yaw, pitch and roll), unless
+//! `--offset` gives the alignment.
 //! For Panoptic the wearer is the body whose trunk turns with the camera. Skeletons are
 //! resampled at the video frames by linear interpolation; the sequence covers the video
 //! frames inside the skeleton stream. Two passes over the video: one for the homographies

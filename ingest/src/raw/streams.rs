@@ -1,4 +1,5 @@
-//! Skeleton streams on their own clock: CSV cursors, interpolation onto the video's frame times, the camera's rotation rates.
+//! Skeleton streams on their own clock: CSV cursors, interpolation onto the video's frame times,
+//! the camera's rotation rates.
 
 use super::*;
 

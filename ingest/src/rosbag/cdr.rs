@@ -1,4 +1,5 @@
-//! A checked reader of the CDR payloads a bag of this kind carries, and the message types it decodes.
+//! A checked reader of the CDR payloads a bag of this kind carries, and the message types it
+//! decodes.
 
 /// A reader of one XCDR1 payload as ROS 2 writes it: a 4-byte encapsulation header (byte 1:
 /// 0 or 2 big endian, 1 or 3 little endian), then primitives aligned to their size counted from

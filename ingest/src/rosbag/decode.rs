@@ -1,4 +1,5 @@
-//! Messages into the sequence's values: timestamps, skeletons in the Kinect frame, images into JPEG and the homography input.
+//! Messages into the sequence's values: timestamps, skeletons in the Kinect frame, images into JPEG
+//! and the homography input.
 
 use super::*;
 

@@ -1,5 +1,5 @@
-//! Generate the default synthetic set and report the wall time:
-//! `cargo run --release -p you2me-synth --example synth_default -- OUT [--unprocessed] [--frames N]`.
+//! Generate the default synthetic set and report the wall time: `cargo run --release -p
+//! you2me-synth --example synth_default -- OUT [--unprocessed] [--frames N]`.
 
 use std::path::PathBuf;
 use std::time::Instant;

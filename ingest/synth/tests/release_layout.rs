@@ -233,7 +233,8 @@ fn panoptic_files_follow_the_release_formats() {
                     let c = v[4 * j + 3];
                     assert!(c == -1.0 || (0.3..=0.9).contains(&c), "confidence {c}");
                 }
-                // centimetres, y down: the neck is 0.5-1.75 m above the floor (squatting to standing)
+                // centimetres, y down: the neck is 0.5-1.75 m above the floor (squatting to
+                // standing)
                 assert!(v[1] < -50.0 && v[1] > -175.0, "neck y {}", v[1]);
                 let sw =
                     ((v[12] - v[36]).powi(2) + (v[13] - v[37]).powi(2) + (v[14] - v[38]).powi(2))

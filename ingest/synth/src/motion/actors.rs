@@ -1,4 +1,5 @@
-//! The actors of each activity: conversation gestures, hand games, throw-catch chains and sports play.
+//! The actors of each activity: conversation gestures, hand games, throw-catch chains and sports
+//! play.
 
 use super::*;
 
