@@ -38,6 +38,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Run synth -> ingest -> train -> eval -> report on the embedded default.
     Demo(DemoArgs),
+    /// Run an experiment file (experiments/*.toml): data, runs, trainings, claims.
+    Experiment(ExperimentArgs),
     /// Measure throughput of the pipeline's stages against floors measured in the same run.
     Bench(BenchArgs),
 }
@@ -248,6 +250,20 @@ pub struct CompareArgs {
     /// Print JSON instead of the markdown table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// The experiment file (TOML).
+    pub file: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replaces the file's seed: the data's and the trainings' seeds change together.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Trainings run at once.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
 }
 
 #[derive(Args, Debug)]

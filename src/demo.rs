@@ -67,6 +67,7 @@ pub fn demo(a: DemoArgs) -> CmdResult {
             prediction_frame: PredictionFrame::Capture,
             bootstrap: 1000,
             seed: a.seed,
+            label: None,
         })?;
     }
     eprintln!("[5/5] report");

@@ -80,6 +80,7 @@ fn run(cli: cli::Cli) -> failure::CmdResult {
         Command::Report(a) => pipeline::report(a),
         Command::Compare(a) => pipeline::compare(a),
         Command::Demo(a) => demo::demo(a),
+        Command::Experiment(a) => pipeline::experiment(a),
         Command::Bench(a) => bench::bench(a),
     }
 }

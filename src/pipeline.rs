@@ -107,6 +107,7 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         prediction_frame,
         bootstrap: a.bootstrap,
         seed: a.seed,
+        label: None,
     })?;
     let dir = &dir[0];
     let m = you2me_eval::load_metrics(dir.join("metrics.json"))?;
@@ -163,5 +164,33 @@ pub fn compare(a: CompareArgs) -> CmdResult {
     } else {
         print!("{}", c.to_markdown());
     }
+    Ok(())
+}
+
+pub fn experiment(a: ExperimentArgs) -> CmdResult {
+    if a.jobs == 0 {
+        return Err(Failure::Usage("--jobs must be at least 1".into()));
+    }
+    let summary = you2me_runner::experiment::run_experiment(
+        &a.file,
+        &you2me_runner::experiment::ExperimentOptions {
+            out: a.out.clone(),
+            seed: a.seed,
+            jobs: a.jobs,
+        },
+    )?;
+    for c in &summary.claims {
+        let verdict = match c.holds {
+            Some(true) => "holds",
+            Some(false) => "does not hold",
+            None => "reported",
+        };
+        println!(
+            "{}: {} - {} = {:+.2} cm [{:+.2}, {:+.2}], p = {:.3} ({} expected: {verdict})",
+            c.name, c.a, c.b, c.diff_cm, c.ci95[0], c.ci95[1], c.p, c.expected
+        );
+    }
+    println!("report -> {}", a.out.join("report.md").display());
+    println!("summary -> {}", a.out.join("summary.json").display());
     Ok(())
 }

@@ -49,6 +49,9 @@ pub struct EvalRequest<'a> {
     pub prediction_frame: PredictionFrame,
     pub bootstrap: u32,
     pub seed: u64,
+    /// The name results are written and reported under (default: the method's name, with
+    /// `@ot-SOURCE` for a non-default o_t source): an experiment's variant of a method.
+    pub label: Option<String>,
 }
 
 /// Run `r.method` over the test sequences and write one results folder per protocol
@@ -332,14 +335,19 @@ fn write_results(
             split_name: split.label(),
             ..Default::default()
         };
-        let mut evaluation = you2me_eval::summarise(r.method.name(), scored, &opts)?;
+        let name = r
+            .label
+            .clone()
+            .unwrap_or_else(|| results_name(r.method.name(), r.ot_source));
+        let reported = r.label.as_deref().unwrap_or(r.method.name());
+        let mut evaluation = you2me_eval::summarise(reported, scored, &opts)?;
         let prov = &mut evaluation.metrics.provenance;
         prov.data_hash = manifest.data_hash();
         if r.ot_source != "openpose" {
             prov.ot_source = Some(r.ot_source.to_string());
         }
         prov.model = card.clone();
-        let dir = out.join(results_name(r.method.name(), r.ot_source));
+        let dir = out.join(name);
         evaluation.write(&dir)?;
         you2me_core::atomic::write_json(&dir.join("extras.json"), extras)?;
         dirs.push(dir);

@@ -13,6 +13,7 @@
 mod data;
 mod error;
 mod eval;
+pub mod experiment;
 mod figures;
 mod folder;
 mod inputs;

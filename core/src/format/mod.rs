@@ -69,13 +69,22 @@ fn from_nullable(values: &[Option<f64>]) -> Vec<f64> {
     values.iter().map(|v| v.unwrap_or(f64::NAN)).collect()
 }
 
+/// The convention a `you2me.Pose3D` message's positions are in (ARCHITECTURE.md, "Coordinates").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseCoordinates {
+    /// As the release ships them (Kinect: normalised, +y up; Panoptic: cm, +y down).
+    Released,
+    /// The wearer's person-centric frame: chest origin, (forward, left, up), shoulder units.
+    PersonCentric,
+}
+
 /// `you2me.Pose3D`: one skeleton of one frame.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PoseMsg {
     pub frame: u32,
     pub joint_set: JointSet,
-    /// `released` or `person_centric`.
-    pub coordinates: String,
+    pub coordinates: PoseCoordinates,
     /// 3J numbers, x y z per joint; `null` where the value is not a number.
     pub positions: Vec<Option<f64>>,
     /// Per-joint confidence where the capture has one (Panoptic; < 0 = invalid).

@@ -197,7 +197,7 @@ impl SequenceWriter {
         let released = PoseMsg {
             frame: rec.frame,
             joint_set: set,
-            coordinates: "released".into(),
+            coordinates: PoseCoordinates::Released,
             positions: to_nullable(&flat),
             confidence: rec.wearer_confidence.map(|c| c.to_vec()),
             body_frame: None,
@@ -219,7 +219,7 @@ impl SequenceWriter {
         let pc_msg = PoseMsg {
             frame: rec.frame,
             joint_set: set,
-            coordinates: "person_centric".into(),
+            coordinates: PoseCoordinates::PersonCentric,
             positions: pc_positions,
             confidence: rec.wearer_confidence.map(|c| c.to_vec()),
             body_frame,
@@ -231,7 +231,7 @@ impl SequenceWriter {
             let msg = PoseMsg {
                 frame: rec.frame,
                 joint_set: set,
-                coordinates: "released".into(),
+                coordinates: PoseCoordinates::Released,
                 positions: to_nullable(&flat),
                 confidence: rec.interactee_confidence.map(|c| c.to_vec()),
                 body_frame: None,

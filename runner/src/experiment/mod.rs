@@ -1,0 +1,294 @@
+//! `experiment FILE.toml`: one committed file per question, run end to end. Data sets are
+//! generated (or read) and ingested, every run trained `trainings` times and scored, the
+//! claims tested by the two-level paired bootstrap over test sequences and trainings, and the
+//! results written as `summary.json` and the report of the first training.
+//!
+//! Layout of the output folder (every stage reused on a rerun when its inputs match):
+//! `data/<set>/{release,data}`, `models/<set>/<run>/t<k>`, `results/<set>/t<k>/<run>`,
+//! `report.md` (+ figures) and `summary.json`.
+
+mod claims;
+mod config;
+
+pub use claims::{ClaimResult, ExperimentSummary};
+pub use config::{ClaimSpec, DataSpec, Expected, Experiment, RunSpec, SynthSpec};
+
+use crate::error::{fail, RunError};
+use crate::eval::{eval_method, EvalRequest};
+use crate::folder::ModelFolder;
+use crate::progress::progress_bar;
+use crate::train::train_method;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use you2me_core::{Capture, MethodId};
+use you2me_eval::{PredictionFrame, Protocol};
+
+/// How to run an experiment file.
+#[derive(Debug, Clone)]
+pub struct ExperimentOptions {
+    pub out: PathBuf,
+    /// Replaces the file's seed (data and trainings alike).
+    pub seed: Option<u64>,
+    /// Trainings run at once.
+    pub jobs: usize,
+}
+
+/// The file that records what a reused stage was made from.
+const INPUTS_FILE: &str = "inputs.json";
+
+/// Run the experiment in `file`; returns its summary (also written to `OUT/summary.json`).
+pub fn run_experiment(
+    file: &Path,
+    opts: &ExperimentOptions,
+) -> Result<ExperimentSummary, RunError> {
+    let exp = Experiment::read(file)?;
+    let seed = opts.seed.unwrap_or(exp.seed);
+    let protocol = Protocol::parse(&exp.protocol).unwrap_or(Protocol::Clean);
+    let mut data_dirs = std::collections::BTreeMap::new();
+    for (name, spec) in &exp.data {
+        data_dirs.insert(name.clone(), prepare_data(&opts.out, name, spec, seed)?);
+    }
+    // Trainings: one per (data set, run, k), several at once with --jobs.
+    let mut jobs = Vec::new();
+    for set in exp.data.keys() {
+        for run in &exp.runs {
+            for k in 0..exp.trainings {
+                jobs.push((set.clone(), run, k));
+            }
+        }
+    }
+    let pb = progress_bar(jobs.len() as u64, "train");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| RunError::Invalid(format!("cannot start {} jobs: {e}", opts.jobs)))?;
+    pool.install(|| {
+        jobs.par_iter().try_for_each(|(set, run, k)| {
+            let r = train_run(&exp, &opts.out, set, &data_dirs[set], run, *k, seed);
+            pb.inc(1);
+            r
+        })
+    })?;
+    pb.finish_and_clear();
+    // Scoring, in order (each eval is parallel inside).
+    let pb = progress_bar(jobs.len() as u64, "eval");
+    for (set, run, k) in &jobs {
+        pb.set_message(format!("{set}/{}/t{k}", run.name));
+        eval_run(
+            &exp,
+            &opts.out,
+            set,
+            &data_dirs[set],
+            run,
+            *k,
+            seed,
+            protocol,
+        )?;
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let summary = claims::test_claims(&exp, &opts.out, seed)?;
+    you2me_core::atomic::write_json(&opts.out.join("summary.json"), &summary)?;
+    let dirs: Vec<PathBuf> = exp
+        .runs
+        .iter()
+        .map(|r| results_dir(&opts.out, exp.main_data(), &r.name, 0))
+        .collect();
+    let metrics = you2me_reports::load_results(&dirs)?;
+    let extras = you2me_reports::load_extras(&dirs)?;
+    you2me_reports::write_report(&metrics, &extras, &opts.out)?;
+    Ok(summary)
+}
+
+/// The ingested data folder of a data set, generated and ingested unless it already is from
+/// the same parameters.
+fn prepare_data(out: &Path, name: &str, spec: &DataSpec, seed: u64) -> Result<PathBuf, RunError> {
+    if let Some(path) = &spec.path {
+        return Ok(path.clone());
+    }
+    let Some(synth) = &spec.synth else {
+        fail!("data.{name}: neither synth nor path");
+    };
+    let root = out.join("data").join(name);
+    let (release, data) = (root.join("release"), root.join("data"));
+    let inputs = serde_json::json!({
+        "synth": synth,
+        "seed": seed,
+        "tool_version": you2me_core::TOOL_VERSION,
+    });
+    if same_inputs(&root, &inputs) && data.join("manifest.json").exists() {
+        return Ok(data);
+    }
+    // a stale folder of other parameters: start from nothing (ingest keeps files it did not write)
+    for dir in [&release, &data] {
+        if dir.exists() {
+            std::fs::remove_dir_all(dir).map_err(|source| RunError::Io {
+                path: dir.to_path_buf(),
+                source,
+            })?;
+        }
+    }
+    let captures = synth
+        .captures
+        .iter()
+        .filter_map(|c| Capture::parse(c))
+        .collect();
+    let cfg = you2me_synth::SynthConfig {
+        seed,
+        captures,
+        sequences_per_activity: synth.sequences_per_activity,
+        frames: synth.frames,
+        coupling: synth.coupling,
+        ..Default::default()
+    };
+    let noise = you2me_synth::DetectorNoise {
+        self_occlusion: synth.self_occlusion,
+        ..Default::default()
+    };
+    let pb = progress_bar(0, "synth");
+    you2me_synth::generate_with_noise(&release, &cfg, &noise, &|done, total| {
+        pb.set_length(total);
+        pb.set_position(done);
+    })
+    .map_err(|e| RunError::Invalid(format!("data.{name}: {e}")))?;
+    pb.finish_and_clear();
+    let pb = progress_bar(0, "ingest");
+    let opts = you2me_ingest::IngestOptions {
+        no_images: true,
+        ..Default::default()
+    };
+    you2me_ingest::ingest(&release, &data, &opts, &|done, total, seq| {
+        pb.set_length(total);
+        pb.set_position(done);
+        pb.set_message(seq.to_string());
+    })
+    .map_err(|e| RunError::Invalid(format!("data.{name}: {e}")))?;
+    pb.finish_and_clear();
+    write_inputs(&root, &inputs)?;
+    Ok(data)
+}
+
+fn model_dir(out: &Path, set: &str, run: &str, k: usize) -> PathBuf {
+    out.join("models").join(set).join(run).join(format!("t{k}"))
+}
+
+fn results_dir(out: &Path, set: &str, run: &str, k: usize) -> PathBuf {
+    out.join("results")
+        .join(set)
+        .join(format!("t{k}"))
+        .join(run)
+}
+
+/// The run whose model `run` uses: itself, or (for a run that only changes the o_t source at
+/// test time) the first run of the same method and configuration trained with `openpose`.
+fn model_owner<'e>(exp: &'e Experiment, run: &'e RunSpec) -> &'e RunSpec {
+    exp.runs
+        .iter()
+        .find(|r| r.method == run.method && r.config == run.config && r.ot_source == "openpose")
+        .unwrap_or(run)
+}
+
+fn config_json(run: &RunSpec) -> Result<Option<serde_json::Value>, RunError> {
+    run.config
+        .as_ref()
+        .map(|c| {
+            serde_json::to_value(c)
+                .map_err(|e| RunError::Invalid(format!("run {}: config: {e}", run.name)))
+        })
+        .transpose()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_run(
+    exp: &Experiment,
+    out: &Path,
+    set: &str,
+    data: &Path,
+    run: &RunSpec,
+    k: usize,
+    seed: u64,
+) -> Result<(), RunError> {
+    if !std::ptr::eq(model_owner(exp, run), run) {
+        return Ok(()); // trained by its owner
+    }
+    let dir = model_dir(out, set, &run.name, k);
+    let manifest = crate::read_manifest(data)?;
+    let inputs = serde_json::json!({
+        "method": run.method,
+        "config": config_json(run)?,
+        "training_seed": seed + k as u64,
+        "split": exp.split,
+        "data_hash": manifest.data_hash(),
+        "tool_version": you2me_core::TOOL_VERSION,
+    });
+    if ModelFolder::new(&dir).is_complete() && same_inputs(&dir, &inputs) {
+        return Ok(());
+    }
+    let Some(method) = MethodId::parse(&run.method) else {
+        fail!("run {}: unknown method {:?}", run.name, run.method);
+    };
+    let config = config_json(run)?;
+    train_method(data, method, &exp.split, config, &dir, seed + k as u64)?;
+    write_inputs(&dir, &inputs)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn eval_run(
+    exp: &Experiment,
+    out: &Path,
+    set: &str,
+    data: &Path,
+    run: &RunSpec,
+    k: usize,
+    seed: u64,
+    protocol: Protocol,
+) -> Result<(), RunError> {
+    let owner = model_owner(exp, run);
+    let model = model_dir(out, set, &owner.name, k);
+    let dir = results_dir(out, set, &run.name, k);
+    let model_inputs = std::fs::read_to_string(model.join(INPUTS_FILE)).unwrap_or_default();
+    let inputs = serde_json::json!({
+        "model": model_inputs,
+        "ot_source": run.ot_source,
+        "protocol": protocol.name(),
+        "bootstrap": exp.bootstrap,
+        "seed": seed,
+        "tool_version": you2me_core::TOOL_VERSION,
+    });
+    if dir.join("metrics.json").exists() && same_inputs(&dir, &inputs) {
+        return Ok(());
+    }
+    let Some(method) = MethodId::parse(&run.method) else {
+        fail!("run {}: unknown method {:?}", run.name, run.method);
+    };
+    let parent = dir.parent().map(Path::to_path_buf).unwrap_or_default();
+    eval_method(&EvalRequest {
+        data,
+        method,
+        model: Some(model),
+        predictions: None,
+        protocols: vec![(protocol, parent)],
+        split: &exp.split,
+        sequences: None,
+        ot_source: &run.ot_source,
+        prediction_frame: PredictionFrame::Capture,
+        bootstrap: exp.bootstrap,
+        seed,
+        label: Some(run.name.clone()),
+    })?;
+    write_inputs(&dir, &inputs)
+}
+
+fn same_inputs(dir: &Path, inputs: &serde_json::Value) -> bool {
+    std::fs::read_to_string(dir.join(INPUTS_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| &v == inputs)
+}
+
+fn write_inputs(dir: &Path, inputs: &serde_json::Value) -> Result<(), RunError> {
+    Ok(you2me_core::atomic::write_json(
+        &dir.join(INPUTS_FILE),
+        inputs,
+    )?)
+}
