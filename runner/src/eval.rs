@@ -9,7 +9,8 @@ use crate::inputs::{
 };
 use crate::progress::progress_bar;
 use crate::registry::Trained;
-use crate::scoring::{BlockPrediction, SequenceEval, Truth};
+use crate::scoring::{BlockPrediction, SequenceEval};
+use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use you2me_core::format::{load_sequence, SequenceData};

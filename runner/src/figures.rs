@@ -1,6 +1,6 @@
 //! The report's figure data of one test sequence, gathered block by block.
 
-use crate::scoring::Truth;
+use crate::truth::Truth;
 use you2me_core::format::SequenceMeta;
 use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::skeleton::dist;

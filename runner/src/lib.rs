@@ -21,6 +21,7 @@ pub mod progress;
 pub mod registry;
 mod scoring;
 mod train;
+mod truth;
 
 pub use data::{read_manifest, resolve_split};
 pub use error::RunError;

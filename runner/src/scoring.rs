@@ -2,9 +2,10 @@
 
 use crate::error::{fail, RunError};
 use crate::figures::FigureData;
+use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use you2me_core::format::{SequenceData, SequenceMeta};
+use you2me_core::format::SequenceMeta;
 use you2me_core::Pose;
 use you2me_eval::{ErrorSpill, PredictionFrame, Protocol, ScoredSequence, SequenceScorer};
 
@@ -21,60 +22,6 @@ impl BlockPrediction {
             frame: PredictionFrame::PersonCentric,
             poses,
         }
-    }
-}
-
-/// What scoring and the figures need of a block of frames: the wearer's poses and how much of
-/// the interactee OpenPose saw. A block waits in this form while a stepper that looks ahead
-/// has not answered it, without the method's inputs (homographies, keypoints, scene).
-pub(crate) struct Truth {
-    pub first_frame: usize,
-    wearer_released: Vec<Pose>,
-    wearer_confidence: Option<Vec<Vec<f64>>>,
-    pub wearer_pc: Vec<Pose>,
-    /// The share of the interactee's keypoints detected, per frame.
-    pub visible: Vec<f64>,
-}
-
-impl Truth {
-    /// The block's truth; the figures' inputs (person-centric poses, visibility) only when
-    /// `figures` are drawn for this sequence.
-    pub fn of(block: SequenceData, figures: bool) -> Truth {
-        Truth {
-            first_frame: block.first_frame,
-            visible: if figures {
-                block
-                    .keypoints
-                    .iter()
-                    .map(|k| k.visible_fraction())
-                    .collect()
-            } else {
-                Vec::new()
-            },
-            wearer_released: block.wearer_released,
-            wearer_confidence: block.wearer_confidence,
-            wearer_pc: if figures { block.wearer_pc } else { Vec::new() },
-        }
-    }
-
-    pub fn frames(&self) -> usize {
-        self.wearer_released.len()
-    }
-
-    /// The first `n` frames as a block of their own; `self` keeps the rest.
-    fn split_front(&mut self, n: usize) -> Truth {
-        let n = n.min(self.frames());
-        let rest = Truth {
-            first_frame: self.first_frame + n,
-            wearer_released: self.wearer_released.split_off(n),
-            wearer_confidence: self
-                .wearer_confidence
-                .as_mut()
-                .map(|c| c.split_off(n.min(c.len()))),
-            wearer_pc: self.wearer_pc.split_off(n.min(self.wearer_pc.len())),
-            visible: self.visible.split_off(n.min(self.visible.len())),
-        };
-        std::mem::replace(self, rest)
     }
 }
 
