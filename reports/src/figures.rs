@@ -216,11 +216,13 @@ pub fn per_joint(
     })
 }
 
-/// Vertical grouped bars, one group per activity, with the 95 % interval as a whisker.
 /// One method's bars of the per-activity figure: its label and, per activity, the mean and
 /// its interval (`None`: no frame of that activity).
 pub type ActivitySeries = (String, Vec<Option<(f64, Option<Interval>)>>);
 
+/// Vertical grouped bars, one group per activity, with the 95 % interval as a whisker where
+/// there is one (an activity of one test sequence has none); the legend names the interval
+/// only when a whisker is drawn.
 pub fn per_activity(
     out: &Path,
     name: &str,
@@ -259,6 +261,7 @@ pub fn per_activity(
             .axis_desc_style((FONT, DESC_SIZE))
             .draw()?;
         let w = 0.8 / k as f64;
+        let mut whiskers = false;
         for (j, (label, vals)) in series.iter().enumerate() {
             let color = palette.color(label);
             let bars: Vec<(f64, f64, Option<Interval>)> = vals
@@ -281,6 +284,7 @@ pub fn per_activity(
                 let Some(ci) = ci.filter(|c| c.lo.is_finite() && c.hi.is_finite()) else {
                     continue;
                 };
+                whiskers = true;
                 let xc = x0 + w / 2.0;
                 let cap = w * 0.25;
                 let style = BLACK.stroke_width(2);
@@ -303,7 +307,9 @@ pub fn per_activity(
             .iter()
             .map(|l| (l.clone(), palette.color(l), Mark::Bar))
             .collect();
-        entries.push(("95 % interval".into(), BLACK, Mark::Line));
+        if whiskers {
+            entries.push(("95 % interval".into(), BLACK, Mark::Line));
+        }
         legend(&right, 70, &entries)?;
         Ok(())
     })
@@ -565,4 +571,40 @@ pub fn snapshot(
         name: name.to_string(),
         content,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figure(with_interval: bool) -> String {
+        let acts = vec!["conversation".to_string(), "sports".to_string()];
+        let ci = with_interval.then_some(Interval { lo: 9.0, hi: 12.0 });
+        let series = vec![
+            (
+                "ours".to_string(),
+                vec![Some((10.0, ci)), Some((11.0, None))],
+            ),
+            ("stand".to_string(), vec![Some((14.0, None)), None]),
+        ];
+        let names = ["ours", "stand"].map(String::from).into_iter().collect();
+        let svg = per_activity(
+            Path::new("x"),
+            "fig",
+            "Per-activity error",
+            &acts,
+            &series,
+            &Palette::new(names),
+        )
+        .unwrap();
+        svg.content
+    }
+
+    #[test]
+    fn the_legend_names_the_interval_only_when_one_is_drawn() {
+        assert!(figure(true).contains("95 % interval"));
+        let without = figure(false);
+        assert!(!without.contains("95 % interval"), "no whisker, no promise");
+        assert!(without.contains("ours") && without.contains("stand"));
+    }
 }
