@@ -104,6 +104,21 @@ fn an_experiment_tests_its_claims_and_reuses_finished_runs() {
         first_summary
     );
 
+    // trainings run at once give the same numbers as trainings in turn
+    let parallel = dir.path().join("parallel");
+    run_ok(&[
+        "experiment",
+        f,
+        "--out",
+        parallel.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(
+        std::fs::read(parallel.join("summary.json")).unwrap(),
+        first_summary
+    );
+
     // --seed changes the data and the trainings together
     run_ok(&["experiment", f, "--out", o, "--seed", "4"]);
     let other = read_json(&out.join("summary.json"));

@@ -48,42 +48,45 @@ pub fn run_experiment(
     for (name, spec) in &exp.data {
         data_dirs.insert(name.clone(), prepare_data(&opts.out, name, spec, seed)?);
     }
+    let ctx = Context {
+        exp: &exp,
+        out: &opts.out,
+        seed,
+        protocol,
+        data_dirs: &data_dirs,
+    };
     // Trainings: one per (data set, run, k), several at once with --jobs.
     let mut jobs = Vec::new();
     for set in exp.data.keys() {
         for run in &exp.runs {
             for k in 0..exp.trainings {
-                jobs.push((set.clone(), run, k));
+                jobs.push(Job { set, run, k });
             }
         }
     }
     let pb = progress_bar(jobs.len() as u64, "train");
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()
-        .map_err(|e| RunError::Invalid(format!("cannot start {} jobs: {e}", opts.jobs)))?;
-    pool.install(|| {
-        jobs.par_iter().try_for_each(|(set, run, k)| {
-            let r = train_run(&exp, &opts.out, set, &data_dirs[set], run, *k, seed);
-            pb.inc(1);
-            r
-        })
-    })?;
+    let train = |job: &Job<'_>| {
+        pb.set_message(job.to_string());
+        let r = ctx.train(job);
+        pb.inc(1);
+        r
+    };
+    if opts.jobs <= 1 {
+        // in order, each training free to use every core
+        jobs.iter().try_for_each(train)?;
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.jobs)
+            .build()
+            .map_err(|e| RunError::Invalid(format!("cannot start {} jobs: {e}", opts.jobs)))?;
+        pool.install(|| jobs.par_iter().try_for_each(train))?;
+    }
     pb.finish_and_clear();
     // Scoring, in order (each eval is parallel inside).
     let pb = progress_bar(jobs.len() as u64, "eval");
-    for (set, run, k) in &jobs {
-        pb.set_message(format!("{set}/{}/t{k}", run.name));
-        eval_run(
-            &exp,
-            &opts.out,
-            set,
-            &data_dirs[set],
-            run,
-            *k,
-            seed,
-            protocol,
-        )?;
+    for job in &jobs {
+        pb.set_message(job.to_string());
+        ctx.eval(job)?;
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -198,85 +201,96 @@ fn config_json(run: &RunSpec) -> Result<Option<serde_json::Value>, RunError> {
         .transpose()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train_run(
-    exp: &Experiment,
-    out: &Path,
-    set: &str,
-    data: &Path,
-    run: &RunSpec,
+/// One training (and its scoring) of an experiment: run `run` on data set `set`, training `k`.
+struct Job<'e> {
+    set: &'e str,
+    run: &'e RunSpec,
     k: usize,
-    seed: u64,
-) -> Result<(), RunError> {
-    if !std::ptr::eq(model_owner(exp, run), run) {
-        return Ok(()); // trained by its owner
-    }
-    let dir = model_dir(out, set, &run.name, k);
-    let manifest = crate::read_manifest(data)?;
-    let inputs = serde_json::json!({
-        "method": run.method,
-        "config": config_json(run)?,
-        "training_seed": seed + k as u64,
-        "split": exp.split,
-        "data_hash": manifest.data_hash(),
-        "tool_version": you2me_core::TOOL_VERSION,
-    });
-    if ModelFolder::new(&dir).is_complete() && same_inputs(&dir, &inputs) {
-        return Ok(());
-    }
-    let Some(method) = MethodId::parse(&run.method) else {
-        fail!("run {}: unknown method {:?}", run.name, run.method);
-    };
-    let config = config_json(run)?;
-    train_method(data, method, &exp.split, config, &dir, seed + k as u64)?;
-    write_inputs(&dir, &inputs)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn eval_run(
-    exp: &Experiment,
-    out: &Path,
-    set: &str,
-    data: &Path,
-    run: &RunSpec,
-    k: usize,
+impl std::fmt::Display for Job<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}/t{}", self.set, self.run.name, self.k)
+    }
+}
+
+/// What every job of one experiment shares.
+struct Context<'e> {
+    exp: &'e Experiment,
+    out: &'e Path,
     seed: u64,
     protocol: Protocol,
-) -> Result<(), RunError> {
-    let owner = model_owner(exp, run);
-    let model = model_dir(out, set, &owner.name, k);
-    let dir = results_dir(out, set, &run.name, k);
-    let model_inputs = std::fs::read_to_string(model.join(INPUTS_FILE)).unwrap_or_default();
-    let inputs = serde_json::json!({
-        "model": model_inputs,
-        "ot_source": run.ot_source,
-        "protocol": protocol.name(),
-        "bootstrap": exp.bootstrap,
-        "seed": seed,
-        "tool_version": you2me_core::TOOL_VERSION,
-    });
-    if dir.join("metrics.json").exists() && same_inputs(&dir, &inputs) {
-        return Ok(());
+    data_dirs: &'e std::collections::BTreeMap<String, PathBuf>,
+}
+
+impl Context<'_> {
+    /// Train the job's model unless a model of the same inputs is there.
+    fn train(&self, job: &Job<'_>) -> Result<(), RunError> {
+        let (exp, out, seed, run, k) = (self.exp, self.out, self.seed, job.run, job.k);
+        let (set, data) = (job.set, &self.data_dirs[job.set]);
+        if !std::ptr::eq(model_owner(exp, run), run) {
+            return Ok(()); // trained by its owner
+        }
+        let dir = model_dir(out, set, &run.name, k);
+        let manifest = crate::read_manifest(data)?;
+        let inputs = serde_json::json!({
+            "method": run.method,
+            "config": config_json(run)?,
+            "training_seed": seed + k as u64,
+            "split": exp.split,
+            "data_hash": manifest.data_hash(),
+            "tool_version": you2me_core::TOOL_VERSION,
+        });
+        if ModelFolder::new(&dir).is_complete() && same_inputs(&dir, &inputs) {
+            return Ok(());
+        }
+        let Some(method) = MethodId::parse(&run.method) else {
+            fail!("run {}: unknown method {:?}", run.name, run.method);
+        };
+        let config = config_json(run)?;
+        train_method(data, method, &exp.split, config, &dir, seed + k as u64)?;
+        write_inputs(&dir, &inputs)
     }
-    let Some(method) = MethodId::parse(&run.method) else {
-        fail!("run {}: unknown method {:?}", run.name, run.method);
-    };
-    let parent = dir.parent().map(Path::to_path_buf).unwrap_or_default();
-    eval_method(&EvalRequest {
-        data,
-        method,
-        model: Some(model),
-        predictions: None,
-        protocols: vec![(protocol, parent)],
-        split: &exp.split,
-        sequences: None,
-        ot_source: &run.ot_source,
-        prediction_frame: PredictionFrame::Capture,
-        bootstrap: exp.bootstrap,
-        seed,
-        label: Some(run.name.clone()),
-    })?;
-    write_inputs(&dir, &inputs)
+
+    /// Score the job's model unless results of the same inputs are there.
+    fn eval(&self, job: &Job<'_>) -> Result<(), RunError> {
+        let (exp, out, seed, run, k) = (self.exp, self.out, self.seed, job.run, job.k);
+        let (set, data, protocol) = (job.set, &self.data_dirs[job.set], self.protocol);
+        let owner = model_owner(exp, run);
+        let model = model_dir(out, set, &owner.name, k);
+        let dir = results_dir(out, set, &run.name, k);
+        let model_inputs = std::fs::read_to_string(model.join(INPUTS_FILE)).unwrap_or_default();
+        let inputs = serde_json::json!({
+            "model": model_inputs,
+            "ot_source": run.ot_source,
+            "protocol": protocol.name(),
+            "bootstrap": exp.bootstrap,
+            "seed": seed,
+            "tool_version": you2me_core::TOOL_VERSION,
+        });
+        if dir.join("metrics.json").exists() && same_inputs(&dir, &inputs) {
+            return Ok(());
+        }
+        let Some(method) = MethodId::parse(&run.method) else {
+            fail!("run {}: unknown method {:?}", run.name, run.method);
+        };
+        let parent = dir.parent().map(Path::to_path_buf).unwrap_or_default();
+        eval_method(&EvalRequest {
+            data,
+            method,
+            model: Some(model),
+            predictions: None,
+            protocols: vec![(protocol, parent)],
+            split: &exp.split,
+            sequences: None,
+            ot_source: &run.ot_source,
+            prediction_frame: PredictionFrame::Capture,
+            bootstrap: exp.bootstrap,
+            seed,
+            label: Some(run.name.clone()),
+        })?;
+        write_inputs(&dir, &inputs)
+    }
 }
 
 fn same_inputs(dir: &Path, inputs: &serde_json::Value) -> bool {
