@@ -5,9 +5,9 @@ use crate::cli::*;
 use anyhow::{anyhow, Context};
 use std::path::Path;
 
-pub use crate::failure::{CmdResult, Failure};
+use crate::failure::{CmdResult, Failure};
 
-pub use you2me_runner::progress::progress_bar;
+use you2me_runner::progress::progress_bar;
 
 pub fn parse_captures(s: &str) -> Result<Vec<you2me_core::Capture>, Failure> {
     let mut out = Vec::new();

@@ -71,8 +71,9 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         .ok_or_else(|| Failure::Usage(format!("--protocol {:?}: you2me or clean", a.protocol)))?;
     if !OT_SOURCES.contains(&a.ot_source.as_str()) {
         return Err(Failure::Usage(format!(
-            "--ot-source {:?}: openpose, gt3d, still, zero or random",
-            a.ot_source
+            "--ot-source {:?}: one of {}",
+            a.ot_source,
+            OT_SOURCES.join(", ")
         )));
     }
     let prediction_frame = PredictionFrame::parse(&a.prediction_frame).ok_or_else(|| {

@@ -29,9 +29,11 @@ pub(crate) fn per_joint(
     text.push_str("### Supplementary: per-joint error\n\n");
     let mut any = false;
     for c in CAPTURES {
-        let with: Vec<&&Entry> = main
+        // each entry with per-joint numbers for the capture, beside those numbers
+        let with: Vec<(&Entry, &you2me_eval::CaptureMetrics)> = main
             .iter()
-            .filter(|e| e.capture(c).is_some_and(|cm| !cm.per_joint.is_empty()))
+            .filter_map(|e| Some((*e, e.capture(c)?)))
+            .filter(|(_, cm)| !cm.per_joint.is_empty())
             .collect();
         if with.is_empty() {
             continue;
@@ -40,20 +42,17 @@ pub(crate) fn per_joint(
         let _ = writeln!(text, "#### {}\n", capture_title(c));
         let names: Vec<String> = joint_names(c, main)
             .into_iter()
-            .filter(|n| {
-                with.iter()
-                    .any(|e| e.capture(c).is_some_and(|cm| cm.per_joint.contains_key(n)))
-            })
+            .filter(|n| with.iter().any(|(_, cm)| cm.per_joint.contains_key(n)))
             .collect();
         let mut h = vec!["joint".to_string()];
-        h.extend(with.iter().map(|e| e.label.clone()));
+        h.extend(with.iter().map(|(e, _)| e.label.clone()));
         let mut t = Table::new(h);
         for n in &names {
             let mut row = vec![n.clone()];
-            for e in &with {
+            for (_, cm) in &with {
                 row.push(
-                    e.capture(c)
-                        .and_then(|cm| cm.per_joint.get(n))
+                    cm.per_joint
+                        .get(n)
                         .map(|v| num(*v))
                         .unwrap_or_else(|| MISSING.into()),
                 );
@@ -74,8 +73,8 @@ pub(crate) fn per_joint(
             }
         }));
         let mut t = Table::new(h);
-        for e in &with {
-            let pj = &e.capture(c).expect("filtered above").per_joint;
+        for (e, cm) in &with {
+            let pj = &cm.per_joint;
             let mut row = vec![e.label.clone()];
             for g in &paper::JOINT_GROUPS {
                 let members = if c == Capture::Kinect {
@@ -123,8 +122,8 @@ pub(crate) fn per_joint(
 
         let series: Vec<(String, Vec<Option<f64>>)> = with
             .iter()
-            .map(|e| {
-                let pj = &e.capture(c).expect("filtered above").per_joint;
+            .map(|(e, cm)| {
+                let pj = &cm.per_joint;
                 (
                     e.label.clone(),
                     names.iter().map(|n| pj.get(n).copied()).collect(),
@@ -175,9 +174,11 @@ pub(crate) fn per_activity(
     text.push_str("### Supplementary: per-activity error (all joints)\n\n");
     let mut any = false;
     for c in CAPTURES {
-        let with: Vec<&&Entry> = main
+        // each entry with per-activity numbers for the capture, beside those numbers
+        let with: Vec<(&Entry, &you2me_eval::CaptureMetrics)> = main
             .iter()
-            .filter(|e| e.capture(c).is_some_and(|cm| !cm.per_activity.is_empty()))
+            .filter_map(|e| Some((*e, e.capture(c)?)))
+            .filter(|(_, cm)| !cm.per_activity.is_empty())
             .collect();
         if with.is_empty() {
             continue;
@@ -188,10 +189,10 @@ pub(crate) fn per_activity(
         let paper_methods: Vec<&str> = paper::ACTIVITY_METHODS
             .iter()
             .copied()
-            .filter(|m| with.iter().any(|e| e.m.method == *m))
+            .filter(|m| with.iter().any(|(e, _)| e.m.method == *m))
             .collect();
         let mut h = vec!["activity".to_string()];
-        h.extend(with.iter().map(|e| e.label.clone()));
+        h.extend(with.iter().map(|(e, _)| e.label.clone()));
         h.extend(paper_methods.iter().enumerate().map(|(i, m)| {
             if i == 0 {
                 format!("paper (other data): {m}")
@@ -202,8 +203,8 @@ pub(crate) fn per_activity(
         let mut t = Table::new(h);
         for a in &acts {
             let mut row = vec![a.clone()];
-            for e in &with {
-                row.push(match e.capture(c).and_then(|cm| cm.per_activity.get(a)) {
+            for (_, cm) in &with {
+                row.push(match cm.per_activity.get(a) {
                     Some(g) => cell(g.all_cm, g.all_ci),
                     None => MISSING.into(),
                 });
@@ -227,8 +228,8 @@ pub(crate) fn per_activity(
         }
         let series: Vec<crate::figures::ActivitySeries> = with
             .iter()
-            .map(|e| {
-                let pa = &e.capture(c).expect("filtered above").per_activity;
+            .map(|(e, cm)| {
+                let pa = &cm.per_activity;
                 (
                     e.label.clone(),
                     acts.iter()

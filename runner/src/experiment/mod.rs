@@ -46,7 +46,9 @@ pub fn run_experiment(
     let protocol = Protocol::parse(&exp.protocol).unwrap_or(Protocol::Clean);
     let mut data_dirs = std::collections::BTreeMap::new();
     for (name, spec) in &exp.data {
-        data_dirs.insert(name.clone(), prepare_data(&opts.out, name, spec, seed)?);
+        let dir = prepare_data(&opts.out, name, spec, seed)?;
+        let hash = crate::read_manifest(&dir)?.data_hash();
+        data_dirs.insert(name.clone(), DataSet { dir, hash });
     }
     let ctx = Context {
         exp: &exp,
@@ -214,13 +216,19 @@ impl std::fmt::Display for Job<'_> {
     }
 }
 
+/// A prepared data set: its ingested folder and the hash of its manifest, read once.
+struct DataSet {
+    dir: PathBuf,
+    hash: String,
+}
+
 /// What every job of one experiment shares.
 struct Context<'e> {
     exp: &'e Experiment,
     out: &'e Path,
     seed: u64,
     protocol: Protocol,
-    data_dirs: &'e std::collections::BTreeMap<String, PathBuf>,
+    data_dirs: &'e std::collections::BTreeMap<String, DataSet>,
 }
 
 impl Context<'_> {
@@ -228,17 +236,17 @@ impl Context<'_> {
     fn train(&self, job: &Job<'_>) -> Result<(), RunError> {
         let (exp, out, seed, run, k) = (self.exp, self.out, self.seed, job.run, job.k);
         let (set, data) = (job.set, &self.data_dirs[job.set]);
+        let (data, data_hash) = (&data.dir, &data.hash);
         if !std::ptr::eq(model_owner(exp, run), run) {
             return Ok(()); // trained by its owner
         }
         let dir = model_dir(out, set, &run.name, k);
-        let manifest = crate::read_manifest(data)?;
         let inputs = serde_json::json!({
             "method": run.method,
             "config": config_json(run)?,
             "training_seed": seed + k as u64,
             "split": exp.split,
-            "data_hash": manifest.data_hash(),
+            "data_hash": data_hash,
             "tool_version": you2me_core::TOOL_VERSION,
         });
         if ModelFolder::new(&dir).is_complete() && same_inputs(&dir, &inputs) {
@@ -255,7 +263,7 @@ impl Context<'_> {
     /// Score the job's model unless results of the same inputs are there.
     fn eval(&self, job: &Job<'_>) -> Result<(), RunError> {
         let (exp, out, seed, run, k) = (self.exp, self.out, self.seed, job.run, job.k);
-        let (set, data, protocol) = (job.set, &self.data_dirs[job.set], self.protocol);
+        let (set, data, protocol) = (job.set, &self.data_dirs[job.set].dir, self.protocol);
         let owner = model_owner(exp, run);
         let model = model_dir(out, set, &owner.name, k);
         let dir = results_dir(out, set, &run.name, k);
