@@ -106,8 +106,7 @@ pub fn bench(a: BenchArgs) -> CmdResult {
             you2me_eval::SequencePrediction {
                 sequence: d.meta.sequence.clone(),
                 capture: d.meta.capture,
-                frame: you2me_eval::PredictionFrame::Capture,
-                poses,
+                poses: you2me_eval::PredictedPoses::Capture(poses),
             }
         })
         .collect();

@@ -7,7 +7,7 @@ use crate::{finite_pose, CapturePart};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, MethodId, Pose};
+use you2me_core::{Capture, JointSet, MethodId, PersonCentricPose, Pose};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Posture {
@@ -65,11 +65,11 @@ pub struct AverageArtifact {
 }
 
 pub struct AveragePart {
-    pub pose: Pose,
+    pub pose: PersonCentricPose,
 }
 
 impl CapturePart for AveragePart {
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         Ok(vec![self.pose.clone(); seq.frames()])
     }
     fn framewise(&self) -> bool {
@@ -151,6 +151,7 @@ pub fn train(
         joint_set: set,
         pose: pose.clone(),
     };
+    let pose = PersonCentricPose::new(pose);
     Ok((AveragePart { pose }, artifact, params))
 }
 
@@ -175,5 +176,7 @@ pub fn load(path: &Path, posture: Posture, capture: Capture) -> Result<AveragePa
             format!("the pose must have {} finite joints", set.len()),
         ));
     }
-    Ok(AveragePart { pose: a.pose })
+    Ok(AveragePart {
+        pose: PersonCentricPose::new(a.pose),
+    })
 }

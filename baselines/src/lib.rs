@@ -49,13 +49,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, MethodId, Pose};
+use you2me_core::{Capture, MethodId, PersonCentricPose};
 
 /// A trained method: predicts the wearer's person-centric poses for a whole sequence (same
 /// length as the sequence, joints of `seq.joint_set()`).
 pub trait Method: Send + Sync {
     fn name(&self) -> &str;
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError>;
     /// A [`FrameStepper`] for one sequence of `capture`, so that a long sequence can be
     /// predicted block by block in bounded memory; `None` (the default) when the method needs
     /// the whole sequence at once.
@@ -72,9 +72,9 @@ pub trait Method: Send + Sync {
 /// block. The poses of all calls together equal [`Method::predict`] of the whole sequence,
 /// bit for bit, however the sequence is cut into blocks.
 pub trait FrameStepper {
-    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError>;
     /// After the last block: the poses of the frames not answered yet.
-    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+    fn finish(&mut self) -> Result<Vec<PersonCentricPose>, MethodError> {
         Ok(Vec::new())
     }
 }
@@ -83,7 +83,7 @@ pub trait FrameStepper {
 struct Framewise<'a, M: Method + ?Sized>(&'a M);
 
 impl<M: Method + ?Sized> FrameStepper for Framewise<'_, M> {
-    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         self.0.predict(block)
     }
 }
@@ -116,7 +116,7 @@ pub const MODEL_CARD_FILE: &str = "model.json";
 
 /// One capture's part of a model.
 pub(crate) trait CapturePart: Send + Sync {
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError>;
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError>;
     /// Whether each frame's pose depends on that frame alone (see [`Method::stepper`]).
     fn framewise(&self) -> bool {
         false
@@ -159,7 +159,7 @@ impl Method for Baseline {
     fn name(&self) -> &str {
         &self.name
     }
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         let capture = seq.meta.capture;
         let part = self
             .parts
@@ -346,7 +346,7 @@ pub(crate) fn train_and_save(
 struct ArcPart(std::sync::Arc<motiongraph::GraphPart>);
 
 impl CapturePart for ArcPart {
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         self.0.predict(seq)
     }
 }

@@ -15,6 +15,7 @@
 //! Frames whose leg joints are not finite are left unlabelled.
 
 use you2me_core::skeleton::{kinect, panoptic, JointSet};
+use you2me_core::PersonCentricPose;
 
 pub const DEFAULT_SIT_RATIO: f64 = 0.75;
 
@@ -49,7 +50,7 @@ fn d(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 /// Pelvis height above the mean ankle height (NaN when not computable).
-pub fn pelvis_drop(set: JointSet, pose: &[[f64; 3]]) -> f64 {
+pub fn pelvis_drop(set: JointSet, pose: &PersonCentricPose) -> f64 {
     let Some(l) = legs(set) else { return f64::NAN };
     if pose.len() != set.len() {
         return f64::NAN;
@@ -72,7 +73,7 @@ pub fn leg_length(set: JointSet, pose: &[[f64; 3]]) -> f64 {
 /// the leg-length reference used (NaN when no frame had finite legs).
 pub fn classify_sequence(
     set: JointSet,
-    poses: &[Vec<[f64; 3]>],
+    poses: &[PersonCentricPose],
     ratio: f64,
 ) -> (Vec<Option<bool>>, f64) {
     let reference = you2me_core::frame::median(poses.iter().map(|p| leg_length(set, p)));

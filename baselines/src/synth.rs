@@ -14,7 +14,7 @@ use std::f64::consts::PI;
 use you2me_core::format::{KeypointsMsg, SequenceData, SequenceMeta};
 use you2me_core::frame::person_centric_to_released;
 use you2me_core::skeleton::{kinect, panoptic};
-use you2me_core::{Activity, Capture, Pose};
+use you2me_core::{Activity, Capture, PersonCentricPose, Pose};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Posture {
@@ -267,10 +267,10 @@ pub fn sequence(
         let ankles = (k[kinect::ANKLE_LEFT][2] + k[kinect::ANKLE_RIGHT][2]) / 2.0;
         heights.push(-ankles);
         seated.push(sit_amount);
-        poses.push(match capture {
+        poses.push(PersonCentricPose::new(match capture {
             Capture::Kinect => k,
             Capture::Panoptic => panoptic_pose(&k),
-        });
+        }));
         // The pairwise homography of motion t-1 -> t (identity before the first frame).
         if t == 0 {
             hs.push([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
@@ -369,7 +369,11 @@ pub fn sequence(
 }
 
 /// Mean joint distance over `joints`, averaged over frames.
-pub fn mean_error(pred: &[Pose], truth: &[Pose], joints: &[usize]) -> f64 {
+pub fn mean_error(
+    pred: &[PersonCentricPose],
+    truth: &[PersonCentricPose],
+    joints: &[usize],
+) -> f64 {
     let mut s = 0.0;
     let mut n = 0usize;
     for (p, t) in pred.iter().zip(truth) {

@@ -4,9 +4,14 @@ use crate::synth::{mean_error, sequence, Posture, Synth};
 use crate::*;
 use you2me_core::skeleton::JointSet;
 
-fn bits(p: &[Pose]) -> Vec<u64> {
+/// The bits of poses in any convention, or of bare points.
+fn bits<P: AsRef<[[f64; 3]]>>(p: &[P]) -> Vec<u64> {
     p.iter()
-        .flat_map(|q| q.iter().flat_map(|c| c.iter().map(|v| v.to_bits())))
+        .flat_map(|q| {
+            q.as_ref()
+                .iter()
+                .flat_map(|c| c.iter().map(|v| v.to_bits()))
+        })
         .collect()
 }
 
@@ -405,7 +410,8 @@ fn bad_method_config_and_training_input_are_errors() {
     );
     // a pose with the wrong joint count
     let mut bad = train.clone();
-    bad[0].wearer_pc[3].pop();
+    let short = bad[0].wearer_pc[3][1..].to_vec();
+    bad[0].wearer_pc[3] = PersonCentricPose::new(short);
     let e = train_baseline("stand", &bad, None, 0, p).unwrap_err();
     assert!(matches!(&e, MethodError::Frame { frame: 4, .. }), "{e}");
 }

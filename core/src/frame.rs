@@ -13,8 +13,9 @@
 //! Everything is computed per frame, from the wearer's own released skeleton.
 
 use crate::error::{CoreError, Result};
+use crate::pose::{PersonCentricPose, ReleasedPose};
 use crate::sequence::Capture;
-use crate::skeleton::{kinect, panoptic, shoulder_width, Pose};
+use crate::skeleton::{kinect, panoptic, shoulder_width};
 use serde::{Deserialize, Serialize};
 
 /// The shoulder width, in cm, that every centimetre error is reported at: both protocols
@@ -63,7 +64,7 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 impl BodyFrame {
     /// The person-centric frame of one released wearer pose.
-    pub fn of_pose(capture: Capture, pose: &[[f64; 3]]) -> Result<BodyFrame> {
+    pub fn of_pose(capture: Capture, pose: &ReleasedPose) -> Result<BodyFrame> {
         let set = capture.joint_set();
         if pose.len() != set.len() {
             return Err(CoreError::Geometry(format!(
@@ -124,17 +125,20 @@ impl BodyFrame {
         p
     }
 
-    pub fn apply_pose(&self, pose: &[[f64; 3]]) -> Pose {
-        pose.iter().map(|&p| self.apply(p)).collect()
+    pub fn apply_pose(&self, pose: &ReleasedPose) -> PersonCentricPose {
+        PersonCentricPose::new(pose.iter().map(|&p| self.apply(p)).collect())
     }
 
-    pub fn invert_pose(&self, pose: &[[f64; 3]]) -> Pose {
-        pose.iter().map(|&p| self.invert(p)).collect()
+    pub fn invert_pose(&self, pose: &PersonCentricPose) -> ReleasedPose {
+        ReleasedPose::new(pose.iter().map(|&p| self.invert(p)).collect())
     }
 }
 
 /// Convert one released wearer pose to the person-centric frame.
-pub fn to_person_centric(capture: Capture, pose: &[[f64; 3]]) -> Result<(Pose, BodyFrame)> {
+pub fn to_person_centric(
+    capture: Capture,
+    pose: &ReleasedPose,
+) -> Result<(PersonCentricPose, BodyFrame)> {
     let frame = BodyFrame::of_pose(capture, pose)?;
     Ok((frame.apply_pose(pose), frame))
 }
@@ -145,8 +149,8 @@ mod tests {
     use crate::skeleton::{shoulder_width, JointSet};
 
     /// A T-ish Kinect pose facing -z (toward a Kinect sensor), y up, left at -x.
-    fn kinect_pose() -> Pose {
-        let mut p = vec![[0.0; 3]; 25];
+    fn kinect_pose() -> ReleasedPose {
+        let mut p = ReleasedPose::new(vec![[0.0; 3]; 25]);
         p[kinect::SPINE_BASE] = [0.5, 0.5, 0.5];
         p[kinect::SPINE_MID] = [0.5, 0.6, 0.5];
         p[kinect::SPINE_SHOULDER] = [0.5, 0.7, 0.5];
@@ -189,7 +193,7 @@ mod tests {
         // The Kinect pose expressed in a y-down, cm frame: (x, y, z) -> (100x, -100y, -100z)
         // keeps the frame right-handed (a rotation by pi about x).
         let k = kinect_pose();
-        let mut p = vec![[0.0; 3]; 19];
+        let mut p = ReleasedPose::new(vec![[0.0; 3]; 19]);
         let map = [
             (panoptic::NECK, kinect::NECK),
             (panoptic::BODY_CENTER, kinect::SPINE_BASE),
@@ -226,13 +230,19 @@ mod tests {
 ///
 /// Both maps are proper rotations (no mirror), and `s` is the wearer's shoulder width in
 /// released units (0.1 for Kinect, centimetres for Panoptic).
-pub fn person_centric_to_released(capture: Capture, pose: &[[f64; 3]], s: f64) -> Pose {
-    pose.iter()
-        .map(|q| match capture {
-            Capture::Kinect => [-q[0] * s, q[2] * s, q[1] * s],
-            Capture::Panoptic => [q[0] * s, -q[2] * s, q[1] * s],
-        })
-        .collect()
+pub fn person_centric_to_released(
+    capture: Capture,
+    pose: &PersonCentricPose,
+    s: f64,
+) -> ReleasedPose {
+    ReleasedPose::new(
+        pose.iter()
+            .map(|q| match capture {
+                Capture::Kinect => [-q[0] * s, q[2] * s, q[1] * s],
+                Capture::Panoptic => [q[0] * s, -q[2] * s, q[1] * s],
+            })
+            .collect(),
+    )
 }
 
 /// Median of the finite values (`NaN` when there are none).
@@ -272,6 +282,7 @@ mod convention_tests {
                 }
             }
             // keep the chest origin where it was
+            let pc = PersonCentricPose::new(pc);
             let rel = person_centric_to_released(capture, &pc, 7.0);
             let (back, _) = to_person_centric(capture, &rel).unwrap();
             let origin = chest_origin(capture, &pc);

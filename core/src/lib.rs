@@ -2,7 +2,7 @@
 //!
 //! Everything that more than one stage of the pipeline must agree on lives here and nowhere
 //! else: the joint sets and their upper/lower split ([`skeleton`]), the paper's person-centric
-//! frame ([`frame`]), sequence names and activities ([`sequence`]), the MCAP layout that ingest
+//! frame ([`frame`]) and poses typed by their convention ([`pose`]), sequence names and activities ([`sequence`]), the MCAP layout that ingest
 //! writes and every later stage reads ([`format`](mod@format)), the manifest ([`manifest`]), the
 //! methods' names ([`method`]) and the crash-safe file writes ([`atomic`]). The crate knows
 //! methods by name only, and no metric.
@@ -17,11 +17,13 @@ pub mod format;
 pub mod frame;
 pub mod manifest;
 pub mod method;
+pub mod pose;
 pub mod sequence;
 pub mod skeleton;
 
 pub use error::{CoreError, Result};
 pub use method::{Family, MethodId};
+pub use pose::{Joints, PersonCentricPose, ReleasedPose, UprightPose};
 pub use sequence::{Activity, Capture};
 pub use skeleton::{JointSet, Pose};
 

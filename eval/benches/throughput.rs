@@ -9,8 +9,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
-use you2me_core::{Activity, Capture, Pose};
-use you2me_eval::{evaluate, EvalOptions, GroundTruth, Protocol, SequencePrediction};
+use you2me_core::{Activity, Capture, Pose, ReleasedPose};
+use you2me_eval::{
+    evaluate, EvalOptions, GroundTruth, PredictedPoses, Protocol, SequencePrediction,
+};
 
 const SEQUENCES: usize = 20;
 
@@ -67,7 +69,7 @@ fn ground_truth(frames: usize) -> Vec<GroundTruth> {
                 sequence: format!("{token}{s}"),
                 capture: Capture::Kinect,
                 activity,
-                released,
+                released: released.into_iter().map(ReleasedPose::new).collect(),
                 confidence: None,
             }
         })
@@ -80,22 +82,20 @@ fn predictions(gt: &[GroundTruth], seed: u64) -> Vec<SequencePrediction> {
         .map(|g| SequencePrediction {
             sequence: g.sequence.clone(),
             capture: g.capture,
-            frame: you2me_eval::PredictionFrame::Capture,
-            poses: g
-                .released
-                .iter()
-                .map(|p| {
-                    p.iter()
-                        .map(|q| {
+            poses: PredictedPoses::Capture(
+                g.released
+                    .iter()
+                    .map(|p| {
+                        p.map_points(|q| {
                             [
                                 q[0] + rng.random_range(-0.01..0.01),
                                 q[1] + rng.random_range(-0.01..0.01),
                                 q[2] + rng.random_range(-0.01..0.01),
                             ]
                         })
-                        .collect()
-                })
-                .collect(),
+                    })
+                    .collect(),
+            ),
         })
         .collect()
 }
@@ -104,8 +104,8 @@ fn predictions(gt: &[GroundTruth], seed: u64) -> Vec<SequencePrediction> {
 fn floor_pass(gt: &[GroundTruth], preds: &[SequencePrediction]) -> f64 {
     let mut s = 0.0;
     for (g, p) in gt.iter().zip(preds) {
-        for (a, b) in g.released.iter().zip(&p.poses) {
-            for (x, y) in a.iter().zip(b) {
+        for (f, a) in g.released.iter().enumerate() {
+            for (x, y) in a.iter().zip(p.poses.get(f).points()) {
                 s += x[0] + x[1] + x[2] + y[0] + y[1] + y[2];
             }
         }

@@ -29,12 +29,13 @@
 //! differs from the aligned axes by a fixed proper rotation.
 
 use crate::geometry::{dist, is_finite, norm, procrustes_mean_error, sub, Centre};
+use crate::prediction::PredictedPose;
 use crate::score::SequenceScore;
-use crate::PredictionFrame;
 use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::frame::{median, BodyFrame};
 use you2me_core::skeleton::{kinect, panoptic, shoulder_width};
-use you2me_core::{Capture, Pose};
+use you2me_core::Capture;
+use you2me_core::{PersonCentricPose, ReleasedPose};
 
 /// Joint roles for one capture.
 pub(crate) struct Layout {
@@ -149,12 +150,7 @@ pub struct ShoulderWidths {
 
 impl ShoulderWidths {
     /// Add frames of ground truth (with their confidence, where the capture has one).
-    pub fn push(
-        &mut self,
-        capture: Capture,
-        gt: &[you2me_core::Pose],
-        confidence: Option<&[Vec<f64>]>,
-    ) {
+    pub fn push(&mut self, capture: Capture, gt: &[ReleasedPose], confidence: Option<&[Vec<f64>]>) {
         for (f, pose) in gt.iter().enumerate() {
             self.push_frame(
                 capture,
@@ -165,7 +161,12 @@ impl ShoulderWidths {
     }
 
     /// Add one frame of ground truth.
-    pub fn push_frame(&mut self, capture: Capture, pose: &[[f64; 3]], confidence: Option<&[f64]>) {
+    pub fn push_frame(
+        &mut self,
+        capture: Capture,
+        pose: &ReleasedPose,
+        confidence: Option<&[f64]>,
+    ) {
         let (left, right) = capture.joint_set().shoulders();
         if left < pose.len() && right < pose.len() {
             self.every_frame
@@ -212,7 +213,7 @@ pub(crate) struct Scorer {
     capture: Capture,
     k_scale: f64,
     /// The mean person-centric training pose a missing prediction is scored as.
-    fallback: Option<Pose>,
+    fallback: Option<PersonCentricPose>,
     /// Frames pushed so far (the 0-based index of the next one).
     f: usize,
     gt_rel: Vec<[f64; 3]>,
@@ -245,7 +246,7 @@ impl Scorer {
     pub(crate) fn new(
         capture: Capture,
         widths: &ShoulderWidths,
-        fallback: Option<&[[f64; 3]]>,
+        fallback: Option<&PersonCentricPose>,
     ) -> Result<Scorer, String> {
         let l = layout(capture);
         let j = l.joints;
@@ -270,7 +271,7 @@ impl Scorer {
             l,
             capture,
             k_scale,
-            fallback: fallback.map(<[[f64; 3]]>::to_vec),
+            fallback: fallback.cloned(),
             f: 0,
             gt_rel: zeros.clone(),
             gt_al: zeros.clone(),
@@ -294,25 +295,25 @@ impl Scorer {
         })
     }
 
-    /// Put `pose` (in `frame`) into `pr_cap` in capture coordinates and align it; `false` when
+    /// Put `pose` into `pr_cap` in capture coordinates and align it; `false` when
     /// it is not usable: shoulders that cannot be aligned or, when `whole`, a joint that is not
     /// a finite number (a prediction is whole or missing; the fallback's never-seen joints are
     /// left out like invalid ones).
-    fn place(
-        &mut self,
-        pose: &[[f64; 3]],
-        frame: PredictionFrame,
-        gt_frame: &BodyFrame,
-        whole: bool,
-    ) -> bool {
-        if whole && !pose.iter().all(|p| is_finite(*p)) {
+    fn place(&mut self, pose: PredictedPose<'_>, gt_frame: &BodyFrame, whole: bool) -> bool {
+        if whole && !pose.points().iter().all(|p| is_finite(*p)) {
             return false;
         }
-        for (c, p) in self.pr_cap.iter_mut().zip(pose) {
-            *c = match frame {
-                PredictionFrame::Capture => *p,
-                PredictionFrame::PersonCentric => gt_frame.invert(*p),
-            };
+        match pose {
+            PredictedPose::Capture(pose) => {
+                for (c, p) in self.pr_cap.iter_mut().zip(pose) {
+                    *c = *p;
+                }
+            }
+            PredictedPose::PersonCentric(pose) => {
+                for (c, p) in self.pr_cap.iter_mut().zip(pose) {
+                    *c = gt_frame.invert(*p);
+                }
+            }
         }
         align(&self.l, &self.pr_cap, &mut self.pr_rel, &mut self.pr_al).is_some()
     }
@@ -321,10 +322,9 @@ impl Scorer {
     /// `Err(why)` when the prediction is missing and there is no fallback pose to charge.
     pub(crate) fn push(
         &mut self,
-        gt: &[[f64; 3]],
+        gt: &ReleasedPose,
         conf: Option<&[f64]>,
-        pred: &[[f64; 3]],
-        frame: PredictionFrame,
+        pred: PredictedPose<'_>,
         errors: &mut Vec<f64>,
     ) -> Result<(), String> {
         let j = self.l.joints;
@@ -352,7 +352,7 @@ impl Scorer {
             }
             return Ok(());
         };
-        if self.place(pred, frame, &gt_frame, true) {
+        if self.place(pred, &gt_frame, true) {
             self.predicted += 1;
         } else {
             let Some(fallback) = self.fallback.take() else {
@@ -364,7 +364,7 @@ impl Scorer {
                     self.capture
                 ));
             };
-            let placed = self.place(&fallback, PredictionFrame::PersonCentric, &gt_frame, false);
+            let placed = self.place(PredictedPose::PersonCentric(&fallback), &gt_frame, false);
             self.fallback = Some(fallback);
             if !placed {
                 return Err(format!(

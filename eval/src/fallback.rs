@@ -3,7 +3,7 @@
 //! charged what knowing nothing but the training set gives, so abstaining cannot help.
 
 use you2me_core::frame::to_person_centric;
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, PersonCentricPose, ReleasedPose};
 
 /// Per-joint mean of person-centric wearer poses, built from released poses frame by frame.
 /// A joint counts in a frame where it is a finite number (and its confidence >= 0, where the
@@ -26,7 +26,7 @@ impl FallbackPose {
     }
 
     /// Add one released wearer pose of the training split.
-    pub fn push_released(&mut self, pose: &[[f64; 3]], confidence: Option<&[f64]>) {
+    pub fn push_released(&mut self, pose: &ReleasedPose, confidence: Option<&[f64]>) {
         let Ok((pc, _)) = to_person_centric(self.capture, pose) else {
             return;
         };
@@ -43,11 +43,11 @@ impl FallbackPose {
 
     /// The mean pose; `None` when no frame was added. A joint never seen is NaN (it is then
     /// left out of the scores, as an invalid joint is).
-    pub fn finish(self) -> Option<Pose> {
+    pub fn finish(self) -> Option<PersonCentricPose> {
         if self.count.iter().all(|&n| n == 0) {
             return None;
         }
-        Some(
+        Some(PersonCentricPose::new(
             self.sum
                 .iter()
                 .zip(&self.count)
@@ -59,6 +59,6 @@ impl FallbackPose {
                     }
                 })
                 .collect(),
-        )
+        ))
     }
 }

@@ -27,6 +27,7 @@ pub mod error;
 mod fallback;
 mod geometry;
 pub mod metrics;
+mod prediction;
 mod score;
 pub mod spill;
 pub mod split;
@@ -38,6 +39,7 @@ pub use clean::ShoulderWidths;
 pub use error::EvalError;
 pub use fallback::FallbackPose;
 pub use metrics::{CaptureMetrics, GroupMetrics, Interval, Metrics, Provenance};
+pub use prediction::{PredictedPose, PredictedPoses};
 pub use spill::{ErrorSpill, ErrorValues};
 pub use split::{builtin_split, load_split, Split, BUILTIN_SPLITS, DEFAULT_SPLIT};
 pub use stats::{
@@ -51,7 +53,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use you2me_core::format::SequenceData;
 use you2me_core::frame::person_centric_to_released;
-use you2me_core::{Activity, Capture, Pose};
+use you2me_core::{Activity, Capture, PersonCentricPose, ReleasedPose};
 
 mod scorer;
 mod summary;
@@ -104,7 +106,7 @@ pub struct GroundTruth {
     pub capture: Capture,
     pub activity: Activity,
     /// Released wearer poses, NaN where the release had no number.
-    pub released: Vec<Pose>,
+    pub released: Vec<ReleasedPose>,
     /// Per-frame per-joint confidence (Panoptic; < 0 = invalid). Only `clean` uses it.
     pub confidence: Option<Vec<Vec<f64>>>,
 }
@@ -153,7 +155,7 @@ impl PredictionFrame {
     }
 }
 
-/// Predictions of one sequence, one pose per ground-truth frame, in `frame`'s coordinates.
+/// Predictions of one sequence, one pose per ground-truth frame.
 /// NaN marks a frame the method did not predict: the `clean` protocol charges it as the
 /// fallback pose ([`EvalOptions::fallback`]), the `you2me` protocol lets it poison the totals
 /// as the original script does.
@@ -161,8 +163,7 @@ impl PredictionFrame {
 pub struct SequencePrediction {
     pub sequence: String,
     pub capture: Capture,
-    pub frame: PredictionFrame,
-    pub poses: Vec<Pose>,
+    pub poses: PredictedPoses,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -176,7 +177,7 @@ pub struct EvalOptions {
     /// Per capture, the person-centric pose a missing prediction is scored as by the `clean`
     /// protocol: the mean wearer pose of the training split ([`FallbackPose`]). Without one, a
     /// missing prediction is an error under `clean`.
-    pub fallback: BTreeMap<Capture, Pose>,
+    pub fallback: BTreeMap<Capture, PersonCentricPose>,
 }
 
 impl Default for EvalOptions {
@@ -239,21 +240,25 @@ fn check_pair<'a>(
         });
     }
     let expected = gt.capture.joint_set().len();
-    let joints = |what: &'static str, poses: &[Pose]| -> Result<(), EvalError> {
-        match poses.iter().position(|p| p.len() != expected) {
-            Some(f) => Err(EvalError::JointCount {
-                capture: capture.clone(),
-                sequence: sequence.clone(),
-                frame: f + 1,
-                what,
-                got: poses[f].len(),
-                expected,
-            }),
-            None => Ok(()),
-        }
+    let joints = |what: &'static str, counts: &mut dyn Iterator<Item = usize>| match counts
+        .enumerate()
+        .find(|&(_, got)| got != expected)
+    {
+        Some((f, got)) => Err(EvalError::JointCount {
+            capture: capture.clone(),
+            sequence: sequence.clone(),
+            frame: f + 1,
+            what,
+            got,
+            expected,
+        }),
+        None => Ok(()),
     };
-    joints("ground truth", &gt.released)?;
-    joints("prediction", &pred.poses)?;
+    joints("ground truth", &mut gt.released.iter().map(|p| p.len()))?;
+    joints(
+        "prediction",
+        &mut (0..n).map(|f| pred.poses.get(f).points().len()),
+    )?;
     if let Some(c) = &gt.confidence {
         if c.len() != n {
             return Err(EvalError::ConfidenceFrames {
@@ -278,7 +283,6 @@ fn check_pair<'a>(
         gt: &gt.released,
         confidence: gt.confidence.as_deref(),
         pred: &pred.poses,
-        frame: pred.frame,
     })
 }
 
@@ -307,7 +311,7 @@ fn score_checked(
     let protocol = opts.protocol;
     let mut widths = ShoulderWidths::default();
     widths.push(gt.capture, pair.gt, pair.confidence);
-    let fallback = opts.fallback.get(&gt.capture).map(Vec::as_slice);
+    let fallback = opts.fallback.get(&gt.capture);
     let mut scorer = SequenceScorer::new(
         gt.capture,
         &gt.sequence,
@@ -317,7 +321,7 @@ fn score_checked(
         fallback,
         None,
     )?;
-    scorer.push(pair.gt, pair.confidence, pair.pred, pair.frame)?;
+    scorer.push(pair.gt, pair.confidence, pair.pred)?;
     scorer.finish()
 }
 

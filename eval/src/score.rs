@@ -1,14 +1,14 @@
 //! What a protocol computes for one sequence, before grouping.
 
-use you2me_core::Pose;
+use crate::prediction::PredictedPoses;
+use you2me_core::ReleasedPose;
 
 /// One validated (ground truth, prediction) pair: same frame count (>= 1), every pose with the
 /// capture's joint count, confidence (if any) with one value per joint and frame.
 pub(crate) struct PairInput<'a> {
-    pub gt: &'a [Pose],
+    pub gt: &'a [ReleasedPose],
     pub confidence: Option<&'a [Vec<f64>]>,
-    pub pred: &'a [Pose],
-    pub frame: crate::PredictionFrame,
+    pub pred: &'a PredictedPoses,
 }
 
 /// A protocol's numbers for one sequence, in cm. NaN means "no value" (`clean`) or a value

@@ -63,7 +63,7 @@ impl SequenceScorer {
         activity: Activity,
         protocol: Protocol,
         widths: &ShoulderWidths,
-        fallback: Option<&[[f64; 3]]>,
+        fallback: Option<&PersonCentricPose>,
         spill: Option<std::sync::Arc<ErrorSpill>>,
     ) -> Result<SequenceScorer, EvalError> {
         let inner = match protocol {
@@ -111,13 +111,12 @@ impl SequenceScorer {
     }
 
     /// Score the next frames: ground truth, its confidence (where the capture has one) and
-    /// the prediction in `frame`'s coordinates, one of each per frame.
+    /// the prediction, one of each per frame.
     pub fn push(
         &mut self,
-        gt: &[Pose],
+        gt: &[ReleasedPose],
         confidence: Option<&[Vec<f64>]>,
-        pred: &[Pose],
-        frame: PredictionFrame,
+        pred: &PredictedPoses,
     ) -> Result<(), EvalError> {
         let first = self.frames;
         if pred.len() != gt.len() {
@@ -143,8 +142,9 @@ impl SequenceScorer {
             if gt[f].len() != self.joints {
                 return Err(self.joint_count(frame, "ground truth", gt[f].len()));
             }
-            if pred[f].len() != self.joints {
-                return Err(self.joint_count(frame, "prediction", pred[f].len()));
+            let predicted = pred.get(f).points().len();
+            if predicted != self.joints {
+                return Err(self.joint_count(frame, "prediction", predicted));
             }
             if let Some(c) = confidence {
                 if c[f].len() != self.joints {
@@ -161,15 +161,15 @@ impl SequenceScorer {
         };
         for f in 0..gt.len() {
             match &mut self.inner {
-                ProtocolScorer::You2Me(s) => match frame {
-                    PredictionFrame::Capture => s.push(&gt[f], &pred[f], out),
-                    PredictionFrame::PersonCentric => {
+                ProtocolScorer::You2Me(s) => match pred.get(f) {
+                    PredictedPose::Capture(p) => s.push(&gt[f], p, out),
+                    PredictedPose::PersonCentric(p) => {
                         // The original script scores predictions in its canonical frame
                         // (SpineMid at the origin, shoulders along z, hands at -x), which is
                         // where this puts a person-centric pose.
                         s.push(
                             &gt[f],
-                            &person_centric_to_released(self.capture, &pred[f], self.size),
+                            &person_centric_to_released(self.capture, p, self.size),
                             out,
                         )
                     }
@@ -178,8 +178,7 @@ impl SequenceScorer {
                     .push(
                         &gt[f],
                         confidence.map(|c| c[f].as_slice()),
-                        &pred[f],
-                        frame,
+                        pred.get(f),
                         out,
                     )
                     .map_err(|why| EvalError::Degenerate {

@@ -7,6 +7,7 @@ use crate::tests::{
 use crate::*;
 use you2me_core::frame::to_person_centric;
 use you2me_core::skeleton::{kinect as k, panoptic as pj};
+use you2me_core::Pose;
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -47,7 +48,8 @@ fn panoptic_analogue_turns_a_real_body_upright_without_mirroring_it() {
         let released = y_down(&yaw(&c, a, [30.0, -20.0, 100.0]));
         // The release is y down and right-handed: core's person-centric frame (up = -y) sees
         // the nose in front of the neck and the left shoulder on the left.
-        let (pc, _) = to_person_centric(Capture::Panoptic, &released).unwrap();
+        let (pc, _) =
+            to_person_centric(Capture::Panoptic, &ReleasedPose::new(released.clone())).unwrap();
         assert!(
             pc[pj::NOSE][0] > pc[pj::NECK][0] + 0.1,
             "nose in front, yaw {a}"
@@ -132,12 +134,17 @@ fn panoptic_near_perfect_prediction_is_not_charged_a_half_turn() {
 fn person_centric(capture: Capture, released: &[Pose]) -> Vec<Pose> {
     released
         .iter()
-        .map(|p| to_person_centric(capture, p).unwrap().0)
+        .map(|p| {
+            to_person_centric(capture, &ReleasedPose::new(p.clone()))
+                .unwrap()
+                .0
+                .into_points()
+        })
         .collect()
 }
 
 fn with_frame(mut p: SequencePrediction, frame: PredictionFrame) -> SequencePrediction {
-    p.frame = frame;
+    p.poses = PredictedPoses::from_points(frame, p.poses.into_points());
     p
 }
 
@@ -227,7 +234,7 @@ fn a_torso_turned_30_degrees_costs_mpjpe_but_not_the_aligned_errors() {
         PredictionFrame::PersonCentric,
     );
     for p in [capture_pred, pc_pred] {
-        let frame = p.frame;
+        let frame = p.poses.frame();
         let e = evaluate(
             "m",
             &[gt(Capture::Kinect, "catch41", gts.clone())],

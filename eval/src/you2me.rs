@@ -10,7 +10,7 @@ use crate::geometry::{dist, Centre};
 use crate::score::SequenceScore;
 use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::skeleton::{kinect, panoptic};
-use you2me_core::Capture;
+use you2me_core::{Capture, ReleasedPose};
 
 /// The facing flip of `trans_pose.m` rotates by this literal, not by pi.
 #[allow(clippy::approx_constant)] // the script's literal, reproduced exactly
@@ -96,7 +96,7 @@ fn translate(pose: &mut [[f64; 3]], o: [f64; 3]) {
 pub(crate) fn trans_pose(l: &Layout, pose: &[[f64; 3]], out: &mut [[f64; 3]]) {
     for (o, p) in out.iter_mut().zip(pose) {
         *o = if l.turn_upright {
-            [p[0], -p[1], -p[2]]
+            you2me_core::pose::panoptic_upright(*p)
         } else {
             *p
         };
@@ -158,7 +158,12 @@ impl Scorer {
     }
 
     /// Score the next frame; its per-joint distances (unscaled) go to `distances`.
-    pub(crate) fn push(&mut self, gt: &[[f64; 3]], pred: &[[f64; 3]], distances: &mut Vec<f64>) {
+    pub(crate) fn push(
+        &mut self,
+        gt: &ReleasedPose,
+        pred: &ReleasedPose,
+        distances: &mut Vec<f64>,
+    ) {
         let l = &self.l;
         trans_pose(l, gt, &mut self.g);
         trans_pose(l, pred, &mut self.p);

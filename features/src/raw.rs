@@ -10,6 +10,7 @@ use crate::FeatureError;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use you2me_core::pose::panoptic_upright;
 
 /// One Kinect body sample.
 #[derive(Debug, Clone)]
@@ -352,7 +353,7 @@ pub fn torso_yaw_kinect(joints: &[[f64; 3]; 25]) -> f64 {
 /// Torso yaw from Panoptic joints19 (lShoulder 3, rShoulder 9), after turning the y-down
 /// frame into y-up by a rotation of pi about x: (x, y, z) -> (x, -y, -z).
 pub fn torso_yaw_panoptic(joints: &[[f64; 4]; 19]) -> f64 {
-    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
+    let up = |p: [f64; 4]| panoptic_upright([p[0], p[1], p[2]]);
     yaw_of(up(joints[3]), up(joints[9]))
 }
 
@@ -429,7 +430,7 @@ pub fn trunk_rotation_series_panoptic(bodies: &[&PanopticBody]) -> Vec<[f64; 3]>
 
 /// One body's part of [`trunk_rotation_series_panoptic`] (see [`TrunkIntegrator`]).
 pub fn panoptic_trunk_frame(b: &PanopticBody) -> Option<Matrix3<f64>> {
-    let up = |p: [f64; 4]| [p[0], -p[1], -p[2]];
+    let up = |p: [f64; 4]| panoptic_upright([p[0], p[1], p[2]]);
     let (l, r) = (up(b.joints[3]), up(b.joints[9]));
     let mid = [
         (l[0] + r[0]) / 2.0,

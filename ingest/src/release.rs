@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, WearerChoice};
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{unflatten, Pose};
-use you2me_core::{Activity, Capture, RELEASE_FPS};
+use you2me_core::{Activity, Capture, ReleasedPose, RELEASE_FPS};
 
 /// A sequence folder found under a release root.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -433,6 +433,9 @@ pub fn ingest_sequence(
                     (wp, Some(wc), wid, Some(ip), Some(ic), iid)
                 }
             };
+        // The release's numbers, as released (Kinect normalised, Panoptic cm y down).
+        let wearer = ReleasedPose::new(wearer);
+        let interactee = interactee.map(ReleasedPose::new);
         if you2me_core::frame::BodyFrame::of_pose(seq.capture, &wearer).is_err() {
             undefined += 1;
         }
@@ -468,7 +471,7 @@ pub fn ingest_sequence(
             wearer_released: &wearer,
             wearer_confidence: wearer_conf.as_deref(),
             wearer_body_id: wearer_id,
-            interactee_released: interactee.as_deref(),
+            interactee_released: interactee.as_ref(),
             interactee_confidence: interactee_conf.as_deref(),
             interactee_body_id: interactee_id,
             keypoints: &keypoints,

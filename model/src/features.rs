@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use you2me_baselines::posture::{classify_sequence, DEFAULT_SIT_RATIO};
 use you2me_core::format::SequenceData;
 use you2me_core::frame::to_person_centric;
-use you2me_core::Pose;
+use you2me_core::PersonCentricPose;
 
 /// Numbers per frame in the homography stack.
 pub const M_DIM: usize = 135;
@@ -230,7 +230,7 @@ pub fn gt3d_rows(seq: &SequenceData) -> Result<Vec<Vec<f64>>, ModelError> {
                 ),
             ));
         }
-        let pc: Option<Pose> = to_person_centric(capture, pose).ok().map(|(p, _)| p);
+        let pc = to_person_centric(capture, pose).ok().map(|(p, _)| p);
         out.push(match pc {
             Some(p) => p.iter().flat_map(|q| q.iter().copied()).collect(),
             None => nan.clone(),
@@ -281,13 +281,12 @@ fn interactee_standing(seq: &SequenceData) -> Vec<bool> {
         return vec![true; n];
     };
     let set = seq.joint_set();
-    let nan_pose: Pose = vec![[f64::NAN; 3]; set.len()];
-    let own: Vec<Pose> = inter
+    let own: Vec<PersonCentricPose> = inter
         .iter()
         .map(|p| {
             to_person_centric(seq.meta.capture, p)
                 .map(|(q, _)| q)
-                .unwrap_or_else(|_| nan_pose.clone())
+                .unwrap_or_else(|_| PersonCentricPose::missing(set.len()))
         })
         .collect();
     let (labels, _) = classify_sequence(set, &own, DEFAULT_SIT_RATIO);

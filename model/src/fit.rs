@@ -180,7 +180,7 @@ pub(crate) fn train_capture(
                 .collect()
         })
         .collect();
-    let poses: Vec<&Pose> = seqs
+    let poses: Vec<&you2me_core::PersonCentricPose> = seqs
         .iter()
         .zip(&valid)
         .flat_map(|(s, v)| {

@@ -98,7 +98,7 @@ use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 use you2me_baselines::{Method, MethodError, ModelCard, MODEL_CARD_FILE};
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, MethodId, Pose};
+use you2me_core::{Capture, JointSet, MethodId, PersonCentricPose, Pose};
 
 mod fit;
 mod load;

@@ -180,7 +180,11 @@ impl You2MeModel {
 
     /// Predict the wearer's person-centric pose of every frame, with o_t from `ot`. Models
     /// without o_t (`ours-no-ot`, `ours-no-both`) ignore `ot`.
-    pub fn predict_with(&self, seq: &SequenceData, ot: &OtSource) -> Result<Vec<Pose>, ModelError> {
+    pub fn predict_with(
+        &self,
+        seq: &SequenceData,
+        ot: &OtSource,
+    ) -> Result<Vec<PersonCentricPose>, ModelError> {
         self.stepper_with(seq.meta.capture, ot.clone())?.step(seq)
     }
 
@@ -300,7 +304,7 @@ impl Method for You2MeModel {
     fn name(&self) -> &str {
         &self.name
     }
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         let source = self.default_source(seq.meta.capture);
         self.predict_with(seq, &source)
             .map_err(|e| error::to_method_error(e, &seq.meta.sequence))

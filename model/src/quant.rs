@@ -10,7 +10,7 @@ use crate::error::ModelError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use you2me_baselines::kmeans::kmeans_flat;
-use you2me_core::Pose;
+use you2me_core::{PersonCentricPose, Pose};
 
 /// Centimetres per person-centric unit (one shoulder width = 30 cm, as the paper scores).
 pub const CM_PER_UNIT: f64 = you2me_core::frame::REFERENCE_SHOULDER_CM;
@@ -45,7 +45,7 @@ pub struct Codebook {
     pub error: QuantError,
 }
 
-fn part_vector(pose: &Pose, joints: &[usize]) -> Vec<f64> {
+fn part_vector(pose: &[[f64; 3]], joints: &[usize]) -> Vec<f64> {
     joints
         .iter()
         .flat_map(|&j| pose[j].iter().copied())
@@ -83,7 +83,7 @@ impl Codebook {
     }
 
     /// Write centroid `c` into its joints of `pose`.
-    pub fn fill(&self, c: usize, pose: &mut Pose) {
+    pub fn fill(&self, c: usize, pose: &mut [[f64; 3]]) {
         if let Some(cent) = self.centroids.get(c) {
             for (i, &j) in self.joints.iter().enumerate() {
                 pose[j] = [cent[3 * i], cent[3 * i + 1], cent[3 * i + 2]];
@@ -96,7 +96,7 @@ impl Codebook {
     pub fn fit(
         name: &str,
         joints: &[usize],
-        poses: &[&Pose],
+        poses: &[&PersonCentricPose],
         mean_pose: &Pose,
         k: usize,
         iters: usize,
@@ -140,7 +140,11 @@ impl Codebook {
 
 /// Mean over frames of the mean per-joint distance (cm) between each continuous pose and the
 /// pose joined from its clusters in every codebook: the best the classifier could output.
-pub fn joined_error_cm(codebooks: &[Codebook], poses: &[&Pose], labels: &[Vec<u32>]) -> f64 {
+pub fn joined_error_cm(
+    codebooks: &[Codebook],
+    poses: &[&PersonCentricPose],
+    labels: &[Vec<u32>],
+) -> f64 {
     if poses.is_empty() {
         return 0.0;
     }
@@ -172,14 +176,14 @@ mod tests {
         for i in 0..40 {
             let up = (i % 2) as f64;
             let low = ((i / 2) % 2) as f64;
-            poses.push(vec![
+            poses.push(PersonCentricPose::new(vec![
                 [up, 0.0, 1.0],
                 [0.0, up, 1.0],
                 [low, 0.0, -1.0],
                 [0.0, 0.0, -1.0 - low],
-            ]);
+            ]));
         }
-        let refs: Vec<&Pose> = poses.iter().collect();
+        let refs: Vec<&PersonCentricPose> = poses.iter().collect();
         let mean: Pose = vec![
             [0.5, 0.0, 1.0],
             [0.0, 0.5, 1.0],
@@ -200,7 +204,7 @@ mod tests {
         let mut rebuilt = vec![[9.0; 3]; 4];
         upper.fill(lu[3] as usize, &mut rebuilt);
         lower.fill(ll[3] as usize, &mut rebuilt);
-        assert_eq!(rebuilt, poses[3]);
+        assert_eq!(rebuilt, poses[3].points());
         // one cluster for two postures: every frame is half a unit off on one joint
         let (one, _) = Codebook::fit("upper", &[0, 1], &refs, &mean, 1, 20, 1).unwrap();
         assert!(

@@ -13,7 +13,7 @@ pub struct ModelStepper<'a> {
 
 impl ModelStepper<'_> {
     /// The person-centric poses of the block's frames.
-    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, ModelError> {
+    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, ModelError> {
         let part = self.part;
         let n = block.frames();
         if n == 0 {
@@ -58,7 +58,7 @@ impl ModelStepper<'_> {
             }
         };
         let j = block.joint_set().len();
-        let mut out: Vec<Pose> = vec![part.meta.mean_pose.clone(); n];
+        let mut out = vec![PersonCentricPose::new(part.meta.mean_pose.clone()); n];
         for (i, d) in decoded.iter().enumerate() {
             match d {
                 Decoded::Clusters(ids) => {
@@ -89,7 +89,7 @@ impl ModelStepper<'_> {
 }
 
 impl you2me_baselines::FrameStepper for ModelStepper<'_> {
-    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         ModelStepper::step(self, block).map_err(|e| error::to_method_error(e, &block.meta.sequence))
     }
 }

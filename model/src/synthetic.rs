@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 use you2me_core::format::{KeypointsMsg, SequenceData, SequenceMeta};
 use you2me_core::frame::{person_centric_to_released, to_person_centric};
 use you2me_core::skeleton::kinect as k;
-use you2me_core::{Activity, Capture, Pose};
+use you2me_core::{Activity, Capture, PersonCentricPose, Pose, ReleasedPose};
 
 /// Range of the arm elevations (radians from hanging down; pi/2 = pointing forward).
 const ARM_MIN: f64 = 0.1;
@@ -244,11 +244,12 @@ fn panoptic_from_kinect(q: &Pose) -> Pose {
     ]
 }
 
-fn body_for(capture: Capture, q: Pose) -> Pose {
-    match capture {
+/// A person-centric Kinect body `q` in `capture`'s joint set.
+fn body_for(capture: Capture, q: Pose) -> PersonCentricPose {
+    PersonCentricPose::new(match capture {
         Capture::Kinect => q,
         Capture::Panoptic => panoptic_from_kinect(&q),
-    }
+    })
 }
 
 /// BODY_25 keypoints (pixels, confidence) of the interactee facing the camera.
@@ -371,7 +372,7 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
         let released = person_centric_to_released(capture, &body_for(capture, q), s);
         let (pc, bf) = match to_person_centric(capture, &released) {
             Ok((pc, bf)) => (pc, Some(bf)),
-            Err(_) => (vec![[f64::NAN; 3]; set.len()], None),
+            Err(_) => (PersonCentricPose::missing(set.len()), None),
         };
         wearer_pc.push(pc);
         body_frames.push(bf);
@@ -383,18 +384,13 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
         let inter_rel = match (capture, bf) {
             // Kinect interactees are released in their own normalised frame.
             (Capture::Kinect, _) => person_centric_to_released(capture, &inter_body, s)
-                .into_iter()
-                .map(|p| [p[0] + 0.5, p[1], p[2]])
-                .collect(),
+                .map_points(|p| [p[0] + 0.5, p[1], p[2]]),
             // Panoptic: in the world, 8 shoulder widths in front of the wearer, turned to face it.
             (Capture::Panoptic, Some(bf)) => {
-                let faced: Pose = inter_body
-                    .iter()
-                    .map(|p| [8.0 - p[0], -p[1], p[2]])
-                    .collect();
+                let faced = inter_body.map_points(|p| [8.0 - p[0], -p[1], p[2]]);
                 bf.invert_pose(&faced)
             }
-            (Capture::Panoptic, None) => vec![[f64::NAN; 3]; set.len()],
+            (Capture::Panoptic, None) => ReleasedPose::missing(set.len()),
         };
         interactee.push(inter_rel);
         let centre = (960.0 + 120.0 * (t as f64 / 90.0).sin(), 560.0);

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 use you2me_baselines::Method;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, PersonCentricPose};
 use you2me_model::synthetic::{sequence, sequences, SynthOptions};
 use you2me_model::{load, train, train_model, ModelError, OtInput, OtSource, You2MeModel, METHODS};
 
@@ -75,7 +75,7 @@ fn trained(method: &str, coupled: bool, config: serde_json::Value) -> Trained {
 
 /// Mean per-joint error in cm (1 shoulder width = 30 cm) over the upper joints, the lower
 /// joints and all joints.
-fn errors(seqs: &[SequenceData], preds: &[Vec<Pose>]) -> (f64, f64, f64) {
+fn errors(seqs: &[SequenceData], preds: &[Vec<PersonCentricPose>]) -> (f64, f64, f64) {
     let set = seqs[0].joint_set();
     let (mut u, mut l, mut a, mut n) = (0.0, 0.0, 0.0, 0.0);
     for (s, p) in seqs.iter().zip(preds) {
@@ -93,7 +93,7 @@ fn errors(seqs: &[SequenceData], preds: &[Vec<Pose>]) -> (f64, f64, f64) {
 }
 
 fn score(model: &You2MeModel, seqs: &[SequenceData], ot: &OtSource) -> (f64, f64, f64) {
-    let preds: Vec<Vec<Pose>> = seqs
+    let preds: Vec<Vec<PersonCentricPose>> = seqs
         .iter()
         .map(|s| model.predict_with(s, ot).unwrap())
         .collect();

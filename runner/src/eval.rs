@@ -9,13 +9,14 @@ use crate::inputs::{
 };
 use crate::progress::progress_bar;
 use crate::registry::Trained;
-use crate::scoring::{BlockPrediction, SequenceEval};
+use crate::scoring::SequenceEval;
 use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use you2me_core::format::{load_sequence, SequenceData};
 use you2me_core::manifest::{Manifest, ManifestEntry};
 use you2me_core::{Capture, Family, MethodId};
+use you2me_eval::PredictedPoses;
 use you2me_eval::{EvalOptions, PredictionFrame, Protocol, ScoredSequence, Split};
 
 /// The o_t sources the You2Me methods can be evaluated with (paper Table 3); `openpose` is the
@@ -202,7 +203,7 @@ struct SequenceRun<'a> {
     meta: &'a you2me_core::format::SequenceMeta,
     partner: Option<&'a SequenceData>,
     protocols: &'a [Protocol],
-    fallback: Option<&'a you2me_core::Pose>,
+    fallback: Option<&'a you2me_core::PersonCentricPose>,
     spills: &'a [std::sync::Arc<you2me_eval::ErrorSpill>],
     figures: Option<&'a str>,
 }
@@ -250,10 +251,10 @@ impl SequenceRun<'_> {
                     seq_eval.push_answers(&mut waiting, poses)
                 }
                 (None, Some(dir)) => {
-                    let prediction = BlockPrediction {
-                        frame: r.prediction_frame,
-                        poses: you2me_baselines::read_external_block(dir, &block)?,
-                    };
+                    let prediction = PredictedPoses::from_points(
+                        r.prediction_frame,
+                        you2me_baselines::read_external_block(dir, &block)?,
+                    );
                     seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
                 }
                 (None, None) => fail!(
@@ -307,7 +308,7 @@ impl SequenceRun<'_> {
             self.spills,
             self.figures,
         )?;
-        let prediction = BlockPrediction::person_centric(m.predict(&seq)?);
+        let prediction = PredictedPoses::PersonCentric(m.predict(&seq)?);
         seq_eval.push(&Truth::of(seq, seq_eval.figures.is_some()), prediction)?;
         Ok(seq_eval)
     }

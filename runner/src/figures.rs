@@ -4,7 +4,7 @@ use crate::truth::Truth;
 use you2me_core::format::SequenceMeta;
 use you2me_core::frame::REFERENCE_SHOULDER_CM;
 use you2me_core::skeleton::dist;
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, PersonCentricPose};
 
 /// Per-frame person-centric error (cm at the reference shoulder width) and best/worst
 /// snapshots of one test sequence.
@@ -15,8 +15,8 @@ pub(crate) struct FigureData {
     err: Vec<f64>,
     visible: Vec<f64>,
     /// (frame index, error, truth, prediction) of the first lowest and the last highest error.
-    best: Option<(usize, f64, Pose, Pose)>,
-    worst: Option<(usize, f64, Pose, Pose)>,
+    best: Option<(usize, f64, PersonCentricPose, PersonCentricPose)>,
+    worst: Option<(usize, f64, PersonCentricPose, PersonCentricPose)>,
 }
 
 impl FigureData {
@@ -32,7 +32,7 @@ impl FigureData {
         }
     }
 
-    pub fn push(&mut self, block: &Truth, pc: &[Pose]) {
+    pub fn push(&mut self, block: &Truth, pc: &[PersonCentricPose]) {
         for (i, (t, p)) in block.wearer_pc.iter().zip(pc).enumerate() {
             let d: Vec<f64> = t
                 .iter()
@@ -67,8 +67,8 @@ impl FigureData {
                     sequence: self.sequence.clone(),
                     frame: f as u32 + 1,
                     joint_set: self.capture.joint_set(),
-                    truth,
-                    predictions: vec![(self.method.clone(), pred)],
+                    truth: truth.into_points(),
+                    predictions: vec![(self.method.clone(), pred.into_points())],
                     label: format!("{label} frame of {}", self.method),
                 });
             }

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use you2me_core::format::{SequenceData, SequenceMeta};
 use you2me_core::manifest::{Manifest, ManifestEntry};
-use you2me_core::{Capture, Pose};
+use you2me_core::{Capture, PersonCentricPose};
 use you2me_eval::{FallbackPose, ShoulderWidths, Split};
 
 /// Frames per block when eval streams a sequence; `YOU2ME_BENCH_BLOCK_FRAMES` overrides it
@@ -41,7 +41,7 @@ pub(crate) fn fallback_poses(
     manifest: &Manifest,
     split: &Split,
     captures: &[Capture],
-) -> Result<BTreeMap<Capture, Pose>, RunError> {
+) -> Result<BTreeMap<Capture, PersonCentricPose>, RunError> {
     let mut out = BTreeMap::new();
     for &capture in captures {
         let mut mean = FallbackPose::new(capture);

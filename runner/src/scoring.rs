@@ -6,24 +6,8 @@ use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use you2me_core::format::SequenceMeta;
-use you2me_core::Pose;
-use you2me_eval::{ErrorSpill, PredictionFrame, Protocol, ScoredSequence, SequenceScorer};
-
-/// Predictions of a block of frames, in person-centric coordinates (every method here) or, for
-/// `external`, in the coordinates the user declared.
-pub(crate) struct BlockPrediction {
-    pub frame: PredictionFrame,
-    pub poses: Vec<Pose>,
-}
-
-impl BlockPrediction {
-    pub fn person_centric(poses: Vec<Pose>) -> Self {
-        BlockPrediction {
-            frame: PredictionFrame::PersonCentric,
-            poses,
-        }
-    }
-}
+use you2me_core::PersonCentricPose;
+use you2me_eval::{ErrorSpill, PredictedPoses, Protocol, ScoredSequence, SequenceScorer};
 
 /// Scores one sequence under every protocol as its predictions arrive, block by block, and
 /// gathers the report's figure data when asked to.
@@ -38,7 +22,7 @@ impl SequenceEval {
         meta: &SequenceMeta,
         protocols: &[Protocol],
         widths: &you2me_eval::ShoulderWidths,
-        fallback: Option<&Pose>,
+        fallback: Option<&PersonCentricPose>,
         spills: &[Arc<ErrorSpill>],
         figures: Option<&str>,
     ) -> Result<Self, RunError> {
@@ -52,7 +36,7 @@ impl SequenceEval {
                     meta.activity,
                     *p,
                     widths,
-                    fallback.map(Vec::as_slice),
+                    fallback,
                     Some(spill.clone()),
                 )
             })
@@ -64,9 +48,9 @@ impl SequenceEval {
         })
     }
 
-    /// One block of the sequence with its predictions.
-    pub fn push(&mut self, block: &Truth, prediction: BlockPrediction) -> Result<(), RunError> {
-        let BlockPrediction { frame, poses } = prediction;
+    /// One block of the sequence with its predictions (in person-centric coordinates from
+    /// every method here; for `external`, in the coordinates the user declared).
+    pub fn push(&mut self, block: &Truth, poses: PredictedPoses) -> Result<(), RunError> {
         if poses.len() != block.frames() {
             fail!(
                 "{}: the method predicted {} frames for {} (frames {}..)",
@@ -81,14 +65,13 @@ impl SequenceEval {
                 &block.wearer_released,
                 block.wearer_confidence.as_deref(),
                 &poses,
-                frame,
             )?;
         }
-        match (&mut self.figures, frame) {
-            (Some(f), PredictionFrame::PersonCentric) => f.push(block, &poses),
+        match (&mut self.figures, &poses) {
+            (Some(f), PredictedPoses::PersonCentric(pc)) => f.push(block, pc),
             // predictions in capture coordinates have no person-centric view to draw
-            (figures, PredictionFrame::Capture) => *figures = None,
-            (None, PredictionFrame::PersonCentric) => {}
+            (figures, PredictedPoses::Capture(_)) => *figures = None,
+            (None, PredictedPoses::PersonCentric(_)) => {}
         }
         Ok(())
     }
@@ -98,7 +81,7 @@ impl SequenceEval {
     pub fn push_answers(
         &mut self,
         waiting: &mut VecDeque<Truth>,
-        mut poses: Vec<Pose>,
+        mut poses: Vec<PersonCentricPose>,
     ) -> Result<(), RunError> {
         loop {
             let Some(front) = waiting.front_mut() else {
@@ -115,15 +98,15 @@ impl SequenceEval {
             if n == 0 && front.frames() > 0 {
                 return Ok(());
             }
-            let now: Vec<Pose> = poses.drain(..n).collect();
+            let now: Vec<PersonCentricPose> = poses.drain(..n).collect();
             if n == front.frames() {
                 let Some(block) = waiting.pop_front() else {
                     return Ok(());
                 };
-                self.push(&block, BlockPrediction::person_centric(now))?;
+                self.push(&block, PredictedPoses::PersonCentric(now))?;
             } else {
                 let answered = front.split_front(n);
-                self.push(&answered, BlockPrediction::person_centric(now))?;
+                self.push(&answered, PredictedPoses::PersonCentric(now))?;
             }
         }
     }

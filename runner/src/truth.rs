@@ -1,16 +1,16 @@
 //! The ground truth of a block of frames, as scoring and the figures need it.
 
 use you2me_core::format::SequenceData;
-use you2me_core::Pose;
+use you2me_core::{PersonCentricPose, ReleasedPose};
 
 /// What scoring and the figures need of a block of frames: the wearer's poses and how much of
 /// the interactee OpenPose saw. A block waits in this form while a stepper that looks ahead
 /// has not answered it, without the method's inputs (homographies, keypoints, scene).
 pub(crate) struct Truth {
     pub first_frame: usize,
-    pub wearer_released: Vec<Pose>,
+    pub wearer_released: Vec<ReleasedPose>,
     pub wearer_confidence: Option<Vec<Vec<f64>>>,
-    pub wearer_pc: Vec<Pose>,
+    pub wearer_pc: Vec<PersonCentricPose>,
     /// The share of the interactee's keypoints detected, per frame.
     pub visible: Vec<f64>,
 }

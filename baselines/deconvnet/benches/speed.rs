@@ -7,7 +7,7 @@ use opencv::prelude::*;
 use std::collections::BTreeMap;
 use std::time::Instant;
 use you2me_core::format::{SequenceData, SequenceMeta};
-use you2me_core::{Activity, Capture};
+use you2me_core::{Activity, Capture, PersonCentricPose, ReleasedPose};
 
 const W: usize = 320;
 const H: usize = 240;
@@ -79,9 +79,10 @@ fn sequence(frames: usize) -> (SequenceData, Vec<Vec<u8>>) {
     let seq = SequenceData {
         meta,
         first_frame: 0,
-        wearer_released: poses.clone(),
+        // Timing only: the same points stand in for both conventions.
+        wearer_released: poses.iter().cloned().map(ReleasedPose::new).collect(),
         wearer_confidence: None,
-        wearer_pc: poses,
+        wearer_pc: poses.into_iter().map(PersonCentricPose::new).collect(),
         body_frames: vec![None; frames],
         interactee_released: None,
         keypoints: Vec::new(),

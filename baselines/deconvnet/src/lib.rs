@@ -68,7 +68,7 @@ pub(crate) use fit::*;
 pub type TrainingSequence = (SequenceData, Vec<Vec<u8>>);
 use you2me_baselines::{MethodError, ModelCard};
 use you2me_core::format::{ImageStream, SequenceData};
-use you2me_core::{Capture, MethodId, Pose};
+use you2me_core::{Capture, MethodId, PersonCentricPose};
 use you2me_nn::{Adam, AdamSettings};
 
 /// The method name in model cards.
@@ -127,7 +127,7 @@ impl DeconvNet {
         &self,
         seq: &SequenceData,
         jpegs: &[Vec<u8>],
-    ) -> Result<Vec<Pose>, DeconvError> {
+    ) -> Result<Vec<PersonCentricPose>, DeconvError> {
         let name = &seq.meta.sequence;
         let part = self.part(seq.meta.capture)?;
         if jpegs.len() != seq.frames() {
@@ -190,7 +190,7 @@ impl Part {
         hint: (u32, u32),
         jpegs: &[Vec<u8>],
         first: usize,
-    ) -> Result<Vec<Pose>, DeconvError> {
+    ) -> Result<Vec<PersonCentricPose>, DeconvError> {
         let size = self.net.cfg.input_size;
         let frames = image::decode_all(name, jpegs, hint, size).map_err(|e| match e {
             DeconvError::Frame {
@@ -212,14 +212,16 @@ impl Part {
         Ok(rows
             .iter()
             .map(|row| {
-                (0..j)
-                    .map(|k| {
-                        let v = |d: usize| {
-                            (row[3 * k + d] * self.std[3 * k + d] + self.mean[3 * k + d]) as f64
-                        };
-                        [v(0), v(1), v(2)]
-                    })
-                    .collect()
+                PersonCentricPose::new(
+                    (0..j)
+                        .map(|k| {
+                            let v = |d: usize| {
+                                (row[3 * k + d] * self.std[3 * k + d] + self.mean[3 * k + d]) as f64
+                            };
+                            [v(0), v(1), v(2)]
+                        })
+                        .collect(),
+                )
             })
             .collect())
     }
@@ -238,7 +240,7 @@ pub struct DeconvStepper<'a> {
 }
 
 impl DeconvStepper<'_> {
-    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, DeconvError> {
+    pub fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, DeconvError> {
         let meta = &block.meta;
         let (name, hint) = self
             .sequence
@@ -260,7 +262,7 @@ impl DeconvStepper<'_> {
         Ok(out)
     }
 
-    pub fn finish(&mut self) -> Result<Vec<Pose>, DeconvError> {
+    pub fn finish(&mut self) -> Result<Vec<PersonCentricPose>, DeconvError> {
         let Some((name, hint)) = self.sequence.clone() else {
             return Ok(Vec::new());
         };
@@ -277,10 +279,10 @@ impl DeconvStepper<'_> {
 }
 
 impl you2me_baselines::FrameStepper for DeconvStepper<'_> {
-    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         DeconvStepper::step(self, block).map_err(|e| e.into_method_error(&block.meta.sequence))
     }
-    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+    fn finish(&mut self) -> Result<Vec<PersonCentricPose>, MethodError> {
         let sequence = self
             .sequence
             .as_ref()

@@ -8,7 +8,7 @@ use opencv::prelude::*;
 use rand::Rng;
 use std::collections::BTreeMap;
 use you2me_core::format::SequenceMeta;
-use you2me_core::Activity;
+use you2me_core::{Activity, PersonCentricPose, ReleasedPose};
 
 const W: usize = 96;
 const H: usize = 72;
@@ -37,7 +37,7 @@ fn jpeg(a: f64, b: f64) -> Vec<u8> {
     out.to_vec()
 }
 
-fn pose(a: f64, b: f64, joints: usize) -> Pose {
+fn pose(a: f64, b: f64, joints: usize) -> PersonCentricPose {
     (0..joints)
         .map(|j| {
             let t = j as f64 / joints as f64;
@@ -63,7 +63,7 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
         );
         // One frame without a defined person-centric pose: must be skipped, not trained on.
         poses.push(if t == 3 {
-            vec![[f64::NAN; 3]; j]
+            PersonCentricPose::missing(j)
         } else {
             pose(a, b, j)
         });
@@ -92,7 +92,11 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
     let seq = SequenceData {
         meta,
         first_frame: 0,
-        wearer_released: poses.clone(),
+        // DeconvNet learns the person-centric pose alone; the released one is a stand-in.
+        wearer_released: poses
+            .iter()
+            .map(|p| ReleasedPose::new(p.points().to_vec()))
+            .collect(),
         wearer_confidence: None,
         wearer_pc: poses,
         body_frames: vec![None; frames],
@@ -104,7 +108,7 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
     (seq, jpegs)
 }
 
-fn mse(pred: &[Pose], truth: &[Pose]) -> f64 {
+fn mse(pred: &[PersonCentricPose], truth: &[PersonCentricPose]) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for (p, t) in pred.iter().zip(truth) {
         for (a, b) in p.iter().zip(t) {
@@ -148,12 +152,12 @@ fn learns_the_blob_and_reloads_identically() {
     let pred = model.predict_frames(&test_seq, &test_jpegs).unwrap();
     assert_eq!(pred.len(), 120);
     let j = Capture::Kinect.joint_set().len();
-    let all: Vec<&Pose> = train_set
+    let all: Vec<&PersonCentricPose> = train_set
         .iter()
         .flat_map(|(s, _)| s.wearer_pc.iter())
         .filter(|p| p[0][0].is_finite())
         .collect();
-    let mean: Pose = (0..j)
+    let mean: PersonCentricPose = (0..j)
         .map(|k| {
             let m = |d: usize| all.iter().map(|p| p[k][d]).sum::<f64>() / all.len() as f64;
             [m(0), m(1), m(2)]

@@ -46,7 +46,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use you2me_core::format::SequenceData;
-use you2me_core::{Capture, JointSet, MethodId, Pose};
+use you2me_core::{Capture, JointSet, MethodId, PersonCentricPose};
 
 mod decode;
 

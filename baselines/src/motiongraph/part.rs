@@ -248,14 +248,16 @@ impl GraphPart {
         Ok(nodes)
     }
 
-    fn poses_of(&self, nodes: &[u32]) -> Vec<Pose> {
+    fn poses_of(&self, nodes: &[u32]) -> Vec<PersonCentricPose> {
         nodes
             .iter()
             .map(|&f| {
-                self.pose(f as usize)
-                    .chunks_exact(3)
-                    .map(|c| [c[0], c[1], c[2]])
-                    .collect()
+                PersonCentricPose::new(
+                    self.pose(f as usize)
+                        .chunks_exact(3)
+                        .map(|c| [c[0], c[1], c[2]])
+                        .collect(),
+                )
             })
             .collect()
     }
@@ -268,16 +270,16 @@ pub(crate) struct GraphStepper<'a> {
 }
 
 impl FrameStepper for GraphStepper<'_> {
-    fn step(&mut self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn step(&mut self, block: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         Ok(self.part.poses_of(&self.decoder.push(block)?))
     }
-    fn finish(&mut self) -> Result<Vec<Pose>, MethodError> {
+    fn finish(&mut self) -> Result<Vec<PersonCentricPose>, MethodError> {
         Ok(self.part.poses_of(&self.decoder.finish()?))
     }
 }
 
 impl CapturePart for GraphPart {
-    fn predict(&self, seq: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+    fn predict(&self, seq: &SequenceData) -> Result<Vec<PersonCentricPose>, MethodError> {
         Ok(self.poses_of(&self.decode(seq)?))
     }
     fn stepper(&self) -> Option<Box<dyn FrameStepper + '_>> {

@@ -13,16 +13,18 @@ fn write_frames(path: &Path, n: u32, order: &[u32]) -> SequenceMeta {
     let j = capture.joint_set().len();
     let mut w = SequenceWriter::create(path, capture, 30.0).unwrap();
     for &f in order {
-        let pose: Vec<[f64; 3]> = (0..j)
-            .map(|k| {
-                [
-                    k as f64 + f as f64 * 0.01,
-                    -(k as f64),
-                    0.5 * k as f64 + 1.0,
-                ]
-            })
-            .collect();
-        let inter: Vec<[f64; 3]> = pose.iter().map(|p| [p[0] + 100.0, p[1], p[2]]).collect();
+        let pose = ReleasedPose::new(
+            (0..j)
+                .map(|k| {
+                    [
+                        k as f64 + f as f64 * 0.01,
+                        -(k as f64),
+                        0.5 * k as f64 + 1.0,
+                    ]
+                })
+                .collect(),
+        );
+        let inter = pose.map_points(|p| [p[0] + 100.0, p[1], p[2]]);
         let conf: Vec<f64> = (0..j)
             .map(|k| {
                 if (k + f as usize).is_multiple_of(5) {
@@ -85,8 +87,12 @@ fn write_frames(path: &Path, n: u32, order: &[u32]) -> SequenceMeta {
     meta
 }
 
-fn bits(p: &[Pose]) -> Vec<u64> {
-    p.iter().flatten().flatten().map(|v| v.to_bits()).collect()
+fn bits<C>(p: &[Joints<C>]) -> Vec<u64> {
+    p.iter()
+        .flat_map(|q| q.iter())
+        .flatten()
+        .map(|v| v.to_bits())
+        .collect()
 }
 
 /// Blocks of any size, put together, are the whole sequence, each block knowing where it
@@ -114,14 +120,14 @@ fn blocks_put_together_are_the_whole_sequence() {
         }
         assert_eq!(at, 23);
         let cat =
-            |f: &dyn Fn(&SequenceData) -> Vec<Pose>| got.iter().flat_map(f).collect::<Vec<Pose>>();
+            |f: &dyn Fn(&SequenceData) -> Vec<u64>| got.iter().flat_map(f).collect::<Vec<_>>();
         assert_eq!(
-            bits(&cat(&|b| b.wearer_released.clone())),
+            cat(&|b| bits(&b.wearer_released)),
             bits(&whole.wearer_released)
         );
-        assert_eq!(bits(&cat(&|b| b.wearer_pc.clone())), bits(&whole.wearer_pc));
+        assert_eq!(cat(&|b| bits(&b.wearer_pc)), bits(&whole.wearer_pc));
         assert_eq!(
-            bits(&cat(&|b| b.interactee_released.clone().unwrap())),
+            cat(&|b| bits(b.interactee_released.as_ref().unwrap())),
             bits(whole.interactee_released.as_ref().unwrap())
         );
         let conf: Vec<Vec<f64>> = got
@@ -141,7 +147,7 @@ fn blocks_put_together_are_the_whole_sequence() {
         assert_eq!(got.iter().flat_map(|b| b.body_frames.clone()).count(), 23);
     }
     // the first pass over the released wearer poses sees the same poses, in order
-    let mut first: Vec<Pose> = Vec::new();
+    let mut first: Vec<ReleasedPose> = Vec::new();
     stream_wearer_released::<CoreError>(&path, |i, p, c| {
         assert_eq!(i, first.len());
         assert_eq!(

@@ -8,8 +8,9 @@
 
 use crate::error::{CoreError, Result};
 use crate::frame::BodyFrame;
+use crate::pose::{Joints, PersonCentricPose, ReleasedPose};
 use crate::sequence::{Activity, Capture};
-use crate::skeleton::{unflatten, JointSet, Pose};
+use crate::skeleton::{unflatten, JointSet};
 use base64::Engine;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -221,13 +222,13 @@ pub struct SyncInfo {
 pub struct SequenceData {
     pub meta: SequenceMeta,
     /// Wearer as released (NaN where the file had no number).
-    pub wearer_released: Vec<Pose>,
+    pub wearer_released: Vec<ReleasedPose>,
     /// Per-joint confidence (Panoptic only).
     pub wearer_confidence: Option<Vec<Vec<f64>>>,
     /// Wearer in the person-centric frame; NaN where the frame was undefined.
-    pub wearer_pc: Vec<Pose>,
+    pub wearer_pc: Vec<PersonCentricPose>,
     pub body_frames: Vec<Option<BodyFrame>>,
-    pub interactee_released: Option<Vec<Pose>>,
+    pub interactee_released: Option<Vec<ReleasedPose>>,
     pub keypoints: Vec<KeypointsMsg>,
     pub homography: Vec<Vec<f64>>,
     pub scene: Option<Vec<Vec<f32>>>,

@@ -48,7 +48,7 @@ pub fn stream_sequence<E: From<CoreError>>(
 /// scores the first frame. Frames must come in order, each once.
 pub fn stream_wearer_released<E: From<CoreError>>(
     path: &Path,
-    mut f: impl FnMut(usize, &Pose, Option<&[f64]>) -> std::result::Result<(), E>,
+    mut f: impl FnMut(usize, &ReleasedPose, Option<&[f64]>) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
     let mut caller = CallerError::new();
     let walked = guarded(path, || {
@@ -88,22 +88,24 @@ pub fn stream_wearer_released<E: From<CoreError>>(
 }
 
 /// The pose of a `you2me.Pose3D` message, its value count checked against the joint set.
-pub(crate) fn pose_of(path: &Path, set: JointSet, p: &PoseMsg) -> Result<Pose> {
+pub(crate) fn pose_of<C>(path: &Path, set: JointSet, p: &PoseMsg) -> Result<Joints<C>> {
     let bad = |what: &str| CoreError::format(path, format!("frame {}: {what}", p.frame));
     if p.positions.len() != 3 * set.len() {
         return Err(bad("pose has the wrong number of values"));
     }
-    unflatten(&from_nullable(&p.positions)).ok_or_else(|| bad("bad pose"))
+    unflatten(&from_nullable(&p.positions))
+        .map(Joints::new)
+        .ok_or_else(|| bad("bad pose"))
 }
 
 /// The per-frame slots of frames `start .. start + len` while their messages arrive.
 pub(crate) struct BlockSlots {
     start: usize,
-    wearer_released: Vec<Option<Pose>>,
+    wearer_released: Vec<Option<ReleasedPose>>,
     wearer_conf: Vec<Option<Vec<f64>>>,
-    wearer_pc: Vec<Option<Pose>>,
+    wearer_pc: Vec<Option<PersonCentricPose>>,
     body_frames: Vec<Option<BodyFrame>>,
-    interactee: Vec<Option<Pose>>,
+    interactee: Vec<Option<ReleasedPose>>,
     keypoints: Vec<Option<KeypointsMsg>>,
     homography: Vec<Option<Vec<f64>>>,
     scene: Vec<Option<Vec<f32>>>,
@@ -263,17 +265,16 @@ pub(crate) fn read_blocks(
                     let Some(i) = slot(p.frame)? else {
                         return Ok(false);
                     };
-                    let pose = pose_of(path, set, &p)?;
                     match topic {
                         topics::WEARER_RELEASED => {
-                            slots.wearer_released[i] = Some(pose);
+                            slots.wearer_released[i] = Some(pose_of(path, set, &p)?);
                             slots.wearer_conf[i] = p.confidence;
                         }
                         topics::WEARER_PERSON_CENTRIC => {
-                            slots.wearer_pc[i] = Some(pose);
+                            slots.wearer_pc[i] = Some(pose_of(path, set, &p)?);
                             slots.body_frames[i] = p.body_frame;
                         }
-                        _ => slots.interactee[i] = Some(pose),
+                        _ => slots.interactee[i] = Some(pose_of(path, set, &p)?),
                     }
                 }
                 topics::INTERACTEE_KEYPOINTS => {

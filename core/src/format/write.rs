@@ -5,10 +5,10 @@ use super::*;
 /// Everything written for one frame.
 pub struct FrameRecord<'a> {
     pub frame: u32,
-    pub wearer_released: &'a [[f64; 3]],
+    pub wearer_released: &'a ReleasedPose,
     pub wearer_confidence: Option<&'a [f64]>,
     pub wearer_body_id: Option<i64>,
-    pub interactee_released: Option<&'a [[f64; 3]]>,
+    pub interactee_released: Option<&'a ReleasedPose>,
     pub interactee_confidence: Option<&'a [f64]>,
     pub interactee_body_id: Option<i64>,
     pub keypoints: &'a KeypointsMsg,

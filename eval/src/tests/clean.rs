@@ -1,6 +1,7 @@
 //! The clean protocol against hand-computed errors.
 
 use super::*;
+use you2me_core::Pose;
 
 #[test]
 fn clean_is_zero_up_to_per_frame_yaw_translation_and_sequence_scale() {
@@ -163,7 +164,8 @@ fn clean_excludes_invalid_ground_truth_and_charges_missing_predictions() {
     // The fallback is the GT body's own person-centric pose, so frame 3 costs nothing here:
     // what is checked is that it is scored, not left out.
     let (fallback, _) =
-        you2me_core::frame::to_person_centric(Capture::Panoptic, &y_down(&c)).unwrap();
+        you2me_core::frame::to_person_centric(Capture::Panoptic, &ReleasedPose::new(y_down(&c)))
+            .unwrap();
     let score = |o: &EvalOptions| {
         evaluate(
             "m",

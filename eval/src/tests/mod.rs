@@ -10,6 +10,7 @@ use super::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use you2me_core::skeleton::{kinect as k, panoptic as pj};
+use you2me_core::Pose;
 
 mod clean;
 mod outputs;
@@ -105,7 +106,7 @@ pub(crate) fn gt(capture: Capture, name: &str, released: Vec<Pose>) -> GroundTru
         sequence: name.to_string(),
         capture,
         activity: Activity::from_sequence_name(name).unwrap(),
-        released,
+        released: released.into_iter().map(ReleasedPose::new).collect(),
         confidence: None,
     }
 }
@@ -114,8 +115,7 @@ pub(crate) fn pred(capture: Capture, name: &str, poses: Vec<Pose>) -> SequencePr
     SequencePrediction {
         sequence: name.to_string(),
         capture,
-        frame: PredictionFrame::Capture,
-        poses,
+        poses: PredictedPoses::from_points(PredictionFrame::Capture, poses),
     }
 }
 

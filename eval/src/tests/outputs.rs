@@ -262,8 +262,7 @@ fn sequences_scored_one_by_one_summarise_to_the_batch_result() {
                         s.push(
                             &g.released[start..end],
                             g.confidence.as_ref().map(|c| &c[start..end]),
-                            &p.poses[start..end],
-                            p.frame,
+                            &p.poses.slice(start, end),
                         )
                         .unwrap();
                     }

@@ -1,6 +1,7 @@
 //! Bad inputs, group means and the statistics (bootstrap intervals, paired and interaction tests).
 
 use super::*;
+use you2me_core::Pose;
 
 // ---------------------------------------------------------------- inputs and groups
 

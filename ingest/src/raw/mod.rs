@@ -32,7 +32,7 @@ use you2me_core::format::{
 };
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
-use you2me_core::{Activity, Capture};
+use you2me_core::{Activity, Capture, ReleasedPose};
 use you2me_features::{FeatureError, HomographyOptions, SyncEstimate, VideoReader};
 
 mod align;
@@ -262,7 +262,7 @@ pub fn ingest_raw_sequence(
     let seq_scene = opts.scene.for_sequence(name, n_video)?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, fps)?;
     let joints = seq.capture.joint_set().len();
-    let nan_pose = vec![[f64::NAN; 3]; joints];
+    let nan_pose = ReleasedPose::missing(joints);
     let mut size = (0u32, 0u32);
     // frames without a wearer or whose wearer's shoulders give no person-centric frame
     let mut undefined = 0;
@@ -303,7 +303,8 @@ pub fn ingest_raw_sequence(
             source: "recomputed".into(),
             values: you2me_features::stack_from_pairs(&pairs, v + 1),
         };
-        let wearer_sample = resampled.wearer(v)?;
+        // Resampled skeletons are in the release's convention (`resample` normalises Kinect).
+        let wearer_sample = resampled.wearer(v)?.map(|(p, c)| (ReleasedPose::new(p), c));
         if wearer_sample
             .as_ref()
             .is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
@@ -316,7 +317,9 @@ pub fn ingest_raw_sequence(
             Some((_, c)) => c.as_deref(),
             None => resampled.panoptic().then_some(no_conf.as_slice()),
         };
-        let interactee = resampled.interactee(v)?;
+        let interactee = resampled
+            .interactee(v)?
+            .map(|(p, c)| (ReleasedPose::new(p), c));
         let rec = FrameRecord {
             frame: k,
             wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
@@ -325,7 +328,7 @@ pub fn ingest_raw_sequence(
                 .ids
                 .map(|i| i.0)
                 .filter(|_| wearer_sample.is_some()),
-            interactee_released: interactee.as_ref().map(|(p, _)| p.as_slice()),
+            interactee_released: interactee.as_ref().map(|(p, _)| p),
             interactee_confidence: interactee.as_ref().and_then(|(_, c)| c.as_deref()),
             interactee_body_id: resampled.ids.and_then(|i| i.1),
             keypoints: &keypoints,

@@ -27,7 +27,7 @@ use you2me_core::format::{FrameRecord, HomographyMsg, SequenceMeta, SequenceWrit
 use you2me_core::manifest::{hex, Manifest, ManifestEntry};
 use you2me_core::sequence::validate_sequence_name;
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
-use you2me_core::{Activity, Capture};
+use you2me_core::{Activity, Capture, ReleasedPose};
 use you2me_features::HomographyOptions;
 
 mod cdr;
@@ -441,7 +441,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
     let seq_scene = opts.scene.for_sequence(name, n)?;
     let mut writer = SequenceWriter::create(&target, Capture::Kinect, fps)?;
     let (w, h) = size.unwrap_or((0, 0));
-    let nan = vec![[f64::NAN; 3]; JOINTS];
+    let nan = ReleasedPose::missing(JOINTS);
     let mut index = 0usize;
     for_each_message(bag, &[opts.video_topic.as_str()], |m| {
         let i = index;
@@ -471,16 +471,18 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             source: "recomputed".into(),
             values: you2me_features::stack_from_pairs(&pairs, i + 1),
         };
-        let wearer_pose = pose_at(&wearer, i)?;
-        let interactee_pose = interactee.as_ref().map(|s| pose_at(s, i)).transpose()?;
+        // Skeletons come normalised as the release's Kinect poses.
+        let wearer_pose = pose_at(&wearer, i)?.map(ReleasedPose::new);
+        let interactee_pose = interactee
+            .as_ref()
+            .map(|s| pose_at(s, i).map(|p| p.map(ReleasedPose::new)))
+            .transpose()?;
         let rec = FrameRecord {
             frame: k,
-            wearer_released: wearer_pose.as_deref().unwrap_or(&nan),
+            wearer_released: wearer_pose.as_ref().unwrap_or(&nan),
             wearer_confidence: None,
             wearer_body_id: None,
-            interactee_released: interactee_pose
-                .as_ref()
-                .map(|p| p.as_deref().unwrap_or(&nan)),
+            interactee_released: interactee_pose.as_ref().map(|p| p.as_ref().unwrap_or(&nan)),
             interactee_confidence: None,
             interactee_body_id: None,
             keypoints: &keypoints,
