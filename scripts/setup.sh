@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the system packages the build needs (OpenCV + libclang for the opencv crate)
-# and the Python readers the tests use as independent checks. Safe to run twice.
+# and the Python readers the tests use as independent checks; with `--tests`, also pdflatex,
+# which the tests compile the report's LaTeX tables with. Safe to run twice.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
@@ -8,6 +9,10 @@ have_libclang() { ls /usr/lib/llvm-*/lib/libclang.so >/dev/null 2>&1 || ls /usr/
 if ! pkg-config --exists opencv4 2>/dev/null || ! have_libclang || ! command -v rsvg-convert >/dev/null; then
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends libopencv-dev clang libclang-dev pkg-config librsvg2-bin >/dev/null
+fi
+if [ "${1:-}" = "--tests" ] && ! command -v pdflatex >/dev/null; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends texlive-latex-base texlive-latex-recommended >/dev/null
 fi
 if ! python3 -c "import mcap, pyarrow" 2>/dev/null; then
   python3 -m pip install -q mcap pyarrow numpy 2>/dev/null || python3 -m pip install -q --break-system-packages mcap pyarrow numpy || echo "warning: could not install the Python readers; external checks will say they are skipped"

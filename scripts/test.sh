@@ -3,10 +3,10 @@
 # 20x slower unoptimised, and one dependency build serves both the binary and the tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./scripts/setup.sh
+./scripts/setup.sh --tests
 cargo fmt --all --check
 cargo build --release --locked
 # lints on every target, warnings as errors
 cargo clippy --release --locked --workspace --all-targets -- -D warnings
-# the outside checks (Python mcap, pyarrow, numpy) must run here, not be skipped
-YOU2ME_BENCH_REQUIRE_PYTHON=1 cargo test --release --locked --workspace
+# the outside checks (Python mcap, pyarrow, numpy; pdflatex) must run here, not be skipped
+YOU2ME_BENCH_REQUIRE_PYTHON=1 YOU2ME_BENCH_REQUIRE_LATEX=1 cargo test --release --locked --workspace

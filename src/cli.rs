@@ -221,6 +221,9 @@ pub struct ReportArgs {
     pub results: Vec<PathBuf>,
     #[arg(long, default_value = "you2me-report")]
     pub out: PathBuf,
+    /// Also write Tables 1-3 and the per-activity tables as booktabs LaTeX (`OUT/latex/`).
+    #[arg(long)]
+    pub latex: bool,
 }
 
 #[derive(Args, Debug)]

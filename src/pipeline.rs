@@ -135,8 +135,15 @@ pub fn report(a: ReportArgs) -> CmdResult {
     }
     let metrics = you2me_reports::load_results(&a.results)?;
     let extras = you2me_reports::load_extras(&a.results)?;
-    let path = you2me_reports::write_report(&metrics, &extras, &a.out)?;
+    let options = you2me_reports::ReportOptions { latex: a.latex };
+    let path = you2me_reports::write_report_with(&metrics, &extras, &a.out, options)?;
     println!("report -> {}", path.display());
+    if a.latex {
+        println!(
+            "latex  -> {}",
+            a.out.join("latex").join("tables.tex").display()
+        );
+    }
     Ok(())
 }
 

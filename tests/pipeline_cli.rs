@@ -226,9 +226,29 @@ fn baselines_train_eval_and_report() {
         results.join("clean").to_str().unwrap(),
         "--out",
         report.to_str().unwrap(),
+        "--latex",
     ]);
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(md.contains("motiongraph") && md.contains("stand"), "{md}");
+    latex_tables_compile(&report.join("latex"));
+    // --latex adds files and changes none
+    let plain = tmp.path().join("report-plain");
+    run_ok(&[
+        "report",
+        "--results",
+        results.join("you2me").to_str().unwrap(),
+        results.join("clean").to_str().unwrap(),
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(!plain.join("latex").exists());
+    for f in tree(&plain) {
+        assert_eq!(
+            std::fs::read(plain.join(&f)).unwrap(),
+            std::fs::read(report.join(&f)).unwrap(),
+            "{f:?}"
+        );
+    }
     let svgs: Vec<_> = tree(&report)
         .into_iter()
         .filter(|p| p.extension().is_some_and(|e| e == "svg"))
@@ -239,6 +259,36 @@ fn baselines_train_eval_and_report() {
             md.contains(&s.display().to_string()),
             "report.md links {s:?}"
         );
+    }
+}
+
+/// The LaTeX tables of a report: one fragment per table, and `tables.tex` compiles with
+/// pdflatex. `YOU2ME_BENCH_REQUIRE_LATEX=1` (the README's test command sets it) makes a
+/// missing pdflatex a failure instead of a skipped compile.
+fn latex_tables_compile(dir: &Path) {
+    let doc = std::fs::read_to_string(dir.join("tables.tex")).unwrap();
+    for stem in ["you2me-table1", "clean-table1", "clean-per-activity-kinect"] {
+        let fragment = std::fs::read_to_string(dir.join(format!("{stem}.tex"))).unwrap();
+        assert!(doc.contains(&fragment), "{stem} is in tables.tex");
+        assert!(
+            fragment.contains("\\toprule") && fragment.contains("\\textbf{"),
+            "{fragment}"
+        );
+    }
+    let out = std::process::Command::new("pdflatex")
+        .args(["-interaction=nonstopmode", "-halt-on-error", "tables.tex"])
+        .current_dir(dir)
+        .output();
+    match out {
+        Ok(o) => assert!(
+            o.status.success() && dir.join("tables.pdf").is_file(),
+            "pdflatex failed:\n{}",
+            String::from_utf8_lossy(&o.stdout)
+        ),
+        Err(e) if std::env::var("YOU2ME_BENCH_REQUIRE_LATEX").is_ok_and(|v| v == "1") => {
+            panic!("pdflatex is required here and cannot run: {e}")
+        }
+        Err(e) => eprintln!("pdflatex not run ({e}); the LaTeX is checked by the unit tests"),
     }
 }
 

@@ -6,11 +6,12 @@
 //! names are drawn at positions computed from the chart's own coordinate map, so each sits
 //! exactly at its group whatever the number of groups.
 
-use crate::{method_rank, ReportError, SeriesData, Snapshot};
+pub use crate::style::Palette;
+use crate::style::{draw_marker, Style};
+use crate::{ReportError, SeriesData, Snapshot};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use you2me_eval::Interval;
 
@@ -20,52 +21,10 @@ pub struct Svg {
     pub content: String,
 }
 
-/// Tableau's ten categorical colours: distinguishable, and readable on white.
-const COLORS: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
 const FONT: &str = "sans-serif";
 const TITLE_SIZE: u32 = 26;
 const LABEL_SIZE: u32 = 17;
 const DESC_SIZE: u32 = 19;
-
-/// One colour per method for the whole report, so a method looks the same in every figure.
-pub struct Palette {
-    colors: BTreeMap<String, RGBColor>,
-}
-
-impl Palette {
-    pub fn new(names: BTreeSet<String>) -> Palette {
-        let mut names: Vec<String> = names.into_iter().collect();
-        names.sort_by_key(|n| method_rank(n));
-        let colors = names
-            .into_iter()
-            .enumerate()
-            .map(|(i, n)| (n, COLORS[i % COLORS.len()]))
-            .collect();
-        Palette { colors }
-    }
-    pub fn color(&self, name: &str) -> RGBColor {
-        if let Some(c) = self.colors.get(name) {
-            return *c;
-        }
-        // A name drawn but not registered still gets a stable colour.
-        let h = name
-            .bytes()
-            .fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
-        COLORS[h as usize % COLORS.len()]
-    }
-}
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
@@ -102,6 +61,34 @@ enum Mark {
     Line,
 }
 
+/// One line of a legend: a method's (`style` set) or another mark's (a whisker, an area).
+struct Entry {
+    label: String,
+    color: RGBColor,
+    mark: Mark,
+    style: Option<Style>,
+}
+
+impl Entry {
+    fn method(label: &str, palette: &Palette, mark: Mark) -> Entry {
+        let style = palette.style(label);
+        Entry {
+            label: label.to_string(),
+            color: style.color,
+            mark,
+            style: Some(style),
+        }
+    }
+    fn other(label: &str, color: RGBColor, mark: Mark) -> Entry {
+        Entry {
+            label: label.to_string(),
+            color,
+            mark,
+            style: None,
+        }
+    }
+}
+
 /// Width of a legend strip for these labels (plotters estimates text without a font file, so
 /// this is an estimate too, generous by design).
 fn legend_width(labels: &[String]) -> u32 {
@@ -109,22 +96,21 @@ fn legend_width(labels: &[String]) -> u32 {
     60 + chars * 9
 }
 
-fn legend(
-    area: &Area,
-    top: i32,
-    entries: &[(String, RGBColor, Mark)],
-) -> Result<(), Box<dyn std::error::Error>> {
-    for (i, (label, color, mark)) in entries.iter().enumerate() {
+fn legend(area: &Area, top: i32, entries: &[Entry]) -> Result<(), Box<dyn std::error::Error>> {
+    for (i, e) in entries.iter().enumerate() {
         let y = top + 26 * i as i32;
-        match mark {
-            Mark::Bar => area.draw(&Rectangle::new([(12, y - 7), (28, y + 7)], color.filled()))?,
+        match e.mark {
+            Mark::Bar => area.draw(&Rectangle::new([(8, y - 7), (32, y + 7)], e.color.filled()))?,
             Mark::Line => area.draw(&PathElement::new(
-                vec![(8, y), (32, y)],
-                color.stroke_width(3),
+                vec![(6, y), (34, y)],
+                e.color.stroke_width(3),
             ))?,
         }
+        if let Some(style) = e.style {
+            draw_marker(area, (20, y), style, 5)?;
+        }
         area.draw(&Text::new(
-            label.clone(),
+            e.label.clone(),
             (40, y),
             text_style(LABEL_SIZE, HPos::Left, VPos::Center),
         ))?;
@@ -184,15 +170,22 @@ pub fn per_joint(
         // Joint i fills y in [n-i-1, n-i]; its bars share the middle 80 %.
         let h = 0.8 / k as f64;
         for (j, (label, vals)) in series.iter().enumerate() {
-            let color = palette.color(label);
-            chart.draw_series(vals.iter().enumerate().filter_map(|(i, v)| {
-                let v = v.filter(|v| v.is_finite())?;
-                let top = (n - i) as f64 - 0.1 - j as f64 * h;
-                Some(Rectangle::new(
-                    [(0.0, top - h * 0.9), (v.max(0.0), top)],
-                    color.filled(),
-                ))
+            let style = palette.style(label);
+            let bars: Vec<(f64, f64)> = vals
+                .iter()
+                .enumerate()
+                .filter_map(|(i, v)| {
+                    let v = v.filter(|v| v.is_finite())?;
+                    Some(((n - i) as f64 - 0.1 - j as f64 * h, v.max(0.0)))
+                })
+                .collect();
+            chart.draw_series(bars.iter().map(|&(top, v)| {
+                Rectangle::new([(0.0, top - h * 0.9), (v, top)], style.color.filled())
             }))?;
+            // The method's marker at the end of each bar.
+            for &(top, v) in &bars {
+                draw_marker(root, chart.backend_coord(&(v, top - h * 0.45)), style, 4)?;
+            }
         }
         for (i, joint) in joints.iter().enumerate() {
             let (x, y) = chart.backend_coord(&(0.0, (n - i) as f64 - 0.5));
@@ -202,9 +195,9 @@ pub fn per_joint(
                 text_style(LABEL_SIZE, HPos::Right, VPos::Center),
             ))?;
         }
-        let entries: Vec<(String, RGBColor, Mark)> = labels
+        let entries: Vec<Entry> = labels
             .iter()
-            .map(|l| (l.clone(), palette.color(l), Mark::Bar))
+            .map(|l| Entry::method(l, palette, Mark::Bar))
             .collect();
         legend(&right, 70, &entries)?;
         Ok(())
@@ -263,7 +256,8 @@ pub fn per_activity(
         let w = 0.8 / k as f64;
         let mut whiskers = false;
         for (j, (label, vals)) in series.iter().enumerate() {
-            let color = palette.color(label);
+            let style = palette.style(label);
+            let color = style.color;
             let bars: Vec<(f64, f64, Option<Interval>)> = vals
                 .iter()
                 .enumerate()
@@ -294,6 +288,11 @@ pub fn per_activity(
                     PathElement::new(vec![(xc - cap, ci.hi), (xc + cap, ci.hi)], style),
                 ])?;
             }
+            // The method's marker on top of each bar, over its whisker.
+            for (x0, v, _) in &bars {
+                let at = chart.backend_coord(&(x0 + w / 2.0, v.max(0.0)));
+                draw_marker(root, at, style, 5)?;
+            }
         }
         for (i, a) in activities.iter().enumerate() {
             let (x, y) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
@@ -303,12 +302,12 @@ pub fn per_activity(
                 text_style(LABEL_SIZE, HPos::Center, VPos::Top),
             ))?;
         }
-        let mut entries: Vec<(String, RGBColor, Mark)> = labels
+        let mut entries: Vec<Entry> = labels
             .iter()
-            .map(|l| (l.clone(), palette.color(l), Mark::Bar))
+            .map(|l| Entry::method(l, palette, Mark::Bar))
             .collect();
         if whiskers {
-            entries.push(("95 % interval".into(), BLACK, Mark::Line));
+            entries.push(Entry::other("95 % interval", BLACK, Mark::Line));
         }
         legend(&right, 70, &entries)?;
         Ok(())
@@ -383,10 +382,19 @@ pub fn series(
             .axis_desc_style((FONT, DESC_SIZE))
             .x_label_formatter(&|x| format!("{x:.0}"))
             .draw()?;
-        for (m, v) in &s.per_method_error_cm {
-            let color = palette.color(m);
+        // Markers every `step` frames, each method's shifted so that they do not stack.
+        let k = s.per_method_error_cm.len().max(1);
+        let step = (frames / 10).max(1);
+        for (j, (m, v)) in s.per_method_error_cm.iter().enumerate() {
+            let style = palette.style(m);
             for run in finite_runs(v) {
-                top.draw_series(LineSeries::new(run, color.stroke_width(2)))?;
+                top.draw_series(LineSeries::new(run, style.color.stroke_width(2)))?;
+            }
+            for f in (j * step / k..v.len()).step_by(step) {
+                if v[f].is_finite() {
+                    let at = top.backend_coord(&((f + 1) as f64, v[f]));
+                    draw_marker(root, at, style, 4)?;
+                }
             }
         }
         let mut bottom = ChartBuilder::on(&lower)
@@ -428,13 +436,13 @@ pub fn series(
                 bottom.draw_series(LineSeries::new(run, vis_color.stroke_width(1)))?;
             }
         }
-        let mut entries: Vec<(String, RGBColor, Mark)> = labels
+        let mut entries: Vec<Entry> = labels
             .iter()
-            .map(|l| (l.clone(), palette.color(l), Mark::Line))
+            .map(|l| Entry::method(l, palette, Mark::Line))
             .collect();
         // The legend shows the area's colour as it appears: the dark line over a light fill.
-        entries.push((
-            "interactee visible".into(),
+        entries.push(Entry::other(
+            "interactee visible",
             RGBColor(206, 206, 206),
             Mark::Bar,
         ));
@@ -486,14 +494,14 @@ pub fn snapshot(
 ) -> Result<Svg, ReportError> {
     let bones = s.joint_set.bones();
     let truth_color = RGBColor(0, 0, 0);
-    let mut poses: Vec<(String, RGBColor, &[[f64; 3]])> =
-        vec![("truth".into(), truth_color, &s.truth[..])];
-    poses.extend(
-        s.predictions
-            .iter()
-            .map(|(m, p)| (m.clone(), palette.color(m), &p[..])),
-    );
-    let labels: Vec<String> = poses.iter().map(|(l, _, _)| l.clone()).collect();
+    // (label, colour, the method's style (none for the truth), joints)
+    type Drawn<'p> = (String, RGBColor, Option<Style>, &'p [[f64; 3]]);
+    let mut poses: Vec<Drawn> = vec![("truth".into(), truth_color, None, &s.truth[..])];
+    poses.extend(s.predictions.iter().map(|(m, p)| {
+        let style = palette.style(m);
+        (m.clone(), style.color, Some(style), &p[..])
+    }));
+    let labels: Vec<String> = poses.iter().map(|(l, _, _, _)| l.clone()).collect();
     let legend_w = legend_width(&labels);
     let (panel_w, panel_h) = (520u32, 620u32);
     // Plot area inside a panel: less the margins, the label areas and the caption.
@@ -517,7 +525,7 @@ pub fn snapshot(
         for ((caption, hax, hdesc), panel) in views.iter().zip(panels.iter()) {
             let pts: Vec<(f64, f64)> = poses
                 .iter()
-                .flat_map(|(_, _, p)| p.iter())
+                .flat_map(|(_, _, _, p)| p.iter())
                 .filter(|q| q[*hax].is_finite() && q[2].is_finite())
                 .map(|q| (q[*hax], q[2]))
                 .collect();
@@ -538,7 +546,7 @@ pub fn snapshot(
                 .x_label_formatter(&|x| format!("{x:.1}"))
                 .y_label_formatter(&|y| format!("{y:.1}"))
                 .draw()?;
-            for (i, (_, color, pose)) in poses.iter().enumerate() {
+            for (i, (_, color, style, pose)) in poses.iter().enumerate() {
                 // The truth is drawn thick underneath, each prediction thinner on top of it.
                 let width = if i == 0 { 5 } else { 2 };
                 let at = |j: usize| {
@@ -552,16 +560,31 @@ pub fn snapshot(
                         color.stroke_width(width),
                     ))
                 }))?;
-                chart.draw_series(
-                    (0..pose.len())
-                        .filter_map(at)
-                        .map(|p| Circle::new(p, 3, color.filled())),
-                )?;
+                match style {
+                    // A prediction's joints carry its marker.
+                    Some(style) => {
+                        for p in (0..pose.len()).filter_map(at) {
+                            draw_marker(root, chart.backend_coord(&p), *style, 3)?;
+                        }
+                    }
+                    None => {
+                        chart.draw_series(
+                            (0..pose.len())
+                                .filter_map(at)
+                                .map(|p| Circle::new(p, 3, color.filled())),
+                        )?;
+                    }
+                }
             }
         }
-        let entries: Vec<(String, RGBColor, Mark)> = poses
+        let entries: Vec<Entry> = poses
             .iter()
-            .map(|(l, c, _)| (l.clone(), *c, Mark::Line))
+            .map(|(l, c, style, _)| Entry {
+                label: l.clone(),
+                color: *c,
+                mark: Mark::Line,
+                style: *style,
+            })
             .collect();
         legend(&right, 90, &entries)?;
         Ok(())

@@ -24,9 +24,11 @@
 
 mod compare;
 mod figures;
+pub mod latex;
 mod markdown;
 mod nan;
 pub mod paper;
+mod style;
 
 pub use compare::{
     compare_runs, load_method_metrics, Comparison, ComparisonRow, Control, Group, InteractionRow,
@@ -301,6 +303,14 @@ pub fn report(input: &ReportInput, out: &Path) -> Result<PathBuf, ReportError> {
     write_report(&metrics, &extras, out)
 }
 
+/// What a report holds beside `report.md` and its figures.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReportOptions {
+    /// Also write the tables as LaTeX: `latex/<table>.tex` fragments and `latex/tables.tex`,
+    /// a document holding them all.
+    pub latex: bool,
+}
+
 /// Write `out/report.md` and its figures; returns the path of `report.md`.
 ///
 /// Figures are written first and `report.md` last, each atomically, so an interrupted run
@@ -310,11 +320,31 @@ pub fn write_report(
     extras: &Extras,
     out: &Path,
 ) -> Result<PathBuf, ReportError> {
+    write_report_with(metrics, extras, out, ReportOptions::default())
+}
+
+/// [`write_report`], with the extra outputs `options` ask for (written before `report.md`).
+pub fn write_report_with(
+    metrics: &[Metrics],
+    extras: &Extras,
+    out: &Path,
+    options: ReportOptions,
+) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let extras = normalise_extras(extras);
-    let (text, svgs) = markdown::render(metrics, &extras, out)?;
+    let (text, svgs, tables) = markdown::render(metrics, &extras, out)?;
     for svg in &svgs {
         you2me_core::atomic::write_bytes(&out.join(&svg.name), svg.content.as_bytes())?;
+    }
+    if options.latex {
+        let dir = out.join("latex");
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        for t in &tables {
+            let path = dir.join(format!("{}.tex", t.stem));
+            you2me_core::atomic::write_bytes(&path, t.render().as_bytes())?;
+        }
+        let doc = latex::document(&tables);
+        you2me_core::atomic::write_bytes(&dir.join("tables.tex"), doc.as_bytes())?;
     }
     let report = out.join("report.md");
     you2me_core::atomic::write_bytes(&report, text.as_bytes())?;

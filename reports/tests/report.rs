@@ -477,8 +477,9 @@ fn svgs_are_well_formed_labelled_and_render_to_non_blank_pictures() {
     if !rsvg {
         println!("skipping the rasterisation checks: rsvg-convert is not on PATH (apt-get install librsvg2-bin)");
     }
-    // ours is the second name in method order here, so it gets the second palette colour.
-    let ours_color = [255, 127, 14];
+    // ours is the second name in method order here, so it gets the second palette colour
+    // (Paul Tol's muted cyan, #88CCEE).
+    let ours_color = [136, 204, 238];
     for (name, labels) in expect {
         let path = dir.path().join(name);
         let svg = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));

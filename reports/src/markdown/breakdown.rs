@@ -201,28 +201,48 @@ pub(crate) fn per_activity(
             }
         }));
         let mut t = Table::new(h);
+        let mut latex = Vec::new();
         for a in &acts {
             let mut row = vec![a.clone()];
+            let mut cells = vec![LatexCell::Text(a.clone())];
             for (_, cm) in &with {
-                row.push(match cm.per_activity.get(a) {
-                    Some(g) => cell(g.all_cm, g.all_ci),
-                    None => MISSING.into(),
-                });
+                let g = cm.per_activity.get(a);
+                row.push(g.map_or(MISSING.into(), |g| cell(g.all_cm, g.all_ci)));
+                cells.push(g.map_or(LatexCell::Missing, |g| {
+                    LatexCell::Measured(g.all_cm, g.all_ci)
+                }));
             }
             note_nan(ctx, &row);
             for m in &paper_methods {
-                row.push(match paper::activity_row(m, a) {
-                    Some(r) => num(if c == Capture::Kinect {
-                        r.kinect[2]
-                    } else {
-                        r.panoptic[2]
-                    }),
-                    None => MISSING.into(),
+                let v = paper::activity_row(m, a).map(|r| match c {
+                    Capture::Kinect => r.kinect[2],
+                    Capture::Panoptic => r.panoptic[2],
                 });
+                row.push(v.map_or(MISSING.into(), num));
+                cells.push(v.map_or(LatexCell::Missing, LatexCell::Paper));
             }
             t.push(row);
+            latex.push(cells);
         }
         t.render(text);
+        let mut groups = vec![("this benchmark".to_string(), with.len())];
+        if !paper_methods.is_empty() {
+            groups.push(("paper (other data)".to_string(), paper_methods.len()));
+        }
+        let mut header = vec!["activity".to_string()];
+        header.extend(with.iter().map(|(e, _)| e.label.clone()));
+        header.extend(paper_methods.iter().map(|m| m.to_string()));
+        ctx.latex.push(LatexTable {
+            stem: format!("{}-per-activity-{}", slug(protocol), c.name()),
+            caption: format!(
+                "Per-activity error (all joints), {}, {protocol} protocol",
+                capture_title(c)
+            ),
+            groups,
+            header,
+            rows: latex,
+            best: Best::PerRow,
+        });
         if !paper_methods.is_empty() {
             text.push_str("Paper: supplementary per-activity table (all joints).\n\n");
         }

@@ -1,6 +1,7 @@
 //! The text of `report.md`: sections, pipe tables and links to the figures.
 
 use crate::figures::{self, Palette, Svg};
+use crate::latex::{Best, LatexCell, LatexTable};
 use crate::paper::{self, PaperRow};
 use crate::{method_rank, Extras, Metrics, ReportError};
 use std::collections::{BTreeMap, BTreeSet};
@@ -360,12 +361,62 @@ fn summary_cells(e: &Entry) -> Vec<String> {
     row
 }
 
+/// A summary row (Tables 1-3) for LaTeX: the label, our six numbers, the paper's six.
+fn summary_latex(label: &str, e: &Entry, paper_row: Option<PaperRow>) -> Vec<LatexCell> {
+    let mut row = vec![LatexCell::Text(label.to_string())];
+    for c in CAPTURES {
+        for p in PARTS {
+            row.push(match e.overall(c) {
+                Some(g) => LatexCell::Measured(part_value(g, p), part_ci(g, p)),
+                None => LatexCell::Missing,
+            });
+        }
+    }
+    match paper_row {
+        Some(r) => row.extend(
+            r.kinect
+                .iter()
+                .chain(&r.panoptic)
+                .map(|v| LatexCell::Paper(*v)),
+        ),
+        None => row.extend(std::iter::repeat_n(LatexCell::Missing, 6)),
+    }
+    row
+}
+
+/// A summary table (Tables 1-3) for LaTeX, its columns grouped by capture.
+fn summary_latex_table(
+    stem: String,
+    caption: String,
+    first: &str,
+    rows: Vec<Vec<LatexCell>>,
+) -> LatexTable {
+    let mut header = vec![first.to_string()];
+    let mut groups = Vec::new();
+    for source in ["", "paper (other data): "] {
+        for c in CAPTURES {
+            groups.push((format!("{source}{}", capture_title(c)), PARTS.len()));
+            header.extend(PARTS.iter().map(|p| part_title(*p).to_string()));
+        }
+    }
+    LatexTable {
+        stem,
+        caption,
+        groups,
+        header,
+        rows,
+        best: Best::PerColumn,
+    }
+}
+
 /// Everything the report is rendered from, kept together so sections can share it.
 pub(crate) struct Ctx<'a> {
     out: &'a Path,
     palette: Palette,
     svgs: Vec<Svg>,
     has_nan: bool,
+    /// The tables again, for `report --latex`.
+    latex: Vec<LatexTable>,
 }
 
 impl Ctx<'_> {
@@ -383,12 +434,12 @@ impl Ctx<'_> {
     }
 }
 
-/// The whole report: its text and the figures it links to.
+/// The whole report: its text, the figures it links to and its tables as LaTeX.
 pub fn render(
     metrics: &[Metrics],
     extras: &Extras,
     out: &Path,
-) -> Result<(String, Vec<Svg>), ReportError> {
+) -> Result<(String, Vec<Svg>, Vec<LatexTable>), ReportError> {
     // Group by protocol, keeping the input index so that repeats keep their order.
     let mut by_protocol: BTreeMap<(usize, String), Vec<(usize, &Metrics)>> = BTreeMap::new();
     for (i, m) in metrics.iter().enumerate() {
@@ -418,6 +469,7 @@ pub fn render(
         palette: Palette::new(names),
         svgs: Vec::new(),
         has_nan: false,
+        latex: Vec::new(),
     };
     let mut text = String::new();
     text.push_str("# You2Me benchmark report\n\n");
@@ -444,7 +496,7 @@ pub fn render(
              poisons the totals it enters; such a number is reported as it came out.\n",
         );
     }
-    Ok((text, ctx.svgs))
+    Ok((text, ctx.svgs, ctx.latex))
 }
 
 #[cfg(test)]

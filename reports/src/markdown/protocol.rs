@@ -15,6 +15,7 @@ pub(crate) fn protocol_section(
     let _ = writeln!(text, "### Table 1: methods\n");
     let mut t = Table::new(summary_header("method", true));
     let mut sources: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    let mut latex = Vec::new();
     for e in &main {
         let paper_row = paper::summary_row(&e.m.method);
         if let Some(r) = paper_row {
@@ -28,11 +29,18 @@ pub(crate) fn protocol_section(
         note_nan(ctx, &row);
         row.extend(paper_cells(paper_row));
         t.push(row);
+        latex.push(summary_latex(&e.label, e, paper_row));
     }
     if main.is_empty() {
         text.push_str("No method was scored with the default o_t source in this protocol.\n\n");
     } else {
         t.render(text);
+        ctx.latex.push(summary_latex_table(
+            format!("{}-table1", slug(protocol)),
+            format!("Table 1: methods, {protocol} protocol"),
+            "method",
+            latex,
+        ));
         if !sources.is_empty() {
             let list: Vec<String> = sources
                 .iter()
@@ -69,13 +77,21 @@ pub(crate) fn protocol_section(
         let mut sorted = ablations.clone();
         sorted.sort_by_key(|e| paper::ABLATIONS.iter().position(|m| *m == e.m.method));
         let mut t = Table::new(summary_header("method", true));
+        let mut latex = Vec::new();
         for e in sorted {
             let mut row = vec![e.label.clone()];
             row.extend(summary_cells(e));
             row.extend(paper_cells(paper::summary_row(&e.m.method)));
             t.push(row);
+            latex.push(summary_latex(&e.label, e, paper::summary_row(&e.m.method)));
         }
         t.render(text);
+        ctx.latex.push(summary_latex_table(
+            format!("{}-table2", slug(protocol)),
+            format!("Table 2: ablations, {protocol} protocol"),
+            "method",
+            latex,
+        ));
         text.push_str(
             "Paper rows: Table 2 (`ours-no-xt` = w/o x_t, `ours-no-ot` = w/o o_t, `ours-no-both` = w/o both) and \
              the supplementary quantisation table (`ours-single` = Single).\n\n",
@@ -92,6 +108,7 @@ pub(crate) fn protocol_section(
         );
     } else {
         let mut t = Table::new(summary_header("o_t source", true));
+        let mut latex = Vec::new();
         for e in with_ot {
             let key = e.ot.clone().unwrap_or_default();
             let mut label = match paper::ot_source_title(&key) {
@@ -113,9 +130,16 @@ pub(crate) fn protocol_section(
                 None
             };
             row.extend(paper_cells(paper_row));
+            latex.push(summary_latex(&row[0].replace('`', ""), e, paper_row));
             t.push(row);
         }
         t.render(text);
+        ctx.latex.push(summary_latex_table(
+            format!("{}-table3", slug(protocol)),
+            format!("Table 3: source of the second-person pose o_t, {protocol} protocol"),
+            "o_t source",
+            latex,
+        ));
         text.push_str("Paper rows: Table 3 (the `ours` model with each source).\n\n");
     }
 
