@@ -67,6 +67,10 @@ pub struct SynthArgs {
     /// ablation: hidden keypoints reveal the wearer's hands even at --coupling 0.
     #[arg(long)]
     pub no_self_occlusion: bool,
+    /// Homography files from the project's extractor run on the rendered frames (parallax,
+    /// noise) or the exact rotation-only ones.
+    #[arg(long, default_value = "extracted", value_parser = ["extracted", "exact"])]
+    pub homography: String,
 }
 
 #[derive(Args, Debug)]

@@ -69,6 +69,8 @@ pub fn synth(a: SynthArgs) -> CmdResult {
         frames: a.frames,
         coupling: a.coupling,
         unprocessed: a.unprocessed,
+        homography: you2me_synth::HomographySource::parse(&a.homography)
+            .ok_or_else(|| Failure::Usage(format!("--homography {}", a.homography)))?,
         ..Default::default()
     };
     let noise = you2me_synth::DetectorNoise {

@@ -526,7 +526,22 @@ fn ingest_is_deterministic() {
 #[test]
 fn recomputed_homographies_agree_with_the_shipped_ones() {
     let tmp = tempfile::tempdir().unwrap();
-    let release = synth(tmp.path(), "kinect", 60, 3);
+    // The true homographies, so that the recomputed ones are measured against the truth
+    // (by default synth ships the extractor's own, which ingest would recompute exactly).
+    let release = tmp.path().join("release");
+    run_ok(&[
+        "synth",
+        "--out",
+        release.to_str().unwrap(),
+        "--captures",
+        "kinect",
+        "--frames",
+        "60",
+        "--seed",
+        "3",
+        "--homography",
+        "exact",
+    ]);
     let shipped = tmp.path().join("shipped");
     let recomputed = tmp.path().join("recomputed");
     run_ok(&[

@@ -14,6 +14,9 @@ pub fn generate(out: &Path, frames: usize, unprocessed: bool) -> serde_json::Val
         coupling: 1.0,
         unprocessed,
         image_size: 227,
+        // These tests measure the extractor against the truth, so the shipped homographies
+        // must be the true ones.
+        homography: you2me_synth::HomographySource::Exact,
     };
     you2me_synth::generate(out, &cfg, &|_, _| {}).expect("synth generates");
     let text = std::fs::read_to_string(out.join(you2me_synth::TRUTH_FILE)).expect("synth.json");

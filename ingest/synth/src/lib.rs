@@ -5,7 +5,7 @@
 //! You2Me activities, rendered from the wearer's chest camera, with ground truth written the
 //! way the release writes it (Kinect: normalised 25-joint text files; CMU Panoptic: `joints19`
 //! JSON in centimetres with y down), OpenPose-like detections with realistic failures,
-//! homography features from the true camera rotation, and optionally the unsynchronised
+//! homography features computed from the rendered frames (or exact), and optionally the unsynchronised
 //! "unprocessed" streams. Because the generator knows the truth (`synth.json`: who the CMU
 //! wearer is, the coupling between the two people, clock offsets), tests can check that
 //! ingest and methods recover it.
@@ -50,6 +50,35 @@ pub struct SynthConfig {
     pub unprocessed: bool,
     /// Side of the square ego frames, pixels.
     pub image_size: u32,
+    /// Where the release's homography files come from.
+    pub homography: HomographySource,
+}
+
+/// Where the synthetic release's homography files come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HomographySource {
+    /// The project's extractor (`you2me_features::homography`: DIS flow on the 100x100 grid,
+    /// robust DLT) run on the rendered frames, as the release's were computed from its video:
+    /// the camera's translation over the 3D room (the floor, walls and furniture at their
+    /// depths) shows as parallax, the people in view and the JPEG blocks as noise.
+    #[default]
+    Extracted,
+    /// The infinite homography of the true camera rotation: no parallax, no noise.
+    Exact,
+}
+
+impl HomographySource {
+    pub const ALL: [HomographySource; 2] = [HomographySource::Extracted, HomographySource::Exact];
+    pub fn name(self) -> &'static str {
+        match self {
+            HomographySource::Extracted => "extracted",
+            HomographySource::Exact => "exact",
+        }
+    }
+    pub fn parse(s: &str) -> Option<HomographySource> {
+        HomographySource::ALL.into_iter().find(|h| h.name() == s)
+    }
 }
 
 impl Default for SynthConfig {
@@ -62,6 +91,7 @@ impl Default for SynthConfig {
             coupling: 1.0,
             unprocessed: false,
             image_size: 227,
+            homography: HomographySource::Extracted,
         }
     }
 }
@@ -309,7 +339,7 @@ pub fn generate_with_noise(
         .par_iter()
         .map(|spec| {
             let sim = Simulation::new(spec, cfg.frames, cfg.coupling, cfg.image_size, noise);
-            write::write_sequence(out, &sim, &prog)
+            write::write_sequence(out, &sim, cfg.homography, &prog)
         })
         .collect::<Result<_, _>>()?;
     if cfg.unprocessed {
@@ -335,7 +365,10 @@ pub fn generate_with_noise(
             intrinsics: intr,
             feature_intrinsics_100: intr.resized(camera::FEATURE_SIZE, camera::FEATURE_SIZE),
             pixel_convention: "0-based, pixel centres at integers, x right, y down; centre-aligned resize x100 = (x + 0.5) * 100 / W - 0.5; mirror x -> 99 - x",
-            homography: "infinite homography of the true camera rotation: H = M K100 R_rel K100^-1 M, R_rel = R_next^T R_prev, maps mirrored 100x100 pixels of frame n to frame n+1, divided by H11",
+            homography: match cfg.homography {
+                HomographySource::Extracted => "computed from the rendered frames by you2me_features::homography (DIS flow on the 17x17 grid of the mirrored 100x100 grey frame, robust normalised DLT), maps frame n to frame n+1, divided by H11; `pairs` in the code are the exact rotation-only ones",
+                HomographySource::Exact => "infinite homography of the true camera rotation: H = M K100 R_rel K100^-1 M, R_rel = R_next^T R_prev, maps mirrored 100x100 pixels of frame n to frame n+1, divided by H11",
+            },
         },
         conventions: [
             "internal world: metres, +y up, floor y = 0, room [-4,4] x [0,3] x [-4,4]",

@@ -7,7 +7,7 @@ use crate::num::{join_g, join_g_comma};
 use crate::openpose::keypoints_json;
 use crate::render::{body_prims, draw_prims, encode_jpeg, render_room, to_mat, Prim};
 use crate::sim::{kinect_released, KinectSensor, MocapClock, Simulation, FPS};
-use crate::SynthError;
+use crate::{HomographySource, SynthError};
 use nalgebra::Matrix3;
 use opencv::core::{self, Mat, Scalar, Size, Vector};
 use opencv::prelude::*;
@@ -18,6 +18,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use you2me_core::{Activity, Capture};
+use you2me_features::homography::{
+    grey100_from_jpeg, pairwise_homography, stack_from_pairs, HomographyOptions,
+};
 
 /// Panoptic's HD frame rate, used by the unsynchronised `hdPose3d` stream.
 const PANOPTIC_HD_FPS: f64 = 29.97;
@@ -225,10 +228,75 @@ fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, Synt
     encode_jpeg(&mat).map_err(cv_err(path))
 }
 
+/// The folders of one sequence's release files.
+struct Dirs {
+    frames: PathBuf,
+    homography: PathBuf,
+    openpose: PathBuf,
+    ego: PathBuf,
+    interactee: PathBuf,
+    skeletons: PathBuf,
+}
+
+/// Render and write frame `n` (0-based) and its per-frame files (all but the homography);
+/// returns the extractor's grey image of the frame when the homographies are extracted.
+fn write_frame(
+    sim: &Simulation,
+    n: usize,
+    source: HomographySource,
+    dirs: &Dirs,
+    progress: &Progress<'_>,
+) -> Result<Option<Mat>, SynthError> {
+    let big_n = n + 1;
+    let f = &sim.frames[n];
+    let jpg_path = dirs.frames.join(format!("imxx{big_n}.jpg"));
+    let jpg = render_frame(sim, n, &jpg_path)?;
+    write_atomic(&jpg_path, &jpg)?;
+    write_atomic(
+        &dirs.openpose.join(format!("imxx{big_n}_keypoints.json")),
+        keypoints_json(&f.det).as_bytes(),
+    )?;
+    match sim.spec.capture {
+        Capture::Kinect => {
+            let w = kinect_released(&sim.kinect_raw(&f.wearer));
+            let i = kinect_released(&sim.kinect_raw(&f.interactee));
+            write_atomic(
+                &dirs.ego.join(format!("p{big_n}.txt")),
+                kinect_pose_text(&w).as_bytes(),
+            )?;
+            write_atomic(
+                &dirs.interactee.join(format!("pose2_{big_n}.txt")),
+                kinect_pose_text(&i).as_bytes(),
+            )?;
+        }
+        Capture::Panoptic => {
+            let univ = sim.clock.univ_zero_ms + 1000.0 * sim.clock.mocap_s(f.t);
+            let bodies = panoptic_bodies(sim, &f.wearer, &f.interactee, &f.conf);
+            write_atomic(
+                &dirs.skeletons.join(format!("body3DScene_{big_n}.json")),
+                panoptic_json(univ, &bodies).as_bytes(),
+            )?;
+        }
+    }
+    progress.tick();
+    match source {
+        HomographySource::Extracted => {
+            grey100_from_jpeg(&jpg)
+                .map(Some)
+                .map_err(|e| SynthError::OpenCv {
+                    path: jpg_path.clone(),
+                    message: format!("homography extractor: {e}"),
+                })
+        }
+        HomographySource::Exact => Ok(None),
+    }
+}
+
 /// Write all files of one sequence under `out`.
 pub fn write_sequence(
     out: &Path,
     sim: &Simulation,
+    source: HomographySource,
     progress: &Progress<'_>,
 ) -> Result<SeqTruth, SynthError> {
     let spec = &sim.spec;
@@ -255,57 +323,64 @@ pub fn write_sequence(
         }
         Capture::Panoptic => mkdirs(&skel_dir)?,
     }
+    let dirs = Dirs {
+        frames: frames_dir,
+        homography: hom_dir,
+        openpose: op_dir,
+        ego: ego_dir,
+        interactee: int_dir,
+        skeletons: skel_dir,
+    };
 
-    (0..sim.frames.len())
+    // Frames in chunks, so that the extractor's grey images of one chunk only are held.
+    const CHUNK: usize = 256;
+    let n_frames = sim.frames.len();
+    let mut extracted: Vec<[f64; 9]> = Vec::new();
+    let mut last_grey: Option<Mat> = None;
+    for start in (0..n_frames).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n_frames);
+        let greys: Vec<Option<Mat>> = (start..end)
+            .into_par_iter()
+            .map(|n| write_frame(sim, n, source, &dirs, progress))
+            .collect::<Result<_, _>>()?;
+        if source == HomographySource::Extracted {
+            let greys: Vec<Mat> = last_grey
+                .take()
+                .into_iter()
+                .chain(greys.into_iter().flatten())
+                .collect();
+            let pairs: Vec<[f64; 9]> = (1..greys.len())
+                .into_par_iter()
+                .map(|i| {
+                    pairwise_homography(&greys[i - 1], &greys[i], &HomographyOptions::default())
+                })
+                .collect::<Result<_, _>>()
+                .map_err(|e| SynthError::OpenCv {
+                    path: dirs.frames.clone(),
+                    message: format!("homography extractor: {e}"),
+                })?;
+            extracted.extend(pairs);
+            last_grey = greys.into_iter().last();
+        }
+    }
+    // The homography files: frame N's holds the motions up to N-1 -> N.
+    (2..=n_frames)
         .into_par_iter()
-        .try_for_each(|n| -> Result<(), SynthError> {
-            let big_n = n + 1;
-            let f = &sim.frames[n];
-            let jpg_path = frames_dir.join(format!("imxx{big_n}.jpg"));
-            let jpg = render_frame(sim, n, &jpg_path)?;
-            write_atomic(&jpg_path, &jpg)?;
-            write_atomic(
-                &op_dir.join(format!("imxx{big_n}_keypoints.json")),
-                keypoints_json(&f.det).as_bytes(),
-            )?;
-            match spec.capture {
-                Capture::Kinect => {
-                    let w = kinect_released(&sim.kinect_raw(&f.wearer));
-                    let i = kinect_released(&sim.kinect_raw(&f.interactee));
-                    write_atomic(
-                        &ego_dir.join(format!("p{big_n}.txt")),
-                        kinect_pose_text(&w).as_bytes(),
-                    )?;
-                    write_atomic(
-                        &int_dir.join(format!("pose2_{big_n}.txt")),
-                        kinect_pose_text(&i).as_bytes(),
-                    )?;
-                    if big_n >= 2 {
-                        let mut line = join_g(stack_135(&sim.pairs, big_n), 5);
-                        line.push('\n');
-                        write_atomic(
-                            &hom_dir.join(format!("h{}.txt", big_n - 2)),
-                            line.as_bytes(),
-                        )?;
-                    }
+        .try_for_each(|big_n| -> Result<(), SynthError> {
+            let path = dirs.homography.join(format!("h{}.txt", big_n - 2));
+            let text = match (spec.capture, source) {
+                (Capture::Kinect, HomographySource::Extracted) => {
+                    join_g(stack_from_pairs(&extracted, big_n), 5) + "\n"
                 }
-                Capture::Panoptic => {
-                    let univ = sim.clock.univ_zero_ms + 1000.0 * sim.clock.mocap_s(f.t);
-                    let bodies = panoptic_bodies(sim, &f.wearer, &f.interactee, &f.conf);
-                    write_atomic(
-                        &skel_dir.join(format!("body3DScene_{big_n}.json")),
-                        panoptic_json(univ, &bodies).as_bytes(),
-                    )?;
-                    if big_n >= 2 {
-                        write_atomic(
-                            &hom_dir.join(format!("h{}.txt", big_n - 2)),
-                            h3x3_text(&sim.pairs[big_n - 2]).as_bytes(),
-                        )?;
-                    }
+                (Capture::Kinect, HomographySource::Exact) => {
+                    join_g(stack_135(&sim.pairs, big_n), 5) + "\n"
                 }
-            }
-            progress.tick();
-            Ok(())
+                (Capture::Panoptic, HomographySource::Extracted) => {
+                    h3x3_text(&Matrix3::from_row_slice(&extracted[big_n - 2]))
+                }
+                (Capture::Panoptic, HomographySource::Exact) => h3x3_text(&sim.pairs[big_n - 2]),
+            };
+            write_atomic(&path, text.as_bytes())
         })?;
 
     let mut op = OpenPoseTruth::default();

@@ -281,3 +281,63 @@ fn refuses_to_write_over_a_release_it_did_not_write() {
         Err(SynthError::Config { .. })
     ));
 }
+
+/// By default the homography files are what the project's extractor computes from the frames
+/// written beside them; they follow the true camera motion, but not exactly (parallax of the
+/// room, the people in view, JPEG blocks).
+#[test]
+fn homographies_are_extracted_from_the_rendered_frames_by_default() {
+    use you2me_synth::HomographySource;
+    let (x, e) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let cfg = SynthConfig {
+        frames: 40,
+        ..small(Capture::Kinect)
+    };
+    assert_eq!(cfg.homography, HomographySource::Extracted);
+    generate(x.path(), &cfg, &|_, _| {}).unwrap();
+    let exact = SynthConfig {
+        homography: HomographySource::Exact,
+        ..cfg.clone()
+    };
+    generate(e.path(), &exact, &|_, _| {}).unwrap();
+    let seq = x.path().join("kinect").join("convo43");
+    let jpegs: Vec<Vec<u8>> = (1..=40)
+        .map(|n| fs::read(seq.join(format!("synchronized/frames/imxx{n}.jpg"))).unwrap())
+        .collect();
+    let opts = you2me_features::HomographyOptions::default();
+    let stacks = you2me_features::stacks_from_jpegs(&jpegs, &opts).unwrap();
+    let (mut worst_rel, mut centre_moves) = (0.0f64, Vec::new());
+    for t in 2..=40 {
+        let name = format!("features/homography/h{}.txt", t - 2);
+        let shipped = numbers(&fs::read_to_string(seq.join(&name)).unwrap());
+        let truth =
+            numbers(&fs::read_to_string(e.path().join("kinect/convo43").join(&name)).unwrap());
+        for (a, b) in shipped.iter().zip(&stacks[t - 1]) {
+            // written with 5 significant digits
+            worst_rel = worst_rel.max((a - b).abs() / b.abs().max(1e-3));
+        }
+        // where the newest block sends the image centre, extracted against true
+        let centre = |h: &[f64]| {
+            let m = &h[126..135];
+            let w = m[2] * 49.5 + m[5] * 49.5 + m[8];
+            (
+                (m[0] * 49.5 + m[3] * 49.5 + m[6]) / w,
+                (m[1] * 49.5 + m[4] * 49.5 + m[7]) / w,
+            )
+        };
+        let (p, q) = (centre(&shipped), centre(&truth));
+        centre_moves.push((p.0 - q.0).hypot(p.1 - q.1));
+    }
+    assert!(
+        worst_rel < 1e-4,
+        "shipped files are the extractor's: {worst_rel}"
+    );
+    centre_moves.sort_by(f64::total_cmp);
+    let median = centre_moves[centre_moves.len() / 2];
+    let max = centre_moves[centre_moves.len() - 1];
+    assert!(
+        median < 1.0,
+        "the extractor follows the camera: median {median} px"
+    );
+    assert!(max > 0.05, "and is not the exact homography: max {max} px");
+}

@@ -58,6 +58,9 @@ pub struct SynthSpec {
     pub captures: Vec<String>,
     #[serde(default = "yes")]
     pub self_occlusion: bool,
+    /// `extracted` (the extractor on the rendered frames) or `exact` (rotation only).
+    #[serde(default = "extracted")]
+    pub homography: String,
 }
 
 /// One row of the experiment: a method, its configuration and its o_t source at test time.
@@ -106,6 +109,10 @@ fn frames() -> usize {
 fn one_f64() -> f64 {
     1.0
 }
+fn extracted() -> String {
+    "extracted".into()
+}
+
 fn yes() -> bool {
     true
 }
@@ -174,6 +181,12 @@ impl Experiment {
                         if Capture::parse(c).is_none() {
                             return Err(format!("data.{name}: unknown capture {c:?}"));
                         }
+                    }
+                    if you2me_synth::HomographySource::parse(&s.homography).is_none() {
+                        return Err(format!(
+                            "data.{name}: homography {:?}: extracted or exact",
+                            s.homography
+                        ));
                     }
                     if s.frames < 20 || s.sequences_per_activity == 0 {
                         return Err(format!(

@@ -144,6 +144,7 @@ fn prepare_data(out: &Path, name: &str, spec: &DataSpec, seed: u64) -> Result<Pa
         sequences_per_activity: synth.sequences_per_activity,
         frames: synth.frames,
         coupling: synth.coupling,
+        homography: you2me_synth::HomographySource::parse(&synth.homography).unwrap_or_default(),
         ..Default::default()
     };
     let noise = you2me_synth::DetectorNoise {
