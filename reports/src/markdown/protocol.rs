@@ -37,7 +37,7 @@ pub(crate) fn protocol_section(
         t.render(text);
         ctx.latex.push(summary_latex_table(
             format!("{}-table1", slug(protocol)),
-            format!("Table 1: methods, {protocol} protocol"),
+            format!("Methods (the paper's Table 1), {protocol} protocol"),
             "method",
             latex,
         ));
@@ -88,7 +88,7 @@ pub(crate) fn protocol_section(
         t.render(text);
         ctx.latex.push(summary_latex_table(
             format!("{}-table2", slug(protocol)),
-            format!("Table 2: ablations, {protocol} protocol"),
+            format!("Ablations (the paper's Table 2), {protocol} protocol"),
             "method",
             latex,
         ));
@@ -136,7 +136,9 @@ pub(crate) fn protocol_section(
         t.render(text);
         ctx.latex.push(summary_latex_table(
             format!("{}-table3", slug(protocol)),
-            format!("Table 3: source of the second-person pose o_t, {protocol} protocol"),
+            format!(
+                "Source of the second-person pose o_t (the paper's Table 3), {protocol} protocol"
+            ),
             "o_t source",
             latex,
         ));
