@@ -33,8 +33,9 @@ echo "{\"preset\":\"small\",\"epochs\":$epochs,\"hidden\":128,\"embed\":64,\"pre
 for c in 1 0; do
   if [ ! -f "$out/data-c$c/manifest.json" ]; then
     rm -rf "$out/release-c$c"
+    # exact (rotation-only) homographies: the world the README's o_t finding was measured on
     "$bin" synth --out "$out/release-c$c" --frames "$frames" --sequences-per-activity "$per" --seed 31 \
-      --coupling "$c" --no-self-occlusion --captures "$captures" > /dev/null
+      --coupling "$c" --no-self-occlusion --homography exact --captures "$captures" > /dev/null
     "$bin" ingest "$out/release-c$c" --out "$out/data-c$c" --no-images > /dev/null
   fi
 done
