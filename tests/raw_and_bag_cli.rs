@@ -376,8 +376,8 @@ fn raw_recordings_are_aligned_and_ingested() {
     .unwrap();
     let s = d.meta.sync.unwrap();
     assert_eq!(
-        (s.method.as_str(), s.offset_s, s.rate),
-        ("override", off, 1.0)
+        (s.method, s.offset_s, s.rate),
+        (you2me_core::format::SyncMethod::Override, off, 1.0)
     );
     // a malformed --offset is a usage error
     let r = run(&[

@@ -203,8 +203,8 @@ pub struct SequenceMeta {
 pub struct SyncInfo {
     pub offset_s: f64,
     pub rate: f64,
-    /// `estimated` (camera vs trunk rotation correlation) or `override` (--offset).
-    pub method: String,
+    /// How the offset was found (`"estimated"` or `"override"` in the JSON).
+    pub method: SyncMethod,
     /// Normalised correlation at the estimate (also computed for overrides).
     pub confidence: Option<f64>,
     /// Best over second-best separated correlation peak (estimates only).
@@ -215,6 +215,16 @@ pub struct SyncInfo {
     pub video_frames: u32,
     /// The video frame (0-based) that became frame 1 of this sequence.
     pub first_video_frame: u32,
+}
+
+/// How a raw recording's clock offset was found ([`SyncInfo::method`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SyncMethod {
+    /// From the correlation of the camera's and the trunk's rotation.
+    Estimated,
+    /// Given by the user (`--offset`).
+    Override,
 }
 
 /// Per-frame keypoints and features of a loaded sequence.
@@ -279,3 +289,19 @@ impl SequenceData {
 mod block_tests;
 #[cfg(test)]
 mod fuzz_regressions;
+
+#[cfg(test)]
+mod sync_method_tests {
+    use super::SyncMethod;
+
+    #[test]
+    fn sync_methods_keep_their_json_names() {
+        for (m, name) in [
+            (SyncMethod::Estimated, "\"estimated\""),
+            (SyncMethod::Override, "\"override\""),
+        ] {
+            assert_eq!(serde_json::to_string(&m).unwrap(), name);
+            assert_eq!(serde_json::from_str::<SyncMethod>(name).unwrap(), m);
+        }
+    }
+}

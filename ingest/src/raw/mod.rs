@@ -28,7 +28,7 @@ use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use you2me_core::format::{
-    FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, SyncInfo, WearerChoice,
+    FrameRecord, HomographyMsg, SequenceMeta, SequenceWriter, SyncInfo, SyncMethod, WearerChoice,
 };
 use you2me_core::manifest::{hex, ManifestEntry};
 use you2me_core::skeleton::{kinect_release_normalise, Pose};
@@ -382,9 +382,9 @@ pub fn ingest_raw_sequence(
             offset_s: sync.offset_s,
             rate: sync.rate,
             method: if estimate.is_some() {
-                "estimated".into()
+                SyncMethod::Estimated
             } else {
-                "override".into()
+                SyncMethod::Override
             },
             confidence: estimate.as_ref().map(|e| e.0.confidence),
             peak_ratio: estimate.as_ref().map(|e| e.0.peak_ratio),
