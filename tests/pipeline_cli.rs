@@ -217,30 +217,22 @@ fn baselines_train_eval_and_report() {
     ]);
     assert_eq!(mixed.status.code(), Some(1));
     assert!(stderr(&mixed).contains("protocol"), "{}", stderr(&mixed));
-    // report
-    let report = tmp.path().join("report");
-    run_ok(&[
-        "report",
-        "--results",
-        results.join("you2me").to_str().unwrap(),
-        results.join("clean").to_str().unwrap(),
-        "--out",
-        report.to_str().unwrap(),
-        "--latex",
-    ]);
+    // report, with and without --latex
+    let report_to = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let (you2me, clean) = (results.join("you2me"), results.join("clean"));
+        let mut args = vec!["report", "--results", you2me.to_str().unwrap()];
+        args.extend([clean.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        run_ok(&args);
+        out
+    };
+    let report = report_to("report", &["--latex"]);
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(md.contains("motiongraph") && md.contains("stand"), "{md}");
     latex_tables_compile(&report.join("latex"));
     // --latex adds files and changes none
-    let plain = tmp.path().join("report-plain");
-    run_ok(&[
-        "report",
-        "--results",
-        results.join("you2me").to_str().unwrap(),
-        results.join("clean").to_str().unwrap(),
-        "--out",
-        plain.to_str().unwrap(),
-    ]);
+    let plain = report_to("report-plain", &[]);
     assert!(!plain.join("latex").exists());
     for f in tree(&plain) {
         assert_eq!(
