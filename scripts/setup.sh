@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the system packages the build needs (OpenCV + libclang for the opencv crate)
 # and the Python readers the tests use as independent checks; with `--tests`, also pdflatex,
-# which the tests compile the report's LaTeX tables with. Safe to run twice.
+# which the tests compile the report's LaTeX tables with, and pytest and PyTorch for the Python
+# package's tests. Safe to run twice.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
@@ -16,6 +17,9 @@ if [ "${1:-}" = "--tests" ] && ! command -v pdflatex >/dev/null; then
 fi
 if ! python3 -c "import mcap, pyarrow" 2>/dev/null; then
   python3 -m pip install -q mcap pyarrow numpy 2>/dev/null || python3 -m pip install -q --break-system-packages mcap pyarrow numpy || echo "warning: could not install the Python readers; external checks will say they are skipped"
+fi
+if [ "${1:-}" = "--tests" ] && ! python3 -c "import pytest, torch" 2>/dev/null; then
+  python3 -m pip install -q pytest torch 2>/dev/null || python3 -m pip install -q --break-system-packages pytest torch
 fi
 # the test command checks formatting and lints too
 if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then

@@ -5,10 +5,9 @@ use crate::cli::DemoArgs;
 use crate::commands::{ingest_tree, run_synth};
 use crate::failure::CmdResult;
 use crate::pipeline::train_and_tell;
-use std::path::PathBuf;
 use you2me_core::{Family, MethodId};
 use you2me_eval::{PredictionFrame, Protocol};
-use you2me_runner::{eval_method, EvalRequest, ModelFolder};
+use you2me_runner::{evaluate_method, EvalRequest, ModelFolder};
 
 /// The demo's configuration of a method: the small presets, so the whole demo runs on a laptop CPU.
 fn demo_config(method: MethodId) -> Option<serde_json::Value> {
@@ -50,17 +49,13 @@ pub fn demo(a: DemoArgs) -> CmdResult {
     eprintln!("[4/5] eval");
     let mut runs: Vec<(MethodId, &str)> = methods.iter().map(|&m| (m, "openpose")).collect();
     runs.extend(["still", "zero", "random"].map(|o| (MethodId::Ours, o)));
-    let protocols: Vec<(Protocol, PathBuf)> = [Protocol::You2Me, Protocol::Clean]
-        .into_iter()
-        .map(|p| (p, results.join(p.name())))
-        .collect();
     for &(method, ot) in &runs {
-        eval_method(&EvalRequest {
+        let scored = evaluate_method(&EvalRequest {
             data: &data,
             method,
             model: None,
             predictions: None,
-            protocols: protocols.clone(),
+            protocols: vec![Protocol::You2Me, Protocol::Clean],
             split: "alternating",
             sequences: None,
             ot_source: ot,
@@ -69,6 +64,9 @@ pub fn demo(a: DemoArgs) -> CmdResult {
             seed: a.seed,
             label: None,
         })?;
+        for r in &scored {
+            r.write(&results.join(r.protocol.name()))?;
+        }
     }
     eprintln!("[5/5] report");
     let dirs = vec![results.join("you2me"), results.join("clean")];

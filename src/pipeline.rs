@@ -7,7 +7,7 @@ use anyhow::{anyhow, Context};
 use std::path::{Path, PathBuf};
 use you2me_core::{Family, MethodId};
 use you2me_eval::{PredictionFrame, Protocol};
-use you2me_runner::{eval_method, train_method, EvalRequest, OT_SOURCES};
+use you2me_runner::{evaluate_method, train_method, EvalRequest, ExternalPredictions, OT_SOURCES};
 
 /// The method named `name`, or a usage error listing the methods.
 fn parse_method(name: &str) -> Result<MethodId, Failure> {
@@ -96,12 +96,12 @@ pub fn eval(a: EvalArgs) -> CmdResult {
             .filter(|x| !x.is_empty())
             .collect()
     });
-    let dir = eval_method(&EvalRequest {
+    let results = evaluate_method(&EvalRequest {
         data: &a.data,
         method,
         model: a.model.clone(),
-        predictions: a.predictions.clone(),
-        protocols: vec![(protocol, a.out.clone())],
+        predictions: a.predictions.clone().map(ExternalPredictions::Folder),
+        protocols: vec![protocol],
         split: &a.split,
         sequences,
         ot_source: &a.ot_source,
@@ -110,7 +110,13 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         seed: a.seed,
         label: None,
     })?;
-    let dir = &dir[0];
+    let mut dir = None;
+    for r in &results {
+        dir = Some(r.write(&a.out)?);
+    }
+    let Some(dir) = dir else {
+        return Err(Failure::Run(anyhow!("internal: eval scored no protocol")));
+    };
     let m = you2me_eval::load_metrics(dir.join("metrics.json"))?;
     for (cap, cm) in &m.captures {
         if let Some(o) = &cm.overall {

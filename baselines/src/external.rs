@@ -4,8 +4,13 @@
 //! convention or the person-centric frame (`eval --prediction-frame`), returned unchanged.
 //! `NaN` marks a frame the method did not predict. The Panoptic folder may be called `panoptic` or,
 //! as in the release, `cmu`.
+//!
+//! The same predictions can also be handed over in memory ([`ExternalPredictions::InMemory`],
+//! what the Python package's `evaluate` does); they are then checked and scored exactly as if
+//! they had been read from those files.
 
 use crate::error::MethodError;
+use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use you2me_core::format::SequenceData;
@@ -160,6 +165,98 @@ pub fn check_no_extra_prediction(
                 frames + 1
             ),
         ));
+    }
+    Ok(())
+}
+
+/// Where the predictions of an outside implementation come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExternalPredictions {
+    /// `PRED_DIR/<capture>/<sequence>/r{N}.txt` (INTERFACE.md).
+    Folder(PathBuf),
+    /// Sequence name -> one pose per frame, in memory.
+    InMemory(BTreeMap<String, Vec<Pose>>),
+}
+
+impl ExternalPredictions {
+    /// The predictions of the frames of `block` (see [`read_external_block`]).
+    pub fn block(&self, block: &SequenceData) -> Result<Vec<Pose>, MethodError> {
+        match self {
+            ExternalPredictions::Folder(dir) => read_external_block(dir, block),
+            ExternalPredictions::InMemory(map) => {
+                let sequence = &block.meta.sequence;
+                let poses = map.get(sequence).ok_or_else(|| MethodError::Sequence {
+                    sequence: sequence.clone(),
+                    message: "no prediction was given for this sequence".into(),
+                })?;
+                let (start, end) = (block.first_frame, block.first_frame + block.frames());
+                let Some(frames) = poses.get(start..end) else {
+                    return Err(MethodError::Sequence {
+                        sequence: sequence.clone(),
+                        message: format!(
+                            "the prediction has {} frames, the sequence more ({} at least)",
+                            poses.len(),
+                            end
+                        ),
+                    });
+                };
+                let joints = block.meta.capture.joint_set().len();
+                for (i, pose) in frames.iter().enumerate() {
+                    check_in_memory_pose(sequence, start + i + 1, pose, joints)?;
+                }
+                Ok(frames.to_vec())
+            }
+        }
+    }
+
+    /// After the last block: predictions beyond the sequence's `frames` frames are an error
+    /// (see [`check_no_extra_prediction`]).
+    pub fn check_complete(
+        &self,
+        capture: Capture,
+        sequence: &str,
+        frames: usize,
+    ) -> Result<(), MethodError> {
+        match self {
+            ExternalPredictions::Folder(dir) => {
+                check_no_extra_prediction(dir, capture, sequence, frames)
+            }
+            ExternalPredictions::InMemory(map) => match map.get(sequence) {
+                Some(poses) if poses.len() != frames => Err(MethodError::Sequence {
+                    sequence: sequence.to_string(),
+                    message: format!(
+                        "the prediction has {} frames, the sequence {frames}",
+                        poses.len()
+                    ),
+                }),
+                _ => Ok(()),
+            },
+        }
+    }
+}
+
+/// The checks [`read_pose_file`] makes of a file, made of one pose in memory (frame 1-based).
+fn check_in_memory_pose(
+    sequence: &str,
+    frame: usize,
+    pose: &Pose,
+    joints: usize,
+) -> Result<(), MethodError> {
+    let fail = |message: String| {
+        Err(MethodError::Frame {
+            sequence: sequence.to_string(),
+            frame,
+            message,
+        })
+    };
+    if pose.len() != joints {
+        return fail(format!(
+            "the prediction has {} joints, expected {joints}",
+            pose.len()
+        ));
+    }
+    if pose.iter().flatten().any(|v| v.is_infinite()) {
+        return fail("the prediction holds an infinite value".into());
     }
     Ok(())
 }

@@ -40,7 +40,9 @@ mod synth;
 mod tests;
 
 pub use error::MethodError;
-pub use external::{check_no_extra_prediction, read_external, read_external_block};
+pub use external::{
+    check_no_extra_prediction, read_external, read_external_block, ExternalPredictions,
+};
 
 use average::{AverageConfig, Posture};
 use motiongraph::{GraphConfig, Quantisation};

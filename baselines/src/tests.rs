@@ -542,6 +542,48 @@ mod external_files {
     }
 
     #[test]
+    fn in_memory_predictions_are_checked_and_sliced_like_files() {
+        use crate::ExternalPredictions;
+        let root = tempfile::tempdir().unwrap();
+        let k = small_seq(Capture::Kinect, "convo43");
+        write_all(&root.path().join("kinect/convo43"), &k, " ");
+        let folder = ExternalPredictions::Folder(root.path().to_path_buf());
+        let poses: Vec<you2me_core::Pose> = k.wearer_released.iter().map(|p| p.to_vec()).collect();
+        let memory = ExternalPredictions::InMemory([("convo43".to_string(), poses.clone())].into());
+        let block = k.frames_range(1, 4);
+        assert_eq!(
+            bits(&memory.block(&block).unwrap()),
+            bits(&folder.block(&block).unwrap())
+        );
+        assert_eq!(memory.block(&block).unwrap().len(), 3);
+        memory
+            .check_complete(Capture::Kinect, "convo43", 5)
+            .unwrap();
+        let e = memory
+            .check_complete(Capture::Kinect, "convo43", 4)
+            .unwrap_err();
+        assert!(e.to_string().contains("5 frames, the sequence 4"), "{e}");
+        // a missing sequence, a wrong joint count and an infinity name the sequence and frame
+        let other = ExternalPredictions::InMemory([("convo46".to_string(), poses.clone())].into());
+        let e = other.block(&block).unwrap_err().to_string();
+        assert!(e.contains("convo43") && e.contains("no prediction"), "{e}");
+        let mut bad = poses.clone();
+        bad[2].pop();
+        let e = ExternalPredictions::InMemory([("convo43".to_string(), bad)].into())
+            .block(&block)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frame 3") && e.contains("24 joints"), "{e}");
+        let mut bad = poses;
+        bad[3][0][1] = f64::NEG_INFINITY;
+        let e = ExternalPredictions::InMemory([("convo43".to_string(), bad)].into())
+            .block(&block)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frame 4") && e.contains("infinite"), "{e}");
+    }
+
+    #[test]
     fn reads_released_poses_unchanged() {
         let root = tempfile::tempdir().unwrap();
         let k = small_seq(Capture::Kinect, "convo43");

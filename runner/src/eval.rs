@@ -1,5 +1,6 @@
 //! The eval runner: one method over the test sequences of a data folder, scored under one or
-//! more protocols, written as results folders (`metrics.json`, per-frame errors, figure data).
+//! more protocols ([`evaluate_method`]), and written as results folders (`metrics.json`,
+//! per-frame errors, figure data: [`MethodResults::write`]).
 
 use crate::data::{read_manifest, resolve_split};
 use crate::error::{fail, RunError};
@@ -13,11 +14,12 @@ use crate::scoring::SequenceEval;
 use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use you2me_baselines::ExternalPredictions;
 use you2me_core::format::{load_sequence, SequenceData};
 use you2me_core::manifest::{Manifest, ManifestEntry};
 use you2me_core::{Capture, Family, MethodId};
-use you2me_eval::PredictedPoses;
 use you2me_eval::{EvalOptions, PredictionFrame, Protocol, ScoredSequence, Split};
+use you2me_eval::{Evaluation, PredictedPoses};
 
 /// The o_t sources the You2Me methods can be evaluated with (paper Table 3); `openpose` is the
 /// default.
@@ -38,10 +40,10 @@ pub struct EvalRequest<'a> {
     pub method: MethodId,
     /// The model folder (default `DATA/models/METHOD`).
     pub model: Option<PathBuf>,
-    /// The predictions folder of `external`.
-    pub predictions: Option<PathBuf>,
-    /// Each protocol with the results folder it writes to; predictions are made once.
-    pub protocols: Vec<(Protocol, PathBuf)>,
+    /// The predictions of `external`.
+    pub predictions: Option<ExternalPredictions>,
+    /// The protocols to score under; predictions are made once.
+    pub protocols: Vec<Protocol>,
     pub split: &'a str,
     /// Score these sequences instead of the split's test sequences.
     pub sequences: Option<Vec<String>>,
@@ -56,9 +58,30 @@ pub struct EvalRequest<'a> {
     pub label: Option<String>,
 }
 
-/// Run `r.method` over the test sequences and write one results folder per protocol
-/// (`OUT/METHOD[@ot-SOURCE]`); returns those folders in the order of `r.protocols`.
-pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
+/// One method scored under one protocol: what a results folder holds.
+pub struct MethodResults {
+    pub protocol: Protocol,
+    /// The results folder's name (`METHOD[@ot-SOURCE]`, or the request's label).
+    pub name: String,
+    pub evaluation: Evaluation,
+    /// The report's figure data.
+    pub extras: you2me_reports::Extras,
+}
+
+impl MethodResults {
+    /// Write the results folder `parent/NAME` (`metrics.json`, `errors.parquet`,
+    /// `extras.json`, each through a temporary file) and return it.
+    pub fn write(&self, parent: &Path) -> Result<PathBuf, RunError> {
+        let dir = parent.join(&self.name);
+        self.evaluation.write(&dir)?;
+        you2me_core::atomic::write_json(&dir.join("extras.json"), &self.extras)?;
+        Ok(dir)
+    }
+}
+
+/// Run `r.method` over the test sequences and score it under each of `r.protocols`, in that
+/// order; nothing is written.
+pub fn evaluate_method(r: &EvalRequest<'_>) -> Result<Vec<MethodResults>, RunError> {
     let manifest = read_manifest(r.data)?;
     let split = resolve_split(r.split, &manifest)?;
     let test = test_sequences(r, &manifest, &split)?;
@@ -92,7 +115,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
         .map_err(RunError::Spill)?;
     let mut extras = you2me_reports::Extras::default();
     let mut partner: Option<SequenceData> = None;
-    let fallback = if r.protocols.iter().any(|(p, _)| *p == Protocol::Clean) {
+    let fallback = if r.protocols.contains(&Protocol::Clean) {
         let mut captures: Vec<Capture> = test.iter().map(|e| e.capture).collect();
         captures.sort();
         captures.dedup();
@@ -100,7 +123,6 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
     } else {
         Default::default()
     };
-    let protocols: Vec<Protocol> = r.protocols.iter().map(|(p, _)| *p).collect();
     for e in &test {
         pb.set_message(e.sequence.clone());
         let path = r.data.join(&e.file);
@@ -123,7 +145,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
             path: &path,
             meta: &meta,
             partner: partner.as_ref(),
-            protocols: &protocols,
+            protocols: &r.protocols,
             fallback: fallback.get(&meta.capture),
             spills: &spills,
             figures,
@@ -132,7 +154,7 @@ pub fn eval_method(r: &EvalRequest<'_>) -> Result<Vec<PathBuf>, RunError> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    write_results(r, &manifest, &split, &folder, scored, &extras)
+    summarise_results(r, &manifest, &split, &folder, scored, &extras)
 }
 
 /// The sequences to score: the listed ones, or the split's test sequences.
@@ -173,10 +195,10 @@ fn test_sequences<'m>(
 /// The method of the request, loaded from its model folder (or its predictions folder).
 fn load_trained(r: &EvalRequest<'_>, folder: &ModelFolder) -> Result<Trained, RunError> {
     if r.method.family() == Family::External {
-        let Some(dir) = r.predictions.clone() else {
+        if r.predictions.is_none() {
             fail!("--method external needs --predictions PRED_DIR");
-        };
-        return Ok(Trained::External(dir));
+        }
+        return Ok(Trained::External);
     }
     let model_dir = folder.dir();
     if !folder.is_complete() {
@@ -221,10 +243,10 @@ impl SequenceRun<'_> {
                 meta.capture,
                 you2me_core::format::ImageStream::open(self.path)?,
             )?)),
-            Trained::External(_) => None,
+            Trained::External => None,
         };
         let external = match self.trained {
-            Trained::External(dir) => Some(dir),
+            Trained::External => r.predictions.as_ref(),
             _ => None,
         };
         if stepper.is_none() && external.is_none() {
@@ -250,11 +272,9 @@ impl SequenceRun<'_> {
                     waiting.push_back(Truth::of(block, seq_eval.figures.is_some()));
                     seq_eval.push_answers(&mut waiting, poses)
                 }
-                (None, Some(dir)) => {
-                    let prediction = PredictedPoses::from_points(
-                        r.prediction_frame,
-                        you2me_baselines::read_external_block(dir, &block)?,
-                    );
+                (None, Some(external)) => {
+                    let prediction =
+                        PredictedPoses::from_points(r.prediction_frame, external.block(&block)?);
                     seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
                 }
                 (None, None) => fail!(
@@ -276,13 +296,8 @@ impl SequenceRun<'_> {
                 );
             }
         }
-        if let Some(dir) = external {
-            you2me_baselines::check_no_extra_prediction(
-                dir,
-                meta.capture,
-                &meta.sequence,
-                meta.frames as usize,
-            )?;
+        if let Some(external) = external {
+            external.check_complete(meta.capture, &meta.sequence, meta.frames as usize)?;
         }
         Ok(seq_eval)
     }
@@ -314,22 +329,22 @@ impl SequenceRun<'_> {
     }
 }
 
-/// Summarise the scored sequences of each protocol and write its results folder.
-fn write_results(
+/// Summarise the scored sequences of each protocol.
+fn summarise_results(
     r: &EvalRequest<'_>,
     manifest: &Manifest,
     split: &Split,
     folder: &ModelFolder,
     scored: Vec<Vec<ScoredSequence>>,
     extras: &you2me_reports::Extras,
-) -> Result<Vec<PathBuf>, RunError> {
+) -> Result<Vec<MethodResults>, RunError> {
     let card: Option<serde_json::Value> = if r.method.family() == Family::External {
         None
     } else {
         Some(folder.card_json()?)
     };
-    let mut dirs = Vec::new();
-    for ((protocol, out), scored) in r.protocols.iter().zip(scored) {
+    let mut results = Vec::new();
+    for (protocol, scored) in r.protocols.iter().zip(scored) {
         let opts = EvalOptions {
             protocol: *protocol,
             bootstrap_resamples: r.bootstrap,
@@ -349,10 +364,12 @@ fn write_results(
             prov.ot_source = Some(r.ot_source.to_string());
         }
         prov.model = card.clone();
-        let dir = out.join(name);
-        evaluation.write(&dir)?;
-        you2me_core::atomic::write_json(&dir.join("extras.json"), extras)?;
-        dirs.push(dir);
+        results.push(MethodResults {
+            protocol: *protocol,
+            name,
+            evaluation,
+            extras: extras.clone(),
+        });
     }
-    Ok(dirs)
+    Ok(results)
 }

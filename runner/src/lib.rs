@@ -1,5 +1,5 @@
 //! Runs methods over sequences: what turns an ingested data folder and a method into a model
-//! folder ([`train_method`]) and into scored results ([`eval_method`]: method x sequences ->
+//! folder ([`train_method`]) and into scored results ([`evaluate_method`]: method x sequences ->
 //! `metrics.json`, per-frame errors and the report's figure data).
 //!
 //! The registry ([`registry`]) is the one place that maps a [`MethodId`] to the crate that
@@ -25,7 +25,8 @@ mod truth;
 
 pub use data::{read_manifest, resolve_split};
 pub use error::RunError;
-pub use eval::{eval_method, results_name, EvalRequest, OT_SOURCES};
+pub use eval::{evaluate_method, results_name, EvalRequest, MethodResults, OT_SOURCES};
 pub use folder::{ModelFolder, TIMING_FILE};
 pub use train::{train_method, TrainSummary};
+pub use you2me_baselines::ExternalPredictions;
 pub use you2me_core::MethodId;

@@ -3,7 +3,7 @@
 
 use crate::error::{fail, RunError};
 use crate::progress::progress_bar;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use you2me_baselines::ModelCard;
 use you2me_core::format::SequenceData;
 use you2me_core::manifest::Manifest;
@@ -15,8 +15,9 @@ pub enum Trained {
     Model(you2me_model::You2MeModel),
     /// The network; its stepper reads each sequence's frames as it predicts.
     Deconv(you2me_deconvnet::DeconvNet),
-    /// Predictions of an outside implementation, one file per frame under this folder.
-    External(PathBuf),
+    /// Predictions of an outside implementation (the request's
+    /// [`you2me_baselines::ExternalPredictions`]).
+    External,
 }
 
 /// Load the model folder `dir` of `method` (trained by [`crate::train_method`]).

@@ -29,6 +29,48 @@ pub(crate) fn load_images_unguarded(path: &Path) -> Result<Vec<Vec<u8>>> {
         .collect()
 }
 
+/// The JPEG bytes of the listed frames (1-based, any order, repeats allowed), in the order
+/// asked; the walk over the file stops once every asked frame was seen. An error names a frame
+/// outside the sequence or without an image.
+pub fn load_images_of(path: &Path, frames: &[usize]) -> Result<Vec<Vec<u8>>> {
+    guarded(path, || {
+        let (meta, n) = image_meta(path)?;
+        if frames.is_empty() {
+            return Ok(Vec::new());
+        }
+        if let Some(&f) = frames.iter().find(|&&f| f == 0 || f > n) {
+            return Err(CoreError::format(
+                path,
+                format!("frame {f}: the sequence has frames 1..={n}"),
+            ));
+        }
+        let mut wanted: BTreeMap<usize, Option<Vec<u8>>> =
+            frames.iter().map(|&f| (f, None)).collect();
+        let mut missing = wanted.len();
+        stream_messages(
+            path,
+            u64::MAX,
+            &|t| t == topics::IMAGE,
+            &mut |_topic, _schema, _log_ns, data| {
+                let (frame, bytes) = image_of(path, &meta, n, data)?;
+                if let Some(slot @ None) = wanted.get_mut(&frame) {
+                    *slot = Some(bytes);
+                    missing -= 1;
+                }
+                Ok(missing > 0)
+            },
+        )?;
+        frames
+            .iter()
+            .map(|f| {
+                wanted[f]
+                    .clone()
+                    .ok_or_else(|| CoreError::format(path, format!("frame {f}: no image")))
+            })
+            .collect()
+    })
+}
+
 /// The metadata and frame count of a file whose images are wanted.
 pub(crate) fn image_meta(path: &Path) -> Result<(SequenceMeta, usize)> {
     let meta = meta_of_file(path)?;

@@ -14,7 +14,7 @@ pub use claims::{ClaimResult, ExperimentSummary};
 pub use config::{ClaimSpec, DataSpec, Expected, Experiment, RunSpec, SynthSpec};
 
 use crate::error::{fail, RunError};
-use crate::eval::{eval_method, EvalRequest};
+use crate::eval::{evaluate_method, EvalRequest};
 use crate::folder::ModelFolder;
 use crate::progress::progress_bar;
 use crate::train::train_method;
@@ -284,12 +284,12 @@ impl Context<'_> {
             fail!("run {}: unknown method {:?}", run.name, run.method);
         };
         let parent = dir.parent().map(Path::to_path_buf).unwrap_or_default();
-        eval_method(&EvalRequest {
+        let results = evaluate_method(&EvalRequest {
             data,
             method,
             model: Some(model),
             predictions: None,
-            protocols: vec![(protocol, parent)],
+            protocols: vec![protocol],
             split: &exp.split,
             sequences: None,
             ot_source: &run.ot_source,
@@ -298,6 +298,9 @@ impl Context<'_> {
             seed,
             label: Some(run.name.clone()),
         })?;
+        for r in &results {
+            r.write(&parent)?;
+        }
         write_inputs(&dir, &inputs)
     }
 }
