@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the system packages the build needs (OpenCV + libclang for the opencv crate)
 # and the Python readers the tests use as independent checks; with `--tests`, also pdflatex,
-# which the tests compile the report's LaTeX tables with, and pytest and PyTorch for the Python
+# which the tests compile the report's LaTeX tables with, and the Python packages of the Python
 # package's tests. Safe to run twice.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
@@ -18,8 +18,11 @@ fi
 if ! python3 -c "import mcap, pyarrow" 2>/dev/null; then
   python3 -m pip install -q mcap pyarrow numpy 2>/dev/null || python3 -m pip install -q --break-system-packages mcap pyarrow numpy || echo "warning: could not install the Python readers; external checks will say they are skipped"
 fi
-if [ "${1:-}" = "--tests" ] && ! python3 -c "import pytest, torch" 2>/dev/null; then
-  python3 -m pip install -q pytest torch 2>/dev/null || python3 -m pip install -q --break-system-packages pytest torch
+# pytest and PyTorch for the Python package's tests; websockets and the protobuf decoder of
+# the mcap package for the viewer's (a Foxglove WebSocket client, schema checks)
+PY_TESTS="pytest torch websockets mcap-protobuf-support protobuf"
+if [ "${1:-}" = "--tests" ] && ! python3 -c "import pytest, torch, websockets, mcap_protobuf" 2>/dev/null; then
+  python3 -m pip install -q $PY_TESTS 2>/dev/null || python3 -m pip install -q --break-system-packages $PY_TESTS
 fi
 # the test command checks formatting and lints too
 if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then

@@ -42,6 +42,28 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// Measure throughput of the pipeline's stages against floors measured in the same run.
     Bench(BenchArgs),
+    /// Play MCAP files live to Foxglove over its WebSocket protocol, at the capture's rate.
+    View(ViewArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// An MCAP file: a sequence of a data folder, or a predictions file of `eval --write-mcap`.
+    pub file: PathBuf,
+    /// Predictions files of the same sequence, played with FILE (FILE's topics win a clash).
+    #[arg(long, num_args = 1..)]
+    pub prediction: Vec<PathBuf>,
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: String,
+    /// 0 picks a free port.
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// Playback rate relative to the capture's.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Play the files this many times, then stop (default: until interrupted).
+    #[arg(long)]
+    pub loops: Option<u32>,
 }
 
 #[derive(Args, Debug)]
@@ -216,6 +238,10 @@ pub struct EvalArgs {
     pub bootstrap: u32,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Also write one predictions MCAP per sequence for Foxglove (OUT/METHOD/predictions/
+    /// <capture>/<sequence>.mcap): truth and prediction skeletons, the frames, the per-frame errors.
+    #[arg(long)]
+    pub write_mcap: bool,
 }
 
 #[derive(Args, Debug)]

@@ -62,6 +62,7 @@ pub fn demo(a: DemoArgs) -> CmdResult {
             prediction_frame: PredictionFrame::Capture,
             bootstrap: 1000,
             seed: a.seed,
+            write_mcap: None,
             label: None,
         })?;
         for r in &scored {

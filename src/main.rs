@@ -82,5 +82,6 @@ fn run(cli: cli::Cli) -> failure::CmdResult {
         Command::Demo(a) => demo::demo(a),
         Command::Experiment(a) => pipeline::experiment(a),
         Command::Bench(a) => bench::bench(a),
+        Command::View(a) => pipeline::view(a),
     }
 }

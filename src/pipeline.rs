@@ -108,6 +108,11 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         prediction_frame,
         bootstrap: a.bootstrap,
         seed: a.seed,
+        write_mcap: a.write_mcap.then(|| {
+            a.out
+                .join(you2me_runner::results_name(method.name(), &a.ot_source))
+                .join("predictions")
+        }),
         label: None,
     })?;
     let mut dir = None;
@@ -127,6 +132,37 @@ pub fn eval(a: EvalArgs) -> CmdResult {
         }
     }
     println!("results -> {}", dir.display());
+    if a.write_mcap {
+        println!("predictions -> {}", dir.join("predictions").display());
+    }
+    Ok(())
+}
+
+pub fn view(a: ViewArgs) -> CmdResult {
+    let opts = you2me_viewer::PlayerOptions {
+        host: a.host,
+        port: a.port,
+        speed: a.speed,
+        loops: a.loops,
+    };
+    let mut files = vec![a.file];
+    files.extend(a.prediction);
+    let player = you2me_viewer::play(&files, &opts)?;
+    for topic in &player.shadowed {
+        eprintln!("view: {topic} is played from the first file that has it");
+    }
+    println!(
+        "view: serving {} on {} (Foxglove: Open connection -> Foxglove WebSocket)",
+        files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        player.address()
+    );
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    player.run(&opts);
     Ok(())
 }
 

@@ -17,6 +17,14 @@ pub struct ScoredSequence {
     pub(crate) errors: ErrorValues,
 }
 
+impl ScoredSequence {
+    /// The per-frame per-joint errors (cm), frame-major, NaN where the protocol excluded the
+    /// value: the rows `errors.parquet` gets for this sequence.
+    pub fn errors_cm(&self) -> &ErrorValues {
+        &self.errors
+    }
+}
+
 // one per sequence being scored, never in a large collection: the size gap costs nothing
 #[allow(clippy::large_enum_variant)]
 pub(crate) enum ProtocolScorer {

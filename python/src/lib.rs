@@ -296,6 +296,7 @@ fn evaluate<'py>(
             prediction_frame: frame,
             bootstrap,
             seed,
+            write_mcap: None,
             label: name,
         };
         let mut results = evaluate_method(&request).map_err(|e| e.to_string())?;

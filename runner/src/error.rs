@@ -34,6 +34,8 @@ pub enum RunError {
     Deconv(#[from] you2me_deconvnet::DeconvError),
     #[error(transparent)]
     Report(#[from] you2me_reports::ReportError),
+    #[error(transparent)]
+    Viewer(#[from] you2me_viewer::ViewerError),
 }
 
 /// Return early with a [`RunError::Invalid`] message.

@@ -10,7 +10,7 @@ use crate::inputs::{
 };
 use crate::progress::progress_bar;
 use crate::registry::Trained;
-use crate::scoring::SequenceEval;
+use crate::scoring::{McapOut, SequenceEval};
 use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -53,6 +53,9 @@ pub struct EvalRequest<'a> {
     pub prediction_frame: PredictionFrame,
     pub bootstrap: u32,
     pub seed: u64,
+    /// Also write one predictions MCAP per sequence here (`<capture>/<sequence>.mcap`: truth and
+    /// prediction skeletons, the frames, the per-frame errors of every protocol).
+    pub write_mcap: Option<PathBuf>,
     /// The name results are written and reported under (default: the method's name, with
     /// `@ot-SOURCE` for a non-default o_t source): an experiment's variant of a method.
     pub label: Option<String>,
@@ -260,7 +263,9 @@ impl SequenceRun<'_> {
             self.fallback,
             self.spills,
             self.figures,
+            self.predictions_file()?,
         )?;
+        let keep_pc = seq_eval.mcap.is_some();
         // The blocks read whose frames a stepper that looks ahead has not answered yet.
         let mut waiting = VecDeque::new();
         you2me_core::format::stream_sequence::<RunError>(
@@ -269,13 +274,16 @@ impl SequenceRun<'_> {
             |block| match (stepper.as_mut(), external) {
                 (Some(stepper), _) => {
                     let poses = stepper.step(&block)?;
-                    waiting.push_back(Truth::of(block, seq_eval.figures.is_some()));
+                    waiting.push_back(Truth::of(block, seq_eval.figures.is_some(), keep_pc));
                     seq_eval.push_answers(&mut waiting, poses)
                 }
                 (None, Some(external)) => {
                     let prediction =
                         PredictedPoses::from_points(r.prediction_frame, external.block(&block)?);
-                    seq_eval.push(&Truth::of(block, seq_eval.figures.is_some()), prediction)
+                    seq_eval.push(
+                        &Truth::of(block, seq_eval.figures.is_some(), keep_pc),
+                        prediction,
+                    )
                 }
                 (None, None) => fail!(
                     "internal: {} has neither a stepper nor external predictions",
@@ -302,6 +310,30 @@ impl SequenceRun<'_> {
         Ok(seq_eval)
     }
 
+    /// The predictions file of this sequence, when the request asks for them.
+    fn predictions_file(&self) -> Result<Option<McapOut>, RunError> {
+        let Some(dir) = &self.request.write_mcap else {
+            return Ok(None);
+        };
+        let meta = self.meta;
+        let path = dir
+            .join(meta.capture.name())
+            .join(format!("{}.mcap", meta.sequence));
+        let protocols: Vec<&str> = self.protocols.iter().map(|p| p.name()).collect();
+        let method = self
+            .request
+            .label
+            .clone()
+            .unwrap_or_else(|| self.request.method.name().to_string());
+        let file = you2me_viewer::PredictionsMcap::create(&path, meta, &method, &protocols)?;
+        let images = if meta.has_images {
+            Some(you2me_core::format::ImageStream::open(self.path)?)
+        } else {
+            None
+        };
+        Ok(Some(McapOut { file, images }))
+    }
+
     /// A method without a stepper predicts the whole sequence at once.
     fn run_whole(&self) -> Result<SequenceEval, RunError> {
         let Trained::Baseline(m) = self.trained else {
@@ -322,9 +354,14 @@ impl SequenceRun<'_> {
             self.fallback,
             self.spills,
             self.figures,
+            self.predictions_file()?,
         )?;
+        let keep_pc = seq_eval.mcap.is_some();
         let prediction = PredictedPoses::PersonCentric(m.predict(&seq)?);
-        seq_eval.push(&Truth::of(seq, seq_eval.figures.is_some()), prediction)?;
+        seq_eval.push(
+            &Truth::of(seq, seq_eval.figures.is_some(), keep_pc),
+            prediction,
+        )?;
         Ok(seq_eval)
     }
 }

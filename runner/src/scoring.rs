@@ -5,16 +5,59 @@ use crate::figures::FigureData;
 use crate::truth::Truth;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use you2me_core::format::SequenceMeta;
-use you2me_core::PersonCentricPose;
+use you2me_core::format::{ImageStream, SequenceMeta};
+use you2me_core::frame::BodyFrame;
+use you2me_core::{Capture, PersonCentricPose, ReleasedPose};
 use you2me_eval::{ErrorSpill, PredictedPoses, Protocol, ScoredSequence, SequenceScorer};
+use you2me_viewer::PredictionsMcap;
 
 /// Scores one sequence under every protocol as its predictions arrive, block by block, and
-/// gathers the report's figure data when asked to.
+/// gathers the report's figure data and writes its predictions file when asked to.
 pub(crate) struct SequenceEval {
     sequence: String,
+    capture: Capture,
     scorers: Vec<SequenceScorer>,
     pub figures: Option<FigureData>,
+    pub mcap: Option<McapOut>,
+}
+
+/// A predictions file being written, and the sequence's frames it shows beside the skeletons.
+pub(crate) struct McapOut {
+    pub file: PredictionsMcap,
+    pub images: Option<ImageStream>,
+}
+
+/// A prediction in the truth's person-centric frame (capture-frame predictions of `external`
+/// go through the truth's body frame, as scoring maps them); NaN where that frame is undefined.
+fn drawn_prediction(
+    capture: Capture,
+    truth: &ReleasedPose,
+    poses: &PredictedPoses,
+    f: usize,
+) -> PersonCentricPose {
+    match poses {
+        PredictedPoses::PersonCentric(pc) => pc[f].clone(),
+        PredictedPoses::Capture(released) => match BodyFrame::of_pose(capture, truth) {
+            Ok(frame) => frame.apply_pose(&released[f]),
+            Err(_) => PersonCentricPose::missing(released[f].len()),
+        },
+    }
+}
+
+/// The mean of the finite values of `row` at `joints`; NaN when there is none.
+fn mean_of(row: &[f64], joints: impl Iterator<Item = usize>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for j in joints {
+        if let Some(v) = row.get(j).filter(|v| v.is_finite()) {
+            sum += v;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        sum / n as f64
+    }
 }
 
 impl SequenceEval {
@@ -25,6 +68,7 @@ impl SequenceEval {
         fallback: Option<&PersonCentricPose>,
         spills: &[Arc<ErrorSpill>],
         figures: Option<&str>,
+        mcap: Option<McapOut>,
     ) -> Result<Self, RunError> {
         let scorers = protocols
             .iter()
@@ -43,8 +87,10 @@ impl SequenceEval {
             .collect::<Result<_, _>>()?;
         Ok(SequenceEval {
             sequence: meta.sequence.clone(),
+            capture: meta.capture,
             scorers,
             figures: figures.map(|method| FigureData::new(meta, method)),
+            mcap,
         })
     }
 
@@ -66,6 +112,18 @@ impl SequenceEval {
                 block.wearer_confidence.as_deref(),
                 &poses,
             )?;
+        }
+        if let Some(out) = &mut self.mcap {
+            for f in 0..block.frames() {
+                let frame = (block.first_frame + f + 1) as u32;
+                let jpeg = match &mut out.images {
+                    Some(images) => Some(images.next_frame()?),
+                    None => None,
+                };
+                let drawn = drawn_prediction(self.capture, &block.wearer_released[f], &poses, f);
+                out.file
+                    .frame(frame, &block.wearer_pc[f], &drawn, jpeg.as_deref())?;
+            }
         }
         match (&mut self.figures, &poses) {
             (Some(f), PredictedPoses::PersonCentric(pc)) => f.push(block, pc),
@@ -118,6 +176,25 @@ impl SequenceEval {
     ) -> Result<(), RunError> {
         for (s, out) in self.scorers.into_iter().zip(scored.iter_mut()) {
             out.push(s.finish()?);
+        }
+        if let Some(mcap) = self.mcap {
+            let joints = self.capture.joint_set();
+            let mut file = mcap.file;
+            for s in scored.iter().filter_map(|v| v.last()) {
+                let errors = s.errors_cm().to_vec().map_err(|e| {
+                    RunError::Invalid(format!(
+                        "{}: reading back the per-frame errors: {e}",
+                        self.sequence
+                    ))
+                })?;
+                for (f, row) in errors.chunks(joints.len()).enumerate() {
+                    let upper = mean_of(row, joints.upper().iter().copied());
+                    let lower = mean_of(row, joints.lower().iter().copied());
+                    let all = mean_of(row, 0..joints.len());
+                    file.errors(s.protocol.name(), f as u32 + 1, upper, lower, all)?;
+                }
+            }
+            file.finish()?;
         }
         if let Some(f) = self.figures {
             f.finish(extras);

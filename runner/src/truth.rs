@@ -17,8 +17,9 @@ pub(crate) struct Truth {
 
 impl Truth {
     /// The block's truth; the figures' inputs (person-centric poses, visibility) only when
-    /// `figures` are drawn for this sequence.
-    pub fn of(block: SequenceData, figures: bool) -> Truth {
+    /// `figures` are drawn for this sequence, the person-centric poses also when `keep_pc`
+    /// (a predictions file draws them).
+    pub fn of(block: SequenceData, figures: bool, keep_pc: bool) -> Truth {
         Truth {
             first_frame: block.first_frame,
             visible: if figures {
@@ -32,7 +33,11 @@ impl Truth {
             },
             wearer_released: block.wearer_released,
             wearer_confidence: block.wearer_confidence,
-            wearer_pc: if figures { block.wearer_pc } else { Vec::new() },
+            wearer_pc: if figures || keep_pc {
+                block.wearer_pc
+            } else {
+                Vec::new()
+            },
         }
     }
 

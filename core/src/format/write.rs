@@ -309,15 +309,18 @@ impl Drop for SequenceWriter {
     }
 }
 
+/// The size viewers draw the person-centric frame at: 1 shoulder width = 0.35 m (an adult's
+/// shoulders), so that skeletons of every file of the project overlay.
+pub const METRES_PER_SHOULDER: f64 = 0.35;
+
 /// Both skeletons as a `foxglove.SceneUpdate`: line lists of bones, the wearer in its
-/// person-centric frame scaled to metres (1 shoulder width = 0.35 m), the interactee in the
+/// person-centric frame scaled to metres ([`METRES_PER_SHOULDER`]), the interactee in the
 /// same released coordinates transformed by the wearer's frame.
 pub(crate) fn scene_update(
     capture: Capture,
     stamp: serde_json::Value,
     rec: &FrameRecord<'_>,
 ) -> serde_json::Value {
-    const METRES_PER_SHOULDER: f64 = 0.35;
     let set = capture.joint_set();
     let Ok(bf) = BodyFrame::of_pose(capture, rec.wearer_released) else {
         return serde_json::json!({"deletions": [], "entities": []});

@@ -296,6 +296,7 @@ impl Context<'_> {
             prediction_frame: PredictionFrame::Capture,
             bootstrap: exp.bootstrap,
             seed,
+            write_mcap: None,
             label: Some(run.name.clone()),
         })?;
         for r in &results {
