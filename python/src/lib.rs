@@ -107,10 +107,12 @@ impl SequenceArrays {
             meta_json,
             wearer_released: poses_array("wearer (released)", &seq.wearer_released, j)?,
             wearer_person_centric: poses_array("wearer (person-centric)", &seq.wearer_pc, j)?,
-            wearer_confidence: seq
-                .wearer_confidence
-                .as_ref()
-                .and_then(|c| rows_array(c, j)),
+            wearer_confidence: match &seq.wearer_confidence {
+                Some(c) => {
+                    Some(rows_array(c, j).ok_or("a confidence row without a value per joint")?)
+                }
+                None => None,
+            },
             interactee_released: match &seq.interactee_released {
                 Some(p) => Some(poses_array(
                     "interactee (released)",
@@ -131,10 +133,13 @@ impl SequenceArrays {
                 .collect(),
             homography: rows_array(&seq.homography, homography_width)
                 .ok_or("homography stacks of different lengths")?,
-            scene: seq
-                .scene
-                .as_ref()
-                .and_then(|s| rows_array(s, s.first().map_or(0, Vec::len))),
+            scene: match &seq.scene {
+                Some(s) => Some(
+                    rows_array(s, s.first().map_or(0, Vec::len))
+                        .ok_or("scene features of different lengths")?,
+                ),
+                None => None,
+            },
             timestamps_ns: (0..n)
                 .map(|f| frame_time_ns(seq.first_frame as u32 + f as u32 + 1, seq.meta.fps))
                 .collect(),
