@@ -278,17 +278,6 @@ fn evaluate<'py>(
         poses.insert(sequence.clone(), poses_of(sequence, a)?);
     }
     let scored = py.detach(|| {
-        // a name the data folder does not have is a typo, not a sequence to skip
-        let manifest = you2me_runner::read_manifest(&data_dir).map_err(|e| e.to_string())?;
-        if let Some(unknown) = poses
-            .keys()
-            .find(|k| !manifest.sequences.iter().any(|e| &e.sequence == *k))
-        {
-            return Err(format!(
-                "predictions[{unknown:?}]: no such sequence in {}",
-                data_dir.join("manifest.json").display()
-            ));
-        }
         let request = EvalRequest {
             data: &data_dir,
             method: MethodId::External,

@@ -86,6 +86,18 @@ impl MethodResults {
 /// order; nothing is written.
 pub fn evaluate_method(r: &EvalRequest<'_>) -> Result<Vec<MethodResults>, RunError> {
     let manifest = read_manifest(r.data)?;
+    // in memory, a name the data folder does not have is a typo, not a sequence to skip
+    if let Some(ExternalPredictions::InMemory(map)) = &r.predictions {
+        if let Some(unknown) = map
+            .keys()
+            .find(|k| !manifest.sequences.iter().any(|e| &e.sequence == *k))
+        {
+            fail!(
+                "predictions[{unknown:?}]: no such sequence in {}",
+                r.data.join("manifest.json").display()
+            );
+        }
+    }
     let split = resolve_split(r.split, &manifest)?;
     let test = test_sequences(r, &manifest, &split)?;
     let folder = ModelFolder::new(

@@ -7,10 +7,8 @@ use foxglove::messages::{
 };
 use foxglove::Encode;
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
-use you2me_core::format::{frame_time_ns, topics, SequenceMeta, METRES_PER_SHOULDER};
+use std::path::Path;
+use you2me_core::format::{frame_time_ns, topics, FrameMcap, SequenceMeta, METRES_PER_SHOULDER};
 use you2me_core::{Capture, PersonCentricPose};
 
 /// Both skeletons of a frame, in the wearer's person-centric frame (`frame_id` `wearer`).
@@ -29,30 +27,23 @@ const BONE_M: f64 = 0.015;
 /// Writes one sequence's predictions MCAP, frame by frame, to a temporary file renamed into
 /// place by [`PredictionsMcap::finish`] (dropped unfinished, it leaves nothing).
 pub struct PredictionsMcap {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
-    tmp: PathBuf,
-    target: PathBuf,
+    file: FrameMcap,
     capture: Capture,
     fps: f64,
     skeletons: u16,
     image: u16,
     errors: BTreeMap<String, u16>,
     meta: BTreeMap<String, String>,
-    sequence: u32,
 }
 
-fn channel_of<T: Encode>(
-    w: &mut mcap::Writer<BufWriter<File>>,
-    path: &Path,
-    topic: &str,
-) -> Result<u16, ViewerError> {
+fn channel_of<T: Encode>(w: &mut FrameMcap, topic: &str) -> Result<u16, ViewerError> {
     let schema = T::get_schema()
-        .ok_or_else(|| ViewerError::mcap(path, format!("{topic}: the type has no schema")))?;
-    let id = w
-        .add_schema(&schema.name, &schema.encoding, &schema.data)
-        .map_err(|e| ViewerError::mcap(path, e))?;
-    w.add_channel(id, topic, &T::get_message_encoding(), &BTreeMap::new())
-        .map_err(|e| ViewerError::mcap(path, e))
+        .ok_or_else(|| ViewerError::mcap(w.path(), format!("{topic}: the type has no schema")))?;
+    Ok(w.add_channel(
+        (&schema.name, &schema.encoding, &schema.data),
+        topic,
+        &T::get_message_encoding(),
+    )?)
 }
 
 fn stamp(frame: u32, fps: f64) -> Timestamp {
@@ -157,24 +148,9 @@ impl PredictionsMcap {
         method: &str,
         protocols: &[&str],
     ) -> Result<PredictionsMcap, ViewerError> {
-        if let Some(parent) = target.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| ViewerError::Io {
-                path: parent.to_path_buf(),
-                source: e,
-            })?;
-        }
-        let tmp = you2me_core::atomic::temp_path(target);
-        let file = File::create(&tmp).map_err(|e| ViewerError::Io {
-            path: tmp.clone(),
-            source: e,
-        })?;
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("you2me")
-            .create(BufWriter::new(file))
-            .map_err(|e| ViewerError::mcap(&tmp, e))?;
-        let skeletons = channel_of::<SceneUpdate>(&mut w, &tmp, SKELETON_TOPIC)?;
-        let image = channel_of::<CompressedImage>(&mut w, &tmp, topics::IMAGE)?;
+        let mut w = FrameMcap::create(target, meta.fps)?;
+        let skeletons = channel_of::<SceneUpdate>(&mut w, SKELETON_TOPIC)?;
+        let image = channel_of::<CompressedImage>(&mut w, topics::IMAGE)?;
         let error_schema = serde_json::to_vec(&serde_json::json!({
             "title": ERROR_SCHEMA,
             "type": "object",
@@ -185,15 +161,11 @@ impl PredictionsMcap {
                 "all_cm": {"type": ["number", "null"]}
             }
         }))
-        .map_err(|e| ViewerError::mcap(&tmp, e))?;
-        let schema = w
-            .add_schema(ERROR_SCHEMA, "jsonschema", &error_schema)
-            .map_err(|e| ViewerError::mcap(&tmp, e))?;
+        .map_err(|e| ViewerError::mcap(w.path(), e))?;
+        let schema = w.add_schema(ERROR_SCHEMA, "jsonschema", &error_schema)?;
         let mut errors = BTreeMap::new();
         for p in protocols {
-            let id = w
-                .add_channel(schema, &format!("/error/{p}"), "json", &BTreeMap::new())
-                .map_err(|e| ViewerError::mcap(&tmp, e))?;
+            let id = w.add_channel_on(schema, &format!("/error/{p}"), "json")?;
             errors.insert(p.to_string(), id);
         }
         let meta_record = BTreeMap::from([
@@ -209,34 +181,18 @@ impl PredictionsMcap {
             ),
         ]);
         Ok(PredictionsMcap {
-            writer: Some(w),
-            tmp,
-            target: target.to_path_buf(),
+            file: w,
             capture: meta.capture,
             fps: meta.fps,
             skeletons,
             image,
             errors,
             meta: meta_record,
-            sequence: 0,
         })
     }
 
     fn put(&mut self, channel: u16, frame: u32, data: &[u8]) -> Result<(), ViewerError> {
-        let t = frame_time_ns(frame, self.fps);
-        self.sequence += 1;
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: self.sequence,
-            log_time: t,
-            publish_time: t,
-        };
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| ViewerError::mcap(&self.tmp, "writer already finished"))?;
-        w.write_to_known_channel(&header, data)
-            .map_err(|e| ViewerError::mcap(&self.tmp, e))
+        Ok(self.file.put(channel, frame, data)?)
     }
 
     /// Frame `frame` (1-based): both skeletons, and the chest-camera JPEG when there is one.
@@ -258,7 +214,7 @@ impl PredictionsMcap {
         let mut buf = Vec::new();
         update
             .encode(&mut buf)
-            .map_err(|e| ViewerError::mcap(&self.tmp, e))?;
+            .map_err(|e| ViewerError::mcap(self.file.path(), e))?;
         self.put(self.skeletons, frame, &buf)?;
         if let Some(jpeg) = jpeg {
             let image = CompressedImage {
@@ -270,7 +226,7 @@ impl PredictionsMcap {
             buf.clear();
             image
                 .encode(&mut buf)
-                .map_err(|e| ViewerError::mcap(&self.tmp, e))?;
+                .map_err(|e| ViewerError::mcap(self.file.path(), e))?;
             self.put(self.image, frame, &buf)?;
         }
         Ok(())
@@ -287,7 +243,7 @@ impl PredictionsMcap {
     ) -> Result<(), ViewerError> {
         let Some(&channel) = self.errors.get(protocol) else {
             return Err(ViewerError::mcap(
-                &self.tmp,
+                self.file.path(),
                 format!("no error topic for protocol {protocol}"),
             ));
         };
@@ -298,40 +254,13 @@ impl PredictionsMcap {
             "lower_cm": value(lower_cm),
             "all_cm": value(all_cm),
         }))
-        .map_err(|e| ViewerError::mcap(&self.tmp, e))?;
+        .map_err(|e| ViewerError::mcap(self.file.path(), e))?;
         self.put(channel, frame, &data)
     }
 
     /// Write the metadata record (`you2me.predictions`) and the summary, and rename the file
     /// into place.
-    pub fn finish(mut self) -> Result<(), ViewerError> {
-        let tmp = self.tmp.clone();
-        let Some(mut w) = self.writer.take() else {
-            return Err(ViewerError::mcap(&tmp, "writer already finished"));
-        };
-        w.write_metadata(&mcap::records::Metadata {
-            name: "you2me.predictions".into(),
-            metadata: std::mem::take(&mut self.meta),
-        })
-        .map_err(|e| ViewerError::mcap(&tmp, e))?;
-        w.finish().map_err(|e| ViewerError::mcap(&tmp, e))?;
-        let file = w.into_inner().into_inner().map_err(|e| ViewerError::Io {
-            path: tmp.clone(),
-            source: e.into_error(),
-        })?;
-        file.sync_all().map_err(|e| ViewerError::Io {
-            path: tmp.clone(),
-            source: e,
-        })?;
-        drop(file);
-        you2me_core::atomic::commit(&tmp, &self.target).map_err(ViewerError::from)
-    }
-}
-
-impl Drop for PredictionsMcap {
-    fn drop(&mut self) {
-        if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+    pub fn finish(self) -> Result<(), ViewerError> {
+        Ok(self.file.finish("you2me.predictions", self.meta)?)
     }
 }

@@ -18,11 +18,13 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+mod frame_file;
 mod images;
 mod inspect;
 mod read;
 mod records;
 mod write;
+pub use frame_file::FrameMcap;
 pub use images::*;
 pub use inspect::*;
 pub use read::*;

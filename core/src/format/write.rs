@@ -31,13 +31,10 @@ pub(crate) struct Channels {
 /// Writes one sequence to `<target>.<pid>.tmp` and renames it to `target` in
 /// [`finish`](Self::finish).
 pub struct SequenceWriter {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    file: FrameMcap,
     channels: Channels,
     capture: Capture,
     fps: f64,
-    tmp: PathBuf,
-    target: PathBuf,
-    sequence: u32,
 }
 
 pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> CoreError {
@@ -59,16 +56,7 @@ pub(crate) fn json_schema(title: &str, properties: serde_json::Value) -> Vec<u8>
 
 impl SequenceWriter {
     pub fn create(target: &Path, capture: Capture, fps: f64) -> Result<Self> {
-        if let Some(parent) = target.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| CoreError::io(parent, e))?;
-        }
-        let tmp = crate::atomic::temp_path(target);
-        let file = File::create(&tmp).map_err(|e| CoreError::io(&tmp, e))?;
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("you2me")
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_err(&tmp, e))?;
+        let mut w = FrameMcap::create(target, fps)?;
         let num_array = serde_json::json!({"type": "array", "items": {"type": ["number", "null"]}});
         let pose_schema = json_schema(
             SCHEMA_POSE,
@@ -107,16 +95,8 @@ impl SequenceWriter {
             "foxglove.SceneUpdate",
             serde_json::json!({"deletions": {"type": "array"}, "entities": {"type": "array"}}),
         );
-        let add = |w: &mut mcap::Writer<BufWriter<File>>,
-                   name: &str,
-                   data: &[u8],
-                   topic: &str|
-         -> Result<u16> {
-            let sid = w
-                .add_schema(name, "jsonschema", data)
-                .map_err(|e| mcap_err(&tmp, e))?;
-            w.add_channel(sid, topic, "json", &BTreeMap::new())
-                .map_err(|e| mcap_err(&tmp, e))
+        let add = |w: &mut FrameMcap, name: &str, data: &[u8], topic: &str| -> Result<u16> {
+            w.add_channel((name, "jsonschema", data), topic, "json")
         };
         let channels = Channels {
             wearer_pc: add(
@@ -154,36 +134,19 @@ impl SequenceWriter {
             scene: add(&mut w, "foxglove.SceneUpdate", &scene_schema, topics::SCENE)?,
         };
         Ok(SequenceWriter {
-            writer: Some(w),
+            file: w,
             channels,
             capture,
             fps,
-            tmp,
-            target: target.to_path_buf(),
-            sequence: 0,
         })
     }
 
     fn put(&mut self, channel: u16, frame: u32, value: &impl Serialize) -> Result<()> {
         let data = serde_json::to_vec(value).map_err(|e| CoreError::Json {
-            path: self.tmp.clone(),
+            path: self.file.path().to_path_buf(),
             source: e,
         })?;
-        let t = frame_time_ns(frame, self.fps);
-        self.sequence += 1;
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: self.sequence,
-            log_time: t,
-            publish_time: t,
-        };
-        let tmp = self.tmp.clone();
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
-        w.write_to_known_channel(&header, &data)
-            .map_err(|e| mcap_err(&tmp, e))
+        self.file.put(channel, frame, &data)
     }
 
     /// Write every channel of one frame. Frames must come in order 1, 2, ...
@@ -264,17 +227,12 @@ impl SequenceWriter {
     }
 
     /// Write the metadata record and the summary, then rename into place.
-    pub fn finish(mut self, meta: &SequenceMeta) -> Result<()> {
-        let tmp = self.tmp.clone();
-        let mut w = self
-            .writer
-            .take()
-            .ok_or_else(|| CoreError::format(&tmp, "writer already finished"))?;
+    pub fn finish(self, meta: &SequenceMeta) -> Result<()> {
         let mut map = BTreeMap::new();
         map.insert(
             "json".to_string(),
             serde_json::to_string(meta).map_err(|e| CoreError::Json {
-                path: tmp.clone(),
+                path: self.file.path().to_path_buf(),
                 source: e,
             })?,
         );
@@ -284,28 +242,7 @@ impl SequenceWriter {
         map.insert("frames".into(), meta.frames.to_string());
         map.insert("fps".into(), meta.fps.to_string());
         map.insert("tool_version".into(), meta.tool_version.clone());
-        w.write_metadata(&mcap::records::Metadata {
-            name: METADATA_NAME.into(),
-            metadata: map,
-        })
-        .map_err(|e| mcap_err(&tmp, e))?;
-        w.finish().map_err(|e| mcap_err(&tmp, e))?;
-        let buf = w.into_inner();
-        let file = buf
-            .into_inner()
-            .map_err(|e| CoreError::io(&tmp, e.into_error()))?;
-        file.sync_all().map_err(|e| CoreError::io(&tmp, e))?;
-        drop(file);
-        crate::atomic::commit(&tmp, &self.target)
-    }
-}
-
-impl Drop for SequenceWriter {
-    fn drop(&mut self) {
-        // An unfinished writer leaves nothing behind.
-        if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+        self.file.finish(METADATA_NAME, map)
     }
 }
 
