@@ -17,6 +17,7 @@
 //! shared bug would hide on both sides.
 
 mod body;
+pub mod calibration;
 pub mod camera;
 mod motion;
 mod num;

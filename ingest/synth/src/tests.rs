@@ -280,9 +280,17 @@ fn coupling_makes_the_wearer_predictable_from_the_interactee() {
     let noise = DetectorNoise::default();
     let mut ratios = Vec::new();
     for coupling in [1.0, 0.0] {
-        let train = Simulation::new(&spec(Activity::HandGames, 101), 900, coupling, 227, &noise);
+        // Several training sequences: each hand game has its own chest turn from the partner
+        // (`Layout::facing_offset`), which moves the interactee in the image, and one
+        // sequence would cover one turn only.
+        let mut tr = Vec::new();
+        for seed in 101..113 {
+            let train =
+                Simulation::new(&spec(Activity::HandGames, seed), 300, coupling, 227, &noise);
+            tr.extend(pairs(&train));
+        }
         let test = Simulation::new(&spec(Activity::HandGames, 202), 600, coupling, 227, &noise);
-        let (tr, te) = (pairs(&train), pairs(&test));
+        let te = pairs(&test);
         assert!(
             tr.len() > 300 && te.len() > 200,
             "enough detections: {} {}",
@@ -292,8 +300,8 @@ fn coupling_makes_the_wearer_predictable_from_the_interactee() {
         let (nn, mean) = nn_vs_mean(&tr, &te, 5);
         ratios.push(nn / mean);
     }
-    // coupled: the interactee's pose tells a lot about the wearer's arms (measured 0.17-0.35
-    // over several seed pairs)
+    // coupled: the interactee's pose tells a lot about the wearer's arms (0.39 for these
+    // seeds; 0.17-0.35 before the hand games' chest turn)
     assert!(
         ratios[0] < 0.6,
         "coupling 1: 5-NN / mean error = {}",

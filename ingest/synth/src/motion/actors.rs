@@ -39,7 +39,7 @@ impl ConvoActor {
             let mut centre = [[0.0; 3]; 2];
             for c in centre.iter_mut() {
                 *c = [
-                    rng.random_range(0.05..0.25) * k,
+                    rng.random_range(-0.05..0.35) * k,
                     rng.random_range(-0.35..-0.05) * k,
                     rng.random_range(0.22..0.38) * k,
                 ];
@@ -87,7 +87,8 @@ impl ConvoActor {
 pub(crate) struct ClapActor {
     tempo: f64,
     phase0: f64,
-    rounds: Vec<(f64, f64)>,
+    /// (start, end, how much higher than chest height the round's claps are)
+    rounds: Vec<(f64, f64, f64)>,
     k: f64,
     reach: f64,
     nod: Osc,
@@ -100,8 +101,8 @@ impl ClapActor {
         let mut t = t0 + rng.random_range(0.0..2.0);
         while t < t1 {
             let play = rng.random_range(5.0..14.0);
-            rounds.push((t, t + play));
-            t += play + rng.random_range(1.5..4.0);
+            rounds.push((t, t + play, rng.random_range(-0.05..0.15)));
+            t += play + rng.random_range(1.0..2.5);
         }
         ClapActor {
             tempo: rng.random_range(0.7..1.3),
@@ -117,31 +118,34 @@ impl ClapActor {
 
     pub(crate) fn action(&self, t: f64) -> Action {
         let idx = self.rounds.partition_point(|r| r.0 - 0.5 <= t);
-        let env = if idx > 0 {
+        let (env, lift) = if idx > 0 {
             let r = self.rounds[idx - 1];
-            bump(t, r.0, 0.5, r.1 - r.0, 0.5)
+            (bump(t, r.0, 0.5, r.1 - r.0, 0.5), r.2)
         } else {
-            0.0
+            (0.0, 0.0)
         };
         let phi = self.tempo * t + self.phase0;
         let n = phi.floor();
         let f = phi - n;
         // 0 at the own clap (f = 0), 1 at the partner's hands (f = 0.5)
         let s = 0.5 - 0.5 * (TAU * f).cos();
-        let both = [1.0, 1.0];
-        let partner_on = match (n as i64).rem_euclid(4) {
-            1 => [1.0, 0.25],
-            3 => [0.25, 1.0],
-            _ => both,
-        };
         let k = self.k;
-        let a = [0.03, -0.24 * k, 0.26 * k];
-        let b = [0.12, -0.10 * k, self.reach];
+        // lateral (outward), up from SpineShoulder, forward
+        let own_clap = [0.02, -0.12 * k + lift * k, 0.32 * k];
+        let straight = [0.18, -0.02 * k + lift * k, self.reach];
+        let crossed = [-0.22, -0.02 * k + lift * k, self.reach];
+        let drawn_back = [0.32, -0.20 * k, 0.16 * k];
+        // the beat cycle of pat-a-cake: both hands, the right one across, both, the left across
+        let partner = match (n as i64).rem_euclid(4) {
+            1 => [drawn_back, crossed],
+            3 => [crossed, drawn_back],
+            _ => [straight, straight],
+        };
         let mut hands = [[0.0; 3]; 2];
         for i in 0..2 {
-            let si = s * partner_on[i];
-            let mut h = lerp3(a, b, si);
-            h[0] += 0.10 * k * (PI * si).sin();
+            let mut h = lerp3(own_clap, partner[i], s);
+            // the hands open outward between the claps
+            h[0] += 0.18 * k * (PI * s).sin();
             hands[i] = h;
         }
         Action {
@@ -158,8 +162,14 @@ impl ClapActor {
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Ev {
-    Throw { overhand: bool },
-    Catch { height: f64 },
+    Throw {
+        overhand: bool,
+    },
+    /// `side`: how far the ball arrives toward the catcher's left (m; negative = right)
+    Catch {
+        height: f64,
+        side: f64,
+    },
 }
 
 /// One flight of the ball.
@@ -193,6 +203,7 @@ impl Chain {
                 t + fl,
                 Ev::Catch {
                     height: rng.random_range(-0.15..0.15),
+                    side: rng.random_range(-0.25..0.25),
                 },
             ));
             flights.push(Flight {
@@ -208,6 +219,7 @@ impl Chain {
                 t2 + fl2,
                 Ev::Catch {
                     height: rng.random_range(-0.15..0.15),
+                    side: rng.random_range(-0.25..0.25),
                 },
             ));
             flights.push(Flight {
@@ -314,7 +326,7 @@ pub(crate) fn event_pose(ev: Ev, tau: f64, k: f64) -> ([[f64; 3]; 2], [f64; 2], 
             );
             ([scale3(h, k), scale3(h, k)], [e, e], 0.1 * e)
         }
-        Ev::Catch { height } => {
+        Ev::Catch { height, side } => {
             let e = bump(tau, -0.6, 0.3, 1.0, 0.4);
             let h = keys(
                 tau,
@@ -326,7 +338,17 @@ pub(crate) fn event_pose(ev: Ev, tau: f64, k: f64) -> ([[f64; 3]; 2], [f64; 2], 
                     (0.6, [0.06, -0.28, 0.22]),
                 ],
             );
-            ([scale3(h, k), scale3(h, k)], [e, e], 0.1 * e)
+            // the hands follow the ball sideways as it arrives, and come back to the chest
+            let reach = bump(tau, -0.2, 0.4, 0.2, 0.4) * side;
+            let (left, right) = (scale3(h, k), scale3(h, k));
+            (
+                [
+                    [left[0] + reach, left[1], left[2]],
+                    [right[0] - reach, right[1], right[2]],
+                ],
+                [e, e],
+                0.1 * e,
+            )
         }
     }
 }

@@ -72,6 +72,14 @@ pub struct Steps<const N: usize> {
 }
 
 impl<const N: usize> Steps<N> {
+    pub fn constant(value: [f64; N]) -> Steps<N> {
+        Steps {
+            starts: Vec::new(),
+            values: vec![value],
+            trans: 1.0,
+        }
+    }
+
     pub fn at(&self, t: f64) -> [f64; N] {
         let idx = self.starts.partition_point(|&s| s <= t);
         if idx == 0 {
@@ -116,9 +124,12 @@ impl Posture {
 /// Posture mix per activity: (posture, weight, min s, max s).
 fn posture_mix(activity: Activity) -> &'static [(Posture, f64, f64, f64)] {
     match activity {
+        // The release's three labelled Kinect conversations never sit, two of its five hand
+        // games partly do (29 % and 40 % of their frames), and its six throw-catch sequences
+        // crouch in 2-7 % of theirs (the lower vocabulary, `crate::calibration`).
         Activity::Conversation => &[
-            (Posture::Stand, 0.5, 8.0, 25.0),
-            (Posture::Sit, 0.4, 8.0, 25.0),
+            (Posture::Stand, 0.8, 8.0, 25.0),
+            (Posture::Sit, 0.1, 8.0, 25.0),
             (Posture::Lean, 0.1, 3.0, 8.0),
         ],
         Activity::HandGames => &[
@@ -174,6 +185,88 @@ fn posture_schedule<R: Rng>(
     )
 }
 
+/// Twist of the trunk against the pelvis (rms, radians). The release's hip line turns against
+/// the shoulder line by 11 deg (sd) in throw-catch and 6 deg in conversation
+/// (`crate::calibration`); in hand games most of the chest's turn from the partner is twist.
+fn twist_rms(activity: Activity) -> f64 {
+    match activity {
+        Activity::ThrowCatch => 0.19,
+        Activity::Conversation => 0.10,
+        Activity::HandGames => 0.06,
+        Activity::Sports => 0.12,
+    }
+}
+
+/// How a standing person places the feet: per leg an abduction (stance width) and a hip
+/// flexion (one foot ahead of the other), held 2-8 s. The release's standing ankles range
+/// 12-15 cm (sd) sideways and 3-5 cm fore and aft (`crate::calibration`).
+fn stance_schedule<R: Rng>(rng: &mut R, t0: f64, t1: f64) -> Steps<4> {
+    let (mut starts, mut values) = (Vec::new(), Vec::new());
+    let mut t = t0;
+    while t < t1 {
+        starts.push(t);
+        values.push([
+            rng.random_range(-0.06..0.12),
+            rng.random_range(-0.06..0.12),
+            rng.random_range(-0.08..0.08),
+            rng.random_range(-0.08..0.08),
+        ]);
+        t += rng.random_range(2.0..8.0);
+    }
+    Steps {
+        starts,
+        values,
+        trans: 0.6,
+    }
+}
+
+/// What a standing person's arms do between actions: hang, rest on the hips, or fold across the
+/// chest. The release's standing wrists sit further out and spread more sideways than hanging
+/// arms alone give (`crate::calibration`).
+fn idle_mix(activity: Activity) -> &'static [([f64; 2], f64, f64, f64)] {
+    // ([on the hips, folded], weight, min s, max s)
+    match activity {
+        Activity::Conversation => &[
+            ([0.0, 0.0], 0.7, 4.0, 15.0),
+            ([1.0, 0.0], 0.18, 4.0, 12.0),
+            ([0.0, 1.0], 0.12, 4.0, 12.0),
+        ],
+        Activity::HandGames => &[
+            ([0.0, 0.0], 0.8, 4.0, 15.0),
+            ([1.0, 0.0], 0.1, 3.0, 8.0),
+            ([0.0, 1.0], 0.1, 3.0, 8.0),
+        ],
+        Activity::ThrowCatch => &[([0.0, 0.0], 0.85, 4.0, 15.0), ([1.0, 0.0], 0.15, 3.0, 8.0)],
+        Activity::Sports => &[([0.0, 0.0], 1.0, 10.0, 20.0)],
+    }
+}
+
+fn idle_schedule<R: Rng>(rng: &mut R, activity: Activity, t0: f64, t1: f64) -> Steps<2> {
+    let mix = idle_mix(activity);
+    let total: f64 = mix.iter().map(|m| m.1).sum();
+    let (mut starts, mut values) = (Vec::new(), Vec::new());
+    let mut t = t0;
+    while t < t1 {
+        let mut x = rng.random_range(0.0..total);
+        let mut pick = mix[0];
+        for m in mix {
+            if x < m.1 {
+                pick = *m;
+                break;
+            }
+            x -= m.1;
+        }
+        starts.push(t);
+        values.push(pick.0);
+        t += rng.random_range(pick.2..pick.3);
+    }
+    Steps {
+        starts,
+        values,
+        trans: 0.8,
+    }
+}
+
 /// The upper-body "action" of a person: wrist targets with per-hand envelopes (0 = rest pose),
 /// and small trunk/head offsets.
 #[derive(Debug, Clone, Copy, Default)]
@@ -186,6 +279,26 @@ pub struct Action {
 }
 
 impl Action {
+    /// The hand targets turned about the vertical through SpineShoulder by `angle` (radians,
+    /// positive = to the left): an action aimed straight ahead, aimed at a partner who stands
+    /// `angle` to the left of the chest's forward.
+    pub fn toward(self, angle: f64) -> Action {
+        if angle == 0.0 {
+            return self;
+        }
+        let (sin, cos) = angle.sin_cos();
+        let mut hands = self.hands;
+        for (i, h) in hands.iter_mut().enumerate() {
+            // hand targets are [outward, up, forward]; outward is +left for the left hand
+            let side = if i == 0 { 1.0 } else { -1.0 };
+            let (left, forward) = (side * h[0], h[2]);
+            let (left, forward) = (forward * sin + left * cos, forward * cos - left * sin);
+            h[0] = side * left;
+            h[2] = forward;
+        }
+        Action { hands, ..self }
+    }
+
     /// A mirror image: left and right swap (targets are already side-relative), turns reverse.
     pub fn mirrored(self) -> Action {
         Action {
@@ -216,6 +329,11 @@ pub struct Layout {
     pub axis_yaw: f64,
     /// Response lag of the wearer (s).
     pub lag_s: f64,
+    /// How far the wearer's chest is turned from the interactee (radians, positive = to the
+    /// wearer's left), held for the sequence. In the release's hand games the wrists meet
+    /// 14-21 cm to one side of the chest (`crate::calibration`); in its other activities the
+    /// chest faces the partner.
+    pub facing_offset: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -237,6 +355,9 @@ pub struct Scenario {
     look_away: Vec<(f64, f64, f64)>,
     jitter: [[Osc; 3]; 2],
     step_phase: [f64; 2],
+    idle: [Steps<2>; 2],
+    /// Per person: [left, right] hip abduction and [left, right] hip flexion of the stance.
+    stance: [Steps<4>; 2],
 }
 
 /// Time margin around the video covered by every schedule (the unsynchronised mocap streams
@@ -253,7 +374,7 @@ impl Scenario {
         let interactee = Subject::sample(rng);
         let distance = match activity {
             // hands must meet in pat-a-cake, so the pair stands within arm's reach
-            Activity::HandGames => rng.random_range(1.0..1.2),
+            Activity::HandGames => rng.random_range(1.1..1.3),
             Activity::Conversation => rng.random_range(1.5..2.2),
             Activity::ThrowCatch => rng.random_range(2.0..2.5),
             Activity::Sports => rng.random_range(1.8..2.5),
@@ -269,6 +390,7 @@ impl Scenario {
             centre_xz: [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)],
             axis_yaw: rng.random_range(-PI..PI),
             lag_s,
+            facing_offset: 0.0,
         };
         let (pw, lw) = posture_schedule(rng, activity, t0, t1);
         let (pi, li) = posture_schedule(rng, activity, t0, t1);
@@ -329,7 +451,7 @@ impl Scenario {
         } else {
             0.10
         };
-        Scenario {
+        let mut sc = Scenario {
             activity,
             coupling,
             wearer,
@@ -345,8 +467,8 @@ impl Scenario {
                 Osc::new(rng, 4, 0.03, 0.4, yaw_rms),
             ],
             twist: [
-                Osc::new(rng, 3, 0.1, 0.6, 0.05),
-                Osc::new(rng, 3, 0.1, 0.6, 0.05),
+                Osc::new(rng, 3, 0.1, 0.6, twist_rms(activity)),
+                Osc::new(rng, 3, 0.1, 0.6, twist_rms(activity)),
             ],
             lean_osc: [
                 Osc::new(rng, 3, 0.05, 0.3, 0.03),
@@ -365,7 +487,24 @@ impl Scenario {
             look_away,
             jitter: [osc3(rng, 0.3, 1.5, 0.012), osc3(rng, 0.3, 1.5, 0.012)],
             step_phase: [rng.random_range(0.0..TAU), rng.random_range(0.0..TAU)],
+            idle: [Steps::constant([0.0; 2]), Steps::constant([0.0; 2])],
+            stance: [Steps::constant([0.0; 4]), Steps::constant([0.0; 4])],
+        };
+        // drawn last, so that every other schedule of a seed is what it was without them
+        sc.idle = [
+            idle_schedule(rng, activity, t0, t1),
+            idle_schedule(rng, activity, t0, t1),
+        ];
+        if activity == Activity::HandGames {
+            let side = if rng.random_range(0.0..1.0) < 0.5 {
+                -1.0
+            } else {
+                1.0
+            };
+            sc.layout.facing_offset = side * rng.random_range(25.0_f64..40.0).to_radians();
         }
+        sc.stance = [stance_schedule(rng, t0, t1), stance_schedule(rng, t0, t1)];
+        sc
     }
 
     fn subject(&self, who: usize) -> &Subject {
@@ -508,7 +647,15 @@ impl Scenario {
             };
             let sit = post[3];
             let arm = sub.upper_arm + sub.forearm;
-            let rest_stand = [sub.shoulder_width_m / 2.0 + 0.03, -0.02 - 0.96 * arm, 0.05];
+            let hang = [sub.shoulder_width_m / 2.0 + 0.07, -0.02 - 0.96 * arm, 0.12];
+            let on_hips = [
+                sub.shoulder_width_m / 2.0 + 0.05 * k,
+                -(sub.spine_lower + sub.spine_upper) + 0.06 * k,
+                -0.02 * k,
+            ];
+            let folded = [-0.10 * k, -0.26 * k, 0.17 * k];
+            let [w_hips, w_folded] = self.idle[who].at(t);
+            let rest_stand = lerp3(lerp3(hang, on_hips, w_hips), folded, w_folded);
             let rest_sit = [
                 0.10 * k,
                 -(sub.spine_lower + sub.spine_upper) + 0.12 * k,
@@ -525,8 +672,10 @@ impl Scenario {
                 (blend_hands(&own_i), own_i.lean, own_i.nod, own_i.head_yaw)
             } else {
                 let (own, resp) = &act_w;
-                let ho = blend_hands(own);
-                let hr = blend_hands(resp);
+                // actions reach toward the partner, wherever the chest is turned
+                let partner_dir = -self.layout.facing_offset;
+                let ho = blend_hands(&own.toward(partner_dir));
+                let hr = blend_hands(&resp.toward(partner_dir));
                 let mut h = [lerp3(ho[0], hr[0], c), lerp3(ho[1], hr[1], c)];
                 for (i, hi) in h.iter_mut().enumerate() {
                     *hi = add3(*hi, at3(&self.jitter[i], t));
@@ -542,13 +691,14 @@ impl Scenario {
             let speed = ((lc_b[who].0 - lc_a[who].0) / (2.0 * dt)).abs();
             let step_amp = (speed / 1.5).min(1.0) * (1.0 - sit);
             let ph = TAU * 1.8 * t + self.step_phase[who];
+            let stance = self.stance[who].at(t);
             let mut legs = [[0.0; 3]; 2];
             for (i, leg) in legs.iter_mut().enumerate() {
                 let s = if i == 0 { ph.sin() } else { -ph.sin() };
                 let lift = step_amp * s.max(0.0);
                 *leg = [
-                    post[0] + 0.7 * crouch + 0.25 * lift,
-                    0.04 + 0.12 * step_amp * s.max(0.0),
+                    post[0] + 0.7 * crouch + 0.25 * lift + (1.0 - sit) * stance[2 + i],
+                    0.04 + 0.12 * step_amp * s.max(0.0) + (1.0 - sit) * stance[i],
                     post[1] + 1.1 * crouch + 0.45 * lift,
                 ];
             }
@@ -566,14 +716,23 @@ impl Scenario {
                     None => 0.0,
                 };
                 let target = [other[0] - exc * lat[0], other[1] - exc * lat[1]];
-                heading(target) + self.yaw_osc[0].at(t) + self.look_away(t)
+                heading(target)
+                    + self.layout.facing_offset / 3.0
+                    + self.yaw_osc[0].at(t)
+                    + self.look_away(t)
             };
             out[who] = PoseParams {
                 root_xz: me,
                 yaw,
                 lean: post[2] + lean_a + 0.35 * crouch + self.lean_osc[who].at(t),
                 roll: 0.4 * self.lean_osc[who].at(t + 7.0),
-                twist: self.twist[who].at(t),
+                // the hips stay nearer the partner than the chest does
+                twist: self.twist[who].at(t)
+                    + if who == 0 {
+                        2.0 * self.layout.facing_offset / 3.0
+                    } else {
+                        0.0
+                    },
                 head_pitch: nod + 0.08 * sit,
                 head_yaw,
                 hands,

@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""The wearer's arm statistics of the real Kinect release and of an ingested data folder.
+
+    python3 scripts/calibration/arm_stats.py VOCAB.json [DATA_DIR]
+
+VOCAB.json: the official pose vocabulary (facebookresearch/you2me `vocab/vocab.pkl`, CC-BY-NC
+4.0) as JSON with `upper_centroids` (500 x 48), `lower_centroids` (100 x 27),
+`upper_ids_1based` and `lower_ids_1based` (per-sequence frame labels). It is not part of this
+project. DATA_DIR: a folder written by `you2me-bench ingest` (needs the `you2me_bench` Python
+package). The numbers are those of `ingest/synth/src/calibration.rs`: both wrists pooled, in
+the person-centric frame (SpineMid origin; forward, outward toward the wrist's own side, up),
+cm for 30 cm shoulders; the upper spread (mean distance of the 15 upper joints other than
+SpineMid to the activity's mean pose); the wrist midpoint's mean shift to the left per
+sequence; and the sitting fraction (pelvis above the ankles < 0.75 x the median leg length).
+"""
+import json
+import sys
+
+import numpy as np
+
+# Kinect v2 indices of the vocabulary's 16 upper joints, in its order
+UPPER = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 20, 21, 22, 23, 24]
+LOWER = [0, 12, 13, 14, 15, 16, 17, 18, 19]
+WRISTS = (UPPER.index(6), UPPER.index(10))
+SHOULDERS = (UPPER.index(4), UPPER.index(8))
+
+
+def person_centric(upper):
+    """Vocabulary frame (x = -forward, y = up, z = left) -> (forward, left, up), re-levelled on
+    the horizontal shoulder line."""
+    out = []
+    for p in upper:
+        s = p[SHOULDERS[0]] - p[SHOULDERS[1]]
+        left = np.array([s[0], 0.0, s[2]])
+        left /= np.linalg.norm(left)
+        up = np.array([0.0, 1.0, 0.0])
+        rows = np.stack([np.cross(left, up), left, up])
+        out.append((p - p[0]) @ rows.T)
+    return np.array(out)
+
+
+def arm_line(name, poses_cm):
+    w = np.concatenate([poses_cm[:, WRISTS[0]], poses_cm[:, WRISTS[1]] * [1, -1, 1]])
+    spread = np.linalg.norm(poses_cm - poses_cm.mean(0), axis=2)[:, 1:].mean()
+    return "%-8s frames %6d  wrist mean %s  sd %s  upper spread %.1f" % (
+        name, len(poses_cm), np.round(w.mean(0), 1), np.round(w.std(0), 1), spread)
+
+
+def sitting(lower):
+    """lower: frames x 9 x 3, y up, SpineBase first."""
+    bone = lambda a, b: np.linalg.norm(lower[:, a] - lower[:, b], axis=1)
+    leg = (bone(1, 2) + bone(2, 3) + bone(5, 6) + bone(6, 7)) / 2
+    height = lower[:, 0, 1] - (lower[:, 3, 1] + lower[:, 7, 1]) / 2
+    return height < 0.75 * np.median(leg)
+
+
+def per_sequence_line(name, poses_cm, sit):
+    mid_left = (poses_cm[:, WRISTS[0], 1] + poses_cm[:, WRISTS[1], 1]) / 2
+    return "  %-10s wrist midpoint left shift %+6.1f cm  sitting %.2f" % (name, mid_left.mean(), sit.mean())
+
+
+def activity(name):
+    return "".join(c for c in name if c.isalpha())
+
+
+def release(path):
+    d = json.load(open(path))
+    upper = person_centric(np.array(d["upper_centroids"]).reshape(-1, 16, 3)) * 300.0
+    lower = np.array(d["lower_centroids"]).reshape(-1, 9, 3)
+    groups, lines = {}, []
+    for seq, ids in d["upper_ids_1based"].items():
+        u = upper[np.array(ids) - 1]
+        groups.setdefault(activity(seq), []).append(u)
+        sit = sitting(lower[np.array(d["lower_ids_1based"][seq]) - 1])
+        lines.append(per_sequence_line(seq, u, sit))
+    return groups, lines
+
+
+def data_folder(path):
+    import you2me_bench as yb
+
+    groups, lines = {}, []
+    for s in yb.open_dataset(path).sequences():
+        if s.capture != "kinect":
+            continue
+        p = yb.open(s.path).wearer_person_centric
+        p = p[np.isfinite(p).all(axis=(1, 2))]
+        u = p[:, UPPER] * 30.0
+        groups.setdefault(activity(s.name), []).append(u)
+        low = p[:, LOWER][..., [0, 2, 1]]  # (forward, left, up) -> y up
+        lines.append(per_sequence_line(s.name, u, sitting(low)))
+    return groups, lines
+
+
+def main():
+    if len(sys.argv) not in (2, 3):
+        sys.exit(__doc__)
+    sources = [("release", release(sys.argv[1]))]
+    if len(sys.argv) == 3:
+        sources.append((sys.argv[2], data_folder(sys.argv[2])))
+    for label, (groups, lines) in sources:
+        print(label)
+        for act, g in sorted(groups.items()):
+            print("  " + arm_line(act, np.concatenate(g)))
+        print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
