@@ -177,7 +177,10 @@ pub fn report(a: ReportArgs) -> CmdResult {
     }
     let metrics = you2me_reports::load_results(&a.results)?;
     let extras = you2me_reports::load_extras(&a.results)?;
-    let options = you2me_reports::ReportOptions { latex: a.latex };
+    let options = you2me_reports::ReportOptions {
+        latex: a.latex,
+        lead: None,
+    };
     let path = you2me_reports::write_report_with(&metrics, &extras, &a.out, options)?;
     println!("report -> {}", path.display());
     if a.latex {
@@ -217,6 +220,26 @@ pub fn compare(a: CompareArgs) -> CmdResult {
     Ok(())
 }
 
+/// One line per claim of an experiment, as tested.
+pub fn print_claims(
+    summary: &you2me_runner::experiment::ExperimentSummary,
+    out: &mut dyn std::io::Write,
+) {
+    for c in &summary.claims {
+        let verdict = match c.holds {
+            Some(true) => "holds",
+            Some(false) => "does not hold",
+            None => "reported",
+        };
+        // a closed stdout or stderr is no reason to fail a finished run
+        let _ = writeln!(
+            out,
+            "{}: {} - {} = {:+.2} cm [{:+.2}, {:+.2}], p = {:.3} ({} expected: {verdict})",
+            c.name, c.a, c.b, c.diff_cm, c.ci95[0], c.ci95[1], c.p, c.expected
+        );
+    }
+}
+
 pub fn experiment(a: ExperimentArgs) -> CmdResult {
     if a.jobs == 0 {
         return Err(Failure::Usage("--jobs must be at least 1".into()));
@@ -229,17 +252,7 @@ pub fn experiment(a: ExperimentArgs) -> CmdResult {
             jobs: a.jobs,
         },
     )?;
-    for c in &summary.claims {
-        let verdict = match c.holds {
-            Some(true) => "holds",
-            Some(false) => "does not hold",
-            None => "reported",
-        };
-        println!(
-            "{}: {} - {} = {:+.2} cm [{:+.2}, {:+.2}], p = {:.3} ({} expected: {verdict})",
-            c.name, c.a, c.b, c.diff_cm, c.ci95[0], c.ci95[1], c.p, c.expected
-        );
-    }
+    print_claims(&summary, &mut std::io::stdout());
     println!("report -> {}", a.out.join("report.md").display());
     println!("summary -> {}", a.out.join("summary.json").display());
     Ok(())

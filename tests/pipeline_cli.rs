@@ -626,48 +626,76 @@ fn deconvnet_streams_its_frames_whatever_the_block_size() {
     );
 }
 
-/// The README's first command: `demo` runs the whole chain on the embedded default, and a
-/// rerun resumes (models kept) and gives the same report, byte for byte.
+/// The README's first command: `demo` runs the committed `experiments/demo.toml` (the
+/// embedded default) end to end, reports its claims, and a rerun resumes (models kept) and
+/// gives the same report and summary, byte for byte.
 #[test]
-fn demo_runs_the_whole_chain_and_reruns_identically() {
+fn demo_runs_the_committed_experiment_and_reruns_identically() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("demo");
     let printed = run_ok(&["demo", "--out", out.to_str().unwrap()]);
     let report = std::path::PathBuf::from(printed.trim());
-    assert_eq!(report, out.join("report/report.md"));
+    assert_eq!(report, out.join("report.md"));
+    let committed = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/demo.toml"),
+    )
+    .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(out.join("demo.toml")).unwrap(),
+        committed,
+        "the demo ran something else than the committed file"
+    );
     let md = std::fs::read_to_string(&report).unwrap();
-    for m in [
-        "stand",
-        "sit",
-        "motiongraph",
-        "deconvnet",
-        "ours",
-        "ours-no-ot",
-        "ours-no-xt",
-        "ours-no-both",
-        "ours-single",
-        "ours-regression",
-    ] {
+    let exp: toml::Value = toml::from_str(&committed).unwrap();
+    for run in exp["run"].as_array().unwrap() {
+        let name = run["name"].as_str().unwrap();
         assert!(
-            md.contains(&format!("| {m} ")) || md.contains(&format!("`{m}`")),
-            "report.md lacks {m}"
+            md.contains(&format!("| {name} ")) || md.contains(&format!("`{name}`")),
+            "report.md lacks {name}"
         );
     }
-    let svgs: Vec<_> = tree(&out.join("report"))
+    // the claims: one row each in the report's opening section, all in summary.json
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let claims = exp["claim"].as_array().unwrap();
+    assert_eq!(summary["claims"].as_array().unwrap().len(), claims.len());
+    assert!(md.starts_with("# You2Me benchmark report"));
+    let section = md.find("## Experiment `demo`").expect("the claims section");
+    assert!(section < md.find("## Provenance").unwrap());
+    for c in claims {
+        let name = c["name"].as_str().unwrap();
+        assert!(
+            md.contains(&format!("| {name} |")),
+            "the report lacks claim {name}"
+        );
+    }
+    for c in summary["claims"].as_array().unwrap() {
+        assert!(c["p"].as_f64().unwrap() >= 0.0 && c["p"].as_f64().unwrap() <= 1.0);
+        assert!(c["diff_cm"].as_f64().unwrap().is_finite());
+    }
+    assert!(
+        md.contains("experiments/orderings.toml"),
+        "the report says where to go next"
+    );
+    let svgs: Vec<_> = tree(&out)
         .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "svg")
+                && p.parent().is_some_and(|d| d.as_os_str().is_empty())
+        })
         .collect();
     assert!(svgs.len() >= 3, "{svgs:?}");
     for svg in svgs {
-        let text = std::fs::read_to_string(out.join("report").join(&svg)).unwrap();
+        let text = std::fs::read_to_string(out.join(&svg)).unwrap();
         assert!(
             text.starts_with("<svg") || text.starts_with("<?xml"),
             "{}",
             svg.display()
         );
     }
-    let model = out.join("data/models/ours/model.json");
+    let model = out.join("models/main/ours/t0/model.json");
     let trained = std::fs::metadata(&model).unwrap().modified().unwrap();
+    let summary_bytes = std::fs::read(out.join("summary.json")).unwrap();
     let again = run_ok(&["demo", "--out", out.to_str().unwrap()]);
     assert_eq!(again, printed);
     assert_eq!(
@@ -679,5 +707,10 @@ fn demo_runs_the_whole_chain_and_reruns_identically() {
         std::fs::read_to_string(&report).unwrap(),
         md,
         "the rerun changed report.md"
+    );
+    assert_eq!(
+        std::fs::read(out.join("summary.json")).unwrap(),
+        summary_bytes,
+        "the rerun changed summary.json"
     );
 }

@@ -304,11 +304,14 @@ pub fn report(input: &ReportInput, out: &Path) -> Result<PathBuf, ReportError> {
 }
 
 /// What a report holds beside `report.md` and its figures.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ReportOptions {
     /// Also write the tables as LaTeX: `latex/<table>.tex` fragments and `latex/tables.tex`,
     /// a document holding them all.
     pub latex: bool,
+    /// Markdown placed after the report's opening paragraph, before the provenance (an
+    /// experiment's claims).
+    pub lead: Option<String>,
 }
 
 /// Write `out/report.md` and its figures; returns the path of `report.md`.
@@ -332,7 +335,7 @@ pub fn write_report_with(
 ) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let extras = normalise_extras(extras);
-    let (text, svgs, tables) = markdown::render(metrics, &extras, out)?;
+    let (text, svgs, tables) = markdown::render(metrics, &extras, out, options.lead.as_deref())?;
     for svg in &svgs {
         you2me_core::atomic::write_bytes(&out.join(&svg.name), svg.content.as_bytes())?;
     }

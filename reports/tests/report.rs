@@ -726,3 +726,27 @@ fn results_and_extras_round_trip_through_files() {
     let err = load_extras(&dirs).unwrap_err();
     assert!(err.to_string().contains("ours/extras.json"), "{err}");
 }
+
+/// A lead (an experiment's claims) goes after the opening paragraph and before the
+/// provenance, and changes nothing else of the report.
+#[test]
+fn a_lead_section_opens_the_report_and_leaves_the_rest_alone() {
+    let (plain_dir, plain) = report_dir();
+    let lead_dir = tempfile::tempdir().unwrap();
+    let options = you2me_reports::ReportOptions {
+        latex: false,
+        lead: Some("## Experiment `x`\n\n| claim |\n|---|\n| a |\n".into()),
+    };
+    let md = you2me_reports::write_report_with(&two_methods(), &extras(), lead_dir.path(), options)
+        .unwrap();
+    let (plain, md) = (
+        std::fs::read_to_string(plain).unwrap(),
+        std::fs::read_to_string(md).unwrap(),
+    );
+    let at = md.find("## Experiment `x`").unwrap();
+    assert!(at < md.find("## Provenance").unwrap());
+    assert!(at > md.find("Written by you2me-reports").unwrap());
+    let without = md.replacen("## Experiment `x`\n\n| claim |\n|---|\n| a |\n\n", "", 1);
+    assert_eq!(without, plain);
+    drop(plain_dir);
+}

@@ -439,6 +439,7 @@ pub fn render(
     metrics: &[Metrics],
     extras: &Extras,
     out: &Path,
+    lead: Option<&str>,
 ) -> Result<(String, Vec<Svg>, Vec<LatexTable>), ReportError> {
     // Group by protocol, keeping the input index so that repeats keep their order.
     let mut by_protocol: BTreeMap<(usize, String), Vec<(usize, &Metrics)>> = BTreeMap::new();
@@ -482,6 +483,10 @@ pub fn render(
         you2me_core::TOOL_VERSION
     );
 
+    if let Some(lead) = lead {
+        text.push_str(lead.trim_end());
+        text.push_str("\n\n");
+    }
     provenance(&sections, extras, &mut text);
     if sections.is_empty() {
         text.push_str("No metrics were given, so there are no tables.\n\n");

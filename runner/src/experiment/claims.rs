@@ -129,3 +129,105 @@ pub(super) fn test_claims(
         claims,
     })
 }
+
+impl ExperimentSummary {
+    /// The report's opening section: the experiment, its description and a table of its
+    /// claims as tested.
+    pub fn to_markdown(&self, description: Option<&str>) -> String {
+        use std::fmt::Write;
+        let mut t = String::new();
+        let _ = writeln!(t, "## Experiment `{}`\n", self.experiment);
+        if let Some(d) = description {
+            let _ = writeln!(t, "{}\n", d.trim());
+        }
+        let _ = writeln!(
+            t,
+            "Seed {}, protocol `{}`, {} training(s) per run. Each claim is tested by the \
+             two-level paired bootstrap over the test sequences and the trainings; it holds when \
+             a - b has the expected sign with p < {ALPHA}. All numbers are in `summary.json`.\n",
+            self.seed, self.protocol, self.trainings
+        );
+        if self.claims.is_empty() {
+            t.push_str("The experiment states no claims.\n\n");
+            return t;
+        }
+        t.push_str(
+            "| claim | a | b | capture | part | a - b (cm) [95 %] | p | expected | holds |\n",
+        );
+        t.push_str("|---|---|---|---|---|---:|---:|---|---|\n");
+        for c in &self.claims {
+            let holds = match c.holds {
+                Some(true) => "yes",
+                Some(false) => "**no**",
+                None => "(reported)",
+            };
+            let _ = writeln!(
+                t,
+                "| {} | `{}` | `{}` | {} | {} | {:+.2} [{:+.2}, {:+.2}] | {:.3} | {} | {} |",
+                c.name.replace('|', "\\|"),
+                c.a,
+                c.b,
+                c.capture,
+                c.part,
+                c.diff_cm,
+                c.ci95[0],
+                c.ci95[1],
+                c.p,
+                c.expected,
+                holds
+            );
+        }
+        t.push('\n');
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn claim(holds: Option<bool>) -> ClaimResult {
+        ClaimResult {
+            name: "ours beats stand | kinect".into(),
+            a: "ours".into(),
+            b: "stand".into(),
+            capture: "kinect".into(),
+            part: "all".into(),
+            data: "main".into(),
+            control: None,
+            diff_cm: -1.234,
+            ci95: [-2.0, -0.5],
+            p: 0.004,
+            expected: "a<b".into(),
+            holds,
+            sequences: 8,
+        }
+    }
+
+    #[test]
+    fn the_claims_table_shows_every_claim_and_its_verdict() {
+        let s = ExperimentSummary {
+            experiment: "demo".into(),
+            seed: 7,
+            protocol: "clean".into(),
+            trainings: 1,
+            claims: vec![claim(Some(true)), claim(Some(false)), claim(None)],
+        };
+        let md = s.to_markdown(Some("Next: the full tables."));
+        assert!(md.starts_with("## Experiment `demo`\n\nNext: the full tables.\n"));
+        assert!(
+            md.contains("| -1.23 [-2.00, -0.50] | 0.004 | a<b | yes |"),
+            "{md}"
+        );
+        assert!(md.contains("| **no** |"));
+        assert!(md.contains("| (reported) |"));
+        assert!(
+            md.contains("ours beats stand \\| kinect"),
+            "a | in a name is escaped"
+        );
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with("| ours beats")).count(),
+            3
+        );
+    }
+}

@@ -13,6 +13,8 @@ use you2me_eval::Protocol;
 #[serde(deny_unknown_fields)]
 pub struct Experiment {
     pub name: String,
+    /// Markdown placed at the top of the report: what the experiment asks, where to go next.
+    pub description: Option<String>,
     /// Seed of the data and of the first training (`--seed` replaces it).
     #[serde(default = "one")]
     pub seed: u64,

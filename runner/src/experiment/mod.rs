@@ -20,7 +20,7 @@ use crate::progress::progress_bar;
 use crate::train::train_method;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use you2me_core::{Capture, MethodId};
+use you2me_core::{Capture, Family, MethodId};
 use you2me_eval::{PredictionFrame, Protocol};
 
 /// How to run an experiment file.
@@ -45,8 +45,13 @@ pub fn run_experiment(
     let seed = opts.seed.unwrap_or(exp.seed);
     let protocol = Protocol::parse(&exp.protocol).unwrap_or(Protocol::Clean);
     let mut data_dirs = std::collections::BTreeMap::new();
+    // DeconvNet reads the frames; every other method reads the features only
+    let images = exp
+        .runs
+        .iter()
+        .any(|r| MethodId::parse(&r.method).is_some_and(|m| m.family() == Family::DeconvNet));
     for (name, spec) in &exp.data {
-        let dir = prepare_data(&opts.out, name, spec, seed)?;
+        let dir = prepare_data(&opts.out, name, spec, seed, images)?;
         let hash = crate::read_manifest(&dir)?.data_hash();
         data_dirs.insert(name.clone(), DataSet { dir, hash });
     }
@@ -57,10 +62,11 @@ pub fn run_experiment(
         protocol,
         data_dirs: &data_dirs,
     };
-    // Trainings: one per (data set, run, k), several at once with --jobs.
+    // Trainings: one per (data set, run, k) that the report or a claim uses, several at once
+    // with --jobs.
     let mut jobs = Vec::new();
     for set in exp.data.keys() {
-        for run in &exp.runs {
+        for run in exp.runs.iter().filter(|r| needed_on(&exp, set, r)) {
             for k in 0..exp.trainings {
                 jobs.push(Job { set, run, k });
             }
@@ -101,13 +107,23 @@ pub fn run_experiment(
         .collect();
     let metrics = you2me_reports::load_results(&dirs)?;
     let extras = you2me_reports::load_extras(&dirs)?;
-    you2me_reports::write_report(&metrics, &extras, &opts.out)?;
+    let options = you2me_reports::ReportOptions {
+        latex: false,
+        lead: Some(summary.to_markdown(exp.description.as_deref())),
+    };
+    you2me_reports::write_report_with(&metrics, &extras, &opts.out, options)?;
     Ok(summary)
 }
 
 /// The ingested data folder of a data set, generated and ingested unless it already is from
 /// the same parameters.
-fn prepare_data(out: &Path, name: &str, spec: &DataSpec, seed: u64) -> Result<PathBuf, RunError> {
+fn prepare_data(
+    out: &Path,
+    name: &str,
+    spec: &DataSpec,
+    seed: u64,
+    images: bool,
+) -> Result<PathBuf, RunError> {
     if let Some(path) = &spec.path {
         return Ok(path.clone());
     }
@@ -116,11 +132,15 @@ fn prepare_data(out: &Path, name: &str, spec: &DataSpec, seed: u64) -> Result<Pa
     };
     let root = out.join("data").join(name);
     let (release, data) = (root.join("release"), root.join("data"));
-    let inputs = serde_json::json!({
+    let mut inputs = serde_json::json!({
         "synth": synth,
         "seed": seed,
         "tool_version": you2me_core::TOOL_VERSION,
     });
+    if images {
+        // only then, so that the inputs of a data set without images stay what they were
+        inputs["images"] = serde_json::Value::Bool(true);
+    }
     if same_inputs(&root, &inputs) && data.join("manifest.json").exists() {
         return Ok(data);
     }
@@ -160,7 +180,7 @@ fn prepare_data(out: &Path, name: &str, spec: &DataSpec, seed: u64) -> Result<Pa
     pb.finish_and_clear();
     let pb = progress_bar(0, "ingest");
     let opts = you2me_ingest::IngestOptions {
-        no_images: true,
+        no_images: !images,
         ..Default::default()
     };
     you2me_ingest::ingest(&release, &data, &opts, &|done, total, seq| {
@@ -192,6 +212,25 @@ fn model_owner<'e>(exp: &'e Experiment, run: &'e RunSpec) -> &'e RunSpec {
         .iter()
         .find(|r| r.method == run.method && r.config == run.config && r.ot_source == "openpose")
         .unwrap_or(run)
+}
+
+/// Whether `run` is trained and scored on data set `set`: every run is on the main set (the
+/// report's), and on another set when a claim compares it there (as its data or its control),
+/// or when it trains the model of a run that is.
+fn needed_on(exp: &Experiment, set: &str, run: &RunSpec) -> bool {
+    let compared = |r: &RunSpec| {
+        exp.claims.iter().any(|c| {
+            let on = c.data.as_deref().unwrap_or(exp.main_data()) == set
+                || c.control.as_deref() == Some(set);
+            on && (c.a == r.name || c.b == r.name)
+        })
+    };
+    set == exp.main_data()
+        || compared(run)
+        || exp
+            .runs
+            .iter()
+            .any(|r| compared(r) && std::ptr::eq(model_owner(exp, r), run))
 }
 
 fn config_json(run: &RunSpec) -> Result<Option<serde_json::Value>, RunError> {
@@ -318,4 +357,57 @@ fn write_inputs(dir: &Path, inputs: &serde_json::Value) -> Result<(), RunError> 
         &dir.join(INPUTS_FILE),
         inputs,
     )?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FILE: &str = r#"
+name = "t"
+[data.main]
+synth = {}
+[data.control]
+synth = { coupling = 0.0 }
+[[run]]
+name = "stand"
+method = "stand"
+[[run]]
+name = "ours"
+method = "ours"
+[[run]]
+name = "ours-zero"
+method = "ours"
+ot_source = "zero"
+[[run]]
+name = "graph"
+method = "motiongraph"
+[[claim]]
+name = "zero o_t, interaction"
+a = "stand"
+b = "ours-zero"
+capture = "kinect"
+part = "all"
+expected = "a<b"
+control = "control"
+"#;
+
+    #[test]
+    fn a_run_is_trained_on_a_second_set_only_when_a_claim_needs_it_there() {
+        let exp: Experiment = toml::from_str(FILE).unwrap();
+        let run = |n: &str| exp.runs.iter().find(|r| r.name == n).unwrap();
+        for r in &exp.runs {
+            assert!(needed_on(&exp, "main", r), "{} on the report's set", r.name);
+        }
+        assert!(needed_on(&exp, "control", run("stand")));
+        assert!(
+            needed_on(&exp, "control", run("ours-zero")),
+            "compared there"
+        );
+        assert!(
+            needed_on(&exp, "control", run("ours")),
+            "trains ours-zero's model"
+        );
+        assert!(!needed_on(&exp, "control", run("graph")));
+    }
 }
