@@ -148,6 +148,20 @@ fn posture_mix(activity: Activity) -> &'static [(Posture, f64, f64, f64)] {
     }
 }
 
+/// One entry of a (value, weight, min s, max s) mix, drawn with probability proportional to
+/// its weight.
+fn pick_weighted<R: Rng, V: Copy>(rng: &mut R, mix: &[(V, f64, f64, f64)]) -> (V, f64, f64, f64) {
+    let total: f64 = mix.iter().map(|m| m.1).sum();
+    let mut x = rng.random_range(0.0..total);
+    for m in mix {
+        if x < m.1 {
+            return *m;
+        }
+        x -= m.1;
+    }
+    mix[0]
+}
+
 fn posture_schedule<R: Rng>(
     rng: &mut R,
     activity: Activity,
@@ -155,21 +169,12 @@ fn posture_schedule<R: Rng>(
     t1: f64,
 ) -> (Steps<4>, Vec<(f64, Posture)>) {
     let mix = posture_mix(activity);
-    let total: f64 = mix.iter().map(|m| m.1).sum();
     let mut starts = Vec::new();
     let mut values = Vec::new();
     let mut labels = Vec::new();
     let mut t = t0;
     while t < t1 {
-        let mut x = rng.random_range(0.0..total);
-        let mut pick = mix[0];
-        for m in mix {
-            if x < m.1 {
-                pick = *m;
-                break;
-            }
-            x -= m.1;
-        }
+        let pick = pick_weighted(rng, mix);
         starts.push(t);
         values.push(pick.0.params());
         labels.push((t, pick.0));
@@ -243,19 +248,10 @@ fn idle_mix(activity: Activity) -> &'static [([f64; 2], f64, f64, f64)] {
 
 fn idle_schedule<R: Rng>(rng: &mut R, activity: Activity, t0: f64, t1: f64) -> Steps<2> {
     let mix = idle_mix(activity);
-    let total: f64 = mix.iter().map(|m| m.1).sum();
     let (mut starts, mut values) = (Vec::new(), Vec::new());
     let mut t = t0;
     while t < t1 {
-        let mut x = rng.random_range(0.0..total);
-        let mut pick = mix[0];
-        for m in mix {
-            if x < m.1 {
-                pick = *m;
-                break;
-            }
-            x -= m.1;
-        }
+        let pick = pick_weighted(rng, mix);
         starts.push(t);
         values.push(pick.0);
         t += rng.random_range(pick.2..pick.3);
