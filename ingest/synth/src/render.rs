@@ -107,8 +107,8 @@ impl Room {
                 let c = filtered_checker(x, z, fp / self.tile);
                 let mut col = mix(self.floor[0], self.floor[1], c);
                 let n = fbm(p.x * 1.7, p.z * 1.7, self.seed, fp * 1.7);
-                let fine = 0.5
-                    + (vnoise(p.x * 9.0, p.z * 9.0, self.seed ^ 0x55) - 0.5) * fade(fp, 1.0 / 9.0);
+                let fine =
+                    faded_vnoise(p.x * 9.0, p.z * 9.0, self.seed ^ 0x55, fade(fp, 1.0 / 9.0));
                 let g = 0.8 + 0.3 * n + 0.15 * (fine - 0.5);
                 for v in col.iter_mut() {
                     *v *= g;
@@ -143,7 +143,7 @@ impl Room {
                     1 => {
                         // bricks
                         let bh = 0.12;
-                        let row = (v / bh).floor();
+                        let row = floor(v / bh);
                         let off = if (row as i64).rem_euclid(2) == 0 {
                             0.0
                         } else {
@@ -180,10 +180,10 @@ impl Room {
                 };
                 for po in &self.posters {
                     if po.wall == wall && u >= po.u0 && u <= po.u1 && v >= po.v0 && v <= po.v1 {
-                        let n = vnoise(u * 6.0, v * 6.0, s ^ 0x77);
+                        let n = faded_vnoise(u * 6.0, v * 6.0, s ^ 0x77, fade(fp, 1.0 / 6.0));
                         col = po.col;
                         for c in col.iter_mut() {
-                            *c *= 0.85 + 0.3 * lerp_f(0.5, n, fade(fp, 1.0 / 6.0));
+                            *c *= 0.85 + 0.3 * n;
                         }
                     }
                 }
@@ -232,9 +232,57 @@ fn hash01(x: i32, y: i32, s: u32) -> f64 {
     hash(x, y, s) as f64 / u32::MAX as f64
 }
 
+// Rendering is the synth's hot loop. On the x86-64 baseline `f64::floor` and `f64::round` are
+// calls into libm; these inline versions give the same results for the finite values the
+// renderer computes (up to the sign of a zero, which no pixel can see), so every frame stays
+// byte-identical.
+
+/// `x.floor()` for finite `x` of magnitude below 2^62 (a zero result may be +0.0 where std's is
+/// -0.0).
+#[inline]
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// `x.rem_euclid(1.0)` for finite `x` of magnitude below 2^62: both round the same exact value
+/// (up to the sign of a zero).
+#[inline]
+fn fract_euclid(x: f64) -> f64 {
+    x - floor(x)
+}
+
+/// `x.round().clamp(0.0, 255.0) as u8` for finite `x`: round half away from zero, exactly
+/// (`c - trunc(c)` has no rounding error).
+#[inline]
+fn round_to_u8(x: f64) -> u8 {
+    let c = x.clamp(0.0, 255.0);
+    let t = c as u8;
+    if c - t as f64 >= 0.5 {
+        t + 1
+    } else {
+        t
+    }
+}
+
+/// `lerp_f(0.5, vnoise(x, y, s), w)`: where the pattern has faded out (`w == 0`) the noise is
+/// not evaluated, the result being 0.5 exactly either way.
+#[inline]
+fn faded_vnoise(x: f64, y: f64, s: u32, w: f64) -> f64 {
+    if w == 0.0 {
+        0.5
+    } else {
+        lerp_f(0.5, vnoise(x, y, s), w)
+    }
+}
+
 /// Value noise in [0, 1], smooth (quintic interpolation).
 fn vnoise(x: f64, y: f64, s: u32) -> f64 {
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (floor(x), floor(y));
     let (xi, yi) = (xf as i32, yf as i32);
     let (fx, fy) = (x - xf, y - yf);
     let q = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
@@ -254,7 +302,7 @@ fn fbm(x: f64, y: f64, s: u32, fp: f64) -> f64 {
     let mut norm = 0.0;
     for o in 0..3 {
         let w = fade(fp * f, 1.0);
-        sum += amp * lerp_f(0.5, vnoise(x * f, y * f, s.wrapping_add(o * 1013)), w);
+        sum += amp * faded_vnoise(x * f, y * f, s.wrapping_add(o * 1013), w);
         norm += amp;
         amp *= 0.5;
         f *= 2.0;
@@ -267,7 +315,7 @@ fn fbm(x: f64, y: f64, s: u32, fp: f64) -> f64 {
 fn filtered_checker(x: f64, z: f64, w: f64) -> f64 {
     let w = w.max(1e-4);
     let tri = |p: f64| {
-        let f = |q: f64| (q / 2.0 - (q / 2.0).floor() - 0.5).abs();
+        let f = |q: f64| (q / 2.0 - floor(q / 2.0) - 0.5).abs();
         2.0 * (f(p - 0.5 * w) - f(p + 0.5 * w)) / w
     };
     // tri() is the filtered integral of a +-1 square wave, in [-1, 1]
@@ -277,7 +325,7 @@ fn filtered_checker(x: f64, z: f64, w: f64) -> f64 {
 
 /// Coverage in [0, 1] of lines of width `width` every `period`, seen with footprint `fp`.
 fn filtered_lines(x: f64, period: f64, width: f64, fp: f64) -> f64 {
-    let d = ((x / period + 0.5).rem_euclid(1.0) - 0.5).abs() * period;
+    let d = (fract_euclid(x / period + 0.5) - 0.5).abs() * period;
     let fpw = fp.max(1e-4);
     let c = ((width / 2.0 - d) / fpw + 0.5).clamp(0.0, 1.0);
     let mean = width / period;
@@ -349,7 +397,7 @@ pub fn render_room(room: &Room, cam: &CameraPose, intr: &Intrinsics, frame: u32)
                 (hash(u as i32, v as i32, frame.wrapping_mul(2_654_435_761)) % 7) as f64 - 3.0;
             for c in 0..3 {
                 let val = col[c] * light * face_gain + noise;
-                row[3 * u + c] = val.round().clamp(0.0, 255.0) as u8;
+                row[3 * u + c] = round_to_u8(val);
             }
         }
     });
@@ -643,6 +691,38 @@ pub fn encode_jpeg(img: &Mat) -> opencv::Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inline helpers must give std's results, or every frame would change.
+    #[test]
+    fn inline_math_gives_the_std_results() {
+        let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(3);
+        let mut values: Vec<f64> = vec![0.0, -0.0, 0.5, -0.5, 1.5, 2.5, -1.0, 254.5, 255.5, 1e-300];
+        values.push(0.5 - f64::EPSILON / 4.0);
+        values.push(-(0.5 - f64::EPSILON / 4.0));
+        for _ in 0..200_000 {
+            let scale = 10f64.powi(rng.random_range(-3..4));
+            values.push(rng.random_range(-1.0..1.0) * scale);
+        }
+        for &x in &values {
+            // equal as numbers: a zero may come out +0.0 where std gives -0.0, which the
+            // renderer only ever adds to or subtracts from
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(fract_euclid(x), x.rem_euclid(1.0), "{x}");
+            assert_eq!(round_to_u8(x), x.round().clamp(0.0, 255.0) as u8, "{x}");
+            assert_eq!(
+                round_to_u8(x * 100.0),
+                (x * 100.0).round().clamp(0.0, 255.0) as u8
+            );
+        }
+        assert_eq!(
+            round_to_u8(f64::NAN),
+            f64::NAN.round().clamp(0.0, 255.0) as u8
+        );
+        for w in [0.0, 0.3, 1.0] {
+            let (x, y) = (1.3, -2.7);
+            assert_eq!(faded_vnoise(x, y, 9, w), lerp_f(0.5, vnoise(x, y, 9), w));
+        }
+    }
 
     #[test]
     fn filters_fade_to_the_mean() {
