@@ -95,6 +95,23 @@ pub struct Config {
     /// x_t: a cheap stand-in for scheduled sampling.
     #[serde(default)]
     pub prev_noise: f64,
+    /// Whether the previous frame's pose is fed back as z_t (the paper: the true previous
+    /// cluster in training, the network's own previous output at test time). `false`: z_t is
+    /// the average training pose's cluster (coordinates) at every frame, in training and at
+    /// test time, a constant the network cannot read anything from, so it reads m_t, o_t and
+    /// x_t only. This is what the released training code does (it drops the pose embedding);
+    /// not the paper's text, so a named variant. Written only when `false`.
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub pose_feedback: bool,
+}
+
+/// Serde helpers of flags that default to `true` and are written only when `false`.
+pub(crate) fn yes() -> bool {
+    true
+}
+
+pub(crate) fn is_yes(v: &bool) -> bool {
+    *v
 }
 
 impl Config {
@@ -122,6 +139,7 @@ impl Config {
             bn_eps: 1e-5,
             ot_input: OtInput::Openpose,
             prev_noise: 0.0,
+            pose_feedback: true,
         }
     }
 
@@ -256,6 +274,13 @@ impl Config {
                 format!("`prev_noise` must be in [0, 1], got {}", self.prev_noise),
             ));
         }
+        if self.prev_noise > 0.0 && !self.pose_feedback {
+            return Err(ModelError::config(
+                method,
+                "`prev_noise` perturbs the fed-back pose, which `\"pose_feedback\": false` removes; \
+                 set one of them",
+            ));
+        }
         if !(self.clip_grad_norm.is_finite() && self.clip_grad_norm >= 0.0) {
             return Err(ModelError::config(
                 method,
@@ -344,6 +369,28 @@ mod tests {
             serde_json::from_value::<Config>(old).unwrap().prev_noise,
             0.0
         );
+        // pose feedback: on by default and then not written (configs and model cards of the
+        // paper's model stay as they were); off is written, and excludes prev_noise
+        let paper = serde_json::to_value(Config::small()).unwrap();
+        assert!(paper.get("pose_feedback").is_none());
+        assert!(
+            serde_json::from_value::<Config>(paper)
+                .unwrap()
+                .pose_feedback
+        );
+        let off =
+            Config::from_json("ours", Some(&serde_json::json!({"pose_feedback": false}))).unwrap();
+        assert!(!off.pose_feedback);
+        assert_eq!(
+            serde_json::to_value(&off).unwrap()["pose_feedback"],
+            serde_json::json!(false)
+        );
+        assert_ne!(off.resume_key(), Config::paper().resume_key());
+        assert!(Config::from_json(
+            "ours",
+            Some(&serde_json::json!({"pose_feedback": false, "prev_noise": 0.3}))
+        )
+        .is_err());
         // epochs do not change the resume key; anything else does
         let a = Config {
             epochs: 1,

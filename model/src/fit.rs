@@ -473,11 +473,15 @@ pub(crate) fn train_capture(
                         name: &s.meta.sequence,
                         inputs: &inputs[i],
                         labels: train::Labels::Clusters {
-                            prev: train::teacher_forced_clusters(
-                                &labels[i],
-                                &valid[i],
-                                cb.init as u32,
-                            ),
+                            prev: if cfg.pose_feedback {
+                                train::teacher_forced_clusters(
+                                    &labels[i],
+                                    &valid[i],
+                                    cb.init as u32,
+                                )
+                            } else {
+                                vec![cb.init as u32; labels[i].len()]
+                            },
                             target: labels[i].clone(),
                         },
                         valid: &valid[i],
@@ -510,7 +514,11 @@ pub(crate) fn train_capture(
                         name: &s.meta.sequence,
                         inputs: &inputs[i],
                         labels: train::Labels::Coords {
-                            prev: train::teacher_forced_coords(&target, &valid[i], &init),
+                            prev: if cfg.pose_feedback {
+                                train::teacher_forced_coords(&target, &valid[i], &init)
+                            } else {
+                                init.repeat(valid[i].len())
+                            },
                             target,
                             dim,
                         },
@@ -583,6 +591,7 @@ pub(crate) fn train_capture(
             file: format!("{name}.safetensors"),
             codebook: *codebook,
             init_coords: init_coords.clone(),
+            pose_feedback: cfg.pose_feedback,
         });
         trained.push((name, net));
     }
@@ -639,7 +648,7 @@ pub(crate) fn train_capture(
     });
     let nets = trained
         .iter()
-        .map(|(_, net)| InferNet::new(net))
+        .map(|(_, net)| InferNet::new(net).map(|n| n.with_pose_feedback(cfg.pose_feedback)))
         .collect::<Result<Vec<_>, _>>()?;
     Ok((
         params,

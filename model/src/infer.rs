@@ -123,6 +123,9 @@ pub struct InferNet {
     wout: Weights,
     bout: Vec<f32>,
     half: bool,
+    /// Whether each frame's output becomes the next frame's previous-pose input
+    /// ([`crate::Config::pose_feedback`]); if not, that input stays the initial one.
+    pose_feedback: bool,
 }
 
 fn vec_of(t: &Tensor, what: &str) -> Result<Vec<f32>, ModelError> {
@@ -209,7 +212,14 @@ impl InferNet {
             wout: Weights::new(vec_of(&p("out.w")?, ctx)?, half),
             bout: vec_of(&p("out.b")?, ctx)?,
             half,
+            pose_feedback: true,
         })
+    }
+
+    /// The same network, its outputs fed back as the next previous-pose input or not.
+    pub fn with_pose_feedback(mut self, pose_feedback: bool) -> InferNet {
+        self.pose_feedback = pose_feedback;
+        self
     }
 
     /// The first layer's input projection (without the previous-pose term) of every frame,
@@ -348,7 +358,7 @@ impl InferNet {
     }
 
     /// Decode `n` frames: greedy argmax fed back (classification) or the predicted
-    /// coordinates fed back (regression). With `forced`, the previous-frame input of frame t
+    /// coordinates fed back (regression), unless the network has no pose feedback. With `forced`, the previous-frame input of frame t
     /// is `forced[t]` instead (teacher forcing, used to check this path against the training
     /// forward), and every frame's raw outputs are returned as well.
     pub fn decode(
@@ -444,11 +454,15 @@ impl InferNet {
                         }
                     }
                     clusters.push(best as u32);
-                    *prev_cluster = best;
+                    if self.pose_feedback {
+                        *prev_cluster = best;
+                    }
                 }
                 Head::Regress { .. } => {
                     coords.extend_from_slice(&out);
-                    prev_coords.copy_from_slice(&out);
+                    if self.pose_feedback {
+                        prev_coords.copy_from_slice(&out);
+                    }
                 }
             }
         }

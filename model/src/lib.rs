@@ -214,6 +214,12 @@ struct NetMeta {
     codebook: Option<usize>,
     /// Previous-frame coordinates at t = 0 (regression: the average training pose).
     init_coords: Option<Vec<f32>>,
+    /// [`Config::pose_feedback`]; written only when `false`, so older parts read as `true`.
+    #[serde(
+        default = "crate::config::yes",
+        skip_serializing_if = "crate::config::is_yes"
+    )]
+    pose_feedback: bool,
 }
 
 /// `<capture>/part.json`.

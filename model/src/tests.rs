@@ -166,6 +166,47 @@ fn incremental_step_matches_the_training_forward() {
     }
 }
 
+/// Without pose feedback the previous-pose input stays the initial one at every frame: free
+/// decoding equals decoding forced with the initial cluster (coordinates) throughout, and
+/// differs from decoding with feedback.
+#[test]
+fn without_pose_feedback_the_previous_pose_input_stays_constant() {
+    let seq = sequence(&SynthOptions::new("nofeedback", 60, 4));
+    let n = seq.frames();
+    for head in [Head::Classify { k: 6 }, Head::Regress { dim: 75 }] {
+        let spec = spec_for(&seq, 0);
+        let rows = openpose_rows(&seq).unwrap();
+        let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
+        let shape = NetShape {
+            static_dim: spec.static_dim(),
+            scene_dim: 0,
+            embed: 6,
+            hidden: 9,
+            head,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+        let with = InferNet::new(&net).unwrap();
+        let without = InferNet::new(&net).unwrap().with_pose_feedback(false);
+        let pre = with.precompute(&inputs).unwrap();
+        let (init, constant) = match head {
+            Head::Classify { .. } => (Init::Cluster(3), Decoded::Clusters(vec![3; n])),
+            Head::Regress { dim } => (
+                Init::Coords(vec![0.25; dim]),
+                Decoded::Coords(vec![0.25; n * dim]),
+            ),
+        };
+        let (free, _) = without.decode(&pre, n, &init, None);
+        let (forced, _) = with.decode(&pre, n, &init, Some(&constant));
+        assert_eq!(free, forced, "{head:?}");
+        let (fed_back, _) = with.decode(&pre, n, &init, None);
+        assert_ne!(
+            free, fed_back,
+            "{head:?}: feeding back changed nothing, the test cannot tell"
+        );
+    }
+}
+
 /// Not a check: prints where a small-preset training step spends its time
 /// (`cargo test --release -p you2me-model step_profile -- --ignored --nocapture`).
 #[test]

@@ -7,7 +7,8 @@
 //!   coordinates) of frame t-1, also at the first frame of a window that starts mid-sequence;
 //!   at the first frame of a sequence it is the average training pose's. With `prev_noise`
 //!   p > 0, each frame's previous-frame input is, with probability p, the label of a random
-//!   valid frame of the same sequence instead (its own ChaCha stream per epoch).
+//!   valid frame of the same sequence instead (its own ChaCha stream per epoch). Without
+//!   `pose_feedback` it is the average training pose's at every frame.
 //! * Frames whose ground truth is not finite, and the padding of windows shorter than the
 //!   longest in the batch, are masked out of the loss.
 //! * Adam (bias-corrected), learning rate `lr` for the first half of the epochs and `lr_late`
