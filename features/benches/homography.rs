@@ -4,6 +4,10 @@
 //!     reduced DCT size only (both with rayon over frames).
 //! (b) the same frames as a 1080p H.264 video: `stacks_from_video` vs a VideoCapture read loop.
 //!
+//! Each comparison runs the floor and the features interleaved, A B A B, over
+//! `YOU2ME_BENCH_PAIRS` pairs (default 5), and prints the median ratio, its range and the
+//! hypervisor's steal during the runs.
+//!
 //! `cargo bench -p you2me-features --bench homography`
 
 use opencv::core::{self, Mat, Rect, Scalar, Size, Vector};
@@ -11,13 +15,13 @@ use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc, videoio};
 use rayon::prelude::*;
 use std::time::Instant;
+use you2me_core::bench::{interleaved, Steal};
 use you2me_features::homography::decode_reduced_grey;
 use you2me_features::{stacks_from_jpegs, stacks_from_video, HomographyOptions};
 
 const W: i32 = 1920;
 const H: i32 = 1080;
 const N: usize = 60;
-const REPS: usize = 5;
 /// Standard deviation of the per-frame noise of the video frames (grey levels).
 const NOISE_SIGMA: f64 = 16.0;
 
@@ -50,14 +54,47 @@ fn frames(tex: &Mat) -> opencv::Result<Vec<Mat>> {
         .collect()
 }
 
-fn best_of<F: FnMut()>(mut f: F) -> f64 {
-    let mut best = f64::INFINITY;
-    for _ in 0..REPS {
-        let t = Instant::now();
-        f();
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    best
+fn seconds<F: FnMut()>(mut f: F) -> f64 {
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64()
+}
+
+fn pairs() -> usize {
+    std::env::var("YOU2ME_BENCH_PAIRS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5)
+}
+
+/// `floor / features` over interleaved pairs, printed with the frame rates of the median pair.
+fn compare(label: &str, mut floor: impl FnMut(), mut features: impl FnMut()) {
+    let pairs = pairs();
+    let steal = Steal::start();
+    let (mut f_times, mut s_times) = (Vec::new(), Vec::new());
+    let (ratio, lo, hi) = interleaved::<()>(
+        pairs,
+        || {
+            let t = seconds(&mut floor);
+            f_times.push(t);
+            Ok(t)
+        },
+        || {
+            let t = seconds(&mut features);
+            s_times.push(t);
+            Ok(t)
+        },
+    )
+    .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+    let fps = |v: Vec<f64>| N as f64 / you2me_core::bench::median_spread(v).0;
+    let steal = steal
+        .share()
+        .map_or("n/a".to_string(), |s| format!("{:.0} %", 100.0 * s));
+    println!(
+        "{label}: decode-only {:.1} fps, features {:.1} fps (medians); ratio {ratio:.2} median, {lo:.2}-{hi:.2} over {pairs} interleaved pairs; steal {steal}",
+        fps(f_times),
+        fps(s_times),
+    );
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -124,23 +161,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         you2me_features::grey100_from_jpeg(&jpegs[0]).expect("decode");
     });
     let kb = jpegs.iter().map(|j| j.len()).sum::<usize>() as f64 / N as f64 / 1024.0;
-    let floor = best_of(|| {
-        let _: Vec<Mat> = jpegs
-            .par_iter()
-            .map(|j| decode_reduced_grey(j).expect("decode"))
-            .collect();
-    });
-    let feat = best_of(|| {
-        let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
-        assert_eq!(s.len(), N);
-    });
+    compare(
+        &format!("(a) JPEG 1920x1080 ({kb:.0} KiB/frame), {N} frames, reduced-DCT floor"),
+        || {
+            let _: Vec<Mat> = jpegs
+                .par_iter()
+                .map(|j| decode_reduced_grey(j).expect("decode"))
+                .collect();
+        },
+        || {
+            let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
+            assert_eq!(s.len(), N);
+        },
+    );
     let s = stacks_from_jpegs(&jpegs, &opts)?;
     let tx: f64 = s[1..].iter().map(|v| v[132]).sum::<f64>() / (N - 1) as f64;
     println!(
-        "(a) JPEG 1920x1080 ({kb:.0} KiB/frame), {N} frames: decode-only (reduced DCT) {:.1} fps, features {:.1} fps, ratio {:.2}; mean H13 {tx:.3} (expect about +{:.3}: content moves left, mirrored)",
-        N as f64 / floor,
-        N as f64 / feat,
-        floor / feat,
+        "    mean H13 {tx:.3} (expect about +{:.3}: content moves left, mirrored)",
         2.0 * 100.0 / W as f64
     );
 
@@ -179,29 +216,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "    video bitrate {:.0} Mbit/s at 30 fps",
         mb * 8.0 * 30.0 / N as f64
     );
-    let floor = best_of(|| {
-        let mut cap =
-            videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG)
-                .expect("open");
-        let mut n = 0;
-        loop {
-            let mut f = Mat::default();
-            if !cap.read(&mut f).expect("read") || f.empty() {
-                break;
+    compare(
+        &format!("(b) H.264 1920x1080 ({mb:.1} MB, {N} frames), VideoCapture read floor"),
+        || {
+            let mut cap =
+                videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG)
+                    .expect("open");
+            let mut n = 0;
+            loop {
+                let mut f = Mat::default();
+                if !cap.read(&mut f).expect("read") || f.empty() {
+                    break;
+                }
+                n += 1;
             }
-            n += 1;
-        }
-        assert_eq!(n, N);
-    });
-    let feat = best_of(|| {
-        let s = stacks_from_video(&path, &opts).expect("features");
-        assert_eq!(s.len(), N);
-    });
-    println!(
-        "(b) H.264 1920x1080 ({mb:.1} MB, {N} frames): decode-only {:.1} fps, features {:.1} fps, ratio {:.2}",
-        N as f64 / floor,
-        N as f64 / feat,
-        floor / feat
+            assert_eq!(n, N);
+        },
+        || {
+            let s = stacks_from_video(&path, &opts).expect("features");
+            assert_eq!(s.len(), N);
+        },
     );
     Ok(())
 }
