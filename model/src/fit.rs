@@ -473,15 +473,12 @@ pub(crate) fn train_capture(
                         name: &s.meta.sequence,
                         inputs: &inputs[i],
                         labels: train::Labels::Clusters {
-                            prev: if cfg.pose_feedback {
-                                train::teacher_forced_clusters(
-                                    &labels[i],
-                                    &valid[i],
-                                    cb.init as u32,
-                                )
-                            } else {
-                                vec![cb.init as u32; labels[i].len()]
-                            },
+                            prev: train::prev_clusters(
+                                &labels[i],
+                                &valid[i],
+                                cb.init as u32,
+                                cfg.pose_feedback,
+                            ),
                             target: labels[i].clone(),
                         },
                         valid: &valid[i],
@@ -514,11 +511,7 @@ pub(crate) fn train_capture(
                         name: &s.meta.sequence,
                         inputs: &inputs[i],
                         labels: train::Labels::Coords {
-                            prev: if cfg.pose_feedback {
-                                train::teacher_forced_coords(&target, &valid[i], &init)
-                            } else {
-                                init.repeat(valid[i].len())
-                            },
+                            prev: train::prev_coords(&target, &valid[i], &init, cfg.pose_feedback),
                             target,
                             dim,
                         },

@@ -358,9 +358,10 @@ impl InferNet {
     }
 
     /// Decode `n` frames: greedy argmax fed back (classification) or the predicted
-    /// coordinates fed back (regression), unless the network has no pose feedback. With `forced`, the previous-frame input of frame t
-    /// is `forced[t]` instead (teacher forcing, used to check this path against the training
-    /// forward), and every frame's raw outputs are returned as well.
+    /// coordinates fed back (regression), unless the network has no pose feedback. With
+    /// `forced`, the previous-frame input of frame t is `forced[t]` instead (teacher forcing,
+    /// used to check this path against the training forward), and every frame's raw outputs
+    /// are returned as well.
     pub fn decode(
         &self,
         pre: &[f32],

@@ -173,10 +173,10 @@ fn incremental_step_matches_the_training_forward() {
 fn without_pose_feedback_the_previous_pose_input_stays_constant() {
     let seq = sequence(&SynthOptions::new("nofeedback", 60, 4));
     let n = seq.frames();
+    let spec = spec_for(&seq, 0);
+    let rows = openpose_rows(&seq).unwrap();
+    let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
     for head in [Head::Classify { k: 6 }, Head::Regress { dim: 75 }] {
-        let spec = spec_for(&seq, 0);
-        let rows = openpose_rows(&seq).unwrap();
-        let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
         let shape = NetShape {
             static_dim: spec.static_dim(),
             scene_dim: 0,

@@ -91,26 +91,29 @@ pub struct Report {
     pub seconds_this_run: f64,
 }
 
-/// Build the teacher-forced previous-frame labels from per-frame targets.
-pub fn teacher_forced_clusters(target: &[u32], valid: &[bool], init: u32) -> Vec<u32> {
+/// The previous-frame cluster inputs of a training sequence: teacher-forced (the last valid
+/// frame's target, `init` before the first) or, without `feedback`
+/// ([`crate::Config::pose_feedback`]), `init` at every frame.
+pub fn prev_clusters(target: &[u32], valid: &[bool], init: u32, feedback: bool) -> Vec<u32> {
     let mut prev = Vec::with_capacity(target.len());
     let mut last = init;
     for (t, &v) in valid.iter().enumerate() {
         prev.push(last);
-        if v {
+        if v && feedback {
             last = target[t];
         }
     }
     prev
 }
 
-pub fn teacher_forced_coords(target: &[f32], valid: &[bool], init: &[f32]) -> Vec<f32> {
+/// [`prev_clusters`] for coordinates (`init.len()` numbers per frame).
+pub fn prev_coords(target: &[f32], valid: &[bool], init: &[f32], feedback: bool) -> Vec<f32> {
     let dim = init.len();
     let mut prev = Vec::with_capacity(target.len());
     let mut last = init.to_vec();
     for (t, &v) in valid.iter().enumerate() {
         prev.extend_from_slice(&last);
-        if v {
+        if v && feedback {
             last.copy_from_slice(&target[t * dim..(t + 1) * dim]);
         }
     }
@@ -521,7 +524,7 @@ mod tests {
         valid: &'a [bool],
         target: Vec<u32>,
     ) -> Job<'a> {
-        let prev = teacher_forced_clusters(&target, valid, 0);
+        let prev = prev_clusters(&target, valid, 0, true);
         Job {
             method: "ours",
             capture: Capture::Kinect,
