@@ -1,7 +1,8 @@
 //! Throughput of the homography features against a decode-only floor.
 //!
 //! (a) 60 JPEG frames at 1920x1080: `stacks_from_jpegs` vs decoding the same frames at the
-//!     reduced DCT size only (both with rayon over frames).
+//!     reduced DCT size only (both with rayon over frames); (a') the same with the sparse
+//!     Lucas-Kanade option instead of the default DIS flow.
 //! (b) the same frames as a 1080p H.264 video: `stacks_from_video` vs a VideoCapture read loop.
 //!
 //! Each comparison runs the floor and the features interleaved, A B A B, over
@@ -112,12 +113,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // per-stage costs, one thread
     let stage = |name: &str, f: &mut dyn FnMut()| {
         let t = Instant::now();
-        for _ in 0..20 {
+        for _ in 0..200 {
             f();
         }
         println!(
             "  stage {name}: {:.2} ms",
-            t.elapsed().as_secs_f64() * 1e3 / 20.0
+            t.elapsed().as_secs_f64() * 1e3 / 200.0
         );
     };
     let grey: Vec<Mat> = imgs
@@ -133,6 +134,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (you2me_features::Flow::Dis, you2me_features::Fit::AllPoints),
         (
             you2me_features::Flow::Farneback,
+            you2me_features::Fit::Robust,
+        ),
+        (
+            you2me_features::Flow::SparseLk,
             you2me_features::Fit::Robust,
         ),
     ] {
@@ -171,6 +176,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         || {
             let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
+            assert_eq!(s.len(), N);
+        },
+    );
+    let lk = HomographyOptions {
+        flow: you2me_features::Flow::SparseLk,
+        ..opts
+    };
+    compare(
+        "(a') the same with Flow::SparseLk (an option; the default is Dis)",
+        || {
+            let _: Vec<Mat> = jpegs
+                .par_iter()
+                .map(|j| decode_reduced_grey(j).expect("decode"))
+                .collect();
+        },
+        || {
+            let s = stacks_from_jpegs(&jpegs, &lk).expect("features");
             assert_eq!(s.len(), N);
         },
     );

@@ -21,7 +21,19 @@ pub enum Flow {
     Dis,
     /// OpenCV Farneback (pyramid scale 0.5, 3 levels, window 15, 3 iterations, poly 5 / 1.2).
     Farneback,
+    /// Pyramidal Lucas-Kanade tracked at the 289 grid points only (OpenCV
+    /// `calcOpticalFlowPyrLK`, 9x9 window, 2 levels). Not the official dense flow, so not the
+    /// default: the grid is all the fit reads, so the flow of the other 9,711 pixels is never
+    /// computed. Points LK loses are left out of the fit.
+    SparseLk,
 }
+
+/// [`Flow::SparseLk`]'s window side: on the synthetic test set 9 is as accurate as 15 at a
+/// third of the cost (the cost is per window pixel, not per iteration).
+const LK_WINDOW: i32 = 9;
+/// [`Flow::SparseLk`]'s pyramid levels above the 100x100 image (one reaches motions of about
+/// twice the window).
+const LK_LEVELS: i32 = 1;
 
 /// How the grid correspondences are fitted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -223,8 +235,67 @@ fn dense_flow(prev: &Mat, next: &Mat, flow: Flow) -> Result<Mat, FeatureError> {
             video::calc_optical_flow_farneback(prev, next, &mut out, 0.5, 3, 15, 3, 5, 1.2, 0)
                 .map_err(FeatureError::cv("Farneback"))?
         }
+        // grid_correspondences tracks the grid itself and never asks for a field
+        Flow::SparseLk => return Err(FeatureError::Input("sparse LK has no dense field".into())),
     }
     Ok(out)
+}
+
+type Points = Vec<[f64; 2]>;
+
+/// The grid points and where the flow takes them, prev -> next (points a sparse flow lost
+/// are left out of both).
+fn grid_correspondences(
+    prev: &Mat,
+    next: &Mat,
+    flow: Flow,
+) -> Result<(Points, Points), FeatureError> {
+    let src = grid_points();
+    if flow == Flow::SparseLk {
+        let pts: Vector<core::Point2f> = src
+            .iter()
+            .map(|p| core::Point2f::new(p[0] as f32, p[1] as f32))
+            .collect();
+        let (mut moved, mut status, mut err) = (
+            Vector::<core::Point2f>::new(),
+            Vector::<u8>::new(),
+            Mat::default(),
+        );
+        let criteria =
+            core::TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 30, 0.01)
+                .map_err(FeatureError::cv("LK criteria"))?;
+        video::calc_optical_flow_pyr_lk(
+            prev,
+            next,
+            &pts,
+            &mut moved,
+            &mut status,
+            &mut err,
+            Size::new(LK_WINDOW, LK_WINDOW),
+            LK_LEVELS,
+            criteria,
+            0,
+            1e-4,
+        )
+        .map_err(FeatureError::cv("LK flow"))?;
+        let (mut s, mut d) = (Vec::with_capacity(src.len()), Vec::with_capacity(src.len()));
+        for ((p, q), ok) in src.iter().zip(moved.iter()).zip(status.iter()) {
+            if ok == 1 && q.x.is_finite() && q.y.is_finite() {
+                s.push(*p);
+                d.push([q.x as f64, q.y as f64]);
+            }
+        }
+        return Ok((s, d));
+    }
+    let field = dense_flow(prev, next, flow)?;
+    let mut dst = Vec::with_capacity(src.len());
+    for p in &src {
+        let v = field
+            .at_2d::<core::Vec2f>(p[1] as i32, p[0] as i32)
+            .map_err(FeatureError::cv("flow access"))?;
+        dst.push([p[0] + v[0] as f64, p[1] + v[1] as f64]);
+    }
+    Ok((src, dst))
 }
 
 fn check_feature_image(m: &Mat, what: &str) -> Result<(), FeatureError> {
@@ -248,15 +319,7 @@ pub fn pairwise_homography(
 ) -> Result<[f64; 9], FeatureError> {
     check_feature_image(prev, "previous")?;
     check_feature_image(next, "next")?;
-    let flow = dense_flow(prev, next, opts.flow)?;
-    let src = grid_points();
-    let mut dst = Vec::with_capacity(src.len());
-    for p in &src {
-        let v = flow
-            .at_2d::<core::Vec2f>(p[1] as i32, p[0] as i32)
-            .map_err(FeatureError::cv("flow access"))?;
-        dst.push([p[0] + v[0] as f64, p[1] + v[1] as f64]);
-    }
+    let (src, dst) = grid_correspondences(prev, next, opts.flow)?;
     let h = match opts.fit {
         Fit::AllPoints => dlt_homography(&src, &dst)?,
         Fit::Robust => robust_fit(&src, &dst)?,
@@ -662,6 +725,7 @@ mod tests {
             (Flow::Dis, Fit::Robust),
             (Flow::Farneback, Fit::Robust),
             (Flow::Dis, Fit::AllPoints),
+            (Flow::SparseLk, Fit::Robust),
         ] {
             let h = pairwise_homography(&a, &b, &HomographyOptions { flow, fit }).unwrap();
             assert!(

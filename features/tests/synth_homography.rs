@@ -32,6 +32,7 @@ fn recovered_homographies_match_the_shipped_ones() {
         (Flow::Dis, Fit::Robust),
         (Flow::Farneback, Fit::Robust),
         (Flow::Dis, Fit::AllPoints),
+        (Flow::SparseLk, Fit::Robust),
     ] {
         let opts = HomographyOptions { flow, fit };
         let (mut errs, mut motion, mut unmirrored, mut stack_errs) =
