@@ -93,6 +93,15 @@ pub struct SynthArgs {
     /// noise) or the exact rotation-only ones.
     #[arg(long, default_value = "extracted", value_parser = ["extracted", "exact"])]
     pub homography: String,
+    /// Standard deviation of the log exposure gain, which drifts over seconds (0 = fixed).
+    #[arg(long, default_value_t = you2me_synth::Imaging::default().exposure_sd)]
+    pub exposure_sd: f64,
+    /// Share of the frame interval the shutter is open: motion blur (0 = none).
+    #[arg(long, default_value_t = you2me_synth::Imaging::default().shutter)]
+    pub shutter: f64,
+    /// Probability per frame that OpenPose exchanges the interactee's left and right.
+    #[arg(long, default_value_t = you2me_synth::DetectorNoise::default().swap_rate)]
+    pub swap_rate: f64,
 }
 
 #[derive(Args, Debug)]

@@ -71,10 +71,15 @@ pub fn synth(a: SynthArgs) -> CmdResult {
         unprocessed: a.unprocessed,
         homography: you2me_synth::HomographySource::parse(&a.homography)
             .ok_or_else(|| Failure::Usage(format!("--homography {}", a.homography)))?,
+        imaging: you2me_synth::Imaging {
+            exposure_sd: a.exposure_sd,
+            shutter: a.shutter,
+        },
         ..Default::default()
     };
     let noise = you2me_synth::DetectorNoise {
         self_occlusion: !a.no_self_occlusion,
+        swap_rate: a.swap_rate,
         ..Default::default()
     };
     let s = run_synth_with_noise(&a.out, &cfg, &noise)?;

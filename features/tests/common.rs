@@ -17,6 +17,7 @@ pub fn generate(out: &Path, frames: usize, unprocessed: bool) -> serde_json::Val
         // These tests measure the extractor against the truth, so the shipped homographies
         // must be the true ones.
         homography: you2me_synth::HomographySource::Exact,
+        imaging: you2me_synth::Imaging::default(),
     };
     you2me_synth::generate(out, &cfg, &|_, _| {}).expect("synth generates");
     let text = std::fs::read_to_string(out.join(you2me_synth::TRUTH_FILE)).expect("synth.json");

@@ -19,6 +19,7 @@
 mod body;
 pub mod calibration;
 pub mod camera;
+mod imaging;
 mod motion;
 mod num;
 mod openpose;
@@ -26,6 +27,12 @@ mod render;
 mod sim;
 mod write;
 
+pub use imaging::Imaging;
+
+/// The generator's revision: bumped whenever one seed and configuration give other files, so
+/// that a cached synthetic data set (`experiment`) is regenerated rather than reused.
+/// 2: the camera's exposure drift and motion blur, OpenPose left/right swaps.
+pub const REVISION: u32 = 2;
 pub use openpose::DetectorNoise;
 
 use serde::Serialize;
@@ -53,6 +60,8 @@ pub struct SynthConfig {
     pub image_size: u32,
     /// Where the release's homography files come from.
     pub homography: HomographySource,
+    /// The chest camera's exposure drift and motion blur.
+    pub imaging: Imaging,
 }
 
 /// Where the synthetic release's homography files come from.
@@ -93,6 +102,7 @@ impl Default for SynthConfig {
             unprocessed: false,
             image_size: 227,
             homography: HomographySource::Extracted,
+            imaging: Imaging::default(),
         }
     }
 }
@@ -243,6 +253,9 @@ fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
     if cfg.sequences_per_activity > 1000 {
         return bad("sequences_per_activity must be at most 1000");
     }
+    if !cfg.imaging.is_valid() {
+        return bad("imaging: exposure_sd and shutter must be within 0..=1");
+    }
     Ok(())
 }
 
@@ -292,6 +305,7 @@ struct CameraTruth {
 struct Truth<'a> {
     generator: &'static str,
     version: &'static str,
+    revision: u32,
     seed: u64,
     config: &'a SynthConfig,
     detector_noise: &'a DetectorNoise,
@@ -317,7 +331,12 @@ pub fn generate_with_noise(
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<SynthSummary, SynthError> {
     validate(out, cfg)?;
-    let rates = [noise.miss_rate, noise.drop_rate, noise.spurious_rate];
+    let rates = [
+        noise.miss_rate,
+        noise.drop_rate,
+        noise.spurious_rate,
+        noise.swap_rate,
+    ];
     let rates_ok = rates
         .iter()
         .all(|r| r.is_finite() && (0.0..=1.0).contains(r));
@@ -340,7 +359,7 @@ pub fn generate_with_noise(
         .par_iter()
         .map(|spec| {
             let sim = Simulation::new(spec, cfg.frames, cfg.coupling, cfg.image_size, noise);
-            write::write_sequence(out, &sim, cfg.homography, &prog)
+            write::write_sequence(out, &sim, cfg.homography, &cfg.imaging, &prog)
         })
         .collect::<Result<_, _>>()?;
     if cfg.unprocessed {
@@ -357,6 +376,7 @@ pub fn generate_with_noise(
     let truth = Truth {
         generator: "you2me-synth",
         version: env!("CARGO_PKG_VERSION"),
+        revision: REVISION,
         seed: cfg.seed,
         config: cfg,
         detector_noise: noise,

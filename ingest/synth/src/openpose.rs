@@ -20,6 +20,11 @@ pub struct DetectorNoise {
     pub spurious_rate: f64,
     /// Standard deviation of the keypoint position noise, pixels.
     pub pixel_sigma: f64,
+    /// Probability that a detection has the interactee's left and right exchanged (every
+    /// BODY_25 pair at once), drawn per frame as OpenPose decides per frame. (The generator's
+    /// interactee always faces the wearer, where such swaps are rare; from behind they
+    /// would be near a coin toss.)
+    pub swap_rate: f64,
     /// Whether the wearer's own arms and legs hide the interactee's keypoints behind them (as
     /// they hide them from a real detector). The hidden keypoints tell where the wearer's
     /// hands are even when the two people move independently, so `false` is the control
@@ -34,6 +39,7 @@ impl Default for DetectorNoise {
             drop_rate: 0.03,
             spurious_rate: 0.02,
             pixel_sigma: 2.0,
+            swap_rate: 0.03,
             self_occlusion: true,
         }
     }
@@ -56,7 +62,25 @@ pub struct Detection {
     pub missed: usize,
     pub dropped: bool,
     pub spurious: bool,
+    /// The interactee's left and right were exchanged.
+    pub swapped: bool,
 }
+
+/// BODY_25's (right, left) pairs: shoulder, elbow, wrist, hip, knee, ankle, eye, ear, big
+/// toe, small toe, heel.
+const LEFT_RIGHT: [(usize, usize); 11] = [
+    (2, 5),
+    (3, 6),
+    (4, 7),
+    (9, 12),
+    (10, 13),
+    (11, 14),
+    (15, 16),
+    (17, 18),
+    (22, 19),
+    (23, 20),
+    (24, 21),
+];
 
 /// Detect the interactee `body` in the frame of `cam`; `occluders` (the wearer's own limbs)
 /// hide the keypoints behind them unless `noise.self_occlusion` is off.
@@ -94,6 +118,7 @@ pub fn detect<R: Rng>(
     // Draw every random number unconditionally, so the stream does not depend on branches.
     let drop_draw: f64 = rng.random_range(0.0..1.0);
     let spur_draw: f64 = rng.random_range(0.0..1.0);
+    let swap_draw: f64 = rng.random_range(0.0..1.0);
     let px = Normal::new(0.0, noise.pixel_sigma.max(1e-9)).expect("sigma > 0");
     let conf = Normal::new(0.75, 0.12).expect("constant parameters");
     let mut kp = vec![0.0; 75];
@@ -111,6 +136,14 @@ pub fn detect<R: Rng>(
             kp[3 * j] = x;
             kp[3 * j + 1] = y;
             kp[3 * j + 2] = c.clamp(0.05, 0.98);
+        }
+    }
+    if swap_draw < noise.swap_rate {
+        det.swapped = true;
+        for (r, l) in LEFT_RIGHT {
+            for k in 0..3 {
+                kp.swap(3 * r + k, 3 * l + k);
+            }
         }
     }
     if visible >= MIN_VISIBLE {

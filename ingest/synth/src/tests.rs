@@ -213,6 +213,39 @@ fn openpose_rates_match_the_noise_model() {
     assert!(seen > 0.6 && seen < 0.999, "in view {seen}");
 }
 
+#[test]
+fn openpose_swaps_left_and_right_at_the_modelled_rate() {
+    let noise = DetectorNoise::default();
+    let (mut detected, mut swapped) = (0u32, 0u32);
+    // of the frames with both shoulders found, how often the right shoulder is on the
+    // image's left: [unswapped, swapped] x [frames, on the left]
+    let mut sides = [[0u32; 2]; 2];
+    for (i, act) in Activity::ALL.into_iter().enumerate() {
+        let sim = Simulation::new(&spec(act, 60 + i as u64), 900, 1.0, 227, &noise);
+        for d in sim.frames.iter().map(|f| &f.det) {
+            let Some(k) = d.interactee else { continue };
+            detected += 1;
+            swapped += u32::from(d.swapped);
+            let kp = &d.people[k];
+            if kp[3 * 2 + 2] > 0.0 && kp[3 * 5 + 2] > 0.0 {
+                let s = &mut sides[usize::from(d.swapped)];
+                s[0] += 1;
+                s[1] += u32::from(kp[3 * 2] < kp[3 * 5]);
+            }
+        }
+    }
+    let rate = swapped as f64 / detected as f64;
+    assert!(
+        detected > 1000 && (rate - noise.swap_rate).abs() < 0.015,
+        "{swapped}/{detected}"
+    );
+    // the interactee faces the wearer, so their right shoulder is on the image's left unless
+    // swapped
+    let share = |c: [u32; 2]| c[1] as f64 / c[0].max(1) as f64;
+    assert!(sides[1][0] > 30, "{sides:?}");
+    assert!(share(sides[0]) > 0.9 && share(sides[1]) < 0.1, "{sides:?}");
+}
+
 type Sample = (Vec<Option<[f64; 2]>>, [f64; 12]);
 
 /// Pairs (interactee 2D arm keypoints, wearer arm directions) of the frames with a detection.

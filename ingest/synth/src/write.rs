@@ -2,6 +2,7 @@
 
 use crate::body::Subject;
 use crate::camera::stack_135;
+use crate::imaging::{self, blur_vector, ExposureDrift, Imaging};
 use crate::motion::{Layout, Posture};
 use crate::num::{join_g, join_g_comma};
 use crate::openpose::keypoints_json;
@@ -128,11 +129,44 @@ pub struct OpenPoseTruth {
     /// Interactee in view but the frame has `people: []`.
     pub dropped_frames: u64,
     pub spurious_frames: u64,
+    /// Frames whose interactee detection has left and right exchanged.
+    pub swapped_frames: u64,
     /// Frames where the interactee was out of view or behind the camera.
     pub out_of_view_frames: u64,
     pub visible_keypoints: u64,
     pub missed_keypoints: u64,
     pub realised_miss_rate: f64,
+}
+
+/// What the camera's imaging did to one sequence's frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImagingTruth {
+    pub exposure_gain_min: f64,
+    pub exposure_gain_max: f64,
+    /// Length of the motion blur, pixels of the full frame: median and 95th percentile over
+    /// the frames.
+    pub blur_px_median: f64,
+    pub blur_px_p95: f64,
+}
+
+impl ImagingTruth {
+    fn of(sim: &Simulation, imager: &Imager) -> ImagingTruth {
+        let gains: Vec<f64> = sim.frames.iter().map(|f| imager.drift.gain(f.t)).collect();
+        let mut blur: Vec<f64> = (0..sim.frames.len())
+            .map(|n| {
+                let b = imager.blur(sim, n);
+                b[0].hypot(b[1])
+            })
+            .collect();
+        blur.sort_by(f64::total_cmp);
+        let at = |q: f64| blur[((blur.len() - 1) as f64 * q).round() as usize];
+        ImagingTruth {
+            exposure_gain_min: gains.iter().copied().fold(f64::INFINITY, f64::min),
+            exposure_gain_max: gains.iter().copied().fold(0.0, f64::max),
+            blur_px_median: at(0.5),
+            blur_px_p95: at(0.95),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -173,6 +207,7 @@ pub struct SeqTruth {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kinect_sensor: Option<KinectSensor>,
     pub openpose: OpenPoseTruth,
+    pub imaging: ImagingTruth,
     /// Mapping between video time and the mocap clock (Panoptic `univTime` uses it too).
     pub mocap_clock: MocapClock,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -209,8 +244,34 @@ fn panoptic_bodies(
     }
 }
 
+/// The camera's imaging of one sequence.
+struct Imager {
+    imaging: Imaging,
+    drift: ExposureDrift,
+}
+
+impl Imager {
+    /// The motion blur of frame `n` (0-based): none on the first.
+    fn blur(&self, sim: &Simulation, n: usize) -> [f64; 2] {
+        match n.checked_sub(1) {
+            Some(p) => blur_vector(
+                &sim.intr,
+                &sim.frames[p].cam,
+                &sim.frames[n].cam,
+                self.imaging.shutter,
+            ),
+            None => [0.0, 0.0],
+        }
+    }
+}
+
 /// Render frame `n` (0-based) to JPEG bytes.
-fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, SynthError> {
+fn render_frame(
+    sim: &Simulation,
+    n: usize,
+    imager: &Imager,
+    path: &Path,
+) -> Result<Vec<u8>, SynthError> {
     let f = &sim.frames[n];
     let bg = render_room(&sim.room, &f.cam, &sim.intr, n as u32 + 1);
     let mut mat = to_mat(&bg, &sim.intr).map_err(cv_err(path))?;
@@ -225,7 +286,17 @@ fn render_frame(sim: &Simulation, n: usize, path: &Path) -> Result<Vec<u8>, Synt
         });
     }
     draw_prims(&mut mat, &prims, &f.cam, &sim.intr).map_err(cv_err(path))?;
-    encode_jpeg(&mat).map_err(cv_err(path))
+    let blur = match n.checked_sub(1) {
+        Some(p) => blur_vector(
+            &sim.intr,
+            &sim.frames[p].cam,
+            &f.cam,
+            imager.imaging.shutter,
+        ),
+        None => [0.0, 0.0],
+    };
+    let shot = imaging::apply(&mat, imager.drift.gain(f.t), blur).map_err(cv_err(path))?;
+    encode_jpeg(&shot).map_err(cv_err(path))
 }
 
 /// The folders of one sequence's release files.
@@ -245,12 +316,13 @@ fn write_frame(
     n: usize,
     source: HomographySource,
     dirs: &Dirs,
+    imager: &Imager,
     progress: &Progress<'_>,
 ) -> Result<Option<Mat>, SynthError> {
     let big_n = n + 1;
     let f = &sim.frames[n];
     let jpg_path = dirs.frames.join(format!("imxx{big_n}.jpg"));
-    let jpg = render_frame(sim, n, &jpg_path)?;
+    let jpg = render_frame(sim, n, imager, &jpg_path)?;
     write_atomic(&jpg_path, &jpg)?;
     write_atomic(
         &dirs.openpose.join(format!("imxx{big_n}_keypoints.json")),
@@ -297,8 +369,13 @@ pub fn write_sequence(
     out: &Path,
     sim: &Simulation,
     source: HomographySource,
+    imaging: &Imaging,
     progress: &Progress<'_>,
 ) -> Result<SeqTruth, SynthError> {
+    let imager = Imager {
+        imaging: *imaging,
+        drift: ExposureDrift::new(sim.spec.seed, imaging),
+    };
     let spec = &sim.spec;
     let seq_dir = out.join(spec.capture.release_dir()).join(&spec.name);
     let sync = seq_dir.join("synchronized");
@@ -341,7 +418,7 @@ pub fn write_sequence(
         let end = (start + CHUNK).min(n_frames);
         let greys: Vec<Option<Mat>> = (start..end)
             .into_par_iter()
-            .map(|n| write_frame(sim, n, source, &dirs, progress))
+            .map(|n| write_frame(sim, n, source, &dirs, &imager, progress))
             .collect::<Result<_, _>>()?;
         if source == HomographySource::Extracted {
             let greys: Vec<Mat> = last_grey
@@ -395,6 +472,9 @@ pub fn write_sequence(
         if d.spurious {
             op.spurious_frames += 1;
         }
+        if d.swapped && d.interactee.is_some() {
+            op.swapped_frames += 1;
+        }
         if d.visible == 0 {
             op.out_of_view_frames += 1;
         }
@@ -439,6 +519,7 @@ pub fn write_sequence(
         }),
         kinect_sensor: (spec.capture == Capture::Kinect).then_some(sim.kinect),
         openpose: op,
+        imaging: ImagingTruth::of(sim, &imager),
         mocap_clock: sim.clock,
         unprocessed: None,
     })

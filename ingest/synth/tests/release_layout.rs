@@ -280,6 +280,20 @@ fn refuses_to_write_over_a_release_it_did_not_write() {
         generate(&dir.path().join("x"), &bad, &|_, _| {}),
         Err(SynthError::Config { .. })
     ));
+    for (exposure_sd, shutter) in [(0.1, 1.5), (-0.1, 0.5), (f64::NAN, 0.5)] {
+        let bad = SynthConfig {
+            imaging: you2me_synth::Imaging {
+                exposure_sd,
+                shutter,
+            },
+            ..small(Capture::Kinect)
+        };
+        match generate(&dir.path().join("y"), &bad, &|_, _| {}) {
+            Err(SynthError::Config { message, .. }) => assert!(message.contains("imaging")),
+            other => panic!("expected a Config error, got {other:?}"),
+        }
+        assert!(!dir.path().join("y").exists());
+    }
 }
 
 /// By default the homography files are what the project's extractor computes from the frames

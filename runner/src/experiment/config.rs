@@ -63,6 +63,15 @@ pub struct SynthSpec {
     /// `extracted` (the extractor on the rendered frames) or `exact` (rotation only).
     #[serde(default = "extracted")]
     pub homography: String,
+    /// The camera's exposure drift (sd of the log gain) and shutter share of the frame
+    /// interval (motion blur): `you2me_synth::Imaging`.
+    #[serde(default = "exposure_sd")]
+    pub exposure_sd: f64,
+    #[serde(default = "shutter")]
+    pub shutter: f64,
+    /// OpenPose left/right swaps per detection: `you2me_synth::DetectorNoise::swap_rate`.
+    #[serde(default = "swap_rate")]
+    pub swap_rate: f64,
 }
 
 /// One row of the experiment: a method, its configuration and its o_t source at test time.
@@ -117,6 +126,15 @@ fn extracted() -> String {
 
 fn yes() -> bool {
     true
+}
+fn exposure_sd() -> f64 {
+    you2me_synth::Imaging::default().exposure_sd
+}
+fn shutter() -> f64 {
+    you2me_synth::Imaging::default().shutter
+}
+fn swap_rate() -> f64 {
+    you2me_synth::DetectorNoise::default().swap_rate
 }
 fn resamples() -> u32 {
     2000

@@ -136,6 +136,7 @@ fn prepare_data(
         "synth": synth,
         "seed": seed,
         "tool_version": you2me_core::TOOL_VERSION,
+        "generator_revision": you2me_synth::REVISION,
     });
     if images {
         // only then, so that the inputs of a data set without images stay what they were
@@ -165,10 +166,15 @@ fn prepare_data(
         frames: synth.frames,
         coupling: synth.coupling,
         homography: you2me_synth::HomographySource::parse(&synth.homography).unwrap_or_default(),
+        imaging: you2me_synth::Imaging {
+            exposure_sd: synth.exposure_sd,
+            shutter: synth.shutter,
+        },
         ..Default::default()
     };
     let noise = you2me_synth::DetectorNoise {
         self_occlusion: synth.self_occlusion,
+        swap_rate: synth.swap_rate,
         ..Default::default()
     };
     let pb = progress_bar(0, "synth");
