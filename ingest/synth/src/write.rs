@@ -286,16 +286,8 @@ fn render_frame(
         });
     }
     draw_prims(&mut mat, &prims, &f.cam, &sim.intr).map_err(cv_err(path))?;
-    let blur = match n.checked_sub(1) {
-        Some(p) => blur_vector(
-            &sim.intr,
-            &sim.frames[p].cam,
-            &f.cam,
-            imager.imaging.shutter,
-        ),
-        None => [0.0, 0.0],
-    };
-    let shot = imaging::apply(&mat, imager.drift.gain(f.t), blur).map_err(cv_err(path))?;
+    let shot =
+        imaging::apply(&mat, imager.drift.gain(f.t), imager.blur(sim, n)).map_err(cv_err(path))?;
     encode_jpeg(&shot).map_err(cv_err(path))
 }
 
