@@ -2,8 +2,9 @@
 //!
 //! * [`homography`]: the release's camera-motion feature (paper: m_t). Frames are reduced to
 //!   100x100 grey and mirrored left-right ([`grey100_from_jpeg`], [`grey100_from_bgr`]);
-//!   dense flow (DIS or Farneback) between successive frames is sampled on the 17x17 grid at
-//!   0-based pixels 9, 14, ..., 89 (MATLAB's 10..90); a Hartley-normalised DLT gives the
+//!   dense flow (DIS, the default, or Farneback) between successive frames is sampled on the
+//!   17x17 grid at 0-based pixels 9, 14, ..., 89 (MATLAB's 10..90), or (`Flow::SparseLk`)
+//!   Lucas-Kanade tracks those points alone; a Hartley-normalised DLT gives the
 //!   pairwise homography, divided by H11; frame t's 135-number stack holds the motions
 //!   (t-15 -> t-14) ... (t-1 -> t), oldest first, each block column-major, identity before
 //!   frame 1. This is the convention of `you2me-ingest` and of the synthetic generator
