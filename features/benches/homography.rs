@@ -55,10 +55,13 @@ fn frames(tex: &Mat) -> opencv::Result<Vec<Mat>> {
         .collect()
 }
 
-fn seconds<F: FnMut()>(mut f: F) -> f64 {
+type BenchResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+/// Seconds one run of `f` takes.
+fn seconds(f: &mut impl FnMut() -> BenchResult<()>) -> BenchResult<f64> {
     let t = Instant::now();
-    f();
-    t.elapsed().as_secs_f64()
+    f()?;
+    Ok(t.elapsed().as_secs_f64())
 }
 
 fn pairs() -> usize {
@@ -69,24 +72,27 @@ fn pairs() -> usize {
 }
 
 /// `floor / features` over interleaved pairs, printed with the frame rates of the median pair.
-fn compare(label: &str, mut floor: impl FnMut(), mut features: impl FnMut()) {
+fn compare(
+    label: &str,
+    mut floor: impl FnMut() -> BenchResult<()>,
+    mut features: impl FnMut() -> BenchResult<()>,
+) -> BenchResult<()> {
     let pairs = pairs();
     let steal = Steal::start();
     let (mut f_times, mut s_times) = (Vec::new(), Vec::new());
-    let (ratio, lo, hi) = interleaved::<()>(
+    let (ratio, lo, hi) = interleaved(
         pairs,
         || {
-            let t = seconds(&mut floor);
+            let t = seconds(&mut floor)?;
             f_times.push(t);
-            Ok(t)
+            BenchResult::Ok(t)
         },
         || {
-            let t = seconds(&mut features);
+            let t = seconds(&mut features)?;
             s_times.push(t);
             Ok(t)
         },
-    )
-    .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+    )?;
     let fps = |v: Vec<f64>| N as f64 / you2me_core::bench::median_spread(v).0;
     let steal = steal
         .share()
@@ -96,6 +102,7 @@ fn compare(label: &str, mut floor: impl FnMut(), mut features: impl FnMut()) {
         fps(f_times),
         fps(s_times),
     );
+    Ok(())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -111,24 +118,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // per-stage costs, one thread
-    let stage = |name: &str, f: &mut dyn FnMut()| {
+    let stage = |name: &str, f: &mut dyn FnMut() -> BenchResult<()>| -> BenchResult<()> {
         let t = Instant::now();
         for _ in 0..200 {
-            f();
+            f()?;
         }
         println!(
             "  stage {name}: {:.2} ms",
             t.elapsed().as_secs_f64() * 1e3 / 200.0
         );
+        Ok(())
     };
     let grey: Vec<Mat> = imgs
         .iter()
         .take(2)
-        .map(|m| you2me_features::grey100_from_bgr(m).expect("grey"))
-        .collect();
+        .map(you2me_features::grey100_from_bgr)
+        .collect::<Result<_, _>>()?;
     stage("grey100_from_bgr (1080p BGR)", &mut || {
-        you2me_features::grey100_from_bgr(&imgs[0]).expect("grey");
-    });
+        you2me_features::grey100_from_bgr(&imgs[0])?;
+        Ok(())
+    })?;
     for (flow, fit) in [
         (you2me_features::Flow::Dis, you2me_features::Fit::Robust),
         (you2me_features::Flow::Dis, you2me_features::Fit::AllPoints),
@@ -145,9 +154,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         stage(
             &format!("pairwise_homography {flow:?} {fit:?}"),
             &mut || {
-                you2me_features::pairwise_homography(&grey[0], &grey[1], &o).expect("h");
+                you2me_features::pairwise_homography(&grey[0], &grey[1], &o)?;
+                Ok(())
             },
-        );
+        )?;
     }
 
     // (a) JPEG
@@ -160,42 +170,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
         .collect::<Result<_, _>>()?;
     stage("decode_reduced_grey (1080p JPEG, 1/8)", &mut || {
-        decode_reduced_grey(&jpegs[0]).expect("decode");
-    });
+        decode_reduced_grey(&jpegs[0])?;
+        Ok(())
+    })?;
     stage("grey100_from_jpeg", &mut || {
-        you2me_features::grey100_from_jpeg(&jpegs[0]).expect("decode");
-    });
+        you2me_features::grey100_from_jpeg(&jpegs[0])?;
+        Ok(())
+    })?;
     let kb = jpegs.iter().map(|j| j.len()).sum::<usize>() as f64 / N as f64 / 1024.0;
-    compare(
-        &format!("(a) JPEG 1920x1080 ({kb:.0} KiB/frame), {N} frames, reduced-DCT floor"),
-        || {
-            let _: Vec<Mat> = jpegs
-                .par_iter()
-                .map(|j| decode_reduced_grey(j).expect("decode"))
-                .collect();
-        },
-        || {
-            let s = stacks_from_jpegs(&jpegs, &opts).expect("features");
-            assert_eq!(s.len(), N);
-        },
-    );
     let lk = HomographyOptions {
         flow: you2me_features::Flow::SparseLk,
         ..opts
     };
-    compare(
-        "(a') the same with Flow::SparseLk (an option; the default is Dis)",
-        || {
-            let _: Vec<Mat> = jpegs
-                .par_iter()
-                .map(|j| decode_reduced_grey(j).expect("decode"))
-                .collect();
-        },
-        || {
-            let s = stacks_from_jpegs(&jpegs, &lk).expect("features");
-            assert_eq!(s.len(), N);
-        },
-    );
+    for (label, o) in [
+        (
+            format!("(a) JPEG 1920x1080 ({kb:.0} KiB/frame), {N} frames, reduced-DCT floor"),
+            opts,
+        ),
+        (
+            "(a') the same with Flow::SparseLk (an option; the default is Dis)".to_string(),
+            lk,
+        ),
+    ] {
+        compare(
+            &label,
+            || {
+                let decoded: Result<Vec<Mat>, _> =
+                    jpegs.par_iter().map(|j| decode_reduced_grey(j)).collect();
+                decoded?;
+                Ok(())
+            },
+            || {
+                let s = stacks_from_jpegs(&jpegs, &o)?;
+                assert_eq!(s.len(), N);
+                Ok(())
+            },
+        )?;
+    }
     let s = stacks_from_jpegs(&jpegs, &opts)?;
     let tx: f64 = s[1..].iter().map(|v| v[132]).sum::<f64>() / (N - 1) as f64;
     println!(
@@ -242,22 +253,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &format!("(b) H.264 1920x1080 ({mb:.1} MB, {N} frames), VideoCapture read floor"),
         || {
             let mut cap =
-                videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG)
-                    .expect("open");
+                videoio::VideoCapture::from_file(path.to_str().unwrap_or(""), videoio::CAP_FFMPEG)?;
             let mut n = 0;
             loop {
                 let mut f = Mat::default();
-                if !cap.read(&mut f).expect("read") || f.empty() {
+                if !cap.read(&mut f)? || f.empty() {
                     break;
                 }
                 n += 1;
             }
             assert_eq!(n, N);
+            Ok(())
         },
         || {
-            let s = stacks_from_video(&path, &opts).expect("features");
+            let s = stacks_from_video(&path, &opts)?;
             assert_eq!(s.len(), N);
+            Ok(())
         },
-    );
+    )?;
     Ok(())
 }
