@@ -207,41 +207,80 @@ thread_local! {
     static DIS: RefCell<Option<core::Ptr<video::DISOpticalFlow>>> = const { RefCell::new(None) };
 }
 
-fn dense_flow(prev: &Mat, next: &Mat, flow: Flow) -> Result<Mat, FeatureError> {
+/// The DIS flow field prev -> next (one DIS object per thread, made on first use).
+fn dis_field(prev: &Mat, next: &Mat) -> Result<Mat, FeatureError> {
     let mut out = Mat::default();
-    match flow {
-        Flow::Dis => DIS.with(|cell| -> Result<(), FeatureError> {
-            let mut slot = cell.borrow_mut();
-            if slot.is_none() {
-                // MEDIUM with a sparser patch grid and fewer descent steps: on the synthetic
-                // test set the grid error stays that of MEDIUM (tests/synth_homography.rs) at
-                // a lower cost (benches/homography.rs)
-                let mut dis = video::DISOpticalFlow::create(video::DISOpticalFlow_PRESET_MEDIUM)
-                    .map_err(FeatureError::cv("DIS create"))?;
-                dis.set_patch_stride(4)
-                    .map_err(FeatureError::cv("DIS patch stride"))?;
-                dis.set_gradient_descent_iterations(16)
-                    .map_err(FeatureError::cv("DIS iterations"))?;
-                *slot = Some(dis);
-            }
-            match slot.as_mut() {
-                Some(dis) => dis
-                    .calc(prev, next, &mut out)
-                    .map_err(FeatureError::cv("DIS calc")),
-                None => Err(FeatureError::Input("DIS flow unavailable".into())),
-            }
-        })?,
-        Flow::Farneback => {
-            video::calc_optical_flow_farneback(prev, next, &mut out, 0.5, 3, 15, 3, 5, 1.2, 0)
-                .map_err(FeatureError::cv("Farneback"))?
+    DIS.with(|cell| -> Result<(), FeatureError> {
+        let mut slot = cell.borrow_mut();
+        if slot.is_none() {
+            // MEDIUM with a sparser patch grid and fewer descent steps: on the synthetic
+            // test set the grid error stays that of MEDIUM (tests/synth_homography.rs) at
+            // a lower cost (benches/homography.rs)
+            let mut dis = video::DISOpticalFlow::create(video::DISOpticalFlow_PRESET_MEDIUM)
+                .map_err(FeatureError::cv("DIS create"))?;
+            dis.set_patch_stride(4)
+                .map_err(FeatureError::cv("DIS patch stride"))?;
+            dis.set_gradient_descent_iterations(16)
+                .map_err(FeatureError::cv("DIS iterations"))?;
+            *slot = Some(dis);
         }
-        // grid_correspondences tracks the grid itself and never asks for a field
-        Flow::SparseLk => return Err(FeatureError::Input("sparse LK has no dense field".into())),
-    }
+        match slot.as_mut() {
+            Some(dis) => dis
+                .calc(prev, next, &mut out)
+                .map_err(FeatureError::cv("DIS calc")),
+            None => Err(FeatureError::Input("DIS flow unavailable".into())),
+        }
+    })?;
+    Ok(out)
+}
+
+/// The Farneback flow field prev -> next.
+fn farneback_field(prev: &Mat, next: &Mat) -> Result<Mat, FeatureError> {
+    let mut out = Mat::default();
+    video::calc_optical_flow_farneback(prev, next, &mut out, 0.5, 3, 15, 3, 5, 1.2, 0)
+        .map_err(FeatureError::cv("Farneback"))?;
     Ok(out)
 }
 
 type Points = Vec<[f64; 2]>;
+
+/// [`Flow::SparseLk`]: the grid points LK tracks, and where it takes them.
+fn lk_at_grid(prev: &Mat, next: &Mat, src: &[[f64; 2]]) -> Result<(Points, Points), FeatureError> {
+    let pts: Vector<core::Point2f> = src
+        .iter()
+        .map(|p| core::Point2f::new(p[0] as f32, p[1] as f32))
+        .collect();
+    let (mut moved, mut status, mut err) = (
+        Vector::<core::Point2f>::new(),
+        Vector::<u8>::new(),
+        Mat::default(),
+    );
+    let criteria =
+        core::TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 30, 0.01)
+            .map_err(FeatureError::cv("LK criteria"))?;
+    video::calc_optical_flow_pyr_lk(
+        prev,
+        next,
+        &pts,
+        &mut moved,
+        &mut status,
+        &mut err,
+        Size::new(LK_WINDOW, LK_WINDOW),
+        LK_LEVELS,
+        criteria,
+        0,
+        1e-4,
+    )
+    .map_err(FeatureError::cv("LK flow"))?;
+    let (mut s, mut d) = (Vec::with_capacity(src.len()), Vec::with_capacity(src.len()));
+    for ((p, q), ok) in src.iter().zip(moved.iter()).zip(status.iter()) {
+        if ok == 1 && q.x.is_finite() && q.y.is_finite() {
+            s.push(*p);
+            d.push([q.x as f64, q.y as f64]);
+        }
+    }
+    Ok((s, d))
+}
 
 /// The grid points and where the flow takes them, prev -> next (points a sparse flow lost
 /// are left out of both).
@@ -251,43 +290,11 @@ fn grid_correspondences(
     flow: Flow,
 ) -> Result<(Points, Points), FeatureError> {
     let src = grid_points();
-    if flow == Flow::SparseLk {
-        let pts: Vector<core::Point2f> = src
-            .iter()
-            .map(|p| core::Point2f::new(p[0] as f32, p[1] as f32))
-            .collect();
-        let (mut moved, mut status, mut err) = (
-            Vector::<core::Point2f>::new(),
-            Vector::<u8>::new(),
-            Mat::default(),
-        );
-        let criteria =
-            core::TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 30, 0.01)
-                .map_err(FeatureError::cv("LK criteria"))?;
-        video::calc_optical_flow_pyr_lk(
-            prev,
-            next,
-            &pts,
-            &mut moved,
-            &mut status,
-            &mut err,
-            Size::new(LK_WINDOW, LK_WINDOW),
-            LK_LEVELS,
-            criteria,
-            0,
-            1e-4,
-        )
-        .map_err(FeatureError::cv("LK flow"))?;
-        let (mut s, mut d) = (Vec::with_capacity(src.len()), Vec::with_capacity(src.len()));
-        for ((p, q), ok) in src.iter().zip(moved.iter()).zip(status.iter()) {
-            if ok == 1 && q.x.is_finite() && q.y.is_finite() {
-                s.push(*p);
-                d.push([q.x as f64, q.y as f64]);
-            }
-        }
-        return Ok((s, d));
-    }
-    let field = dense_flow(prev, next, flow)?;
+    let field = match flow {
+        Flow::Dis => dis_field(prev, next)?,
+        Flow::Farneback => farneback_field(prev, next)?,
+        Flow::SparseLk => return lk_at_grid(prev, next, &src),
+    };
     let mut dst = Vec::with_capacity(src.len());
     for p in &src {
         let v = field
