@@ -102,6 +102,13 @@ pub struct SynthArgs {
     /// Probability per frame that OpenPose exchanges the interactee's left and right.
     #[arg(long, default_value_t = you2me_synth::DetectorNoise::default().swap_rate)]
     pub swap_rate: f64,
+    /// OpenPose's resolution floor: per-axis keypoint noise in pixels at any person size.
+    #[arg(long, default_value_t = you2me_synth::DetectorNoise::default().pixel_sigma)]
+    pub keypoint_pixel_sigma: f64,
+    /// OpenPose's size-relative keypoint noise, in units of COCO's per-keypoint annotator
+    /// spreads (0 = the floor only).
+    #[arg(long, default_value_t = you2me_synth::DetectorNoise::default().body_sigma)]
+    pub keypoint_body_sigma: f64,
     /// Standard deviation of the Kinect tracker's per-frame jitter of the wrists and hands,
     /// metres (the elbows half, the other joints a fifth).
     #[arg(long, default_value_t = you2me_synth::KinectNoise::default().jitter_m)]

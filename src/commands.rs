@@ -87,6 +87,8 @@ pub fn synth(a: SynthArgs) -> CmdResult {
     let noise = you2me_synth::DetectorNoise {
         self_occlusion: !a.no_self_occlusion,
         swap_rate: a.swap_rate,
+        pixel_sigma: a.keypoint_pixel_sigma,
+        body_sigma: a.keypoint_body_sigma,
         ..Default::default()
     };
     let s = run_synth_with_noise(&a.out, &cfg, &noise)?;

@@ -19,6 +19,7 @@
 mod body;
 pub mod calibration;
 pub mod camera;
+mod furniture;
 mod imaging;
 mod kinect;
 mod motion;
@@ -36,7 +37,9 @@ pub use kinect::KinectNoise;
 /// 2: the camera's exposure drift and motion blur, OpenPose left/right swaps.
 /// 3: the Kinect ground truth is a tracker's measurement (jitter, inferred joints, backs
 /// taken for fronts), sampled on the sensor's clock and resampled at the video frames.
-pub const REVISION: u32 = 3;
+/// 4: OpenPose's keypoint noise per joint and relative to the person's size in the image;
+/// furniture along the walls.
+pub const REVISION: u32 = 4;
 pub use openpose::DetectorNoise;
 
 use serde::Serialize;
@@ -350,11 +353,13 @@ pub fn generate_with_noise(
     let rates_ok = rates
         .iter()
         .all(|r| r.is_finite() && (0.0..=1.0).contains(r));
-    let sigma_ok = noise.pixel_sigma.is_finite() && noise.pixel_sigma >= 0.0;
+    let sigma_ok = [noise.pixel_sigma, noise.body_sigma]
+        .iter()
+        .all(|s| s.is_finite() && *s >= 0.0);
     if !(rates_ok && sigma_ok) {
         return Err(SynthError::Config {
             path: out.to_path_buf(),
-            message: "detector noise rates must be within 0..=1".into(),
+            message: "detector noise rates must be within 0..=1 and its sigmas >= 0".into(),
         });
     }
     prepare_out(out)?;

@@ -18,8 +18,16 @@ pub struct DetectorNoise {
     pub drop_rate: f64,
     /// Probability of an extra low-confidence false positive in a frame.
     pub spurious_rate: f64,
-    /// Standard deviation of the keypoint position noise, pixels.
+    /// The detector's resolution floor: per-axis standard deviation of every keypoint's
+    /// position noise in pixels, whatever the person's size in the image.
     pub pixel_sigma: f64,
+    /// The size-relative part of the noise, in units of COCO's per-keypoint spreads: keypoint
+    /// j gets a per-axis standard deviation of `body_sigma` x `COCO_SIGMA[j]` x the person's
+    /// scale in pixels (the square root of their silhouette's area, as COCO's OKS takes it),
+    /// combined with the floor in quadrature. 1 is a detector as consistent as COCO's human
+    /// annotators. Relative to the person, the noise grows with distance: the floor stays
+    /// while the person shrinks.
+    pub body_sigma: f64,
     /// Probability that a detection has the interactee's left and right exchanged (every
     /// BODY_25 pair at once), drawn per frame as OpenPose decides per frame. (The generator's
     /// interactee always faces the wearer, where such swaps are rare; from behind they
@@ -38,12 +46,27 @@ impl Default for DetectorNoise {
             miss_rate: 0.10,
             drop_rate: 0.03,
             spurious_rate: 0.02,
-            pixel_sigma: 2.0,
+            pixel_sigma: 1.0,
+            body_sigma: 1.0,
             swap_rate: 0.03,
             self_occlusion: true,
         }
     }
 }
+
+/// COCO's per-keypoint standard deviations of human annotations, relative to the object's
+/// scale (the `sigmas` of the COCO keypoint evaluation: nose 0.026, eyes 0.025, ears 0.035,
+/// shoulders 0.079, elbows 0.072, wrists 0.062, hips 0.107, knees 0.087, ankles 0.089), in
+/// BODY_25's order. BODY_25's neck takes the shoulders' value, its mid-hip the hips', its toes
+/// and heels the ankles'.
+pub const COCO_SIGMA: [f64; 25] = [
+    0.026, 0.079, 0.079, 0.072, 0.062, 0.079, 0.072, 0.062, 0.107, 0.107, 0.087, 0.089, 0.107,
+    0.087, 0.089, 0.025, 0.025, 0.035, 0.035, 0.089, 0.089, 0.089, 0.089, 0.089, 0.089,
+];
+
+/// A standing adult's silhouette area is about (0.43 height)^2 (a frontal projected area of
+/// about 0.57 m^2 at 1.75 m), so the OKS scale of a person is this fraction of their height.
+pub const SCALE_PER_HEIGHT: f64 = 0.43;
 
 /// Minimum number of keypoints inside the image for OpenPose to report a person.
 const MIN_VISIBLE: usize = 5;
@@ -82,11 +105,12 @@ const LEFT_RIGHT: [(usize, usize); 11] = [
     (24, 21),
 ];
 
-/// Detect the interactee `body` in the frame of `cam`; `occluders` (the wearer's own limbs)
-/// hide the keypoints behind them unless `noise.self_occlusion` is off.
+/// Detect the interactee `body` (of height `height_m`) in the frame of `cam`; `occluders` (the
+/// wearer's own limbs) hide the keypoints behind them unless `noise.self_occlusion` is off.
 pub fn detect<R: Rng>(
     rng: &mut R,
     body: &Body,
+    height_m: f64,
     cam: &CameraPose,
     intr: &Intrinsics,
     noise: &DetectorNoise,
@@ -97,8 +121,14 @@ pub fn detect<R: Rng>(
     let to_cam_dir = cam.origin - body.head;
     let face_visible = head_fwd.dot(&to_cam_dir) > 0.0;
     let mut proj: Vec<Option<[f64; 2]>> = Vec::with_capacity(25);
+    // per-axis noise of each keypoint in pixels, from the person's scale at that keypoint's depth
+    let mut sigma = [0.0; 25];
     for (j, p) in pts.iter().enumerate() {
         let pc = cam.to_cam(*p);
+        let scale_px = intr.fx * SCALE_PER_HEIGHT * height_m / pc.z.max(0.1);
+        sigma[j] = noise
+            .pixel_sigma
+            .hypot(noise.body_sigma * COCO_SIGMA[j] * scale_px);
         let mut uv = if pc.z > 0.1 {
             intr.project(pc).filter(|uv| intr.in_image(*uv))
         } else {
@@ -119,13 +149,17 @@ pub fn detect<R: Rng>(
     let drop_draw: f64 = rng.random_range(0.0..1.0);
     let spur_draw: f64 = rng.random_range(0.0..1.0);
     let swap_draw: f64 = rng.random_range(0.0..1.0);
-    let px = Normal::new(0.0, noise.pixel_sigma.max(1e-9)).expect("sigma > 0");
+    let px = Normal::new(0.0, 1.0).expect("constant parameters");
     let conf = Normal::new(0.75, 0.12).expect("constant parameters");
     let mut kp = vec![0.0; 75];
     let mut missed = 0;
     for (j, uv) in proj.iter().enumerate() {
         let miss: f64 = rng.random_range(0.0..1.0);
-        let (dx, dy, c): (f64, f64, f64) = (px.sample(rng), px.sample(rng), conf.sample(rng));
+        let (dx, dy, c): (f64, f64, f64) = (
+            sigma[j] * px.sample(rng),
+            sigma[j] * px.sample(rng),
+            conf.sample(rng),
+        );
         if let Some(uv) = uv {
             if miss < noise.miss_rate {
                 missed += 1;

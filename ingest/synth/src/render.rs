@@ -7,6 +7,7 @@
 
 use crate::body::{Body, V3};
 use crate::camera::{CameraPose, Intrinsics};
+use crate::furniture::{self, Block};
 use opencv::core::{self, Mat, Point, Scalar, Vector};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
@@ -39,6 +40,7 @@ pub struct Room {
     wall_col2: [[f64; 3]; 4],
     period: [f64; 4],
     posters: Vec<Poster>,
+    furniture: Vec<Block>,
 }
 
 fn colour<R: Rng>(rng: &mut R, lo: f64, hi: f64) -> [f64; 3] {
@@ -96,6 +98,7 @@ impl Room {
                 rng.random_range(0.2..0.6),
             ],
             posters,
+            furniture: furniture::random(rng),
         }
     }
 
@@ -201,11 +204,11 @@ impl Room {
     }
 }
 
-fn lerp_f(a: f64, b: f64, s: f64) -> f64 {
+pub(crate) fn lerp_f(a: f64, b: f64, s: f64) -> f64 {
     a + (b - a) * s
 }
 
-fn mix(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
+pub(crate) fn mix(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
     [
         lerp_f(a[0], b[0], s),
         lerp_f(a[1], b[1], s),
@@ -214,7 +217,7 @@ fn mix(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
 }
 
 /// Contrast that survives a footprint `fp` for a pattern of period `per`.
-fn fade(fp: f64, per: f64) -> f64 {
+pub(crate) fn fade(fp: f64, per: f64) -> f64 {
     (1.0 - 2.0 * fp / per).clamp(0.0, 1.0)
 }
 
@@ -228,7 +231,7 @@ fn hash(x: i32, y: i32, s: u32) -> u32 {
     h
 }
 
-fn hash01(x: i32, y: i32, s: u32) -> f64 {
+pub(crate) fn hash01(x: i32, y: i32, s: u32) -> f64 {
     hash(x, y, s) as f64 / u32::MAX as f64
 }
 
@@ -240,7 +243,7 @@ fn hash01(x: i32, y: i32, s: u32) -> f64 {
 /// `x.floor()` for finite `x` of magnitude below 2^62 (a zero result may be +0.0 where std's is
 /// -0.0).
 #[inline]
-fn floor(x: f64) -> f64 {
+pub(crate) fn floor(x: f64) -> f64 {
     let t = x as i64 as f64;
     if t > x {
         t - 1.0
@@ -295,7 +298,7 @@ fn vnoise(x: f64, y: f64, s: u32) -> f64 {
 }
 
 /// Three octaves of value noise, octaves finer than the footprint fade to their mean.
-fn fbm(x: f64, y: f64, s: u32, fp: f64) -> f64 {
+pub(crate) fn fbm(x: f64, y: f64, s: u32, fp: f64) -> f64 {
     let mut sum = 0.0;
     let mut amp = 0.5;
     let mut f = 1.0;
@@ -324,7 +327,7 @@ fn filtered_checker(x: f64, z: f64, w: f64) -> f64 {
 }
 
 /// Coverage in [0, 1] of lines of width `width` every `period`, seen with footprint `fp`.
-fn filtered_lines(x: f64, period: f64, width: f64, fp: f64) -> f64 {
+pub(crate) fn filtered_lines(x: f64, period: f64, width: f64, fp: f64) -> f64 {
     let d = (fract_euclid(x / period + 0.5) - 0.5).abs() * period;
     let fpw = fp.max(1e-4);
     let c = ((width / 2.0 - d) / fpw + 0.5).clamp(0.0, 1.0);
@@ -379,20 +382,36 @@ pub fn render_room(room: &Room, cam: &CameraPose, intr: &Intrinsics, frame: u32)
                 4 => (5, d.z),
                 _ => (4, d.z),
             };
-            let t = if t_best.is_finite() { t_best } else { 1.0 };
+            let mut t = if t_best.is_finite() { t_best } else { 1.0 };
+            // the nearest piece of furniture in front of the wall, if any
+            let mut piece = None;
+            for b in &room.furniture {
+                if let Some((tb, axis, sign)) = furniture::enter(b, o, d) {
+                    if tb < t {
+                        t = tb;
+                        piece = Some((b, axis, sign));
+                    }
+                }
+            }
             let p = o + d * t;
             let dn = d.norm();
             let dist = t * dn;
+            let normal_comp = piece.map_or(normal_comp, |(_, axis, _)| d[axis]);
             let cos_i = (normal_comp.abs() / dn).max(0.12);
             let fp = dist / (intr.fx * cos_i);
-            let col = room.shade(face_id, p, fp);
-            let light = 0.55 + 0.6 / (1.0 + (p - lamp).norm_squared() / 9.0);
-            let face_gain = match face_id {
-                0 => 0.95,
-                1 => 0.85,
-                2 | 3 => 0.92,
-                _ => 1.0,
+            let (col, face_gain) = match piece {
+                Some((b, axis, sign)) => (furniture::shade(b, p, axis, sign, fp), 1.0),
+                None => (
+                    room.shade(face_id, p, fp),
+                    match face_id {
+                        0 => 0.95,
+                        1 => 0.85,
+                        2 | 3 => 0.92,
+                        _ => 1.0,
+                    },
+                ),
             };
+            let light = 0.55 + 0.6 / (1.0 + (p - lamp).norm_squared() / 9.0);
             let noise =
                 (hash(u as i32, v as i32, frame.wrapping_mul(2_654_435_761)) % 7) as f64 - 3.0;
             for c in 0..3 {

@@ -201,7 +201,15 @@ impl Simulation {
             let cam = CameraPose::chest(&wearer, sim.scenario.wearer.scale);
             let mut own = Vec::new();
             body_prims(&wearer, &sim.looks[0], true, &mut own);
-            let det = detect(&mut rng_det, &interactee, &cam, &sim.intr, noise, &own);
+            let det = detect(
+                &mut rng_det,
+                &interactee,
+                sim.scenario.interactee.height_m,
+                &cam,
+                &sim.intr,
+                noise,
+                &own,
+            );
             let ball = sim.ball_at(t, &wearer, &interactee);
             let conf = sim.draw_conf(&mut rng_conf);
             sim.frames.push(FrameSim {

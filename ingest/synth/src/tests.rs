@@ -246,6 +246,128 @@ fn openpose_swaps_left_and_right_at_the_modelled_rate() {
     assert!(share(sides[0]) > 0.9 && share(sides[1]) < 0.1, "{sides:?}");
 }
 
+/// Keypoint errors in units of the person's scale at the keypoint's depth, from repeated
+/// detections of the same frames against a noise-free detection: per BODY_25 joint and for
+/// keypoints nearer and farther than `split_m`, the mean squared normalised error per axis,
+/// what the noise model expects of it, and the count.
+fn normalised_keypoint_errors(
+    sim: &Simulation,
+    noise: &DetectorNoise,
+    split_m: f64,
+) -> [[(f64, f64, u32); 2]; 25] {
+    use crate::openpose::{detect, COCO_SIGMA, SCALE_PER_HEIGHT};
+    use rand::SeedableRng;
+    let exact = DetectorNoise {
+        pixel_sigma: 0.0,
+        body_sigma: 0.0,
+        ..*noise
+    };
+    let height = sim.scenario.interactee.height_m;
+    let mut acc = [[(0.0, 0.0, 0u32); 2]; 25];
+    for (n, f) in sim.frames.iter().enumerate().step_by(5) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(n as u64);
+        let truth = detect(
+            &mut rng,
+            &f.interactee,
+            height,
+            &f.cam,
+            &sim.intr,
+            &exact,
+            &[],
+        );
+        let Some(k) = truth.interactee else { continue };
+        let clean = &truth.people[k];
+        let pts = f.interactee.body25();
+        for draw in 0..32u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1000 * n as u64 + draw);
+            let det = detect(
+                &mut rng,
+                &f.interactee,
+                height,
+                &f.cam,
+                &sim.intr,
+                noise,
+                &[],
+            );
+            let noisy = &det.people[det.interactee.expect("drop rate 0")];
+            for j in 0..25 {
+                let (x, y) = (clean[3 * j], clean[3 * j + 1]);
+                // keypoints near the border are clamped into the image, which hides noise
+                if clean[3 * j + 2] == 0.0
+                    || !(10.0..=216.0).contains(&x)
+                    || !(10.0..=216.0).contains(&y)
+                {
+                    continue;
+                }
+                let z = f.cam.to_cam(pts[j]).z;
+                let scale_px = sim.intr.fx * SCALE_PER_HEIGHT * height / z;
+                let e2 = ((noisy[3 * j] - x).powi(2) + (noisy[3 * j + 1] - y).powi(2))
+                    / (2.0 * scale_px * scale_px);
+                let slot = &mut acc[j][usize::from(z > split_m)];
+                slot.0 += e2;
+                slot.1 += (noise.body_sigma * COCO_SIGMA[j]).powi(2)
+                    + (noise.pixel_sigma / scale_px).powi(2);
+                slot.2 += 1;
+            }
+        }
+    }
+    for j in acc.iter_mut() {
+        for s in j.iter_mut() {
+            s.0 /= f64::from(s.2.max(1));
+            s.1 /= f64::from(s.2.max(1));
+        }
+    }
+    acc
+}
+
+#[test]
+fn openpose_noise_follows_the_joint_and_grows_with_distance() {
+    let noise = DetectorNoise {
+        miss_rate: 0.0,
+        drop_rate: 0.0,
+        spurious_rate: 0.0,
+        swap_rate: 0.0,
+        ..DetectorNoise::default()
+    };
+    // sports: the interactee dodges and runs, so it is seen both near and far
+    let sim = Simulation::new(&spec(Activity::Sports, 31), 1800, 1.0, 227, &noise);
+    for noise in [
+        noise,
+        // the size-relative part alone, and a floor that dominates
+        DetectorNoise {
+            pixel_sigma: 0.0,
+            ..noise
+        },
+        DetectorNoise {
+            pixel_sigma: 3.0,
+            ..noise
+        },
+    ] {
+        let err = normalised_keypoint_errors(&sim, &noise, 2.1);
+        for (j, halves) in err.iter().enumerate() {
+            for &(measured, expected, n) in halves {
+                if n < 600 {
+                    continue;
+                }
+                let ratio = measured / expected;
+                assert!(
+                    (ratio - 1.0).abs() < 0.12,
+                    "joint {j}: {ratio} ({n}), {noise:?}"
+                );
+            }
+        }
+        let [(near, _, n), (far, _, m)] = err[1];
+        assert!(n > 600 && m > 600, "neck: {n} near, {m} far");
+        // relative to the person, the far half is noisier unless there is no floor
+        if noise.pixel_sigma > 0.0 {
+            assert!(far > near, "neck: near {near}, far {far}, {noise:?}");
+        }
+        // hips are the least certain, the neck next, the nose the most precise
+        let pooled = |j: usize| err[j][0].0 + err[j][1].0;
+        assert!(pooled(9) > pooled(1) && pooled(1) > pooled(0), "{err:?}");
+    }
+}
+
 type Sample = (Vec<Option<[f64; 2]>>, [f64; 12]);
 
 /// Pairs (interactee 2D arm keypoints, wearer arm directions) of the frames with a detection.
@@ -333,10 +455,12 @@ fn coupling_makes_the_wearer_predictable_from_the_interactee() {
         let (nn, mean) = nn_vs_mean(&tr, &te, 5);
         ratios.push(nn / mean);
     }
-    // coupled: the interactee's pose tells a lot about the wearer's arms (0.39 for these
-    // seeds; 0.17-0.35 before the hand games' chest turn)
+    // coupled: the interactee's pose tells a lot about the wearer's arms (0.61 for these
+    // seeds, where the mid-hip's size-relative noise shakes the torso length the keypoints
+    // are divided by; 0.39 with a flat 2 px of noise, 0.17-0.35 before the hand games'
+    // chest turn)
     assert!(
-        ratios[0] < 0.6,
+        ratios[0] < 0.75,
         "coupling 1: 5-NN / mean error = {}",
         ratios[0]
     );

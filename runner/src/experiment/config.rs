@@ -72,6 +72,12 @@ pub struct SynthSpec {
     /// OpenPose left/right swaps per detection: `you2me_synth::DetectorNoise::swap_rate`.
     #[serde(default = "swap_rate")]
     pub swap_rate: f64,
+    /// OpenPose's keypoint noise: the resolution floor in pixels and the size-relative part in
+    /// units of COCO's spreads (`you2me_synth::DetectorNoise::{pixel_sigma, body_sigma}`).
+    #[serde(default = "keypoint_pixel_sigma")]
+    pub keypoint_pixel_sigma: f64,
+    #[serde(default = "keypoint_body_sigma")]
+    pub keypoint_body_sigma: f64,
     /// The Kinect tracker's errors in the Kinect ground truth: `you2me_synth::KinectNoise`
     /// (per-frame jitter of the limb joints in metres, inferred hidden joints, backs taken
     /// for fronts).
@@ -146,6 +152,12 @@ fn shutter() -> f64 {
 }
 fn swap_rate() -> f64 {
     you2me_synth::DetectorNoise::default().swap_rate
+}
+fn keypoint_pixel_sigma() -> f64 {
+    you2me_synth::DetectorNoise::default().pixel_sigma
+}
+fn keypoint_body_sigma() -> f64 {
+    you2me_synth::DetectorNoise::default().body_sigma
 }
 fn kinect_jitter_m() -> f64 {
     you2me_synth::KinectNoise::default().jitter_m

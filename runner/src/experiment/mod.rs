@@ -182,6 +182,8 @@ fn prepare_data(
     let noise = you2me_synth::DetectorNoise {
         self_occlusion: synth.self_occlusion,
         swap_rate: synth.swap_rate,
+        pixel_sigma: synth.keypoint_pixel_sigma,
+        body_sigma: synth.keypoint_body_sigma,
         ..Default::default()
     };
     let pb = progress_bar(0, "synth");
