@@ -294,6 +294,19 @@ fn refuses_to_write_over_a_release_it_did_not_write() {
         }
         assert!(!dir.path().join("y").exists());
     }
+    for (pixel_sigma, body_sigma) in [(-1.0, 1.0), (1.0, f64::NAN), (1.0, f64::INFINITY)] {
+        let noise = you2me_synth::DetectorNoise {
+            pixel_sigma,
+            body_sigma,
+            ..Default::default()
+        };
+        let out = dir.path().join("z");
+        match you2me_synth::generate_with_noise(&out, &small(Capture::Kinect), &noise, &|_, _| {}) {
+            Err(SynthError::Config { message, .. }) => assert!(message.contains("sigmas")),
+            other => panic!("expected a Config error, got {other:?}"),
+        }
+        assert!(!out.exists());
+    }
 }
 
 /// By default the homography files are what the project's extractor computes from the frames
