@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""Whether the model's inputs tell a sitting wearer from a standing one.
+
+Usage: python3 scripts/analysis/sit_cue.py DATA_DIR [kinect|panoptic]
+
+DATA_DIR is an ingested data folder (an experiment's `data/main/data`). Over its conversation
+and hand-game sequences (the activities where people sit), each frame is labelled sitting when
+the wearer's knees are less than 0.6 shoulder widths below the hips (person-centric frame, z
+up). A ridge classifier on each input (the scene feature s_t, the OpenPose keypoints o_t, both)
+is trained on every sequence but one and tested on the one left out; the script prints the mean
+accuracy over the left-out sequences beside the accuracy of always answering the training
+frames' majority label. An input that carries the cue across sequences beats the majority.
+Reads the MCAPs with the `you2me_bench` Python package.
+"""
+
+import os
+import sys
+
+import numpy as np
+
+import you2me_bench as yb
+
+# (hip, knee) joint indices, left and right: Kinect v2 and Panoptic (COCO-19) orders
+LEGS = {"kinect": [(12, 13), (16, 17)], "panoptic": [(6, 7), (12, 13)]}
+RIDGE = 10.0
+
+
+def load(data_dir, capture):
+    seqs = {}
+    folder = os.path.join(data_dir, capture)
+    for f in sorted(os.listdir(folder)):
+        if not f.endswith(".mcap"):
+            continue
+        s = yb.open(os.path.join(folder, f))
+        if s.activity not in ("conversation", "hand_games"):
+            continue
+        w = s.wearer_person_centric
+        drop = np.mean([w[:, knee, 2] - w[:, hip, 2] for hip, knee in LEGS[capture]], axis=0)
+        keypoints = np.nan_to_num(np.asarray(s.keypoints, dtype=float).reshape(len(w), -1))
+        scene = np.asarray(s.scene, dtype=float)
+        seqs[f[:-5]] = {
+            "sitting": drop > -0.6,
+            "scene": scene,
+            "keypoints": keypoints,
+            "both": np.hstack([scene, keypoints]),
+        }
+    return seqs
+
+
+def leave_one_out(seqs, feature):
+    accuracy, majority = [], []
+    for held in seqs:
+        train = [k for k in seqs if k != held]
+        x = np.vstack([seqs[k][feature] for k in train])
+        y = np.concatenate([seqs[k]["sitting"] for k in train]).astype(float)
+        mu, sd = x.mean(0), x.std(0) + 1e-6
+        a = np.hstack([(x - mu) / sd, np.ones((len(x), 1))])
+        w = np.linalg.solve(a.T @ a + RIDGE * np.eye(a.shape[1]), a.T @ (y - 0.5))
+        xt, yt = seqs[held][feature], seqs[held]["sitting"]
+        guess = np.hstack([(xt - mu) / sd, np.ones((len(xt), 1))]) @ w > 0
+        accuracy.append(np.mean(guess == yt))
+        majority.append(np.mean(yt == (y.mean() > 0.5)))
+    return float(np.mean(accuracy)), float(np.mean(majority))
+
+
+def main():
+    if len(sys.argv) not in (2, 3):
+        sys.exit(__doc__)
+    capture = sys.argv[2] if len(sys.argv) == 3 else "kinect"
+    if capture not in LEGS:
+        sys.exit(f"capture must be kinect or panoptic, not {capture}")
+    seqs = load(sys.argv[1], capture)
+    if len(seqs) < 3:
+        sys.exit(f"{sys.argv[1]}: {len(seqs)} conversation or hand-game sequences, need 3")
+    shares = ", ".join(f"{k} {v['sitting'].mean():.2f}" for k, v in seqs.items())
+    print(f"{capture}: {len(seqs)} sequences; sitting share: {shares}")
+    for feature in ("scene", "keypoints", "both"):
+        acc, base = leave_one_out(seqs, feature)
+        print(f"{feature:>9}: leave-one-sequence-out accuracy {acc:.3f}, majority {base:.3f}")
+
+
+if __name__ == "__main__":
+    main()
