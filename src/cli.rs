@@ -89,6 +89,10 @@ pub struct SynthArgs {
     /// ablation: hidden keypoints reveal the wearer's hands even at --coupling 0.
     #[arg(long)]
     pub no_self_occlusion: bool,
+    /// Nobody sits: every sitting stretch of the posture schedules becomes standing, all else
+    /// unchanged (a control for what sitting costs a method).
+    #[arg(long)]
+    pub no_sitting: bool,
     /// Homography files from the project's extractor run on the rendered frames (parallax,
     /// noise) or the exact rotation-only ones.
     #[arg(long, default_value = "extracted", value_parser = ["extracted", "exact"])]

@@ -68,6 +68,7 @@ pub fn synth(a: SynthArgs) -> CmdResult {
         sequences_per_activity: a.sequences_per_activity,
         frames: a.frames,
         coupling: a.coupling,
+        sitting: !a.no_sitting,
         unprocessed: a.unprocessed,
         homography: you2me_synth::HomographySource::parse(&a.homography)
             .ok_or_else(|| Failure::Usage(format!("--homography {}", a.homography)))?,

@@ -226,7 +226,7 @@ mod tests {
         let mut out = Vec::new();
         for seed in 0..n {
             let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
-            let sc = Scenario::new(&mut rng, activity, 1.0, seconds);
+            let sc = Scenario::new(&mut rng, activity, 1.0, seconds, true);
             let frames = (seconds * 30.0) as usize;
             for f in 0..frames {
                 let params = sc.sample(f as f64 / 30.0)[0];

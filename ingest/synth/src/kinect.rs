@@ -416,6 +416,7 @@ mod tests {
             seed,
             wearer_id: 0,
             wearer_first: true,
+            sitting: true,
         };
         Simulation::new(&spec, frames, 1.0, 64, &DetectorNoise::default())
     }

@@ -71,6 +71,15 @@ pub struct SynthConfig {
     pub imaging: Imaging,
     /// The Kinect tracker's errors in the Kinect ground truth.
     pub kinect: KinectNoise,
+    /// Whether people sit. `false` is a control: every sitting stretch of the schedule becomes
+    /// standing, all else (the schedule's times, every other draw) unchanged. Left out of
+    /// `synth.json` when true, so the default's files do not change.
+    #[serde(skip_serializing_if = "is_true")]
+    pub sitting: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// Where the synthetic release's homography files come from.
@@ -113,6 +122,7 @@ impl Default for SynthConfig {
             homography: HomographySource::Extracted,
             imaging: Imaging::default(),
             kinect: KinectNoise::default(),
+            sitting: true,
         }
     }
 }
@@ -235,6 +245,7 @@ fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
                 seed,
                 wearer_id,
                 wearer_first,
+                sitting: cfg.sitting,
             });
         }
     }

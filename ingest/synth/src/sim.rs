@@ -28,6 +28,8 @@ pub struct SeqSpec {
     pub wearer_id: i64,
     /// Panoptic: whether the wearer is listed first in `bodies`.
     pub wearer_first: bool,
+    /// Whether people may sit ([`crate::SynthConfig::sitting`]).
+    pub sitting: bool,
 }
 
 /// A fixed Kinect v2 in the room. Camera space: X to the sensor's left, Y up, Z out of the
@@ -137,7 +139,13 @@ impl Simulation {
         let mut rng_clock = stream(spec.seed, 4);
         let mut rng_conf = stream(spec.seed, 5);
         let duration = frames as f64 / FPS;
-        let scenario = Scenario::new(&mut rng_motion, spec.activity, coupling, duration);
+        let scenario = Scenario::new(
+            &mut rng_motion,
+            spec.activity,
+            coupling,
+            duration,
+            spec.sitting,
+        );
         let intr = Intrinsics::chest(image_size);
         let room = Room::random(&mut rng_look);
         let looks = [Look::random(&mut rng_look), Look::random(&mut rng_look)];

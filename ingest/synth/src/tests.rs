@@ -1,5 +1,6 @@
 //! In-memory statistical tests of the generative model (before any rounding to text).
 
+use crate::motion::Posture;
 use crate::openpose::{arm_keypoints, DetectorNoise};
 use crate::sim::{SeqSpec, Simulation};
 use crate::{sequence_names, specs, SynthConfig};
@@ -14,6 +15,7 @@ fn spec(activity: Activity, seed: u64) -> SeqSpec {
         seed,
         wearer_id: 0,
         wearer_first: true,
+        sitting: true,
     }
 }
 
@@ -154,6 +156,44 @@ fn every_activity_is_generated_with_release_style_names() {
         .collect();
     assert!(pan.iter().any(|s| s.wearer_id == 0) && pan.iter().any(|s| s.wearer_id == 1));
     assert!(pan.iter().any(|s| s.wearer_first) && pan.iter().any(|s| !s.wearer_first));
+}
+
+#[test]
+fn the_no_sitting_control_stands_where_the_default_sits() {
+    let noise = DetectorNoise::default();
+    let mut sat = 0;
+    for seed in 40..52 {
+        let on = Simulation::new(&spec(Activity::HandGames, seed), 300, 1.0, 64, &noise);
+        let off_spec = SeqSpec {
+            sitting: false,
+            ..spec(Activity::HandGames, seed)
+        };
+        let off = Simulation::new(&off_spec, 300, 1.0, 64, &noise);
+        for who in 0..2 {
+            let (a, b) = (&on.scenario.postures[who], &off.scenario.postures[who]);
+            // the same schedule times; only the sitting stretches change
+            assert_eq!(a.len(), b.len());
+            for ((ta, pa), (tb, pb)) in a.iter().zip(b) {
+                assert_eq!(ta, tb);
+                assert_eq!(
+                    *pb,
+                    if *pa == Posture::Sit {
+                        Posture::Stand
+                    } else {
+                        *pa
+                    }
+                );
+            }
+        }
+        for (f, g) in on.frames.iter().zip(&off.frames) {
+            sat += usize::from(f.wearer.kinect25()[0][1] < 0.6);
+            assert!(g.wearer.kinect25()[0][1] > 0.6 && g.interactee.kinect25()[0][1] > 0.6);
+        }
+    }
+    assert!(
+        sat > 300,
+        "the default sits in some of these sequences: {sat} frames"
+    );
 }
 
 #[test]

@@ -60,6 +60,10 @@ pub struct SynthSpec {
     pub captures: Vec<String>,
     #[serde(default = "yes")]
     pub self_occlusion: bool,
+    /// Whether people sit (`you2me_synth::SynthConfig::sitting`; `false` is a control). Left
+    /// out of the cached inputs when true, so that existing data sets stay reusable.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub sitting: bool,
     /// `extracted` (the extractor on the rendered frames) or `exact` (rotation only).
     #[serde(default = "extracted")]
     pub homography: String,
@@ -141,6 +145,9 @@ fn extracted() -> String {
     "extracted".into()
 }
 
+fn is_true(b: &bool) -> bool {
+    *b
+}
 fn yes() -> bool {
     true
 }

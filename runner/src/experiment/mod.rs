@@ -165,6 +165,7 @@ fn prepare_data(
         sequences_per_activity: synth.sequences_per_activity,
         frames: synth.frames,
         coupling: synth.coupling,
+        sitting: synth.sitting,
         homography: you2me_synth::HomographySource::parse(&synth.homography).unwrap_or_default(),
         imaging: you2me_synth::Imaging {
             exposure_sd: synth.exposure_sd,

@@ -167,6 +167,7 @@ fn posture_schedule<R: Rng>(
     activity: Activity,
     t0: f64,
     t1: f64,
+    sitting: bool,
 ) -> (Steps<4>, Vec<(f64, Posture)>) {
     let mix = posture_mix(activity);
     let mut starts = Vec::new();
@@ -174,7 +175,10 @@ fn posture_schedule<R: Rng>(
     let mut labels = Vec::new();
     let mut t = t0;
     while t < t1 {
-        let pick = pick_weighted(rng, mix);
+        let mut pick = pick_weighted(rng, mix);
+        if !sitting && pick.0 == Posture::Sit {
+            pick.0 = Posture::Stand;
+        }
         starts.push(t);
         values.push(pick.0.params());
         labels.push((t, pick.0));
@@ -364,7 +368,14 @@ pub const MARGIN_S: f64 = 20.0;
 const ROOM_LIMIT: f64 = 3.4;
 
 impl Scenario {
-    pub fn new<R: Rng>(rng: &mut R, activity: Activity, coupling: f64, duration: f64) -> Scenario {
+    /// `sitting = false` turns every sitting stretch into standing, with the same draws.
+    pub fn new<R: Rng>(
+        rng: &mut R,
+        activity: Activity,
+        coupling: f64,
+        duration: f64,
+        sitting: bool,
+    ) -> Scenario {
         let (t0, t1) = (-MARGIN_S, duration + MARGIN_S);
         let wearer = Subject::sample(rng);
         let interactee = Subject::sample(rng);
@@ -388,8 +399,8 @@ impl Scenario {
             lag_s,
             facing_offset: 0.0,
         };
-        let (pw, lw) = posture_schedule(rng, activity, t0, t1);
-        let (pi, li) = posture_schedule(rng, activity, t0, t1);
+        let (pw, lw) = posture_schedule(rng, activity, t0, t1, sitting);
+        let (pi, li) = posture_schedule(rng, activity, t0, t1, sitting);
         let (kw, ki) = (wearer.scale, interactee.scale);
         let (own, chain, own_chain) = match activity {
             Activity::Conversation => (

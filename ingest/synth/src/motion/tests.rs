@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 fn motion_is_smooth_and_people_stay_apart() {
     for act in Activity::ALL {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let sc = Scenario::new(&mut rng, act, 1.0, 30.0);
+        let sc = Scenario::new(&mut rng, act, 1.0, 30.0, true);
         let mut prev: Option<crate::body::Body> = None;
         for n in 0..900 {
             let t = n as f64 / 30.0;
