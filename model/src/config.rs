@@ -103,6 +103,15 @@ pub struct Config {
     /// not the paper's text, so a named variant. Written only when `false`.
     #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub pose_feedback: bool,
+    /// The pose a classification network outputs at test time. `false` (the paper): the
+    /// argmax cluster's centroid. `true`: the mean of the centroids weighted by the network's
+    /// softmax, the pose that the network's own probabilities expect. Where the inputs leave
+    /// several clusters likely, the argmax commits to one of them and pays the distance to the
+    /// others; the mean does not (the argument that puts Stand ahead of MotionGraph). The
+    /// argmax is still what is fed back, and training is unchanged, so a run with it trains
+    /// the same networks as one without. A variant of our own; written only when `true`.
+    #[serde(default, skip_serializing_if = "is_no")]
+    pub expected_pose: bool,
 }
 
 /// Serde helpers of flags that default to `true` and are written only when `false`.
@@ -112,6 +121,10 @@ pub(crate) fn yes() -> bool {
 
 pub(crate) fn is_yes(v: &bool) -> bool {
     *v
+}
+
+pub(crate) fn is_no(v: &bool) -> bool {
+    !*v
 }
 
 impl Config {
@@ -140,6 +153,7 @@ impl Config {
             ot_input: OtInput::Openpose,
             prev_noise: 0.0,
             pose_feedback: true,
+            expected_pose: false,
         }
     }
 
@@ -281,6 +295,12 @@ impl Config {
                  set one of them",
             ));
         }
+        if self.expected_pose && method == "ours-regression" {
+            return Err(ModelError::config(
+                method,
+                "`expected_pose` weighs pose clusters; a regression network has none",
+            ));
+        }
         if !(self.clip_grad_norm.is_finite() && self.clip_grad_norm >= 0.0) {
             return Err(ModelError::config(
                 method,
@@ -389,6 +409,22 @@ mod tests {
         assert!(Config::from_json(
             "ours",
             Some(&serde_json::json!({"pose_feedback": false, "prev_noise": 0.3}))
+        )
+        .is_err());
+        // the expected pose: off by default and then not written; on is written, and a
+        // regression network (no clusters to weigh) refuses it
+        let plain = serde_json::to_value(Config::small()).unwrap();
+        assert!(plain.get("expected_pose").is_none());
+        let soft =
+            Config::from_json("ours", Some(&serde_json::json!({"expected_pose": true}))).unwrap();
+        assert!(soft.expected_pose);
+        assert_eq!(
+            serde_json::to_value(&soft).unwrap()["expected_pose"],
+            serde_json::json!(true)
+        );
+        assert!(Config::from_json(
+            "ours-regression",
+            Some(&serde_json::json!({"expected_pose": true}))
         )
         .is_err());
         // epochs do not change the resume key; anything else does

@@ -585,6 +585,7 @@ pub(crate) fn train_capture(
             codebook: *codebook,
             init_coords: init_coords.clone(),
             pose_feedback: cfg.pose_feedback,
+            expected_pose: cfg.expected_pose,
         });
         trained.push((name, net));
     }
@@ -641,7 +642,12 @@ pub(crate) fn train_capture(
     });
     let nets = trained
         .iter()
-        .map(|(_, net)| InferNet::new(net).map(|n| n.with_pose_feedback(cfg.pose_feedback)))
+        .map(|(_, net)| {
+            InferNet::new(net).map(|n| {
+                n.with_pose_feedback(cfg.pose_feedback)
+                    .with_expected_pose(cfg.expected_pose)
+            })
+        })
         .collect::<Result<Vec<_>, _>>()?;
     Ok((
         params,

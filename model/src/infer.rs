@@ -39,6 +39,8 @@ pub struct DecodeState {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decoded {
     Clusters(Vec<u32>),
+    /// frames x clusters, row-major: each frame's softmax ([`crate::Config::expected_pose`]).
+    Probabilities(Vec<f32>),
     /// frames x dim, row-major.
     Coords(Vec<f32>),
 }
@@ -53,6 +55,7 @@ impl Decoded {
         for p in it {
             match (&mut first, p) {
                 (Decoded::Clusters(a), Decoded::Clusters(b)) => a.extend(b),
+                (Decoded::Probabilities(a), Decoded::Probabilities(b)) => a.extend(b),
                 (Decoded::Coords(a), Decoded::Coords(b)) => a.extend(b),
                 // one network decodes one kind; nothing else is ever joined
                 _ => {}
@@ -126,6 +129,9 @@ pub struct InferNet {
     /// Whether each frame's output becomes the next frame's previous-pose input
     /// ([`crate::Config::pose_feedback`]); if not, that input stays the initial one.
     pose_feedback: bool,
+    /// Whether a classification network returns each frame's softmax rather than its argmax
+    /// ([`crate::Config::expected_pose`]).
+    expected_pose: bool,
 }
 
 fn vec_of(t: &Tensor, what: &str) -> Result<Vec<f32>, ModelError> {
@@ -213,12 +219,19 @@ impl InferNet {
             bout: vec_of(&p("out.b")?, ctx)?,
             half,
             pose_feedback: true,
+            expected_pose: false,
         })
     }
 
     /// The same network, its outputs fed back as the next previous-pose input or not.
     pub fn with_pose_feedback(mut self, pose_feedback: bool) -> InferNet {
         self.pose_feedback = pose_feedback;
+        self
+    }
+
+    /// The same network, returning each frame's softmax (classification) or not.
+    pub fn with_expected_pose(mut self, expected_pose: bool) -> InferNet {
+        self.expected_pose = expected_pose;
         self
     }
 
@@ -416,12 +429,19 @@ impl InferNet {
         let keep_raw = forced.is_some();
         let mut raw = Vec::with_capacity(if keep_raw { n * od } else { 0 });
         let mut clusters = Vec::new();
+        let mut probs = Vec::new();
         let mut coords = Vec::new();
         for t in 0..n {
             if let Some(f) = forced {
                 if t > 0 {
                     match f {
                         Decoded::Clusters(ids) => *prev_cluster = ids[t - 1] as usize,
+                        // the most likely cluster, as decoding feeds back
+                        Decoded::Probabilities(p) => {
+                            let row = &p[(t - 1) * od..t * od];
+                            *prev_cluster =
+                                (0..od).fold(0, |b, i| if row[i] > row[b] { i } else { b });
+                        }
                         Decoded::Coords(v) => prev_coords.copy_from_slice(&v[(t - 1) * od..t * od]),
                     }
                 }
@@ -455,6 +475,13 @@ impl InferNet {
                         }
                     }
                     clusters.push(best as u32);
+                    if self.expected_pose {
+                        // softmax in f64: the weights of the centroids
+                        let top = f64::from(out[best]);
+                        let e: Vec<f64> = out.iter().map(|&v| (f64::from(v) - top).exp()).collect();
+                        let sum: f64 = e.iter().sum();
+                        probs.extend(e.iter().map(|v| (v / sum) as f32));
+                    }
                     if self.pose_feedback {
                         *prev_cluster = best;
                     }
@@ -468,6 +495,7 @@ impl InferNet {
             }
         }
         let decoded = match self.head {
+            Head::Classify { .. } if self.expected_pose => Decoded::Probabilities(probs),
             Head::Classify { .. } => Decoded::Clusters(clusters),
             Head::Regress { .. } => Decoded::Coords(coords),
         };

@@ -220,6 +220,9 @@ struct NetMeta {
         skip_serializing_if = "crate::config::is_yes"
     )]
     pose_feedback: bool,
+    /// [`Config::expected_pose`]; written only when `true`, so older parts read as `false`.
+    #[serde(default, skip_serializing_if = "crate::config::is_no")]
+    expected_pose: bool,
 }
 
 /// `<capture>/part.json`.

@@ -112,7 +112,11 @@ pub fn load(dir: &Path) -> Result<You2MeModel, ModelError> {
                 }
             }
             let net = Net::from_tensors(nm.shape, nm.bn_eps, &tensors, "", &path)?;
-            nets.push(InferNet::new(&net)?.with_pose_feedback(nm.pose_feedback));
+            nets.push(
+                InferNet::new(&net)?
+                    .with_pose_feedback(nm.pose_feedback)
+                    .with_expected_pose(nm.expected_pose),
+            );
         }
         let expected = match variant.output {
             Output::Split => 2,

@@ -83,6 +83,19 @@ impl Codebook {
     }
 
     /// Write centroid `c` into its joints of `pose`.
+    /// Write the mean of the centroids weighted by `probs` (one per centroid) into `pose`.
+    pub fn fill_mean(&self, probs: &[f32], pose: &mut [[f64; 3]]) {
+        for (i, &j) in self.joints.iter().enumerate() {
+            let mut p = [0.0; 3];
+            for (cent, &w) in self.centroids.iter().zip(probs) {
+                for k in 0..3 {
+                    p[k] += f64::from(w) * cent[3 * i + k];
+                }
+            }
+            pose[j] = p;
+        }
+    }
+
     pub fn fill(&self, c: usize, pose: &mut [[f64; 3]]) {
         if let Some(cent) = self.centroids.get(c) {
             for (i, &j) in self.joints.iter().enumerate() {
@@ -168,6 +181,41 @@ pub fn joined_error_cm(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_expected_pose_weighs_the_centroids() {
+        let cb = Codebook {
+            name: "upper".into(),
+            joints: vec![1, 3],
+            centroids: vec![
+                vec![0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
+                vec![2.0, 0.0, 1.0, 3.0, 4.0, 0.0],
+            ],
+            init: 0,
+            error: QuantError {
+                frames: 2,
+                k_requested: 2,
+                k: 2,
+                iterations: 1,
+                converged: true,
+                mean_joint_cm: 0.0,
+                mean_vector_cm: 0.0,
+                max_joint_cm: 0.0,
+            },
+        };
+        let mut pose = vec![[9.0; 3]; 4];
+        cb.fill_mean(&[0.25, 0.75], &mut pose);
+        assert_eq!(
+            pose,
+            vec![[9.0; 3], [1.5, 0.0, 1.0], [9.0; 3], [2.5, 3.0, 0.0]]
+        );
+        // a one-hot is the centroid itself
+        let mut one = vec![[9.0; 3]; 4];
+        cb.fill_mean(&[0.0, 1.0], &mut one);
+        let mut argmax = vec![[9.0; 3]; 4];
+        cb.fill(1, &mut argmax);
+        assert_eq!(one, argmax);
+    }
 
     #[test]
     fn split_codebooks_rebuild_a_pose_and_report_errors() {

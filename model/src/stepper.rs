@@ -61,7 +61,7 @@ impl ModelStepper<'_> {
         let mut out = vec![PersonCentricPose::new(part.meta.mean_pose.clone()); n];
         for (i, d) in decoded.iter().enumerate() {
             match d {
-                Decoded::Clusters(ids) => {
+                Decoded::Clusters(_) | Decoded::Probabilities(_) => {
                     let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
                         return Err(ModelError::artifact(
                             &self.model.dir,
@@ -69,9 +69,19 @@ impl ModelStepper<'_> {
                         ));
                     };
                     let cb = &v.codebooks[ci];
-                    out.par_iter_mut()
-                        .zip(ids.par_iter())
-                        .for_each(|(p, &c)| cb.fill(c as usize, p));
+                    match d {
+                        Decoded::Probabilities(probs) => {
+                            let k = cb.centroids.len().max(1);
+                            out.par_iter_mut()
+                                .zip(probs.par_chunks(k))
+                                .for_each(|(p, w)| cb.fill_mean(w, p));
+                        }
+                        Decoded::Clusters(ids) => out
+                            .par_iter_mut()
+                            .zip(ids.par_iter())
+                            .for_each(|(p, &c)| cb.fill(c as usize, p)),
+                        Decoded::Coords(_) => {}
+                    }
                 }
                 Decoded::Coords(c) => {
                     for (t, p) in out.iter_mut().enumerate() {

@@ -162,8 +162,57 @@ fn incremental_step_matches_the_training_forward() {
                     .zip(&want[..75])
                     .all(|(a, b)| (a - b).abs() < 1e-4));
             }
+            Decoded::Probabilities(_) => panic!("{head:?}: probabilities without expected_pose"),
         }
     }
+}
+
+/// With `expected_pose` a classification network returns every frame's softmax, and the
+/// clusters it feeds back are those of argmax decoding: each frame's most likely cluster is
+/// the cluster argmax decoding chose.
+#[test]
+fn expected_pose_decoding_returns_the_softmax_of_the_argmax_path() {
+    let seq = sequence(&SynthOptions::new("expected", 60, 4));
+    let n = seq.frames();
+    let spec = spec_for(&seq, 0);
+    let rows = openpose_rows(&seq).unwrap();
+    let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
+    let k = 6;
+    let shape = NetShape {
+        static_dim: spec.static_dim(),
+        scene_dim: 0,
+        embed: 6,
+        hidden: 9,
+        head: Head::Classify { k },
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+    let argmax = InferNet::new(&net).unwrap();
+    let soft = InferNet::new(&net).unwrap().with_expected_pose(true);
+    let pre = argmax.precompute(&inputs).unwrap();
+    let (Decoded::Clusters(ids), _) = argmax.decode(&pre, n, &Init::Cluster(2), None) else {
+        panic!("argmax decoding returns clusters");
+    };
+    let (Decoded::Probabilities(p), _) = soft.decode(&pre, n, &Init::Cluster(2), None) else {
+        panic!("expected-pose decoding returns probabilities");
+    };
+    assert_eq!(p.len(), n * k);
+    let mut changes = 0;
+    for (t, row) in p.chunks(k).enumerate() {
+        let sum: f32 = row.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-5, "frame {t}: {sum}");
+        let best = (0..k).fold(0, |b, i| if row[i] > row[b] { i } else { b });
+        assert_eq!(best, ids[t] as usize, "frame {t}");
+        assert!(
+            row[best] < 1.0,
+            "a softmax of finite logits is never one-hot"
+        );
+        changes += usize::from(t > 0 && ids[t] != ids[t - 1]);
+    }
+    assert!(
+        changes > 0,
+        "the argmax never changed, so the feedback path is untested"
+    );
 }
 
 /// Without pose feedback the previous-pose input stays the initial one at every frame: free
