@@ -5,7 +5,7 @@
 
 use crate::body::V3;
 use crate::render::ROOM_HALF;
-use crate::render::{fade, fbm, filtered_lines, floor, hash01, mix};
+use crate::render::{colour, fade, fbm, filtered_lines, floor, hash01, mix};
 use rand::Rng;
 
 /// How a box's faces are textured.
@@ -35,24 +35,15 @@ pub struct Block {
     pub seed: u32,
 }
 
-/// Nearest margin between a piece and the room's centre line on its wall's axis: furniture is
-/// at most 0.85 m deep, so it stays beyond 3.15 m of the centre, the people within 3.4 m (their
-/// pelvis; `motion::ROOM_LIMIT`).
+/// The deepest piece (a sofa): furniture stays beyond 4 - 0.85 = 3.15 m of the room's centre
+/// on its wall's axis, where people keep their pelvis within 3.4 m (`motion::ROOM_LIMIT`).
 const MAX_DEPTH: f64 = 0.85;
-
-fn colour<R: Rng>(rng: &mut R, lo: f64, hi: f64) -> [f64; 3] {
-    [
-        rng.random_range(lo..hi),
-        rng.random_range(lo..hi),
-        rng.random_range(lo..hi),
-    ]
-}
 
 /// A room's furniture: one to three pieces per wall, side by side, not overlapping.
 pub fn random<R: Rng>(rng: &mut R) -> Vec<Block> {
     let mut out = Vec::new();
     for wall in 0..4usize {
-        // wall 0: x = -4, 1: x = +4, 2: z = -4, 3: z = +4 (the ray caster's faces 2-5)
+        // wall 0: x = -4, 1: x = +4, 2: z = -4, 3: z = +4
         let axis = if wall < 2 { 0 } else { 2 };
         let side = if wall % 2 == 0 { -1.0 } else { 1.0 };
         let along = 2 - axis;

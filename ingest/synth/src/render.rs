@@ -43,7 +43,7 @@ pub struct Room {
     furniture: Vec<Block>,
 }
 
-fn colour<R: Rng>(rng: &mut R, lo: f64, hi: f64) -> [f64; 3] {
+pub(crate) fn colour<R: Rng>(rng: &mut R, lo: f64, hi: f64) -> [f64; 3] {
     [
         rng.random_range(lo..hi),
         rng.random_range(lo..hi),
