@@ -35,6 +35,17 @@ pub struct DecodeState {
     prev_coords: Vec<f32>,
 }
 
+/// The index of the largest value, the first of equals (0 for an empty row).
+fn argmax(row: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &v) in row.iter().enumerate() {
+        if v > row[best] {
+            best = i;
+        }
+    }
+    best
+}
+
 /// A decoded sequence.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decoded {
@@ -430,6 +441,8 @@ impl InferNet {
         let mut raw = Vec::with_capacity(if keep_raw { n * od } else { 0 });
         let mut clusters = Vec::new();
         let mut probs = Vec::new();
+        // the softmax's unnormalised weights of one frame, in f64
+        let mut weights = vec![0.0f64; if self.expected_pose { od } else { 0 }];
         let mut coords = Vec::new();
         for t in 0..n {
             if let Some(f) = forced {
@@ -438,9 +451,7 @@ impl InferNet {
                         Decoded::Clusters(ids) => *prev_cluster = ids[t - 1] as usize,
                         // the most likely cluster, as decoding feeds back
                         Decoded::Probabilities(p) => {
-                            let row = &p[(t - 1) * od..t * od];
-                            *prev_cluster =
-                                (0..od).fold(0, |b, i| if row[i] > row[b] { i } else { b });
+                            *prev_cluster = argmax(&p[(t - 1) * od..t * od])
                         }
                         Decoded::Coords(v) => prev_coords.copy_from_slice(&v[(t - 1) * od..t * od]),
                     }
@@ -468,19 +479,16 @@ impl InferNet {
             }
             match self.head {
                 Head::Classify { .. } => {
-                    let mut best = 0usize;
-                    for (i, &v) in out.iter().enumerate() {
-                        if v > out[best] {
-                            best = i;
-                        }
-                    }
+                    let best = argmax(&out);
                     clusters.push(best as u32);
                     if self.expected_pose {
                         // softmax in f64: the weights of the centroids
                         let top = f64::from(out[best]);
-                        let e: Vec<f64> = out.iter().map(|&v| (f64::from(v) - top).exp()).collect();
-                        let sum: f64 = e.iter().sum();
-                        probs.extend(e.iter().map(|v| (v / sum) as f32));
+                        for (w, &v) in weights.iter_mut().zip(&out) {
+                            *w = (f64::from(v) - top).exp();
+                        }
+                        let sum: f64 = weights.iter().sum();
+                        probs.extend(weights.iter().map(|v| (v / sum) as f32));
                     }
                     if self.pose_feedback {
                         *prev_cluster = best;

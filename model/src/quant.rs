@@ -82,7 +82,6 @@ impl Codebook {
         best.1
     }
 
-    /// Write centroid `c` into its joints of `pose`.
     /// Write the mean of the centroids weighted by `probs` (one per centroid) into `pose`.
     pub fn fill_mean(&self, probs: &[f32], pose: &mut [[f64; 3]]) {
         for (i, &j) in self.joints.iter().enumerate() {
@@ -96,6 +95,7 @@ impl Codebook {
         }
     }
 
+    /// Write centroid `c` into its joints of `pose`.
     pub fn fill(&self, c: usize, pose: &mut [[f64; 3]]) {
         if let Some(cent) = self.centroids.get(c) {
             for (i, &j) in self.joints.iter().enumerate() {

@@ -61,27 +61,18 @@ impl ModelStepper<'_> {
         let mut out = vec![PersonCentricPose::new(part.meta.mean_pose.clone()); n];
         for (i, d) in decoded.iter().enumerate() {
             match d {
-                Decoded::Clusters(_) | Decoded::Probabilities(_) => {
-                    let (Some(v), Some(ci)) = (&part.vocab, part.meta.nets[i].codebook) else {
-                        return Err(ModelError::artifact(
-                            &self.model.dir,
-                            "internal: classification network without codebook",
-                        ));
-                    };
-                    let cb = &v.codebooks[ci];
-                    match d {
-                        Decoded::Probabilities(probs) => {
-                            let k = cb.centroids.len().max(1);
-                            out.par_iter_mut()
-                                .zip(probs.par_chunks(k))
-                                .for_each(|(p, w)| cb.fill_mean(w, p));
-                        }
-                        Decoded::Clusters(ids) => out
-                            .par_iter_mut()
-                            .zip(ids.par_iter())
-                            .for_each(|(p, &c)| cb.fill(c as usize, p)),
-                        Decoded::Coords(_) => {}
-                    }
+                Decoded::Clusters(ids) => {
+                    let cb = self.codebook(i)?;
+                    out.par_iter_mut()
+                        .zip(ids.par_iter())
+                        .for_each(|(p, &c)| cb.fill(c as usize, p));
+                }
+                Decoded::Probabilities(probs) => {
+                    let cb = self.codebook(i)?;
+                    let k = cb.centroids.len().max(1);
+                    out.par_iter_mut()
+                        .zip(probs.par_chunks(k))
+                        .for_each(|(p, w)| cb.fill_mean(w, p));
                 }
                 Decoded::Coords(c) => {
                     for (t, p) in out.iter_mut().enumerate() {
@@ -95,6 +86,19 @@ impl ModelStepper<'_> {
             }
         }
         Ok(out)
+    }
+}
+
+impl ModelStepper<'_> {
+    /// The codebook of classification network `i` of the part.
+    fn codebook(&self, i: usize) -> Result<&Codebook, ModelError> {
+        match (&self.part.vocab, self.part.meta.nets[i].codebook) {
+            (Some(v), Some(ci)) => Ok(&v.codebooks[ci]),
+            _ => Err(ModelError::artifact(
+                &self.model.dir,
+                "internal: classification network without codebook",
+            )),
+        }
     }
 }
 

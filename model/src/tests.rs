@@ -167,26 +167,32 @@ fn incremental_step_matches_the_training_forward() {
     }
 }
 
-/// With `expected_pose` a classification network returns every frame's softmax, and the
-/// clusters it feeds back are those of argmax decoding: each frame's most likely cluster is
-/// the cluster argmax decoding chose.
-#[test]
-fn expected_pose_decoding_returns_the_softmax_of_the_argmax_path() {
-    let seq = sequence(&SynthOptions::new("expected", 60, 4));
-    let n = seq.frames();
+/// A synthetic sequence's assembled inputs (without a scene feature) and its frame count, and
+/// a tiny untrained network of `head` over them drawn from `seed`.
+fn tiny_decoder(name: &str, head: Head, seed: u64) -> (crate::Inputs, usize, Net) {
+    let seq = sequence(&SynthOptions::new(name, 60, 4));
     let spec = spec_for(&seq, 0);
     let rows = openpose_rows(&seq).unwrap();
     let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
-    let k = 6;
     let shape = NetShape {
         static_dim: spec.static_dim(),
         scene_dim: 0,
         embed: 6,
         hidden: 9,
-        head: Head::Classify { k },
+        head,
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+    (inputs, seq.frames(), net)
+}
+
+/// With `expected_pose` a classification network returns every frame's softmax, and the
+/// clusters it feeds back are those of argmax decoding: each frame's most likely cluster is
+/// the cluster argmax decoding chose.
+#[test]
+fn expected_pose_decoding_returns_the_softmax_of_the_argmax_path() {
+    let k = 6;
+    let (inputs, n, net) = tiny_decoder("expected", Head::Classify { k }, 9);
     let argmax = InferNet::new(&net).unwrap();
     let soft = InferNet::new(&net).unwrap().with_expected_pose(true);
     let pre = argmax.precompute(&inputs).unwrap();
@@ -220,21 +226,8 @@ fn expected_pose_decoding_returns_the_softmax_of_the_argmax_path() {
 /// differs from decoding with feedback.
 #[test]
 fn without_pose_feedback_the_previous_pose_input_stays_constant() {
-    let seq = sequence(&SynthOptions::new("nofeedback", 60, 4));
-    let n = seq.frames();
-    let spec = spec_for(&seq, 0);
-    let rows = openpose_rows(&seq).unwrap();
-    let inputs = assemble(&spec, &seq, Some(&rows)).unwrap();
     for head in [Head::Classify { k: 6 }, Head::Regress { dim: 75 }] {
-        let shape = NetShape {
-            static_dim: spec.static_dim(),
-            scene_dim: 0,
-            embed: 6,
-            hidden: 9,
-            head,
-        };
-        let mut rng = ChaCha8Rng::seed_from_u64(8);
-        let net = Net::init(shape, 1e-5, &mut rng).unwrap();
+        let (inputs, n, net) = tiny_decoder("nofeedback", head, 8);
         let with = InferNet::new(&net).unwrap();
         let without = InferNet::new(&net).unwrap().with_pose_feedback(false);
         let pre = with.precompute(&inputs).unwrap();
