@@ -112,6 +112,17 @@ pub struct Config {
     /// the same networks as one without. A variant of our own; written only when `true`.
     #[serde(default, skip_serializing_if = "is_no")]
     pub expected_pose: bool,
+    /// Where a training frame's previous-pose input z_t comes from. `false` (`methods.md`'s
+    /// reading of the paper): teacher forcing, the true previous cluster. `true`: the
+    /// network's own previous output, as at test time. Before each step every window of the
+    /// batch is decoded with the current weights (batch norm with its running statistics, as
+    /// at test time), and frame t > 0 of the window gets the argmax cluster (regression: the
+    /// coordinates) of frame t - 1; a window's first frame keeps its true previous label. The
+    /// argmax has no gradient, so the step's gradient is that of the network fed these
+    /// inputs. The paper's model section reads either way ("the inferred pose ID at time t
+    /// ... is taken as the input for z_{t+1}"); a named variant. Written only when `true`.
+    #[serde(default, skip_serializing_if = "is_no")]
+    pub own_feedback: bool,
 }
 
 /// Serde helpers of flags that default to `true` and are written only when `false`.
@@ -154,6 +165,7 @@ impl Config {
             prev_noise: 0.0,
             pose_feedback: true,
             expected_pose: false,
+            own_feedback: false,
         }
     }
 
@@ -295,6 +307,13 @@ impl Config {
                  set one of them",
             ));
         }
+        if self.own_feedback && (self.prev_noise > 0.0 || !self.pose_feedback) {
+            return Err(ModelError::config(
+                method,
+                "`own_feedback` feeds the network's own previous output back in training; \
+                 `prev_noise` and `\"pose_feedback\": false` replace that input, set one of them",
+            ));
+        }
         if self.expected_pose && method == "ours-regression" {
             return Err(ModelError::config(
                 method,
@@ -338,6 +357,25 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn own_feedback_is_written_only_when_on_and_excludes_other_feedback() {
+        let paper = serde_json::to_value(Config::paper()).unwrap();
+        assert!(paper.get("own_feedback").is_none());
+        let on =
+            Config::from_json("ours", Some(&serde_json::json!({"own_feedback": true}))).unwrap();
+        assert!(on.own_feedback);
+        assert_eq!(serde_json::to_value(&on).unwrap()["own_feedback"], true);
+        for clash in [
+            serde_json::json!({"own_feedback": true, "prev_noise": 0.3}),
+            serde_json::json!({"own_feedback": true, "pose_feedback": false}),
+        ] {
+            let err = Config::from_json("ours", Some(&clash))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("own_feedback"), "{err}");
+        }
+    }
 
     #[test]
     fn presets_overrides_and_errors() {

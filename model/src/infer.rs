@@ -286,6 +286,30 @@ impl InferNet {
         self.project(PRE_ROWS, &stat, &scene, sd, scd)
     }
 
+    /// [`precompute`](Self::precompute) of frames `start..start + n` only (the training
+    /// windows decoded for [`crate::Config::own_feedback`]).
+    pub(crate) fn precompute_range(
+        &self,
+        inputs: &Inputs,
+        start: usize,
+        n: usize,
+    ) -> Result<Vec<f32>, ModelError> {
+        let (sd, scd) = (inputs.static_dim, inputs.scene_dim);
+        let stat = inputs.stat.get(start * sd..(start + n) * sd);
+        let scene = inputs.scene.get(start * scd..(start + n) * scd);
+        match (stat, scene) {
+            (Some(stat), Some(scene)) => self.project(n, stat, scene, sd, scd),
+            _ => Err(ModelError::Tensor {
+                context: "inference input projection".into(),
+                source: candle_core::Error::Msg(format!(
+                    "frames {start}..{} of a sequence of {}",
+                    start + n,
+                    inputs.frames
+                )),
+            }),
+        }
+    }
+
     fn project(
         &self,
         n: usize,

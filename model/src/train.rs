@@ -8,7 +8,9 @@
 //!   at the first frame of a sequence it is the average training pose's. With `prev_noise`
 //!   p > 0, each frame's previous-frame input is, with probability p, the label of a random
 //!   valid frame of the same sequence instead (its own ChaCha stream per epoch). Without
-//!   `pose_feedback` it is the average training pose's at every frame.
+//!   `pose_feedback` it is the average training pose's at every frame. With `own_feedback` it
+//!   is the network's own output of frame t-1, decoded before each step (a window's first
+//!   frame keeps its label).
 //! * Frames whose ground truth is not finite, and the padding of windows shorter than the
 //!   longest in the batch, are masked out of the loss.
 //! * Adam (bias-corrected), learning rate `lr` for the first half of the epochs and `lr_late`
@@ -23,6 +25,7 @@ use crate::config::Config;
 use crate::error::{ModelError, TensorCtx};
 use crate::features::Inputs;
 use crate::head::Targets;
+use crate::infer::{Decoded, InferNet, Init};
 use crate::net::{Batch, Head, Net, NetShape};
 use crate::store::{read_tensors, write_tensors, Fnv};
 use candle_core::{DType, Device, Tensor};
@@ -30,6 +33,7 @@ use rand::seq::SliceRandom;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -256,6 +260,73 @@ fn build_batch(job: &Job, idx: &[usize], rng: &mut ChaCha8Rng) -> Result<Batch, 
     })
 }
 
+/// Replace the previous-frame inputs of a batch built from the windows `idx` by the
+/// network's own outputs ([`Config::own_feedback`]): each window is decoded from its first
+/// frame's true previous label, and frame t > 0 gets the output of frame t - 1. Padding rows
+/// keep their labels (they are masked, and come after the window's frames).
+fn feed_own_outputs(
+    net: &Net,
+    job: &Job,
+    idx: &[usize],
+    batch: &mut Batch,
+) -> Result<(), ModelError> {
+    let ctx = "feeding back the network's outputs";
+    let decoder = InferNet::with_precision(net, false)?;
+    let decoded: Vec<Decoded> = idx
+        .par_iter()
+        .map(|&w| {
+            let (si, start, len) = job.windows[w];
+            let seq = &job.seqs[si];
+            let init = match &seq.labels {
+                Labels::Clusters { prev, .. } => Init::Cluster(prev[start] as usize),
+                Labels::Coords { prev, dim, .. } => {
+                    Init::Coords(prev[start * dim..(start + 1) * dim].to_vec())
+                }
+            };
+            let pre = decoder.precompute_range(seq.inputs, start, len)?;
+            Ok(decoder.decode(&pre, len, &init, None).0)
+        })
+        .collect::<Result<_, ModelError>>()?;
+    let b = batch.b;
+    let dev = Device::Cpu;
+    batch.prev = match job.shape.head {
+        Head::Classify { .. } => {
+            let mut prev = batch.prev.to_vec1::<u32>().ctx(ctx)?;
+            for (bi, d) in decoded.iter().enumerate() {
+                if let Decoded::Clusters(ids) = d {
+                    for (tt, &id) in ids.iter().enumerate().take(ids.len().saturating_sub(1)) {
+                        prev[(tt + 1) * b + bi] = id;
+                    }
+                }
+            }
+            Tensor::from_vec(prev, batch.t * b, &dev).ctx(ctx)?
+        }
+        Head::Regress { dim } => {
+            let mut prev = batch
+                .prev
+                .flatten_all()
+                .ctx(ctx)?
+                .to_vec1::<f32>()
+                .ctx(ctx)?;
+            for (bi, d) in decoded.iter().enumerate() {
+                if let Decoded::Coords(v) = d {
+                    let frames = v.len() / dim.max(1);
+                    for (tt, out) in v
+                        .chunks_exact(dim)
+                        .enumerate()
+                        .take(frames.saturating_sub(1))
+                    {
+                        let r = (tt + 1) * b + bi;
+                        prev[r * dim..(r + 1) * dim].copy_from_slice(out);
+                    }
+                }
+            }
+            Tensor::from_vec(prev, (batch.t * b, dim), &dev).ctx(ctx)?
+        }
+    };
+    Ok(())
+}
+
 struct Resumed {
     net: Net,
     adam: Adam,
@@ -456,7 +527,10 @@ pub fn train_net(
             epoch as u64,
         ));
         for chunk in order.chunks(cfg.batch) {
-            let batch = build_batch(job, chunk, &mut noise_rng)?;
+            let mut batch = build_batch(job, chunk, &mut noise_rng)?;
+            if cfg.own_feedback {
+                feed_own_outputs(&state.net, job, chunk, &mut batch)?;
+            }
             if batch.count == 0.0 {
                 continue;
             }
@@ -547,6 +621,65 @@ mod tests {
             windows: vec![(0, 0, 20), (0, 20, 20), (0, 40, 20)],
             checkpoint: PathBuf::from("unused"),
         }
+    }
+
+    /// With own feedback, frame t > 0 of a window gets the network's decoded output of frame
+    /// t - 1 (the window decoded on its own, from its first frame's label); the first frame
+    /// and a short window's padding keep their labels.
+    #[test]
+    fn own_feedback_feeds_each_window_its_decoded_outputs() {
+        let n = 60;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let inputs = Inputs {
+            frames: n,
+            static_dim: 2,
+            scene_dim: 0,
+            stat: (0..n * 2).map(|_| rng.random_range(-2.0..2.0)).collect(),
+            scene: Vec::new(),
+        };
+        let valid = vec![true; n];
+        let target: Vec<u32> = (0..n as u32).map(|f| f % 40).collect();
+        let cfg = Config {
+            own_feedback: true,
+            ..Config::small()
+        };
+        let mut job = job_of(&cfg, &inputs, &valid, target);
+        job.windows = vec![(0, 0, 20), (0, 30, 12)];
+        let net = Net::init(job.shape, cfg.bn_eps, &mut rng).unwrap();
+        let idx = [0usize, 1];
+        let mut batch = build_batch(&job, &idx, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let labels = prev_of(&batch);
+        feed_own_outputs(&net, &job, &idx, &mut batch).unwrap();
+        let own = prev_of(&batch);
+        let decoder = InferNet::with_precision(&net, false).unwrap();
+        let mut replaced = 0;
+        for (bi, &(_, start, len)) in job.windows.iter().enumerate() {
+            let pre = decoder.precompute_range(&inputs, start, len).unwrap();
+            let Labels::Clusters { prev, .. } = &job.seqs[0].labels else {
+                unreachable!()
+            };
+            let init = Init::Cluster(prev[start] as usize);
+            let (Decoded::Clusters(ids), _) = decoder.decode(&pre, len, &init, None) else {
+                panic!("clusters")
+            };
+            assert_eq!(
+                own[bi], labels[bi],
+                "window {bi}: the first frame keeps its label"
+            );
+            for tt in 1..batch.t {
+                let r = tt * 2 + bi;
+                if tt < len {
+                    assert_eq!(own[r], ids[tt - 1], "window {bi}, frame {tt}");
+                    replaced += (own[r] != labels[r]) as usize;
+                } else {
+                    assert_eq!(own[r], labels[r], "window {bi}: padding row {tt}");
+                }
+            }
+        }
+        assert!(
+            replaced > 20,
+            "only {replaced} inputs differ from the labels"
+        );
     }
 
     fn prev_of(batch: &Batch) -> Vec<u32> {

@@ -521,6 +521,37 @@ fn every_variant_trains_and_captures_get_their_own_part() {
     );
 }
 
+/// Training on the network's own previous outputs is reproducible and trains other networks
+/// than teacher forcing; regression takes it too.
+#[test]
+fn own_feedback_trains_reproducibly_and_unlike_teacher_forcing() {
+    let d = data(true);
+    let _guard = training();
+    let dir = tempfile::tempdir().unwrap();
+    let weights = |name: &str, method: &str, cfg: serde_json::Value, net: &str| {
+        let out = dir.path().join(name);
+        train(method, &d.train, Some(&cfg), 3, &out, &quiet).unwrap();
+        let model = load(&out).unwrap();
+        assert!(model
+            .predict(&d.test[0])
+            .unwrap()
+            .iter()
+            .all(|q| q.iter().all(|v| v.iter().all(|x| x.is_finite()))));
+        std::fs::read(out.join(format!("kinect/{net}.safetensors"))).unwrap()
+    };
+    let own = serde_json::json!({"preset": "small", "epochs": 2, "own_feedback": true});
+    let a = weights("a", "ours", own.clone(), "upper");
+    assert!(
+        a == weights("b", "ours", own.clone(), "upper"),
+        "one seed, one network"
+    );
+    assert!(
+        a != weights("forced", "ours", small(2), "upper"),
+        "teacher forcing trains the same"
+    );
+    weights("regression", "ours-regression", own, "full");
+}
+
 #[test]
 fn bad_inputs_are_errors_not_panics() {
     let _guard = training();

@@ -11,7 +11,9 @@ package). The numbers are those of `ingest/synth/src/calibration.rs`: both wrist
 the person-centric frame (SpineMid origin; forward, outward toward the wrist's own side, up),
 cm for 30 cm shoulders; the upper spread (mean distance of the 15 upper joints other than
 SpineMid to the activity's mean pose); the wrist midpoint's mean shift to the left per
-sequence; and the sitting fraction (pelvis above the ankles < 0.75 x the median leg length).
+sequence; the sitting fraction (pelvis above the ankles < 0.75 x the median leg length); and
+the body's sideways lean (legs and shoulder line, see `lean`). The vocabulary's frame: x
+backward, y up, z left, every centroid turned so that its shoulder line has no x component.
 """
 import json
 import sys
@@ -54,9 +56,27 @@ def sitting(lower):
     return height < 0.75 * np.median(leg)
 
 
-def per_sequence_line(name, poses_cm, sit):
+def lean(upper_cm, lower, sit):
+    """The body's sideways lean in the person-centric frame, in degrees: the legs (hip
+    midpoint over the ankle midpoint, standing frames, + = leaning left) and the shoulder
+    line's roll (+ = left shoulder higher). A body tilted rigidly to one side shows both,
+    with opposite signs. The protocol's frame turns about the vertical only, so a tilt of the
+    whole body relative to the capture's vertical stays in the ground truth."""
+    hips = (lower[:, 1] + lower[:, 5]) / 2
+    ankles = (lower[:, 3] + lower[:, 7]) / 2
+    leg = (hips - ankles)[~sit]
+    legs = np.degrees(np.median(np.arctan2(leg[:, 2], leg[:, 1]))) if len(leg) else np.nan
+    sh = upper_cm[:, SHOULDERS[0]] - upper_cm[:, SHOULDERS[1]]
+    roll = np.degrees(np.median(np.arctan2(sh[:, 2], sh[:, 1])))
+    return legs, roll
+
+
+def per_sequence_line(name, poses_cm, lower, sit):
+    """lower: frames x 9 x 3 with index 1 up and index 2 left."""
     mid_left = (poses_cm[:, WRISTS[0], 1] + poses_cm[:, WRISTS[1], 1]) / 2
-    return "  %-10s wrist midpoint left shift %+6.1f cm  sitting %.2f" % (name, mid_left.mean(), sit.mean())
+    legs, roll = lean(poses_cm, lower, sit)
+    return "  %-10s wrist midpoint left shift %+6.1f cm  sitting %.2f  legs lean left %+5.1f deg  shoulder roll %+5.1f deg" % (
+        name, mid_left.mean(), sit.mean(), legs, roll)
 
 
 def activity(name):
@@ -71,8 +91,8 @@ def release(path):
     for seq, ids in d["upper_ids_1based"].items():
         u = upper[np.array(ids) - 1]
         groups.setdefault(activity(seq), []).append(u)
-        sit = sitting(lower[np.array(d["lower_ids_1based"][seq]) - 1])
-        lines.append(per_sequence_line(seq, u, sit))
+        low = lower[np.array(d["lower_ids_1based"][seq]) - 1]
+        lines.append(per_sequence_line(seq, u, low, sitting(low)))
     return groups, lines
 
 
@@ -87,8 +107,8 @@ def data_folder(path):
         p = p[np.isfinite(p).all(axis=(1, 2))]
         u = p[:, UPPER] * 30.0
         groups.setdefault(activity(s.name), []).append(u)
-        low = p[:, LOWER][..., [0, 2, 1]]  # (forward, left, up) -> y up
-        lines.append(per_sequence_line(s.name, u, sitting(low)))
+        low = p[:, LOWER][..., [0, 2, 1]]  # (forward, left, up) -> (forward, up, left)
+        lines.append(per_sequence_line(s.name, u, low, sitting(low)))
     return groups, lines
 
 
