@@ -274,8 +274,9 @@ mod tests {
     /// The hips turn against the shoulders as much as the release's do (within 35 %). The
     /// other leg numbers are printed, not held: the release's ankles spread 12-17 cm sideways
     /// (sd) where the generator's spread 4-8 cm, and its throw-catch ankles sit 13 cm higher
-    /// under the pelvis; both look like Kinect leg tracking more than like stances, and the
-    /// generator has no Kinect tracking noise.
+    /// under the pelvis. The sideways spread is mostly a lean of the whole body to one side
+    /// per recording session, which the generator does not have (the crate's README,
+    /// "Calibration against the release").
     #[test]
     fn synthetic_hips_turn_like_the_release() {
         let mut report = String::new();
