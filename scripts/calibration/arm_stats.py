@@ -83,16 +83,37 @@ def activity(name):
     return "".join(c for c in name if c.isalpha())
 
 
+def lean_side_line(seqs):
+    """What knowing a sequence's lean side is worth: the mean distance of the upper (without
+    SpineMid) and lower joints to the mean pose of the other sequences, against the mean pose
+    of the other sequences that lean the same way (the shoulder roll's sign)."""
+    side = {s: np.sign(lean(u, low, sitting(low))[1]) for s, (u, low) in seqs.items()}
+    out = []
+    for part in (0, 1):
+        pooled, same_side = [], []
+        for s, v in seqs.items():
+            joints = v[part][:, 1:] if part == 0 else v[part]
+            for keep, acc in ((lambda m: True, pooled), (lambda m: side[m] == side[s], same_side)):
+                others = [seqs[m][part] for m in seqs if m != s and keep(m)]
+                mean = np.concatenate(others).mean(0)
+                mean = mean[1:] if part == 0 else mean
+                acc.append(np.linalg.norm(joints - mean, axis=2).mean())
+        out.append("%.1f -> %.1f" % (np.mean(pooled), np.mean(same_side)))
+    return "  mean pose of the other sequences, then of those leaning the same way: upper %s, lower %s cm" % tuple(out)
+
+
 def release(path):
     d = json.load(open(path))
     upper = person_centric(np.array(d["upper_centroids"]).reshape(-1, 16, 3)) * 300.0
     lower = np.array(d["lower_centroids"]).reshape(-1, 9, 3)
-    groups, lines = {}, []
+    groups, lines, seqs = {}, [], {}
     for seq, ids in d["upper_ids_1based"].items():
         u = upper[np.array(ids) - 1]
         groups.setdefault(activity(seq), []).append(u)
         low = lower[np.array(d["lower_ids_1based"][seq]) - 1]
         lines.append(per_sequence_line(seq, u, low, sitting(low)))
+        seqs[seq] = (u, low * 300.0)
+    lines.append(lean_side_line(seqs))
     return groups, lines
 
 
