@@ -15,7 +15,8 @@
 //! * **Training**: windows of W frames, 32 apart (the official windowing), batches of B,
 //!   Adam at `lr` for the first half of the epochs and `lr_late` after, teacher forcing
 //!   (optionally with a fraction `prev_noise` of previous-frame inputs replaced by labels of
-//!   random frames; 0, the paper's setting, by default); checkpoints after every epoch,
+//!   random frames; 0, the paper's setting, by default; or, with `own_feedback`, the
+//!   network's own previous outputs, decoded before each step); checkpoints after every epoch,
 //!   resumed on restart ([`mod@train`] module docs).
 //! * **Test time**: greedy argmax fed back frame by frame with an incremental LSTM step
 //!   ([`infer`] module docs), whole sequences or block by block ([`ModelStepper`]: the LSTM
