@@ -30,6 +30,20 @@ pub fn load(method: MethodId, dir: &Path) -> Result<Trained, RunError> {
     })
 }
 
+/// Check the configuration of a network `method` without training it, so that an experiment
+/// refuses a bad one before it generates data. The baselines check theirs when they train.
+pub fn check_config(method: MethodId, config: Option<&serde_json::Value>) -> Result<(), String> {
+    match method.family() {
+        Family::You2Me => you2me_model::Config::from_json(method.name(), config)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        Family::DeconvNet => you2me_deconvnet::Config::from_json(config)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        Family::Baseline | Family::External => Ok(()),
+    }
+}
+
 /// Train `method` on `train` (sequences of the data folder `data`, listed in `manifest`) and
 /// write its model folder `out`; returns the model card. Progress goes to a bar on stderr.
 pub(crate) fn train(

@@ -269,6 +269,14 @@ impl Experiment {
             if m == MethodId::External {
                 return Err(format!("run {}: `external` has no training to run", r.name));
             }
+            let config = r
+                .config
+                .as_ref()
+                .map(serde_json::to_value)
+                .transpose()
+                .map_err(|e| format!("run {}: config: {e}", r.name))?;
+            crate::registry::check_config(m, config.as_ref())
+                .map_err(|e| format!("run {}: {e}", r.name))?;
             if !crate::OT_SOURCES.contains(&r.ot_source.as_str()) {
                 return Err(format!(
                     "run {}: unknown ot_source {:?}",
@@ -351,6 +359,14 @@ mod tests {
             ("[[run]]\nname = \"s\"\nmethod = \"sit\"\n", "named twice"),
             ("[[run]]\nname = \"e\"\nmethod = \"nope\"\n", "unknown method"),
             ("trainingz = 3\n", "unknown field"),
+            (
+                "[[run]]\nname = \"o\"\nmethod = \"ours\"\nconfig = { own_feedback = true, prev_noise = 0.3 }\n",
+                "run o: ",
+            ),
+            (
+                "[[run]]\nname = \"d\"\nmethod = \"deconvnet\"\nconfig = { epochs = 0 }\n",
+                "run d: ",
+            ),
         ] {
             let p = dir.path().join("bad.toml");
             let text = if extra.starts_with("trainingz") {
