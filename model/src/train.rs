@@ -682,6 +682,53 @@ mod tests {
         );
     }
 
+    /// The same for a regression network: the fed-back input is the previous frame's
+    /// predicted coordinates.
+    #[test]
+    fn own_feedback_feeds_a_regression_window_its_predicted_coordinates() {
+        let (n, dim) = (30, 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let inputs = Inputs {
+            frames: n,
+            static_dim: 2,
+            scene_dim: 0,
+            stat: (0..n * 2).map(|_| rng.random_range(-2.0..2.0)).collect(),
+            scene: Vec::new(),
+        };
+        let valid = vec![true; n];
+        let target: Vec<f32> = (0..n * dim).map(|i| i as f32 / 100.0).collect();
+        let cfg = Config {
+            own_feedback: true,
+            ..Config::small()
+        };
+        let mut job = job_of(&cfg, &inputs, &valid, vec![0; n]);
+        job.shape.head = Head::Regress { dim };
+        job.seqs[0].labels = Labels::Coords {
+            prev: prev_coords(&target, &valid, &[0.0; 3], true),
+            target,
+            dim,
+        };
+        job.windows = vec![(0, 5, 10)];
+        let net = Net::init(job.shape, cfg.bn_eps, &mut rng).unwrap();
+        let mut batch = build_batch(&job, &[0], &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let labels: Vec<f32> = batch.prev.flatten_all().unwrap().to_vec1().unwrap();
+        feed_own_outputs(&net, &job, &[0], &mut batch).unwrap();
+        let own: Vec<f32> = batch.prev.flatten_all().unwrap().to_vec1().unwrap();
+        let decoder = InferNet::with_precision(&net, false).unwrap();
+        let pre = decoder.precompute_range(&inputs, 5, 10).unwrap();
+        let init = Init::Coords(labels[..dim].to_vec());
+        let (Decoded::Coords(v), _) = decoder.decode(&pre, 10, &init, None) else {
+            panic!("coordinates")
+        };
+        assert_eq!(own[..dim], labels[..dim], "the first frame keeps its label");
+        assert_eq!(
+            own[dim..],
+            v[..9 * dim],
+            "frame t gets the prediction of t - 1"
+        );
+        assert_ne!(own, labels);
+    }
+
     fn prev_of(batch: &Batch) -> Vec<u32> {
         batch.prev.to_vec1::<u32>().unwrap()
     }
