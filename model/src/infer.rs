@@ -250,13 +250,7 @@ impl InferNet {
     /// frames x 4D row-major. Plain matrix products and loops: candle's large elementwise ops
     /// would run on its spinning thread pool while the other network decodes.
     pub fn precompute(&self, inputs: &Inputs) -> Result<Vec<f32>, ModelError> {
-        self.project(
-            inputs.frames,
-            &inputs.stat,
-            &inputs.scene,
-            inputs.static_dim,
-            inputs.scene_dim,
-        )
+        self.precompute_range(inputs, 0, inputs.frames)
     }
 
     /// [`precompute`](Self::precompute) of frames `start..` as rows `lead..PRE_ROWS` of a
@@ -286,7 +280,7 @@ impl InferNet {
         self.project(PRE_ROWS, &stat, &scene, sd, scd)
     }
 
-    /// [`precompute`](Self::precompute) of frames `start..start + n` only (the training
+    /// [`precompute`](Self::precompute) of frames `start..start + n` only (also the training
     /// windows decoded for [`crate::Config::own_feedback`]).
     pub(crate) fn precompute_range(
         &self,

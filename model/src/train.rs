@@ -272,7 +272,7 @@ fn feed_own_outputs(
 ) -> Result<(), ModelError> {
     let ctx = "feeding back the network's outputs";
     let decoder = InferNet::with_precision(net, false)?;
-    let decoded: Vec<Decoded> = idx
+    let decoded: Vec<(usize, Decoded)> = idx
         .par_iter()
         .map(|&w| {
             let (si, start, len) = job.windows[w];
@@ -284,18 +284,19 @@ fn feed_own_outputs(
                 }
             };
             let pre = decoder.precompute_range(seq.inputs, start, len)?;
-            Ok(decoder.decode(&pre, len, &init, None).0)
+            Ok((len, decoder.decode(&pre, len, &init, None).0))
         })
         .collect::<Result<_, ModelError>>()?;
     let b = batch.b;
     let dev = Device::Cpu;
+    // row tt * b + bi is frame tt of window bi; frames 1..len take the outputs of 0..len-1
     batch.prev = match job.shape.head {
         Head::Classify { .. } => {
             let mut prev = batch.prev.to_vec1::<u32>().ctx(ctx)?;
-            for (bi, d) in decoded.iter().enumerate() {
+            for (bi, (len, d)) in decoded.iter().enumerate() {
                 if let Decoded::Clusters(ids) = d {
-                    for (tt, &id) in ids.iter().enumerate().take(ids.len().saturating_sub(1)) {
-                        prev[(tt + 1) * b + bi] = id;
+                    for tt in 1..*len {
+                        prev[tt * b + bi] = ids[tt - 1];
                     }
                 }
             }
@@ -308,16 +309,11 @@ fn feed_own_outputs(
                 .ctx(ctx)?
                 .to_vec1::<f32>()
                 .ctx(ctx)?;
-            for (bi, d) in decoded.iter().enumerate() {
+            for (bi, (len, d)) in decoded.iter().enumerate() {
                 if let Decoded::Coords(v) = d {
-                    let frames = v.len() / dim.max(1);
-                    for (tt, out) in v
-                        .chunks_exact(dim)
-                        .enumerate()
-                        .take(frames.saturating_sub(1))
-                    {
-                        let r = (tt + 1) * b + bi;
-                        prev[r * dim..(r + 1) * dim].copy_from_slice(out);
+                    for tt in 1..*len {
+                        let r = tt * b + bi;
+                        prev[r * dim..(r + 1) * dim].copy_from_slice(&v[(tt - 1) * dim..tt * dim]);
                     }
                 }
             }
@@ -623,6 +619,17 @@ mod tests {
         }
     }
 
+    /// Two input columns of uniform noise per frame, no scene.
+    fn random_inputs(n: usize, rng: &mut ChaCha8Rng) -> Inputs {
+        Inputs {
+            frames: n,
+            static_dim: 2,
+            scene_dim: 0,
+            stat: (0..n * 2).map(|_| rng.random_range(-2.0..2.0)).collect(),
+            scene: Vec::new(),
+        }
+    }
+
     /// With own feedback, frame t > 0 of a window gets the network's decoded output of frame
     /// t - 1 (the window decoded on its own, from its first frame's label); the first frame
     /// and a short window's padding keep their labels.
@@ -630,13 +637,7 @@ mod tests {
     fn own_feedback_feeds_each_window_its_decoded_outputs() {
         let n = 60;
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let inputs = Inputs {
-            frames: n,
-            static_dim: 2,
-            scene_dim: 0,
-            stat: (0..n * 2).map(|_| rng.random_range(-2.0..2.0)).collect(),
-            scene: Vec::new(),
-        };
+        let inputs = random_inputs(n, &mut rng);
         let valid = vec![true; n];
         let target: Vec<u32> = (0..n as u32).map(|f| f % 40).collect();
         let cfg = Config {
@@ -688,13 +689,7 @@ mod tests {
     fn own_feedback_feeds_a_regression_window_its_predicted_coordinates() {
         let (n, dim) = (30, 3);
         let mut rng = ChaCha8Rng::seed_from_u64(8);
-        let inputs = Inputs {
-            frames: n,
-            static_dim: 2,
-            scene_dim: 0,
-            stat: (0..n * 2).map(|_| rng.random_range(-2.0..2.0)).collect(),
-            scene: Vec::new(),
-        };
+        let inputs = random_inputs(n, &mut rng);
         let valid = vec![true; n];
         let target: Vec<f32> = (0..n * dim).map(|i| i as f32 / 100.0).collect();
         let cfg = Config {

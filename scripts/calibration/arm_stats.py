@@ -88,17 +88,17 @@ def lean_side_line(seqs):
     SpineMid) and lower joints to the mean pose of the other sequences, against the mean pose
     of the other sequences that lean the same way (the shoulder roll's sign)."""
     side = {s: np.sign(lean(u, low, sitting(low))[1]) for s, (u, low) in seqs.items()}
+    parts = {s: (u[:, 1:], low) for s, (u, low) in seqs.items()}
+
+    def error(s, part, same_side):
+        others = [p[part] for m, p in parts.items() if m != s and (not same_side or side[m] == side[s])]
+        return np.linalg.norm(parts[s][part] - np.concatenate(others).mean(0), axis=2).mean()
+
     out = []
     for part in (0, 1):
-        pooled, same_side = [], []
-        for s, v in seqs.items():
-            joints = v[part][:, 1:] if part == 0 else v[part]
-            for keep, acc in ((lambda m: True, pooled), (lambda m: side[m] == side[s], same_side)):
-                others = [seqs[m][part] for m in seqs if m != s and keep(m)]
-                mean = np.concatenate(others).mean(0)
-                mean = mean[1:] if part == 0 else mean
-                acc.append(np.linalg.norm(joints - mean, axis=2).mean())
-        out.append("%.1f -> %.1f" % (np.mean(pooled), np.mean(same_side)))
+        pooled = np.mean([error(s, part, False) for s in parts])
+        same_side = np.mean([error(s, part, True) for s in parts])
+        out.append("%.1f -> %.1f" % (pooled, same_side))
     return "  mean pose of the other sequences, then of those leaning the same way: upper %s, lower %s cm" % tuple(out)
 
 

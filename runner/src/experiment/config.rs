@@ -108,6 +108,17 @@ pub struct RunSpec {
     pub ot_source: String,
 }
 
+impl RunSpec {
+    /// The method's configuration as the JSON value the method crates read.
+    pub(crate) fn config_json(&self) -> Result<Option<serde_json::Value>, String> {
+        self.config
+            .as_ref()
+            .map(serde_json::to_value)
+            .transpose()
+            .map_err(|e| format!("run {}: config: {e}", self.name))
+    }
+}
+
 /// A comparison to test: `a` against `b` on one capture and body part.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -269,12 +280,7 @@ impl Experiment {
             if m == MethodId::External {
                 return Err(format!("run {}: `external` has no training to run", r.name));
             }
-            let config = r
-                .config
-                .as_ref()
-                .map(serde_json::to_value)
-                .transpose()
-                .map_err(|e| format!("run {}: config: {e}", r.name))?;
+            let config = r.config_json()?;
             crate::registry::check_config(m, config.as_ref())
                 .map_err(|e| format!("run {}: {e}", r.name))?;
             if !crate::OT_SOURCES.contains(&r.ot_source.as_str()) {

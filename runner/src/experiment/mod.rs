@@ -250,13 +250,7 @@ fn needed_on(exp: &Experiment, set: &str, run: &RunSpec) -> bool {
 }
 
 fn config_json(run: &RunSpec) -> Result<Option<serde_json::Value>, RunError> {
-    run.config
-        .as_ref()
-        .map(|c| {
-            serde_json::to_value(c)
-                .map_err(|e| RunError::Invalid(format!("run {}: config: {e}", run.name)))
-        })
-        .transpose()
+    run.config_json().map_err(RunError::Invalid)
 }
 
 /// One training (and its scoring) of an experiment: run `run` on data set `set`, training `k`.
