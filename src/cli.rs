@@ -127,6 +127,15 @@ pub struct SynthArgs {
     /// The Kinect tells a back from a front: no left/right exchange when facing away.
     #[arg(long)]
     pub no_kinect_facing_away: bool,
+    /// Largest roll of a Kinect about its optical axis, degrees: each sensor is turned by
+    /// half to all of it, either way, so the ground truth's up leans off the floor's normal
+    /// (0 = level sensors; the release's Kinect sessions lean by 7-15 deg).
+    #[arg(long, default_value_t = 0.0)]
+    pub kinect_roll: f64,
+    /// Consecutive sequences of an activity per recording session, sharing the room, the
+    /// clothes and the Kinects' roll (1 = each sequence its own session).
+    #[arg(long, default_value_t = 1)]
+    pub sequences_per_session: usize,
 }
 
 #[derive(Args, Debug)]

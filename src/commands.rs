@@ -57,6 +57,18 @@ pub fn synth(a: SynthArgs) -> CmdResult {
             a.coupling
         )));
     }
+    if !(0.0..=you2me_synth::KINECT_ROLL_MAX_DEG).contains(&a.kinect_roll) {
+        return Err(Failure::Usage(format!(
+            "--kinect-roll {}: must be between 0 and {} degrees",
+            a.kinect_roll,
+            you2me_synth::KINECT_ROLL_MAX_DEG
+        )));
+    }
+    if a.sequences_per_session == 0 {
+        return Err(Failure::Usage(
+            "--sequences-per-session must be at least 1".into(),
+        ));
+    }
     if a.frames < 20 || a.sequences_per_activity == 0 {
         return Err(Failure::Usage(
             "--frames must be at least 20 and --sequences-per-activity at least 1".into(),
@@ -69,6 +81,8 @@ pub fn synth(a: SynthArgs) -> CmdResult {
         frames: a.frames,
         coupling: a.coupling,
         sitting: !a.no_sitting,
+        kinect_roll_deg: a.kinect_roll,
+        sequences_per_session: a.sequences_per_session,
         unprocessed: a.unprocessed,
         homography: you2me_synth::HomographySource::parse(&a.homography)
             .ok_or_else(|| Failure::Usage(format!("--homography {}", a.homography)))?,

@@ -414,6 +414,8 @@ fn usage_errors_exit_2() {
         vec!["train", "--method", "nonsense"],
         vec!["eval", "--method", "stand", "--protocol", "matlab"],
         vec!["synth", "--out", "x", "--captures", "vicon"],
+        vec!["synth", "--out", "x", "--kinect-roll", "60"],
+        vec!["synth", "--out", "x", "--sequences-per-session", "0"],
         vec!["frobnicate"],
     ] {
         let o = run(&args);

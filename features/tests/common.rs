@@ -20,6 +20,7 @@ pub fn generate(out: &Path, frames: usize, unprocessed: bool) -> serde_json::Val
         imaging: you2me_synth::Imaging::default(),
         kinect: you2me_synth::KinectNoise::default(),
         sitting: true,
+        ..SynthConfig::default()
     };
     you2me_synth::generate(out, &cfg, &|_, _| {}).expect("synth generates");
     let text = std::fs::read_to_string(out.join(you2me_synth::TRUTH_FILE)).expect("synth.json");

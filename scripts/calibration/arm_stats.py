@@ -12,7 +12,8 @@ the person-centric frame (SpineMid origin; forward, outward toward the wrist's o
 cm for 30 cm shoulders; the upper spread (mean distance of the 15 upper joints other than
 SpineMid to the activity's mean pose); the wrist midpoint's mean shift to the left per
 sequence; the sitting fraction (pelvis above the ankles < 0.75 x the median leg length); and
-the body's sideways lean (legs and shoulder line, see `lean`). The vocabulary's frame: x
+the body's sideways lean (legs and shoulder line, see `lean`) with the roll of the hip and
+ankle lines (`line_rolls`). The vocabulary's frame: x
 backward, y up, z left, every centroid turned so that its shoulder line has no x component.
 """
 import json
@@ -71,12 +72,27 @@ def lean(upper_cm, lower, sit):
     return legs, roll
 
 
+def line_rolls(lower, sit):
+    """The roll of the hip line and of the ankle line in standing frames, degrees (+ = the left
+    joint higher). Standing on a level floor, the ankles are level whatever the body does: an
+    ankle line rolled with the hips and shoulders is the floor tilted in the capture's frame.
+    Noisy when the feet stand close together."""
+    def roll(left, right):
+        d = (lower[:, left] - lower[:, right])[~sit]
+        if not len(d):
+            return np.nan
+        return np.degrees(np.median(np.arctan2(d[:, 1], np.hypot(d[:, 0], d[:, 2]))))
+    return roll(1, 5), roll(3, 7)
+
+
 def per_sequence_line(name, poses_cm, lower, sit):
     """lower: frames x 9 x 3 with index 1 up and index 2 left."""
     mid_left = (poses_cm[:, WRISTS[0], 1] + poses_cm[:, WRISTS[1], 1]) / 2
     legs, roll = lean(poses_cm, lower, sit)
-    return "  %-10s wrist midpoint left shift %+6.1f cm  sitting %.2f  legs lean left %+5.1f deg  shoulder roll %+5.1f deg" % (
-        name, mid_left.mean(), sit.mean(), legs, roll)
+    hips, ankles = line_rolls(lower, sit)
+    return ("  %-10s wrist midpoint left shift %+6.1f cm  sitting %.2f  legs lean left %+5.1f deg"
+            "  shoulder roll %+5.1f  hip line %+5.1f  ankle line %+5.1f deg") % (
+        name, mid_left.mean(), sit.mean(), legs, roll, hips, ankles)
 
 
 def activity(name):

@@ -417,6 +417,9 @@ mod tests {
             wearer_id: 0,
             wearer_first: true,
             sitting: true,
+            kinect_roll_deg: 0.0,
+            session_seed: seed,
+            session: None,
         };
         Simulation::new(&spec, frames, 1.0, 64, &DetectorNoise::default())
     }
@@ -467,6 +470,7 @@ mod tests {
         behind.kinect[0] = crate::sim::KinectSensor {
             position_world_m: [2.0 * place.x - p[0], p[1], 2.0 * place.z - p[2]],
             yaw_rad: k.yaw_rad + std::f64::consts::PI,
+            ..k
         };
         runs.push(behind);
         for s in &runs {

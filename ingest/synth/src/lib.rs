@@ -76,10 +76,32 @@ pub struct SynthConfig {
     /// `synth.json` when true, so the default's files do not change.
     #[serde(skip_serializing_if = "is_true")]
     pub sitting: bool,
+    /// How far each Kinect is rolled about its optical axis, degrees: every sensor of a
+    /// sequence is turned by a magnitude drawn uniformly from half this value to this value,
+    /// of random sign, so the ground truth's up is not the floor's normal (0 = level sensors).
+    /// Left out of `synth.json` when 0, so the default's files do not change.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub kinect_roll_deg: f64,
+    /// Consecutive sequences of one activity recorded in one session: they share the room,
+    /// the people's clothes and the Kinects' roll, as the release's numbered runs of a
+    /// session do (1 = every sequence its own session). Left out of `synth.json` when 1.
+    #[serde(skip_serializing_if = "is_one")]
+    pub sequences_per_session: usize,
 }
 
 fn is_true(b: &bool) -> bool {
     *b
+}
+
+pub(crate) fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// The largest `kinect_roll_deg` accepted (the release's sessions lean by 15 deg at most).
+pub const KINECT_ROLL_MAX_DEG: f64 = 45.0;
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 /// Where the synthetic release's homography files come from.
@@ -123,6 +145,8 @@ impl Default for SynthConfig {
             imaging: Imaging::default(),
             kinect: KinectNoise::default(),
             sitting: true,
+            kinect_roll_deg: 0.0,
+            sequences_per_session: 1,
         }
     }
 }
@@ -219,6 +243,7 @@ fn sequence_names(capture: Capture, per_activity: usize) -> Vec<(String, Activit
 fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
     let mut out = Vec::new();
     let bits = num::mix64(cfg.seed ^ 0x00C0_FFEE);
+    let per_session = cfg.sequences_per_session.max(1);
     let mut captures = cfg.captures.clone();
     // each capture once, in the fixed order of Capture::ALL
     captures.sort();
@@ -228,11 +253,15 @@ fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
             Capture::Kinect => 1,
             Capture::Panoptic => 2,
         };
-        for (index, (name, activity)) in sequence_names(capture, cfg.sequences_per_activity)
-            .into_iter()
-            .enumerate()
-        {
-            let seed = num::mix64(cfg.seed ^ num::mix64((code << 32) | index as u64));
+        let seed_of = |i: usize| num::mix64(cfg.seed ^ num::mix64((code << 32) | i as u64));
+        let names = sequence_names(capture, cfg.sequences_per_activity);
+        for (index, (name, activity)) in names.iter().cloned().enumerate() {
+            let seed = seed_of(index);
+            // a session: `per_session` consecutive sequences of the activity (sequence_names
+            // lists each activity's sequences together), named after its first
+            let in_activity = index % cfg.sequences_per_activity;
+            let first = index - in_activity % per_session;
+            let session = (per_session > 1).then(|| names[first].0.clone());
             // Wearer id and list order cycle through all four combinations (offset by the
             // seed), so consecutive sequences differ and a fixed rule cannot work.
             let i = index as u64;
@@ -246,6 +275,9 @@ fn specs(cfg: &SynthConfig) -> Vec<SeqSpec> {
                 wearer_id,
                 wearer_first,
                 sitting: cfg.sitting,
+                kinect_roll_deg: cfg.kinect_roll_deg,
+                session_seed: seed_of(first),
+                session,
             });
         }
     }
@@ -276,6 +308,12 @@ fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
     }
     if !cfg.imaging.is_valid() {
         return bad("imaging: exposure_sd and shutter must be within 0..=1");
+    }
+    if !(0.0..=KINECT_ROLL_MAX_DEG).contains(&cfg.kinect_roll_deg) {
+        return bad("kinect_roll_deg must be within 0..=45");
+    }
+    if cfg.sequences_per_session == 0 {
+        return bad("sequences_per_session must be at least 1");
     }
     if !cfg.kinect.is_valid() {
         return bad("kinect: jitter_m and inferred_sd_m must be within 0..=0.5 m");

@@ -28,7 +28,7 @@ struct Poster {
     col: [f64; 3],
 }
 
-/// A room's look, drawn once per sequence.
+/// A room's look, drawn once per recording session.
 #[derive(Debug, Clone)]
 pub struct Room {
     seed: u32,

@@ -1,7 +1,7 @@
 //! One sequence in memory: the scenario sampled at the frame times, the chest camera, the
 //! simulated detections, the homographies, and the fixed sensors (Kinect, mocap clock).
 
-use crate::body::{pose_body, rot_y, Body, V3};
+use crate::body::{pose_body, rot_y, rot_z, Body, V3};
 use crate::camera::{pairwise_homography, CameraPose, Intrinsics};
 use crate::motion::Scenario;
 use crate::num::mix64;
@@ -30,6 +30,13 @@ pub struct SeqSpec {
     pub wearer_first: bool,
     /// Whether people may sit ([`crate::SynthConfig::sitting`]).
     pub sitting: bool,
+    /// The Kinects' roll ([`crate::SynthConfig::kinect_roll_deg`]).
+    pub kinect_roll_deg: f64,
+    /// The seed of what a session shares (the room, the clothes, the Kinects' roll); the
+    /// sequence's own seed when it is a session of its own.
+    pub session_seed: u64,
+    /// The session's name (its first sequence's), when sessions hold several sequences.
+    pub session: Option<String>,
 }
 
 /// A fixed Kinect v2 in the room. Camera space: X to the sensor's left, Y up, Z out of the
@@ -39,10 +46,15 @@ pub struct SeqSpec {
 /// that the partner rarely blocks the view: the Kinect tracks a body facing it (it cannot tell
 /// a back from a front), and the release's gt-interactee poses face one axis of their frame
 /// (`scripts/calibration/kinect_tracking_stats.py`), as a sensor in front gives.
+///
+/// A sensor that is not level is rolled about its optical axis (`roll_rad`, positive turning
+/// its X axis up): its Y, the ground truth's up, then leans away from the floor's normal.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct KinectSensor {
     pub position_world_m: [f64; 3],
     pub yaw_rad: f64,
+    #[serde(skip_serializing_if = "crate::is_zero")]
+    pub roll_rad: f64,
 }
 
 impl KinectSensor {
@@ -53,13 +65,19 @@ impl KinectSensor {
                 self.position_world_m[1],
                 self.position_world_m[2],
             );
-        let q = rot_y(self.yaw_rad).transpose() * d;
+        let q = self.to_sensor_dir(d);
         [q.x, q.y, q.z]
     }
 
     /// A world direction in sensor space (the rotation only).
     pub fn to_sensor_dir(self, d: V3) -> V3 {
-        rot_y(self.yaw_rad).transpose() * d
+        let level = rot_y(self.yaw_rad).transpose() * d;
+        if self.roll_rad == 0.0 {
+            // bit for bit the level sensor's numbers
+            level
+        } else {
+            rot_z(self.roll_rad).transpose() * level
+        }
     }
 }
 
@@ -134,10 +152,12 @@ impl Simulation {
         noise: &DetectorNoise,
     ) -> Simulation {
         let mut rng_motion = stream(spec.seed, 1);
-        let mut rng_look = stream(spec.seed, 2);
+        let mut rng_look = stream(spec.session_seed, 2);
         let mut rng_det = stream(spec.seed, 3);
         let mut rng_clock = stream(spec.seed, 4);
         let mut rng_conf = stream(spec.seed, 5);
+        // its own stream, so that level sensors leave every other draw as it was
+        let mut rng_roll = stream(spec.session_seed, 8);
         let duration = frames as f64 / FPS;
         let scenario = Scenario::new(
             &mut rng_motion,
@@ -169,9 +189,22 @@ impl Simulation {
                 place[1] + range * yaw.cos(),
             ];
             // facing back at the person, aimed within a few degrees
+            let yaw_rad = yaw + PI + rng_clock.random_range(-0.1..0.1);
+            let roll_rad = if spec.kinect_roll_deg > 0.0 {
+                let sign = if rng_roll.random_range(0.0..1.0) < 0.5 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                let max = spec.kinect_roll_deg.to_radians();
+                sign * rng_roll.random_range(0.5 * max..=max)
+            } else {
+                0.0
+            };
             KinectSensor {
                 position_world_m: kpos,
-                yaw_rad: yaw + PI + rng_clock.random_range(-0.1..0.1),
+                yaw_rad,
+                roll_rad,
             }
         });
         let eps_sign = if rng_clock.random_range(0.0..1.0) < 0.5 {

@@ -16,6 +16,9 @@ fn spec(activity: Activity, seed: u64) -> SeqSpec {
         wearer_id: 0,
         wearer_first: true,
         sitting: true,
+        kinect_roll_deg: 0.0,
+        session_seed: seed,
+        session: None,
     }
 }
 
@@ -194,6 +197,139 @@ fn the_no_sitting_control_stands_where_the_default_sits() {
         sat > 300,
         "the default sits in some of these sequences: {sat} frames"
     );
+}
+
+/// Median signed lean, degrees, of the hip midpoint over the ankle midpoint in a sensor's
+/// space (+ = towards the sensor's X): the floor's normal as the ground truth sees it.
+fn legs_lean_deg(sim: &Simulation, who: usize) -> f64 {
+    let mut lean: Vec<f64> = sim
+        .frames
+        .iter()
+        .map(|f| {
+            let k = sim.kinect_raw(who, if who == 0 { &f.wearer } else { &f.interactee });
+            // Kinect v2: hips 12 and 16, ankles 14 and 18
+            let d: Vec<f64> = (0..3)
+                .map(|c| (k[12][c] + k[16][c] - k[14][c] - k[18][c]) / 2.0)
+                .collect();
+            d[0].atan2(d[1]).to_degrees()
+        })
+        .collect();
+    lean.sort_by(f64::total_cmp);
+    lean[lean.len() / 2]
+}
+
+#[test]
+fn a_rolled_kinect_tilts_the_ground_truth_and_nothing_else() {
+    let noise = DetectorNoise::default();
+    let mut signs = [0, 0];
+    for seed in 60..68 {
+        let level = Simulation::new(&spec(Activity::Conversation, seed), 150, 1.0, 64, &noise);
+        let rolled_spec = SeqSpec {
+            kinect_roll_deg: 12.0,
+            ..spec(Activity::Conversation, seed)
+        };
+        let rolled = Simulation::new(&rolled_spec, 150, 1.0, 64, &noise);
+        for (f, g) in level.frames.iter().zip(&rolled.frames) {
+            assert_eq!(
+                f.wearer.kinect25(),
+                g.wearer.kinect25(),
+                "the world is unchanged"
+            );
+            assert_eq!(f.det.people, g.det.people, "and so is what the camera sees");
+        }
+        for who in 0..2 {
+            let (k0, k1) = (level.kinect[who], rolled.kinect[who]);
+            assert_eq!(k0.roll_rad, 0.0);
+            assert_eq!(
+                (k0.position_world_m, k0.yaw_rad),
+                (k1.position_world_m, k1.yaw_rad)
+            );
+            let roll = k1.roll_rad.to_degrees();
+            assert!(
+                (6.0..=12.0).contains(&roll.abs()),
+                "seed {seed}: roll {roll}"
+            );
+            signs[usize::from(roll > 0.0)] += 1;
+            // a level sensor sees people upright, a rolled one sees them lean by its roll
+            let (upright, leaning) = (legs_lean_deg(&level, who), legs_lean_deg(&rolled, who));
+            assert!(upright.abs() < 4.0, "seed {seed}: level lean {upright}");
+            assert!(
+                (leaning - roll).abs() < 4.0,
+                "seed {seed}: lean {leaning}, roll {roll}"
+            );
+        }
+    }
+    assert!(signs[0] >= 3 && signs[1] >= 3, "both signs: {signs:?}");
+}
+
+#[test]
+fn a_session_shares_its_room_clothes_and_sensor_roll_and_nothing_else() {
+    let cfg = |per_session| SynthConfig {
+        captures: vec![Capture::Kinect],
+        sequences_per_activity: 8,
+        sequences_per_session: per_session,
+        kinect_roll_deg: 14.0,
+        ..SynthConfig::default()
+    };
+    // one sequence per session: the default's draws, bit for bit
+    for s in specs(&cfg(1)) {
+        assert_eq!((s.session_seed, s.session.as_deref()), (s.seed, None));
+    }
+    let all = specs(&cfg(4));
+    let mut sessions = std::collections::BTreeMap::new();
+    for s in &all {
+        let name = s.session.clone().expect("sessions of 4");
+        sessions
+            .entry(name)
+            .or_insert_with(Vec::new)
+            .push(s.clone());
+    }
+    assert_eq!(sessions.len(), 8, "two sessions per activity");
+    let noise = DetectorNoise::default();
+    let mut rooms = Vec::new();
+    for (name, seqs) in &sessions {
+        assert_eq!(seqs.len(), 4, "{name}");
+        assert_eq!(
+            &seqs[0].name, name,
+            "a session is named after its first sequence"
+        );
+        let sims: Vec<Simulation> = seqs
+            .iter()
+            .take(2)
+            .map(|s| Simulation::new(s, 60, 1.0, 64, &noise))
+            .collect();
+        let (a, b) = (&sims[0], &sims[1]);
+        assert!(seqs.iter().all(|s| s.activity == seqs[0].activity));
+        assert_eq!(
+            format!("{:?}", a.room),
+            format!("{:?}", b.room),
+            "{name}: one room"
+        );
+        assert_eq!(
+            format!("{:?}", a.looks),
+            format!("{:?}", b.looks),
+            "{name}: one set of clothes"
+        );
+        for who in 0..2 {
+            assert_eq!(
+                a.kinect[who].roll_rad, b.kinect[who].roll_rad,
+                "{name}: one roll"
+            );
+            assert_ne!(
+                a.kinect[who].position_world_m,
+                b.kinect[who].position_world_m
+            );
+        }
+        assert_ne!(
+            a.frames[30].wearer.kinect25(),
+            b.frames[30].wearer.kinect25(),
+            "{name}: each sequence moves its own way"
+        );
+        rooms.push(format!("{:?}", a.room));
+    }
+    rooms.sort();
+    rooms.dedup();
+    assert_eq!(rooms.len(), 8, "every session its own room");
 }
 
 #[test]

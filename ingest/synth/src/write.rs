@@ -190,6 +190,10 @@ pub struct SeqTruth {
     pub name: String,
     pub activity: Activity,
     pub seed: u64,
+    /// The recording session ([`crate::SynthConfig::sequences_per_session`]), when sessions
+    /// hold several sequences.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub session: Option<String>,
     pub frames: usize,
     pub coupling: f64,
     pub layout: Layout,
@@ -509,6 +513,7 @@ pub fn write_sequence(
         name: spec.name.clone(),
         activity: spec.activity,
         seed: spec.seed,
+        session: spec.session.clone(),
         frames: sim.frames.len(),
         coupling: sc.coupling,
         layout: sc.layout.clone(),

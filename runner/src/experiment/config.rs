@@ -93,6 +93,15 @@ pub struct SynthSpec {
     pub kinect_inferred: bool,
     #[serde(default = "yes")]
     pub kinect_facing_away: bool,
+    /// The Kinects' largest roll about their optical axis, degrees
+    /// (`you2me_synth::SynthConfig::kinect_roll_deg`). Left out of the cached inputs when 0,
+    /// so that existing data sets stay reusable.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub kinect_roll_deg: f64,
+    /// Sequences per recording session (`you2me_synth::SynthConfig::sequences_per_session`).
+    /// Left out of the cached inputs when 1.
+    #[serde(default = "one_usize", skip_serializing_if = "is_one")]
+    pub sequences_per_session: usize,
 }
 
 /// One row of the experiment: a method, its configuration and its o_t source at test time.
@@ -158,6 +167,14 @@ fn extracted() -> String {
 
 fn is_true(b: &bool) -> bool {
     *b
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 fn yes() -> bool {
     true
@@ -253,6 +270,18 @@ impl Experiment {
                         return Err(format!(
                             "data.{name}: homography {:?}: extracted or exact",
                             s.homography
+                        ));
+                    }
+                    if !(0.0..=you2me_synth::KINECT_ROLL_MAX_DEG).contains(&s.kinect_roll_deg) {
+                        return Err(format!(
+                            "data.{name}: kinect_roll_deg {} must be within 0..={}",
+                            s.kinect_roll_deg,
+                            you2me_synth::KINECT_ROLL_MAX_DEG
+                        ));
+                    }
+                    if s.sequences_per_session == 0 {
+                        return Err(format!(
+                            "data.{name}: sequences_per_session must be at least 1"
                         ));
                     }
                     if s.frames < 20 || s.sequences_per_activity == 0 {
@@ -372,6 +401,10 @@ mod tests {
             (
                 "[[run]]\nname = \"d\"\nmethod = \"deconvnet\"\nconfig = { epochs = 0 }\n",
                 "run d: ",
+            ),
+            (
+                "[data.rolled]\nsynth = { kinect_roll_deg = 90.0 }\n",
+                "data.rolled: kinect_roll_deg 90",
             ),
         ] {
             let p = dir.path().join("bad.toml");

@@ -166,6 +166,8 @@ fn prepare_data(
         frames: synth.frames,
         coupling: synth.coupling,
         sitting: synth.sitting,
+        kinect_roll_deg: synth.kinect_roll_deg,
+        sequences_per_session: synth.sequences_per_session,
         homography: you2me_synth::HomographySource::parse(&synth.homography).unwrap_or_default(),
         imaging: you2me_synth::Imaging {
             exposure_sd: synth.exposure_sd,
