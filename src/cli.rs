@@ -171,8 +171,9 @@ pub struct IngestArgs {
     /// 0) or SECONDS@RATE for every sequence, SEQ=SECONDS[@RATE] for one; repeatable.
     #[arg(long, value_name = "[SEQ=]SECONDS[@RATE]")]
     pub offset: Vec<String>,
-    /// Scene feature s_t: thumbnail (built in), npy:DIR (DIR/<seq>.npy, frames x D) or
-    /// onnx:MODEL.onnx (an image model, 1x3xHxW RGB in [0,1]).
+    /// Scene feature s_t: thumbnail (built in, 8x8 grey), gradients (built in, 4x4 cells of
+    /// gradient orientations), npy:DIR (DIR/<seq>.npy, frames x D) or onnx:MODEL.onnx (an
+    /// image model, 1x3xHxW RGB in [0,1]).
     #[arg(long, default_value = "thumbnail")]
     pub scene: String,
 }
@@ -212,8 +213,8 @@ pub struct IngestBagArgs {
     /// Do not pass the images into the MCAP file.
     #[arg(long)]
     pub no_images: bool,
-    /// Scene feature s_t: thumbnail, npy:DIR (DIR/<NAME>.npy, one row per image) or
-    /// onnx:MODEL.onnx.
+    /// Scene feature s_t: thumbnail, gradients, npy:DIR (DIR/<NAME>.npy, one row per image)
+    /// or onnx:MODEL.onnx.
     #[arg(long, default_value = "thumbnail")]
     pub scene: String,
 }

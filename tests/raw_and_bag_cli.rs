@@ -416,7 +416,7 @@ fn write_npy(path: &Path, rows: &[Vec<f32>]) {
 }
 
 #[test]
-fn scene_features_can_be_imported_or_computed_by_an_onnx_model() {
+fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     let dir = tempfile::tempdir().unwrap();
     let release = common::synth(dir.path(), "kinect", 40, 5);
     // imported: one .npy per sequence, frames x 3
@@ -513,6 +513,33 @@ fn scene_features_can_be_imported_or_computed_by_an_onnx_model() {
             .all(|r| r.len() == 4 && r.iter().all(|v| v.is_finite() && *v >= 0.0)),
         "ReLU + average pool gives non-negative features"
     );
+    assert!(
+        s.windows(2).any(|w| w[0] != w[1]),
+        "the features follow the frames"
+    );
+    // built in: gradient histograms, 16 cells of 8 bins, each of unit length or empty
+    let data = dir.path().join("d_gradients");
+    run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--no-images",
+        "--scene",
+        "gradients",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    let d = you2me_core::format::load_sequence(&data.join("kinect/convo43.mcap")).unwrap();
+    assert_eq!(
+        (d.meta.scene_extractor.as_deref(), d.meta.scene_dim),
+        (Some("grey-gradients-4x4x8"), Some(128))
+    );
+    let s = d.scene.as_ref().unwrap();
+    for row in s {
+        for cell in row.chunks(8) {
+            let norm = cell.iter().map(|v| v * v).sum::<f32>().sqrt();
+            assert!(norm < 1e-6 || (norm - 1.0).abs() < 1e-3, "{cell:?}");
+        }
+    }
     assert!(
         s.windows(2).any(|w| w[0] != w[1]),
         "the features follow the frames"

@@ -11,6 +11,7 @@
 
 mod clock;
 pub mod error;
+pub mod gradients;
 mod hdpose;
 pub mod homography;
 pub mod jpeg;

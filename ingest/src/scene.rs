@@ -1,6 +1,8 @@
 //! The scene feature s_t, pluggable: the paper's ResNet-152 pool5 needs weights that cannot
 //! be downloaded here, so the extractor is chosen per ingest (`--scene`):
 //! * `thumbnail` (default): the built-in 8x8 grey thumbnail ([`jpeg::THUMBNAIL_EXTRACTOR`]);
+//! * `gradients`: the built-in histograms of gradient orientations over a 4x4 grid
+//!   ([`gradients::GRADIENTS_EXTRACTOR`], 128 values), which keep where edges are;
 //! * `npy:DIR`: features computed elsewhere, `DIR/<sequence>.npy` of frames x D (rows are the
 //!   sequence's frames; for raw recordings, the video's frames);
 //! * `onnx:MODEL.onnx`: an image model run in pure Rust (tract), input 1x3xHxW float RGB in
@@ -10,7 +12,7 @@
 //! features of different weights never mix) and its dimension.
 
 use crate::error::{IngestError, Result};
-use crate::jpeg;
+use crate::{gradients, jpeg};
 use opencv::core::{Mat, Size, Vector};
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
@@ -22,6 +24,7 @@ use tract_onnx::prelude::*;
 pub enum SceneSpec {
     #[default]
     Thumbnail,
+    Gradients,
     Npy(PathBuf),
     Onnx(PathBuf),
 }
@@ -30,13 +33,15 @@ impl SceneSpec {
     pub fn parse(s: &str) -> Result<SceneSpec> {
         if s == "thumbnail" {
             Ok(SceneSpec::Thumbnail)
+        } else if s == "gradients" {
+            Ok(SceneSpec::Gradients)
         } else if let Some(d) = s.strip_prefix("npy:") {
             Ok(SceneSpec::Npy(PathBuf::from(d)))
         } else if let Some(m) = s.strip_prefix("onnx:") {
             Ok(SceneSpec::Onnx(PathBuf::from(m)))
         } else {
             Err(IngestError::Usage(format!(
-                "--scene {s}: expected thumbnail, npy:DIR or onnx:MODEL.onnx"
+                "--scene {s}: expected thumbnail, gradients, npy:DIR or onnx:MODEL.onnx"
             )))
         }
     }
@@ -183,6 +188,7 @@ impl OnnxScene {
 pub enum Scene {
     #[default]
     Thumbnail,
+    Gradients,
     Npy(PathBuf),
     Onnx(Arc<OnnxScene>),
 }
@@ -191,6 +197,7 @@ impl Scene {
     pub fn load(spec: &SceneSpec) -> Result<Scene> {
         Ok(match spec {
             SceneSpec::Thumbnail => Scene::Thumbnail,
+            SceneSpec::Gradients => Scene::Gradients,
             SceneSpec::Npy(dir) => {
                 if !dir.is_dir() {
                     return Err(IngestError::parse(dir, "--scene npy:DIR: not a folder"));
@@ -206,6 +213,7 @@ impl Scene {
     pub fn fingerprint(&self, sequence: &str) -> String {
         match self {
             Scene::Thumbnail => jpeg::THUMBNAIL_EXTRACTOR.to_string(),
+            Scene::Gradients => gradients::GRADIENTS_EXTRACTOR.to_string(),
             Scene::Npy(d) => {
                 let md = std::fs::metadata(d.join(format!("{sequence}.npy"))).ok();
                 let mtime = md
@@ -223,6 +231,7 @@ impl Scene {
     pub fn for_sequence(&self, sequence: &str, frames: usize) -> Result<SequenceScene> {
         Ok(match self {
             Scene::Thumbnail => SequenceScene::Thumbnail,
+            Scene::Gradients => SequenceScene::Gradients,
             Scene::Onnx(m) => SequenceScene::Onnx(m.clone()),
             Scene::Npy(dir) => {
                 let path = dir.join(format!("{sequence}.npy"));
@@ -250,6 +259,7 @@ impl Scene {
 /// The scene extractor of one sequence.
 pub enum SequenceScene {
     Thumbnail,
+    Gradients,
     Onnx(Arc<OnnxScene>),
     Rows {
         rows: you2me_features::NpyRows,
@@ -262,6 +272,7 @@ impl SequenceScene {
     pub fn name(&self) -> &str {
         match self {
             SequenceScene::Thumbnail => jpeg::THUMBNAIL_EXTRACTOR,
+            SequenceScene::Gradients => gradients::GRADIENTS_EXTRACTOR,
             SequenceScene::Onnx(m) => &m.name,
             SequenceScene::Rows { name, .. } => name,
         }
@@ -270,6 +281,7 @@ impl SequenceScene {
     pub fn dim(&self) -> usize {
         match self {
             SequenceScene::Thumbnail => 64,
+            SequenceScene::Gradients => gradients::GRADIENTS_DIM,
             SequenceScene::Onnx(m) => m.dim,
             SequenceScene::Rows { rows, .. } => rows.cols(),
         }
@@ -280,8 +292,8 @@ impl SequenceScene {
         matches!(self, SequenceScene::Onnx(_))
     }
 
-    /// s_t of one frame (`index` 0-based into the npy rows). `jpeg` is used by the thumbnail
-    /// when given (reduced DCT decode); otherwise `bgr` is.
+    /// s_t of one frame (`index` 0-based into the npy rows). `jpeg` is used by the built-in
+    /// descriptors when given (reduced DCT decode); otherwise `bgr` is.
     pub fn of_frame(
         &self,
         index: usize,
@@ -297,6 +309,11 @@ impl SequenceScene {
             SequenceScene::Thumbnail => match (jpeg, bgr) {
                 (Some((path, bytes)), _) => jpeg::thumbnail_feature(path, bytes),
                 (None, Some(m)) => jpeg::thumbnail_from_bgr(m).map_err(frame_err),
+                (None, None) => Err(frame_err("no pixels".into())),
+            },
+            SequenceScene::Gradients => match (jpeg, bgr) {
+                (Some((path, bytes)), _) => gradients::gradient_feature(path, bytes),
+                (None, Some(m)) => gradients::gradients_from_bgr(m).map_err(frame_err),
                 (None, None) => Err(frame_err("no pixels".into())),
             },
             SequenceScene::Onnx(m) => {
@@ -386,6 +403,7 @@ mod tests {
         let e = OnnxScene::load(&p).unwrap_err().to_string();
         assert!(e.contains("broken.onnx"), "{e}");
         assert!(SceneSpec::parse("resnet").is_err());
+        assert_eq!(SceneSpec::parse("gradients").unwrap(), SceneSpec::Gradients);
         assert_eq!(
             SceneSpec::parse("npy:x").unwrap(),
             SceneSpec::Npy("x".into())

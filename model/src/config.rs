@@ -119,8 +119,9 @@ pub struct Config {
     /// at test time), and frame t > 0 of the window gets the argmax cluster (regression: the
     /// coordinates) of frame t - 1; a window's first frame keeps its true previous label. The
     /// argmax has no gradient, so the step's gradient is that of the network fed these
-    /// inputs. The paper's model section reads either way ("the inferred pose ID at time t
-    /// ... is taken as the input for z_{t+1}"); a named variant. Written only when `true`.
+    /// inputs. The paper feeds the predicted cluster back "at test time" and defines the
+    /// training input as the wearer's true previous pose, so this is a named variant of our
+    /// own. Written only when `true`.
     #[serde(default, skip_serializing_if = "is_no")]
     pub own_feedback: bool,
 }

@@ -102,6 +102,10 @@ pub struct SynthSpec {
     /// Left out of the cached inputs when 1.
     #[serde(default = "one_usize", skip_serializing_if = "is_one")]
     pub sequences_per_session: usize,
+    /// The built-in scene feature the data set is ingested with (`ingest --scene`):
+    /// `thumbnail` or `gradients`. Left out of the cached inputs when `thumbnail`.
+    #[serde(default = "thumbnail", skip_serializing_if = "is_thumbnail")]
+    pub scene: String,
 }
 
 /// One row of the experiment: a method, its configuration and its o_t source at test time.
@@ -175,6 +179,14 @@ fn is_zero(x: &f64) -> bool {
 
 fn is_one(n: &usize) -> bool {
     *n == 1
+}
+
+fn thumbnail() -> String {
+    "thumbnail".into()
+}
+
+fn is_thumbnail(s: &str) -> bool {
+    s == "thumbnail"
 }
 fn yes() -> bool {
     true
@@ -277,6 +289,12 @@ impl Experiment {
                             "data.{name}: kinect_roll_deg {} must be within 0..={}",
                             s.kinect_roll_deg,
                             you2me_synth::KINECT_ROLL_MAX_DEG
+                        ));
+                    }
+                    if !matches!(s.scene.as_str(), "thumbnail" | "gradients") {
+                        return Err(format!(
+                            "data.{name}: scene {:?}: thumbnail or gradients",
+                            s.scene
                         ));
                     }
                     if s.sequences_per_session == 0 {
@@ -405,6 +423,10 @@ mod tests {
             (
                 "[data.rolled]\nsynth = { kinect_roll_deg = 90.0 }\n",
                 "data.rolled: kinect_roll_deg 90",
+            ),
+            (
+                "[data.resnet]\nsynth = { scene = \"resnet\" }\n",
+                "data.resnet: scene \"resnet\"",
             ),
         ] {
             let p = dir.path().join("bad.toml");

@@ -197,8 +197,12 @@ fn prepare_data(
     .map_err(|e| RunError::Invalid(format!("data.{name}: {e}")))?;
     pb.finish_and_clear();
     let pb = progress_bar(0, "ingest");
+    let scene = you2me_ingest::scene::SceneSpec::parse(&synth.scene)
+        .and_then(|spec| you2me_ingest::scene::Scene::load(&spec))
+        .map_err(|e| RunError::Invalid(format!("data.{name}: {e}")))?;
     let opts = you2me_ingest::IngestOptions {
         no_images: !images,
+        scene,
         ..Default::default()
     };
     you2me_ingest::ingest(&release, &data, &opts, &|done, total, seq| {
