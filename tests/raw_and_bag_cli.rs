@@ -419,23 +419,32 @@ fn write_npy(path: &Path, rows: &[Vec<f32>]) {
 fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     let dir = tempfile::tempdir().unwrap();
     let release = common::synth(dir.path(), "kinect", 40, 5);
-    // imported: one .npy per sequence, frames x 3
     let npy = dir.path().join("npy");
+    let npy_scene = format!("npy:{}", npy.display());
+    // `ingest RELEASE --no-images --scene SCENE --out OUT`
+    let ingest = |scene: &str, out: &Path| {
+        run(&[
+            "ingest",
+            release.to_str().unwrap(),
+            "--no-images",
+            "--scene",
+            scene,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let ingest_ok = |scene: &str, out: &Path| {
+        let r = ingest(scene, out);
+        assert!(r.status.success(), "{}", stderr(&r));
+    };
+    // imported: one .npy per sequence, frames x 3
     std::fs::create_dir_all(&npy).unwrap();
     for name in ["convo43", "patty31", "catch41", "sport57"] {
         let rows: Vec<Vec<f32>> = (0..40).map(|k| vec![k as f32, 0.5, -1.0]).collect();
         write_npy(&npy.join(format!("{name}.npy")), &rows);
     }
     let data = dir.path().join("d_npy");
-    run_ok(&[
-        "ingest",
-        release.to_str().unwrap(),
-        "--no-images",
-        "--scene",
-        &format!("npy:{}", npy.display()),
-        "--out",
-        data.to_str().unwrap(),
-    ]);
+    ingest_ok(&npy_scene, &data);
     let d = you2me_core::format::load_sequence(&data.join("kinect/patty31.mcap")).unwrap();
     assert_eq!(
         (d.meta.scene_extractor.as_deref(), d.meta.scene_dim),
@@ -445,15 +454,7 @@ fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     assert_eq!(s[7], vec![7.0, 0.5, -1.0]);
     // a row count that does not match is refused, naming the file
     write_npy(&npy.join("patty31.npy"), &[vec![1.0, 2.0, 3.0]]);
-    let r = run(&[
-        "ingest",
-        release.to_str().unwrap(),
-        "--no-images",
-        "--scene",
-        &format!("npy:{}", npy.display()),
-        "--out",
-        dir.path().join("bad").to_str().unwrap(),
-    ]);
+    let r = ingest(&npy_scene, &dir.path().join("bad"));
     assert_eq!(r.status.code(), Some(1));
     assert!(
         stderr(&r).contains("patty31.npy") && stderr(&r).contains("1 rows"),
@@ -466,15 +467,7 @@ fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     rows[22][1] = f32::INFINITY;
     write_npy(&npy.join("patty31.npy"), &rows);
     let bad = dir.path().join("bad2");
-    let r = run(&[
-        "ingest",
-        release.to_str().unwrap(),
-        "--no-images",
-        "--scene",
-        &format!("npy:{}", npy.display()),
-        "--out",
-        bad.to_str().unwrap(),
-    ]);
+    let r = ingest(&npy_scene, &bad);
     assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
     assert!(
         stderr(&r).contains("patty31.npy")
@@ -487,15 +480,7 @@ fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     // computed: the tiny ONNX model of tests/fixtures/onnx (4 outputs)
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/onnx/tiny_scene.onnx");
     let data = dir.path().join("d_onnx");
-    run_ok(&[
-        "ingest",
-        release.to_str().unwrap(),
-        "--no-images",
-        "--scene",
-        &format!("onnx:{}", model.display()),
-        "--out",
-        data.to_str().unwrap(),
-    ]);
+    ingest_ok(&format!("onnx:{}", model.display()), &data);
     let d = you2me_core::format::load_sequence(&data.join("kinect/convo43.mcap")).unwrap();
     assert!(
         d.meta
@@ -519,15 +504,7 @@ fn scene_features_can_be_imported_computed_by_an_onnx_model_or_built_in() {
     );
     // built in: gradient histograms, 16 cells of 8 bins, each of unit length or empty
     let data = dir.path().join("d_gradients");
-    run_ok(&[
-        "ingest",
-        release.to_str().unwrap(),
-        "--no-images",
-        "--scene",
-        "gradients",
-        "--out",
-        data.to_str().unwrap(),
-    ]);
+    ingest_ok("gradients", &data);
     let d = you2me_core::format::load_sequence(&data.join("kinect/convo43.mcap")).unwrap();
     assert_eq!(
         (d.meta.scene_extractor.as_deref(), d.meta.scene_dim),

@@ -5,7 +5,7 @@
 //! camera's view into the floor's colour; edges keep them, whatever the room's colours.
 
 use crate::error::{IngestError, Result};
-use opencv::core::{Mat, Size, Vector};
+use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 use std::path::Path;
 
@@ -39,40 +39,12 @@ pub fn gradient_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     if img.empty() {
         return Err(err("OpenCV could not decode it".into()));
     }
-    descriptor_of_grey(&img).map_err(err)
+    gradients_from_bgr(&img).map_err(err)
 }
 
 /// The descriptor of a decoded BGR (or grey) frame, e.g. from a video.
 pub fn gradients_from_bgr(frame: &Mat) -> std::result::Result<Vec<f32>, String> {
-    if frame.channels() == 3 {
-        let mut g = Mat::default();
-        opencv::imgproc::cvt_color_def(frame, &mut g, opencv::imgproc::COLOR_BGR2GRAY)
-            .map_err(|e| e.to_string())?;
-        descriptor_of_grey(&g)
-    } else {
-        descriptor_of_grey(frame)
-    }
-}
-
-fn descriptor_of_grey(grey: &Mat) -> std::result::Result<Vec<f32>, String> {
-    let mut small = Mat::default();
-    let side = SIDE as i32;
-    opencv::imgproc::resize(
-        grey,
-        &mut small,
-        Size::new(side, side),
-        0.0,
-        0.0,
-        opencv::imgproc::INTER_AREA,
-    )
-    .map_err(|e| e.to_string())?;
-    let mut pixels = Vec::with_capacity(SIDE * SIDE);
-    for y in 0..side {
-        for x in 0..side {
-            pixels.push(*small.at_2d::<u8>(y, x).map_err(|e| e.to_string())? as f32 / 255.0);
-        }
-    }
-    Ok(histograms(&pixels))
+    Ok(histograms(&crate::jpeg::grey_pixels(frame, SIDE as i32)?))
 }
 
 /// The 4x4x8 histograms of a 64x64 grey image in [0, 1], row-major: cells row by row, each

@@ -63,50 +63,38 @@ pub fn thumbnail_feature(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     if img.empty() {
         return Err(err("OpenCV could not decode it".into()));
     }
-    let mut small = Mat::default();
-    opencv::imgproc::resize(
-        &img,
-        &mut small,
-        Size::new(8, 8),
-        0.0,
-        0.0,
-        opencv::imgproc::INTER_AREA,
-    )
-    .map_err(|e| err(e.to_string()))?;
-    let mut out = Vec::with_capacity(64);
-    for y in 0..8 {
-        for x in 0..8 {
-            let v = *small.at_2d::<u8>(y, x).map_err(|e| err(e.to_string()))?;
-            out.push(v as f32 / 255.0);
-        }
-    }
-    Ok(out)
+    grey_pixels(&img, 8).map_err(err)
 }
 
 /// The built-in s_t of a decoded BGR (or grey) frame, e.g. from a video: grey, then an
 /// area-averaged 8x8 thumbnail, as [`thumbnail_feature`] computes from a JPEG.
 pub fn thumbnail_from_bgr(frame: &Mat) -> std::result::Result<Vec<f32>, String> {
+    grey_pixels(frame, 8)
+}
+
+/// A BGR or grey frame as a `side` x `side` grey image (area-averaged), row-major in [0, 1].
+pub(crate) fn grey_pixels(frame: &Mat, side: i32) -> std::result::Result<Vec<f32>, String> {
+    let mut converted = Mat::default();
     let grey = if frame.channels() == 3 {
-        let mut g = Mat::default();
-        opencv::imgproc::cvt_color_def(frame, &mut g, opencv::imgproc::COLOR_BGR2GRAY)
+        opencv::imgproc::cvt_color_def(frame, &mut converted, opencv::imgproc::COLOR_BGR2GRAY)
             .map_err(|e| e.to_string())?;
-        g
+        &converted
     } else {
-        frame.clone()
+        frame
     };
     let mut small = Mat::default();
     opencv::imgproc::resize(
-        &grey,
+        grey,
         &mut small,
-        Size::new(8, 8),
+        Size::new(side, side),
         0.0,
         0.0,
         opencv::imgproc::INTER_AREA,
     )
     .map_err(|e| e.to_string())?;
-    let mut out = Vec::with_capacity(64);
-    for y in 0..8 {
-        for x in 0..8 {
+    let mut out = Vec::with_capacity((side * side) as usize);
+    for y in 0..side {
+        for x in 0..side {
             out.push(*small.at_2d::<u8>(y, x).map_err(|e| e.to_string())? as f32 / 255.0);
         }
     }

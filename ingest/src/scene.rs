@@ -256,6 +256,10 @@ impl Scene {
     }
 }
 
+/// A built-in descriptor of a JPEG frame, and of a decoded one.
+type BuiltInOfJpeg = fn(&Path, &[u8]) -> Result<Vec<f32>>;
+type BuiltInOfBgr = fn(&Mat) -> std::result::Result<Vec<f32>, String>;
+
 /// The scene extractor of one sequence.
 pub enum SequenceScene {
     Thumbnail,
@@ -306,16 +310,17 @@ impl SequenceScene {
             SequenceScene::Rows { rows, .. } => rows
                 .row(index)
                 .map_err(|e| crate::error::feature_err(rows.path(), e)),
-            SequenceScene::Thumbnail => match (jpeg, bgr) {
-                (Some((path, bytes)), _) => jpeg::thumbnail_feature(path, bytes),
-                (None, Some(m)) => jpeg::thumbnail_from_bgr(m).map_err(frame_err),
-                (None, None) => Err(frame_err("no pixels".into())),
-            },
-            SequenceScene::Gradients => match (jpeg, bgr) {
-                (Some((path, bytes)), _) => gradients::gradient_feature(path, bytes),
-                (None, Some(m)) => gradients::gradients_from_bgr(m).map_err(frame_err),
-                (None, None) => Err(frame_err("no pixels".into())),
-            },
+            SequenceScene::Thumbnail | SequenceScene::Gradients => {
+                let (of_jpeg, of_bgr): (BuiltInOfJpeg, BuiltInOfBgr) = match self {
+                    SequenceScene::Thumbnail => (jpeg::thumbnail_feature, jpeg::thumbnail_from_bgr),
+                    _ => (gradients::gradient_feature, gradients::gradients_from_bgr),
+                };
+                match (jpeg, bgr) {
+                    (Some((path, bytes)), _) => of_jpeg(path, bytes),
+                    (None, Some(m)) => of_bgr(m).map_err(frame_err),
+                    (None, None) => Err(frame_err("no pixels".into())),
+                }
+            }
             SequenceScene::Onnx(m) => {
                 let decoded;
                 let img = match (bgr, jpeg) {

@@ -310,7 +310,9 @@ fn validate(out: &Path, cfg: &SynthConfig) -> Result<(), SynthError> {
         return bad("imaging: exposure_sd and shutter must be within 0..=1");
     }
     if !(0.0..=KINECT_ROLL_MAX_DEG).contains(&cfg.kinect_roll_deg) {
-        return bad("kinect_roll_deg must be within 0..=45");
+        return bad(&format!(
+            "kinect_roll_deg must be within 0..={KINECT_ROLL_MAX_DEG}"
+        ));
     }
     if cfg.sequences_per_session == 0 {
         return bad("sequences_per_session must be at least 1");

@@ -133,6 +133,15 @@ pub(crate) fn stream(seed: u64, which: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(mix64(seed ^ mix64(which)))
 }
 
+/// -1 or +1 with equal odds (one uniform draw).
+fn random_sign(rng: &mut ChaCha8Rng) -> f64 {
+    if rng.random_range(0.0..1.0_f64) < 0.5 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
 /// Wrists' midpoint when the hands are together, else the right wrist: where a ball is held.
 fn ball_hold(b: &Body) -> V3 {
     let f = b.forward();
@@ -175,11 +184,7 @@ impl Simulation {
             // the person's place, and the yaw from them towards the partner
             let toward = if who == 0 { 0.0 } else { PI };
             let place = scenario.home_xz(who);
-            let side = if rng_clock.random_range(0.0..1.0) < 0.5 {
-                -1.0
-            } else {
-                1.0
-            };
+            let side = random_sign(&mut rng_clock);
             let yaw =
                 lay.axis_yaw + toward + side * rng_clock.random_range(10.0..25.0_f64).to_radians();
             let range = rng_clock.random_range(2.6..3.4);
@@ -191,11 +196,7 @@ impl Simulation {
             // facing back at the person, aimed within a few degrees
             let yaw_rad = yaw + PI + rng_clock.random_range(-0.1..0.1);
             let roll_rad = if spec.kinect_roll_deg > 0.0 {
-                let sign = if rng_roll.random_range(0.0..1.0) < 0.5 {
-                    -1.0
-                } else {
-                    1.0
-                };
+                let sign = random_sign(&mut rng_roll);
                 let max = spec.kinect_roll_deg.to_radians();
                 sign * rng_roll.random_range(0.5 * max..=max)
             } else {
@@ -207,11 +208,7 @@ impl Simulation {
                 roll_rad,
             }
         });
-        let eps_sign = if rng_clock.random_range(0.0..1.0) < 0.5 {
-            -1.0
-        } else {
-            1.0
-        };
+        let eps_sign = random_sign(&mut rng_clock);
         let clock = MocapClock {
             offset_s: rng_clock.random_range(2.0..6.0),
             eps: eps_sign * rng_clock.random_range(2e-4..1e-3),

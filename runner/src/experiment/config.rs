@@ -291,7 +291,15 @@ impl Experiment {
                             you2me_synth::KINECT_ROLL_MAX_DEG
                         ));
                     }
-                    if !matches!(s.scene.as_str(), "thumbnail" | "gradients") {
+                    let built_in =
+                        you2me_ingest::scene::SceneSpec::parse(&s.scene).is_ok_and(|spec| {
+                            matches!(
+                                spec,
+                                you2me_ingest::scene::SceneSpec::Thumbnail
+                                    | you2me_ingest::scene::SceneSpec::Gradients
+                            )
+                        });
+                    if !built_in {
                         return Err(format!(
                             "data.{name}: scene {:?}: thumbnail or gradients",
                             s.scene
