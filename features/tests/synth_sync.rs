@@ -102,13 +102,13 @@ fn offsets_are_recovered_within_one_frame() {
         "{good} of {} sequences within one frame; worst {worst:.3} frames",
         seqs.len()
     );
-    // Goal: >= 95 % within one frame (measured at the CLI on the generator of f23c9a0: 140
-    // of 144 12 s clips, the rest refused). These 10 s clips, with the camera's exposure drift
-    // and motion blur and the Kinect tracker's jitter, glitches and back-to-front stretches
-    // (removed by the estimator's despiking): 7 of 8, the worst 2-convo1 (a conversation:
-    // little turning) 0.89 frames off; patty31 is refused as ambiguous (a refusal asks for
-    // --offset). Guard a frame's margin on that: an accepted estimate far off would be the
-    // real failure.
+    // Goal: >= 95 % within one frame (the README's "Raw-clip alignment" measures it on many
+    // clips). These few 10 s clips carry the camera's exposure drift and motion blur and the
+    // Kinect tracker's jitter, glitches and back-to-front stretches (which the estimator's
+    // despiking removes); a conversation turns little, and a clip may be refused as
+    // ambiguous (a refusal asks for --offset). Allow two clips outside a frame, one refusal
+    // and accepted errors up to 1.25 frames: an accepted estimate far off would be the real
+    // failure.
     assert!(good + 2 >= seqs.len(), "{good} of {}", seqs.len());
     assert!(
         errs.len() + 1 >= seqs.len() && worst < 1.25,

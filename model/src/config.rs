@@ -99,8 +99,10 @@ pub struct Config {
     /// cluster in training, the network's own previous output at test time). `false`: z_t is
     /// the average training pose's cluster (coordinates) at every frame, in training and at
     /// test time, a constant the network cannot read anything from, so it reads m_t, o_t and
-    /// x_t only. This is what the released training code does (it drops the pose embedding);
-    /// not the paper's text, so a named variant. Written only when `false`.
+    /// x_t only. The released training code's forward leaves the pose embedding out too, but
+    /// its LSTM is built for it and its sampler feeds it back, so that code cannot run as
+    /// released and no model of it exists; not the paper's text, so a named variant. Written
+    /// only when `false`.
     #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub pose_feedback: bool,
     /// The pose a classification network outputs at test time. `false` (the paper): the
