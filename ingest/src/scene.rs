@@ -30,6 +30,11 @@ pub enum SceneSpec {
 }
 
 impl SceneSpec {
+    /// Whether the feature is computed here from the frames alone (no file or model given).
+    pub fn is_built_in(&self) -> bool {
+        matches!(self, SceneSpec::Thumbnail | SceneSpec::Gradients)
+    }
+
     pub fn parse(s: &str) -> Result<SceneSpec> {
         if s == "thumbnail" {
             Ok(SceneSpec::Thumbnail)

@@ -291,14 +291,8 @@ impl Experiment {
                             you2me_synth::KINECT_ROLL_MAX_DEG
                         ));
                     }
-                    let built_in =
-                        you2me_ingest::scene::SceneSpec::parse(&s.scene).is_ok_and(|spec| {
-                            matches!(
-                                spec,
-                                you2me_ingest::scene::SceneSpec::Thumbnail
-                                    | you2me_ingest::scene::SceneSpec::Gradients
-                            )
-                        });
+                    let built_in = you2me_ingest::scene::SceneSpec::parse(&s.scene)
+                        .is_ok_and(|spec| spec.is_built_in());
                     if !built_in {
                         return Err(format!(
                             "data.{name}: scene {:?}: thumbnail or gradients",
