@@ -129,8 +129,8 @@ pub struct SynthArgs {
     pub no_kinect_facing_away: bool,
     /// Largest roll of a Kinect about its optical axis, degrees: each sensor is turned by
     /// half to all of it, either way, so the ground truth's up leans off the floor's normal
-    /// (0 = level sensors; the release's Kinect sessions lean by 7-15 deg).
-    #[arg(long, default_value_t = 0.0)]
+    /// (0 = level sensors; the default, 7-14 deg, gives the release's Kinect sessions' leans).
+    #[arg(long, default_value_t = you2me_synth::KINECT_ROLL_DEFAULT_DEG)]
     pub kinect_roll: f64,
     /// Consecutive sequences of an activity per recording session, sharing the room, the
     /// clothes and the Kinects' roll (1 = each sequence its own session).

@@ -78,8 +78,9 @@ pub struct SynthConfig {
     pub sitting: bool,
     /// How far each Kinect is rolled about its optical axis, degrees: every sensor of a
     /// sequence is turned by a magnitude drawn uniformly from half this value to this value,
-    /// of random sign, so the ground truth's up is not the floor's normal (0 = level sensors).
-    /// Left out of `synth.json` when 0, so the default's files do not change.
+    /// of random sign, so the ground truth's up is not the floor's normal (0 = level sensors;
+    /// [`KINECT_ROLL_DEFAULT_DEG`] by default). Left out of `synth.json` when 0, so that a
+    /// data set generated with level sensors keeps the bytes it had before sensors rolled.
     #[serde(skip_serializing_if = "is_zero")]
     pub kinect_roll_deg: f64,
     /// Consecutive sequences of one activity recorded in one session: they share the room,
@@ -99,6 +100,12 @@ pub(crate) fn is_zero(x: &f64) -> bool {
 
 /// The largest `kinect_roll_deg` accepted (the release's sessions lean by 15 deg at most).
 pub const KINECT_ROLL_MAX_DEG: f64 = 45.0;
+
+/// The default `kinect_roll_deg`: sensors rolled by 7-14 deg, as the release's Kinect
+/// sessions lean in its person-centric frame (the hip, ankle and shoulder lines rolled
+/// together, so the frame and not a posture; `README.md`, "Kinect sensor roll"). The default
+/// world has the release's difficulties; 0 is the level-sensor control.
+pub const KINECT_ROLL_DEFAULT_DEG: f64 = 14.0;
 
 fn is_one(n: &usize) -> bool {
     *n == 1
@@ -145,7 +152,7 @@ impl Default for SynthConfig {
             imaging: Imaging::default(),
             kinect: KinectNoise::default(),
             sitting: true,
-            kinect_roll_deg: 0.0,
+            kinect_roll_deg: KINECT_ROLL_DEFAULT_DEG,
             sequences_per_session: 1,
         }
     }

@@ -94,9 +94,10 @@ pub struct SynthSpec {
     #[serde(default = "yes")]
     pub kinect_facing_away: bool,
     /// The Kinects' largest roll about their optical axis, degrees
-    /// (`you2me_synth::SynthConfig::kinect_roll_deg`). Left out of the cached inputs when 0,
-    /// so that existing data sets stay reusable.
-    #[serde(default, skip_serializing_if = "is_zero")]
+    /// (`you2me_synth::SynthConfig::kinect_roll_deg`; by default the synth's default,
+    /// `you2me_synth::KINECT_ROLL_DEFAULT_DEG`). Left out of the cached inputs when 0, so that
+    /// data sets generated with level sensors stay reusable.
+    #[serde(default = "kinect_roll_deg", skip_serializing_if = "is_zero")]
     pub kinect_roll_deg: f64,
     /// Sequences per recording session (`you2me_synth::SynthConfig::sequences_per_session`).
     /// Left out of the cached inputs when 1.
@@ -161,6 +162,9 @@ fn two() -> usize {
 }
 fn frames() -> usize {
     300
+}
+fn kinect_roll_deg() -> f64 {
+    you2me_synth::KINECT_ROLL_DEFAULT_DEG
 }
 fn one_f64() -> f64 {
     1.0
