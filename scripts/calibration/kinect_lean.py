@@ -59,20 +59,21 @@ def release_folder(release):
     folders = sorted((release / "kinect").glob("*/synchronized/gt-egopose"))
     if not folders:
         sys.exit(f"{release}: no kinect/<seq>/synchronized/gt-egopose")
-    off, side_right = [], 0
+    off, rolled, side_right = [], 0, 0
     for folder in folders:
         name = folder.parent.parent.name
         roll = truth.get(name)
         side = print_lean(name, load(str(folder)), roll)
         if roll is not None:
             off.append(abs(side - roll))
-            side_right += roll != 0 and (side > 0) == (roll > 0)
+        if roll:
+            rolled += 1
+            side_right += (side > 0) == (roll > 0)
     if off:
         summary = (
             f"sideways lean against the sensor's roll, {len(off)} sequences: "
             f"median |difference| {np.median(off):.1f} deg, largest {max(off):.1f}"
         )
-        rolled = sum(1 for roll in truth.values() if roll != 0)
         if rolled:
             summary += f"; the roll's side right in {side_right} of {rolled}"
         print(summary)
