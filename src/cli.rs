@@ -176,6 +176,13 @@ pub struct IngestArgs {
     /// image model, 1x3xHxW RGB in [0,1]).
     #[arg(long, default_value = "thumbnail")]
     pub scene: String,
+    /// Turn each Kinect skeleton stream so that its floor's normal, estimated from the body
+    /// (a person leans as far left as right over a sequence), is the capture's up: the
+    /// paper's person-centric frame has its third axis perpendicular to the ground, and a
+    /// sensor that is not level puts its tilt into every released pose. Both protocols then
+    /// score the levelled poses; each MCAP records the tilts removed.
+    #[arg(long)]
+    pub level_kinect: bool,
 }
 
 #[derive(Args, Debug)]
@@ -217,6 +224,13 @@ pub struct IngestBagArgs {
     /// or onnx:MODEL.onnx.
     #[arg(long, default_value = "thumbnail")]
     pub scene: String,
+    /// Turn each skeleton stream so that its floor's normal, estimated from the body
+    /// (a person leans as far left as right over a sequence), is the capture's up: the
+    /// paper's person-centric frame has its third axis perpendicular to the ground, and a
+    /// sensor that is not level puts its tilt into every released pose. Both protocols then
+    /// score the levelled poses; each MCAP records the tilts removed.
+    #[arg(long)]
+    pub level_kinect: bool,
 }
 
 #[derive(Args, Debug)]

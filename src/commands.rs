@@ -155,6 +155,7 @@ pub fn ingest(a: IngestArgs) -> CmdResult {
         no_images: a.no_images,
         recompute_homography: a.recompute_homography,
         raw: a.raw,
+        level_kinect: a.level_kinect,
         ..Default::default()
     };
     let spec = you2me_ingest::scene::SceneSpec::parse(&a.scene)
@@ -234,6 +235,7 @@ pub fn ingest_bag(a: IngestBagArgs) -> CmdResult {
         frame,
         openpose: a.openpose,
         images: !a.no_images,
+        level_kinect: a.level_kinect,
     };
     match you2me_ingest::rosbag::ingest_bag(&a.bag, &a.out, &opts) {
         Ok(e) => {

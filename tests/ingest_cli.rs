@@ -590,3 +590,61 @@ fn recomputed_homographies_agree_with_the_shipped_ones() {
     );
     assert!(median < 0.5, "median error {median} px");
 }
+
+#[test]
+fn level_kinect_finds_each_sensors_roll_and_records_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    // the synth default rolls every Kinect by 7-14 deg, each of a sequence's two on its own
+    let release = synth(tmp.path(), "kinect", 300, 4);
+    let truth = read_json(&release.join("synth.json"));
+    let plain = tmp.path().join("plain");
+    let level = tmp.path().join("level");
+    for (out, flag) in [(&plain, None), (&level, Some("--level-kinect"))] {
+        let mut args = vec![
+            "ingest",
+            release.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(flag);
+        run_ok(&args);
+    }
+    let mut checked = 0;
+    for seq in truth["sequences"].as_array().unwrap() {
+        let name = seq["name"].as_str().unwrap();
+        let inspect = |data: &Path| -> serde_json::Value {
+            let file = data.join("kinect").join(format!("{name}.mcap"));
+            serde_json::from_str(&run_ok(&["inspect", file.to_str().unwrap(), "--json"])).unwrap()
+        };
+        assert!(inspect(&plain)["meta"].get("levelled").is_none(), "{name}");
+        let levelled = &inspect(&level)["meta"]["levelled"];
+        let sensors = seq["kinect_sensors"].as_array().unwrap();
+        for (who, sensor) in [("wearer", &sensors[0]), ("interactee", &sensors[1])] {
+            let roll = sensor["roll_rad"].as_f64().unwrap_or(0.0).to_degrees();
+            let found = levelled[who]["roll_deg"].as_f64().unwrap();
+            assert!(
+                roll.abs() >= 6.9,
+                "{name} {who}: the default rolls ({roll})"
+            );
+            // the body's own sideways sway and the tracker's errors are what is left
+            assert!(
+                (found - roll).abs() < 3.0,
+                "{name} {who}: sensor roll {roll:.2} deg, estimated {found:.2}"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 8);
+    // the levelled poses differ from the released ones, and a rerun with the flag skips
+    let out = run_ok(&[
+        "ingest",
+        release.to_str().unwrap(),
+        "--out",
+        level.to_str().unwrap(),
+        "--level-kinect",
+    ]);
+    assert!(out.contains("skipped 4 unchanged"), "{out}");
+    let sha =
+        |data: &Path| read_json(&data.join("manifest.json"))["sequences"][0]["sha256"].clone();
+    assert_ne!(sha(&plain), sha(&level));
+}

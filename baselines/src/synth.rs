@@ -349,6 +349,7 @@ pub fn sequence(
         warnings: vec![],
         tool_version: you2me_core::TOOL_VERSION.into(),
         sync: None,
+        levelled: None,
     };
     let seq = SequenceData {
         meta,

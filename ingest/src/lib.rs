@@ -15,6 +15,7 @@ pub mod gradients;
 mod hdpose;
 pub mod homography;
 pub mod jpeg;
+pub mod level;
 pub mod numbered;
 pub mod openpose;
 pub mod panoptic;
@@ -57,6 +58,9 @@ pub struct IngestOptions {
     pub offsets: OffsetOverrides,
     /// The s_t extractor (`--scene`).
     pub scene: scene::Scene,
+    /// Level each Kinect skeleton stream by its floor's estimated normal (`--level-kinect`,
+    /// [`level`]).
+    pub level_kinect: bool,
 }
 
 /// `--offset` values: `SEQ=SECONDS[@RATE]` for one sequence, `SECONDS[@RATE]` for all.
@@ -339,6 +343,7 @@ pub fn ingest(
             images: !opts.no_images,
             recompute_homography: opts.recompute_homography,
             scene: opts.scene.clone(),
+            level_kinect: opts.level_kinect,
         };
         let rel = format!("{}/{}.mcap", seq.capture.name(), seq.name);
         let target = out.join(&rel);
@@ -347,6 +352,7 @@ pub fn ingest(
             images: sopts.images,
             offset: opts.offsets.get(&seq.name),
             scene: opts.scene.clone(),
+            level_kinect: opts.level_kinect,
         };
         let result = (|| {
             let ih = if opts.raw {

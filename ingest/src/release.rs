@@ -1,6 +1,7 @@
 //! One sequence folder of the public release, read exactly as shipped and written as MCAP.
 
 use crate::error::{IngestError, Result};
+use crate::level::Leveller;
 use crate::numbered::NumberedFiles;
 use crate::{homography, jpeg, openpose, panoptic, text};
 use sha2::{Digest, Sha256};
@@ -33,6 +34,9 @@ pub struct SequenceOptions {
     pub recompute_homography: bool,
     /// The s_t extractor.
     pub scene: crate::scene::Scene,
+    /// Turn each Kinect skeleton stream so that the floor's estimated normal is the capture's
+    /// up (`crate::level`).
+    pub level_kinect: bool,
 }
 
 struct Hasher {
@@ -77,6 +81,10 @@ pub fn input_hash(seq: &SequenceDir, opts: &SequenceOptions) -> Result<String> {
         )
         .as_bytes(),
     );
+    if opts.level_kinect {
+        // only then, so that the hashes of unlevelled sequences stay what they were
+        h.update(b"|level-kinect");
+    }
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     for (sub, prefix, suffix) in inputs(seq.capture) {
         if let Some(files) = NumberedFiles::list(&seq.dir.join(sub), prefix, suffix)? {
@@ -378,6 +386,17 @@ pub fn ingest_sequence(
             panoptic_choice = Some((tracks, w));
         }
     }
+    let (wearer_level, interactee_level) = match (opts.level_kinect, seq.capture) {
+        (true, Capture::Kinect) => {
+            let wearer = kinect_leveller(&gt_files, n)?;
+            let interactee = match &interactee_files {
+                Some(files) => Some(kinect_leveller(files, n)?),
+                None => None,
+            };
+            (Some(wearer), interactee)
+        }
+        _ => (None, None),
+    };
 
     // Frames: size from the header, built-in scene feature, optional pass-through.
     let seq_scene = opts.scene.for_sequence(name, n as usize)?;
@@ -408,13 +427,13 @@ pub fn ingest_sequence(
                 None => {
                     let p = &gt_files.path(k);
                     let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
-                    let wearer = kinect_pose(p, &gt)?;
+                    let wearer = levelled(&wearer_level, kinect_pose(p, &gt)?);
                     let interactee = match &interactee_files {
                         Some(files) => {
                             let p = &files.path(k);
                             let bytes =
                                 hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
-                            Some(kinect_pose(p, &bytes)?)
+                            Some(levelled(&interactee_level, kinect_pose(p, &bytes)?))
                         }
                         None => None,
                     };
@@ -510,6 +529,10 @@ pub fn ingest_sequence(
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         sync: None,
+        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
+            wearer: w.tilt,
+            interactee: interactee_level.map(|i| i.tilt),
+        }),
     };
     writer.finish(&meta)?;
     Ok(ManifestEntry {
@@ -524,6 +547,30 @@ pub fn ingest_sequence(
         warnings,
         release_name: None,
     })
+}
+
+/// The levelling of one stream of Kinect files, frames 1..=n, read once more for it.
+fn kinect_leveller(files: &NumberedFiles, n: u32) -> Result<Leveller> {
+    let mut poses = Vec::with_capacity(n as usize);
+    for k in 1..=n {
+        let p = files.path(k);
+        let bytes = text::read_limited(&p, text::MAX_TEXT_BYTES)?;
+        poses.push(ReleasedPose::new(kinect_pose(&p, &bytes)?));
+    }
+    Leveller::estimate(&poses).ok_or_else(|| {
+        IngestError::parse(
+            files.path(1),
+            format!("{} (of frames 1..={n})", crate::level::UNLEVELLABLE),
+        )
+    })
+}
+
+/// A pose turned by its stream's levelling, if there is one.
+fn levelled(level: &Option<Leveller>, pose: Pose) -> Pose {
+    match level {
+        Some(l) => l.apply(&ReleasedPose::new(pose)).into_points(),
+        None => pose,
+    }
 }
 
 fn kinect_pose(path: &Path, bytes: &[u8]) -> Result<Pose> {

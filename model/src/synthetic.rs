@@ -454,6 +454,7 @@ pub fn sequence(o: &SynthOptions) -> SequenceData {
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
         sync: None,
+        levelled: None,
     };
     SequenceData {
         meta,

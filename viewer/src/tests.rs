@@ -32,6 +32,7 @@ fn meta(frames: u32) -> SequenceMeta {
         warnings: Vec::new(),
         tool_version: "test".into(),
         sync: None,
+        levelled: None,
     }
 }
 

@@ -75,6 +75,7 @@ fn sequence(frames: usize) -> (SequenceData, Vec<Vec<u8>>) {
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
         sync: None,
+        levelled: None,
     };
     let seq = SequenceData {
         meta,

@@ -88,6 +88,7 @@ fn sequence(name: &str, frames: usize, seed: u64) -> (SequenceData, Vec<Vec<u8>>
         warnings: Vec::new(),
         tool_version: you2me_core::TOOL_VERSION.into(),
         sync: None,
+        levelled: None,
     };
     let seq = SequenceData {
         meta,

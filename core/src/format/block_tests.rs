@@ -82,6 +82,7 @@ fn write_frames(path: &Path, n: u32, order: &[u32]) -> SequenceMeta {
         warnings: Vec::new(),
         tool_version: "test".into(),
         sync: None,
+        levelled: None,
     };
     w.finish(&meta).unwrap();
     meta

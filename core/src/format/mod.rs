@@ -197,6 +197,26 @@ pub struct SequenceMeta {
     /// How a raw, unsynchronised recording was aligned (absent for release sequences).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sync: Option<SyncInfo>,
+    /// The Kinect streams' estimated sensor tilts that `ingest --level-kinect` removed
+    /// (absent when the poses are in the sensor's axes, as released).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub levelled: Option<Levelled>,
+}
+
+/// The roll of one skeleton stream's sensor about its optical axis, as estimated and removed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Tilt {
+    /// The floor normal's lean towards the sensor's +x, degrees.
+    pub roll_deg: f64,
+    /// The frames the estimate is made from.
+    pub frames: usize,
+}
+
+/// What `ingest --level-kinect` did to a sequence: each stream's tilt, removed from its poses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Levelled {
+    pub wearer: Tilt,
+    pub interactee: Option<Tilt>,
 }
 
 /// The alignment of a raw recording's skeleton stream to its video:

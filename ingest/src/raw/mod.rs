@@ -21,6 +21,7 @@
 
 use crate::clock::*;
 use crate::error::{feature_err, IngestError, Result};
+use crate::level::Leveller;
 use crate::release::SequenceDir;
 use crate::{jpeg, openpose, text};
 use opencv::prelude::*;
@@ -71,6 +72,8 @@ pub struct RawOptions {
     pub offset: Option<OffsetOverride>,
     /// The s_t extractor (imported rows are indexed by video frame).
     pub scene: crate::scene::Scene,
+    /// Level each Kinect skeleton stream (`crate::level`), after resampling.
+    pub level_kinect: bool,
 }
 
 /// Find `<root>/{kinect,cmu}/<seq>/unprocessed` (also one level further down). Sorted.
@@ -142,6 +145,10 @@ pub fn input_hash(seq: &SequenceDir, opts: &RawOptions) -> Result<String> {
         )
         .as_bytes(),
     );
+    if opts.level_kinect {
+        // only then, so that the hashes of unlevelled sequences stay what they were
+        h.update(b"|level-kinect");
+    }
     h.update(you2me_core::TOOL_VERSION.as_bytes());
     let raw = seq.dir.join("unprocessed");
     let mut stack = vec![raw.clone()];
@@ -258,6 +265,35 @@ pub fn ingest_raw_sequence(
         .as_ref()
         .map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
+    // The levelling of each Kinect stream, from the frames the sequence keeps.
+    let (wearer_level, interactee_level) = if opts.level_kinect && !resampled.panoptic() {
+        let mut wearer = Vec::with_capacity(n);
+        let mut interactee = Vec::with_capacity(n);
+        for v in first..=last {
+            wearer.extend(resampled.wearer(v)?.map(|(p, _)| ReleasedPose::new(p)));
+            interactee.extend(resampled.interactee(v)?.map(|(p, _)| ReleasedPose::new(p)));
+        }
+        let estimate = |poses: &[ReleasedPose], who: &str| {
+            Leveller::estimate(poses).ok_or_else(|| {
+                IngestError::seq(
+                    name,
+                    format!("the {who}'s stream: {}", crate::level::UNLEVELLABLE),
+                )
+            })
+        };
+        let interactee = match resampled.interactee.is_some() {
+            true => Some(estimate(&interactee, "interactee")?),
+            false => None,
+        };
+        (Some(estimate(&wearer, "wearer")?), interactee)
+    } else {
+        (None, None)
+    };
+    let level = |l: &Option<Leveller>, p: ReleasedPose| match l {
+        Some(l) => l.apply(&p),
+        None => p,
+    };
+
     // Pass 2: stream the frames into the MCAP.
     let seq_scene = opts.scene.for_sequence(name, n_video)?;
     let mut writer = SequenceWriter::create(out_file, seq.capture, fps)?;
@@ -304,7 +340,9 @@ pub fn ingest_raw_sequence(
             values: you2me_features::stack_from_pairs(&pairs, v + 1),
         };
         // Resampled skeletons are in the release's convention (`resample` normalises Kinect).
-        let wearer_sample = resampled.wearer(v)?.map(|(p, c)| (ReleasedPose::new(p), c));
+        let wearer_sample = resampled
+            .wearer(v)?
+            .map(|(p, c)| (level(&wearer_level, ReleasedPose::new(p)), c));
         if wearer_sample
             .as_ref()
             .is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
@@ -319,7 +357,7 @@ pub fn ingest_raw_sequence(
         };
         let interactee = resampled
             .interactee(v)?
-            .map(|(p, c)| (ReleasedPose::new(p), c));
+            .map(|(p, c)| (level(&interactee_level, ReleasedPose::new(p)), c));
         let rec = FrameRecord {
             frame: k,
             wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
@@ -391,6 +429,10 @@ pub fn ingest_raw_sequence(
             video: rel_video,
             video_frames: n_video as u32,
             first_video_frame: first as u32,
+        }),
+        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
+            wearer: w.tilt,
+            interactee: interactee_level.map(|i| i.tilt),
         }),
     };
     writer.finish(&meta)?;

@@ -15,6 +15,7 @@
 
 use crate::error::feature_err;
 use crate::error::{IngestError, Result};
+use crate::level::Leveller;
 use crate::raw::OpenPoseFiles;
 use crate::spilled::{SpillBuilder, SpilledStream};
 use crate::{jpeg, openpose};
@@ -67,6 +68,8 @@ pub struct BagOptions {
     pub images: bool,
     /// The s_t extractor (imported rows are indexed by image, 0-based).
     pub scene: crate::scene::Scene,
+    /// Level each skeleton stream by its floor's estimated normal (`crate::level`).
+    pub level_kinect: bool,
 }
 
 /// One message of a bag.
@@ -430,6 +433,33 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         .as_ref()
         .map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
+    // The levelling of each skeleton stream, from the images the sequence keeps.
+    let leveller = |s: &SpilledStream, who: &str| -> Result<Leveller> {
+        let mut poses = Vec::with_capacity(last - first + 1);
+        for i in first..=last {
+            poses.extend(pose_at(s, i)?.map(ReleasedPose::new));
+        }
+        Leveller::estimate(&poses).ok_or_else(|| {
+            IngestError::parse(
+                bag,
+                format!("the {who}'s stream: {}", crate::level::UNLEVELLABLE),
+            )
+        })
+    };
+    let (wearer_level, interactee_level) = if opts.level_kinect {
+        let interactee = interactee
+            .as_ref()
+            .map(|s| leveller(s, "interactee"))
+            .transpose()?;
+        (Some(leveller(&wearer, "wearer")?), interactee)
+    } else {
+        (None, None)
+    };
+    let level = |l: &Option<Leveller>, p: Pose| match l {
+        Some(l) => l.apply(&ReleasedPose::new(p)),
+        None => ReleasedPose::new(p),
+    };
+
     // Pass 2: frames into the MCAP, decoding the images again for the scene feature and the
     // pass-through, so decoded pixels are never all in memory (the storage itself is: an
     // outside MCAP is read whole by `for_each_mcap_message`).
@@ -472,10 +502,10 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             values: you2me_features::stack_from_pairs(&pairs, i + 1),
         };
         // Skeletons come normalised as the release's Kinect poses.
-        let wearer_pose = pose_at(&wearer, i)?.map(ReleasedPose::new);
+        let wearer_pose = pose_at(&wearer, i)?.map(|p| level(&wearer_level, p));
         let interactee_pose = interactee
             .as_ref()
-            .map(|s| pose_at(s, i).map(|p| p.map(ReleasedPose::new)))
+            .map(|s| pose_at(s, i).map(|p| p.map(|p| level(&interactee_level, p))))
             .transpose()?;
         let rec = FrameRecord {
             frame: k,
@@ -518,6 +548,10 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         sync: None,
+        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
+            wearer: w.tilt,
+            interactee: interactee_level.map(|i| i.tilt),
+        }),
     };
     writer.finish(&meta)?;
 

@@ -107,6 +107,10 @@ pub struct SynthSpec {
     /// `thumbnail` or `gradients`. Left out of the cached inputs when `thumbnail`.
     #[serde(default = "thumbnail", skip_serializing_if = "is_thumbnail")]
     pub scene: String,
+    /// Ingest with `--level-kinect` (each Kinect stream turned so that its floor's estimated
+    /// normal is the capture's up). Left out of the cached inputs when false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub level_kinect: bool,
 }
 
 /// One row of the experiment: a method, its configuration and its o_t source at test time.
@@ -175,6 +179,10 @@ fn extracted() -> String {
 
 fn is_true(b: &bool) -> bool {
     *b
+}
+
+fn is_false(b: &bool) -> bool {
+    !b
 }
 
 fn is_zero(x: &f64) -> bool {

@@ -203,6 +203,7 @@ fn prepare_data(
     let opts = you2me_ingest::IngestOptions {
         no_images: !images,
         scene,
+        level_kinect: synth.level_kinect,
         ..Default::default()
     };
     you2me_ingest::ingest(&release, &data, &opts, &|done, total, seq| {
