@@ -610,6 +610,7 @@ fn level_kinect_finds_each_sensors_roll_and_records_it() {
         run_ok(&args);
     }
     let mut checked = 0;
+    let mut wearer_rolls = std::collections::BTreeMap::new();
     for seq in truth["sequences"].as_array().unwrap() {
         let name = seq["name"].as_str().unwrap();
         let inspect = |data: &Path| -> serde_json::Value {
@@ -622,6 +623,9 @@ fn level_kinect_finds_each_sensors_roll_and_records_it() {
         for (who, sensor) in [("wearer", &sensors[0]), ("interactee", &sensors[1])] {
             let roll = sensor["roll_rad"].as_f64().unwrap_or(0.0).to_degrees();
             let found = levelled[who]["roll_deg"].as_f64().unwrap();
+            if who == "wearer" {
+                wearer_rolls.insert(name.to_string(), found);
+            }
             assert!(
                 roll.abs() >= 6.9,
                 "{name} {who}: the default rolls ({roll})"
@@ -635,6 +639,40 @@ fn level_kinect_finds_each_sensors_roll_and_records_it() {
         }
     }
     assert_eq!(checked, 8);
+    // the calibration script's restatement of the estimate (numpy) agrees, to its printed 0.1
+    match python_with("numpy") {
+        Ok(()) => {
+            let script =
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/calibration/kinect_lean.py");
+            let o = std::process::Command::new("python3")
+                .arg(&script)
+                .arg(&release)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            let text = String::from_utf8_lossy(&o.stdout).to_string();
+            for (name, found) in &wearer_rolls {
+                let line = text
+                    .lines()
+                    .find(|l| l.split_whitespace().next() == Some(name.as_str()))
+                    .unwrap_or_else(|| panic!("{name} not printed: {text}"));
+                let printed: f64 = line
+                    .split("level-kinect roll")
+                    .nth(1)
+                    .and_then(|r| r.split_whitespace().next())
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or_else(|| panic!("no roll in {line:?}"));
+                assert!(
+                    (printed - found).abs() <= 0.051,
+                    "{name}: {line} vs {found}"
+                );
+            }
+        }
+        Err(why) if std::env::var("YOU2ME_BENCH_REQUIRE_PYTHON").is_ok_and(|v| v == "1") => {
+            panic!("{why}")
+        }
+        Err(why) => eprintln!("SKIPPED the restated roll check: {why}"),
+    }
     // the levelled poses differ from the released ones, and a rerun with the flag skips
     let out = run_ok(&[
         "ingest",
@@ -647,4 +685,23 @@ fn level_kinect_finds_each_sensors_roll_and_records_it() {
     let sha =
         |data: &Path| read_json(&data.join("manifest.json"))["sequences"][0]["sha256"].clone();
     assert_ne!(sha(&plain), sha(&level));
+    // a sequence too short to tell its sensor's roll is refused, naming its first file
+    let short = synth(&tmp.path().join("short"), "kinect", 20, 4);
+    let out = tmp.path().join("short-data");
+    let r = run(&[
+        "ingest",
+        short.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--level-kinect",
+    ]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    let err = stderr(&r);
+    assert!(
+        err.contains("p1.txt") && err.contains("--level-kinect"),
+        "{err}"
+    );
+    assert!(!tree(&out)
+        .iter()
+        .any(|p| p.extension().is_some_and(|x| x == "mcap")));
 }

@@ -202,6 +202,28 @@ fn bad_bag_input_is_refused_with_a_clear_line_and_no_output() {
         o,
     ]);
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    // --level-kinect on a bag too short to tell its sensor's roll (12 images): run error
+    let r = run(&[
+        "ingest-bag",
+        b,
+        "--sequence",
+        "1-convo1",
+        "--video-topic",
+        "/camera/image/compressed",
+        "--skeleton-topic",
+        "/body_tracking/skeleton",
+        "--wearer-ns",
+        "body_0",
+        "--level-kinect",
+        "--out",
+        o,
+    ]);
+    assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains("markers_mcap") && stderr(&r).contains("--level-kinect"),
+        "{}",
+        stderr(&r)
+    );
     // a truncated or corrupt mcap storage: an error naming the file (uncompressed chunks carry
     // no CRC, so damage inside a payload can only be caught where it breaks the structure)
     let src = std::fs::read(fixtures().join("markers_mcap/markers_mcap.mcap")).unwrap();
@@ -379,6 +401,54 @@ fn raw_recordings_are_aligned_and_ingested() {
         (s.method, s.offset_s, s.rate),
         (you2me_core::format::SyncMethod::Override, off, 1.0)
     );
+    // --level-kinect turns each Kinect stream by its own sensor's roll, estimated after the
+    // resampling (the Kinect sequences alone, at their true offsets)
+    let kinect_root = dir.path().join("kinect-only");
+    std::fs::create_dir_all(&kinect_root).unwrap();
+    let cp = std::process::Command::new("cp")
+        .arg("-r")
+        .arg(release.join("kinect"))
+        .arg(&kinect_root)
+        .status()
+        .unwrap();
+    assert!(cp.success());
+    let level = dir.path().join("level");
+    let mut args: Vec<String> = [
+        "ingest",
+        kinect_root.to_str().unwrap(),
+        "--raw",
+        "--no-images",
+    ]
+    .map(String::from)
+    .to_vec();
+    args.extend(["--level-kinect", "--out", level.to_str().unwrap()].map(String::from));
+    let kinect: Vec<_> = seqs.iter().filter(|t| t["capture"] == "kinect").collect();
+    for t in &kinect {
+        let off = t["mocap_clock"]["offset_s"].as_f64().unwrap();
+        args.extend([
+            "--offset".into(),
+            format!("{}={off}", t["name"].as_str().unwrap()),
+        ]);
+    }
+    run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(kinect.len(), 4);
+    for t in kinect {
+        let name = t["name"].as_str().unwrap();
+        let d =
+            you2me_core::format::load_sequence(&level.join(format!("kinect/{name}.mcap"))).unwrap();
+        let levelled = d.meta.levelled.expect("levelled sequences record it");
+        let sensors = t["kinect_sensors"].as_array().unwrap();
+        let tilts = [Some(levelled.wearer), levelled.interactee];
+        for (sensor, tilt) in sensors.iter().zip(tilts) {
+            let roll = sensor["roll_rad"].as_f64().unwrap_or(0.0).to_degrees();
+            let found = tilt.expect("both streams levelled").roll_deg;
+            assert!(
+                (found - roll).abs() < 3.0,
+                "{name}: sensor roll {roll:.2} deg, estimated {found:.2}"
+            );
+        }
+    }
+
     // a malformed --offset is a usage error
     let r = run(&[
         "ingest",
