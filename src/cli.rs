@@ -355,6 +355,11 @@ pub struct ExperimentArgs {
     /// Trainings run at once.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
+    /// Ingest every synthetic data set of the file with `ingest --level-kinect` (each Kinect
+    /// stream's sensor roll turned out); give it an --out of its own, as every data set,
+    /// training and score differs.
+    #[arg(long)]
+    pub level_kinect: bool,
 }
 
 #[derive(Args, Debug)]

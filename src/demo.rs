@@ -29,6 +29,7 @@ pub fn demo(a: DemoArgs) -> CmdResult {
             out: a.out.clone(),
             seed: Some(a.seed),
             jobs: 1,
+            level_kinect: false,
         },
     )?;
     print_claims(&summary, &mut std::io::stderr());

@@ -250,6 +250,7 @@ pub fn experiment(a: ExperimentArgs) -> CmdResult {
             out: a.out.clone(),
             seed: a.seed,
             jobs: a.jobs,
+            level_kinect: a.level_kinect,
         },
     )?;
     print_claims(&summary, &mut std::io::stdout());

@@ -19,6 +19,9 @@ pub struct ExperimentSummary {
     pub seed: u64,
     pub protocol: String,
     pub trainings: usize,
+    /// Run with `experiment --level-kinect` (absent otherwise).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub level_kinect: bool,
     pub claims: Vec<ClaimResult>,
 }
 
@@ -126,6 +129,7 @@ pub(super) fn test_claims(
         seed,
         protocol: exp.protocol.clone(),
         trainings: exp.trainings,
+        level_kinect: false,
         claims,
     })
 }
@@ -147,6 +151,12 @@ impl ExperimentSummary {
              a - b has the expected sign with p < {ALPHA}. All numbers are in `summary.json`.\n",
             self.seed, self.protocol, self.trainings
         );
+        if self.level_kinect {
+            t.push_str(
+                "Every Kinect stream levelled (`experiment --level-kinect`): its sensor's \
+                 estimated roll turned out, so that the floor's normal is the capture's up.\n\n",
+            );
+        }
         if self.claims.is_empty() {
             t.push_str("The experiment states no claims.\n\n");
             return t;
@@ -211,6 +221,7 @@ mod tests {
             seed: 7,
             protocol: "clean".into(),
             trainings: 1,
+            level_kinect: false,
             claims: vec![claim(Some(true)), claim(Some(false)), claim(None)],
         };
         let md = s.to_markdown(Some("Next: the full tables."));

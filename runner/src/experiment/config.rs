@@ -260,6 +260,23 @@ impl Expected {
 }
 
 impl Experiment {
+    /// Ingest every synthetic data set with `--level-kinect` (`experiment --level-kinect`).
+    /// A data set read from a folder is already ingested, so it cannot be levelled here.
+    pub fn level_kinect(&mut self) -> Result<(), RunError> {
+        for (name, spec) in &mut self.data {
+            match &mut spec.synth {
+                Some(synth) => synth.level_kinect = true,
+                None => {
+                    return Err(RunError::Invalid(format!(
+                        "data.{name}: --level-kinect levels synthetic data sets; ingest the \
+                         folder with `ingest --level-kinect` instead"
+                    )))
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Read and check an experiment file; errors name the file and what is wrong.
     pub fn read(path: &Path) -> Result<Experiment, RunError> {
         let bad = |m: String| RunError::Invalid(format!("{}: {m}", path.display()));
@@ -412,6 +429,28 @@ mod tests {
             }
         }
         assert!(n >= 4, "experiments missing in {}", dir.display());
+    }
+
+    #[test]
+    fn level_kinect_levels_every_synthetic_data_set_and_refuses_a_folder() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+        let mut exp = Experiment::read(&dir.join("orderings.toml")).unwrap();
+        assert!(exp
+            .data
+            .values()
+            .all(|d| !d.synth.as_ref().unwrap().level_kinect));
+        exp.level_kinect().unwrap();
+        assert_eq!(exp.data.len(), 2);
+        assert!(exp
+            .data
+            .values()
+            .all(|d| d.synth.as_ref().unwrap().level_kinect));
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join("folder.toml");
+        let text = "name = \"x\"\n[data.main]\npath = \"DATA\"\n[[run]]\nname = \"s\"\nmethod = \"stand\"\n";
+        std::fs::write(&file, text).unwrap();
+        let err = Experiment::read(&file).unwrap().level_kinect().unwrap_err();
+        assert!(err.to_string().contains("data.main"), "{err}");
     }
 
     #[test]

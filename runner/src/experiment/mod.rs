@@ -31,6 +31,8 @@ pub struct ExperimentOptions {
     pub seed: Option<u64>,
     /// Trainings run at once.
     pub jobs: usize,
+    /// Ingest every synthetic data set with `--level-kinect`, whatever the file says.
+    pub level_kinect: bool,
 }
 
 /// The file that records what a reused stage was made from.
@@ -41,7 +43,10 @@ pub fn run_experiment(
     file: &Path,
     opts: &ExperimentOptions,
 ) -> Result<ExperimentSummary, RunError> {
-    let exp = Experiment::read(file)?;
+    let mut exp = Experiment::read(file)?;
+    if opts.level_kinect {
+        exp.level_kinect()?;
+    }
     let seed = opts.seed.unwrap_or(exp.seed);
     let protocol = Protocol::parse(&exp.protocol).unwrap_or(Protocol::Clean);
     let mut data_dirs = std::collections::BTreeMap::new();
@@ -98,7 +103,8 @@ pub fn run_experiment(
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let summary = claims::test_claims(&exp, &opts.out, seed)?;
+    let mut summary = claims::test_claims(&exp, &opts.out, seed)?;
+    summary.level_kinect = opts.level_kinect;
     you2me_core::atomic::write_json(&opts.out.join("summary.json"), &summary)?;
     let dirs: Vec<PathBuf> = exp
         .runs
