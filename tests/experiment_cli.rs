@@ -127,6 +127,38 @@ fn an_experiment_tests_its_claims_and_reuses_finished_runs() {
         other["claims"][0]["diff_cm"],
         summary["claims"][0]["diff_cm"]
     );
+    assert!(summary.get("level_kinect").is_none());
+
+    // --level-kinect ingests every data set levelled, and says so
+    let level = dir.path().join("level");
+    run_ok(&[
+        "experiment",
+        f,
+        "--out",
+        level.to_str().unwrap(),
+        "--level-kinect",
+    ]);
+    let levelled = read_json(&level.join("summary.json"));
+    assert_eq!(levelled["level_kinect"], true);
+    for set in ["main", "control"] {
+        let inputs = read_json(&level.join(format!("data/{set}/inputs.json")));
+        assert_eq!(inputs["synth"]["level_kinect"], true, "{inputs}");
+        let manifest = read_json(&level.join(format!("data/{set}/data/manifest.json")));
+        let file = manifest["sequences"][0]["file"].as_str().unwrap();
+        let mcap = level.join(format!("data/{set}/data")).join(file);
+        let meta = read_json_from(&run_ok(&["inspect", mcap.to_str().unwrap(), "--json"]));
+        assert!(
+            meta["meta"]["levelled"]["wearer"]["roll_deg"].is_f64(),
+            "{meta}"
+        );
+    }
+    assert_ne!(levelled["claims"], summary["claims"]);
+    let report = std::fs::read_to_string(level.join("report.md")).unwrap();
+    assert!(report.contains("Every Kinect stream levelled"), "{report}");
+}
+
+fn read_json_from(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap()
 }
 
 #[test]
