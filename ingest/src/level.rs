@@ -60,21 +60,47 @@ fn lean_and_left_x(pose: &[[f64; 3]]) -> Option<(f64, f64)> {
     Some(((axis.x * lx + axis.z * lz).atan2(axis.y), lx))
 }
 
-impl Leveller {
-    /// The levelling of one stream of released Kinect poses, or `None` when fewer than
-    /// [`MIN_FRAMES`] frames have a usable body facing the sensor enough to show a roll.
-    pub fn estimate<'a>(poses: impl IntoIterator<Item = &'a ReleasedPose>) -> Option<Leveller> {
-        let (mut xx, mut xy, mut frames) = (0.0, 0.0, 0usize);
-        for pose in poses {
-            if pose.len() != 25 {
-                continue;
-            }
-            if let Some((lean, lx)) = lean_and_left_x(pose) {
-                xx += lx * lx;
-                xy += lx * lean;
-                frames += 1;
-            }
+/// The roll's least-squares fit, a frame at a time, so that a stream is read once for it and
+/// never held whole.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RollFit {
+    xx: f64,
+    xy: f64,
+    frames: usize,
+}
+
+impl RollFit {
+    /// Add one released Kinect pose; a frame without a usable body adds nothing.
+    pub fn add(&mut self, pose: &ReleasedPose) {
+        if pose.len() != 25 {
+            return;
         }
+        if let Some((lean, lx)) = lean_and_left_x(pose) {
+            self.xx += lx * lx;
+            self.xy += lx * lean;
+            self.frames += 1;
+        }
+    }
+
+    /// The stream's levelling, or `None` when fewer than [`MIN_FRAMES`] frames have a usable
+    /// body facing the sensor enough to show a roll.
+    pub fn finish(self) -> Option<Leveller> {
+        Leveller::from_fit(self)
+    }
+}
+
+impl Leveller {
+    /// The levelling of one stream of released Kinect poses ([`RollFit`] over them).
+    pub fn estimate<'a>(poses: impl IntoIterator<Item = &'a ReleasedPose>) -> Option<Leveller> {
+        let mut fit = RollFit::default();
+        for pose in poses {
+            fit.add(pose);
+        }
+        fit.finish()
+    }
+
+    fn from_fit(fit: RollFit) -> Option<Leveller> {
+        let RollFit { xx, xy, frames } = fit;
         // a stream seen only side-on (every l_x near 0) shows no roll
         if frames < MIN_FRAMES || xx < 0.1 * frames as f64 {
             return None;

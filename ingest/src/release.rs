@@ -1,7 +1,7 @@
 //! One sequence folder of the public release, read exactly as shipped and written as MCAP.
 
 use crate::error::{IngestError, Result};
-use crate::level::Leveller;
+use crate::level::{Leveller, RollFit};
 use crate::numbered::NumberedFiles;
 use crate::{homography, jpeg, openpose, panoptic, text};
 use sha2::{Digest, Sha256};
@@ -551,13 +551,13 @@ pub fn ingest_sequence(
 
 /// The levelling of one stream of Kinect files, frames 1..=n, read once more for it.
 fn kinect_leveller(files: &NumberedFiles, n: u32) -> Result<Leveller> {
-    let mut poses = Vec::with_capacity(n as usize);
+    let mut fit = RollFit::default();
     for k in 1..=n {
         let p = files.path(k);
         let bytes = text::read_limited(&p, text::MAX_TEXT_BYTES)?;
-        poses.push(ReleasedPose::new(kinect_pose(&p, &bytes)?));
+        fit.add(&ReleasedPose::new(kinect_pose(&p, &bytes)?));
     }
-    Leveller::estimate(&poses).ok_or_else(|| {
+    fit.finish().ok_or_else(|| {
         IngestError::parse(
             files.path(1),
             format!("{} (of frames 1..={n})", crate::level::UNLEVELLABLE),

@@ -21,7 +21,7 @@
 
 use crate::clock::*;
 use crate::error::{feature_err, IngestError, Result};
-use crate::level::Leveller;
+use crate::level::{Leveller, RollFit};
 use crate::release::SequenceDir;
 use crate::{jpeg, openpose, text};
 use opencv::prelude::*;
@@ -267,14 +267,17 @@ pub fn ingest_raw_sequence(
 
     // The levelling of each Kinect stream, from the frames the sequence keeps.
     let (wearer_level, interactee_level) = if opts.level_kinect && !resampled.panoptic() {
-        let mut wearer = Vec::with_capacity(n);
-        let mut interactee = Vec::with_capacity(n);
+        let (mut wearer, mut interactee) = (RollFit::default(), RollFit::default());
         for v in first..=last {
-            wearer.extend(resampled.wearer(v)?.map(|(p, _)| ReleasedPose::new(p)));
-            interactee.extend(resampled.interactee(v)?.map(|(p, _)| ReleasedPose::new(p)));
+            if let Some((p, _)) = resampled.wearer(v)? {
+                wearer.add(&ReleasedPose::new(p));
+            }
+            if let Some((p, _)) = resampled.interactee(v)? {
+                interactee.add(&ReleasedPose::new(p));
+            }
         }
-        let estimate = |poses: &[ReleasedPose], who: &str| {
-            Leveller::estimate(poses).ok_or_else(|| {
+        let estimate = |fit: RollFit, who: &str| {
+            fit.finish().ok_or_else(|| {
                 IngestError::seq(
                     name,
                     format!("the {who}'s stream: {}", crate::level::UNLEVELLABLE),
@@ -282,10 +285,10 @@ pub fn ingest_raw_sequence(
             })
         };
         let interactee = match resampled.interactee.is_some() {
-            true => Some(estimate(&interactee, "interactee")?),
+            true => Some(estimate(interactee, "interactee")?),
             false => None,
         };
-        (Some(estimate(&wearer, "wearer")?), interactee)
+        (Some(estimate(wearer, "wearer")?), interactee)
     } else {
         (None, None)
     };

@@ -15,7 +15,7 @@
 
 use crate::error::feature_err;
 use crate::error::{IngestError, Result};
-use crate::level::Leveller;
+use crate::level::{Leveller, RollFit};
 use crate::raw::OpenPoseFiles;
 use crate::spilled::{SpillBuilder, SpilledStream};
 use crate::{jpeg, openpose};
@@ -435,11 +435,13 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
 
     // The levelling of each skeleton stream, from the images the sequence keeps.
     let leveller = |s: &SpilledStream, who: &str| -> Result<Leveller> {
-        let mut poses = Vec::with_capacity(last - first + 1);
+        let mut fit = RollFit::default();
         for i in first..=last {
-            poses.extend(pose_at(s, i)?.map(ReleasedPose::new));
+            if let Some(p) = pose_at(s, i)? {
+                fit.add(&ReleasedPose::new(p));
+            }
         }
-        Leveller::estimate(&poses).ok_or_else(|| {
+        fit.finish().ok_or_else(|| {
             IngestError::parse(
                 bag,
                 format!("the {who}'s stream: {}", crate::level::UNLEVELLABLE),
