@@ -8,9 +8,9 @@
 //!
 //! Nothing in the release records the floor, so the estimate rests on one physical fact and
 //! one assumption. The fact: a person standing or sitting keeps their weight over their
-//! support, so the long axis from the ankle midpoint to the `Neck` stays near the floor's
-//! normal. The assumption: over a sequence a person leans as far to their left as to their
-//! right. Per frame, the long axis's lean against the sensor's y is measured along the
+//! support, so the long axis from the ankle midpoint to the `Neck` does not stay off the
+//! floor's normal to one side for long. The assumption: over a sequence a person leans as far
+//! to their left as to their right. Per frame, the long axis's lean against the sensor's y is measured along the
 //! body's horizontal left direction (the hip line, which turns with the legs, not with the
 //! shoulders); a sensor rolled by `r` adds `r l_x` to it, where `l_x` is that direction's
 //! share of the sensor's x, whatever the body does forward (sitting, bowing). The roll is
@@ -225,5 +225,6 @@ mod tests {
             .map(|_| measured(body(0.0, 0.0, std::f64::consts::FRAC_PI_2), 0.2, 0.0))
             .collect();
         assert!(Leveller::estimate(&side_on).is_none());
+        assert!(UNLEVELLABLE.contains(&format!("fewer than {MIN_FRAMES} frames")));
     }
 }
