@@ -146,7 +146,7 @@ fn an_experiment_tests_its_claims_and_reuses_finished_runs() {
         let manifest = read_json(&level.join(format!("data/{set}/data/manifest.json")));
         let file = manifest["sequences"][0]["file"].as_str().unwrap();
         let mcap = level.join(format!("data/{set}/data")).join(file);
-        let meta = read_json_from(&run_ok(&["inspect", mcap.to_str().unwrap(), "--json"]));
+        let meta = inspect_json(&mcap);
         assert!(
             meta["meta"]["levelled"]["wearer"]["roll_deg"].is_f64(),
             "{meta}"
@@ -155,10 +155,6 @@ fn an_experiment_tests_its_claims_and_reuses_finished_runs() {
     assert_ne!(levelled["claims"], summary["claims"]);
     let report = std::fs::read_to_string(level.join("report.md")).unwrap();
     assert!(report.contains("Every Kinect stream levelled"), "{report}");
-}
-
-fn read_json_from(text: &str) -> serde_json::Value {
-    serde_json::from_str(text).unwrap()
 }
 
 #[test]

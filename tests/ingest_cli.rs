@@ -161,8 +161,7 @@ print(total)
     let first = data.join(seqs[0]["file"].as_str().unwrap());
     let text = run_ok(&["inspect", first.to_str().unwrap()]);
     assert!(text.contains("/wearer/pose_person_centric"), "{text}");
-    let json: serde_json::Value =
-        serde_json::from_str(&run_ok(&["inspect", first.to_str().unwrap(), "--json"])).unwrap();
+    let json = inspect_json(&first);
     assert_eq!(json["meta"]["frames"], 150);
     assert_eq!(json["compression"][0], "zstd");
     // a rerun skips everything
@@ -613,10 +612,7 @@ fn level_kinect_finds_each_sensors_roll_and_records_it() {
     let mut wearer_rolls = std::collections::BTreeMap::new();
     for seq in truth["sequences"].as_array().unwrap() {
         let name = seq["name"].as_str().unwrap();
-        let inspect = |data: &Path| -> serde_json::Value {
-            let file = data.join("kinect").join(format!("{name}.mcap"));
-            serde_json::from_str(&run_ok(&["inspect", file.to_str().unwrap(), "--json"])).unwrap()
-        };
+        let inspect = |data: &Path| inspect_json(&data.join("kinect").join(format!("{name}.mcap")));
         assert!(inspect(&plain)["meta"].get("levelled").is_none(), "{name}");
         let levelled = &inspect(&level)["meta"]["levelled"];
         let sensors = seq["kinect_sensors"].as_array().unwrap();

@@ -19,14 +19,14 @@
 //! they please, so a pitch cannot be told from a bow: it is left in the poses.
 
 use nalgebra::{Rotation3, Vector3};
-use you2me_core::format::Tilt;
+use you2me_core::format::{Levelled, Tilt};
 use you2me_core::pose::ReleasedPose;
 use you2me_core::skeleton::kinect;
 
 /// The fewest frames with a usable body the estimate is made from.
 pub const MIN_FRAMES: usize = 30;
 
-/// Why a stream cannot be levelled (what [`Leveller::estimate`]'s `None` means).
+/// Why a stream cannot be levelled (what [`RollFit::finish`]'s `None` means).
 pub const UNLEVELLABLE: &str = "--level-kinect: fewer than 30 frames show a body facing its \
      sensor enough to tell the sensor's roll";
 
@@ -90,15 +90,6 @@ impl RollFit {
 }
 
 impl Leveller {
-    /// The levelling of one stream of released Kinect poses ([`RollFit`] over them).
-    pub fn estimate<'a>(poses: impl IntoIterator<Item = &'a ReleasedPose>) -> Option<Leveller> {
-        let mut fit = RollFit::default();
-        for pose in poses {
-            fit.add(pose);
-        }
-        fit.finish()
-    }
-
     fn from_fit(fit: RollFit) -> Option<Leveller> {
         let RollFit { xx, xy, frames } = fit;
         // a stream seen only side-on (every l_x near 0) shows no roll
@@ -127,9 +118,56 @@ impl Leveller {
     }
 }
 
+/// A sequence's levelling: each stream's, where `--level-kinect` asked for it. The default
+/// levels nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SequenceLevels {
+    pub wearer: Option<Leveller>,
+    pub interactee: Option<Leveller>,
+}
+
+impl SequenceLevels {
+    /// The wearer's pose, levelled if the wearer's stream is.
+    pub fn wearer(&self, pose: ReleasedPose) -> ReleasedPose {
+        turned(&self.wearer, pose)
+    }
+
+    /// The interactee's pose, levelled if the interactee's stream is.
+    pub fn interactee(&self, pose: ReleasedPose) -> ReleasedPose {
+        turned(&self.interactee, pose)
+    }
+
+    /// What the MCAP metadata records (`SequenceMeta::levelled`): nothing unless the wearer's
+    /// stream was levelled.
+    pub fn record(&self) -> Option<Levelled> {
+        self.wearer.map(|w| Levelled {
+            wearer: w.tilt,
+            interactee: self.interactee.map(|i| i.tilt),
+        })
+    }
+}
+
+fn turned(level: &Option<Leveller>, pose: ReleasedPose) -> ReleasedPose {
+    match level {
+        Some(l) => l.apply(&pose),
+        None => pose,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    impl Leveller {
+        /// The levelling of one stream of poses ([`RollFit`] over them).
+        fn estimate<'a>(poses: impl IntoIterator<Item = &'a ReleasedPose>) -> Option<Leveller> {
+            let mut fit = RollFit::default();
+            for pose in poses {
+                fit.add(pose);
+            }
+            fit.finish()
+        }
+    }
 
     /// A person facing the sensor (-z) on a level floor, hips and shoulders 0.1 apart,
     /// swaying sideways by `sway` and bowing forward by `bow` (radians, both about the ankle

@@ -1,7 +1,7 @@
 //! One sequence folder of the public release, read exactly as shipped and written as MCAP.
 
 use crate::error::{IngestError, Result};
-use crate::level::{Leveller, RollFit};
+use crate::level::{Leveller, RollFit, SequenceLevels};
 use crate::numbered::NumberedFiles;
 use crate::{homography, jpeg, openpose, panoptic, text};
 use sha2::{Digest, Sha256};
@@ -386,16 +386,15 @@ pub fn ingest_sequence(
             panoptic_choice = Some((tracks, w));
         }
     }
-    let (wearer_level, interactee_level) = match (opts.level_kinect, seq.capture) {
-        (true, Capture::Kinect) => {
-            let wearer = kinect_leveller(&gt_files, n)?;
-            let interactee = match &interactee_files {
+    let levels = match (opts.level_kinect, seq.capture) {
+        (true, Capture::Kinect) => SequenceLevels {
+            wearer: Some(kinect_leveller(&gt_files, n)?),
+            interactee: match &interactee_files {
                 Some(files) => Some(kinect_leveller(files, n)?),
                 None => None,
-            };
-            (Some(wearer), interactee)
-        }
-        _ => (None, None),
+            },
+        },
+        _ => SequenceLevels::default(),
     };
 
     // Frames: size from the header, built-in scene feature, optional pass-through.
@@ -427,13 +426,13 @@ pub fn ingest_sequence(
                 None => {
                     let p = &gt_files.path(k);
                     let gt = hasher.add_file("gt-egopose", p, text::MAX_TEXT_BYTES)?;
-                    let wearer = levelled(&wearer_level, kinect_pose(p, &gt)?);
+                    let wearer = kinect_pose(p, &gt)?;
                     let interactee = match &interactee_files {
                         Some(files) => {
                             let p = &files.path(k);
                             let bytes =
                                 hasher.add_file("gt-interactee", p, text::MAX_TEXT_BYTES)?;
-                            Some(levelled(&interactee_level, kinect_pose(p, &bytes)?))
+                            Some(kinect_pose(p, &bytes)?)
                         }
                         None => None,
                     };
@@ -452,9 +451,10 @@ pub fn ingest_sequence(
                     (wp, Some(wc), wid, Some(ip), Some(ic), iid)
                 }
             };
-        // The release's numbers, as released (Kinect normalised, Panoptic cm y down).
-        let wearer = ReleasedPose::new(wearer);
-        let interactee = interactee.map(ReleasedPose::new);
+        // The release's numbers, as released (Kinect normalised, Panoptic cm y down), turned
+        // level with --level-kinect.
+        let wearer = levels.wearer(ReleasedPose::new(wearer));
+        let interactee = interactee.map(|p| levels.interactee(ReleasedPose::new(p)));
         if you2me_core::frame::BodyFrame::of_pose(seq.capture, &wearer).is_err() {
             undefined += 1;
         }
@@ -529,10 +529,7 @@ pub fn ingest_sequence(
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         sync: None,
-        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
-            wearer: w.tilt,
-            interactee: interactee_level.map(|i| i.tilt),
-        }),
+        levelled: levels.record(),
     };
     writer.finish(&meta)?;
     Ok(ManifestEntry {
@@ -563,14 +560,6 @@ fn kinect_leveller(files: &NumberedFiles, n: u32) -> Result<Leveller> {
             format!("{} (of frames 1..={n})", crate::level::UNLEVELLABLE),
         )
     })
-}
-
-/// A pose turned by its stream's levelling, if there is one.
-fn levelled(level: &Option<Leveller>, pose: Pose) -> Pose {
-    match level {
-        Some(l) => l.apply(&ReleasedPose::new(pose)).into_points(),
-        None => pose,
-    }
 }
 
 fn kinect_pose(path: &Path, bytes: &[u8]) -> Result<Pose> {

@@ -91,6 +91,11 @@ pub fn read_json(p: &Path) -> serde_json::Value {
     .unwrap()
 }
 
+/// `inspect FILE.mcap --json`, parsed.
+pub fn inspect_json(mcap: &Path) -> serde_json::Value {
+    serde_json::from_str(&run_ok(&["inspect", mcap.to_str().unwrap(), "--json"])).unwrap()
+}
+
 /// A small ingested dataset with two sequences per activity and capture.
 pub fn dataset(dir: &Path) -> std::path::PathBuf {
     let release = dir.join("release");

@@ -21,7 +21,7 @@
 
 use crate::clock::*;
 use crate::error::{feature_err, IngestError, Result};
-use crate::level::{Leveller, RollFit};
+use crate::level::{RollFit, SequenceLevels};
 use crate::release::SequenceDir;
 use crate::{jpeg, openpose, text};
 use opencv::prelude::*;
@@ -266,7 +266,7 @@ pub fn ingest_raw_sequence(
         .map_or(openpose::scale_of(0.0, false), |d| d.scale);
 
     // The levelling of each Kinect stream, from the frames the sequence keeps.
-    let (wearer_level, interactee_level) = if opts.level_kinect && !resampled.panoptic() {
+    let levels = if opts.level_kinect && !resampled.panoptic() {
         let (mut wearer, mut interactee) = (RollFit::default(), RollFit::default());
         for v in first..=last {
             if let Some((p, _)) = resampled.wearer(v)? {
@@ -284,17 +284,15 @@ pub fn ingest_raw_sequence(
                 )
             })
         };
-        let interactee = match resampled.interactee.is_some() {
-            true => Some(estimate(interactee, "interactee")?),
-            false => None,
-        };
-        (Some(estimate(wearer, "wearer")?), interactee)
+        SequenceLevels {
+            wearer: Some(estimate(wearer, "wearer")?),
+            interactee: match resampled.interactee.is_some() {
+                true => Some(estimate(interactee, "interactee")?),
+                false => None,
+            },
+        }
     } else {
-        (None, None)
-    };
-    let level = |l: &Option<Leveller>, p: ReleasedPose| match l {
-        Some(l) => l.apply(&p),
-        None => p,
+        SequenceLevels::default()
     };
 
     // Pass 2: stream the frames into the MCAP.
@@ -345,7 +343,7 @@ pub fn ingest_raw_sequence(
         // Resampled skeletons are in the release's convention (`resample` normalises Kinect).
         let wearer_sample = resampled
             .wearer(v)?
-            .map(|(p, c)| (level(&wearer_level, ReleasedPose::new(p)), c));
+            .map(|(p, c)| (levels.wearer(ReleasedPose::new(p)), c));
         if wearer_sample
             .as_ref()
             .is_none_or(|(p, _)| you2me_core::frame::BodyFrame::of_pose(seq.capture, p).is_err())
@@ -360,7 +358,7 @@ pub fn ingest_raw_sequence(
         };
         let interactee = resampled
             .interactee(v)?
-            .map(|(p, c)| (level(&interactee_level, ReleasedPose::new(p)), c));
+            .map(|(p, c)| (levels.interactee(ReleasedPose::new(p)), c));
         let rec = FrameRecord {
             frame: k,
             wearer_released: wearer_sample.as_ref().map_or(&nan_pose, |(p, _)| p),
@@ -433,10 +431,7 @@ pub fn ingest_raw_sequence(
             video_frames: n_video as u32,
             first_video_frame: first as u32,
         }),
-        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
-            wearer: w.tilt,
-            interactee: interactee_level.map(|i| i.tilt),
-        }),
+        levelled: levels.record(),
     };
     writer.finish(&meta)?;
     Ok(ManifestEntry {

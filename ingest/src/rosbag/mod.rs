@@ -15,7 +15,7 @@
 
 use crate::error::feature_err;
 use crate::error::{IngestError, Result};
-use crate::level::{Leveller, RollFit};
+use crate::level::{Leveller, RollFit, SequenceLevels};
 use crate::raw::OpenPoseFiles;
 use crate::spilled::{SpillBuilder, SpilledStream};
 use crate::{jpeg, openpose};
@@ -448,18 +448,16 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             )
         })
     };
-    let (wearer_level, interactee_level) = if opts.level_kinect {
-        let interactee = interactee
-            .as_ref()
-            .map(|s| leveller(s, "interactee"))
-            .transpose()?;
-        (Some(leveller(&wearer, "wearer")?), interactee)
+    let levels = if opts.level_kinect {
+        SequenceLevels {
+            wearer: Some(leveller(&wearer, "wearer")?),
+            interactee: interactee
+                .as_ref()
+                .map(|s| leveller(s, "interactee"))
+                .transpose()?,
+        }
     } else {
-        (None, None)
-    };
-    let level = |l: &Option<Leveller>, p: Pose| match l {
-        Some(l) => l.apply(&ReleasedPose::new(p)),
-        None => ReleasedPose::new(p),
+        SequenceLevels::default()
     };
 
     // Pass 2: frames into the MCAP, decoding the images again for the scene feature and the
@@ -504,10 +502,10 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
             values: you2me_features::stack_from_pairs(&pairs, i + 1),
         };
         // Skeletons come normalised as the release's Kinect poses.
-        let wearer_pose = pose_at(&wearer, i)?.map(|p| level(&wearer_level, p));
+        let wearer_pose = pose_at(&wearer, i)?.map(|p| levels.wearer(ReleasedPose::new(p)));
         let interactee_pose = interactee
             .as_ref()
-            .map(|s| pose_at(s, i).map(|p| p.map(|p| level(&interactee_level, p))))
+            .map(|s| pose_at(s, i).map(|p| p.map(|p| levels.interactee(ReleasedPose::new(p)))))
             .transpose()?;
         let rec = FrameRecord {
             frame: k,
@@ -550,10 +548,7 @@ pub fn ingest_bag(bag: &Path, out: &Path, opts: &BagOptions) -> Result<ManifestE
         warnings: warnings.clone(),
         tool_version: you2me_core::TOOL_VERSION.to_string(),
         sync: None,
-        levelled: wearer_level.map(|w| you2me_core::format::Levelled {
-            wearer: w.tilt,
-            interactee: interactee_level.map(|i| i.tilt),
-        }),
+        levelled: levels.record(),
     };
     writer.finish(&meta)?;
 
